@@ -5,7 +5,11 @@
 units_scale: 1.0
 # Message type on `markers`: hand_ik_msgs or visualization_msgs.
 input_type: hand_ik_msgs
-# Subscriber queue: frames arriving faster than they are solved are dropped, oldest first.
+# Run the tracker in roscpp's receiving thread (no hand-over to a spinner thread). Then
+# frames arriving faster than they are solved wait in the socket and the sender's queue.
+inline_callbacks: true
+# Subscriber queue (with inline_callbacks: false): frames arriving faster than they are
+# solved are dropped, oldest first.
 queue_size: 4
 # tf: all (every URDF link from the node), root (mocap -> hand_root only, with
 # robot_state_publisher doing the rest) or none.

@@ -1,6 +1,7 @@
 # The node and nodelet: a thin ROS layer over hand_ik_core. One class (HandIkNode),
 # built into hand_ik_ros; the executable and the nodelet plugin both construct it.
-add_library(hand_ik_ros config.cpp conversions.cpp hand_ik_node.cpp nodelet.cpp)
+add_library(hand_ik_ros config.cpp conversions.cpp hand_ik_node.cpp inline_callback_queue.cpp
+  nodelet.cpp)
 hand_ik_ros_target(hand_ik_ros)
 target_link_libraries(hand_ik_ros hand_ik_core)
 

@@ -125,6 +125,7 @@ NodeConfig loadConfig(const ros::NodeHandle& nh, const ros::NodeHandle& pnh) {
   optional(pnh, "queue_size", c.queue_size);
   require(c.queue_size >= 1 && c.queue_size <= 1000, pnh, "queue_size", "must be in 1..1000");
   optional(pnh, "publish_skeleton", c.publish_skeleton);
+  optional(pnh, "inline_callbacks", c.inline_callbacks);
 
   // Solver stop rules.
   auto& stop = c.tracker.stop;

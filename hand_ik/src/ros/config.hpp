@@ -40,6 +40,8 @@ struct NodeConfig {
   InputType input_type{InputType::kHandIkMsgs};
   int queue_size{4};
   bool publish_skeleton{true};
+  // Run the tracker in the thread that receives the frame (InlineCallbackQueue).
+  bool inline_callbacks{true};
   hand::TrackerParams tracker{};
 };
 

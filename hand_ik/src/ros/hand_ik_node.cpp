@@ -67,26 +67,30 @@ HandIkNode::HandIkNode(ros::NodeHandle nh, ros::NodeHandle pnh)
   if (config_.publish_tf != PublishTf::kNone)
     tf_ = std::make_unique<tf2_ros::TransformBroadcaster>();
 
-  const auto hints = ros::TransportHints().tcpNoDelay();
-  if (config_.input_type == InputType::kHandIkMsgs) {
-    sub_ = nh_.subscribe<hand_ik_msgs::MarkerArray>(
-        "markers", config_.queue_size,
-        [this](const hand_ik_msgs::MarkerArray::ConstPtr& m) { onMarkers(*m); },
-        ros::VoidConstPtr(), hints);
-  } else {
-    sub_ = nh_.subscribe<visualization_msgs::MarkerArray>(
-        "markers", config_.queue_size,
-        [this](const visualization_msgs::MarkerArray::ConstPtr& m) { onVisualizationMarkers(*m); },
-        ros::VoidConstPtr(), hints);
-  }
-
   updater_.setHardwareID("hand_ik/" + model_->robotName());
   freq_ = std::make_unique<diagnostic_updater::FrequencyStatus>(
       diagnostic_updater::FrequencyStatusParam(&min_freq_, &max_freq_, 0.1, 10));
   updater_.add(*freq_);
   updater_.add("solver", this, &HandIkNode::diagnose);
-  diag_timer_ =
-      nh_.createTimer(ros::Duration(1.0), [this](const ros::TimerEvent&) { updater_.update(); });
+  diag_timer_ = nh_.createTimer(ros::Duration(1.0), [this](const ros::TimerEvent&) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    updater_.update();
+  });
+
+  // Subscribe last: with inline callbacks a frame may be handled as soon as this returns.
+  ros::SubscribeOptions ops;
+  if (config_.input_type == InputType::kHandIkMsgs) {
+    ops.init<hand_ik_msgs::MarkerArray>(
+        "markers", config_.queue_size,
+        [this](const hand_ik_msgs::MarkerArray::ConstPtr& m) { onMarkers(*m); });
+  } else {
+    ops.init<visualization_msgs::MarkerArray>(
+        "markers", config_.queue_size,
+        [this](const visualization_msgs::MarkerArray::ConstPtr& m) { onVisualizationMarkers(*m); });
+  }
+  ops.transport_hints = ros::TransportHints().tcpNoDelay();
+  if (config_.inline_callbacks) ops.callback_queue = &inline_queue_;
+  sub_ = nh_.subscribe(ops);
 
   ROS_INFO("hand_ik: %s hand '%s', %d joints, %d markers mapped from %s; listening on %s",
            model_->side() == hand::Side::kRight ? "right" : "left", model_->robotName().c_str(),
@@ -95,8 +99,14 @@ HandIkNode::HandIkNode(ros::NodeHandle nh, ros::NodeHandle pnh)
 }
 
 void HandIkNode::onVisualizationMarkers(const visualization_msgs::MarkerArray& msg) {
+  std::lock_guard<std::mutex> lock(mutex_);
   fromVisualizationMarkers(msg, converted_);
-  onMarkers(converted_);
+  handleMarkers(converted_);
+}
+
+void HandIkNode::onMarkers(const hand_ik_msgs::MarkerArray& msg) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  handleMarkers(msg);
 }
 
 bool HandIkNode::checkContinuity(const hand_ik_msgs::MarkerArray& msg) {
@@ -169,7 +179,7 @@ bool HandIkNode::poseIsFinite(const hand::HandPose& pose) const noexcept {
   return true;
 }
 
-void HandIkNode::onMarkers(const hand_ik_msgs::MarkerArray& msg) {
+void HandIkNode::handleMarkers(const hand_ik_msgs::MarkerArray& msg) {
   if (freq_) freq_->tick();
   checkContinuity(msg);
   fillFrame(msg);

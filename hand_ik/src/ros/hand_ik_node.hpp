@@ -15,6 +15,7 @@
 #include <visualization_msgs/MarkerArray.h>
 
 #include <memory>
+#include <mutex>
 #include <optional>
 #include <set>
 #include <string>
@@ -22,6 +23,7 @@
 #include "config.hpp"
 #include "hand_ik/hand/model.hpp"
 #include "hand_ik/hand/tracker.hpp"
+#include "inline_callback_queue.hpp"
 
 namespace hand_ik::node {
 
@@ -35,6 +37,7 @@ class HandIkNode {
   HandIkNode& operator=(const HandIkNode&) = delete;
 
   /// One input frame (hand_ik_msgs). Public so that tests can drive it directly.
+  /// Thread-safe: frames and the diagnostics timer are serialised by one mutex.
   void onMarkers(const hand_ik_msgs::MarkerArray& msg);
   /// One input frame (visualization_msgs): converted, then as above.
   void onVisualizationMarkers(const visualization_msgs::MarkerArray& msg);
@@ -42,6 +45,7 @@ class HandIkNode {
   [[nodiscard]] const hand::HandModel& model() const noexcept { return *model_; }
 
  private:
+  void handleMarkers(const hand_ik_msgs::MarkerArray& msg);  // with mutex_ held
   void fillFrame(const hand_ik_msgs::MarkerArray& msg);
   bool checkContinuity(const hand_ik_msgs::MarkerArray& msg);
   [[nodiscard]] bool poseIsFinite(const hand::HandPose& pose) const noexcept;
@@ -58,6 +62,8 @@ class HandIkNode {
   std::unique_ptr<hand::Tracker> tracker_;
   std::unique_ptr<hand::HandData> data_;
 
+  std::mutex mutex_;
+  InlineCallbackQueue inline_queue_;  // declared before sub_: outlives the subscription
   ros::Subscriber sub_;
   ros::Publisher joint_pub_, status_pub_, skeleton_pub_;
   std::unique_ptr<tf2_ros::TransformBroadcaster> tf_;

@@ -1,7 +1,9 @@
 // hand_ik_bench_load: a real publisher sends 8-marker frames at a fixed rate over TCP
 // loopback into a running hand_ik node and measures, from the node's outputs:
 // end-to-end latency (receipt of joint_states minus the input stamp), dropped frames
-// (input frames without a status), and the node's CPU share (from /proc/PID/stat).
+// (input frames whose stamp never comes back in a joint_states), and the node's CPU share
+// (from /proc/PID/stat). With --with-status it also subscribes to ~status, which costs
+// the node one more message per frame.
 // A benchmark: it prints figures and asserts nothing. See scripts/bench_load.
 #include <hand_ik_msgs/HandStatus.h>
 #include <hand_ik_msgs/MarkerArray.h>
@@ -10,6 +12,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <cstring>
 #include <fstream>
@@ -27,6 +30,7 @@ namespace {
 struct Options {
   double rate = 1000.0, duration = 30.0;
   int node_pid = -1;
+  bool with_status = false;
   std::string urdf, marker_map;
 };
 
@@ -34,10 +38,11 @@ void usage() {
   std::printf(
       "hand_ik_bench_load: load benchmark of a running hand_ik node\n\n"
       "Usage: rosrun hand_ik hand_ik_bench_load --urdf FILE --marker-map FILE\n"
-      "         [--rate HZ (1000)] [--duration S (30)] [--node-pid PID]\n"
+      "         [--rate HZ (1000)] [--duration S (30)] [--node-pid PID] [--with-status]\n"
       "Publishes hand_ik_msgs/MarkerArray on /markers (stamp = wall clock at send),\n"
-      "listens to /joint_states and /hand_ik/status, prints latency p50/p99/max,\n"
-      "dropped frames and the node's CPU share (with --node-pid).\n");
+      "listens to /joint_states (and /hand_ik/status with --with-status), prints latency\n"
+      "p50/p99/max, dropped frames (stamps not answered) and the node's CPU share\n"
+      "(with --node-pid).\n");
 }
 
 double cpuSeconds(int pid) {
@@ -85,6 +90,8 @@ int main(int argc, char** argv) {
       o.duration = std::stod(next());
     } else if (a == "--node-pid") {
       o.node_pid = std::stoi(next());
+    } else if (a == "--with-status") {
+      o.with_status = true;
     } else if (a == "--urdf") {
       o.urdf = next();
     } else if (a == "--marker-map") {
@@ -107,8 +114,12 @@ int main(int argc, char** argv) {
   std::mutex mutex;
   std::vector<double> latency;
   latency.reserve(frames);
+  // The node copies the input stamp into joint_states; stamps rise with the frame number,
+  // so a received stamp names its frame by binary search over the stamps sent so far.
+  std::vector<int64_t> sent_stamp(frames + 1, -1);
+  long sent = 0;
   std::vector<char> answered(frames + 1, 0);
-  long outputs = 0;
+  long outputs = 0, statuses = 0;
   auto joints_sub = nh.subscribe<sensor_msgs::JointState>(
       "/joint_states", 10000,
       [&](const sensor_msgs::JointState::ConstPtr& m) {
@@ -116,21 +127,27 @@ int main(int argc, char** argv) {
         std::lock_guard<std::mutex> lock(mutex);
         latency.push_back(now - m->header.stamp.toSec());
         ++outputs;
+        const auto stamp = static_cast<int64_t>(m->header.stamp.toNSec());
+        const auto begin = sent_stamp.begin() + 1, end = begin + sent;
+        const auto it = std::lower_bound(begin, end, stamp);
+        if (it != end && *it == stamp) answered[it - sent_stamp.begin()] = 1;
       },
       ros::VoidConstPtr(), ros::TransportHints().tcpNoDelay());
-  auto status_sub = nh.subscribe<hand_ik_msgs::HandStatus>(
-      "/hand_ik/status", 10000,
-      [&](const hand_ik_msgs::HandStatus::ConstPtr& m) {
-        std::lock_guard<std::mutex> lock(mutex);
-        if (m->frame_number >= 1 && m->frame_number <= static_cast<uint64_t>(frames))
-          answered[m->frame_number] = 1;
-      },
-      ros::VoidConstPtr(), ros::TransportHints().tcpNoDelay());
+  ros::Subscriber status_sub;
+  if (o.with_status) {
+    status_sub = nh.subscribe<hand_ik_msgs::HandStatus>(
+        "/hand_ik/status", 10000,
+        [&](const hand_ik_msgs::HandStatus::ConstPtr&) {
+          std::lock_guard<std::mutex> lock(mutex);
+          ++statuses;
+        },
+        ros::VoidConstPtr(), ros::TransportHints().tcpNoDelay());
+  }
   auto pub = nh.advertise<hand_ik_msgs::MarkerArray>("/markers", 100);
   ros::AsyncSpinner spinner(2);
   spinner.start();
   for (int i = 0; i < 200 && (pub.getNumSubscribers() == 0 || joints_sub.getNumPublishers() == 0 ||
-                              status_sub.getNumPublishers() == 0);
+                              (o.with_status && status_sub.getNumPublishers() == 0));
        ++i)
     ros::WallDuration(0.05).sleep();
   ros::WallDuration(0.5).sleep();  // both directions connected before the first frame
@@ -167,6 +184,11 @@ int main(int argc, char** argv) {
     const ros::WallTime now = ros::WallTime::now();
     msg.header.stamp = ros::Time(now.sec, now.nsec);
     msg.frame_number = static_cast<uint64_t>(k);
+    {
+      std::lock_guard<std::mutex> lock(mutex);
+      sent_stamp[k] = static_cast<int64_t>(msg.header.stamp.toNSec());
+      sent = k;
+    }
     pub.publish(msg);
   }
   const double wall = (ros::WallTime::now() - start).toSec();
@@ -177,8 +199,10 @@ int main(int argc, char** argv) {
   std::lock_guard<std::mutex> lock(mutex);
   long dropped = 0;
   for (long k = 1; k <= frames; ++k) dropped += answered[k] ? 0 : 1;
-  std::printf("rate %.0f Hz, %.1f s: sent %ld frames in %.2f s wall, %ld joint_states received\n",
+  std::printf("rate %.0f Hz, %.1f s: sent %ld frames in %.2f s wall, %ld joint_states received",
               o.rate, o.duration, frames, wall, outputs);
+  if (o.with_status) std::printf(", %ld statuses", statuses);
+  std::printf("\n");
   std::printf("latency [ms]: p50 %.3f  p99 %.3f  max %.3f\n", 1e3 * percentile(latency, 0.5),
               1e3 * percentile(latency, 0.99),
               latency.empty() ? NAN : 1e3 * *std::max_element(latency.begin(), latency.end()));
