@@ -62,114 +62,102 @@ const std::vector<Case>& cases() {
   return all;
 }
 
-void finish(benchmark::State& state) {
+// Times f over every case per iteration (its result kept from the optimiser) and reports
+// items = constructions. eachIndex: the same over k = 0..count-1, for inputs prepared
+// outside the timed loop.
+template <class F>
+void each(benchmark::State& state, F&& f) {
+  for (auto _ : state)
+    for (const Case& c : cases()) benchmark::DoNotOptimize(f(c));
   state.SetItemsProcessed(state.iterations() * kInputs);
+}
+template <class F>
+void eachIndex(benchmark::State& state, std::size_t count, F&& f) {
+  for (auto _ : state)
+    for (std::size_t k = 0; k < count; ++k) benchmark::DoNotOptimize(f(k));
+  state.SetItemsProcessed(state.iterations() * static_cast<int64_t>(count));
 }
 
 // --- sphere ∨ sphere -> circle (centre, radius, normal) --------------------------------
 void cgaSphereSphereMeet(benchmark::State& state) {
-  for (auto _ : state) {
-    for (const Case& c : cases()) {
-      benchmark::DoNotOptimize(cga::meet(cga::sphere(c.a, c.r1), cga::sphere(c.b, c.r2)));
-    }
-  }
-  finish(state);
+  each(state,
+       [](const Case& c) { return cga::meet(cga::sphere(c.a, c.r1), cga::sphere(c.b, c.r2)); });
 }
 void cgaSphereSphereCircle(benchmark::State& state) {
-  for (auto _ : state) {
-    for (const Case& c : cases()) {
-      benchmark::DoNotOptimize(
-          cga::circleParams(cga::meet(cga::sphere(c.a, c.r1), cga::sphere(c.b, c.r2))));
-    }
-  }
-  finish(state);
+  each(state, [](const Case& c) {
+    return cga::circleParams(cga::meet(cga::sphere(c.a, c.r1), cga::sphere(c.b, c.r2)));
+  });
 }
 void euclidSphereSphereCircle(benchmark::State& state) {
-  for (auto _ : state) {
-    for (const Case& c : cases()) {
-      const Vec3 delta = c.b - c.a;
-      const double dist2 = delta.squaredNorm();
-      cga::CircleParams out;
-      if (dist2 > 0.0) {
-        const double dist = std::sqrt(dist2);
-        const Vec3 u = delta / dist;
-        const double along = (dist2 + c.r1 * c.r1 - c.r2 * c.r2) / (2.0 * dist);
-        const double h2 = c.r1 * c.r1 - along * along;
-        out.kind = h2 >= 0.0 ? cga::SplitKind::kReal : cga::SplitKind::kImaginary;
-        out.centre = c.a + along * u;
-        out.normal = -u;
-        out.radius = std::sqrt(std::abs(h2));
-      }
-      benchmark::DoNotOptimize(out);
+  each(state, [](const Case& c) {
+    const Vec3 delta = c.b - c.a;
+    const double dist2 = delta.squaredNorm();
+    cga::CircleParams out;
+    if (dist2 > 0.0) {
+      const double dist = std::sqrt(dist2);
+      const Vec3 u = delta / dist;
+      const double along = (dist2 + c.r1 * c.r1 - c.r2 * c.r2) / (2.0 * dist);
+      const double h2 = c.r1 * c.r1 - along * along;
+      out.kind = h2 >= 0.0 ? cga::SplitKind::kReal : cga::SplitKind::kImaginary;
+      out.centre = c.a + along * u;
+      out.normal = -u;
+      out.radius = std::sqrt(std::abs(h2));
     }
-  }
-  finish(state);
+    return out;
+  });
 }
 
 // --- line ∨ sphere -> two points (the FABRIK step) -------------------------------------
 void cgaLineSphere(benchmark::State& state) {
-  for (auto _ : state) {
-    for (const Case& c : cases()) {
-      benchmark::DoNotOptimize(
-          cga::split(cga::meet(cga::lineThrough(c.a, c.b), cga::sphere(c.c, c.r1))));
-    }
-  }
-  finish(state);
+  each(state, [](const Case& c) {
+    return cga::split(cga::meet(cga::lineThrough(c.a, c.b), cga::sphere(c.c, c.r1)));
+  });
 }
 void euclidLineSphere(benchmark::State& state) {
-  for (auto _ : state) {
-    for (const Case& c : cases()) {
-      const Vec3 d = c.b - c.a, f = c.a - c.c;
-      const double qa = d.squaredNorm(), qb = 2.0 * d.dot(f);
-      const double qc = f.squaredNorm() - c.r1 * c.r1;
-      cga::Split out;
-      if (qa > 0.0) {
-        const double disc = qb * qb - 4.0 * qa * qc;
-        const Vec3 foot = c.a + (-qb / (2.0 * qa)) * d;
-        if (disc > 0.0) {
-          const Vec3 off = (std::sqrt(disc) / (2.0 * qa)) * d;
-          out = cga::Split{cga::SplitKind::kReal, foot + off, foot - off};
-        } else {
-          out = cga::Split{cga::SplitKind::kImaginary, foot, foot};
-        }
+  each(state, [](const Case& c) {
+    const Vec3 d = c.b - c.a, f = c.a - c.c;
+    const double qa = d.squaredNorm(), qb = 2.0 * d.dot(f);
+    const double qc = f.squaredNorm() - c.r1 * c.r1;
+    cga::Split out;
+    if (qa > 0.0) {
+      const double disc = qb * qb - 4.0 * qa * qc;
+      const Vec3 foot = c.a + (-qb / (2.0 * qa)) * d;
+      if (disc > 0.0) {
+        const Vec3 off = (std::sqrt(disc) / (2.0 * qa)) * d;
+        out = cga::Split{cga::SplitKind::kReal, foot + off, foot - off};
+      } else {
+        out = cga::Split{cga::SplitKind::kImaginary, foot, foot};
       }
-      benchmark::DoNotOptimize(out);
     }
-  }
-  finish(state);
+    return out;
+  });
 }
 
 // --- circle ∨ plane -> two points (circle = sphere(a, r1) ∩ plane(u, u·a)) ----------------
 void cgaCirclePlane(benchmark::State& state) {
-  for (auto _ : state) {
-    for (const Case& c : cases()) {
-      const cga::Circle circle = cga::meet(cga::sphere(c.a, c.r1), cga::plane(c.u, c.u.dot(c.a)));
-      benchmark::DoNotOptimize(cga::split(cga::meet(circle, cga::plane(c.v, c.d1))));
-    }
-  }
-  finish(state);
+  each(state, [](const Case& c) {
+    const cga::Circle circle = cga::meet(cga::sphere(c.a, c.r1), cga::plane(c.u, c.u.dot(c.a)));
+    return cga::split(cga::meet(circle, cga::plane(c.v, c.d1)));
+  });
 }
 void euclidCirclePlane(benchmark::State& state) {
-  for (auto _ : state) {
-    for (const Case& c : cases()) {
-      const Vec3 dir = c.u.cross(c.v);
-      const double len2 = dir.squaredNorm();
-      cga::Split out;
-      if (len2 > 0.0) {
-        const Vec3 p0 = (c.u.dot(c.a) * c.v.cross(dir) + c.d1 * dir.cross(c.u)) / len2;
-        const Vec3 foot = p0 + ((c.a - p0).dot(dir) / len2) * dir;
-        const double h2 = c.r1 * c.r1 - (foot - c.a).squaredNorm();
-        if (h2 > 0.0) {
-          const Vec3 off = std::sqrt(h2 / len2) * dir;
-          out = cga::Split{cga::SplitKind::kReal, foot - off, foot + off};
-        } else {
-          out = cga::Split{cga::SplitKind::kImaginary, foot, foot};
-        }
+  each(state, [](const Case& c) {
+    const Vec3 dir = c.u.cross(c.v);
+    const double len2 = dir.squaredNorm();
+    cga::Split out;
+    if (len2 > 0.0) {
+      const Vec3 p0 = (c.u.dot(c.a) * c.v.cross(dir) + c.d1 * dir.cross(c.u)) / len2;
+      const Vec3 foot = p0 + ((c.a - p0).dot(dir) / len2) * dir;
+      const double h2 = c.r1 * c.r1 - (foot - c.a).squaredNorm();
+      if (h2 > 0.0) {
+        const Vec3 off = std::sqrt(h2 / len2) * dir;
+        out = cga::Split{cga::SplitKind::kReal, foot - off, foot + off};
+      } else {
+        out = cga::Split{cga::SplitKind::kImaginary, foot, foot};
       }
-      benchmark::DoNotOptimize(out);
     }
-  }
-  finish(state);
+    return out;
+  });
 }
 
 // --- plane ∨ plane -> line (unit direction, closest point to the origin) -----------------
@@ -177,28 +165,22 @@ struct LineOut {
   Vec3 direction, point;
 };
 void cgaPlanePlane(benchmark::State& state) {
-  for (auto _ : state) {
-    for (const Case& c : cases()) {
-      const cga::Line l = cga::meet(cga::plane(c.u, c.d1), cga::plane(c.v, c.d2));
-      benchmark::DoNotOptimize(LineOut{cga::direction(l), cga::closestPointToOrigin(l)});
-    }
-  }
-  finish(state);
+  each(state, [](const Case& c) {
+    const cga::Line l = cga::meet(cga::plane(c.u, c.d1), cga::plane(c.v, c.d2));
+    return LineOut{cga::direction(l), cga::closestPointToOrigin(l)};
+  });
 }
 void euclidPlanePlane(benchmark::State& state) {
-  for (auto _ : state) {
-    for (const Case& c : cases()) {
-      const Vec3 dir = c.u.cross(c.v);
-      const double len2 = dir.squaredNorm();
-      LineOut out{Vec3::Zero(), Vec3::Zero()};
-      if (len2 > 0.0) {
-        out.direction = dir / std::sqrt(len2);
-        out.point = (c.d1 * c.v.cross(dir) + c.d2 * dir.cross(c.u)) / len2;
-      }
-      benchmark::DoNotOptimize(out);
+  each(state, [](const Case& c) {
+    const Vec3 dir = c.u.cross(c.v);
+    const double len2 = dir.squaredNorm();
+    LineOut out{Vec3::Zero(), Vec3::Zero()};
+    if (len2 > 0.0) {
+      out.direction = dir / std::sqrt(len2);
+      out.point = (c.d1 * c.v.cross(dir) + c.d2 * dir.cross(c.u)) / len2;
     }
-  }
-  finish(state);
+    return out;
+  });
 }
 
 // --- plane through three points / through two points and a direction ---------------------
@@ -207,132 +189,87 @@ struct PlaneOut {
   double distance;
 };
 void cgaPlaneThrough(benchmark::State& state) {
-  for (auto _ : state) {
-    for (const Case& c : cases()) {
-      const cga::Plane p = cga::planeThrough(c.a, c.b, c.c);
-      benchmark::DoNotOptimize(PlaneOut{cga::normal(p), cga::distance(p)});
-    }
-  }
-  finish(state);
+  each(state, [](const Case& c) {
+    const cga::Plane p = cga::planeThrough(c.a, c.b, c.c);
+    return PlaneOut{cga::normal(p), cga::distance(p)};
+  });
 }
 void euclidPlaneThrough(benchmark::State& state) {
-  for (auto _ : state) {
-    for (const Case& c : cases()) {
-      const Vec3 n = (c.b - c.a).cross(c.c - c.a);
-      const double len = n.norm();
-      PlaneOut out{Vec3::Zero(), 0.0};
-      if (len > 0.0) {
-        out.normal = n / len;
-        out.distance = out.normal.dot(c.a);
-      }
-      benchmark::DoNotOptimize(out);
+  each(state, [](const Case& c) {
+    const Vec3 n = (c.b - c.a).cross(c.c - c.a);
+    const double len = n.norm();
+    PlaneOut out{Vec3::Zero(), 0.0};
+    if (len > 0.0) {
+      out.normal = n / len;
+      out.distance = out.normal.dot(c.a);
     }
-  }
-  finish(state);
+    return out;
+  });
 }
 void cgaPlaneThroughWithDirection(benchmark::State& state) {
-  for (auto _ : state) {
-    for (const Case& c : cases()) {
-      const cga::Plane p = cga::planeThroughWithDirection(c.a, c.b, c.u);
-      benchmark::DoNotOptimize(PlaneOut{cga::normal(p), cga::distance(p)});
-    }
-  }
-  finish(state);
+  each(state, [](const Case& c) {
+    const cga::Plane p = cga::planeThroughWithDirection(c.a, c.b, c.u);
+    return PlaneOut{cga::normal(p), cga::distance(p)};
+  });
 }
 void euclidPlaneThroughWithDirection(benchmark::State& state) {
-  for (auto _ : state) {
-    for (const Case& c : cases()) {
-      const Vec3 n = (c.b - c.a).cross(c.u);
-      const double len = n.norm();
-      PlaneOut out{Vec3::Zero(), 0.0};
-      if (len > 0.0) {
-        out.normal = n / len;
-        out.distance = out.normal.dot(c.a);
-      }
-      benchmark::DoNotOptimize(out);
+  each(state, [](const Case& c) {
+    const Vec3 n = (c.b - c.a).cross(c.u);
+    const double len = n.norm();
+    PlaneOut out{Vec3::Zero(), 0.0};
+    if (len > 0.0) {
+      out.normal = n / len;
+      out.distance = out.normal.dot(c.a);
     }
-  }
-  finish(state);
+    return out;
+  });
 }
 
 // --- sphere through four points ----------------------------------------------------------
 void cgaSphereThrough(benchmark::State& state) {
-  for (auto _ : state) {
-    for (const Case& c : cases()) {
-      benchmark::DoNotOptimize(cga::sphereParams(cga::sphereThrough(c.a, c.b, c.c, c.d)));
-    }
-  }
-  finish(state);
+  each(state,
+       [](const Case& c) { return cga::sphereParams(cga::sphereThrough(c.a, c.b, c.c, c.d)); });
 }
 void euclidSphereThrough(benchmark::State& state) {
-  for (auto _ : state) {
-    for (const Case& c : cases()) {
-      // 2 (p_i − a)·x = |p_i|² − |a|², solved by Cramer's rule.
-      const Vec3 e1 = c.b - c.a, e2 = c.c - c.a, e3 = c.d - c.a;
-      const double a2 = c.a.squaredNorm();
-      const Vec3 rhs(0.5 * (c.b.squaredNorm() - a2), 0.5 * (c.c.squaredNorm() - a2),
-                     0.5 * (c.d.squaredNorm() - a2));
-      const double det = e1.dot(e2.cross(e3));
-      cga::SphereParams out;
-      if (det != 0.0) {
-        const Vec3 centre =
-            (rhs.x() * e2.cross(e3) + rhs.y() * e3.cross(e1) + rhs.z() * e1.cross(e2)) / det;
-        out = cga::SphereParams{cga::SplitKind::kReal, centre, (centre - c.a).norm()};
-      }
-      benchmark::DoNotOptimize(out);
+  each(state, [](const Case& c) {
+    // 2 (p_i − a)·x = |p_i|² − |a|², solved by Cramer's rule.
+    const Vec3 e1 = c.b - c.a, e2 = c.c - c.a, e3 = c.d - c.a;
+    const double a2 = c.a.squaredNorm();
+    const Vec3 rhs(0.5 * (c.b.squaredNorm() - a2), 0.5 * (c.c.squaredNorm() - a2),
+                   0.5 * (c.d.squaredNorm() - a2));
+    const double det = e1.dot(e2.cross(e3));
+    cga::SphereParams out;
+    if (det != 0.0) {
+      const Vec3 centre =
+          (rhs.x() * e2.cross(e3) + rhs.y() * e3.cross(e1) + rhs.z() * e1.cross(e2)) / det;
+      out = cga::SphereParams{cga::SplitKind::kReal, centre, (centre - c.a).norm()};
     }
-  }
-  finish(state);
+    return out;
+  });
 }
 
 // --- rotors and motors vs Eigen quaternions ----------------------------------------------
 void cgaRotorBetween(benchmark::State& state) {
-  for (auto _ : state) {
-    for (const Case& c : cases()) benchmark::DoNotOptimize(cga::rotorBetween(c.u, c.v));
-  }
-  finish(state);
+  each(state, [](const Case& c) { return cga::rotorBetween(c.u, c.v); });
 }
 void euclidRotorBetween(benchmark::State& state) {
-  for (auto _ : state) {
-    for (const Case& c : cases()) {
-      benchmark::DoNotOptimize(Eigen::Quaterniond::FromTwoVectors(c.u, c.v));
-    }
-  }
-  finish(state);
+  each(state, [](const Case& c) { return Eigen::Quaterniond::FromTwoVectors(c.u, c.v); });
 }
 void cgaRotorApply(benchmark::State& state) {
   std::vector<cga::Rotor> rotors;
   for (const Case& c : cases()) rotors.push_back(cga::rotor(c.u, c.angle));
-  for (auto _ : state) {
-    for (int k = 0; k < kInputs; ++k) {
-      benchmark::DoNotOptimize(
-          cga::apply(rotors[static_cast<std::size_t>(k)], cases()[static_cast<std::size_t>(k)].a));
-    }
-  }
-  finish(state);
+  eachIndex(state, kInputs, [&](std::size_t k) { return cga::apply(rotors[k], cases()[k].a); });
 }
 void euclidRotorApply(benchmark::State& state) {
   std::vector<Eigen::Quaterniond> rotors;
   for (const Case& c : cases()) rotors.emplace_back(Eigen::AngleAxisd(c.angle, c.u));
-  for (auto _ : state) {
-    for (int k = 0; k < kInputs; ++k) {
-      benchmark::DoNotOptimize(
-          Vec3(rotors[static_cast<std::size_t>(k)] * cases()[static_cast<std::size_t>(k)].a));
-    }
-  }
-  finish(state);
+  eachIndex(state, kInputs, [&](std::size_t k) { return Vec3(rotors[k] * cases()[k].a); });
 }
 void cgaMotorApply(benchmark::State& state) {
   std::vector<cga::Motor> motors;
   for (const Case& c : cases())
     motors.push_back(cga::motor(cga::translator(c.b), cga::rotor(c.u, c.angle)));
-  for (auto _ : state) {
-    for (int k = 0; k < kInputs; ++k) {
-      benchmark::DoNotOptimize(
-          cga::apply(motors[static_cast<std::size_t>(k)], cases()[static_cast<std::size_t>(k)].a));
-    }
-  }
-  finish(state);
+  eachIndex(state, kInputs, [&](std::size_t k) { return cga::apply(motors[k], cases()[k].a); });
 }
 struct RigidTransform {
   Eigen::Quaterniond q;
@@ -342,38 +279,27 @@ void euclidMotorApply(benchmark::State& state) {
   std::vector<RigidTransform> motors;
   for (const Case& c : cases())
     motors.push_back(RigidTransform{Eigen::Quaterniond(Eigen::AngleAxisd(c.angle, c.u)), c.b});
-  for (auto _ : state) {
-    for (int k = 0; k < kInputs; ++k) {
-      const RigidTransform& m = motors[static_cast<std::size_t>(k)];
-      benchmark::DoNotOptimize(Vec3(m.q * cases()[static_cast<std::size_t>(k)].a + m.t));
-    }
-  }
-  finish(state);
+  eachIndex(state, kInputs, [&](std::size_t k) {
+    const RigidTransform& m = motors[k];
+    return Vec3(m.q * cases()[k].a + m.t);
+  });
 }
 void cgaMotorCompose(benchmark::State& state) {
   std::vector<cga::Motor> motors;
   for (const Case& c : cases())
     motors.push_back(cga::motor(cga::translator(c.b), cga::rotor(c.u, c.angle)));
-  for (auto _ : state) {
-    for (int k = 0; k + 1 < kInputs; ++k) {
-      benchmark::DoNotOptimize(cga::geometricProduct(motors[static_cast<std::size_t>(k)],
-                                                     motors[static_cast<std::size_t>(k + 1)]));
-    }
-  }
-  finish(state);
+  eachIndex(state, kInputs - 1,
+            [&](std::size_t k) { return cga::geometricProduct(motors[k], motors[k + 1]); });
 }
 void euclidMotorCompose(benchmark::State& state) {
   std::vector<RigidTransform> motors;
   for (const Case& c : cases())
     motors.push_back(RigidTransform{Eigen::Quaterniond(Eigen::AngleAxisd(c.angle, c.u)), c.b});
-  for (auto _ : state) {
-    for (int k = 0; k + 1 < kInputs; ++k) {
-      const RigidTransform& a = motors[static_cast<std::size_t>(k)];
-      const RigidTransform& b = motors[static_cast<std::size_t>(k + 1)];
-      benchmark::DoNotOptimize(RigidTransform{a.q * b.q, a.q * b.t + a.t});
-    }
-  }
-  finish(state);
+  eachIndex(state, kInputs - 1, [&](std::size_t k) {
+    const RigidTransform& a = motors[k];
+    const RigidTransform& b = motors[k + 1];
+    return RigidTransform{a.q * b.q, a.q * b.t + a.t};
+  });
 }
 
 /// Prints the usual console output, then the cga / euclid table.
