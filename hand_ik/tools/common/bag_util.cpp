@@ -66,4 +66,21 @@ hand_ik_msgs::MarkerArray toMarkerArray(const io::Recording& recording, std::siz
   return msg;
 }
 
+geometry_msgs::TransformStamped transformMsg(const Eigen::Isometry3d& t, const std::string& parent,
+                                             const std::string& child, const ros::Time& stamp) {
+  geometry_msgs::TransformStamped m;
+  m.header.stamp = stamp;
+  m.header.frame_id = parent;
+  m.child_frame_id = child;
+  m.transform.translation.x = t.translation().x();
+  m.transform.translation.y = t.translation().y();
+  m.transform.translation.z = t.translation().z();
+  const Eigen::Quaterniond q(t.rotation());
+  m.transform.rotation.x = q.x();
+  m.transform.rotation.y = q.y();
+  m.transform.rotation.z = q.z();
+  m.transform.rotation.w = q.w();
+  return m;
+}
+
 }  // namespace hand_ik::tools

@@ -4,9 +4,11 @@
 
 #include <string>
 
+#include <geometry_msgs/TransformStamped.h>
 #include <hand_ik_msgs/MarkerArray.h>
 #include <ros/time.h>
 #include <rosbag/bag.h>
+#include <Eigen/Geometry>
 
 #include "hand_ik/io/mocap_file.hpp"
 
@@ -49,5 +51,11 @@ class AtomicBag {
                                                       std::size_t frame_index,
                                                       const std::string& frame_id,
                                                       const ros::Time& stamp);
+
+/// `t` as the tf message parent -> child at `stamp`.
+[[nodiscard]] geometry_msgs::TransformStamped transformMsg(const Eigen::Isometry3d& t,
+                                                           const std::string& parent,
+                                                           const std::string& child,
+                                                           const ros::Time& stamp);
 
 }  // namespace hand_ik::tools

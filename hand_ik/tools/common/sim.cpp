@@ -295,23 +295,6 @@ class KeyBuilder {
   std::array<Coupling, kToolFingers> coupling_{};
 };
 
-geometry_msgs::TransformStamped toMsg(const Eigen::Isometry3d& t, const std::string& parent,
-                                      const std::string& child, const ros::Time& stamp) {
-  geometry_msgs::TransformStamped m;
-  m.header.stamp = stamp;
-  m.header.frame_id = parent;
-  m.child_frame_id = child;
-  m.transform.translation.x = t.translation().x();
-  m.transform.translation.y = t.translation().y();
-  m.transform.translation.z = t.translation().z();
-  const Eigen::Quaterniond q(t.rotation());
-  m.transform.rotation.x = q.x();
-  m.transform.rotation.y = q.y();
-  m.transform.rotation.z = q.z();
-  m.transform.rotation.w = q.w();
-  return m;
-}
-
 }  // namespace
 
 const char* motionName(Motion m) {
@@ -568,7 +551,8 @@ SimSummary simulate(const SimOptions& options, rosbag::Bag& bag, Progress* progr
     tf2_msgs::TFMessage tf;
     tf.transforms.reserve(tree.links().size());
     for (std::size_t l = 0; l < tree.links().size(); ++l) {
-      tf.transforms.push_back(toMsg(poses[l], options.frame_id, tree.links()[l].name, stamp));
+      tf.transforms.push_back(
+          transformMsg(poses[l], options.frame_id, tree.links()[l].name, stamp));
     }
     bag.write("/ground_truth/tf", stamp, tf);
     ++summary.frames;

@@ -20,6 +20,7 @@
 #include <sensor_msgs/JointState.h>
 #include <tf2_msgs/TFMessage.h>
 
+#include "common/bag_util.hpp"
 #include "common/eval.hpp"
 #include "common/urdf_tree.hpp"
 
@@ -29,6 +30,7 @@ namespace fs = std::filesystem;
 using hand_ik::tools::EvalHand;
 using hand_ik::tools::EvalOptions;
 using hand_ik::tools::EvalReport;
+using hand_ik::tools::transformMsg;
 
 constexpr const char* kUrdf = "config/urdf/hand_right.urdf";
 constexpr const char* kMarkers = "config/markers_glove.yaml";
@@ -41,23 +43,6 @@ constexpr int kOverall = 6;
 
 std::string tempBag(const std::string& name) {
   return (fs::path(::testing::TempDir()) / ("hand_ik_eval_test_" + name + ".bag")).string();
-}
-
-geometry_msgs::TransformStamped toMsg(const Eigen::Isometry3d& t, const std::string& parent,
-                                      const std::string& child, const ros::Time& stamp) {
-  geometry_msgs::TransformStamped m;
-  m.header.stamp = stamp;
-  m.header.frame_id = parent;
-  m.child_frame_id = child;
-  m.transform.translation.x = t.translation().x();
-  m.transform.translation.y = t.translation().y();
-  m.transform.translation.z = t.translation().z();
-  const Eigen::Quaterniond q(t.rotation());
-  m.transform.rotation.x = q.x();
-  m.transform.rotation.y = q.y();
-  m.transform.rotation.z = q.z();
-  m.transform.rotation.w = q.w();
-  return m;
 }
 
 /// What the "solver output" of a synthetic bag looks like relative to the truth.
@@ -106,8 +91,8 @@ void writeBag(const std::string& path, const EvalHand& hand, const Spec& spec) {
     std::vector<Eigen::Isometry3d> rest;
     for (const auto& l : tree.links()) {
       if (l.parent >= 0 && l.joint < 0) {
-        statics.transforms.push_back(
-            toMsg(l.origin, tree.links()[static_cast<std::size_t>(l.parent)].name, l.name, first));
+        statics.transforms.push_back(transformMsg(
+            l.origin, tree.links()[static_cast<std::size_t>(l.parent)].name, l.name, first));
       }
     }
     bag.write("/tf_static", first, statics);
@@ -158,7 +143,7 @@ void writeBag(const std::string& path, const EvalHand& hand, const Spec& spec) {
       bag.write("/ground_truth/joint_states", stamp, js);
       tf2_msgs::TFMessage tf;
       for (std::size_t l = 0; l < tree.links().size(); ++l) {
-        tf.transforms.push_back(toMsg(poses[l], "mocap", tree.links()[l].name, stamp));
+        tf.transforms.push_back(transformMsg(poses[l], "mocap", tree.links()[l].name, stamp));
       }
       bag.write("/ground_truth/tf", stamp, tf);
     }
@@ -174,14 +159,14 @@ void writeBag(const std::string& path, const EvalHand& hand, const Spec& spec) {
     for (std::size_t l = 0; l < tree.links().size(); ++l) {
       const auto& link = tree.links()[l];
       if (spec.flat_output_tf) {
-        o.tf.transforms.push_back(toMsg(p_out[l], "mocap", link.name, stamp));
+        o.tf.transforms.push_back(transformMsg(p_out[l], "mocap", link.name, stamp));
       } else if (link.parent < 0) {
-        o.tf.transforms.push_back(toMsg(p_out[l], "mocap", link.name, stamp));
+        o.tf.transforms.push_back(transformMsg(p_out[l], "mocap", link.name, stamp));
       } else if (link.joint >= 0) {
         const auto& parent = p_out[static_cast<std::size_t>(link.parent)];
-        o.tf.transforms.push_back(toMsg(parent.inverse() * p_out[l],
-                                        tree.links()[static_cast<std::size_t>(link.parent)].name,
-                                        link.name, stamp));
+        o.tf.transforms.push_back(transformMsg(
+            parent.inverse() * p_out[l], tree.links()[static_cast<std::size_t>(link.parent)].name,
+            link.name, stamp));
       }
     }
     outs.push_back(o);
