@@ -22,18 +22,18 @@ template <typename Step>
 Result iterate(Chain& chain, const Vec3& target, const StopRules& rules, Step&& step) noexcept {
   const int n = chain.size();
   if (n < 2 || !target.allFinite() || !validRules(rules)) {
-    return Result{Status::kInvalidInput, 0, 0.0};
+    return Result{Status::kInvalidInput, 0, 0.0, 0};
   }
   Vec3* pos = ChainAccess::positions(chain);
   const double* len = ChainAccess::lengths(chain);
-  if (!poseFinite(pos, n)) return Result{Status::kInvalidInput, 0, 0.0};
+  if (!poseFinite(pos, n)) return Result{Status::kInvalidInput, 0, 0.0, 0};
   std::array<Vec3, kMaxJoints> backup;
   std::copy(pos, pos + n, backup.begin());
   const Budget budget(rules.time_budget);
   const bool unreachable = (target - pos[0]).norm() > chain.totalLength();
 
   detail::enforceRigid(chain, pos, len);
-  Result result{Status::kMaxIterations, 0, (pos[n - 1] - target).norm()};
+  Result result{Status::kMaxIterations, 0, (pos[n - 1] - target).norm(), 0};
   if (result.residual <= rules.tolerance) {
     result.status = Status::kConverged;
   } else {
@@ -62,7 +62,7 @@ Result iterate(Chain& chain, const Vec3& target, const StopRules& rules, Step&& 
   }
   if (!poseFinite(pos, n) || !std::isfinite(result.residual)) {
     std::copy(backup.begin(), backup.begin() + n, pos);
-    return Result{Status::kInvalidInput, 0, 0.0};
+    return Result{Status::kInvalidInput, 0, 0.0, 0};
   }
   return result;
 }
@@ -84,7 +84,7 @@ Result solveCcd(Chain& chain, const Vec3& target, const StopRules& rules) noexce
 Result solveDls(Chain& chain, const Vec3& target, const StopRules& rules,
                 const DlsParams& params) noexcept {
   if (!std::isfinite(params.damping) || !std::isfinite(params.max_step)) {
-    return Result{Status::kInvalidInput, 0, 0.0};
+    return Result{Status::kInvalidInput, 0, 0.0, 0};
   }
   constexpr int kMaxColumns = 2 * kMaxJoints;
   return iterate(chain, target, rules, [&](Vec3* pos, const double* len, int n) noexcept {

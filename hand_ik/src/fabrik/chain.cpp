@@ -68,6 +68,17 @@ detail::HingeArc detail::makeHingeArc(double min_angle, double max_angle) noexce
   return arc;
 }
 
+Vec3 constrainToCone(const Vec3& parent_direction, const Vec3& direction,
+                     const ConeLimit& limit) noexcept {
+  const double pn = parent_direction.norm();
+  const double cn = direction.norm();
+  if (!parent_direction.allFinite() || !direction.allFinite() || !(pn > kDegenerateLength) ||
+      !(cn > kDegenerateLength) || !limit.up_reference.allFinite()) {
+    return parent_direction;
+  }
+  return detail::constrainCone(parent_direction / pn, direction / cn, limit, false);
+}
+
 const char* toString(Status status) noexcept {
   switch (status) {
     case Status::kConverged:

@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 
 #include "hand_ik/fabrik/fabrik.hpp"
@@ -24,14 +25,69 @@ using detail::poseFinite;
 using detail::validRules;
 
 [[nodiscard]] Result invalid() noexcept {
-  return Result{Status::kInvalidInput, 0, 0.0};
+  return Result{Status::kInvalidInput, 0, 0.0, 0};
 }
 
 // --------------------------------------------------------------------- chain passes
 
+/// Forward-pass constraint of an inner bone against its placed outer neighbour (the outer
+/// bone's constraint is relative to the inner bone): `d` is the inner bone's candidate
+/// direction towards `joint` (the shared joint) from `inner_old` (the inner bone's old inner
+/// end), `child_dir` the outer bone's direction from `joint` to `outer` (length
+/// `outer_length`). First the outer bone is turned about `outer` into its limits relative to
+/// `d` (the effector side does not move; `joint` and `child_dir` are updated), then `d` is
+/// limited relative to the turned outer bone; returns the limited `d`. Limiting `d` alone
+/// would align the whole inner chain with an outer bone that points the wrong way (a
+/// straight chain at a limit: a fixed point far from the target).
+[[nodiscard]] Vec3 constrainInward(ConstraintType type, const HingeLimit& hinge,
+                                   const detail::HingeArc& arc, const ConeLimit& cone,
+                                   const Vec3& inner_old, const Vec3& outer, double outer_length,
+                                   Vec3& joint, Vec3& child_dir, Vec3 d) noexcept {
+  switch (type) {
+    case ConstraintType::kHinge: {
+      const Vec3 turned = detail::constrainHinge(d, child_dir, hinge, arc, 1.0);
+      if ((turned - child_dir).norm() > kDegenerateLength) {
+        joint = outer - outer_length * turned;
+        child_dir = turned;
+        d = normalizedOr(joint - inner_old, child_dir);
+      }
+      return detail::constrainHinge(child_dir, d, hinge, arc, -1.0);
+    }
+    case ConstraintType::kCone: {
+      const Vec3 turned = detail::constrainCone(d, child_dir, cone, false);
+      if ((turned - child_dir).norm() > kDegenerateLength) {
+        joint = outer - outer_length * turned;
+        child_dir = turned;
+        d = normalizedOr(joint - inner_old, child_dir);
+      }
+      return detail::constrainCone(child_dir, d, cone, true);
+    }
+    case ConstraintType::kNone:
+      break;
+  }
+  return d;
+}
+
+/// Forward-pass limit of the inner bone's candidate `d` against an outer bone of direction
+/// `child_dir` that must not move (a sub-base's children): the outer bone's constraint,
+/// inverted (hinge measured child -> parent, mirrored cone).
+[[nodiscard]] Vec3 limitInward(ConstraintType type, const HingeLimit& hinge,
+                               const detail::HingeArc& arc, const ConeLimit& cone,
+                               const Vec3& child_dir, const Vec3& d) noexcept {
+  switch (type) {
+    case ConstraintType::kHinge:
+      return detail::constrainHinge(child_dir, d, hinge, arc, -1.0);
+    case ConstraintType::kCone:
+      return detail::constrainCone(child_dir, d, cone, true);
+    case ConstraintType::kNone:
+      break;
+  }
+  return d;
+}
+
 /// Forward reaching: effector to `target`, then inwards. Constraints in reverse: the
 /// direction of bone i is limited relative to the already placed bone i+1 by bone i+1's
-/// constraint, and kept in bone i's own hinge plane.
+/// constraint (constrainInward), and kept in bone i's own hinge plane.
 void forwardPass(const Chain& chain, Vec3* pos, const double* len, const Vec3& target) noexcept {
   const int n = chain.size();
   pos[n - 1] = target;
@@ -39,36 +95,9 @@ void forwardPass(const Chain& chain, Vec3* pos, const double* len, const Vec3& t
   for (int i = n - 2; i >= 0; --i) {
     Vec3 d = normalizedOr(pos[i + 1] - pos[i], child_dir);
     if (i + 1 <= n - 2) {
-      switch (chain.constraintType(i + 1)) {
-        case ConstraintType::kHinge: {
-          // First turn bone i+1 about its outer joint into bone i+1's limits relative to the
-          // candidate d (the effector stays put), then limit d relative to the turned bone.
-          // Limiting d alone would align the whole inner chain with a bone that points the
-          // wrong way (a straight chain at a limit: a fixed point far from the target).
-          const Vec3 turned = detail::constrainHinge(d, child_dir, chain.hinge(i + 1),
-                                                     ChainAccess::arc(chain, i + 1), 1.0);
-          if ((turned - child_dir).norm() > kDegenerateLength) {
-            pos[i + 1] = pos[i + 2] - len[i + 1] * turned;
-            child_dir = turned;
-            d = normalizedOr(pos[i + 1] - pos[i], child_dir);
-          }
-          d = detail::constrainHinge(child_dir, d, chain.hinge(i + 1),
-                                     ChainAccess::arc(chain, i + 1), -1.0);
-          break;
-        }
-        case ConstraintType::kCone: {
-          const Vec3 turned = detail::constrainCone(d, child_dir, chain.cone(i + 1), false);
-          if ((turned - child_dir).norm() > kDegenerateLength) {
-            pos[i + 1] = pos[i + 2] - len[i + 1] * turned;
-            child_dir = turned;
-            d = normalizedOr(pos[i + 1] - pos[i], child_dir);
-          }
-          d = detail::constrainCone(child_dir, d, chain.cone(i + 1), true);
-          break;
-        }
-        case ConstraintType::kNone:
-          break;
-      }
+      d = constrainInward(chain.constraintType(i + 1), chain.hinge(i + 1),
+                          ChainAccess::arc(chain, i + 1), chain.cone(i + 1), pos[i], pos[i + 2],
+                          len[i + 1], pos[i + 1], child_dir, d);
     }
     if (chain.constraintType(i) == ConstraintType::kHinge) {
       d = normalizedOr(detail::projectOntoPlane(d, chain.hinge(i).axis), d);
@@ -96,22 +125,79 @@ void backwardPass(const Chain& chain, Vec3* pos, const double* len, const Vec3& 
   }
 }
 
-/// Re-seeds the pose for a restart after a stall: hinge bones at the middle of their range,
-/// cone bones along their parent (the cone's centre), free bones keep their direction.
-void reseedMidRange(const Chain& chain, Vec3* pos, const double* len, const Vec3& root) noexcept {
+/// Next value of the splitmix64 sequence (Steele, Lea & Flood 2014), as a number in [0, 1).
+/// A fixed-seed, allocation-free source for the pseudo-random restart poses.
+[[nodiscard]] double nextUnit(std::uint64_t& state) noexcept {
+  state += 0x9E3779B97F4A7C15ULL;
+  std::uint64_t z = state;
+  z = (z ^ (z >> 30U)) * 0xBF58476D1CE4E5B9ULL;
+  z = (z ^ (z >> 27U)) * 0x94D049BB133111EBULL;
+  z ^= z >> 31U;
+  return static_cast<double>(z >> 11U) * 0x1.0p-53;
+}
+
+/// Direction at flexion `angle` about the hinge axis from the parent direction.
+[[nodiscard]] Vec3 hingeDirection(const HingeLimit& h, const Vec3& parent_dir,
+                                  double angle) noexcept {
+  const Vec3 pu =
+      normalizedOr(detail::projectOntoPlane(parent_dir, h.axis), h.axis.unitOrthogonal());
+  return std::cos(angle) * pu + std::sin(angle) * h.axis.cross(pu);
+}
+
+/// Re-seeds the pose for restart number `restart` (1, 2, ...) after an attempt stalled or
+/// crept: 1 = hinge bones at the middle of their range, cone bones along their parent
+/// (the cone's centre), free bones keep their direction; 2 = every bone aimed at the target
+/// and constrained (the chain stretched towards it inside its limits); 3, ... = hinge
+/// angles, cone swings and free directions drawn from a splitmix64 sequence seeded by the
+/// restart number (deterministic), inside the limits.
+void reseed(const Chain& chain, Vec3* pos, const double* len, const Vec3& root, const Vec3& target,
+            int restart) noexcept {
   const int n = chain.size();
+  if (restart == 2) {
+    backwardPass(chain, pos, len, root, &target);
+    return;
+  }
+  std::uint64_t state = static_cast<std::uint64_t>(restart);
   pos[0] = root;
   Vec3 parent_dir = chain.referenceDirection();
   for (int i = 0; i + 1 < n; ++i) {
     Vec3 c = normalizedOr(pos[i + 1] - pos[i], parent_dir);
-    if (chain.constraintType(i) == ConstraintType::kHinge) {
-      const HingeLimit& h = chain.hinge(i);
-      const double mid = 0.5 * (h.min_angle + h.max_angle);
-      const Vec3 pu =
-          normalizedOr(detail::projectOntoPlane(parent_dir, h.axis), h.axis.unitOrthogonal());
-      c = std::cos(mid) * pu + std::sin(mid) * h.axis.cross(pu);
-    } else if (chain.constraintType(i) == ConstraintType::kCone) {
-      c = parent_dir;
+    const double u = nextUnit(state);
+    const double v = nextUnit(state);
+    switch (chain.constraintType(i)) {
+      case ConstraintType::kHinge: {
+        const HingeLimit& h = chain.hinge(i);
+        const double t = restart == 1 ? 0.5 : u;
+        c = hingeDirection(h, parent_dir, h.min_angle + t * (h.max_angle - h.min_angle));
+        break;
+      }
+      case ConstraintType::kCone: {
+        if (restart == 1) {
+          c = parent_dir;
+          break;
+        }
+        // A swing of up to the cone's largest angle at azimuth 2πv; the constraint kernel
+        // then brings it inside at that azimuth.
+        const ConeLimit& k = chain.cone(i);
+        Vec3 up;
+        Vec3 right;
+        detail::coneFrame(parent_dir, k.up_reference, up, right);
+        const double swing = u * std::max(std::max(k.up, k.down), std::max(k.left, k.right));
+        const double az = 2.0 * detail::kPi * v;
+        c = std::cos(swing) * parent_dir +
+            std::sin(swing) * (std::cos(az) * up + std::sin(az) * right);
+        c = detail::constrainCone(parent_dir, c, k, false);
+        break;
+      }
+      case ConstraintType::kNone:
+        if (restart != 1) {
+          // Uniform on the sphere: z = 2u - 1, azimuth 2πv.
+          const double z = 2.0 * u - 1.0;
+          const double r = std::sqrt(std::max(0.0, 1.0 - z * z));
+          const double az = 2.0 * detail::kPi * v;
+          c = Vec3(r * std::cos(az), r * std::sin(az), z);
+        }
+        break;
     }
     pos[i + 1] = pos[i] + len[i] * c;
     parent_dir = c;
@@ -132,13 +218,13 @@ Result solve(Chain& chain, const Vec3& target, const StopRules& rules) noexcept 
   const Vec3 root = pos[0];
   const Budget budget(rules.time_budget);
 
-  Result result{Status::kMaxIterations, 0, 0.0};
+  Result result{Status::kMaxIterations, 0, 0.0, 0};
   if ((target - root).norm() > chain.totalLength()) {
     backwardPass(chain, pos, len, root, &target);
     const double residual = (pos[n - 1] - target).norm();
     // Just beyond the reach but within the tolerance counts as met.
     result = Result{residual <= rules.tolerance ? Status::kConverged : Status::kUnreachable, 1,
-                    residual};
+                    residual, 0};
   } else {
     // Restore lengths and constraints of a warm-start pose before measuring it.
     backwardPass(chain, pos, len, root, nullptr);
@@ -146,9 +232,12 @@ Result solve(Chain& chain, const Vec3& target, const StopRules& rules) noexcept 
     if (result.residual <= rules.tolerance) {
       result.status = Status::kConverged;
     } else {
-      int restarts = 0;
+      // The best pose over the attempts, recorded when an attempt ends.
       double best_residual = std::numeric_limits<double>::infinity();
       std::array<Vec3, kMaxJoints> best;
+      bool resumed = false;  // restarts used up, going on from the best pose
+      int window_start = 0;  // iteration at which the current creep window opened
+      double window_residual = result.residual;
       while (true) {
         if (result.iterations >= rules.max_iterations) {
           result.status = Status::kMaxIterations;
@@ -163,18 +252,37 @@ Result solve(Chain& chain, const Vec3& target, const StopRules& rules) noexcept 
           result.status = Status::kConverged;
           break;
         }
-        if ((pos[n - 1] - previous).norm() < rules.min_change) {
-          if (restarts < rules.stall_restarts) {
-            // A fixed point away from the target (e.g. straight at a limit): remember it,
-            // restart from mid-range and keep the better of the two.
-            ++restarts;
-            if (result.residual < best_residual) {
-              best_residual = result.residual;
-              std::copy(pos, pos + n, best.begin());
-            }
-            reseedMidRange(chain, pos, len, root);
-            continue;
+        const bool stalled = (pos[n - 1] - previous).norm() < rules.min_change;
+        bool creeping = false;
+        if (rules.creep_window > 0 && result.iterations - window_start >= rules.creep_window) {
+          creeping = result.residual > (1.0 - rules.creep_min_progress) * window_residual;
+          window_start = result.iterations;
+          window_residual = result.residual;
+        }
+        if ((stalled || creeping) && !resumed) {
+          // A fixed point or a slow slide (e.g. along a limit): remember the pose if it is
+          // the best so far, then restart from the next deterministic start pose; after
+          // the last restart, go on from the best pose of all attempts.
+          if (result.residual < best_residual) {
+            best_residual = result.residual;
+            std::copy(pos, pos + n, best.begin());
           }
+          if (result.restarts < rules.stall_restarts) {
+            ++result.restarts;
+            reseed(chain, pos, len, root, target, result.restarts);
+          } else {
+            resumed = true;
+            std::copy(best.begin(), best.begin() + n, pos);
+            if (stalled && best_residual >= result.residual) {
+              result.status = Status::kStalled;  // the best pose is this fixed point
+              break;
+            }
+          }
+          window_start = result.iterations;
+          window_residual = (pos[n - 1] - target).norm();
+          continue;
+        }
+        if (stalled) {
           result.status = Status::kStalled;
           break;
         }
@@ -186,7 +294,6 @@ Result solve(Chain& chain, const Vec3& target, const StopRules& rules) noexcept 
       if (result.status != Status::kConverged && best_residual < result.residual) {
         std::copy(best.begin(), best.begin() + n, pos);
         result.residual = best_residual;
-        result.status = Status::kStalled;
       }
     }
   }
@@ -259,13 +366,32 @@ Result solve(Tree& tree, const Vec3* targets, const double* weights, int count,
     effector_of[tree.effector(k)] = k;
   }
   for (int j = n - 1; j >= 1; --j) branch_weight[tree.parent(j)] += branch_weight[j];
+  // Children of every joint (children[child_begin[j] .. child_begin[j+1]) ) and the
+  // children whose branch pulls (weight > 0): the forward pass constrains against them.
+  std::array<int, kMaxTreeJoints + 1> child_begin{};
+  std::array<int, kMaxTreeJoints> children{};
+  std::array<int, kMaxTreeJoints> pulling_children{};
+  std::array<int, kMaxTreeJoints> pulling_child{};
+  for (int j = 1; j < n; ++j) ++child_begin[tree.parent(j) + 1];
+  for (int j = 0; j < n; ++j) child_begin[j + 1] += child_begin[j];
+  {
+    std::array<int, kMaxTreeJoints> fill{};
+    for (int j = 1; j < n; ++j) {
+      const int p = tree.parent(j);
+      children[child_begin[p] + fill[p]++] = j;
+      if (branch_weight[j] > 0.0) {
+        ++pulling_children[p];
+        pulling_child[p] = j;
+      }
+    }
+  }
 
   std::array<Vec3, kMaxEffectors> previous;
   std::array<Vec3, kMaxTreeJoints> proposal_sum;
   std::array<double, kMaxTreeJoints> proposal_weight;
 
   treeBackwardPass(tree, pos, root);
-  Result result{Status::kMaxIterations, 0, treeResidual(tree, pos, targets, weights)};
+  Result result{Status::kMaxIterations, 0, treeResidual(tree, pos, targets, weights), 0};
   if (result.residual <= rules.tolerance) {
     result.status = Status::kConverged;
   } else {
@@ -282,14 +408,38 @@ Result solve(Tree& tree, const Vec3* targets, const double* weights, int count,
       }
       for (int j = n - 1; j >= 1; --j) {
         if (!(branch_weight[j] > 0.0)) continue;  // untargeted branch: follows later
+        const int p = tree.parent(j);
         if (effector_of[j] >= 0) {
           pos[j] = targets[effector_of[j]];
         } else {
           pos[j] = proposal_sum[j] / proposal_weight[j];  // sub-base: weighted centroid
         }
-        const int p = tree.parent(j);
-        const Vec3 u = normalizedOr(pos[p] - pos[j], tree.referenceDirection());
-        proposal_sum[p] += branch_weight[j] * (pos[j] + tree.length(j) * u);
+        Vec3 d = normalizedOr(pos[j] - pos[p], tree.referenceDirection());
+        if (pulling_children[j] == 1) {
+          // On a chain: as the chain's forward pass (the child bone may turn about its
+          // outer joint, moving joint j).
+          const int c = pulling_child[j];
+          Vec3 child_dir = normalizedOr(pos[c] - pos[j], d);
+          d = constrainInward(tree.constraintType(c), tree.hinge(c), TreeAccess::arc(tree, c),
+                              tree.cone(c), pos[p], pos[c], tree.length(c), pos[j], child_dir, d);
+        } else if (pulling_children[j] > 1) {
+          // A sub-base: its children's bones stay; bone j's candidate is the weighted mean
+          // of the candidate limited against each pulling child's constraint.
+          Vec3 sum = Vec3::Zero();
+          for (int e = child_begin[j]; e < child_begin[j + 1]; ++e) {
+            const int c = children[e];
+            if (!(branch_weight[c] > 0.0)) continue;
+            const Vec3 child_dir = normalizedOr(pos[c] - pos[j], d);
+            sum += branch_weight[c] * limitInward(tree.constraintType(c), tree.hinge(c),
+                                                  TreeAccess::arc(tree, c), tree.cone(c), child_dir,
+                                                  d);
+          }
+          d = normalizedOr(sum, d);
+        }
+        if (tree.constraintType(j) == ConstraintType::kHinge) {
+          d = normalizedOr(detail::projectOntoPlane(d, tree.hinge(j).axis), d);
+        }
+        proposal_sum[p] += branch_weight[j] * (pos[j] - tree.length(j) * d);
         proposal_weight[p] += branch_weight[j];
       }
       treeBackwardPass(tree, pos, root);

@@ -45,7 +45,9 @@ class Budget {
 
 [[nodiscard]] inline bool validRules(const StopRules& r) noexcept {
   return std::isfinite(r.tolerance) && r.tolerance >= 0.0 && r.max_iterations >= 0 &&
-         std::isfinite(r.min_change) && !std::isnan(r.time_budget) && r.stall_restarts >= 0;
+         std::isfinite(r.min_change) && !std::isnan(r.time_budget) && r.stall_restarts >= 0 &&
+         r.creep_window >= 0 && std::isfinite(r.creep_min_progress) &&
+         r.creep_min_progress >= 0.0 && r.creep_min_progress < 1.0;
 }
 
 [[nodiscard]] inline bool poseFinite(const Vec3* pos, int n) noexcept {
@@ -82,7 +84,10 @@ inline constexpr double kPi = 3.141592653589793;
 /// the plane ⟂ axis, flexion angle about the axis limited to [min, max] (a direction outside
 /// goes to the nearer bound, by angle). `sign` = +1 measures p -> c (backward pass), -1
 /// measures c -> p (forward pass: `p` is then the child's direction and the result is the
-/// parent's). No trigonometric call: the bounds come precomputed in `arc`.
+/// parent's). With -1 the parent's component along the axis is kept: the hinge limits the
+/// angle to the parent's projection only, so a parent that is not itself a hinge about the
+/// same axis (a free or cone bone) may leave the plane; the parent's own constraint (if
+/// any) puts it into its plane. No trigonometric call: the bounds come precomputed in `arc`.
 [[nodiscard]] inline Vec3 constrainHinge(const Vec3& p, const Vec3& c, const HingeLimit& h,
                                          const HingeArc& arc, double sign) noexcept {
   const Vec3& a = h.axis;
@@ -109,11 +114,14 @@ inline constexpr double kPi = 3.141592653589793;
   const double cross_max = arc.cos_width * y1 - arc.sin_width * x1;  // > 0: beyond max
   const bool inside =
       arc.width <= kPi ? (y1 >= 0.0 && cross_max <= 0.0) : !(y1 < 0.0 && cross_max > 0.0);
-  if (inside) return c_plane / c_norm;
+  const double axial = sign < 0.0 ? c.dot(a) : 0.0;  // kept in the inverse (forward) use
+  if (inside) return sign < 0.0 ? c : Vec3(c_plane / c_norm);
   const bool to_min = x * arc.cos_min + y * arc.sin_min >= x * arc.cos_max + y * arc.sin_max;
   const double cb = to_min ? arc.cos_min : arc.cos_max;
   const double sb = to_min ? arc.sin_min : arc.sin_max;
-  return cb * pu + (sign * sb) * w;
+  const Vec3 in_plane = cb * pu + (sign * sb) * w;
+  if (axial == 0.0) return in_plane;
+  return axial * a + std::sqrt(std::max(0.0, 1.0 - axial * axial)) * in_plane;
 }
 
 /// Up and right of a cone frame around unit `d`.
@@ -133,8 +141,72 @@ inline void coneFrame(const Vec3& d, const Vec3& up_reference, Vec3& up, Vec3& r
   return denom > kDegenerateLength ? a * b / denom : std::min(a, b);
 }
 
+/// Stop rules of the nearest-point-on-ellipse Newton solve (a kernel, not per solve).
+struct EllipseNewton {
+  /// Hard cap on Newton steps; from t = 0 the iterates increase monotonically to the root
+  /// and converge quadratically, in practice in 3-8 steps.
+  int max_steps = 32;
+  /// Stop when the relative Newton step |dt| / (t + min(a, b)^2) is at most this.
+  double relative_step = 1e-14;
+};
+inline constexpr EllipseNewton kEllipseNewton{};
+
+/// Nearest point (x, y) on the quarter ellipse x²/a² + y²/b² = 1, x, y >= 0, to a point
+/// (p, q), p, q >= 0, outside it: x = a²p/(t+a²), y = b²q/(t+b²) with t >= 0 the root of
+/// F(t) = (ap/(t+a²))² + (bq/(t+b²))² - 1, found by Newton's method from t = 0 (F is
+/// decreasing and convex on t > -min(a², b²), so the iterates approach the root from the
+/// left without overshooting). The result is finally scaled radially onto the ellipse,
+/// which moves it by rounding error only. Degenerate semi-axes (a or b <= 0) reduce the
+/// ellipse to a segment on the other axis.
+inline void nearestOnQuarterEllipse(double a, double b, double p, double q, double& x,
+                                    double& y) noexcept {
+  if (!(a > kDegenerateLength) || !(b > kDegenerateLength)) {
+    x = a > kDegenerateLength ? std::min(p, a) : 0.0;
+    y = b > kDegenerateLength ? std::min(q, b) : 0.0;
+    return;
+  }
+  const double a2 = a * a;
+  const double b2 = b * b;
+  const double ap = a * p;
+  const double bq = b * q;
+  const double scale = std::min(a2, b2);
+  double t = 0.0;
+  for (int step = 0; step < kEllipseNewton.max_steps; ++step) {
+    const double u = ap / (t + a2);
+    const double v = bq / (t + b2);
+    const double f = u * u + v * v - 1.0;
+    if (!(f > 0.0)) break;  // at (or by rounding past) the root
+    const double df = -2.0 * (u * u / (t + a2) + v * v / (t + b2));
+    const double dt = -f / df;
+    t += dt;
+    if (!(dt > kEllipseNewton.relative_step * (t + scale))) break;
+  }
+  x = a2 * p / (t + a2);
+  y = b2 * q / (t + b2);
+  const double level = std::sqrt((x * x) / a2 + (y * y) / b2);
+  if (level > kDegenerateLength) {
+    x /= level;
+    y /= level;
+  }
+}
+
+/// Semi-axes of the cone's ellipse in the quadrant of swing-space point (x, y) (x along
+/// up, y along right). `mirrored` swaps up/down and left/right.
+inline void coneSemiAxes(const ConeLimit& k, double x, double y, bool mirrored, double& a,
+                         double& b) noexcept {
+  const bool up_side = mirrored ? x < 0.0 : x >= 0.0;
+  const bool right_side = mirrored ? y < 0.0 : y >= 0.0;
+  a = up_side ? k.up : k.down;
+  b = right_side ? k.right : k.left;
+}
+
 /// Unit direction `c` constrained to the elliptical cone around unit `d`. `mirrored` swaps
 /// up/down and left/right (forward pass: the parent's direction around the child's).
+/// Swing space: the point (x, y) = θ·(cos φ, sin φ) of swing angle θ and azimuth φ in the
+/// (up, right) frame; the boundary is the quarter ellipse with the quadrant's semi-axes.
+/// A direction outside goes to the nearest point of that boundary in swing space (which
+/// lies in the same quadrant: the piecewise ellipse is convex and C¹); inside it is
+/// returned unchanged.
 [[nodiscard]] inline Vec3 constrainCone(const Vec3& d, const Vec3& c, const ConeLimit& k,
                                         bool mirrored) noexcept {
   Vec3 up;
@@ -152,7 +224,19 @@ inline void coneFrame(const Vec3& d, const Vec3& up_reference, Vec3& up, Vec3& r
   }
   const double limit = coneBoundary(k, cos_az, sin_az, mirrored);
   if (swing <= limit) return c;
-  return std::cos(limit) * d + std::sin(limit) * (cos_az * up + sin_az * right);
+  const double x = swing * cos_az;
+  const double y = swing * sin_az;
+  double a = 0.0;
+  double b = 0.0;
+  coneSemiAxes(k, x, y, mirrored, a, b);
+  double nx = 0.0;
+  double ny = 0.0;
+  nearestOnQuarterEllipse(a, b, std::abs(x), std::abs(y), nx, ny);
+  nx = std::copysign(nx, cos_az);
+  ny = std::copysign(ny, sin_az);
+  const double new_swing = std::hypot(nx, ny);
+  if (!(new_swing > kDegenerateLength)) return d;
+  return std::cos(new_swing) * d + (std::sin(new_swing) / new_swing) * (nx * up + ny * right);
 }
 
 /// Swing angle of `c` around `d` relative to the cone boundary: <= 1 inside (test helper).

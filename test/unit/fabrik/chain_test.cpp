@@ -2,7 +2,9 @@
 // golden cases, stop rules, warm start, invalid input, configuration errors, no heap.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <random>
 #include <vector>
@@ -277,6 +279,83 @@ TEST(FabrikChain, ConeLimitIsRespected) {
   const Vec3 b0 = (c.position(1) - c.position(0)).normalized();
   const Vec3 b1 = (c.position(2) - c.position(1)).normalized();
   EXPECT_LE(std::acos(std::clamp(b0.dot(b1), -1.0, 1.0)), 0.4 + 1e-9);
+}
+
+/// Swing-space point (x along up, y along right) of unit `c` around unit `d`: the swing
+/// angle times the azimuth's unit vector, in the library's cone frame.
+Eigen::Vector2d swingPoint(const Vec3& d, const Vec3& c, const ConeLimit& k) {
+  Vec3 up;
+  Vec3 right;
+  testing::coneFrame(d, k.up_reference, up, right);
+  const double cu = c.dot(up);
+  const double cr = c.dot(right);
+  const double lateral = std::hypot(cu, cr);
+  const double swing = std::atan2(lateral, c.dot(d));
+  if (lateral < 1e-300) return Eigen::Vector2d(swing, 0.0);
+  return Eigen::Vector2d(swing * cu / lateral, swing * cr / lateral);
+}
+
+TEST(FabrikChain, ConeProjectionIsTheNearestBoundaryPointInSwingSpace) {
+  // Random elliptical cones around random parent directions; random directions (also
+  // far outside, swing up to pi). Inside: untouched. Outside: on the boundary (the
+  // quadrant's ellipse) and no sampled boundary point of any quadrant is nearer.
+  std::mt19937_64 rng(31);
+  constexpr int kBoundarySamples = 4000;
+  int outside = 0;
+  double worst_gap = 0.0;
+  for (int trial = 0; trial < 2000; ++trial) {
+    const ConeLimit k{testing::uniform(rng, 0.05, 1.5), testing::uniform(rng, 0.05, 1.5),
+                      testing::uniform(rng, 0.05, 1.5), testing::uniform(rng, 0.05, 1.5),
+                      testing::randomUnit(rng)};
+    const Vec3 d = testing::randomUnit(rng);
+    const Vec3 c = testing::randomUnit(rng);
+    const Vec3 r = constrainToCone(d, c, k);
+    ASSERT_NEAR(r.norm(), 1.0, 1e-12) << trial;
+    if (testing::coneRatio(d, c, k) <= 1.0) {
+      EXPECT_LT((r - c).norm(), 1e-15) << "trial " << trial << ": a direction inside was moved";
+      continue;
+    }
+    ++outside;
+    const Eigen::Vector2d pc = swingPoint(d, c, k);
+    const Eigen::Vector2d pr = swingPoint(d, r, k);
+    // Same quadrant, on that quadrant's ellipse.
+    EXPECT_GE(pr.x() * pc.x(), -1e-12) << trial;
+    EXPECT_GE(pr.y() * pc.y(), -1e-12) << trial;
+    const double a = pc.x() >= 0.0 ? k.up : k.down;
+    const double b = pc.y() >= 0.0 ? k.right : k.left;
+    EXPECT_NEAR(std::hypot(pr.x() / a, pr.y() / b), 1.0, 1e-9) << trial;
+    // Nearest: no sampled boundary point (all four quarter ellipses) is nearer.
+    const double dr = (pc - pr).norm();
+    for (int q = 0; q < 4; ++q) {
+      const double qa = q < 2 ? k.up : k.down;
+      const double qb = q % 2 == 0 ? k.right : k.left;
+      const double sx = q < 2 ? 1.0 : -1.0;
+      const double sy = q % 2 == 0 ? 1.0 : -1.0;
+      for (int i = 0; i <= kBoundarySamples; ++i) {
+        const double t = 0.5 * testing::kPi * i / kBoundarySamples;
+        const Eigen::Vector2d pb(sx * qa * std::cos(t), sy * qb * std::sin(t));
+        const double gap = dr - (pc - pb).norm();
+        worst_gap = std::max(worst_gap, gap);
+        ASSERT_LE(gap, 1e-12) << "trial " << trial << ": boundary point " << pb.transpose()
+                              << " nearer than the projection " << pr.transpose();
+      }
+    }
+  }
+  std::printf("[ fabrik   ] cone projection: %d of 2000 outside, largest nearer-sample gap %.3g\n",
+              outside, worst_gap);
+  EXPECT_GT(outside, 500);  // the test exercises the projection
+}
+
+TEST(FabrikChain, CircularConeProjectionKeepsTheAzimuth) {
+  // All four angles equal: the nearest boundary point is the radial one (same azimuth).
+  const ConeLimit k{0.4, 0.4, 0.4, 0.4, Vec3::UnitZ()};
+  const Vec3 d = Vec3::UnitX();
+  const Vec3 c = Vec3(0.2, 0.6, -0.9).normalized();
+  const Vec3 r = constrainToCone(d, c, k);
+  EXPECT_NEAR(std::acos(r.dot(d)), 0.4, 1e-12);
+  const Vec3 cl = (c - c.dot(d) * d).normalized();
+  const Vec3 rl = (r - r.dot(d) * d).normalized();
+  EXPECT_LT((cl - rl).norm(), 1e-12);
 }
 
 TEST(FabrikChain, BaselinesMeetTheSameFingerTarget) {

@@ -4,6 +4,8 @@
 // straight chain pointing at the target.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <random>
@@ -20,19 +22,52 @@ struct Tally {
   int cases = 0;
   int reachable = 0;
   int met = 0;
+  long iterations = 0;  // over the reachable cases
+  int max_iterations = 0;
+  long restarts = 0;
+  int singular_misses = 0;  // printed, each asserted near-singular (see kSingularBend)
 };
 
+/// Restarts share the iteration cap (StopRules), so the cap is large: most cases converge
+/// in tens of iterations, the hardest random hinge chains need thousands over 100+ restarts
+/// (the test prints the mean and the largest count).
 StopRules propertyRules() {
   StopRules rules;
   rules.tolerance = 1e-5;
-  rules.max_iterations = 500;
+  rules.max_iterations = 100000;
   rules.min_change = 1e-12;
+  rules.stall_restarts = 128;
+  // creep_window, creep_min_progress: the defaults.
   return rules;
+}
+
+/// A miss is accepted only at a near-singular pose: every pair of consecutive bones within
+/// this angle [rad] of parallel or anti-parallel (a straight or folded chain, the outer or
+/// inner boundary of the workspace) ...
+constexpr double kSingularBend = 0.1;
+/// ... and within this many tolerances of the target.
+constexpr double kSingularMissFactor = 10.0;
+
+/// Largest angle between consecutive bones, measured from parallel or anti-parallel.
+double largestBend(const Chain& chain) {
+  double worst = 0.0;
+  for (int i = 1; i < chain.boneCount(); ++i) {
+    const Vec3 a = (chain.position(i) - chain.position(i - 1)).normalized();
+    const Vec3 b = (chain.position(i + 1) - chain.position(i)).normalized();
+    const double angle = std::acos(std::clamp(a.dot(b), -1.0, 1.0));
+    worst = std::max(worst, std::min(angle, testing::kPi - angle));
+  }
+  return worst;
 }
 
 /// Runs `cases` random chains of `kind` into `tally`. Every invariant is asserted.
 void runProperty(ChainKind kind, int cases, std::uint64_t seed, double unreachable_share,
                  Tally& tally) {
+  // HAND_IK_PROPERTY_SEED_OFFSET shifts every seed (to look at other random sets by hand;
+  // the figures in docs/fabrik.md name the offsets they come from).
+  if (const char* e = std::getenv("HAND_IK_PROPERTY_SEED_OFFSET")) {
+    seed += std::strtoull(e, nullptr, 10);
+  }
   std::mt19937_64 rng(seed);
   const StopRules rules = propertyRules();
   for (int c = 0; c < cases; ++c) {
@@ -64,53 +99,66 @@ void runProperty(ChainKind kind, int cases, std::uint64_t seed, double unreachab
       }
     } else {
       ++tally.reachable;
+      tally.iterations += r.iterations;
+      tally.max_iterations = std::max(tally.max_iterations, r.iterations);
+      tally.restarts += r.restarts;
       if (r.status == Status::kConverged) {
         ++tally.met;
         EXPECT_LE(r.residual, rules.tolerance);
-      } else if (std::getenv("FABRIK_DEBUG") != nullptr) {
-        std::printf("miss: n=%d status=%s it=%d res=%g dist/reach=%g\n", chain.size(),
-                    toString(r.status), r.iterations, r.residual,
-                    (target - root).norm() / chain.totalLength());
+      } else {
+        // Every miss is printed, with what is needed to reproduce it, and must be a
+        // near-singular target: the pose that meets it is (nearly) straight or folded,
+        // where FABRIK converges sub-linearly, and the miss is small.
+        ++tally.singular_misses;
+        const double bend = largestBend(chain);
+        std::printf(
+            "miss: seed %llu case %d, n=%d status=%s it=%d restarts=%d res=%g "
+            "dist/reach=%g, largest bend from straight/folded %.3g rad\n",
+            static_cast<unsigned long long>(seed), c, chain.size(), toString(r.status),
+            r.iterations, r.restarts, r.residual, (target - root).norm() / chain.totalLength(),
+            bend);
+        EXPECT_LT(bend, kSingularBend) << "case " << c << ": a miss at a regular pose";
+        EXPECT_LT(r.residual, kSingularMissFactor * rules.tolerance) << "case " << c;
       }
     }
   }
 }
 
 void report(const char* name, const Tally& t) {
-  std::printf("[ fabrik   ] %-14s %6d cases, reachable met %6d / %6d (%.2f%%)\n", name, t.cases,
-              t.met, t.reachable, 100.0 * t.met / std::max(1, t.reachable));
+  std::printf(
+      "[ fabrik   ] %-14s %6d cases, reachable met %6d / %6d (%.2f%%), iterations mean %.1f "
+      "max %d, restarts %ld, near-singular misses %d\n",
+      name, t.cases, t.met, t.reachable, 100.0 * t.met / std::max(1, t.reachable),
+      static_cast<double>(t.iterations) / std::max(1, t.reachable), t.max_iterations, t.restarts,
+      t.singular_misses);
 }
 
 TEST(FabrikProperty, FreeChainsMeetEveryReachableTarget) {
   Tally t;
   runProperty(ChainKind::kFree, 4000, 1001, 0.2, t);
   report("free", t);
-  // Measured 3189 / 3190: the miss is a 2-bone chain with the target on the inner boundary
-  // of its workspace (|l0 - l1| away from the root), where FABRIK converges sub-linearly.
-  EXPECT_GE(t.met, t.reachable - 2);
+  EXPECT_EQ(t.met + t.singular_misses, t.reachable);
 }
 
-TEST(FabrikProperty, PlanarHingeChainsStayInLimits) {
+TEST(FabrikProperty, PlanarHingeChainsMeetEveryReachableTargetInLimits) {
   Tally t;
   runProperty(ChainKind::kPlanarHinge, 3000, 2002, 0.2, t);
   report("planar hinge", t);
-  // Measured 93.6%: random 2..16-bone chains with narrow random ranges; the misses cycle
-  // between limits (max-iterations) or stall (docs/fabrik.md, "Limits of the method").
-  EXPECT_GE(t.met, 0.92 * t.reachable);
+  EXPECT_EQ(t.met + t.singular_misses, t.reachable);
 }
 
-TEST(FabrikProperty, ConeChainsStayInLimits) {
+TEST(FabrikProperty, ConeChainsMeetEveryReachableTargetInLimits) {
   Tally t;
   runProperty(ChainKind::kCone, 2000, 3003, 0.2, t);
   report("cone", t);
-  EXPECT_GE(t.met, 0.98 * t.reachable);  // measured 99.1%
+  EXPECT_EQ(t.met + t.singular_misses, t.reachable);
 }
 
-TEST(FabrikProperty, MixedChainsStayInLimits) {
+TEST(FabrikProperty, MixedChainsMeetEveryReachableTargetInLimits) {
   Tally t;
   runProperty(ChainKind::kMixed, 2000, 4004, 0.2, t);
   report("mixed", t);
-  EXPECT_GE(t.met, 0.91 * t.reachable);  // measured 92.3%
+  EXPECT_EQ(t.met + t.singular_misses, t.reachable);
 }
 
 }  // namespace

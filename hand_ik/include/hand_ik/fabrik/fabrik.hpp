@@ -68,10 +68,19 @@ struct StopRules {
   double min_change = 1e-9;
   /// Wall-clock budget per solve [s]; <= 0 disables it (no clock is read).
   double time_budget = 0.0;
-  /// FABRIK only: on a stall above tolerance (a fixed point such as a straight chain at a
-  /// limit), restart from mid-range hinge angles at most this many times and keep the best
-  /// pose found. 0 = plain FABRIK.
-  int stall_restarts = 1;
+  /// FABRIK chains only: when an attempt stalls or creeps (below) above tolerance, restart
+  /// at most this many times from deterministic start poses (1st: mid-range limits, 2nd:
+  /// the chain stretched towards the target inside its limits, then pseudo-random poses
+  /// inside the limits from a fixed-seed sequence) and keep the best pose found.
+  /// `max_iterations` and `time_budget` bound all attempts together. 0 = plain FABRIK.
+  int stall_restarts = 16;
+  /// FABRIK chains only: an attempt creeps when, over `creep_window` iterations, its
+  /// residual fell by less than the fraction `creep_min_progress` (e.g. 0.2 = 20 %) of its
+  /// value at the window's start: linear convergence with a rate close to 1, typically a
+  /// joint sliding along its limit. A creeping attempt is restarted while `stall_restarts`
+  /// allows; after the last restart it runs on to `max_iterations`. 0 = no creep test.
+  int creep_window = 50;
+  double creep_min_progress = 0.2;
 };
 
 enum class Status {
@@ -93,9 +102,10 @@ enum class Status {
 
 struct Result {
   Status status = Status::kInvalidInput;
-  int iterations = 0;     ///< iterations performed (0 when invalid)
+  int iterations = 0;     ///< iterations performed over all attempts (0 when invalid)
   double residual = 0.0;  ///< final effector-to-target distance [m] (tree: max over
                           ///< effectors with weight > 0); 0 when invalid
+  int restarts = 0;       ///< FABRIK chains: restarts performed (see StopRules)
 };
 
 /// Planar hinge: bone i stays in the plane through joint i perpendicular to `axis`, and its
@@ -117,8 +127,9 @@ struct HingeLimit {
 /// paper, section 4): the four angles (radians, each in [0, pi)) bound how far bone i may
 /// swing from d towards `up`, down, left and right. `up_reference` gives the up direction
 /// (orthogonalised against d); right = d × up. Between the four axes the boundary is an
-/// ellipse in swing-angle space (quadrant-wise semi-axes); a direction outside is moved
-/// radially (same azimuth) onto the boundary.
+/// ellipse in swing space (the point θ·(cos φ, sin φ) of swing angle θ and azimuth φ from
+/// up towards right; quadrant-wise semi-axes); a direction outside is moved to the nearest
+/// point of that boundary in swing space.
 struct ConeLimit {
   double up = 0.5;
   double down = 0.5;
@@ -126,6 +137,12 @@ struct ConeLimit {
   double right = 0.5;
   Vec3 up_reference = Vec3::UnitZ();
 };
+
+/// The cone kernel of the passes: unit `direction` constrained by `limit` around unit
+/// `parent_direction` (inside: unchanged; outside: the nearest boundary point in swing
+/// space). Non-unit inputs are normalised; a degenerate input returns `parent_direction`.
+[[nodiscard]] Vec3 constrainToCone(const Vec3& parent_direction, const Vec3& direction,
+                                   const ConeLimit& limit) noexcept;
 
 enum class ConstraintType { kNone, kHinge, kCone };
 
