@@ -144,6 +144,29 @@ void backwardPass(const Chain& chain, Vec3* pos, const double* len, const Vec3& 
   return std::cos(angle) * pu + std::sin(angle) * h.axis.cross(pu);
 }
 
+/// A direction inside cone `k` around `parent_dir` from two numbers in [0, 1): a swing of up
+/// to the cone's largest angle at azimuth 2πv, then constrained (at that azimuth's side).
+[[nodiscard]] Vec3 randomConeDirection(const ConeLimit& k, const Vec3& parent_dir, double u,
+                                       double v) noexcept {
+  Vec3 up;
+  Vec3 right;
+  detail::coneFrame(parent_dir, k.up_reference, up, right);
+  const double swing = u * std::max(std::max(k.up, k.down), std::max(k.left, k.right));
+  const double az = 2.0 * detail::kPi * v;
+  const Vec3 c =
+      std::cos(swing) * parent_dir + std::sin(swing) * (std::cos(az) * up + std::sin(az) * right);
+  return detail::constrainCone(parent_dir, c, k, false);
+}
+
+/// A unit direction, uniform on the sphere, from two numbers in [0, 1): z = 2u - 1,
+/// azimuth 2πv.
+[[nodiscard]] Vec3 sphereDirection(double u, double v) noexcept {
+  const double z = 2.0 * u - 1.0;
+  const double r = std::sqrt(std::max(0.0, 1.0 - z * z));
+  const double az = 2.0 * detail::kPi * v;
+  return Vec3(r * std::cos(az), r * std::sin(az), z);
+}
+
 /// Re-seeds the pose for restart number `restart` (1, 2, ...) after an attempt stalled or
 /// crept: 1 = hinge bones at the middle of their range, cone bones along their parent
 /// (the cone's centre), free bones keep their direction; 2 = every bone aimed at the target
@@ -171,32 +194,11 @@ void reseed(const Chain& chain, Vec3* pos, const double* len, const Vec3& root, 
         c = hingeDirection(h, parent_dir, h.min_angle + t * (h.max_angle - h.min_angle));
         break;
       }
-      case ConstraintType::kCone: {
-        if (restart == 1) {
-          c = parent_dir;
-          break;
-        }
-        // A swing of up to the cone's largest angle at azimuth 2πv; the constraint kernel
-        // then brings it inside at that azimuth.
-        const ConeLimit& k = chain.cone(i);
-        Vec3 up;
-        Vec3 right;
-        detail::coneFrame(parent_dir, k.up_reference, up, right);
-        const double swing = u * std::max(std::max(k.up, k.down), std::max(k.left, k.right));
-        const double az = 2.0 * detail::kPi * v;
-        c = std::cos(swing) * parent_dir +
-            std::sin(swing) * (std::cos(az) * up + std::sin(az) * right);
-        c = detail::constrainCone(parent_dir, c, k, false);
+      case ConstraintType::kCone:
+        c = restart == 1 ? parent_dir : randomConeDirection(chain.cone(i), parent_dir, u, v);
         break;
-      }
       case ConstraintType::kNone:
-        if (restart != 1) {
-          // Uniform on the sphere: z = 2u - 1, azimuth 2πv.
-          const double z = 2.0 * u - 1.0;
-          const double r = std::sqrt(std::max(0.0, 1.0 - z * z));
-          const double az = 2.0 * detail::kPi * v;
-          c = Vec3(r * std::cos(az), r * std::sin(az), z);
-        }
+        if (restart != 1) c = sphereDirection(u, v);
         break;
     }
     pos[i + 1] = pos[i] + len[i] * c;
@@ -263,7 +265,9 @@ Result solve(Chain& chain, const Vec3& target, const StopRules& rules) noexcept 
           // A fixed point or a slow slide (e.g. along a limit): remember the pose if it is
           // the best so far, then restart from the next deterministic start pose; after
           // the last restart, go on from the best pose of all attempts.
-          if (result.residual < best_residual) {
+          if (result.residual < best_residual - rules.tolerance) {
+            // Earlier attempts win ties (within the tolerance): a restart changes the
+            // solution only when it is clearly better (continuity when tracking).
             best_residual = result.residual;
             std::copy(pos, pos + n, best.begin());
           }
@@ -291,7 +295,8 @@ Result solve(Chain& chain, const Vec3& target, const StopRules& rules) noexcept 
           break;
         }
       }
-      if (result.status != Status::kConverged && best_residual < result.residual) {
+      if (result.status != Status::kConverged &&
+          best_residual < result.residual - rules.tolerance) {
         std::copy(best.begin(), best.begin() + n, pos);
         result.residual = best_residual;
       }
@@ -328,6 +333,39 @@ void treeBackwardPass(const Tree& tree, Vec3* pos, const Vec3& root) noexcept {
     Vec3 c = normalizedOr(pos[j] - pos[p], parent_dir);
     c = detail::constrainBackward(tree.constraintType(j), tree.hinge(j), TreeAccess::arc(tree, j),
                                   tree.cone(j), parent_dir, c);
+    pos[j] = pos[p] + tree.length(j) * c;
+  }
+}
+
+/// Re-seeds a tree's pose for restart number `restart` (1, 2, ...): 1 = hinge bones at
+/// mid-range, cone bones along their parent, free bones kept; 2, ... = hinge angles, cone
+/// swings and free directions from the splitmix64 sequence seeded by the restart number,
+/// inside the limits (as the chain's reseed).
+void reseedTree(const Tree& tree, Vec3* pos, const Vec3& root, int restart) noexcept {
+  std::uint64_t state = static_cast<std::uint64_t>(restart);
+  pos[0] = root;
+  for (int j = 1; j < tree.size(); ++j) {
+    const int p = tree.parent(j);
+    const Vec3 parent_dir =
+        p == 0 ? tree.referenceDirection()
+               : normalizedOr(pos[p] - pos[tree.parent(p)], tree.referenceDirection());
+    Vec3 c = normalizedOr(pos[j] - pos[p], parent_dir);
+    const double u = nextUnit(state);
+    const double v = nextUnit(state);
+    switch (tree.constraintType(j)) {
+      case ConstraintType::kHinge: {
+        const HingeLimit& h = tree.hinge(j);
+        const double t = restart == 1 ? 0.5 : u;
+        c = hingeDirection(h, parent_dir, h.min_angle + t * (h.max_angle - h.min_angle));
+        break;
+      }
+      case ConstraintType::kCone:
+        c = restart == 1 ? parent_dir : randomConeDirection(tree.cone(j), parent_dir, u, v);
+        break;
+      case ConstraintType::kNone:
+        if (restart != 1) c = sphereDirection(u, v);
+        break;
+    }
     pos[j] = pos[p] + tree.length(j) * c;
   }
 }
@@ -395,6 +433,11 @@ Result solve(Tree& tree, const Vec3* targets, const double* weights, int count,
   if (result.residual <= rules.tolerance) {
     result.status = Status::kConverged;
   } else {
+    double best_residual = std::numeric_limits<double>::infinity();
+    std::array<Vec3, kMaxTreeJoints> best;
+    bool resumed = false;
+    int window_start = 0;
+    double window_residual = result.residual;
     while (true) {
       if (result.iterations >= rules.max_iterations) {
         result.status = Status::kMaxIterations;
@@ -453,7 +496,37 @@ Result solve(Tree& tree, const Vec3* targets, const double* weights, int count,
       for (int k = 0; k < count; ++k) {
         change = std::max(change, (pos[tree.effector(k)] - previous[k]).norm());
       }
-      if (change < rules.min_change) {
+      const bool stalled = change < rules.min_change;
+      bool creeping = false;
+      if (rules.creep_window > 0 && result.iterations - window_start >= rules.creep_window) {
+        creeping = result.residual > (1.0 - rules.creep_min_progress) * window_residual;
+        window_start = result.iterations;
+        window_residual = result.residual;
+      }
+      if ((stalled || creeping) && !resumed) {
+        // As the chain: remember the pose if clearly the best so far, restart, and after
+        // the last restart go on from the best pose.
+        if (result.residual < best_residual - rules.tolerance) {
+          best_residual = result.residual;
+          std::copy(pos, pos + n, best.begin());
+        }
+        if (result.restarts < rules.tree_restarts) {
+          ++result.restarts;
+          reseedTree(tree, pos, root, result.restarts);
+          treeBackwardPass(tree, pos, root);
+        } else {
+          resumed = true;
+          std::copy(best.begin(), best.begin() + n, pos);
+          if (stalled && best_residual >= result.residual - rules.tolerance) {
+            result.status = Status::kStalled;  // the best pose is this fixed point
+            break;
+          }
+        }
+        window_start = result.iterations;
+        window_residual = treeResidual(tree, pos, targets, weights);
+        continue;
+      }
+      if (stalled) {
         result.status = Status::kStalled;
         break;
       }
@@ -461,6 +534,10 @@ Result solve(Tree& tree, const Vec3* targets, const double* weights, int count,
         result.status = Status::kTimeBudgetExceeded;
         break;
       }
+    }
+    if (result.status != Status::kConverged && best_residual < result.residual - rules.tolerance) {
+      std::copy(best.begin(), best.begin() + n, pos);
+      result.residual = best_residual;
     }
   }
   if (!poseFinite(pos, n) || !std::isfinite(result.residual)) {

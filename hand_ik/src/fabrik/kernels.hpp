@@ -46,7 +46,7 @@ class Budget {
 [[nodiscard]] inline bool validRules(const StopRules& r) noexcept {
   return std::isfinite(r.tolerance) && r.tolerance >= 0.0 && r.max_iterations >= 0 &&
          std::isfinite(r.min_change) && !std::isnan(r.time_budget) && r.stall_restarts >= 0 &&
-         r.creep_window >= 0 && std::isfinite(r.creep_min_progress) &&
+         r.tree_restarts >= 0 && r.creep_window >= 0 && std::isfinite(r.creep_min_progress) &&
          r.creep_min_progress >= 0.0 && r.creep_min_progress < 1.0;
 }
 

@@ -358,6 +358,43 @@ TEST(FabrikChain, CircularConeProjectionKeepsTheAzimuth) {
   EXPECT_LT((cl - rl).norm(), 1e-12);
 }
 
+TEST(FabrikChain, RestartsRescueATargetNearTwoLimitsWithoutAllocating) {
+  // The finger target of benchmark (a) that plain FABRIK misses: made from q = (0.615,
+  // 1.868, 1.368), PIP and DIP close to their upper limits; from the start pose q = 0.1
+  // the passes pin PIP on its limit and creep (sub-linear) towards the target.
+  const Vec3 target = fingerTip(0.615, 1.868, 1.368);
+  const Vec3 s1 = 0.045 * Vec3(std::cos(0.1), std::sin(0.1), 0.0);
+  const Vec3 s2 = s1 + 0.025 * Vec3(std::cos(0.2), std::sin(0.2), 0.0);
+  const Vec3 start[4] = {Vec3::Zero(), s1, s2,
+                         s2 + 0.020 * Vec3(std::cos(0.3), std::sin(0.3), 0.0)};
+  StopRules rules;
+  rules.tolerance = 1e-4;
+  rules.max_iterations = 500;
+  rules.min_change = 1e-12;
+
+  StopRules plain = rules;
+  plain.stall_restarts = 0;
+  Chain a = finger();
+  ASSERT_TRUE(a.setPose(start, 4));
+  const Result rp = solve(a, target, plain);
+  EXPECT_EQ(rp.status, Status::kMaxIterations);
+  EXPECT_EQ(rp.restarts, 0);
+  EXPECT_GT(rp.residual, rules.tolerance);
+
+  Chain b = finger();
+  ASSERT_TRUE(b.setPose(start, 4));
+  hand_ik::test::AllocationCounter counter;
+  const Result r = solve(b, target, rules);
+  EXPECT_EQ(counter.count(), 0u);
+  EXPECT_EQ(r.status, Status::kConverged);
+  EXPECT_GE(r.restarts, 1);
+  // Iterations count every attempt: at least one creep window before the first restart.
+  EXPECT_GT(r.iterations, rules.creep_window);
+  EXPECT_LE(r.iterations, rules.max_iterations);
+  EXPECT_LE((b.effector() - target).norm(), rules.tolerance);
+  EXPECT_TRUE(testing::chainValid(b, testing::lengthsOf(b)));
+}
+
 TEST(FabrikChain, BaselinesMeetTheSameFingerTarget) {
   const Vec3 target = fingerTip(0.6, 0.8, 0.4);
   StopRules rules = tightRules();

@@ -177,6 +177,140 @@ TEST(FabrikTree, HingeLimitsHoldInATree) {
   }
 }
 
+/// A hand-like tree: root -> palm bone (cone around the reference) -> sub-base -> `fingers` fingers
+/// of three bones. With `cones`, every finger's first bone has an elliptical cone and the other two
+/// hinges; otherwise all three are hinges. Each finger has its own hinge axis (tilted
+/// about the palm bone), so the tree is not planar.
+Tree makeLimitedTree(int fingers, bool cones) {
+  Tree t(Vec3::Zero());
+  const int palm = t.addJoint(0, Vec3(0.05, 0.0, 0.0));
+  t.setCone(palm, ConeLimit{0.5, 0.5, 0.3, 0.3, Vec3::UnitZ()});  // around the reference
+  for (int f = 0; f < fingers; ++f) {
+    const double spread = -0.5 + 1.0 * f / std::max(1, fingers - 1);
+    const Vec3 dir(std::cos(spread), std::sin(spread), 0.0);
+    const Vec3 axis = Eigen::AngleAxisd(0.3 * spread, Vec3::UnitX()) * Vec3::UnitZ();
+    const double bones[3] = {0.04, 0.025, 0.02};
+    int k = palm;
+    for (int i = 0; i < 3; ++i) {
+      k = t.addJoint(k, t.position(k) + bones[i] * dir);
+      if (i == 0 && cones) {
+        t.setCone(k, ConeLimit{0.6, 0.3, 0.4, 0.5, axis});
+      } else {
+        t.setHinge(k, HingeLimit{axis, i == 0 ? -0.3 : 0.0, i == 0 ? 1.2 : 1.5});
+      }
+    }
+  }
+  return t;
+}
+
+/// A random pose inside the tree's limits (free bones: random directions; cones: up to
+/// 98 % of the boundary swing at a random azimuth).
+std::vector<Vec3> limitedPose(const Tree& t, std::mt19937_64& rng) {
+  std::vector<Vec3> p(t.size());
+  p[0] = t.position(0);
+  for (int j = 1; j < t.size(); ++j) {
+    const int q = t.parent(j);
+    const Vec3 parent =
+        q == 0 ? t.referenceDirection() : Vec3((p[q] - p[t.parent(q)]).normalized());
+    Vec3 d = testing::randomUnit(rng);
+    if (t.constraintType(j) == ConstraintType::kHinge) {
+      const HingeLimit& h = t.hinge(j);
+      d = testing::hingeDirection(parent, h.axis, testing::uniform(rng, h.min_angle, h.max_angle));
+    } else if (t.constraintType(j) == ConstraintType::kCone) {
+      const ConeLimit& k = t.cone(j);
+      Vec3 up;
+      Vec3 right;
+      testing::coneFrame(parent, k.up_reference, up, right);
+      const double az = testing::uniform(rng, -testing::kPi, testing::kPi);
+      const double a = std::cos(az) >= 0 ? k.up : k.down;
+      const double b = std::sin(az) >= 0 ? k.right : k.left;
+      const double limit = a * b / std::hypot(b * std::cos(az), a * std::sin(az));
+      const double swing = testing::uniform(rng, 0.0, 0.98) * limit;
+      d = std::cos(swing) * parent + std::sin(swing) * (std::cos(az) * up + std::sin(az) * right);
+    }
+    p[j] = p[q] + t.length(j) * d;
+  }
+  return p;
+}
+
+/// Every constraint of `t` holds to 1e-9 (hinge plane and flexion range, cone ratio).
+::testing::AssertionResult insideLimits(const Tree& t) {
+  for (int j = 1; j < t.size(); ++j) {
+    const Vec3 p = t.parentDirection(j);
+    const Vec3 c = (t.position(j) - t.position(t.parent(j))).normalized();
+    if (t.constraintType(j) == ConstraintType::kHinge) {
+      const HingeLimit& h = t.hinge(j);
+      const double a = std::atan2(h.axis.dot(p.cross(c)), p.dot(c));
+      if (std::abs(c.dot(h.axis)) > 1e-9 || a < h.min_angle - 1e-9 || a > h.max_angle + 1e-9) {
+        return ::testing::AssertionFailure()
+               << "bone " << j << " flexion " << a << " off-plane " << c.dot(h.axis);
+      }
+    } else if (t.constraintType(j) == ConstraintType::kCone) {
+      const double r = testing::coneRatio(p, c, t.cone(j));
+      if (r > 1.0 + 1e-9) return ::testing::AssertionFailure() << "bone " << j << " cone " << r;
+    }
+  }
+  return ::testing::AssertionSuccess();
+}
+
+/// Stop rules of the constrained trees: restarts on (they share the iteration cap). A
+/// constrained tree converges slowly but steadily (its sub-base is a compromise of several
+/// constrained branches), so the creep window is long: with the default 50 iterations the
+/// restarts cut such attempts short and 13 of 800 hinge-tree cases ended 1.2-5x the
+/// tolerance away; with 200, 1 case; with 400, none.
+StopRules limitedRules() {
+  StopRules r = treeRules();
+  r.max_iterations = 50000;
+  r.tree_restarts = 128;
+  r.creep_window = 400;
+  return r;
+}
+
+/// Constrained trees: targets made by a pose inside the limits (reachable), a start pose
+/// inside the limits; every solve must end inside the limits and meet every target.
+void runLimited(int fingers, bool cones, int cases, std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  Tree tree = makeLimitedTree(fingers, cones);
+  ASSERT_EQ(tree.effectorCount(), fingers);
+  int met = 0;
+  long iterations = 0;
+  int most = 0;
+  for (int c = 0; c < cases; ++c) {
+    const std::vector<Vec3> goal = limitedPose(tree, rng);
+    const std::vector<Vec3> start = limitedPose(tree, rng);
+    ASSERT_TRUE(tree.setPose(start.data(), tree.size()));
+    std::vector<Vec3> targets(fingers);
+    std::vector<double> weights(fingers, 1.0);
+    for (int k = 0; k < fingers; ++k) targets[k] = goal[tree.effector(k)];
+    const Result r = solve(tree, targets.data(), weights.data(), fingers, limitedRules());
+    ASSERT_TRUE(lengthsAndRootKept(tree, Vec3::Zero())) << c;
+    ASSERT_TRUE(insideLimits(tree)) << "case " << c;
+    iterations += r.iterations;
+    most = std::max(most, r.iterations);
+    if (r.status == Status::kConverged) {
+      ++met;
+    } else {
+      std::printf("miss: seed %llu case %d status %s it %d residual %g\n",
+                  static_cast<unsigned long long>(seed), c, toString(r.status), r.iterations,
+                  r.residual);
+    }
+  }
+  std::printf(
+      "[ fabrik   ] limited tree, %d fingers%s: met %d / %d, mean iterations %.1f, max %d\n",
+      fingers, cones ? " (cones)" : "", met, cases, static_cast<double>(iterations) / cases, most);
+  EXPECT_EQ(met, cases);
+}
+
+TEST(FabrikTree, HingeTreeMeetsReachableTargetsInsideLimits) {
+  runLimited(2, false, 500, 21);
+  runLimited(5, false, 300, 22);
+}
+
+TEST(FabrikTree, ConeAndHingeTreeMeetsReachableTargetsInsideLimits) {
+  runLimited(2, true, 500, 23);
+  runLimited(5, true, 300, 24);
+}
+
 TEST(FabrikTree, TransformMovesTheSolutionRigidly) {
   Tree tree = makeTree(2, 2, 3);
   for (int j = 3; j < tree.size(); ++j) tree.setHinge(j, HingeLimit{Vec3::UnitZ(), -1.0, 1.0});

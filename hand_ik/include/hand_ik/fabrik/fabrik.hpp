@@ -81,6 +81,10 @@ struct StopRules {
   /// allows; after the last restart it runs on to `max_iterations`. 0 = no creep test.
   int creep_window = 50;
   double creep_min_progress = 0.2;
+  /// Trees only: as `stall_restarts` (seeded poses inside the limits; the creep test above
+  /// applies). Off by default: with incompatible targets a restart can land on a different
+  /// compromise, so re-solving from a compromise would no longer stay there.
+  int tree_restarts = 0;
 };
 
 enum class Status {

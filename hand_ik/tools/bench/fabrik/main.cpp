@@ -5,7 +5,7 @@
 //   (b) the FABRIK paper's test: an unconstrained 10-bone 3D chain, reachable targets;
 //   (c) tracking: a smooth 1000-frame fingertip path, every solver warm-started from its
 //       own previous solution.
-// Prints per solver: success rate, median / p99 iterations, median / p99 time per solve,
+// Prints per solver: success rate, mean / median / p99 iterations, median / p99 time per solve,
 // and the median time ratio to FABRIK measured in the same run.
 //
 //   rosrun hand_ik hand_ik_bench_fabrik [--cases N] [--seed S]
@@ -320,9 +320,9 @@ void print(const Scenario& s, const std::vector<Stats>& all) {
   std::printf("%zu targets, success = tip within %.3g mm%s\n", s.targets.size(),
               s.success_distance * 1e3, s.model.limited ? " (in-limits reported apart)" : "");
   std::printf(
-      "| solver | success | in limits | iter median | iter p99 | time median [us] | "
+      "| solver | success | in limits | iter mean | iter median | iter p99 | time median [us] | "
       "time p99 [us] | time ratio to FABRIK |\n");
-  std::printf("|---|---|---|---|---|---|---|---|\n");
+  std::printf("|---|---|---|---|---|---|---|---|---|\n");
   double fabrik_median = 0.0;
   for (const Stats& st : all) {
     std::vector<double> it, t;
@@ -336,11 +336,14 @@ void print(const Scenario& s, const std::vector<Stats>& all) {
     const double med = percentile(t, 0.5);
     if (st.solver == "FABRIK") fabrik_median = med;
     const double n = static_cast<double>(st.samples.size());
+    double it_sum = 0.0;
+    for (double v : it) it_sum += v;
     std::printf(
-        "| %s | %.2f%% | %s | %.0f | %.0f | %.2f | %.2f | %.1f |\n", st.solver.c_str(),
+        "| %s | %.2f%% | %s | %.2f | %.0f | %.0f | %.2f | %.2f | %.1f |\n", st.solver.c_str(),
         100.0 * ok / n,
         s.model.limited ? (std::to_string(100.0 * lim / n).substr(0, 6) + "%").c_str() : "n/a",
-        percentile(it, 0.5), percentile(it, 0.99), med, percentile(t, 0.99), med / fabrik_median);
+        it_sum / n, percentile(it, 0.5), percentile(it, 0.99), med, percentile(t, 0.99),
+        med / fabrik_median);
   }
 }
 
