@@ -276,9 +276,11 @@ Result solve(Chain& chain, const Vec3& target, const StopRules& rules) noexcept 
             reseed(chain, pos, len, root, target, result.restarts);
           } else {
             resumed = true;
-            std::copy(best.begin(), best.begin() + n, pos);
-            if (stalled && best_residual >= result.residual) {
-              result.status = Status::kStalled;  // the best pose is this fixed point
+            if (best_residual < result.residual + rules.tolerance) {  // earlier wins ties
+              std::copy(best.begin(), best.begin() + n, pos);
+              result.residual = best_residual;
+            } else if (stalled) {
+              result.status = Status::kStalled;  // this fixed point is the best pose
               break;
             }
           }
@@ -516,9 +518,11 @@ Result solve(Tree& tree, const Vec3* targets, const double* weights, int count,
           treeBackwardPass(tree, pos, root);
         } else {
           resumed = true;
-          std::copy(best.begin(), best.begin() + n, pos);
-          if (stalled && best_residual >= result.residual - rules.tolerance) {
-            result.status = Status::kStalled;  // the best pose is this fixed point
+          if (best_residual < result.residual + rules.tolerance) {  // earlier wins ties
+            std::copy(best.begin(), best.begin() + n, pos);
+            result.residual = best_residual;
+          } else if (stalled) {
+            result.status = Status::kStalled;  // this fixed point is the best pose
             break;
           }
         }

@@ -311,6 +311,31 @@ TEST(FabrikTree, ConeAndHingeTreeMeetsReachableTargetsInsideLimits) {
   runLimited(5, true, 300, 24);
 }
 
+TEST(FabrikTree, RestartingSolveDoesNotAllocate) {
+  // Constrained 5-finger trees with tree restarts on: solve the first cases until one
+  // restarts; no solve allocates.
+  std::mt19937_64 rng(25);
+  Tree tree = makeLimitedTree(5, false);
+  int restarted = 0;
+  for (int c = 0; c < 50 && restarted == 0; ++c) {
+    const std::vector<Vec3> goal = limitedPose(tree, rng);
+    const std::vector<Vec3> start = limitedPose(tree, rng);
+    ASSERT_TRUE(tree.setPose(start.data(), tree.size()));
+    Vec3 targets[5];
+    double weights[5];
+    for (int k = 0; k < 5; ++k) {
+      targets[k] = goal[tree.effector(k)];
+      weights[k] = 1.0;
+    }
+    const StopRules rules = limitedRules();
+    hand_ik::test::AllocationCounter counter;
+    const Result r = solve(tree, targets, weights, 5, rules);
+    EXPECT_EQ(counter.count(), 0u) << c;
+    restarted += r.restarts > 0 ? 1 : 0;
+  }
+  EXPECT_EQ(restarted, 1);
+}
+
 TEST(FabrikTree, TransformMovesTheSolutionRigidly) {
   Tree tree = makeTree(2, 2, 3);
   for (int j = 3; j < tree.size(); ++j) tree.setHinge(j, HingeLimit{Vec3::UnitZ(), -1.0, 1.0});
