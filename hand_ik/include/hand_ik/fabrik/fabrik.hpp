@@ -74,9 +74,9 @@ struct StopRules {
   /// inside the limits from a fixed-seed sequence) and keep the best pose found.
   /// `max_iterations` and `time_budget` bound all attempts together. 0 = plain FABRIK.
   int stall_restarts = 16;
-  /// FABRIK chains only: an attempt creeps when, over `creep_window` iterations, its
-  /// residual fell by less than the fraction `creep_min_progress` (e.g. 0.2 = 20 %) of its
-  /// value at the window's start: linear convergence with a rate close to 1, typically a
+  /// FABRIK (chains; trees with `tree_restarts`): an attempt creeps when, over `creep_window`
+  /// iterations, its residual fell by less than the fraction `creep_min_progress` (e.g. 0.2 = 20 %)
+  /// of its value at the window's start: linear convergence with a rate close to 1, typically a
   /// joint sliding along its limit. A creeping attempt is restarted while `stall_restarts`
   /// allows; after the last restart it runs on to `max_iterations`. 0 = no creep test.
   int creep_window = 50;
@@ -109,7 +109,7 @@ struct Result {
   int iterations = 0;     ///< iterations performed over all attempts (0 when invalid)
   double residual = 0.0;  ///< final effector-to-target distance [m] (tree: max over
                           ///< effectors with weight > 0); 0 when invalid
-  int restarts = 0;       ///< FABRIK chains: restarts performed (see StopRules)
+  int restarts = 0;       ///< FABRIK: restarts performed (see StopRules)
 };
 
 /// Planar hinge: bone i stays in the plane through joint i perpendicular to `axis`, and its
@@ -335,7 +335,11 @@ class Tree {
 /// Multi-effector FABRIK (paper, section 5): forward pass from every effector towards the
 /// root, each sub-base placed at the weighted centroid of its children's proposals
 /// (weight of a branch = sum of its effectors' weights); backward pass from the root out to
-/// every effector. `targets[k]`, `weights[k]` for effector k, count == effectorCount().
+/// every effector. Constraints in both passes: forward, each bone limited relative to its
+/// outer neighbour(s) (and into its own hinge plane); backward, relative to its final
+/// parent, so the result is inside every limit. Restarts only with
+/// `StopRules::tree_restarts` > 0. `targets[k]`, `weights[k]` for effector k, count ==
+/// effectorCount().
 /// Weight 0 = no target for that effector (it follows). Converged when every effector with
 /// weight > 0 is within tolerance; incompatible targets end kStalled at a compromise.
 /// Invalid (count mismatch, non-finite target, negative/non-finite weight, all weights 0):
