@@ -68,10 +68,23 @@ struct StopRules {
   double min_change = 1e-9;
   /// Wall-clock budget per solve [s]; <= 0 disables it (no clock is read).
   double time_budget = 0.0;
-  /// FABRIK only: on a stall above tolerance (a fixed point such as a straight chain at a
-  /// limit), restart from mid-range hinge angles at most this many times and keep the best
-  /// pose found. 0 = plain FABRIK.
-  int stall_restarts = 1;
+  /// FABRIK chains only: when an attempt stalls or creeps (below) above tolerance, restart
+  /// at most this many times from deterministic start poses (1st: mid-range limits, 2nd:
+  /// the chain stretched towards the target inside its limits, then pseudo-random poses
+  /// inside the limits from a fixed-seed sequence) and keep the best pose found.
+  /// `max_iterations` and `time_budget` bound all attempts together. 0 = plain FABRIK.
+  int stall_restarts = 16;
+  /// FABRIK (chains; trees with `tree_restarts`): an attempt creeps when, over `creep_window`
+  /// iterations, its residual fell by less than the fraction `creep_min_progress` (e.g. 0.2 = 20 %)
+  /// of its value at the window's start: linear convergence with a rate close to 1, typically a
+  /// joint sliding along its limit. A creeping attempt is restarted while `stall_restarts`
+  /// allows; after the last restart it runs on to `max_iterations`. 0 = no creep test.
+  int creep_window = 50;
+  double creep_min_progress = 0.2;
+  /// Trees only: as `stall_restarts` (seeded poses inside the limits; the creep test above
+  /// applies). Off by default: with incompatible targets a restart can land on a different
+  /// compromise, so re-solving from a compromise would no longer stay there.
+  int tree_restarts = 0;
 };
 
 enum class Status {
@@ -93,9 +106,10 @@ enum class Status {
 
 struct Result {
   Status status = Status::kInvalidInput;
-  int iterations = 0;     ///< iterations performed (0 when invalid)
+  int iterations = 0;     ///< iterations performed over all attempts (0 when invalid)
   double residual = 0.0;  ///< final effector-to-target distance [m] (tree: max over
                           ///< effectors with weight > 0); 0 when invalid
+  int restarts = 0;       ///< FABRIK: restarts performed (see StopRules)
 };
 
 /// Planar hinge: bone i stays in the plane through joint i perpendicular to `axis`, and its
@@ -117,8 +131,9 @@ struct HingeLimit {
 /// paper, section 4): the four angles (radians, each in [0, pi)) bound how far bone i may
 /// swing from d towards `up`, down, left and right. `up_reference` gives the up direction
 /// (orthogonalised against d); right = d × up. Between the four axes the boundary is an
-/// ellipse in swing-angle space (quadrant-wise semi-axes); a direction outside is moved
-/// radially (same azimuth) onto the boundary.
+/// ellipse in swing space (the point θ·(cos φ, sin φ) of swing angle θ and azimuth φ from
+/// up towards right; quadrant-wise semi-axes); a direction outside is moved to the nearest
+/// point of that boundary in swing space.
 struct ConeLimit {
   double up = 0.5;
   double down = 0.5;
@@ -126,6 +141,12 @@ struct ConeLimit {
   double right = 0.5;
   Vec3 up_reference = Vec3::UnitZ();
 };
+
+/// The cone kernel of the passes: unit `direction` constrained by `limit` around unit
+/// `parent_direction` (inside: unchanged; outside: the nearest boundary point in swing
+/// space). Non-unit inputs are normalised; a degenerate input returns `parent_direction`.
+[[nodiscard]] Vec3 constrainToCone(const Vec3& parent_direction, const Vec3& direction,
+                                   const ConeLimit& limit) noexcept;
 
 enum class ConstraintType { kNone, kHinge, kCone };
 
@@ -314,7 +335,11 @@ class Tree {
 /// Multi-effector FABRIK (paper, section 5): forward pass from every effector towards the
 /// root, each sub-base placed at the weighted centroid of its children's proposals
 /// (weight of a branch = sum of its effectors' weights); backward pass from the root out to
-/// every effector. `targets[k]`, `weights[k]` for effector k, count == effectorCount().
+/// every effector. Constraints in both passes: forward, each bone limited relative to its
+/// outer neighbour(s) (and into its own hinge plane); backward, relative to its final
+/// parent, so the result is inside every limit. Restarts only with
+/// `StopRules::tree_restarts` > 0. `targets[k]`, `weights[k]` for effector k, count ==
+/// effectorCount().
 /// Weight 0 = no target for that effector (it follows). Converged when every effector with
 /// weight > 0 is within tolerance; incompatible targets end kStalled at a compromise.
 /// Invalid (count mismatch, non-finite target, negative/non-finite weight, all weights 0):
