@@ -23,21 +23,20 @@ solver:
   # solution (5x faster, same answer); true: FABRIK on every finger first, as in the seed.
   run_fabrik_when_coupled: false
 
-# Constraints beyond the seed (each can be switched on and off). joint_limits,
-# transdigital_limits and self_collision are off by default: on the real Qualisys
-# recording the subject's ring/little abduction and thumb ranges exceed the URDF's
-# limits after calibration, and the fingertip residual grows to centimetres with them
-# on (docs/method.md). Switch them on for data that stays inside the model's limits.
+# Constraints beyond the seed (each can be switched on and off). All on: on the real
+# Qualisys recording they cost no tip accuracy once the subject is calibrated with the
+# finger roll and rest-posture fit (hand_ik_calibrate; docs/method.md). A model that is
+# not calibrated to the subject can put the data outside the URDF's limits.
 constraints:
-  joint_limits: false          # URDF limits on every joint
+  joint_limits: true           # URDF limits on every joint
   intradigital_coupling: true  # DIP = dip_pip_ratio * PIP when a finger is under-determined
   dip_pip_ratio: 0.6667
   thumb_ip_mcp_ratio: 0.5
   coupling_reach_slack: 0.0009 # m: an open finger stays straight while the tip is this much short of full reach
-  transdigital_limits: false   # abduction difference between neighbouring fingers
+  transdigital_limits: true    # abduction difference between neighbouring fingers
   min_adjacent_spread: -0.10   # rad
   max_adjacent_spread: 0.70    # rad
-  self_collision: false        # no interpenetration of neighbouring fingers' capsules
+  self_collision: true         # no interpenetration of neighbouring fingers' capsules
   phalanx_radius: 0.0075       # m
 
 # Bad input.

@@ -102,14 +102,14 @@
   <joint name="thumb_cmc_abduction" type="revolute">
     <parent link="hand_root"/>
     <child link="thumb_base"/>
-    <origin xyz="0.022862 0.018751 -0.011932" rpy="-0.994838 0.261799 0.610865"/>
+    <origin xyz="0.022862 0.018751 -0.011932" rpy="-0.840379 0.130789 0.784853"/>
     <axis xyz="0.000000 0.000000 1.000000"/>
     <limit lower="-0.349066" upper="0.785398" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="thumb_metacarpal">
     <visual>
-      <origin xyz="0.023593 0.000000 0.000000" rpy="0.000000 1.570796 0.000000"/>
-      <geometry><cylinder radius="0.010654" length="0.047185"/></geometry>
+      <origin xyz="0.023865 0.000000 0.000000" rpy="0.000000 1.570796 0.000000"/>
+      <geometry><cylinder radius="0.010654" length="0.047730"/></geometry>
       <material name="skin"/>
     </visual>
     <visual>
@@ -118,7 +118,7 @@
       <material name="skin"/>
     </visual>
     <visual>
-      <origin xyz="0.047185 0.000000 0.000000" rpy="0 0 0"/>
+      <origin xyz="0.047730 0.000000 0.000000" rpy="0 0 0"/>
       <geometry><sphere radius="0.010654"/></geometry>
       <material name="skin"/>
     </visual>
@@ -132,8 +132,8 @@
   </joint>
   <link name="thumb_proximal">
     <visual>
-      <origin xyz="0.018423 0.000000 0.000000" rpy="0.000000 1.570796 0.000000"/>
-      <geometry><cylinder radius="0.009375" length="0.036846"/></geometry>
+      <origin xyz="0.018635 0.000000 0.000000" rpy="0.000000 1.570796 0.000000"/>
+      <geometry><cylinder radius="0.009375" length="0.037271"/></geometry>
       <material name="skin"/>
     </visual>
     <visual>
@@ -142,7 +142,7 @@
       <material name="skin"/>
     </visual>
     <visual>
-      <origin xyz="0.036846 0.000000 0.000000" rpy="0 0 0"/>
+      <origin xyz="0.037271 0.000000 0.000000" rpy="0 0 0"/>
       <geometry><sphere radius="0.009375"/></geometry>
       <material name="skin"/>
     </visual>
@@ -150,14 +150,14 @@
   <joint name="thumb_mcp" type="revolute">
     <parent link="thumb_metacarpal"/>
     <child link="thumb_proximal"/>
-    <origin xyz="0.047185 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
+    <origin xyz="0.047730 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
     <limit lower="-0.174533" upper="0.959931" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="thumb_distal">
     <visual>
-      <origin xyz="0.014851 0.000000 0.000000" rpy="0.000000 1.570796 0.000000"/>
-      <geometry><cylinder radius="0.008310" length="0.029702"/></geometry>
+      <origin xyz="0.015022 0.000000 0.000000" rpy="0.000000 1.570796 0.000000"/>
+      <geometry><cylinder radius="0.008310" length="0.030045"/></geometry>
       <material name="skin"/>
     </visual>
     <visual>
@@ -166,7 +166,7 @@
       <material name="skin"/>
     </visual>
     <visual>
-      <origin xyz="0.029702 0.000000 0.000000" rpy="0 0 0"/>
+      <origin xyz="0.030045 0.000000 0.000000" rpy="0 0 0"/>
       <geometry><sphere radius="0.008310"/></geometry>
       <material name="skin"/>
     </visual>
@@ -174,7 +174,7 @@
   <joint name="thumb_ip" type="revolute">
     <parent link="thumb_proximal"/>
     <child link="thumb_distal"/>
-    <origin xyz="0.036846 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
+    <origin xyz="0.037271 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
     <limit lower="-0.261799" upper="1.396263" effort="1.0" velocity="10.0"/>
   </joint>
@@ -183,7 +183,7 @@
   <joint name="thumb_tip_fixed" type="fixed">
     <parent link="thumb_distal"/>
     <child link="thumb_tip"/>
-    <origin xyz="0.029702 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
+    <origin xyz="0.030045 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
   </joint>
   <link name="marker_thumb_tip">
     <visual>
@@ -195,7 +195,7 @@
   <joint name="marker_thumb_tip_fixed" type="fixed">
     <parent link="thumb_distal"/>
     <child link="marker_thumb_tip"/>
-    <origin xyz="0.023702 0.000000 0.009000" rpy="0.000000 0.000000 0.000000"/>
+    <origin xyz="0.024045 0.000000 0.009000" rpy="0.000000 0.000000 0.000000"/>
   </joint>
   <link name="marker_thumb_middle">
     <visual>
@@ -207,21 +207,21 @@
   <joint name="marker_thumb_middle_fixed" type="fixed">
     <parent link="thumb_proximal"/>
     <child link="marker_thumb_middle"/>
-    <origin xyz="0.027634 0.000000 0.012000" rpy="0.000000 0.000000 0.000000"/>
+    <origin xyz="0.027953 0.000000 0.012000" rpy="0.000000 0.000000 0.000000"/>
   </joint>
   <link name="index_base">
   </link>
   <joint name="index_mcp_abduction" type="revolute">
     <parent link="hand_root"/>
     <child link="index_base"/>
-    <origin xyz="0.081921 0.022160 0.000000" rpy="0.000000 0.000000 0.104720"/>
+    <origin xyz="0.081921 0.022160 0.000000" rpy="0.277508 0.000000 0.104720"/>
     <axis xyz="0.000000 0.000000 1.000000"/>
     <limit lower="-0.261799" upper="0.349066" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="index_proximal">
     <visual>
-      <origin xyz="0.026325 0.000000 0.000000" rpy="0.000000 1.570796 0.000000"/>
-      <geometry><cylinder radius="0.008949" length="0.052650"/></geometry>
+      <origin xyz="0.026676 0.000000 0.000000" rpy="0.000000 1.570796 0.000000"/>
+      <geometry><cylinder radius="0.008949" length="0.053352"/></geometry>
       <material name="skin"/>
     </visual>
     <visual>
@@ -230,7 +230,7 @@
       <material name="skin"/>
     </visual>
     <visual>
-      <origin xyz="0.052650 0.000000 0.000000" rpy="0 0 0"/>
+      <origin xyz="0.053352 0.000000 0.000000" rpy="0 0 0"/>
       <geometry><sphere radius="0.008949"/></geometry>
       <material name="skin"/>
     </visual>
@@ -244,8 +244,8 @@
   </joint>
   <link name="index_intermediate">
     <visual>
-      <origin xyz="0.015365 0.000000 0.000000" rpy="0.000000 1.570796 0.000000"/>
-      <geometry><cylinder radius="0.007875" length="0.030730"/></geometry>
+      <origin xyz="0.015570 0.000000 0.000000" rpy="0.000000 1.570796 0.000000"/>
+      <geometry><cylinder radius="0.007875" length="0.031140"/></geometry>
       <material name="skin"/>
     </visual>
     <visual>
@@ -254,7 +254,7 @@
       <material name="skin"/>
     </visual>
     <visual>
-      <origin xyz="0.030730 0.000000 0.000000" rpy="0 0 0"/>
+      <origin xyz="0.031140 0.000000 0.000000" rpy="0 0 0"/>
       <geometry><sphere radius="0.007875"/></geometry>
       <material name="skin"/>
     </visual>
@@ -262,14 +262,14 @@
   <joint name="index_pip" type="revolute">
     <parent link="index_proximal"/>
     <child link="index_intermediate"/>
-    <origin xyz="0.052650 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
+    <origin xyz="0.053352 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
     <limit lower="0.000000" upper="1.832596" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="index_distal">
     <visual>
-      <origin xyz="0.010423 0.000000 0.000000" rpy="0.000000 1.570796 0.000000"/>
-      <geometry><cylinder radius="0.006980" length="0.020845"/></geometry>
+      <origin xyz="0.010562 0.000000 0.000000" rpy="0.000000 1.570796 0.000000"/>
+      <geometry><cylinder radius="0.006980" length="0.021123"/></geometry>
       <material name="skin"/>
     </visual>
     <visual>
@@ -278,7 +278,7 @@
       <material name="skin"/>
     </visual>
     <visual>
-      <origin xyz="0.020845 0.000000 0.000000" rpy="0 0 0"/>
+      <origin xyz="0.021123 0.000000 0.000000" rpy="0 0 0"/>
       <geometry><sphere radius="0.006980"/></geometry>
       <material name="skin"/>
     </visual>
@@ -286,7 +286,7 @@
   <joint name="index_dip" type="revolute">
     <parent link="index_intermediate"/>
     <child link="index_distal"/>
-    <origin xyz="0.030730 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
+    <origin xyz="0.031140 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
     <limit lower="-0.174533" upper="1.483530" effort="1.0" velocity="10.0"/>
   </joint>
@@ -295,7 +295,7 @@
   <joint name="index_tip_fixed" type="fixed">
     <parent link="index_distal"/>
     <child link="index_tip"/>
-    <origin xyz="0.020845 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
+    <origin xyz="0.021123 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
   </joint>
   <link name="marker_index_tip">
     <visual>
@@ -307,7 +307,7 @@
   <joint name="marker_index_tip_fixed" type="fixed">
     <parent link="index_distal"/>
     <child link="marker_index_tip"/>
-    <origin xyz="0.014845 0.000000 0.009000" rpy="0.000000 0.000000 0.000000"/>
+    <origin xyz="0.015123 0.000000 0.009000" rpy="0.000000 0.000000 0.000000"/>
   </joint>
   <link name="marker_index_middle">
     <visual>
@@ -319,21 +319,21 @@
   <joint name="marker_index_middle_fixed" type="fixed">
     <parent link="index_proximal"/>
     <child link="marker_index_middle"/>
-    <origin xyz="0.039487 0.000000 0.012000" rpy="0.000000 0.000000 0.000000"/>
+    <origin xyz="0.040014 0.000000 0.012000" rpy="0.000000 0.000000 0.000000"/>
   </joint>
   <link name="middle_base">
   </link>
   <joint name="middle_mcp_abduction" type="revolute">
     <parent link="hand_root"/>
     <child link="middle_base"/>
-    <origin xyz="0.086874 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
+    <origin xyz="0.086874 0.000000 0.000000" rpy="0.461786 0.032066 -0.064331"/>
     <axis xyz="0.000000 0.000000 1.000000"/>
     <limit lower="-0.261799" upper="0.261799" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="middle_proximal">
     <visual>
-      <origin xyz="0.026777 0.000000 0.000000" rpy="0.000000 1.570796 0.000000"/>
-      <geometry><cylinder radius="0.009375" length="0.053555"/></geometry>
+      <origin xyz="0.026900 0.000000 0.000000" rpy="0.000000 1.570796 0.000000"/>
+      <geometry><cylinder radius="0.009375" length="0.053799"/></geometry>
       <material name="skin"/>
     </visual>
     <visual>
@@ -342,7 +342,7 @@
       <material name="skin"/>
     </visual>
     <visual>
-      <origin xyz="0.053555 0.000000 0.000000" rpy="0 0 0"/>
+      <origin xyz="0.053799 0.000000 0.000000" rpy="0 0 0"/>
       <geometry><sphere radius="0.009375"/></geometry>
       <material name="skin"/>
     </visual>
@@ -356,8 +356,8 @@
   </joint>
   <link name="middle_intermediate">
     <visual>
-      <origin xyz="0.017113 0.000000 0.000000" rpy="0.000000 1.570796 0.000000"/>
-      <geometry><cylinder radius="0.008250" length="0.034227"/></geometry>
+      <origin xyz="0.017191 0.000000 0.000000" rpy="0.000000 1.570796 0.000000"/>
+      <geometry><cylinder radius="0.008250" length="0.034383"/></geometry>
       <material name="skin"/>
     </visual>
     <visual>
@@ -366,7 +366,7 @@
       <material name="skin"/>
     </visual>
     <visual>
-      <origin xyz="0.034227 0.000000 0.000000" rpy="0 0 0"/>
+      <origin xyz="0.034383 0.000000 0.000000" rpy="0 0 0"/>
       <geometry><sphere radius="0.008250"/></geometry>
       <material name="skin"/>
     </visual>
@@ -374,14 +374,14 @@
   <joint name="middle_pip" type="revolute">
     <parent link="middle_proximal"/>
     <child link="middle_intermediate"/>
-    <origin xyz="0.053555 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
+    <origin xyz="0.053799 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
     <limit lower="0.000000" upper="1.832596" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="middle_distal">
     <visual>
-      <origin xyz="0.010872 0.000000 0.000000" rpy="0.000000 1.570796 0.000000"/>
-      <geometry><cylinder radius="0.007313" length="0.021744"/></geometry>
+      <origin xyz="0.010922 0.000000 0.000000" rpy="0.000000 1.570796 0.000000"/>
+      <geometry><cylinder radius="0.007313" length="0.021843"/></geometry>
       <material name="skin"/>
     </visual>
     <visual>
@@ -390,7 +390,7 @@
       <material name="skin"/>
     </visual>
     <visual>
-      <origin xyz="0.021744 0.000000 0.000000" rpy="0 0 0"/>
+      <origin xyz="0.021843 0.000000 0.000000" rpy="0 0 0"/>
       <geometry><sphere radius="0.007313"/></geometry>
       <material name="skin"/>
     </visual>
@@ -398,7 +398,7 @@
   <joint name="middle_dip" type="revolute">
     <parent link="middle_intermediate"/>
     <child link="middle_distal"/>
-    <origin xyz="0.034227 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
+    <origin xyz="0.034383 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
     <limit lower="-0.174533" upper="1.483530" effort="1.0" velocity="10.0"/>
   </joint>
@@ -407,7 +407,7 @@
   <joint name="middle_tip_fixed" type="fixed">
     <parent link="middle_distal"/>
     <child link="middle_tip"/>
-    <origin xyz="0.021744 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
+    <origin xyz="0.021843 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
   </joint>
   <link name="marker_middle_tip">
     <visual>
@@ -419,7 +419,7 @@
   <joint name="marker_middle_tip_fixed" type="fixed">
     <parent link="middle_distal"/>
     <child link="marker_middle_tip"/>
-    <origin xyz="0.015744 0.000000 0.009000" rpy="0.000000 0.000000 0.000000"/>
+    <origin xyz="0.015843 0.000000 0.009000" rpy="0.000000 0.000000 0.000000"/>
   </joint>
   <link name="marker_middle_middle">
     <visual>
@@ -431,21 +431,21 @@
   <joint name="marker_middle_middle_fixed" type="fixed">
     <parent link="middle_proximal"/>
     <child link="marker_middle_middle"/>
-    <origin xyz="0.040166 0.000000 0.012000" rpy="0.000000 0.000000 0.000000"/>
+    <origin xyz="0.040349 0.000000 0.012000" rpy="0.000000 0.000000 0.000000"/>
   </joint>
   <link name="ring_base">
   </link>
   <joint name="ring_mcp_abduction" type="revolute">
     <parent link="hand_root"/>
     <child link="ring_base"/>
-    <origin xyz="0.083064 -0.018751 0.000000" rpy="0.000000 0.000000 -0.087266"/>
+    <origin xyz="0.083064 -0.018751 0.000000" rpy="0.562347 0.002862 -0.091808"/>
     <axis xyz="0.000000 0.000000 1.000000"/>
     <limit lower="-0.349066" upper="0.261799" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="ring_proximal">
     <visual>
-      <origin xyz="0.026042 0.000000 0.000000" rpy="0.000000 1.570796 0.000000"/>
-      <geometry><cylinder radius="0.008523" length="0.052084"/></geometry>
+      <origin xyz="0.026144 0.000000 0.000000" rpy="0.000000 1.570796 0.000000"/>
+      <geometry><cylinder radius="0.008523" length="0.052287"/></geometry>
       <material name="skin"/>
     </visual>
     <visual>
@@ -454,7 +454,7 @@
       <material name="skin"/>
     </visual>
     <visual>
-      <origin xyz="0.052084 0.000000 0.000000" rpy="0 0 0"/>
+      <origin xyz="0.052287 0.000000 0.000000" rpy="0 0 0"/>
       <geometry><sphere radius="0.008523"/></geometry>
       <material name="skin"/>
     </visual>
@@ -468,8 +468,8 @@
   </joint>
   <link name="ring_intermediate">
     <visual>
-      <origin xyz="0.017610 0.000000 0.000000" rpy="0.000000 1.570796 0.000000"/>
-      <geometry><cylinder radius="0.007500" length="0.035221"/></geometry>
+      <origin xyz="0.017679 0.000000 0.000000" rpy="0.000000 1.570796 0.000000"/>
+      <geometry><cylinder radius="0.007500" length="0.035358"/></geometry>
       <material name="skin"/>
     </visual>
     <visual>
@@ -478,7 +478,7 @@
       <material name="skin"/>
     </visual>
     <visual>
-      <origin xyz="0.035221 0.000000 0.000000" rpy="0 0 0"/>
+      <origin xyz="0.035358 0.000000 0.000000" rpy="0 0 0"/>
       <geometry><sphere radius="0.007500"/></geometry>
       <material name="skin"/>
     </visual>
@@ -486,14 +486,14 @@
   <joint name="ring_pip" type="revolute">
     <parent link="ring_proximal"/>
     <child link="ring_intermediate"/>
-    <origin xyz="0.052084 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
+    <origin xyz="0.052287 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
     <limit lower="0.000000" upper="1.832596" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="ring_distal">
     <visual>
-      <origin xyz="0.011420 0.000000 0.000000" rpy="0.000000 1.570796 0.000000"/>
-      <geometry><cylinder radius="0.006648" length="0.022840"/></geometry>
+      <origin xyz="0.011465 0.000000 0.000000" rpy="0.000000 1.570796 0.000000"/>
+      <geometry><cylinder radius="0.006648" length="0.022929"/></geometry>
       <material name="skin"/>
     </visual>
     <visual>
@@ -502,7 +502,7 @@
       <material name="skin"/>
     </visual>
     <visual>
-      <origin xyz="0.022840 0.000000 0.000000" rpy="0 0 0"/>
+      <origin xyz="0.022929 0.000000 0.000000" rpy="0 0 0"/>
       <geometry><sphere radius="0.006648"/></geometry>
       <material name="skin"/>
     </visual>
@@ -510,7 +510,7 @@
   <joint name="ring_dip" type="revolute">
     <parent link="ring_intermediate"/>
     <child link="ring_distal"/>
-    <origin xyz="0.035221 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
+    <origin xyz="0.035358 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
     <limit lower="-0.174533" upper="1.483530" effort="1.0" velocity="10.0"/>
   </joint>
@@ -519,7 +519,7 @@
   <joint name="ring_tip_fixed" type="fixed">
     <parent link="ring_distal"/>
     <child link="ring_tip"/>
-    <origin xyz="0.022840 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
+    <origin xyz="0.022929 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
   </joint>
   <link name="marker_ring_tip">
     <visual>
@@ -531,7 +531,7 @@
   <joint name="marker_ring_tip_fixed" type="fixed">
     <parent link="ring_distal"/>
     <child link="marker_ring_tip"/>
-    <origin xyz="0.016840 0.000000 0.009000" rpy="0.000000 0.000000 0.000000"/>
+    <origin xyz="0.016929 0.000000 0.009000" rpy="0.000000 0.000000 0.000000"/>
   </joint>
   <link name="marker_ring_middle">
     <visual>
@@ -543,21 +543,21 @@
   <joint name="marker_ring_middle_fixed" type="fixed">
     <parent link="ring_proximal"/>
     <child link="marker_ring_middle"/>
-    <origin xyz="0.039063 0.000000 0.012000" rpy="0.000000 0.000000 0.000000"/>
+    <origin xyz="0.039215 0.000000 0.012000" rpy="0.000000 0.000000 0.000000"/>
   </joint>
   <link name="little_base">
   </link>
   <joint name="little_mcp_abduction" type="revolute">
     <parent link="hand_root"/>
     <child link="little_base"/>
-    <origin xyz="0.075253 -0.035796 0.000000" rpy="0.000000 0.000000 -0.191986"/>
+    <origin xyz="0.075253 -0.035796 0.000000" rpy="0.634737 -0.000036 -0.285062"/>
     <axis xyz="0.000000 0.000000 1.000000"/>
     <limit lower="-0.523599" upper="0.261799" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="little_proximal">
     <visual>
-      <origin xyz="0.023860 0.000000 0.000000" rpy="0.000000 1.570796 0.000000"/>
-      <geometry><cylinder radius="0.007671" length="0.047721"/></geometry>
+      <origin xyz="0.024520 0.000000 0.000000" rpy="0.000000 1.570796 0.000000"/>
+      <geometry><cylinder radius="0.007671" length="0.049040"/></geometry>
       <material name="skin"/>
     </visual>
     <visual>
@@ -566,7 +566,7 @@
       <material name="skin"/>
     </visual>
     <visual>
-      <origin xyz="0.047721 0.000000 0.000000" rpy="0 0 0"/>
+      <origin xyz="0.049040 0.000000 0.000000" rpy="0 0 0"/>
       <geometry><sphere radius="0.007671"/></geometry>
       <material name="skin"/>
     </visual>
@@ -580,8 +580,8 @@
   </joint>
   <link name="little_intermediate">
     <visual>
-      <origin xyz="0.013685 0.000000 0.000000" rpy="0.000000 1.570796 0.000000"/>
-      <geometry><cylinder radius="0.006750" length="0.027369"/></geometry>
+      <origin xyz="0.014063 0.000000 0.000000" rpy="0.000000 1.570796 0.000000"/>
+      <geometry><cylinder radius="0.006750" length="0.028126"/></geometry>
       <material name="skin"/>
     </visual>
     <visual>
@@ -590,7 +590,7 @@
       <material name="skin"/>
     </visual>
     <visual>
-      <origin xyz="0.027369 0.000000 0.000000" rpy="0 0 0"/>
+      <origin xyz="0.028126 0.000000 0.000000" rpy="0 0 0"/>
       <geometry><sphere radius="0.006750"/></geometry>
       <material name="skin"/>
     </visual>
@@ -598,14 +598,14 @@
   <joint name="little_pip" type="revolute">
     <parent link="little_proximal"/>
     <child link="little_intermediate"/>
-    <origin xyz="0.047721 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
+    <origin xyz="0.049040 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
     <limit lower="0.000000" upper="1.832596" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="little_distal">
     <visual>
-      <origin xyz="0.010878 0.000000 0.000000" rpy="0.000000 1.570796 0.000000"/>
-      <geometry><cylinder radius="0.005983" length="0.021755"/></geometry>
+      <origin xyz="0.011178 0.000000 0.000000" rpy="0.000000 1.570796 0.000000"/>
+      <geometry><cylinder radius="0.005983" length="0.022357"/></geometry>
       <material name="skin"/>
     </visual>
     <visual>
@@ -614,7 +614,7 @@
       <material name="skin"/>
     </visual>
     <visual>
-      <origin xyz="0.021755 0.000000 0.000000" rpy="0 0 0"/>
+      <origin xyz="0.022357 0.000000 0.000000" rpy="0 0 0"/>
       <geometry><sphere radius="0.005983"/></geometry>
       <material name="skin"/>
     </visual>
@@ -622,7 +622,7 @@
   <joint name="little_dip" type="revolute">
     <parent link="little_intermediate"/>
     <child link="little_distal"/>
-    <origin xyz="0.027369 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
+    <origin xyz="0.028126 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
     <limit lower="-0.174533" upper="1.483530" effort="1.0" velocity="10.0"/>
   </joint>
@@ -631,7 +631,7 @@
   <joint name="little_tip_fixed" type="fixed">
     <parent link="little_distal"/>
     <child link="little_tip"/>
-    <origin xyz="0.021755 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
+    <origin xyz="0.022357 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
   </joint>
   <link name="marker_little_tip">
     <visual>
@@ -643,7 +643,7 @@
   <joint name="marker_little_tip_fixed" type="fixed">
     <parent link="little_distal"/>
     <child link="marker_little_tip"/>
-    <origin xyz="0.015755 0.000000 0.009000" rpy="0.000000 0.000000 0.000000"/>
+    <origin xyz="0.016357 0.000000 0.009000" rpy="0.000000 0.000000 0.000000"/>
   </joint>
   <link name="marker_little_middle">
     <visual>
@@ -655,7 +655,7 @@
   <joint name="marker_little_middle_fixed" type="fixed">
     <parent link="little_proximal"/>
     <child link="marker_little_middle"/>
-    <origin xyz="0.035791 0.000000 0.012000" rpy="0.000000 0.000000 0.000000"/>
+    <origin xyz="0.036780 0.000000 0.012000" rpy="0.000000 0.000000 0.000000"/>
   </joint>
   <link name="marker_hand_root">
     <visual>

@@ -9,6 +9,8 @@
 #include <Eigen/Geometry>
 #include <Eigen/SVD>
 
+#include "hand_ik/hand/tracker.hpp"
+
 namespace hand_ik::hand {
 namespace {
 
@@ -120,6 +122,62 @@ double minReach(const FingerDimensions& fd, double k) {
   return reachExtreme(fd, k, false);
 }
 
+/// URDF rpy (R = Rz(yaw) Ry(pitch) Rx(roll)) and back.
+Eigen::Matrix3d rpyMatrix(const Eigen::Vector3d& rpy) {
+  return (Eigen::AngleAxisd(rpy.z(), Eigen::Vector3d::UnitZ()) *
+          Eigen::AngleAxisd(rpy.y(), Eigen::Vector3d::UnitY()) *
+          Eigen::AngleAxisd(rpy.x(), Eigen::Vector3d::UnitX()))
+      .toRotationMatrix();
+}
+Eigen::Vector3d matrixRpy(const Eigen::Matrix3d& r) {
+  return {std::atan2(r(2, 1), r(2, 2)), std::asin(std::clamp(-r(2, 0), -1.0, 1.0)),
+          std::atan2(r(1, 0), r(0, 0))};
+}
+
+/// Spread of the apparent abduction of the root -> tip-marker vectors `tips` (hand_root,
+/// right-hand geometry) for a finger whose rest frame is `r`. Each vector's projection
+/// (x, y) onto the plane normal to the abduction axis (r z; x along r x) is a line through
+/// the root at the apparent abduction θ, defined up to a half turn (a curled tip can lie
+/// behind the root). The circular spread of 2θ, weighted by the squared lever
+/// h² = x² + y² (a tip near the axis says little about θ): 1 - |Σ (x + iy)²| / Σ h², in
+/// [0, 1], 0 when every tip lies in one plane through the axis.
+double abductionSpread(const std::vector<Eigen::Vector3d>& tips, const Eigen::Matrix3d& r) {
+  const Eigen::Vector3d e = r.col(0);
+  const Eigen::Vector3d perp = r.col(1);
+  double re = 0.0, im = 0.0, h2 = 0.0;
+  for (const Eigen::Vector3d& v : tips) {
+    const double x = v.dot(e);
+    const double y = v.dot(perp);
+    re += x * x - y * y;
+    im += 2.0 * x * y;
+    h2 += x * x + y * y;
+  }
+  return h2 > 0.0 ? 1.0 - std::hypot(re, im) / h2 : 0.0;
+}
+
+/// One observation of a root joint: its angle and the tip marker's lever about the joint's
+/// axis (m): clamping the angle by ε moves the tip by about lever · ε.
+struct JointSample {
+  double angle;
+  double lever;
+};
+
+/// The rest-frame shift Δ nearest 0 (the joint then reads θ - Δ) for which clamping every
+/// sample to [lo, hi] moves its tip by at most `tolerance`: the intersection over the samples
+/// of θ - hi - tolerance / lever <= Δ <= θ - lo + tolerance / lever. Empty intersection (the
+/// observed range is wider than the limits allow): its midpoint.
+double restShift(const std::vector<JointSample>& samples, double lo, double hi, double tolerance) {
+  double from = -std::numeric_limits<double>::infinity();
+  double to = std::numeric_limits<double>::infinity();
+  for (const JointSample& s : samples) {
+    const double slack = tolerance / std::max(s.lever, 1e-9);
+    from = std::max(from, s.angle - hi - slack);
+    to = std::min(to, s.angle - lo + slack);
+  }
+  if (from > to) return 0.5 * (from + to);
+  return std::clamp(0.0, from, to);
+}
+
 }  // namespace
 
 bool fitRigid(const Eigen::Vector3d* a, const Eigen::Vector3d* b, int n,
@@ -161,6 +219,17 @@ std::string markerMapYaml(const HandModel& model, const std::string& comment) {
 CalibrationResult calibrate(const HandModel& model, const HandDimensions& nominal,
                             const CalibrationInput& input, const CalibrationParams& params) {
   validate(nominal);
+  if (!(params.max_finger_roll >= 0.0 && params.finger_roll_step > 0.0 &&
+        params.finger_roll_tolerance > 0.0)) {
+    throw CalibrationError(
+        "calibration: CalibrationParams.max_finger_roll must be >= 0, finger_roll_step and "
+        "finger_roll_tolerance > 0");
+  }
+  if (!(params.rest_offset_tolerance > 0.0) || params.rest_offset_passes < 0) {
+    throw CalibrationError(
+        "calibration: CalibrationParams.rest_offset_tolerance must be > 0 and rest_offset_passes "
+        ">= 0");
+  }
   const Side side = model.side();
   const PalmModel& palm = model.palm();
   const int n_markers = model.markerCount();
@@ -243,6 +312,7 @@ CalibrationResult calibrate(const HandModel& model, const HandDimensions& nomina
 
   // 3. Fingers: tip markers in hand_root, distances from the finger roots.
   std::array<std::vector<double>, kFingers> dist;
+  std::array<std::vector<Eigen::Vector3d>, kFingers> tips;  // root -> tip marker, right geometry
   std::vector<double> rms_used;
   for (const auto& f : frames) {
     Eigen::Vector3d seen[3];
@@ -264,6 +334,7 @@ CalibrationResult calibrate(const HandModel& model, const HandDimensions& nomina
       if (tm < 0 || !finite(f[tm])) continue;
       const Eigen::Vector3d root = mirrored(dims.finger[fi].root, side);
       dist[fi].push_back((world_to_root * f[tm] - root).norm());
+      tips[fi].push_back(mirrored(world_to_root * f[tm] - root, side));
     }
   }
   result.palm_frames = static_cast<int>(rms_used.size());
@@ -307,12 +378,131 @@ CalibrationResult calibrate(const HandModel& model, const HandDimensions& nomina
     result.unreachable_fraction[fi] =
         static_cast<double>(bad) / static_cast<double>(dist[fi].size());
   }
+
+  // 4. Finger roll (index..little): the abduction of a finger's tip marker does not change
+  // as it flexes in its plane, so the roll that minimises its spread aligns the model's
+  // flexion plane with the subject's. Grid, then golden-section refinement.
+  if (params.fit_finger_roll) {
+    for (int fi = 1; fi < kFingers; ++fi) {
+      FingerDimensions& fd = dims.finger[fi];
+      const Eigen::Matrix3d rest = rpyMatrix(fd.rpy);
+      auto cost = [&](double roll) {
+        return abductionSpread(tips[fi], rest * Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitX()));
+      };
+      double best = 0.0;
+      double best_cost = cost(0.0);
+      const int steps =
+          static_cast<int>(std::ceil(params.max_finger_roll / params.finger_roll_step));
+      for (int i = -steps; i <= steps; ++i) {
+        const double roll = std::clamp(i * params.finger_roll_step, -params.max_finger_roll,
+                                       params.max_finger_roll);
+        const double c = cost(roll);
+        if (c < best_cost) {
+          best_cost = c;
+          best = roll;
+        }
+      }
+      constexpr double kGolden = 0.6180339887498949;
+      double a = std::max(-params.max_finger_roll, best - params.finger_roll_step);
+      double b = std::min(params.max_finger_roll, best + params.finger_roll_step);
+      while (b - a > params.finger_roll_tolerance) {
+        const double g1 = b - kGolden * (b - a);
+        const double g2 = a + kGolden * (b - a);
+        if (cost(g1) < cost(g2)) {
+          b = g2;
+        } else {
+          a = g1;
+        }
+      }
+      const double roll = 0.5 * (a + b);
+      fd.rpy = matrixRpy(rest * Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitX()));
+      result.finger_roll[fi] = roll;
+    }
+  }
+
+  // 5. Rest posture: track the frames with the fitted hand (constraints off) and turn each
+  // finger's rest frame where its root joints leave their URDF ranges.
+  // Needs a recording (consecutive frames): independent poses, each tracked from scratch,
+  // do not give the tracker's angles reliably enough to move the rest posture.
+  if (params.fit_rest_offsets && input.frame_period > 0.0) {
+    const MarkerMap map = parseMarkerMap(markerMapYaml(model, ""));
+    TrackerParams tp;
+    tp.joint_limits = false;
+    tp.transdigital_limits = false;
+    tp.self_collision = false;
+    const double period = input.frame_period;
+    for (int pass = 0; pass < params.rest_offset_passes; ++pass) {
+      const HandModel fitted = HandModel::fromUrdfString(makeHandUrdf(dims, side), map);
+      std::vector<int> index(static_cast<std::size_t>(n_markers), -1);
+      for (int m = 0; m < n_markers; ++m)
+        index[static_cast<std::size_t>(m)] = fitted.markerIndex(model.markerLabel(m));
+      Tracker tracker(fitted, tp);
+      std::array<std::array<std::vector<JointSample>, 2>, kFingers> seen;
+      for (std::size_t i = 0; i < frames.size(); ++i) {
+        MarkerFrame mf;
+        mf.stamp = static_cast<double>(i) * period;
+        for (int m = 0; m < n_markers; ++m) {
+          const int k = index[static_cast<std::size_t>(m)];
+          if (k < 0) continue;
+          mf.position[static_cast<std::size_t>(k)] = frames[i][static_cast<std::size_t>(m)];
+          mf.visible[static_cast<std::size_t>(k)] = finite(frames[i][static_cast<std::size_t>(m)]);
+        }
+        const HandPose& pose = tracker.update(mf);
+        if (pose.status == FrameStatus::kHold || pose.status == FrameStatus::kInvalid) continue;
+        const Eigen::Isometry3d world_to_root = pose.root.inverse();
+        for (int fi = 0; fi < kFingers; ++fi) {
+          if (pose.fingers[static_cast<std::size_t>(fi)].predicted) continue;
+          const FingerModel& fm = fitted.finger(fingerAt(fi));
+          const Eigen::Vector3d v =
+              world_to_root * mf.position[static_cast<std::size_t>(fm.tip_marker)] -
+              fm.joint_position[1];
+          const Eigen::Vector3d axis = fm.axis_at_rest[0].normalized();
+          const double lever[2] = {(v - v.dot(axis) * axis).norm(), v.norm()};
+          for (int j = 0; j < 2; ++j) {
+            seen[fi][j].push_back({pose.angles[static_cast<std::size_t>(fm.joint[j])], lever[j]});
+          }
+        }
+      }
+      bool changed = false;
+      for (int fi = 0; fi < kFingers; ++fi) {
+        if (seen[fi][0].empty()) continue;
+        FingerDimensions& fd = dims.finger[fi];
+        double shift[2];
+        for (int j = 0; j < 2; ++j)
+          shift[j] = restShift(seen[fi][j], fd.lower[j], fd.upper[j], params.rest_offset_tolerance);
+        if (shift[0] == 0.0 && shift[1] == 0.0) continue;
+        changed = true;
+        // About the abduction axis (z): exact. About the flexion axis (y) at the median
+        // abduction, so that a finger at that abduction reads exactly θ - shift.
+        std::vector<double> abductions;
+        for (const JointSample& js : seen[fi][0]) abductions.push_back(js.angle);
+        const double abd = median(abductions) - shift[0];
+        const Eigen::Matrix3d r = rpyMatrix(fd.rpy) *
+                                  Eigen::AngleAxisd(shift[0], Eigen::Vector3d::UnitZ()) *
+                                  Eigen::AngleAxisd(abd, Eigen::Vector3d::UnitZ()) *
+                                  Eigen::AngleAxisd(shift[1], Eigen::Vector3d::UnitY()) *
+                                  Eigen::AngleAxisd(-abd, Eigen::Vector3d::UnitZ());
+        fd.rpy = matrixRpy(r);
+        result.abduction_offset[fi] += shift[0];
+        result.flexion_offset[fi] += shift[1];
+      }
+      if (!changed) break;
+    }
+  }
+
   result.dimensions = dims;
   result.urdf = makeHandUrdf(dims, side, "hand_ik_calibrate (hand_ik::hand::calibrate)");
   std::string comment = "Subject marker map written by hand_ik::hand::calibrate.\n";
   comment += "scale " + fmt(result.scale) + ", finger bone scales";
   for (double k : result.finger_scale) comment += " " + fmt(k);
-  comment += " (thumb..little), " + std::to_string(result.palm_frames) + " palm frames.";
+  comment += " (thumb..little), " + std::to_string(result.palm_frames) + " palm frames.\n";
+  comment += "finger roll";
+  for (double k : result.finger_roll) comment += " " + fmt(k);
+  comment += ", abduction offset";
+  for (double k : result.abduction_offset) comment += " " + fmt(k);
+  comment += ", flexion offset";
+  for (double k : result.flexion_offset) comment += " " + fmt(k);
+  comment += " rad (thumb..little).";
   result.marker_map_yaml = markerMapYaml(model, comment);
   return result;
 }

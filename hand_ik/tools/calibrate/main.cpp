@@ -26,8 +26,9 @@ constexpr const char* kUsage =
     "                         [--topic /markers] [--quantile Q]\n"
     "\n"
     "Fits the anthropometric hand (hand_ik_make_urdf) to one subject: hand scale from the\n"
-    "palm markers' distances, palm-marker placement, and each finger's bone lengths from\n"
-    "the largest root-to-tip-marker distances seen (see docs/hand_model.md). The recording\n"
+    "palm markers' distances, palm-marker placement, each finger's bone lengths from the\n"
+    "largest root-to-tip-marker distances seen, each finger's roll relative to the palm\n"
+    "markers and the rest posture (see docs/hand_model.md). The recording\n"
     "should show every finger fully extended at least a few times.\n"
     "\n"
     "  INPUT             Qualisys TSV (.tsv), plain CSV (.csv) or a bag (.bag) with\n"
@@ -39,7 +40,7 @@ constexpr const char* kUsage =
     "  --hand-length M   nominal hand length to start from (default 0.19)\n"
     "  --hand-breadth M  nominal hand breadth (default 0.085)\n"
     "  --first N --last N  use frames N..N (0-based, inclusive; default: all)\n"
-    "  --quantile Q      quantile of root-to-tip distances taken as extended (default 0.98)\n"
+    "  --quantile Q      quantile of root-to-tip distances taken as extended (default 1)\n"
     "  -h, --help        this text\n";
 
 [[noreturn]] void fail(const std::string& msg) {
@@ -67,8 +68,10 @@ bool endsWith(const std::string& s, const std::string& suffix) {
 const Eigen::Vector3d kMissing =
     Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN());
 
+/// Frames by model marker index; `period` receives the mean frame period (s, 0 if unknown).
 std::vector<std::vector<Eigen::Vector3d>> readFileFrames(const std::string& path,
-                                                         const hand_ik::hand::HandModel& model) {
+                                                         const hand_ik::hand::HandModel& model,
+                                                         double& period) {
   const hand_ik::io::Recording rec = hand_ik::io::readMocapFile(path);
   std::vector<int> column(model.markerCount(), -1);
   std::string missing;
@@ -90,12 +93,16 @@ std::vector<std::vector<Eigen::Vector3d>> readFileFrames(const std::string& path
     }
     frames.push_back(out);
   }
+  period = rec.frames.size() > 1 ? (rec.frames.back().time - rec.frames.front().time) /
+                                       static_cast<double>(rec.frames.size() - 1)
+                                 : 0.0;
   return frames;
 }
 
 std::vector<std::vector<Eigen::Vector3d>> readBagFrames(const std::string& path,
                                                         const std::string& topic,
-                                                        const hand_ik::hand::HandModel& model) {
+                                                        const hand_ik::hand::HandModel& model,
+                                                        double& period) {
   rosbag::Bag bag;
   try {
     bag.open(path, rosbag::bagmode::Read);
@@ -104,9 +111,12 @@ std::vector<std::vector<Eigen::Vector3d>> readBagFrames(const std::string& path,
   }
   std::vector<std::vector<Eigen::Vector3d>> frames;
   rosbag::View view(bag, rosbag::TopicQuery(topic));
+  double t_first = 0.0, t_last = 0.0;
   for (const rosbag::MessageInstance& mi : view) {
     const auto msg = mi.instantiate<hand_ik_msgs::MarkerArray>();
     if (!msg) continue;
+    if (frames.empty()) t_first = mi.getTime().toSec();
+    t_last = mi.getTime().toSec();
     std::vector<Eigen::Vector3d> out(model.markerCount(), kMissing);
     for (const auto& mk : msg->markers) {
       const int m = model.markerIndex(mk.label);
@@ -116,6 +126,7 @@ std::vector<std::vector<Eigen::Vector3d>> readBagFrames(const std::string& path,
     frames.push_back(out);
   }
   if (frames.empty()) fail(path + ": no hand_ik_msgs/MarkerArray messages on " + topic);
+  period = frames.size() > 1 ? (t_last - t_first) / static_cast<double>(frames.size() - 1) : 0.0;
   return frames;
 }
 
@@ -182,8 +193,8 @@ int main(int argc, char** argv) {
     const hh::HandModel model =
         hh::HandModel::fromUrdfString(hh::makeHandUrdf(nominal, side), hh::loadMarkerMap(markers));
     hh::CalibrationInput in;
-    in.frames =
-        endsWith(input, ".bag") ? readBagFrames(input, topic, model) : readFileFrames(input, model);
+    in.frames = endsWith(input, ".bag") ? readBagFrames(input, topic, model, in.frame_period)
+                                        : readFileFrames(input, model, in.frame_period);
     const long n = static_cast<long>(in.frames.size());
     const long end = last < 0 ? n - 1 : std::min(last, n - 1);
     if (first < 0 || first > end)
@@ -203,7 +214,9 @@ int main(int argc, char** argv) {
                 << ", root-to-tip " << r.root_to_tip[f] * 1e3 << " mm, bones "
                 << fd.bone_length[0] * 1e3 << " " << fd.bone_length[1] * 1e3 << " "
                 << fd.bone_length[2] * 1e3 << " mm, unreachable "
-                << r.unreachable_fraction[f] * 100.0 << " % of frames\n";
+                << r.unreachable_fraction[f] * 100.0 << " % of frames, roll " << r.finger_roll[f]
+                << " rad, rest offsets abduction " << r.abduction_offset[f] << " flexion "
+                << r.flexion_offset[f] << " rad\n";
     }
     std::cout << "wrote " << output << " and " << map_out << "\n";
   } catch (const std::exception& e) {

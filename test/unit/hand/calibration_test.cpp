@@ -26,6 +26,10 @@ constexpr double kNoise = 0.0003;  // m, per coordinate (Qualisys-like residuals
 constexpr double kBoneTolerance = 0.001;   // m, every bone
 constexpr double kPalmTolerance = 0.001;   // m, every palm marker
 constexpr double kScaleTolerance = 0.005;  // relative
+/// The subject's fingers are rolled about their rest direction relative to the palm markers
+/// (index..little; glove tilt plus metacarpal arch), which calibration step 4 must find.
+constexpr double kFingerRoll[kFingers] = {0.0, 0.15, 0.25, -0.10, 0.30};
+constexpr double kAxisTolerance = 0.03;  // rad, each finger's rest abduction axis
 
 HandDimensions subjectDimensions() {
   HandDimensions d = anthropometricDimensions(0.19 * kSubjectScale, 0.085 * kSubjectScale);
@@ -35,6 +39,13 @@ HandDimensions subjectDimensions() {
     for (double& b : fd.bone_length) b *= kFingerScale[f];
     fd.tip_marker.x() = fd.bone_length[2] - setback;
     fd.middle_marker.x() *= kFingerScale[f];
+    const Eigen::Matrix3d r =
+        (Eigen::AngleAxisd(fd.rpy.z(), Eigen::Vector3d::UnitZ()) *
+         Eigen::AngleAxisd(fd.rpy.y(), Eigen::Vector3d::UnitY()) *
+         Eigen::AngleAxisd(fd.rpy.x() + kFingerRoll[f], Eigen::Vector3d::UnitX()))
+            .toRotationMatrix();
+    fd.rpy = Eigen::Vector3d(std::atan2(r(2, 1), r(2, 2)), std::asin(-r(2, 0)),
+                             std::atan2(r(1, 0), r(0, 0)));
   }
   return d;
 }
@@ -89,7 +100,7 @@ void checkRecovers(Side side, const char* map_path) {
   // The subject URDF parses with the same map and has the subject's bones and palm markers.
   const HandModel fitted = HandModel::fromUrdfString(r.urdf, parseMarkerMap(r.marker_map_yaml));
   EXPECT_EQ(fitted.side(), side);
-  double worst_bone = 0.0, worst_palm = 0.0;
+  double worst_bone = 0.0, worst_palm = 0.0, worst_axis = 0.0;
   for (int f = 0; f < kFingers; ++f) {
     const FingerModel& want = subject.finger(fingerAt(f));
     const FingerModel& got = fitted.finger(fingerAt(f));
@@ -99,6 +110,13 @@ void checkRecovers(Side side, const char* map_path) {
           << fingerName(fingerAt(f)) << " bone " << b;
     }
     EXPECT_NEAR(r.finger_scale[f], kFingerScale[f], 0.02) << fingerName(fingerAt(f));
+    // The finger's axes relative to the palm markers (step 4 roll, step 5 rest posture).
+    for (int j = 0; j < 2; ++j) {
+      const double angle = std::acos(std::clamp(
+          got.axis_at_rest[j].normalized().dot(want.axis_at_rest[j].normalized()), -1.0, 1.0));
+      worst_axis = std::max(worst_axis, angle);
+      EXPECT_LT(angle, kAxisTolerance) << fingerName(fingerAt(f)) << " joint " << j;
+    }
     EXPECT_LT(r.unreachable_fraction[f], 0.01) << fingerName(fingerAt(f));
   }
   for (int k = 0; k < kPalmMarkers; ++k) {
@@ -109,7 +127,14 @@ void checkRecovers(Side side, const char* map_path) {
         << nominal.markerLabel(nominal.palm().marker[k]);
   }
   std::cout << sideName(side) << " " << map_path << ": scale " << r.scale << ", worst bone error "
-            << worst_bone * 1e3 << " mm, worst palm marker error " << worst_palm * 1e3 << " mm\n";
+            << worst_bone * 1e3 << " mm, worst palm marker error " << worst_palm * 1e3
+            << " mm, worst root-joint axis error " << worst_axis << " rad\n";
+  // Without step 4 the rolled fingers' axes are off by the roll, so the test can fail.
+  EXPECT_GT(std::acos(nominal.finger(Finger::kLittle)
+                          .axis_at_rest[0]
+                          .normalized()
+                          .dot(subject.finger(Finger::kLittle).axis_at_rest[0].normalized())),
+            5 * kAxisTolerance);
   // The nominal hand is wrong by several millimetres, so the test can fail.
   EXPECT_GT(std::abs(nominal.finger(Finger::kRing).bone_length[0] -
                      subject.finger(Finger::kRing).bone_length[0]),
@@ -159,6 +184,8 @@ TEST(Calibration, RealRecordingGivesAPlausibleHand) {
     for (int m = 0; m < model.markerCount(); ++m) frame[m] = f.markers[column[m]].position;
     in.frames.push_back(frame);
   }
+  in.frame_period = (rec.frames.back().time - rec.frames.front().time) /
+                    static_cast<double>(rec.frames.size() - 1);
   const CalibrationResult r = calibrate(model, nominal, in);
   EXPECT_EQ(r.palm_frames, 3000);
   EXPECT_LT(r.palm_fit_rms, 0.0005);
@@ -171,12 +198,35 @@ TEST(Calibration, RealRecordingGivesAPlausibleHand) {
               << 100.0 * r.unreachable_fraction[f] << " %\n";
   }
   const HandModel fitted = HandModel::fromUrdfString(r.urdf, parseMarkerMap(r.marker_map_yaml));
-  // The shipped subject URDF is this calibration's output.
+  // The shipped subject URDF is this calibration's output: compared numerically (every
+  // link's origin, joint axis and limits), within the 6 decimals the URDF is written with.
   std::ifstream shipped("config/urdf/hand_right_qualisys_subject.urdf");
   std::stringstream text;
   text << shipped.rdbuf();
-  EXPECT_EQ(r.urdf, text.str()) << "regenerate: hand_ik_calibrate " << path
-                                << " -o config/urdf/hand_right_qualisys_subject.urdf";
+  const HandModel ship = HandModel::fromUrdfString(text.str(), parseMarkerMap(r.marker_map_yaml));
+  const std::string regenerate =
+      "regenerate: hand_ik_calibrate " + path + " -o config/urdf/hand_right_qualisys_subject.urdf";
+  ASSERT_EQ(ship.linkCount(), fitted.linkCount()) << regenerate;
+  ASSERT_EQ(ship.jointCount(), fitted.jointCount()) << regenerate;
+  constexpr double kPrinted = 2e-6;  // m or rad: two units in the 6th decimal
+  for (int l = 0; l < fitted.linkCount(); ++l) {
+    const LinkModel& a = fitted.link(l);
+    const int k = ship.linkIndex(a.name);
+    ASSERT_GE(k, 0) << a.name << "; " << regenerate;
+    const LinkModel& b = ship.link(k);
+    EXPECT_LT((a.origin.translation() - b.origin.translation()).norm(), kPrinted)
+        << a.name << "; " << regenerate;
+    EXPECT_LT(Eigen::AngleAxisd(a.origin.linear().transpose() * b.origin.linear()).angle(),
+              kPrinted)
+        << a.name << "; " << regenerate;
+    EXPECT_LT((a.axis - b.axis).norm(), kPrinted) << a.name << "; " << regenerate;
+  }
+  for (int j = 0; j < fitted.jointCount(); ++j) {
+    const int k = ship.jointIndex(fitted.jointName(j));
+    ASSERT_GE(k, 0) << fitted.jointName(j);
+    EXPECT_NEAR(ship.lower(k), fitted.lower(j), kPrinted) << fitted.jointName(j);
+    EXPECT_NEAR(ship.upper(k), fitted.upper(j), kPrinted) << fitted.jointName(j);
+  }
   // Measured rigid palm triangle reproduced by the subject URDF (hand_left-hand_right).
   EXPECT_NEAR((fitted.palm().marker_position[1] - fitted.palm().marker_position[2]).norm(), 0.0324,
               0.0005);

@@ -92,6 +92,7 @@ inline RecordingRun runRecording(const io::Recording& rec, std::size_t count,
   const HandModel model = HandModel::fromUrdfString(makeHandUrdf(nominal, Side::kRight), map);
   CalibrationInput in;
   in.frames = framesFor(model, rec, count);
+  if (rec.frames.size() > 1) in.frame_period = rec.frames[1].time - rec.frames[0].time;
   const CalibrationResult cal = calibrate(model, nominal, in, calibration);
   if (subject_urdf != nullptr) *subject_urdf = cal.urdf;
   subject = std::make_unique<HandModel>(

@@ -3,8 +3,11 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <iostream>
+#include <limits>
 #include <memory>
+#include <vector>
 
 #include "../tools/real_recording.hpp"
 #include "tracker_recording.hpp"
@@ -12,19 +15,34 @@
 namespace hand_ik::hand::test {
 namespace {
 
+/// Closest distance between segments [a0, a1] and [b0, b1], by dense sampling (a test
+/// oracle independent of the tracker's closed form).
+double segmentGap(const Eigen::Vector3d& a0, const Eigen::Vector3d& a1, const Eigen::Vector3d& b0,
+                  const Eigen::Vector3d& b1) {
+  double best = std::numeric_limits<double>::infinity();
+  constexpr int kSamples = 24;
+  for (int i = 0; i <= kSamples; ++i) {
+    const Eigen::Vector3d p = a0 + (a1 - a0) * (static_cast<double>(i) / kSamples);
+    best = std::min(best, pointSegmentDistance(p, b0, b1));
+  }
+  for (int j = 0; j <= kSamples; ++j) {
+    const Eigen::Vector3d q = b0 + (b1 - b0) * (static_cast<double>(j) / kSamples);
+    best = std::min(best, pointSegmentDistance(q, a0, a1));
+  }
+  return best;
+}
+
 TEST(TrackerRecording, RealGloveRecordingTracksAfterCalibration) {
   const std::string path = hand_ik::test::realRecordingPath();
   if (path.empty()) GTEST_SKIP() << hand_ik::test::kRealRecordingMissing;
   const io::Recording rec = io::readMocapFile(path);
   ASSERT_GE(rec.frames.size(), 3000u);
-  // Calibration with the largest root-to-tip distance seen (quantile 1): with the default
-  // 0.98 quantile the fingers are, by construction, too short for the 2% longest reaches
-  // (index: 3 frames, little: 36 frames above 1 mm, up to 2.3 mm).
-  CalibrationParams calibration;
-  calibration.tip_distance_quantile = 1.0;
+  // Default calibration (largest root-to-tip distance seen, finger roll, rest posture) and
+  // default tracker: every physiological constraint on.
+  const TrackerParams defaults;
+  ASSERT_TRUE(defaults.joint_limits && defaults.transdigital_limits && defaults.self_collision);
   std::unique_ptr<HandModel> subject;
-  const RecordingRun run =
-      runRecording(rec, 3000, subject, TrackerParams{}, nullptr, nullptr, calibration);
+  const RecordingRun run = runRecording(rec, 3000, subject, defaults);
   EXPECT_EQ(run.frames, 3000);
   EXPECT_FALSE(run.any_nan);
   EXPECT_EQ(run.hold_frames, 0);
@@ -53,26 +71,81 @@ TEST(TrackerRecording, RealGloveRecordingTracksAfterCalibration) {
             << run.thumb_solved_step_max * 1e3 << " mm\n";
 }
 
-TEST(TrackerRecording, PhysiologicalConstraintsOnTheRealRecording) {
-  // Not a pass/fail figure for accuracy: prints how many frames per finger exceed 1 mm of
-  // tip residual with the constraints that are off by default switched on (docs/method.md).
+TEST(TrackerRecording, PhysiologicalConstraintsHoldOnTheRealRecording) {
+  // With the default (all constraints on), every solved frame of the recording keeps every
+  // URDF joint within its limits and neighbouring fingers within the transdigital spread;
+  // capsule overlaps of neighbouring fingers are counted and printed.
+  const std::string path = hand_ik::test::realRecordingPath();
+  if (path.empty()) GTEST_SKIP() << hand_ik::test::kRealRecordingMissing;
+  const io::Recording rec = io::readMocapFile(path);
+  const TrackerParams params;
+  std::unique_ptr<HandModel> subject;
+  int limit_violations = 0;
+  int spread_violations = 0;
+  int overlaps = 0;
+  double worst_overlap = 0.0;
+  int solved = 0;
+  const HandModel* model = nullptr;
+  std::vector<HandPose> poses;
+  const RecordingRun run = runRecording(rec, 3000, subject, params, nullptr,
+                                        [&](const HandPose& pose) { poses.push_back(pose); });
+  model = subject.get();
+  for (const HandPose& pose : poses) {
+    if (pose.status == FrameStatus::kHold || pose.status == FrameStatus::kInvalid) continue;
+    ++solved;
+    for (int j = 0; j < 4 * kFingers; ++j) {
+      if (pose.angles[j] < model->lower(j) - 1e-9 || pose.angles[j] > model->upper(j) + 1e-9)
+        ++limit_violations;
+    }
+    for (int i = 1; i + 1 < kFingers; ++i) {
+      const double spread = pose.angles[4 * i] - pose.angles[4 * (i + 1)];
+      if (spread < params.min_adjacent_spread - 1e-9 || spread > params.max_adjacent_spread + 1e-9)
+        ++spread_violations;
+      double gap = std::numeric_limits<double>::infinity();
+      for (int s = 1; s < 4; ++s)
+        for (int t = 1; t < 4; ++t)
+          gap = std::min(gap, segmentGap(pose.joints[i][s], pose.joints[i][s + 1],
+                                         pose.joints[i + 1][t], pose.joints[i + 1][t + 1]));
+      if (gap < 2.0 * params.phalanx_radius - 1e-4) {
+        ++overlaps;
+        worst_overlap = std::max(worst_overlap, 2.0 * params.phalanx_radius - gap);
+      }
+    }
+  }
+  EXPECT_FALSE(run.any_nan);
+  EXPECT_EQ(solved, 3000);
+  EXPECT_EQ(limit_violations, 0);
+  EXPECT_EQ(spread_violations, 0);
+  std::cout << "constraints on: " << limit_violations << " joint-limit and " << spread_violations
+            << " spread violations; neighbouring capsules overlapping by > 0.1 mm in " << overlaps
+            << " finger-pair frames (worst " << worst_overlap * 1e3 << " mm)\n";
+}
+
+TEST(TrackerRecording, ConstraintsWithoutTheAxisCalibrationCostTipAccuracy) {
+  // The cause of the constraints' cost on this recording before calibration steps 4-5 (finger
+  // roll, rest posture; calibration.hpp): without them the subject's curling fingers appear
+  // to abduct beyond the URDF limits and the thumb's CMC to hyperextend, and clamping moves
+  // the tips. Printed per finger; asserted that it shows (so the steps are what fixes it).
   const std::string path = hand_ik::test::realRecordingPath();
   if (path.empty()) GTEST_SKIP() << hand_ik::test::kRealRecordingMissing;
   const io::Recording rec = io::readMocapFile(path);
   CalibrationParams calibration;
-  calibration.tip_distance_quantile = 1.0;
-  TrackerParams params;
-  params.joint_limits = true;
-  params.transdigital_limits = true;
-  params.self_collision = true;
+  calibration.fit_finger_roll = false;
+  calibration.fit_rest_offsets = false;
   std::unique_ptr<HandModel> subject;
-  const RecordingRun run = runRecording(rec, 3000, subject, params, nullptr, nullptr, calibration);
+  const RecordingRun run =
+      runRecording(rec, 3000, subject, TrackerParams{}, nullptr, nullptr, calibration);
   EXPECT_FALSE(run.any_nan);
-  std::cout << "all constraints on: frames with tip residual > 1 mm (max mm):";
-  for (int f = 0; f < kFingers; ++f)
+  int total = 0;
+  std::cout << "constraints on, calibration without roll/rest posture: frames with tip residual "
+               "> 1 mm (max mm):";
+  for (int f = 0; f < kFingers; ++f) {
+    total += run.over_1mm[f];
     std::cout << " " << fingerName(fingerAt(f)) << " " << run.over_1mm[f] << " ("
               << run.max_residual[f] * 1e3 << ")";
+  }
   std::cout << "\n";
+  EXPECT_GT(total, 100);
 }
 
 }  // namespace

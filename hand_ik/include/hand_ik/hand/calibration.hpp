@@ -16,6 +16,19 @@
 ///      finger's root-to-marker distance; the finger's three bones are scaled together so
 ///      that the model's straight finger has exactly that root-to-tip-marker distance (the
 ///      marker's skin offset is kept).
+///   4. Finger axes relative to the palm markers (index..little): each finger's rest frame
+///      is rolled about its rest direction by the angle that minimises the spread of the
+///      tip marker's apparent abduction over the frames (weighted by the tip's distance
+///      from the abduction axis; the plane a finger flexes in holds its abduction, and a
+///      roll error makes a curling finger appear to abduct). This is the
+///      glove's tilt on the back of the hand plus the transverse metacarpal arch.
+///   5. Rest posture: the fitted hand is tracked over the frames (Tracker, constraints
+///      off); where a finger's root joint (abduction, or flexion: MCP / thumb CMC) leaves
+///      its URDF range by more than clamping can absorb (the tip moves by lever × excess,
+///      at most rest_offset_tolerance), the rest frame is turned about that joint's axis
+///      by the least angle that fixes it (the literature ranges are kept; the subject's
+///      neutral posture is fitted). A few passes. Only for a recording
+///      (CalibrationInput::frame_period > 0): tracking needs consecutive frames.
 /// Requirement on the recording: each finger fully extended at least a few times (the
 /// quantile sees the extended pose). Fingers never extended come out short.
 ///
@@ -42,8 +55,12 @@ class CalibrationError : public std::runtime_error {
 
 struct CalibrationParams {
   /// Quantile (0..1] of the root-to-tip-marker distances taken as the extended finger.
-  /// Below 1 so that a few outliers (label swaps, ghost markers) do not lengthen a finger.
-  double tip_distance_quantile{0.98};
+  /// 1 (the largest seen, as the issue asks): any lower quantile makes the finger, by
+  /// construction, too short for the longest reaches, which the tracker then cannot reach
+  /// (0.98 on the real recording: little 36 frames over 1 mm, up to 2.3 mm). Frames with a
+  /// bad palm fit are already excluded (max_palm_fit_rms); lower it for recordings with
+  /// ghost markers or label swaps on the fingertips.
+  double tip_distance_quantile{1.0};
   /// Frames whose palm markers deviate from the fitted rigid placement by more than this RMS
   /// (m) are not used for the fingers (a palm marker swapped or badly reconstructed).
   double max_palm_fit_rms{0.003};
@@ -54,12 +71,27 @@ struct CalibrationParams {
   double max_finger_scale{1.6};
   /// Slack (m) of the unreachable-distance diagnostic (CalibrationResult).
   double reach_tolerance{0.002};
+  /// Step 4: fit each finger's roll (index..little) within +-max_finger_roll (rad),
+  /// searched on a grid of finger_roll_step (rad) and refined to finger_roll_tolerance.
+  bool fit_finger_roll{true};
+  double max_finger_roll{0.9};
+  double finger_roll_step{0.01};
+  double finger_roll_tolerance{1e-4};
+  /// Step 5: fit the rest posture so that clamping the observed root-joint angles to the
+  /// URDF limits moves no tip marker by more than `rest_offset_tolerance` (m; lever about
+  /// the joint times the angle outside the range); `rest_offset_passes` rounds.
+  bool fit_rest_offsets{true};
+  double rest_offset_tolerance{0.0003};
+  int rest_offset_passes{3};
 };
 
 /// The recording, one entry per frame: positions indexed by the nominal HandModel's marker
 /// index (markerCount() entries); a non-finite position means "not seen". Metres.
 struct CalibrationInput {
   std::vector<std::vector<Eigen::Vector3d>> frames;
+  /// Seconds between consecutive frames (a recording), for step 5's tracking; <= 0: the
+  /// frames are independent poses, and step 5 is skipped.
+  double frame_period{0.0};
 };
 
 struct CalibrationResult {
@@ -70,6 +102,12 @@ struct CalibrationResult {
   double scale{1.0};
   /// Bone scale of each finger relative to the scaled nominal finger.
   std::array<double, kFingers> finger_scale{{1.0, 1.0, 1.0, 1.0, 1.0}};
+  /// Step 4: roll (rad) added to each finger's rest frame (0 for the thumb).
+  std::array<double, kFingers> finger_roll{{0.0, 0.0, 0.0, 0.0, 0.0}};
+  /// Step 5: rotation (rad) of each finger's rest frame about its abduction axis and about
+  /// its flexion axis (a joint angle θ then reads θ - offset), summed over the passes.
+  std::array<double, kFingers> abduction_offset{{0.0, 0.0, 0.0, 0.0, 0.0}};
+  std::array<double, kFingers> flexion_offset{{0.0, 0.0, 0.0, 0.0, 0.0}};
   /// The extended root-to-tip-marker distance used per finger (m).
   std::array<double, kFingers> root_to_tip{{0.0, 0.0, 0.0, 0.0, 0.0}};
   /// Diagnostic per finger: fraction of the used frames whose tip-marker distance from the

@@ -46,9 +46,9 @@ struct TrackerParams {
 
   /// URDF limits on every joint: abduction (by clamping the finger plane), flexion
   /// (planar hinge limits inside FABRIK, and a final clamp).
-  /// Default off: on the real glove recording the calibrated model's limits are exceeded
-  /// (ring/little abduction, thumb), and clamping costs tip accuracy (docs/method.md).
-  bool joint_limits{false};
+  /// Default on. On the real glove recording this needs the subject calibration's finger
+  /// roll and rest-posture fit (calibration.hpp, steps 4-5; docs/method.md).
+  bool joint_limits{true};
 
   /// Intradigital coupling, used because a finger with one tip marker is
   /// under-determined (three planar hinges, a 2-D target): DIP = dip_pip_ratio * PIP
@@ -77,8 +77,8 @@ struct TrackerParams {
   /// Transdigital limits: the difference of the abduction angles of neighbouring
   /// fingers (index-middle, middle-ring, ring-little; positive = spreading apart)
   /// stays within [min_adjacent_spread, max_adjacent_spread], rad.
-  /// Default off, for the same reason as joint_limits (docs/method.md has the figures).
-  bool transdigital_limits{false};
+  /// Default on (docs/method.md has the figures on the real recording).
+  bool transdigital_limits{true};
   double min_adjacent_spread{-0.10};
   double max_adjacent_spread{0.70};
   /// Passes of (transdigital limits, then URDF abduction clamp) per frame.
@@ -88,8 +88,8 @@ struct TrackerParams {
   /// middle-ring, ring-little): capsules of radius `phalanx_radius` (m) around the
   /// bones; a penetrating pair is spread apart and re-solved, at most
   /// `collision_max_iterations` times per frame.
-  /// Default off, for the same reason as joint_limits.
-  bool self_collision{false};
+  /// Default on.
+  bool self_collision{true};
   double phalanx_radius{0.0075};
   int collision_max_iterations{4};
   /// Extra clearance (m) added when spreading a penetrating pair.
