@@ -44,6 +44,7 @@ input:
   max_marker_speed: 5.0        # m/s: a faster jump is an outlier (label swap)
   marker_jump_slack: 0.01      # m added to that bound
   max_frame_gap: 0.5           # s: a larger gap, or time going backwards, resets the tracker
+  reacquire_max_tip_speed: 0.2 # m/s: a tip marker back after an occlusion is blended in at this speed; <= 0: off
 
 # /diagnostics: the expected input rate window.
 diagnostics:

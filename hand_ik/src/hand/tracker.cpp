@@ -154,6 +154,8 @@ Tracker::Tracker(const HandModel& model, const TrackerParams& params)
           "TrackerParams.marker_jump_slack must be finite and >= 0");
   require(std::isfinite(p.max_frame_gap) && p.max_frame_gap > 0.0,
           "TrackerParams.max_frame_gap must be finite and > 0");
+  require(std::isfinite(p.reacquire_max_tip_speed),
+          "TrackerParams.reacquire_max_tip_speed must be finite");
   require(std::isfinite(p.palm_joint_tolerance) && p.palm_joint_tolerance > 0.0,
           "TrackerParams.palm_joint_tolerance must be finite and > 0");
   require(std::isfinite(p.initial_flexion), "TrackerParams.initial_flexion must be finite");
@@ -307,6 +309,7 @@ void Tracker::hold(FrameStatus status) noexcept {
   for (FingerResult& r : pose_.fingers) {
     r.status = fabrik::Status::kInvalidInput;
     r.predicted = true;
+    r.blending = false;
     r.iterations = 0;
     r.residual = -1.0;
   }
@@ -688,6 +691,40 @@ void Tracker::solveFinger(int f, const Eigen::Isometry3d& root, const Vec3& root
   result.residual = (s.chain[4] - target).norm();
 }
 
+void Tracker::reacquire(int f, const Eigen::Isometry3d& root, const Vec3& root_point,
+                        const Vec3& target, double from_abduction, const double* from_flexion,
+                        double max_step) noexcept {
+  FingerState& s = state_[f];
+  FingerResult& result = pose_.fingers[static_cast<std::size_t>(f)];
+  std::array<Vec3, 5> from;
+  buildPoints(f, root, root_point, from_abduction, from_flexion, from);
+  const double distance = (s.chain[4] - from[4]).norm();
+  if (!(distance > max_step)) return;  // caught up: the solution stands
+  // Joint angles interpolated from the carried pose towards the solution (both within the
+  // limits, so is every point between), by the fraction that moves the skin tip point by
+  // max_step; one correction for the angles' non-linearity.
+  const double to_abduction = s.abduction;
+  const std::array<double, 3> to_flexion = s.flexion;
+  double alpha = max_step / distance;
+  double abduction = 0.0;
+  double q[3];
+  std::array<Vec3, 5> pts;
+  for (int pass = 0; pass < 2; ++pass) {
+    abduction = from_abduction + alpha * (to_abduction - from_abduction);
+    for (int k = 0; k < 3; ++k)
+      q[k] = from_flexion[k] + alpha * (to_flexion[static_cast<std::size_t>(k)] - from_flexion[k]);
+    buildPoints(f, root, root_point, abduction, q, pts);
+    const double moved = (pts[4] - from[4]).norm();
+    if (!(moved > max_step)) break;
+    alpha *= max_step / moved;
+  }
+  writeFinger(f, root, root_point, abduction, q);
+  // The coupled solve's branch choice extrapolates the middle joint: none while blending.
+  s.previous_middle = q[1];
+  result.residual = (s.chain[4] - target).norm();
+  result.blending = true;
+}
+
 void Tracker::applyAbductionConstraints(std::array<double, kFingers>& abduction,
                                         const std::array<bool, kFingers>& free,
                                         const std::array<double, kFingers>& lever) const noexcept {
@@ -821,6 +858,23 @@ const HandPose& Tracker::update(const MarkerFrame& frame) noexcept {
   }
   applyAbductionConstraints(abduction, free, lever);
 
+  // Reacquisition: the carried pose of fingers whose tip marker is back after a prediction
+  // (or that are still catching up), to blend from after solving.
+  std::array<bool, kFingers> catch_up{};
+  std::array<double, kFingers> from_abduction{};
+  std::array<std::array<double, 3>, kFingers> from_flexion{};
+  const double max_tip_step =
+      reset_now ? 0.0 : params_.reacquire_max_tip_speed * (stamp - previous_stamp_);
+  for (int f = 0; f < kFingers; ++f) {
+    const std::size_t i = static_cast<std::size_t>(f);
+    const FingerState& s = state_[f];
+    catch_up[i] = free[i] && !reset_now && params_.reacquire_max_tip_speed > 0.0 && s.valid &&
+                  (s.predicted || s.blending);
+    from_abduction[i] = s.abduction;
+    from_flexion[i] = s.flexion;
+    pose_.fingers[i].blending = false;
+  }
+
   // Steps 4-6 per finger; predicted fingers keep their pose relative to the palm.
   for (int f = 0; f < kFingers; ++f) {
     const std::size_t i = static_cast<std::size_t>(f);
@@ -897,6 +951,14 @@ const HandPose& Tracker::update(const MarkerFrame& frame) noexcept {
     }
   }
 
+  for (int f = 0; f < kFingers; ++f) {
+    const std::size_t i = static_cast<std::size_t>(f);
+    if (catch_up[i]) {
+      reacquire(f, root, root_point[i], target[i], from_abduction[i], from_flexion[i].data(),
+                max_tip_step);
+    }
+  }
+
   // Joints that are not finger joints stay at 0.
   for (int j = 4 * kFingers; j < model_.jointCount(); ++j)
     pose_.angles[static_cast<std::size_t>(j)] = 0.0;
@@ -921,6 +983,11 @@ const HandPose& Tracker::update(const MarkerFrame& frame) noexcept {
     hold(has_previous_ ? FrameStatus::kHold : FrameStatus::kInvalid);
     reset();
     return pose_;
+  }
+
+  for (int f = 0; f < kFingers; ++f) {
+    state_[f].predicted = pose_.fingers[static_cast<std::size_t>(f)].predicted;
+    state_[f].blending = pose_.fingers[static_cast<std::size_t>(f)].blending;
   }
 
   // Accept this frame's markers and remember the frame.

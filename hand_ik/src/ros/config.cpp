@@ -155,6 +155,7 @@ NodeConfig loadConfig(const ros::NodeHandle& nh, const ros::NodeHandle& pnh) {
   optionalDouble(pnh, "input/marker_jump_slack", t.marker_jump_slack);
   optionalDouble(pnh, "input/max_frame_gap", t.max_frame_gap);
   require(t.max_frame_gap > 0.0, pnh, "input/max_frame_gap", "must be > 0 (seconds)");
+  optionalDouble(pnh, "input/reacquire_max_tip_speed", t.reacquire_max_tip_speed);
   return c;
 }
 

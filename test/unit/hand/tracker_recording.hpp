@@ -57,18 +57,23 @@ inline double pointSegmentDistance(const Eigen::Vector3d& p, const Eigen::Vector
 struct RecordingRun {
   int frames{0};
   bool any_nan{false};
-  /// Fingertip residual where the tip marker was visible (and accepted), per finger.
+  /// Fingertip residual where the tip marker was visible (and accepted) and the finger not
+  /// blending back from a prediction, per finger.
   std::array<double, kFingers> max_residual{};
   std::array<int, kFingers> over_1mm{};
   std::array<int, kFingers> solved_frames{};
   std::array<double, kFingers> median_residual{};
+  /// Frames a finger was blending from a prediction to its solution, and the largest
+  /// residual (distance still to go) on them.
+  std::array<int, kFingers> blend_frames{};
+  std::array<double, kFingers> max_blend_residual{};
   /// Std deviation (m) of each *_middle marker's distance to the solved bone it sits on.
   std::array<double, kFingers> middle_std{};
   std::array<double, kFingers> middle_mean{};
   std::array<int, kFingers> middle_samples{};
   /// Thumb occlusion bursts: count, frames predicted, and the largest frame-to-frame move
-  /// of any thumb joint centre in the palm frame at a burst's end vs the largest move
-  /// seen while the thumb was solved.
+  /// of any thumb joint centre in the palm frame at a burst's end and while blending back,
+  /// vs the moves seen while the thumb was solved (neither side predicted nor blending).
   int thumb_bursts{0};
   int thumb_predicted_frames{0};
   double thumb_exit_jump{0.0};
@@ -109,6 +114,7 @@ inline RecordingRun runRecording(const io::Recording& rec, std::size_t count,
   previous_thumb.fill(Eigen::Vector3d::Zero());
   bool previous_thumb_valid = false;
   bool previous_thumb_predicted = false;
+  bool previous_thumb_blending = false;
   for (std::size_t i = 0; i < frames.size(); ++i) {
     MarkerFrame frame;
     frame.stamp = rec.frames[i].time;
@@ -129,7 +135,10 @@ inline RecordingRun runRecording(const io::Recording& rec, std::size_t count,
     for (std::uint32_t bits = pose.rejected_markers; bits != 0; bits &= bits - 1) ++run.rejected;
     for (int f = 0; f < kFingers; ++f) {
       const FingerResult& r = pose.fingers[f];
-      if (!r.predicted && r.residual >= 0.0) {
+      if (r.blending) {
+        ++run.blend_frames[f];
+        run.max_blend_residual[f] = std::max(run.max_blend_residual[f], r.residual);
+      } else if (!r.predicted && r.residual >= 0.0) {
         residuals[f].push_back(r.residual);
         run.max_residual[f] = std::max(run.max_residual[f], r.residual);
         if (r.residual > 1e-3) ++run.over_1mm[f];
@@ -153,13 +162,14 @@ inline RecordingRun runRecording(const io::Recording& rec, std::size_t count,
     thumb.fill(Eigen::Vector3d::Zero());
     for (int k = 0; k < kPointsPerFinger; ++k) thumb[k] = pose.root.inverse() * pose.joints[0][k];
     const bool predicted = pose.fingers[0].predicted;
+    const bool blending = pose.fingers[0].blending;
     if (previous_thumb_valid) {
       double step = 0.0;
       for (int k = 2; k < kPointsPerFinger; ++k)
         step = std::max(step, (thumb[k] - previous_thumb[k]).norm());
-      if (previous_thumb_predicted && !predicted)
+      if ((previous_thumb_predicted || previous_thumb_blending) && !predicted)
         run.thumb_exit_jump = std::max(run.thumb_exit_jump, step);
-      else if (!previous_thumb_predicted && !predicted)
+      else if (!previous_thumb_predicted && !previous_thumb_blending && !predicted)
         thumb_steps.push_back(step);
     }
     if (predicted && !previous_thumb_predicted && pose.status != FrameStatus::kHold)
@@ -168,6 +178,7 @@ inline RecordingRun runRecording(const io::Recording& rec, std::size_t count,
     previous_thumb = thumb;
     previous_thumb_valid = pose.status != FrameStatus::kHold;
     previous_thumb_predicted = predicted;
+    previous_thumb_blending = blending;
   }
   for (int f = 0; f < kFingers; ++f) {
     run.solved_frames[f] = static_cast<int>(residuals[f].size());

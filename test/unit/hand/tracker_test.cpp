@@ -125,6 +125,62 @@ TEST_P(TrackerFk, OccludedTipIsPredictedRelativeToThePalm) {
   }
 }
 
+TEST_P(TrackerFk, ReappearingTipBlendsInAtTheTipSpeedLimit) {
+  // The index finger flexes by 0.25 rad at the MCP while its tip marker is hidden; when the
+  // marker comes back the output tip moves towards it by at most
+  // reacquire_max_tip_speed * dt per frame (flagged blending), then tracks exactly. With
+  // the blend off it jumps there in one frame.
+  const HandModel model = loadModel(GetParam().side, GetParam().layout);
+  std::mt19937 rng(11);
+  Angles q0 = randomPose(model, rng);
+  const int mcp = model.finger(Finger::kIndex).joint[1];
+  q0[mcp] = std::min(q0[mcp], model.upper(mcp) - 0.3);
+  Angles q1 = q0;
+  q1[mcp] += 0.25;
+  const int index_tip = model.finger(Finger::kIndex).tip_marker;
+  constexpr double kDt = 0.01;
+  for (const double speed : {0.2, 0.0}) {
+    TrackerParams params;
+    params.reacquire_max_tip_speed = speed;
+    Tracker tracker(model, params);
+    HandData data(model);
+    fk(model, q0, rootPose(0.0), data);
+    (void)tracker.update(frameFrom(model, data, 0.0));
+    fk(model, q1, rootPose(0.0), data);
+    int frame = 1;
+    for (; frame <= 10; ++frame) {
+      MarkerFrame f = frameFrom(model, data, kDt * frame);
+      f.visible[index_tip] = false;
+      ASSERT_TRUE(tracker.update(f).fingers[1].predicted);
+    }
+    Eigen::Vector3d previous_tip = tracker.pose().joints[1][4];
+    int blending = 0;
+    double largest_step = 0.0;
+    for (; frame < 60; ++frame) {
+      const HandPose& pose = tracker.update(frameFrom(model, data, kDt * frame));
+      ASSERT_FALSE(pose.fingers[1].predicted);
+      largest_step = std::max(largest_step, (pose.joints[1][4] - previous_tip).norm());
+      previous_tip = pose.joints[1][4];
+      if (!pose.fingers[1].blending) break;
+      ++blending;
+      EXPECT_GT(pose.fingers[1].residual, 1e-4);
+    }
+    const HandPose& pose = tracker.pose();
+    EXPECT_FALSE(pose.fingers[1].blending);
+    EXPECT_LT(pose.fingers[1].residual, 1e-4);
+    expectMatches(model, data, q1, pose, 1e-3, 1.0 * kDeg, "after reacquisition");
+    if (speed > 0.0) {
+      // The gap is ~2 cm: several frames of 2 mm (the tip link, not the skin point the
+      // limit is on, may move a little more).
+      EXPECT_GE(blending, 4);
+      EXPECT_LE(largest_step, 1.5 * speed * kDt);
+    } else {
+      EXPECT_EQ(blending, 0);
+      EXPECT_GT(largest_step, 5.0 * 0.2 * kDt);
+    }
+  }
+}
+
 TEST_P(TrackerFk, PalmWithTwoMarkersIsRigidWithFewerItHolds) {
   const HandModel model = loadModel(GetParam().side, GetParam().layout);
   Tracker tracker(model, TrackerParams{});

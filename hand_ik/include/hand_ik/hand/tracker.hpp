@@ -102,6 +102,14 @@ struct TrackerParams {
   double marker_jump_slack{0.01};
   /// A stamp gap larger than this (s), or a stamp going backwards, resets the tracker.
   double max_frame_gap{0.5};
+  /// Reacquisition: when a predicted finger's tip marker comes back, the output moves from
+  /// the predicted pose to the solved one with the finger's skin tip point (palm frame)
+  /// moving at most reacquire_max_tip_speed (m/s) per frame, so that a finger that moved
+  /// while hidden is not jumped to its new place. Until it has caught up the finger is
+  /// flagged `blending` and its residual is the distance still to go. <= 0: off. The
+  /// default 0.2 m/s (2 mm per frame at 100 Hz) is the real recording's 99th percentile of
+  /// the thumb's frame-to-frame steps while tracked (2.1 mm; docs/method.md).
+  double reacquire_max_tip_speed{0.2};
 
   /// Palm: spheres that do not meet the joint plane (no real point pair) fall back to
   /// the rigid-fit joint position; so does a CGA point further than this from it (m).
@@ -141,6 +149,9 @@ struct FingerResult {
   /// Distance from the solved skin point of the fingertip to its marker, m; < 0 when
   /// the marker was not available this frame.
   double residual{-1.0};
+  /// Tip marker seen, but the output is still moving from a prediction towards the solution
+  /// (TrackerParams::reacquire_max_tip_speed); `residual` is then the distance still to go.
+  bool blending{false};
 };
 
 /// The tracker's output for one frame.
@@ -219,6 +230,8 @@ class Tracker {
     std::array<Eigen::Vector3d, 5> chain{};  ///< root, mid, distal, tip, skin
     Eigen::Vector3d plane_normal{Eigen::Vector3d::UnitY()};
     Eigen::Vector3d root{Eigen::Vector3d::Zero()};
+    bool predicted{false};  ///< the last output was predicted (tip marker missing)
+    bool blending{false};   ///< the last output was still catching up (reacquisition)
   };
 
   void hold(FrameStatus status) noexcept;
@@ -240,6 +253,9 @@ class Tracker {
                                   double* q_out) const noexcept;
   void solveFinger(int f, const Eigen::Isometry3d& root, const Eigen::Vector3d& root_point,
                    double abduction, const Eigen::Vector3d& target) noexcept;
+  void reacquire(int f, const Eigen::Isometry3d& root, const Eigen::Vector3d& root_point,
+                 const Eigen::Vector3d& target, double from_abduction, const double* from_flexion,
+                 double max_step) noexcept;
   void applyAbductionConstraints(std::array<double, kFingers>& abduction,
                                  const std::array<bool, kFingers>& free,
                                  const std::array<double, kFingers>& lever) const noexcept;
