@@ -129,6 +129,85 @@ TEST(TrackerRecording, PhysiologicalConstraintsHoldOnTheRealRecording) {
             << " finger-pair frames (worst " << worst_overlap * 1e3 << " mm)\n";
 }
 
+TEST(TrackerRecording, FreeSolutionAgainstTheUrdfLimits) {
+  // Why the constraints cost accuracy without calibration steps 4-5, and that the steps fix
+  // it: the tracker with every constraint off, and per finger the range of its root joints
+  // (abduction, flexion: MCP / thumb CMC) against the URDF limits. Printed for both
+  // calibrations, with the ring/little abduction by the tip's distance h from the abduction
+  // axis (a roll error shows as abduction growing with curl). Asserted for the default
+  // calibration: no frame has a root joint further outside its range than clamping can
+  // absorb (lever x excess <= CalibrationParams::rest_offset_tolerance).
+  const std::string path = hand_ik::test::realRecordingPath();
+  if (path.empty()) GTEST_SKIP() << hand_ik::test::kRealRecordingMissing;
+  const io::Recording rec = io::readMocapFile(path);
+  TrackerParams free_params;
+  free_params.joint_limits = false;
+  free_params.transdigital_limits = false;
+  free_params.self_collision = false;
+  for (const bool steps : {false, true}) {
+    CalibrationParams calibration;
+    calibration.fit_finger_roll = steps;
+    calibration.fit_rest_offsets = steps;
+    std::unique_ptr<HandModel> subject;
+    std::vector<HandPose> poses;
+    (void)runRecording(
+        rec, 3000, subject, free_params, nullptr,
+        [&](const HandPose& pose) { poses.push_back(pose); }, calibration);
+    const HandModel& m = *subject;
+    const auto frames = framesFor(m, rec, 3000);
+    std::cout << (steps ? "default calibration" : "calibration without roll/rest posture")
+              << ", constraints off:\n";
+    int beyond_clamp = 0;
+    for (int f = 0; f < kFingers; ++f) {
+      const FingerModel& fm = m.finger(fingerAt(f));
+      std::cout << "  " << fingerName(fingerAt(f));
+      constexpr int kBins = 6;  // h in 2 cm bins
+      std::array<double, kBins> sum{};
+      std::array<int, kBins> count{};
+      for (int j = 0; j < 2; ++j) {
+        double lo = std::numeric_limits<double>::infinity();
+        double hi = -lo;
+        int outside = 0;
+        for (std::size_t i = 0; i < poses.size(); ++i) {
+          const HandPose& pose = poses[i];
+          if (pose.fingers[f].predicted) continue;
+          const double a = pose.angles[fm.joint[j]];
+          lo = std::min(lo, a);
+          hi = std::max(hi, a);
+          const double excess = std::max(0.0, std::max(fm.lower[j] - a, a - fm.upper[j]));
+          if (excess > 0.0) ++outside;
+          const Eigen::Vector3d v =
+              pose.root.inverse() * frames[i][fm.tip_marker] - fm.joint_position[1];
+          const Eigen::Vector3d axis = fm.axis_at_rest[0].normalized();
+          const double lever = j == 0 ? (v - v.dot(axis) * axis).norm() : v.norm();
+          // + 1 um: the fit puts the extreme sample on the bound; the URDF's 6 decimals.
+          if (lever * excess > calibration.rest_offset_tolerance + 1e-6) ++beyond_clamp;
+          if (j == 0) {
+            const int bin = std::min(kBins - 1, static_cast<int>(lever / 0.02));
+            sum[bin] += a;
+            ++count[bin];
+          }
+        }
+        std::cout << (j == 0 ? " abduction [" : ", flexion [") << lo << ", " << hi << "] (URDF ["
+                  << fm.lower[j] << ", " << fm.upper[j] << "], " << outside << " frames outside)";
+      }
+      if (f >= 3) {
+        std::cout << "; abduction mean by h:";
+        for (int b = 0; b < kBins; ++b)
+          if (count[b] > 0)
+            std::cout << " " << 2 * b << "-" << 2 * b + 2 << " cm " << sum[b] / count[b] << " ("
+                      << count[b] << ")";
+      }
+      std::cout << "\n";
+    }
+    if (steps) {
+      EXPECT_EQ(beyond_clamp, 0);
+    } else {
+      EXPECT_GT(beyond_clamp, 1000);  // the problem the steps fix is there without them
+    }
+  }
+}
+
 TEST(TrackerRecording, ConstraintsWithoutTheAxisCalibrationCostTipAccuracy) {
   // The cause of the constraints' cost on this recording before calibration steps 4-5 (finger
   // roll, rest posture; calibration.hpp): without them the subject's curling fingers appear

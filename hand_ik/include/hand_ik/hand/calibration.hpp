@@ -82,7 +82,7 @@ struct CalibrationParams {
   /// the joint times the angle outside the range); `rest_offset_passes` rounds.
   bool fit_rest_offsets{true};
   double rest_offset_tolerance{0.0003};
-  int rest_offset_passes{3};
+  int rest_offset_passes{5};
 };
 
 /// The recording, one entry per frame: positions indexed by the nominal HandModel's marker
