@@ -44,7 +44,8 @@ input:
   max_marker_speed: 5.0        # m/s: a faster jump is an outlier (label swap)
   marker_jump_slack: 0.01      # m added to that bound
   max_frame_gap: 0.5           # s: a larger gap, or time going backwards, resets the tracker
-  reacquire_max_tip_speed: 0.2 # m/s: a tip marker back after an occlusion is blended in at this speed; <= 0: off
+  reacquire_time_constant: 0.02 # s: a finger whose tip marker is back glides from its prediction to the solution with this time constant; <= 0: off
+  reacquire_done_distance: 0.0002 # m: blending ends when the remaining tip offset is below this
 
 # /diagnostics: the expected input rate window.
 diagnostics:

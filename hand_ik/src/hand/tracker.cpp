@@ -154,8 +154,10 @@ Tracker::Tracker(const HandModel& model, const TrackerParams& params)
           "TrackerParams.marker_jump_slack must be finite and >= 0");
   require(std::isfinite(p.max_frame_gap) && p.max_frame_gap > 0.0,
           "TrackerParams.max_frame_gap must be finite and > 0");
-  require(std::isfinite(p.reacquire_max_tip_speed),
-          "TrackerParams.reacquire_max_tip_speed must be finite");
+  require(std::isfinite(p.reacquire_time_constant),
+          "TrackerParams.reacquire_time_constant must be finite");
+  require(std::isfinite(p.reacquire_done_distance) && p.reacquire_done_distance > 0.0,
+          "TrackerParams.reacquire_done_distance must be finite and > 0");
   require(std::isfinite(p.palm_joint_tolerance) && p.palm_joint_tolerance > 0.0,
           "TrackerParams.palm_joint_tolerance must be finite and > 0");
   require(std::isfinite(p.initial_flexion), "TrackerParams.initial_flexion must be finite");
@@ -693,34 +695,32 @@ void Tracker::solveFinger(int f, const Eigen::Isometry3d& root, const Vec3& root
 
 void Tracker::reacquire(int f, const Eigen::Isometry3d& root, const Vec3& root_point,
                         const Vec3& target, double from_abduction, const double* from_flexion,
-                        double max_step) noexcept {
+                        double decay) noexcept {
   FingerState& s = state_[f];
+  const FingerGeometry& g = geometry_[f];
   FingerResult& result = pose_.fingers[static_cast<std::size_t>(f)];
-  std::array<Vec3, 5> from;
-  buildPoints(f, root, root_point, from_abduction, from_flexion, from);
-  const double distance = (s.chain[4] - from[4]).norm();
-  if (!(distance > max_step)) return;  // caught up: the solution stands
-  // Joint angles interpolated from the carried pose towards the solution (both within the
-  // limits, so is every point between), by the fraction that moves the skin tip point by
-  // max_step; one correction for the angles' non-linearity.
-  const double to_abduction = s.abduction;
-  const std::array<double, 3> to_flexion = s.flexion;
-  double alpha = max_step / distance;
-  double abduction = 0.0;
-  double q[3];
-  std::array<Vec3, 5> pts;
-  for (int pass = 0; pass < 2; ++pass) {
-    abduction = from_abduction + alpha * (to_abduction - from_abduction);
+  const double solved[4] = {s.abduction, s.flexion[0], s.flexion[1], s.flexion[2]};
+  // The offset from the solution: to the carried (predicted) pose on the frame the marker
+  // is back, else the one kept from the last frame; decayed once per frame.
+  std::array<double, 4> offset = s.blend_offset;
+  if (s.predicted) {
+    offset[0] = from_abduction - solved[0];
     for (int k = 0; k < 3; ++k)
-      q[k] = from_flexion[k] + alpha * (to_flexion[static_cast<std::size_t>(k)] - from_flexion[k]);
-    buildPoints(f, root, root_point, abduction, q, pts);
-    const double moved = (pts[4] - from[4]).norm();
-    if (!(moved > max_step)) break;
-    alpha *= max_step / moved;
+      offset[static_cast<std::size_t>(k + 1)] = from_flexion[k] - solved[k + 1];
   }
-  writeFinger(f, root, root_point, abduction, q);
+  double q[4];
+  for (int k = 0; k < 4; ++k) {
+    q[k] = solved[k] + decay * offset[static_cast<std::size_t>(k)];
+    if (params_.joint_limits) q[k] = clampTo(q[k], g.lower[k], g.upper[k]);
+    offset[static_cast<std::size_t>(k)] = q[k] - solved[k];
+  }
+  std::array<Vec3, 5> pts;
+  buildPoints(f, root, root_point, q[0], q + 1, pts);
+  if (!((pts[4] - s.chain[4]).norm() > params_.reacquire_done_distance)) return;  // caught up
+  writeFinger(f, root, root_point, q[0], q + 1);
   // The coupled solve's branch choice extrapolates the middle joint: none while blending.
-  s.previous_middle = q[1];
+  s.previous_middle = q[2];
+  s.blend_offset = offset;
   result.residual = (s.chain[4] - target).norm();
   result.blending = true;
 }
@@ -863,12 +863,13 @@ const HandPose& Tracker::update(const MarkerFrame& frame) noexcept {
   std::array<bool, kFingers> catch_up{};
   std::array<double, kFingers> from_abduction{};
   std::array<std::array<double, 3>, kFingers> from_flexion{};
-  const double max_tip_step =
-      reset_now ? 0.0 : params_.reacquire_max_tip_speed * (stamp - previous_stamp_);
+  const double decay = reset_now || !(params_.reacquire_time_constant > 0.0)
+                           ? 0.0
+                           : std::exp(-(stamp - previous_stamp_) / params_.reacquire_time_constant);
   for (int f = 0; f < kFingers; ++f) {
     const std::size_t i = static_cast<std::size_t>(f);
     const FingerState& s = state_[f];
-    catch_up[i] = free[i] && !reset_now && params_.reacquire_max_tip_speed > 0.0 && s.valid &&
+    catch_up[i] = free[i] && !reset_now && params_.reacquire_time_constant > 0.0 && s.valid &&
                   (s.predicted || s.blending);
     from_abduction[i] = s.abduction;
     from_flexion[i] = s.flexion;
@@ -955,7 +956,7 @@ const HandPose& Tracker::update(const MarkerFrame& frame) noexcept {
     const std::size_t i = static_cast<std::size_t>(f);
     if (catch_up[i]) {
       reacquire(f, root, root_point[i], target[i], from_abduction[i], from_flexion[i].data(),
-                max_tip_step);
+                decay);
     }
   }
 

@@ -155,7 +155,10 @@ NodeConfig loadConfig(const ros::NodeHandle& nh, const ros::NodeHandle& pnh) {
   optionalDouble(pnh, "input/marker_jump_slack", t.marker_jump_slack);
   optionalDouble(pnh, "input/max_frame_gap", t.max_frame_gap);
   require(t.max_frame_gap > 0.0, pnh, "input/max_frame_gap", "must be > 0 (seconds)");
-  optionalDouble(pnh, "input/reacquire_max_tip_speed", t.reacquire_max_tip_speed);
+  optionalDouble(pnh, "input/reacquire_time_constant", t.reacquire_time_constant);
+  optionalDouble(pnh, "input/reacquire_done_distance", t.reacquire_done_distance);
+  require(t.reacquire_done_distance > 0.0, pnh, "input/reacquire_done_distance",
+          "must be > 0 (metres)");
   return c;
 }
 

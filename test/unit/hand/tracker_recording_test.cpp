@@ -60,16 +60,16 @@ TEST(TrackerRecording, RealGloveRecordingTracksAfterCalibration) {
     EXPECT_LT(run.middle_std[f], 5e-3) << name;
   }
   // The thumb tip is occluded in six bursts (20-50 frames): all are bridged by prediction.
-  // When the marker comes back the thumb blends to its solution at the default
-  // reacquire_max_tip_speed (0.2 m/s, 2 mm per frame): no step on leaving a burst or while
-  // blending exceeds 1.5x the 99th percentile of its steps while tracked (without blending
-  // the exit step was 5.7 mm against a p99 of 2.1 mm). The blend is short: at most 4
-  // frames per burst, and only the thumb (the other tips are never occluded).
+  // When the marker comes back the thumb glides to its solution (offset decaying with the
+  // default reacquire_time_constant, 0.02 s): no step on leaving a burst or while blending
+  // exceeds 1.5x the 99th percentile of its steps while tracked (without blending the exit
+  // step was 5.7 mm against a p99 of 2.1 mm). The blend is short: at most 10 frames per
+  // burst, and only the thumb (the other tips are never occluded).
   EXPECT_EQ(run.thumb_bursts, 6);
   EXPECT_EQ(run.thumb_predicted_frames, 3000 - run.solved_frames[0] - run.blend_frames[0]);
   EXPECT_LE(run.thumb_exit_jump, 1.5 * run.thumb_solved_step_p99);
   EXPECT_GT(run.blend_frames[0], 0);
-  EXPECT_LE(run.blend_frames[0], 4 * run.thumb_bursts);
+  EXPECT_LE(run.blend_frames[0], 10 * run.thumb_bursts);
   for (int f = 1; f < kFingers; ++f) EXPECT_EQ(run.blend_frames[f], 0) << fingerName(fingerAt(f));
   std::cout << "thumb: " << run.thumb_bursts << " bursts, " << run.thumb_predicted_frames
             << " predicted frames, " << run.blend_frames[0]

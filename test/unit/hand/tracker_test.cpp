@@ -125,11 +125,11 @@ TEST_P(TrackerFk, OccludedTipIsPredictedRelativeToThePalm) {
   }
 }
 
-TEST_P(TrackerFk, ReappearingTipBlendsInAtTheTipSpeedLimit) {
-  // The index finger flexes by 0.25 rad at the MCP while its tip marker is hidden; when the
-  // marker comes back the output tip moves towards it by at most
-  // reacquire_max_tip_speed * dt per frame (flagged blending), then tracks exactly. With
-  // the blend off it jumps there in one frame.
+TEST_P(TrackerFk, ReappearingTipGlidesToItsSolution) {
+  // The index finger flexes by 0.25 rad at the MCP while its tip marker is hidden. When the
+  // marker comes back, the output's offset from the solution decays by exp(-dt / tau) per
+  // frame (flagged blending): the first step is that fraction of the gap, not all of it;
+  // then the finger tracks exactly. With the blend off it jumps the whole gap at once.
   const HandModel model = loadModel(GetParam().side, GetParam().layout);
   std::mt19937 rng(11);
   Angles q0 = randomPose(model, rng);
@@ -139,9 +139,9 @@ TEST_P(TrackerFk, ReappearingTipBlendsInAtTheTipSpeedLimit) {
   q1[mcp] += 0.25;
   const int index_tip = model.finger(Finger::kIndex).tip_marker;
   constexpr double kDt = 0.01;
-  for (const double speed : {0.2, 0.0}) {
+  for (const double tau : {0.02, 0.0}) {
     TrackerParams params;
-    params.reacquire_max_tip_speed = speed;
+    params.reacquire_time_constant = tau;
     Tracker tracker(model, params);
     HandData data(model);
     fk(model, q0, rootPose(0.0), data);
@@ -154,29 +154,33 @@ TEST_P(TrackerFk, ReappearingTipBlendsInAtTheTipSpeedLimit) {
       ASSERT_TRUE(tracker.update(f).fingers[1].predicted);
     }
     Eigen::Vector3d previous_tip = tracker.pose().joints[1][4];
+    const double gap = (truthJoint(model, data, 1, 4) - previous_tip).norm();
+    ASSERT_GT(gap, 0.01);  // the finger moved while hidden
     int blending = 0;
-    double largest_step = 0.0;
+    double first_step = -1.0;
     for (; frame < 60; ++frame) {
       const HandPose& pose = tracker.update(frameFrom(model, data, kDt * frame));
       ASSERT_FALSE(pose.fingers[1].predicted);
-      largest_step = std::max(largest_step, (pose.joints[1][4] - previous_tip).norm());
+      const double step = (pose.joints[1][4] - previous_tip).norm();
+      if (first_step < 0.0) first_step = step;
       previous_tip = pose.joints[1][4];
       if (!pose.fingers[1].blending) break;
       ++blending;
-      EXPECT_GT(pose.fingers[1].residual, 1e-4);
+      EXPECT_GT(pose.fingers[1].residual, params.reacquire_done_distance / 2.0);
     }
     const HandPose& pose = tracker.pose();
     EXPECT_FALSE(pose.fingers[1].blending);
     EXPECT_LT(pose.fingers[1].residual, 1e-4);
     expectMatches(model, data, q1, pose, 1e-3, 1.0 * kDeg, "after reacquisition");
-    if (speed > 0.0) {
-      // The gap is ~2 cm: several frames of 2 mm (the tip link, not the skin point the
-      // limit is on, may move a little more).
+    if (tau > 0.0) {
+      // 1 - exp(-0.5) = 39 % of the gap (in joint angles; the tip moves about as much).
+      EXPECT_LT(first_step, 0.5 * gap);
+      EXPECT_GT(first_step, 0.25 * gap);
       EXPECT_GE(blending, 4);
-      EXPECT_LE(largest_step, 1.5 * speed * kDt);
+      EXPECT_LE(blending, 20);
     } else {
       EXPECT_EQ(blending, 0);
-      EXPECT_GT(largest_step, 5.0 * 0.2 * kDt);
+      EXPECT_GT(first_step, 0.9 * gap);
     }
   }
 }

@@ -102,14 +102,17 @@ struct TrackerParams {
   double marker_jump_slack{0.01};
   /// A stamp gap larger than this (s), or a stamp going backwards, resets the tracker.
   double max_frame_gap{0.5};
-  /// Reacquisition: when a predicted finger's tip marker comes back, the output moves from
-  /// the predicted pose to the solved one with the finger's skin tip point (palm frame)
-  /// moving at most reacquire_max_tip_speed (m/s) per frame, so that a finger that moved
-  /// while hidden is not jumped to its new place. Until it has caught up the finger is
-  /// flagged `blending` and its residual is the distance still to go. <= 0: off. The
-  /// default 0.2 m/s (2 mm per frame at 100 Hz) is the real recording's 99th percentile of
-  /// the thumb's frame-to-frame steps while tracked (2.1 mm; docs/method.md).
-  double reacquire_max_tip_speed{0.2};
+  /// Reacquisition: when a predicted finger's tip marker comes back, its output is the
+  /// solved pose plus the offset (joint angles) from the solution to the predicted pose,
+  /// and that offset decays by exp(-dt / reacquire_time_constant) per frame, so that a
+  /// finger that moved while hidden glides to its new place instead of jumping, while
+  /// following the motion. Until the offset moves the skin tip point by no more than
+  /// reacquire_done_distance (m) the finger is flagged `blending`, and its residual is the
+  /// distance still to go. reacquire_time_constant <= 0: off (jump to the solution).
+  /// Default 0.02 s: at 100 Hz the first step is 39 % of the gap (real recording: 2.2 mm
+  /// of a 5.7 mm gap, against a 2.1 mm 99th percentile of the thumb's tracked steps).
+  double reacquire_time_constant{0.02};
+  double reacquire_done_distance{0.0002};
 
   /// Palm: spheres that do not meet the joint plane (no real point pair) fall back to
   /// the rigid-fit joint position; so does a CGA point further than this from it (m).
@@ -150,7 +153,7 @@ struct FingerResult {
   /// the marker was not available this frame.
   double residual{-1.0};
   /// Tip marker seen, but the output is still moving from a prediction towards the solution
-  /// (TrackerParams::reacquire_max_tip_speed); `residual` is then the distance still to go.
+  /// (TrackerParams::reacquire_time_constant); `residual` is then the distance still to go.
   bool blending{false};
 };
 
@@ -232,6 +235,8 @@ class Tracker {
     Eigen::Vector3d root{Eigen::Vector3d::Zero()};
     bool predicted{false};  ///< the last output was predicted (tip marker missing)
     bool blending{false};   ///< the last output was still catching up (reacquisition)
+    /// While blending: output angles minus solved angles (abduction, 3 flexions).
+    std::array<double, 4> blend_offset{};
   };
 
   void hold(FrameStatus status) noexcept;
@@ -255,7 +260,7 @@ class Tracker {
                    double abduction, const Eigen::Vector3d& target) noexcept;
   void reacquire(int f, const Eigen::Isometry3d& root, const Eigen::Vector3d& root_point,
                  const Eigen::Vector3d& target, double from_abduction, const double* from_flexion,
-                 double max_step) noexcept;
+                 double decay) noexcept;
   void applyAbductionConstraints(std::array<double, kFingers>& abduction,
                                  const std::array<bool, kFingers>& free,
                                  const std::array<double, kFingers>& lever) const noexcept;
