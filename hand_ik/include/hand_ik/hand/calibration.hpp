@@ -27,7 +27,7 @@
 ///      its URDF range by more than clamping can absorb (the tip moves by lever × excess,
 ///      at most rest_offset_tolerance), the rest frame is turned about that joint's axis
 ///      by the least angle that fixes it (the literature ranges are kept; the subject's
-///      neutral posture is fitted). A few passes. Only for a recording
+///      posture as the tracker reads it is fitted). A few passes. Only for a recording
 ///      (CalibrationInput::frame_period > 0): tracking needs consecutive frames.
 /// Requirement on the recording: each finger fully extended at least a few times (the
 /// quantile sees the extended pose). Fingers never extended come out short.
