@@ -154,6 +154,10 @@ Tracker::Tracker(const HandModel& model, const TrackerParams& params)
           "TrackerParams.marker_jump_slack must be finite and >= 0");
   require(std::isfinite(p.max_frame_gap) && p.max_frame_gap > 0.0,
           "TrackerParams.max_frame_gap must be finite and > 0");
+  require(std::isfinite(p.reacquire_time_constant),
+          "TrackerParams.reacquire_time_constant must be finite");
+  require(std::isfinite(p.reacquire_done_distance) && p.reacquire_done_distance > 0.0,
+          "TrackerParams.reacquire_done_distance must be finite and > 0");
   require(std::isfinite(p.palm_joint_tolerance) && p.palm_joint_tolerance > 0.0,
           "TrackerParams.palm_joint_tolerance must be finite and > 0");
   require(std::isfinite(p.initial_flexion), "TrackerParams.initial_flexion must be finite");
@@ -307,6 +311,7 @@ void Tracker::hold(FrameStatus status) noexcept {
   for (FingerResult& r : pose_.fingers) {
     r.status = fabrik::Status::kInvalidInput;
     r.predicted = true;
+    r.blending = false;
     r.iterations = 0;
     r.residual = -1.0;
   }
@@ -688,6 +693,38 @@ void Tracker::solveFinger(int f, const Eigen::Isometry3d& root, const Vec3& root
   result.residual = (s.chain[4] - target).norm();
 }
 
+void Tracker::reacquire(int f, const Eigen::Isometry3d& root, const Vec3& root_point,
+                        const Vec3& target, double from_abduction, const double* from_flexion,
+                        double decay) noexcept {
+  FingerState& s = state_[f];
+  const FingerGeometry& g = geometry_[f];
+  FingerResult& result = pose_.fingers[static_cast<std::size_t>(f)];
+  const double solved[4] = {s.abduction, s.flexion[0], s.flexion[1], s.flexion[2]};
+  // The offset from the solution: to the carried (predicted) pose on the frame the marker
+  // is back, else the one kept from the last frame; decayed once per frame.
+  std::array<double, 4> offset = s.blend_offset;
+  if (s.predicted) {
+    offset[0] = from_abduction - solved[0];
+    for (int k = 0; k < 3; ++k)
+      offset[static_cast<std::size_t>(k + 1)] = from_flexion[k] - solved[k + 1];
+  }
+  double q[4];
+  for (int k = 0; k < 4; ++k) {
+    q[k] = solved[k] + decay * offset[static_cast<std::size_t>(k)];
+    if (params_.joint_limits) q[k] = clampTo(q[k], g.lower[k], g.upper[k]);
+    offset[static_cast<std::size_t>(k)] = q[k] - solved[k];
+  }
+  std::array<Vec3, 5> pts;
+  buildPoints(f, root, root_point, q[0], q + 1, pts);
+  if (!((pts[4] - s.chain[4]).norm() > params_.reacquire_done_distance)) return;  // caught up
+  writeFinger(f, root, root_point, q[0], q + 1);
+  // The coupled solve's branch choice extrapolates the middle joint: none while blending.
+  s.previous_middle = q[2];
+  s.blend_offset = offset;
+  result.residual = (s.chain[4] - target).norm();
+  result.blending = true;
+}
+
 void Tracker::applyAbductionConstraints(std::array<double, kFingers>& abduction,
                                         const std::array<bool, kFingers>& free,
                                         const std::array<double, kFingers>& lever) const noexcept {
@@ -821,6 +858,24 @@ const HandPose& Tracker::update(const MarkerFrame& frame) noexcept {
   }
   applyAbductionConstraints(abduction, free, lever);
 
+  // Reacquisition: the carried pose of fingers whose tip marker is back after a prediction
+  // (or that are still catching up), to blend from after solving.
+  std::array<bool, kFingers> catch_up{};
+  std::array<double, kFingers> from_abduction{};
+  std::array<std::array<double, 3>, kFingers> from_flexion{};
+  const double decay = reset_now || !(params_.reacquire_time_constant > 0.0)
+                           ? 0.0
+                           : std::exp(-(stamp - previous_stamp_) / params_.reacquire_time_constant);
+  for (int f = 0; f < kFingers; ++f) {
+    const std::size_t i = static_cast<std::size_t>(f);
+    const FingerState& s = state_[f];
+    catch_up[i] = free[i] && !reset_now && params_.reacquire_time_constant > 0.0 && s.valid &&
+                  (s.predicted || s.blending);
+    from_abduction[i] = s.abduction;
+    from_flexion[i] = s.flexion;
+    pose_.fingers[i].blending = false;
+  }
+
   // Steps 4-6 per finger; predicted fingers keep their pose relative to the palm.
   for (int f = 0; f < kFingers; ++f) {
     const std::size_t i = static_cast<std::size_t>(f);
@@ -897,6 +952,14 @@ const HandPose& Tracker::update(const MarkerFrame& frame) noexcept {
     }
   }
 
+  for (int f = 0; f < kFingers; ++f) {
+    const std::size_t i = static_cast<std::size_t>(f);
+    if (catch_up[i]) {
+      reacquire(f, root, root_point[i], target[i], from_abduction[i], from_flexion[i].data(),
+                decay);
+    }
+  }
+
   // Joints that are not finger joints stay at 0.
   for (int j = 4 * kFingers; j < model_.jointCount(); ++j)
     pose_.angles[static_cast<std::size_t>(j)] = 0.0;
@@ -921,6 +984,11 @@ const HandPose& Tracker::update(const MarkerFrame& frame) noexcept {
     hold(has_previous_ ? FrameStatus::kHold : FrameStatus::kInvalid);
     reset();
     return pose_;
+  }
+
+  for (int f = 0; f < kFingers; ++f) {
+    state_[f].predicted = pose_.fingers[static_cast<std::size_t>(f)].predicted;
+    state_[f].blending = pose_.fingers[static_cast<std::size_t>(f)].blending;
   }
 
   // Accept this frame's markers and remember the frame.

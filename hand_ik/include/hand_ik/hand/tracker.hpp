@@ -46,9 +46,9 @@ struct TrackerParams {
 
   /// URDF limits on every joint: abduction (by clamping the finger plane), flexion
   /// (planar hinge limits inside FABRIK, and a final clamp).
-  /// Default off: on the real glove recording the calibrated model's limits are exceeded
-  /// (ring/little abduction, thumb), and clamping costs tip accuracy (docs/method.md).
-  bool joint_limits{false};
+  /// Default on. On the real glove recording this needs the subject calibration's finger
+  /// roll and rest-posture fit (calibration.hpp, steps 4-5; docs/method.md).
+  bool joint_limits{true};
 
   /// Intradigital coupling, used because a finger with one tip marker is
   /// under-determined (three planar hinges, a 2-D target): DIP = dip_pip_ratio * PIP
@@ -77,8 +77,8 @@ struct TrackerParams {
   /// Transdigital limits: the difference of the abduction angles of neighbouring
   /// fingers (index-middle, middle-ring, ring-little; positive = spreading apart)
   /// stays within [min_adjacent_spread, max_adjacent_spread], rad.
-  /// Default off, for the same reason as joint_limits (docs/method.md has the figures).
-  bool transdigital_limits{false};
+  /// Default on (docs/method.md has the figures on the real recording).
+  bool transdigital_limits{true};
   double min_adjacent_spread{-0.10};
   double max_adjacent_spread{0.70};
   /// Passes of (transdigital limits, then URDF abduction clamp) per frame.
@@ -88,8 +88,8 @@ struct TrackerParams {
   /// middle-ring, ring-little): capsules of radius `phalanx_radius` (m) around the
   /// bones; a penetrating pair is spread apart and re-solved, at most
   /// `collision_max_iterations` times per frame.
-  /// Default off, for the same reason as joint_limits.
-  bool self_collision{false};
+  /// Default on.
+  bool self_collision{true};
   double phalanx_radius{0.0075};
   int collision_max_iterations{4};
   /// Extra clearance (m) added when spreading a penetrating pair.
@@ -102,6 +102,17 @@ struct TrackerParams {
   double marker_jump_slack{0.01};
   /// A stamp gap larger than this (s), or a stamp going backwards, resets the tracker.
   double max_frame_gap{0.5};
+  /// Reacquisition: when a predicted finger's tip marker comes back, its output is the
+  /// solved pose plus the offset (joint angles) from the solution to the predicted pose,
+  /// and that offset decays by exp(-dt / reacquire_time_constant) per frame, so that a
+  /// finger that moved while hidden glides to its new place instead of jumping, while
+  /// following the motion. Until the offset moves the skin tip point by no more than
+  /// reacquire_done_distance (m) the finger is flagged `blending`, and its residual is the
+  /// distance still to go. reacquire_time_constant <= 0: off (jump to the solution).
+  /// Default 0.02 s: at 100 Hz the first step is 39 % of the gap (real recording: 2.2 mm
+  /// of a 5.7 mm gap, against a 2.1 mm 99th percentile of the thumb's tracked steps).
+  double reacquire_time_constant{0.02};
+  double reacquire_done_distance{0.0002};
 
   /// Palm: spheres that do not meet the joint plane (no real point pair) fall back to
   /// the rigid-fit joint position; so does a CGA point further than this from it (m).
@@ -141,6 +152,9 @@ struct FingerResult {
   /// Distance from the solved skin point of the fingertip to its marker, m; < 0 when
   /// the marker was not available this frame.
   double residual{-1.0};
+  /// Tip marker seen, but the output is still moving from a prediction towards the solution
+  /// (TrackerParams::reacquire_time_constant); `residual` is then the distance still to go.
+  bool blending{false};
 };
 
 /// The tracker's output for one frame.
@@ -219,6 +233,10 @@ class Tracker {
     std::array<Eigen::Vector3d, 5> chain{};  ///< root, mid, distal, tip, skin
     Eigen::Vector3d plane_normal{Eigen::Vector3d::UnitY()};
     Eigen::Vector3d root{Eigen::Vector3d::Zero()};
+    bool predicted{false};  ///< the last output was predicted (tip marker missing)
+    bool blending{false};   ///< the last output was still catching up (reacquisition)
+    /// While blending: output angles minus solved angles (abduction, 3 flexions).
+    std::array<double, 4> blend_offset{};
   };
 
   void hold(FrameStatus status) noexcept;
@@ -240,6 +258,9 @@ class Tracker {
                                   double* q_out) const noexcept;
   void solveFinger(int f, const Eigen::Isometry3d& root, const Eigen::Vector3d& root_point,
                    double abduction, const Eigen::Vector3d& target) noexcept;
+  void reacquire(int f, const Eigen::Isometry3d& root, const Eigen::Vector3d& root_point,
+                 const Eigen::Vector3d& target, double from_abduction, const double* from_flexion,
+                 double decay) noexcept;
   void applyAbductionConstraints(std::array<double, kFingers>& abduction,
                                  const std::array<bool, kFingers>& free,
                                  const std::array<double, kFingers>& lever) const noexcept;
