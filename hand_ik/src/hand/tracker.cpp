@@ -141,6 +141,10 @@ Tracker::Tracker(const HandModel& model, const TrackerParams& params)
           "TrackerParams.coupling_tolerance must be finite and > 0");
   require(std::isfinite(p.coupling_reach_slack) && p.coupling_reach_slack >= 0.0,
           "TrackerParams.coupling_reach_slack must be finite and >= 0");
+  require(std::isfinite(p.claw_mcp_extension) && p.claw_mcp_extension >= 0.0,
+          "TrackerParams.claw_mcp_extension must be finite and >= 0");
+  require(std::isfinite(p.max_abduction_speed) && p.max_abduction_speed >= 0.0,
+          "TrackerParams.max_abduction_speed must be finite and >= 0");
   require(std::isfinite(p.min_adjacent_spread) && std::isfinite(p.max_adjacent_spread) &&
               p.min_adjacent_spread <= p.max_adjacent_spread,
           "TrackerParams.min_adjacent_spread must be <= max_adjacent_spread (both finite)");
@@ -524,19 +528,27 @@ bool Tracker::coupledSolve(int f, double target_x, double target_y, double q_pre
   // extrapolated by its last step, so that a finger passing through the peak carries on);
   // on a first frame the more flexed.
   // Candidates whose MCP flexion is out of range (with joint_limits) are refused.
+  // A claw (MCP hyperextended by more than claw_mcp_extension with the PIP flexed past
+  // the reach peak) is ranked below every other candidate; with claw_prior on and no other
+  // candidate there is no coupled solution (FABRIK then solves from the carried-over pose).
   const double slack = params_.coupling_reach_slack;
   const bool first = !std::isfinite(q_predicted);
   const bool straight_at_limit = lo >= 0.0;
   auto score = [&](double q) { return first ? -q : std::abs(q - q_predicted); };
   double best = std::numeric_limits<double>::infinity();
+  bool best_claw = false;
   auto consider = [&](double q, double tolerance) {
     const C v = chainEnd(q, dv);
     const double q1 = wrapAngle(std::atan2(target_y, target_x) - std::arg(v));
     const bool ok = std::abs(std::abs(v) - reach) <= tolerance && std::isfinite(q1) &&
                     std::isfinite(q) && q >= lo && q <= hi &&
                     (!params_.joint_limits || (q1 >= g.lower[1] && q1 <= g.upper[1]));
-    if (ok && score(q) < best) {
+    const bool claw = params_.claw_prior && straight_at_limit && q1 < -params_.claw_mcp_extension &&
+                      (std::conj(v) * dv).real() < 0.0;
+    const bool better = best_claw ? (!claw || score(q) < best) : (!claw && score(q) < best);
+    if (ok && (better || best == std::numeric_limits<double>::infinity())) {
       best = score(q);
+      best_claw = claw;
       q_out[0] = q1;
       q_out[1] = q;
       q_out[2] = ratio * q;
@@ -564,9 +576,10 @@ bool Tracker::coupledSolve(int f, double target_x, double target_y, double q_pre
       const double dh = std::abs(v) > kTiny ? (std::conj(v) * dv).real() / std::abs(v) : 0.0;
       if (std::abs(hq) <= params_.coupling_tolerance) {
         // Nearer the prediction than the straight candidate, if there is one.
-        if ((dh < 0.0) == (slope0 < 0.0) && consider(q, params_.stop.tolerance)) return true;
-        if ((dh < 0.0) == (slope0 < 0.0) && best < std::numeric_limits<double>::infinity())
-          return true;
+        if ((dh < 0.0) == (slope0 < 0.0)) {
+          (void)consider(q, params_.stop.tolerance);
+          if (best < std::numeric_limits<double>::infinity() && !best_claw) return true;
+        }
         break;
       }
       if (std::abs(dh) <= kTiny || (dh < 0.0) != (slope0 < 0.0)) break;
@@ -608,7 +621,10 @@ bool Tracker::coupledSolve(int f, double target_x, double target_y, double q_pre
     qa = qb;
     ha = hb;
   }
-  return any;
+  // Only claws: the straight finger if the target is within the slack of its reach.
+  if (any && best_claw && straight_at_limit && h_lo > 0.0 && h_lo <= slack)
+    (void)consider(lo, slack);
+  return any && !(params_.claw_prior && best_claw);
 }
 
 void Tracker::solveFinger(int f, const Eigen::Isometry3d& root, const Vec3& root_point,
@@ -818,6 +834,14 @@ const HandPose& Tracker::update(const MarkerFrame& frame) noexcept {
     abduction[i] = free[i]
                        ? planeAbduction(f, root, root_point[i], root_point[1], target[i], previous)
                        : previous;
+    // A curled finger's tip near its abduction axis fixes the plane poorly (angle noise ~
+    // marker noise / the tip's distance from the axis): a plane turning faster than a
+    // finger abducts is noise, and the abduction follows it at max_abduction_speed.
+    if (free[i] && state_[f].valid && has_previous_ && params_.max_abduction_speed > 0.0) {
+      const double max_step = params_.max_abduction_speed * (stamp - previous_stamp_);
+      abduction[i] =
+          wrapAngle(previous + clampTo(wrapAngle(abduction[i] - previous), -max_step, max_step));
+    }
   }
   applyAbductionConstraints(abduction, free, lever);
 

@@ -73,6 +73,22 @@ struct TrackerParams {
   /// straight finger (marker noise on an open hand, whose other coupled solution is
   /// flexed; docs/method.md). It is the largest tip residual this allows.
   double coupling_reach_slack{0.0009};
+  /// Claw prior (index..little, and the thumb's CMC/MCP): near full reach one tip marker
+  /// fits two coupled poses, the straight finger and a flexed one whose MCP (thumb CMC) is
+  /// hyperextended, the intrinsic-minus "claw" posture (MCP hyperextended, PIP and DIP
+  /// flexed), which healthy active motion avoids. With claw_prior on, a coupled candidate
+  /// whose MCP flexion is below -claw_mcp_extension (rad) while its PIP is past the reach
+  /// peak is never taken: another candidate is, or else FABRIK solves the finger from its
+  /// carried-over pose. docs/method.md "Accuracy on a simulated recording".
+  bool claw_prior{false};
+  double claw_mcp_extension{0.15};
+
+  /// A curled finger's tip near its abduction axis fixes the finger plane poorly (the
+  /// abduction's noise is the marker noise over the tip's distance from the axis): per
+  /// frame the abduction moves towards the plane's by at most max_abduction_speed * dt
+  /// (rad/s; faster is noise, not a finger). 0: off. docs/method.md "Accuracy on a
+  /// simulated recording".
+  double max_abduction_speed{10.0};
 
   /// Transdigital limits: the difference of the abduction angles of neighbouring
   /// fingers (index-middle, middle-ring, ring-little; positive = spreading apart)
