@@ -152,6 +152,13 @@ Tracker::Tracker(const HandModel& model, const TrackerParams& params)
   require(std::isfinite(p.phalanx_radius) && p.phalanx_radius >= 0.0,
           "TrackerParams.phalanx_radius must be finite and >= 0");
   require(p.collision_max_iterations >= 0, "TrackerParams.collision_max_iterations must be >= 0");
+  require(p.prediction_window >= 0 && p.prediction_window <= kMaxPredictionWindow,
+          "TrackerParams.prediction_window must be in [0, " + std::to_string(kMaxPredictionWindow) +
+              "]");
+  require(std::isfinite(p.prediction_horizon) && p.prediction_horizon >= 0.0,
+          "TrackerParams.prediction_horizon must be finite and >= 0");
+  require(std::isfinite(p.prediction_max_scatter) && p.prediction_max_scatter >= 0.0,
+          "TrackerParams.prediction_max_scatter must be finite and >= 0");
   require(std::isfinite(p.max_marker_speed) && p.max_marker_speed > 0.0,
           "TrackerParams.max_marker_speed must be finite and > 0");
   require(std::isfinite(p.marker_jump_slack) && p.marker_jump_slack >= 0.0,
@@ -299,7 +306,11 @@ void Tracker::reset() noexcept {
   previous_stamp_ = 0.0;
   previous_root_ = Eigen::Isometry3d::Identity();
   has_accepted_.fill(false);
-  for (FingerState& s : state_) s.valid = false;
+  for (FingerState& s : state_) {
+    s.valid = false;
+    s.tracked = false;
+    s.history_count = 0;
+  }
 }
 
 // ---------------------------------------------------------------------------------------
@@ -593,9 +604,15 @@ bool Tracker::coupledSolve(int f, double target_x, double target_y, double q_pre
   double qa = lo;
   double ha = h_lo;
   bool any = best < std::numeric_limits<double>::infinity();
+  int i_peak = 0;  // the grid sample of the largest reach
+  double h_peak = h_lo;
   for (int i = 1; i <= samples; ++i) {
     const double qb = lo + (hi - lo) * static_cast<double>(i) / samples;
     const double hb = h(qb);
+    if (hb > h_peak) {
+      h_peak = hb;
+      i_peak = i;
+    }
     const bool bracket = (ha <= 0.0 && hb >= 0.0) || (ha >= 0.0 && hb <= 0.0);
     if (bracket) {
       double a = qa;
@@ -624,6 +641,25 @@ bool Tracker::coupledSolve(int f, double target_x, double target_y, double q_pre
   // Only claws: the straight finger if the target is within the slack of its reach.
   if (any && best_claw && straight_at_limit && h_lo > 0.0 && h_lo <= slack)
     (void)consider(lo, slack);
+  // No solution, the target up to the slack beyond the chain's largest reach (marker noise
+  // on a finger near its reach peak): the pose of the largest reach (golden-section search
+  // about the best grid sample).
+  if (!any && h_peak < 0.0 && h_peak >= -slack) {
+    const double step = (hi - lo) / samples;
+    double a = std::max(lo, lo + step * (i_peak - 1));
+    double b = std::min(hi, lo + step * (i_peak + 1));
+    const double ratio_g = 0.5 * (std::sqrt(5.0) - 1.0);
+    for (int it = 0; it < params_.coupling_max_iterations; ++it) {
+      const double c = b - ratio_g * (b - a);
+      const double d = a + ratio_g * (b - a);
+      if (h(c) >= h(d)) {
+        b = d;
+      } else {
+        a = c;
+      }
+    }
+    any = consider(0.5 * (a + b), slack);
+  }
   return any && !(params_.claw_prior && best_claw);
 }
 
@@ -848,13 +884,69 @@ const HandPose& Tracker::update(const MarkerFrame& frame) noexcept {
   // Steps 4-6 per finger; predicted fingers keep their pose relative to the palm.
   for (int f = 0; f < kFingers; ++f) {
     const std::size_t i = static_cast<std::size_t>(f);
+    FingerState& s = state_[f];
     if (free[i]) {
       solveFinger(f, root, root_point[i], abduction[i], target[i]);
+      const auto slot = static_cast<std::size_t>(s.history_next);
+      s.history_stamp[slot] = stamp;
+      s.history[slot] = s.flexion;
+      s.history_next = (s.history_next + 1) % kMaxPredictionWindow;
+      s.history_count = std::min(s.history_count + 1, kMaxPredictionWindow);
+      s.tracked = true;
     } else {
-      FingerState& s = state_[f];
       double q[3] = {0.0, 0.0, 0.0};
       if (s.valid) {
-        for (int k = 0; k < 3; ++k) q[k] = s.flexion[static_cast<std::size_t>(k)];
+        if (s.tracked) {
+          // First predicted frame: the rate of the last solved frames (least squares).
+          s.base = s.flexion;
+          s.base_stamp = previous_stamp_;
+          s.rate = {0.0, 0.0, 0.0};
+          const int n = std::min(s.history_count, params_.prediction_window);
+          if (n >= 2) {
+            double t_mean = 0.0;
+            std::array<double, 3> q_mean{};
+            auto at = [&](int back) {
+              return static_cast<std::size_t>(
+                  (s.history_next - 1 - back + 2 * kMaxPredictionWindow) % kMaxPredictionWindow);
+            };
+            for (int j = 0; j < n; ++j) {
+              t_mean += s.history_stamp[at(j)] - s.base_stamp;
+              for (int k = 0; k < 3; ++k) q_mean[k] += s.history[at(j)][k];
+            }
+            t_mean /= n;
+            for (int k = 0; k < 3; ++k) q_mean[k] /= n;
+            double stt = 0.0;
+            std::array<double, 3> stq{};
+            for (int j = 0; j < n; ++j) {
+              const double dt = s.history_stamp[at(j)] - s.base_stamp - t_mean;
+              stt += dt * dt;
+              for (int k = 0; k < 3; ++k) stq[k] += dt * (s.history[at(j)][k] - q_mean[k]);
+            }
+            if (stt > kTiny) {
+              for (int k = 0; k < 3; ++k) s.rate[k] = stq[k] / stt;
+            }
+            // Frames that do not lie on a line (a switch between coupled solutions, FABRIK
+            // taking over) give no rate: the angles hold.
+            double sq = 0.0;
+            for (int j = 0; j < n; ++j) {
+              const double dt = s.history_stamp[at(j)] - s.base_stamp - t_mean;
+              for (int k = 0; k < 3; ++k) {
+                const double e = s.history[at(j)][k] - q_mean[k] - s.rate[k] * dt;
+                sq += e * e;
+              }
+            }
+            if (!(std::sqrt(sq / (3 * n)) <= params_.prediction_max_scatter))
+              s.rate = {0.0, 0.0, 0.0};
+          }
+        }
+        const double ahead = clampTo(stamp - s.base_stamp, 0.0, params_.prediction_horizon);
+        const FingerGeometry& g = geometry_[f];
+        for (int k = 0; k < 3; ++k) {
+          const auto kk = static_cast<std::size_t>(k);
+          // Not beyond the limits (nor further beyond them, for a pose already outside).
+          q[k] = clampTo(s.base[kk] + s.rate[kk] * ahead, std::min(g.lower[k + 1], s.base[kk]),
+                         std::max(g.upper[k + 1], s.base[kk]));
+        }
       } else {
         for (int k = 0; k < 3; ++k) {
           const FingerGeometry& g = geometry_[f];
@@ -869,6 +961,7 @@ const HandPose& Tracker::update(const MarkerFrame& frame) noexcept {
       r.predicted = true;
       r.iterations = 0;
       r.residual = -1.0;
+      s.tracked = false;
     }
   }
 

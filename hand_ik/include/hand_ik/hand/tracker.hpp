@@ -39,6 +39,9 @@ namespace hand_ik::hand {
 /// marker on the skin).
 inline constexpr int kPointsPerFinger = 5;
 
+/// Largest TrackerParams::prediction_window (solved frames kept per finger).
+inline constexpr int kMaxPredictionWindow = 16;
+
 /// Tracker parameters. Angles in radians, lengths in metres, times in seconds.
 struct TrackerParams {
   /// FABRIK stop rules (tolerance, iteration cap, stall rule) for every finger.
@@ -110,6 +113,16 @@ struct TrackerParams {
   int collision_max_iterations{4};
   /// Extra clearance (m) added when spreading a penetrating pair.
   double collision_margin{1e-4};
+
+  /// An occluded finger's flexion angles continue at their rate over the last
+  /// prediction_window solved frames (least-squares slope), for at most
+  /// prediction_horizon (s) after its last solved frame, not past the URDF flexion limits;
+  /// then they hold. prediction_window < 2: the angles hold from the start. Frames
+  /// scattered about their line by more than prediction_max_scatter (rad RMS: a switch
+  /// between coupled solutions in the window) give no rate: the angles hold.
+  int prediction_window{8};
+  double prediction_horizon{0.05};
+  double prediction_max_scatter{0.05};
 
   /// Outlier rejection: a marker that moved further than
   /// max_marker_speed * dt + marker_jump_slack since it was last accepted is rejected
@@ -235,6 +248,17 @@ class Tracker {
     std::array<Eigen::Vector3d, 5> chain{};  ///< root, mid, distal, tip, skin
     Eigen::Vector3d plane_normal{Eigen::Vector3d::UnitY()};
     Eigen::Vector3d root{Eigen::Vector3d::Zero()};
+    /// The last solved frames (ring buffer of stamps and flexion angles), for the
+    /// prediction of an occluded finger.
+    std::array<double, kMaxPredictionWindow> history_stamp{};
+    std::array<std::array<double, 3>, kMaxPredictionWindow> history{};
+    int history_count{0};
+    int history_next{0};
+    bool tracked{false};  ///< solved from its marker in the last frame
+    /// Prediction: from `base` at `base_stamp` at `rate` (rad/s), for prediction_horizon.
+    std::array<double, 3> base{};
+    std::array<double, 3> rate{};
+    double base_stamp{0.0};
   };
 
   void hold(FrameStatus status) noexcept;
