@@ -34,6 +34,13 @@ hand_ik_add_unit_test(test_hand_tracker hand/tracker_test.cpp LIBS hand_ik_core 
 hand_ik_add_unit_test(test_hand_tracker_constraints hand/tracker_constraints_test.cpp LIBS hand_ik_core)
 hand_ik_add_unit_test(test_hand_tracker_recording hand/tracker_recording_test.cpp LIBS hand_ik_core)
 hand_ik_add_unit_test(test_hand_tracker_noise hand/tracker_noise_test.cpp LIBS hand_ik_core)
+# The replay test's simulated recording through the tracker directly (no ROS pipeline):
+# frames and ground truth from the simulator's core (hand_ik_tools_common, which uses rosbag).
+hand_ik_add_unit_test(test_hand_tracker_sim hand/tracker_sim_test.cpp
+  LIBS hand_ik_tools_common hand_ik_core)
+target_include_directories(test_hand_tracker_sim SYSTEM PRIVATE ${catkin_INCLUDE_DIRS})
+target_link_libraries(test_hand_tracker_sim ${catkin_LIBRARIES})
+add_dependencies(test_hand_tracker_sim hand_ik_msgs_generate_messages_cpp)
 # KDL (test-only) as an independent FK oracle for the tracker's angles.
 hand_ik_add_ros_unit_test(test_hand_tracker_kdl hand/tracker_kdl_test.cpp LIBS hand_ik_core)
 # The shipped URDFs are the hand_ik_make_urdf binary's output, byte for byte.

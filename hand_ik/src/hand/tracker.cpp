@@ -143,6 +143,8 @@ Tracker::Tracker(const HandModel& model, const TrackerParams& params)
           "TrackerParams.coupling_reach_slack must be finite and >= 0");
   require(std::isfinite(p.claw_mcp_extension) && p.claw_mcp_extension >= 0.0,
           "TrackerParams.claw_mcp_extension must be finite and >= 0");
+  require(std::isfinite(p.max_joint_speed) && p.max_joint_speed >= 0.0,
+          "TrackerParams.max_joint_speed must be finite and >= 0");
   require(std::isfinite(p.max_abduction_speed) && p.max_abduction_speed >= 0.0,
           "TrackerParams.max_abduction_speed must be finite and >= 0");
   require(std::isfinite(p.min_adjacent_spread) && std::isfinite(p.max_adjacent_spread) &&
@@ -736,6 +738,26 @@ void Tracker::solveFinger(int f, const Eigen::Isometry3d& root, const Vec3& root
   if (params_.joint_limits) {
     for (int k = 0; k < 3; ++k) q[k] = clampTo(q[k], g.lower[k + 1], g.upper[k + 1]);
   }
+  // Relative to the palm no joint centre moves faster than max_joint_speed: a faster step
+  // (a switch between coupled solutions, catching up after an occlusion) is taken part of
+  // the way this frame (the angles blended from the previous ones), the rest next frame.
+  if (s.valid && params_.max_joint_speed > 0.0 && frame_dt_ > 0.0) {
+    std::array<Vec3, 5> now;
+    std::array<Vec3, 5> before;
+    buildPoints(f, root, root_point, abduction, q, now);
+    buildPoints(f, root, root_point, s.abduction, s.flexion.data(), before);
+    double step = 0.0;
+    for (std::size_t k = 1; k < 4; ++k) step = std::max(step, (now[k] - before[k]).norm());
+    const double allowed = params_.max_joint_speed * frame_dt_;
+    if (step > allowed) {
+      const double w = allowed / step;
+      for (int k = 0; k < 3; ++k) {
+        const auto kk = static_cast<std::size_t>(k);
+        q[k] = s.flexion[kk] + w * (q[k] - s.flexion[kk]);
+      }
+      abduction = wrapAngle(s.abduction + w * wrapAngle(abduction - s.abduction));
+    }
+  }
   writeFinger(f, root, root_point, abduction, q);
   result.residual = (s.chain[4] - target).norm();
 }
@@ -790,6 +812,7 @@ const HandPose& Tracker::update(const MarkerFrame& frame) noexcept {
   const bool reset_now = !has_previous_ || !std::isfinite(stamp) || stamp < previous_stamp_ ||
                          stamp - previous_stamp_ > params_.max_frame_gap;
   if (reset_now) reset();
+  frame_dt_ = has_previous_ ? stamp - previous_stamp_ : 0.0;
   pose_.missing_markers = 0;
   pose_.rejected_markers = 0;
 

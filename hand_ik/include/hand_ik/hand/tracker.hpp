@@ -92,6 +92,12 @@ struct TrackerParams {
   /// (rad/s; faster is noise, not a finger). 0: off. docs/method.md "Accuracy on a
   /// simulated recording".
   double max_abduction_speed{10.0};
+  /// Relative to the palm, a solved finger's joint centres move at most
+  /// max_joint_speed * dt per frame (m/s): a larger step (a switch between the coupled
+  /// solutions, catching up after an occlusion) is spread over frames, the tip residual
+  /// showing the lag. Fingertips of fast flicks reach a few m/s: raise it for such data.
+  /// 0: off.
+  double max_joint_speed{2.0};
 
   /// Transdigital limits: the difference of the abduction angles of neighbouring
   /// fingers (index-middle, middle-ring, ring-little; positive = spreading apart)
@@ -299,6 +305,7 @@ class Tracker {
   // Frame-to-frame state.
   bool has_previous_{false};
   double previous_stamp_{0.0};
+  double frame_dt_{0.0};  ///< this frame's stamp minus the previous one (0 after a reset)
   Eigen::Isometry3d previous_root_{Eigen::Isometry3d::Identity()};
   std::array<Eigen::Vector3d, kMaxMarkers> accepted_{};  ///< last accepted marker positions
   std::array<double, kMaxMarkers> accepted_stamp_{};
