@@ -39,6 +39,20 @@ constraints:
   max_adjacent_spread: 0.70    # rad
   self_collision: false        # no interpenetration of neighbouring fingers' capsules
   phalanx_radius: 0.0075       # m
+  # An open finger with one tip marker also fits a flexed pose with the MCP hyperextended
+  # (a claw). true: never take it (right for a flat open hand, as the simulator's);
+  # false: keep the solution nearest the previous frame (the real glove recording's
+  # relaxed index is on the flexed solution). docs/method.md, "Accuracy".
+  claw_prior: false
+  claw_mcp_extension: 0.15     # rad of MCP hyperextension that makes a flexed pose a claw
+
+# Continuity of the output.
+continuity:
+  max_abduction_speed: 10.0    # rad/s: a curled finger's plane turning faster is noise
+  max_joint_speed: 2.0         # m/s relative to the palm: a faster step is spread over frames
+  prediction_window: 8         # solved frames whose rate an occluded finger continues at
+  prediction_horizon: 0.05     # s: then its angles hold
+  prediction_max_scatter: 0.05 # rad RMS about the line: more, and the angles hold
 
 # Bad input.
 input:

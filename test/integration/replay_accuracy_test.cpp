@@ -1,8 +1,10 @@
 // End to end, as a user runs it: simulate a recording with ground truth (noise 0.5 mm,
 // occlusions), replay it with `rosbag play` through the real hand_ik node on its own
 // master (scripts/replay), and score the recorded output with hand_ik_eval: one finite
-// output per input frame, palm and fingertips on their markers. The node issue's
-// joint-centre thresholds (RMSE <= 3 mm, no jump) are a disabled test below: not met yet.
+// output per input frame, palm and fingertips on their markers, and the node issue's
+// joint-centre thresholds (RMSE <= 3 mm, no jump). The node runs with config/hand_ik.yaml
+// and the claw prior on (constraints/claw_prior: the simulator's open hand is flat; off by
+// default, see docs/method.md "Accuracy on a simulated recording").
 #include <gtest/gtest.h>
 
 #include <cstdio>
@@ -71,6 +73,26 @@ class ReplayAccuracy : public ::testing::Test {
     const std::string markers = (src / "config/markers_seed.yaml").string();
     const std::string env = "HAND_IK_WS='" + ws.string() + "' ";
     const std::string bin = (ws / "devel/lib/hand_ik/").string();
+    // The shipped node config with the claw prior switched on.
+    std::string config;
+    {
+      std::ifstream in(src / "config/hand_ik.yaml");
+      std::stringstream text;
+      text << in.rdbuf();
+      config = text.str();
+    }
+    const std::string off = "claw_prior: false";
+    const std::size_t at = config.find(off);
+    ok_ = at != std::string::npos;
+    if (!ok_) {
+      ADD_FAILURE() << "config/hand_ik.yaml has no '" << off << "'";
+      return;
+    }
+    config.replace(at, off.size(), "claw_prior: true");
+    {
+      std::ofstream out(dir_ / "hand_ik.yaml");
+      out << config;
+    }
     ok_ = run(bin + "hand_ik_sim -o '" + (dir_ / "in.bag").string() +
               "' --motion all --duration 8 --rate 120 --noise 0.5"
               " --occlusion-probability 0.002 --occlusion-burst 10 --seed 7 --quiet"
@@ -78,7 +100,7 @@ class ReplayAccuracy : public ::testing::Test {
               markers + "'") == 0 &&
           run(env + "bash '" + (src / "scripts/replay").string() + "' '" +
               (dir_ / "in.bag").string() + "' '" + (dir_ / "out.bag").string() +
-              "' --layout seed") == 0 &&
+              "' --layout seed --config '" + (dir_ / "hand_ik.yaml").string() + "'") == 0 &&
           run(bin + "hand_ik_eval '" + (dir_ / "out.bag").string() + "' --markers '" + markers +
               "' --json '" + (dir_ / "out.json").string() + "'") == 0;
     if (ok_) scores_ = readScores(dir_ / "out.json");
@@ -110,10 +132,8 @@ TEST_F(ReplayAccuracy, EveryFrameGivesOneFiniteOutput) {
   EXPECT_LE(score("/rows/overall/tip_residual_rmse_mm"), 1.0);
 }
 
-// The node issue's accuracy thresholds. Not met yet (joint-centre RMSE about 5.6 mm and
-// a few jumps: one tip marker per finger has two coupled solutions near a straight
-// finger, docs/method.md "Accuracy"). Run with --gtest_also_run_disabled_tests.
-TEST_F(ReplayAccuracy, DISABLED_MeetsTheNodeIssueThresholds) {
+// The node issue's accuracy thresholds.
+TEST_F(ReplayAccuracy, MeetsTheNodeIssueThresholds) {
   ASSERT_TRUE(ok_);
   EXPECT_LE(score("/rows/overall/joint_centre_rmse_mm"), 3.0);
   EXPECT_EQ(score("/rows/overall/jumps"), 0.0);

@@ -149,6 +149,15 @@ NodeConfig loadConfig(const ros::NodeHandle& nh, const ros::NodeHandle& pnh) {
   optionalDouble(pnh, "constraints/max_adjacent_spread", t.max_adjacent_spread);
   optional(pnh, "constraints/self_collision", t.self_collision);
   optionalDouble(pnh, "constraints/phalanx_radius", t.phalanx_radius);
+  optional(pnh, "constraints/claw_prior", t.claw_prior);
+  optionalDouble(pnh, "constraints/claw_mcp_extension", t.claw_mcp_extension);
+
+  // Continuity: rate limits and the prediction of occluded fingers.
+  optionalDouble(pnh, "continuity/max_abduction_speed", t.max_abduction_speed);
+  optionalDouble(pnh, "continuity/max_joint_speed", t.max_joint_speed);
+  optional(pnh, "continuity/prediction_window", t.prediction_window);
+  optionalDouble(pnh, "continuity/prediction_horizon", t.prediction_horizon);
+  optionalDouble(pnh, "continuity/prediction_max_scatter", t.prediction_max_scatter);
 
   // Input checks.
   optionalDouble(pnh, "input/max_marker_speed", t.max_marker_speed);
