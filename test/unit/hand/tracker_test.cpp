@@ -216,6 +216,7 @@ TEST_P(TrackerFk, UpdateDoesNotAllocate) {
   all.transdigital_limits = true;
   all.self_collision = true;
   all.run_fabrik_when_coupled = true;
+  all.claw_prior = true;
   for (const TrackerParams& params : {TrackerParams{}, all}) {
     Tracker tracker(model, params);
     std::size_t count = 0;
@@ -235,6 +236,43 @@ INSTANTIATE_TEST_SUITE_P(Hands, TrackerFk,
                            return p.param.side + "_" + p.param.layout;
                          });
 
+// An occluded finger's angles continue at the rate of its last solved frames (for
+// prediction_horizon), instead of holding: closer to the truth after a few frames.
+TEST(Tracker, OccludedFingerContinuesAtItsRecentRate) {
+  const HandModel model = loadModel("right", "seed");
+  const int index_tip = model.finger(Finger::kIndex).tip_marker;
+  const double dt = 0.01;
+  auto pose = [](double t) {
+    std::array<std::array<double, 3>, kFingers> a{};
+    a[0] = {0.2, 0.3, 0.6};
+    for (int f = 1; f < kFingers; ++f) a[f] = {0.0, 0.3 + 0.3 * t, 0.8 + 0.5 * t};
+    return coupledPose(a);
+  };
+  double error_predicted = 0.0;
+  double error_held = 0.0;
+  for (const int window : {8, 0}) {
+    TrackerParams params;
+    params.prediction_window = window;
+    Tracker tracker(model, params);
+    HandData data(model);
+    Angles q{};
+    for (int i = 0; i < 24; ++i) {
+      q = pose(i * dt);
+      fk(model, q, rootPose(i * dt), data);
+      MarkerFrame frame = frameFrom(model, data, i * dt);
+      if (i >= 20) frame.visible[index_tip] = false;  // 4 frames, 40 ms < the horizon
+      const HandPose& out = tracker.update(frame);
+      if (i == 23) {
+        EXPECT_TRUE(out.fingers[1].predicted);
+        (window > 0 ? error_predicted : error_held) = std::abs(out.angles[4 + 2] - q[4 + 2]);
+      }
+    }
+  }
+  // Held: 40 ms of 0.5 rad/s behind (0.02 rad); continued: on the line.
+  EXPECT_GT(error_held, 0.012);
+  EXPECT_LT(error_predicted, 0.002);
+}
+
 TEST(Tracker, RejectsBadParametersNamingThem) {
   const HandModel model = loadModel("right", "seed");
   TrackerParams params;
@@ -245,6 +283,25 @@ TEST(Tracker, RejectsBadParametersNamingThem) {
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("dip_pip_ratio"), std::string::npos);
   }
+  // The continuity and claw-prior parameters.
+  auto expectRejected = [&](const std::string& name, auto set) {
+    TrackerParams bad;
+    set(bad);
+    try {
+      Tracker tracker(model, bad);
+      ADD_FAILURE() << name << ": no exception";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find(name), std::string::npos) << e.what();
+    }
+  };
+  expectRejected("claw_mcp_extension", [](TrackerParams& p) { p.claw_mcp_extension = -0.1; });
+  expectRejected("max_abduction_speed", [](TrackerParams& p) { p.max_abduction_speed = -1.0; });
+  expectRejected("max_joint_speed", [](TrackerParams& p) { p.max_joint_speed = std::nan(""); });
+  expectRejected("prediction_window",
+                 [](TrackerParams& p) { p.prediction_window = kMaxPredictionWindow + 1; });
+  expectRejected("prediction_horizon", [](TrackerParams& p) { p.prediction_horizon = -0.1; });
+  expectRejected("prediction_max_scatter",
+                 [](TrackerParams& p) { p.prediction_max_scatter = -1.0; });
 }
 
 }  // namespace
