@@ -741,14 +741,22 @@ void Tracker::solveFinger(int f, const Eigen::Isometry3d& root, const Vec3& root
   // Relative to the palm no joint centre moves faster than max_joint_speed: a faster step
   // (a switch between coupled solutions, catching up after an occlusion) is taken part of
   // the way this frame (the angles blended from the previous ones), the rest next frame.
-  if (s.valid && params_.max_joint_speed > 0.0 && frame_dt_ > 0.0) {
+  // Cheap bound first (a point r from a rotation's centre moves at most r x the angle):
+  // most frames move far less than allowed and skip the two forward kinematics.
+  const double allowed = params_.max_joint_speed * frame_dt_;
+  const double reach0 = g.length[0] + g.length[1] + g.length[2];
+  const double bound = s.valid ? reach0 * (std::abs(wrapAngle(abduction - s.abduction)) +
+                                           std::abs(q[0] - s.flexion[0])) +
+                                     (g.length[1] + g.length[2]) * std::abs(q[1] - s.flexion[1]) +
+                                     g.length[2] * std::abs(q[2] - s.flexion[2])
+                               : 0.0;
+  if (s.valid && params_.max_joint_speed > 0.0 && frame_dt_ > 0.0 && bound > allowed) {
     std::array<Vec3, 5> now;
     std::array<Vec3, 5> before;
     buildPoints(f, root, root_point, abduction, q, now);
     buildPoints(f, root, root_point, s.abduction, s.flexion.data(), before);
     double step = 0.0;
     for (std::size_t k = 1; k < 4; ++k) step = std::max(step, (now[k] - before[k]).norm());
-    const double allowed = params_.max_joint_speed * frame_dt_;
     if (step > allowed) {
       const double w = allowed / step;
       for (int k = 0; k < 3; ++k) {
