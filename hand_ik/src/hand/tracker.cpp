@@ -556,8 +556,8 @@ bool Tracker::coupledSolve(int f, double target_x, double target_y, double q_pre
     const bool ok = std::abs(std::abs(v) - reach) <= tolerance && std::isfinite(q1) &&
                     std::isfinite(q) && q >= lo && q <= hi &&
                     (!params_.joint_limits || (q1 >= g.lower[1] && q1 <= g.upper[1]));
-    const bool claw = params_.claw_prior && straight_at_limit && q1 < -params_.claw_mcp_extension &&
-                      (std::conj(v) * dv).real() < 0.0;
+    const bool claw =
+        params_.claw_prior && q1 < -params_.claw_mcp_extension && (std::conj(v) * dv).real() < 0.0;
     const bool better = best_claw ? (!claw || score(q) < best) : (!claw && score(q) < best);
     if (ok && (better || best == std::numeric_limits<double>::infinity())) {
       best = score(q);
