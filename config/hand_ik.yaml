@@ -42,7 +42,7 @@ constraints:
   # An open finger with one tip marker also fits a flexed pose with the MCP hyperextended
   # (a claw). true: never take it (right for a flat open hand, as the simulator's);
   # false: keep the solution nearest the previous frame (the real glove recording's
-  # relaxed index is on the flexed solution). docs/method.md, "Accuracy".
+  # relaxed index and thumb are on the flexed solution). docs/method.md, "Accuracy".
   claw_prior: false
   claw_mcp_extension: 0.15     # rad of MCP hyperextension that makes a flexed pose a claw
 
