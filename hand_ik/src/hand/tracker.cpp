@@ -141,6 +141,12 @@ Tracker::Tracker(const HandModel& model, const TrackerParams& params)
           "TrackerParams.coupling_tolerance must be finite and > 0");
   require(std::isfinite(p.coupling_reach_slack) && p.coupling_reach_slack >= 0.0,
           "TrackerParams.coupling_reach_slack must be finite and >= 0");
+  require(std::isfinite(p.claw_mcp_extension) && p.claw_mcp_extension >= 0.0,
+          "TrackerParams.claw_mcp_extension must be finite and >= 0");
+  require(std::isfinite(p.max_joint_speed) && p.max_joint_speed >= 0.0,
+          "TrackerParams.max_joint_speed must be finite and >= 0");
+  require(std::isfinite(p.max_abduction_speed) && p.max_abduction_speed >= 0.0,
+          "TrackerParams.max_abduction_speed must be finite and >= 0");
   require(std::isfinite(p.min_adjacent_spread) && std::isfinite(p.max_adjacent_spread) &&
               p.min_adjacent_spread <= p.max_adjacent_spread,
           "TrackerParams.min_adjacent_spread must be <= max_adjacent_spread (both finite)");
@@ -148,6 +154,13 @@ Tracker::Tracker(const HandModel& model, const TrackerParams& params)
   require(std::isfinite(p.phalanx_radius) && p.phalanx_radius >= 0.0,
           "TrackerParams.phalanx_radius must be finite and >= 0");
   require(p.collision_max_iterations >= 0, "TrackerParams.collision_max_iterations must be >= 0");
+  require(p.prediction_window >= 0 && p.prediction_window <= kMaxPredictionWindow,
+          "TrackerParams.prediction_window must be in [0, " + std::to_string(kMaxPredictionWindow) +
+              "]");
+  require(std::isfinite(p.prediction_horizon) && p.prediction_horizon >= 0.0,
+          "TrackerParams.prediction_horizon must be finite and >= 0");
+  require(std::isfinite(p.prediction_max_scatter) && p.prediction_max_scatter >= 0.0,
+          "TrackerParams.prediction_max_scatter must be finite and >= 0");
   require(std::isfinite(p.max_marker_speed) && p.max_marker_speed > 0.0,
           "TrackerParams.max_marker_speed must be finite and > 0");
   require(std::isfinite(p.marker_jump_slack) && p.marker_jump_slack >= 0.0,
@@ -299,7 +312,11 @@ void Tracker::reset() noexcept {
   previous_stamp_ = 0.0;
   previous_root_ = Eigen::Isometry3d::Identity();
   has_accepted_.fill(false);
-  for (FingerState& s : state_) s.valid = false;
+  for (FingerState& s : state_) {
+    s.valid = false;
+    s.tracked = false;
+    s.history_count = 0;
+  }
 }
 
 // ---------------------------------------------------------------------------------------
@@ -529,19 +546,27 @@ bool Tracker::coupledSolve(int f, double target_x, double target_y, double q_pre
   // extrapolated by its last step, so that a finger passing through the peak carries on);
   // on a first frame the more flexed.
   // Candidates whose MCP flexion is out of range (with joint_limits) are refused.
+  // A claw (MCP hyperextended by more than claw_mcp_extension with the PIP flexed past
+  // the reach peak) is ranked below every other candidate; with claw_prior on and no other
+  // candidate there is no coupled solution (FABRIK then solves from the carried-over pose).
   const double slack = params_.coupling_reach_slack;
   const bool first = !std::isfinite(q_predicted);
   const bool straight_at_limit = lo >= 0.0;
   auto score = [&](double q) { return first ? -q : std::abs(q - q_predicted); };
   double best = std::numeric_limits<double>::infinity();
+  bool best_claw = false;
   auto consider = [&](double q, double tolerance) {
     const C v = chainEnd(q, dv);
     const double q1 = wrapAngle(std::atan2(target_y, target_x) - std::arg(v));
     const bool ok = std::abs(std::abs(v) - reach) <= tolerance && std::isfinite(q1) &&
                     std::isfinite(q) && q >= lo && q <= hi &&
                     (!params_.joint_limits || (q1 >= g.lower[1] && q1 <= g.upper[1]));
-    if (ok && score(q) < best) {
+    const bool claw =
+        params_.claw_prior && q1 < -params_.claw_mcp_extension && (std::conj(v) * dv).real() < 0.0;
+    const bool better = best_claw ? (!claw || score(q) < best) : (!claw && score(q) < best);
+    if (ok && (better || best == std::numeric_limits<double>::infinity())) {
       best = score(q);
+      best_claw = claw;
       q_out[0] = q1;
       q_out[1] = q;
       q_out[2] = ratio * q;
@@ -569,9 +594,10 @@ bool Tracker::coupledSolve(int f, double target_x, double target_y, double q_pre
       const double dh = std::abs(v) > kTiny ? (std::conj(v) * dv).real() / std::abs(v) : 0.0;
       if (std::abs(hq) <= params_.coupling_tolerance) {
         // Nearer the prediction than the straight candidate, if there is one.
-        if ((dh < 0.0) == (slope0 < 0.0) && consider(q, params_.stop.tolerance)) return true;
-        if ((dh < 0.0) == (slope0 < 0.0) && best < std::numeric_limits<double>::infinity())
-          return true;
+        if ((dh < 0.0) == (slope0 < 0.0)) {
+          (void)consider(q, params_.stop.tolerance);
+          if (best < std::numeric_limits<double>::infinity() && !best_claw) return true;
+        }
         break;
       }
       if (std::abs(dh) <= kTiny || (dh < 0.0) != (slope0 < 0.0)) break;
@@ -585,9 +611,15 @@ bool Tracker::coupledSolve(int f, double target_x, double target_y, double q_pre
   double qa = lo;
   double ha = h_lo;
   bool any = best < std::numeric_limits<double>::infinity();
+  int i_peak = 0;  // the grid sample of the largest reach
+  double h_peak = h_lo;
   for (int i = 1; i <= samples; ++i) {
     const double qb = lo + (hi - lo) * static_cast<double>(i) / samples;
     const double hb = h(qb);
+    if (hb > h_peak) {
+      h_peak = hb;
+      i_peak = i;
+    }
     const bool bracket = (ha <= 0.0 && hb >= 0.0) || (ha >= 0.0 && hb <= 0.0);
     if (bracket) {
       double a = qa;
@@ -613,7 +645,29 @@ bool Tracker::coupledSolve(int f, double target_x, double target_y, double q_pre
     qa = qb;
     ha = hb;
   }
-  return any;
+  // Only claws: the straight finger if the target is within the slack of its reach.
+  if (any && best_claw && straight_at_limit && h_lo > 0.0 && h_lo <= slack)
+    (void)consider(lo, slack);
+  // No solution, the target up to the slack beyond the chain's largest reach (marker noise
+  // on a finger near its reach peak): the pose of the largest reach (golden-section search
+  // about the best grid sample).
+  if (!any && h_peak < 0.0 && h_peak >= -slack) {
+    const double step = (hi - lo) / samples;
+    double a = std::max(lo, lo + step * (i_peak - 1));
+    double b = std::min(hi, lo + step * (i_peak + 1));
+    const double ratio_g = 0.5 * (std::sqrt(5.0) - 1.0);
+    for (int it = 0; it < params_.coupling_max_iterations; ++it) {
+      const double c = b - ratio_g * (b - a);
+      const double d = a + ratio_g * (b - a);
+      if (h(c) >= h(d)) {
+        b = d;
+      } else {
+        a = c;
+      }
+    }
+    any = consider(0.5 * (a + b), slack);
+  }
+  return any && !(params_.claw_prior && best_claw);
 }
 
 void Tracker::solveFinger(int f, const Eigen::Isometry3d& root, const Vec3& root_point,
@@ -688,6 +742,34 @@ void Tracker::solveFinger(int f, const Eigen::Isometry3d& root, const Vec3& root
   }
   if (params_.joint_limits) {
     for (int k = 0; k < 3; ++k) q[k] = clampTo(q[k], g.lower[k + 1], g.upper[k + 1]);
+  }
+  // Relative to the palm no joint centre moves faster than max_joint_speed: a faster step
+  // (a switch between coupled solutions, catching up after an occlusion) is taken part of
+  // the way this frame (the angles blended from the previous ones), the rest next frame.
+  // Cheap bound first (a point r from a rotation's centre moves at most r x the angle):
+  // most frames move far less than allowed and skip the two forward kinematics.
+  const double allowed = params_.max_joint_speed * frame_dt_;
+  const double reach0 = g.length[0] + g.length[1] + g.length[2];
+  const double bound = s.valid ? reach0 * (std::abs(wrapAngle(abduction - s.abduction)) +
+                                           std::abs(q[0] - s.flexion[0])) +
+                                     (g.length[1] + g.length[2]) * std::abs(q[1] - s.flexion[1]) +
+                                     g.length[2] * std::abs(q[2] - s.flexion[2])
+                               : 0.0;
+  if (s.valid && params_.max_joint_speed > 0.0 && frame_dt_ > 0.0 && bound > allowed) {
+    std::array<Vec3, 5> now;
+    std::array<Vec3, 5> before;
+    buildPoints(f, root, root_point, abduction, q, now);
+    buildPoints(f, root, root_point, s.abduction, s.flexion.data(), before);
+    double step = 0.0;
+    for (std::size_t k = 1; k < 4; ++k) step = std::max(step, (now[k] - before[k]).norm());
+    if (step > allowed) {
+      const double w = allowed / step;
+      for (int k = 0; k < 3; ++k) {
+        const auto kk = static_cast<std::size_t>(k);
+        q[k] = s.flexion[kk] + w * (q[k] - s.flexion[kk]);
+      }
+      abduction = wrapAngle(s.abduction + w * wrapAngle(abduction - s.abduction));
+    }
   }
   writeFinger(f, root, root_point, abduction, q);
   result.residual = (s.chain[4] - target).norm();
@@ -775,6 +857,7 @@ const HandPose& Tracker::update(const MarkerFrame& frame) noexcept {
   const bool reset_now = !has_previous_ || !std::isfinite(stamp) || stamp < previous_stamp_ ||
                          stamp - previous_stamp_ > params_.max_frame_gap;
   if (reset_now) reset();
+  frame_dt_ = has_previous_ ? stamp - previous_stamp_ : 0.0;
   pose_.missing_markers = 0;
   pose_.rejected_markers = 0;
 
@@ -855,6 +938,14 @@ const HandPose& Tracker::update(const MarkerFrame& frame) noexcept {
     abduction[i] = free[i]
                        ? planeAbduction(f, root, root_point[i], root_point[1], target[i], previous)
                        : previous;
+    // A curled finger's tip near its abduction axis fixes the plane poorly (angle noise ~
+    // marker noise / the tip's distance from the axis): a plane turning faster than a
+    // finger abducts is noise, and the abduction follows it at max_abduction_speed.
+    if (free[i] && state_[f].valid && has_previous_ && params_.max_abduction_speed > 0.0) {
+      const double max_step = params_.max_abduction_speed * (stamp - previous_stamp_);
+      abduction[i] =
+          wrapAngle(previous + clampTo(wrapAngle(abduction[i] - previous), -max_step, max_step));
+    }
   }
   applyAbductionConstraints(abduction, free, lever);
 
@@ -879,13 +970,69 @@ const HandPose& Tracker::update(const MarkerFrame& frame) noexcept {
   // Steps 4-6 per finger; predicted fingers keep their pose relative to the palm.
   for (int f = 0; f < kFingers; ++f) {
     const std::size_t i = static_cast<std::size_t>(f);
+    FingerState& s = state_[f];
     if (free[i]) {
       solveFinger(f, root, root_point[i], abduction[i], target[i]);
+      const auto slot = static_cast<std::size_t>(s.history_next);
+      s.history_stamp[slot] = stamp;
+      s.history[slot] = s.flexion;
+      s.history_next = (s.history_next + 1) % kMaxPredictionWindow;
+      s.history_count = std::min(s.history_count + 1, kMaxPredictionWindow);
+      s.tracked = true;
     } else {
-      FingerState& s = state_[f];
       double q[3] = {0.0, 0.0, 0.0};
       if (s.valid) {
-        for (int k = 0; k < 3; ++k) q[k] = s.flexion[static_cast<std::size_t>(k)];
+        if (s.tracked) {
+          // First predicted frame: the rate of the last solved frames (least squares).
+          s.base = s.flexion;
+          s.base_stamp = previous_stamp_;
+          s.rate = {0.0, 0.0, 0.0};
+          const int n = std::min(s.history_count, params_.prediction_window);
+          if (n >= 2) {
+            double t_mean = 0.0;
+            std::array<double, 3> q_mean{};
+            auto at = [&](int back) {
+              return static_cast<std::size_t>(
+                  (s.history_next - 1 - back + 2 * kMaxPredictionWindow) % kMaxPredictionWindow);
+            };
+            for (int j = 0; j < n; ++j) {
+              t_mean += s.history_stamp[at(j)] - s.base_stamp;
+              for (int k = 0; k < 3; ++k) q_mean[k] += s.history[at(j)][k];
+            }
+            t_mean /= n;
+            for (int k = 0; k < 3; ++k) q_mean[k] /= n;
+            double stt = 0.0;
+            std::array<double, 3> stq{};
+            for (int j = 0; j < n; ++j) {
+              const double dt = s.history_stamp[at(j)] - s.base_stamp - t_mean;
+              stt += dt * dt;
+              for (int k = 0; k < 3; ++k) stq[k] += dt * (s.history[at(j)][k] - q_mean[k]);
+            }
+            if (stt > kTiny) {
+              for (int k = 0; k < 3; ++k) s.rate[k] = stq[k] / stt;
+            }
+            // Frames that do not lie on a line (a switch between coupled solutions, FABRIK
+            // taking over) give no rate: the angles hold.
+            double sq = 0.0;
+            for (int j = 0; j < n; ++j) {
+              const double dt = s.history_stamp[at(j)] - s.base_stamp - t_mean;
+              for (int k = 0; k < 3; ++k) {
+                const double e = s.history[at(j)][k] - q_mean[k] - s.rate[k] * dt;
+                sq += e * e;
+              }
+            }
+            if (!(std::sqrt(sq / (3 * n)) <= params_.prediction_max_scatter))
+              s.rate = {0.0, 0.0, 0.0};
+          }
+        }
+        const double ahead = clampTo(stamp - s.base_stamp, 0.0, params_.prediction_horizon);
+        const FingerGeometry& g = geometry_[f];
+        for (int k = 0; k < 3; ++k) {
+          const auto kk = static_cast<std::size_t>(k);
+          // Not beyond the limits (nor further beyond them, for a pose already outside).
+          q[k] = clampTo(s.base[kk] + s.rate[kk] * ahead, std::min(g.lower[k + 1], s.base[kk]),
+                         std::max(g.upper[k + 1], s.base[kk]));
+        }
       } else {
         for (int k = 0; k < 3; ++k) {
           const FingerGeometry& g = geometry_[f];
@@ -900,6 +1047,7 @@ const HandPose& Tracker::update(const MarkerFrame& frame) noexcept {
       r.predicted = true;
       r.iterations = 0;
       r.residual = -1.0;
+      s.tracked = false;
     }
   }
 

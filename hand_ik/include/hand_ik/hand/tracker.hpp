@@ -39,6 +39,9 @@ namespace hand_ik::hand {
 /// marker on the skin).
 inline constexpr int kPointsPerFinger = 5;
 
+/// Largest TrackerParams::prediction_window (solved frames kept per finger).
+inline constexpr int kMaxPredictionWindow = 16;
+
 /// Tracker parameters. Angles in radians, lengths in metres, times in seconds.
 struct TrackerParams {
   /// FABRIK stop rules (tolerance, iteration cap, stall rule) for every finger.
@@ -73,6 +76,28 @@ struct TrackerParams {
   /// straight finger (marker noise on an open hand, whose other coupled solution is
   /// flexed; docs/method.md). It is the largest tip residual this allows.
   double coupling_reach_slack{0.0009};
+  /// Claw prior (index..little, and the thumb's CMC/MCP): near full reach one tip marker
+  /// fits two coupled poses, the straight finger and a flexed one whose MCP (thumb CMC) is
+  /// hyperextended, the intrinsic-minus "claw" posture (MCP hyperextended, PIP and DIP
+  /// flexed), which healthy active motion avoids. With claw_prior on, a coupled candidate
+  /// whose MCP flexion is below -claw_mcp_extension (rad) while its PIP is past the reach
+  /// peak is never taken: another candidate is, or else FABRIK solves the finger from its
+  /// carried-over pose. docs/method.md "Accuracy on a simulated recording".
+  bool claw_prior{false};
+  double claw_mcp_extension{0.15};
+
+  /// A curled finger's tip near its abduction axis fixes the finger plane poorly (the
+  /// abduction's noise is the marker noise over the tip's distance from the axis): per
+  /// frame the abduction moves towards the plane's by at most max_abduction_speed * dt
+  /// (rad/s; faster is noise, not a finger). 0: off. docs/method.md "Accuracy on a
+  /// simulated recording".
+  double max_abduction_speed{10.0};
+  /// Relative to the palm, a solved finger's joint centres move at most
+  /// max_joint_speed * dt per frame (m/s): a larger step (a switch between the coupled
+  /// solutions, catching up after an occlusion) is spread over frames, the tip residual
+  /// showing the lag. Fingertips of fast flicks reach a few m/s: raise it for such data.
+  /// 0: off.
+  double max_joint_speed{2.0};
 
   /// Transdigital limits: the difference of the abduction angles of neighbouring
   /// fingers (index-middle, middle-ring, ring-little; positive = spreading apart)
@@ -94,6 +119,16 @@ struct TrackerParams {
   int collision_max_iterations{4};
   /// Extra clearance (m) added when spreading a penetrating pair.
   double collision_margin{1e-4};
+
+  /// An occluded finger's flexion angles continue at their rate over the last
+  /// prediction_window solved frames (least-squares slope), for at most
+  /// prediction_horizon (s) after its last solved frame, not past the URDF flexion limits;
+  /// then they hold. prediction_window < 2: the angles hold from the start. Frames
+  /// scattered about their line by more than prediction_max_scatter (rad RMS: a switch
+  /// between coupled solutions in the window) give no rate: the angles hold.
+  int prediction_window{8};
+  double prediction_horizon{0.05};
+  double prediction_max_scatter{0.05};
 
   /// Outlier rejection: a marker that moved further than
   /// max_marker_speed * dt + marker_jump_slack since it was last accepted is rejected
@@ -237,6 +272,17 @@ class Tracker {
     bool blending{false};   ///< the last output was still catching up (reacquisition)
     /// While blending: output angles minus solved angles (abduction, 3 flexions).
     std::array<double, 4> blend_offset{};
+    /// The last solved frames (ring buffer of stamps and flexion angles), for the
+    /// prediction of an occluded finger.
+    std::array<double, kMaxPredictionWindow> history_stamp{};
+    std::array<std::array<double, 3>, kMaxPredictionWindow> history{};
+    int history_count{0};
+    int history_next{0};
+    bool tracked{false};  ///< solved from its marker in the last frame
+    /// Prediction: from `base` at `base_stamp` at `rate` (rad/s), for prediction_horizon.
+    std::array<double, 3> base{};
+    std::array<double, 3> rate{};
+    double base_stamp{0.0};
   };
 
   void hold(FrameStatus status) noexcept;
@@ -280,6 +326,7 @@ class Tracker {
   // Frame-to-frame state.
   bool has_previous_{false};
   double previous_stamp_{0.0};
+  double frame_dt_{0.0};  ///< this frame's stamp minus the previous one (0 after a reset)
   Eigen::Isometry3d previous_root_{Eigen::Isometry3d::Identity()};
   std::array<Eigen::Vector3d, kMaxMarkers> accepted_{};  ///< last accepted marker positions
   std::array<double, kMaxMarkers> accepted_stamp_{};
