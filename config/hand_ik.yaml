@@ -23,6 +23,7 @@ solver:
   max_iterations: 30
   min_change: 1.0e-9      # m per iteration: less is a stall
   time_budget: 0.0        # s per finger solve; <= 0: off
+  stall_restarts: 0       # FABRIK restarts from other poses on a stall: 0 keeps tracking continuous
   # false: the coupled closed form (DIP = ratio x PIP) first, FABRIK only when it has no
   # solution (5x faster, same answer); true: FABRIK on every finger first, as in the seed.
   run_fabrik_when_coupled: false

@@ -133,10 +133,12 @@ NodeConfig loadConfig(const ros::NodeHandle& nh, const ros::NodeHandle& pnh) {
   optional(pnh, "solver/max_iterations", stop.max_iterations);
   optionalDouble(pnh, "solver/min_change", stop.min_change);
   optionalDouble(pnh, "solver/time_budget", stop.time_budget);
+  optional(pnh, "solver/stall_restarts", stop.stall_restarts);
   optional(pnh, "solver/run_fabrik_when_coupled", c.tracker.run_fabrik_when_coupled);
   require(stop.tolerance > 0.0, pnh, "solver/tolerance", "must be > 0 (metres)");
   require(stop.max_iterations >= 1, pnh, "solver/max_iterations", "must be >= 1");
   require(stop.min_change >= 0.0, pnh, "solver/min_change", "must be >= 0 (metres)");
+  require(stop.stall_restarts >= 0, pnh, "solver/stall_restarts", "must be >= 0");
 
   // Constraint switches and their values.
   auto& t = c.tracker;

@@ -170,7 +170,10 @@ TEST_P(TrackerFk, ReappearingTipGlidesToItsSolution) {
     }
     const HandPose& pose = tracker.pose();
     EXPECT_FALSE(pose.fingers[1].blending);
-    EXPECT_LT(pose.fingers[1].residual, 1e-4);
+    // Then it tracks as any frame does: the tip within the coupled solve's reach slack
+    // (with the joint-speed limit on, this finger settles 0.89 mm short, which the slack
+    // allows; 0 with the limit off), the joints on the truth.
+    EXPECT_LE(pose.fingers[1].residual, params.coupling_reach_slack + 1e-6);
     expectMatches(model, data, q1, pose, 1e-3, 1.0 * kDeg, "after reacquisition");
     if (tau > 0.0) {
       // 1 - exp(-0.5) = 39 % of the gap (in joint angles; the tip moves about as much).

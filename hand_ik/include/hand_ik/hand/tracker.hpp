@@ -44,8 +44,16 @@ inline constexpr int kMaxPredictionWindow = 16;
 
 /// Tracker parameters. Angles in radians, lengths in metres, times in seconds.
 struct TrackerParams {
-  /// FABRIK stop rules (tolerance, iteration cap, stall rule) for every finger.
-  fabrik::StopRules stop{};
+  /// FABRIK stop rules (tolerance, iteration cap, stall rule) for every finger. Without
+  /// FABRIK's restarts by default (stall_restarts = 0): the tracker warm-starts from the
+  /// last frame, and a restart from another pose can leap to a distant solution (on the
+  /// real recording one then ended outside the thumb's limits, 20 mm off its marker once
+  /// clamped).
+  fabrik::StopRules stop = [] {
+    fabrik::StopRules rules;
+    rules.stall_restarts = 0;
+    return rules;
+  }();
 
   /// URDF limits on every joint: abduction (by clamping the finger plane), flexion
   /// (planar hinge limits inside FABRIK, and a final clamp).
