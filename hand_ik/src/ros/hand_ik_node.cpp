@@ -30,6 +30,8 @@ hand_ik_msgs::FingerStatus::_status_type fingerStatusCode(const hand::FingerResu
   return F::INVALID;
 }
 
+constexpr uint32_t kOutputQueue = 100;
+
 const char* const kFingerNames[hand::kFingers] = {"thumb", "index", "middle", "ring", "little"};
 
 }  // namespace
@@ -60,8 +62,10 @@ HandIkNode::HandIkNode(ros::NodeHandle nh, ros::NodeHandle pnh)
   for (int f = 0; f < hand::kFingers; ++f) status_msg_.fingers[f].name = kFingerNames[f];
   initSkeleton(*model_, skeleton_msg_);
 
-  joint_pub_ = nh_.advertise<sensor_msgs::JointState>("joint_states", 10);
-  status_pub_ = pnh_.advertise<hand_ik_msgs::HandStatus>("status", 10);
+  // Outgoing queues of 100 (0.1 s at 1 kHz, as tf2_ros's broadcaster): a burst after a
+  // short stall of the machine is sent, not dropped.
+  joint_pub_ = nh_.advertise<sensor_msgs::JointState>("joint_states", kOutputQueue);
+  status_pub_ = pnh_.advertise<hand_ik_msgs::HandStatus>("status", kOutputQueue);
   if (config_.publish_skeleton)
     skeleton_pub_ = pnh_.advertise<visualization_msgs::MarkerArray>("skeleton", 2);
   if (config_.publish_tf != PublishTf::kNone)
