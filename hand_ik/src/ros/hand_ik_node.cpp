@@ -13,6 +13,7 @@ hand_ik_msgs::FingerStatus::_status_type fingerStatusCode(const hand::FingerResu
   using F = hand_ik_msgs::FingerStatus;
   if (frame == hand::FrameStatus::kHold || frame == hand::FrameStatus::kInvalid) return F::INVALID;
   if (r.predicted) return F::PREDICTED;
+  if (r.blending) return F::BLENDING;
   switch (r.status) {
     case fabrik::Status::kConverged:
       return F::CONVERGED;
@@ -36,8 +37,9 @@ const char* const kFingerNames[hand::kFingers] = {"thumb", "index", "middle", "r
 
 }  // namespace
 
-HandIkNode::HandIkNode(ros::NodeHandle nh, ros::NodeHandle pnh)
+HandIkNode::HandIkNode(ros::NodeHandle nh, ros::NodeHandle pnh, bool allow_inline)
     : nh_(nh), pnh_(pnh), config_(loadConfig(nh, pnh)), updater_(nh, pnh) {
+  config_.inline_callbacks = config_.inline_callbacks && allow_inline;
   try {
     model_ = std::make_unique<hand::HandModel>(hand::HandModel::fromUrdfString(
         config_.robot_description, config_.marker_map, config_.root_link));
@@ -76,10 +78,10 @@ HandIkNode::HandIkNode(ros::NodeHandle nh, ros::NodeHandle pnh)
       diagnostic_updater::FrequencyStatusParam(&min_freq_, &max_freq_, 0.1, 10));
   updater_.add(*freq_);
   updater_.add("solver", this, &HandIkNode::diagnose);
-  diag_timer_ = nh_.createTimer(ros::Duration(1.0), [this](const ros::TimerEvent&) {
-    std::lock_guard<std::mutex> lock(mutex_);
-    updater_.update();
-  });
+  // Diagnostics are published from this timer's thread only, holding no lock of ours (a
+  // frame's callback may run inside a publisher's roscpp locks, see hand_ik_node.hpp).
+  diag_timer_ =
+      nh_.createTimer(ros::Duration(1.0), [this](const ros::TimerEvent&) { updater_.update(); });
 
   // Subscribe last: with inline callbacks a frame may be handled as soon as this returns.
   ros::SubscribeOptions ops;
@@ -100,6 +102,13 @@ HandIkNode::HandIkNode(ros::NodeHandle nh, ros::NodeHandle pnh)
            model_->side() == hand::Side::kRight ? "right" : "left", model_->robotName().c_str(),
            model_->jointCount(), model_->markerCount(), config_.marker_map.source.c_str(),
            sub_.getTopic().c_str());
+}
+
+HandIkNode::~HandIkNode() {
+  // First stop the inputs: an inline callback runs in roscpp's thread, not a spinner's,
+  // and shutdown() waits for one in progress (InlineCallbackQueue::removeByID).
+  sub_.shutdown();
+  diag_timer_.stop();
 }
 
 void HandIkNode::onVisualizationMarkers(const visualization_msgs::MarkerArray& msg) {
@@ -140,6 +149,7 @@ bool HandIkNode::checkContinuity(const hand_ik_msgs::MarkerArray& msg) {
   last_stamp_ = msg.header.stamp;
   if (reset) {
     tracker_->reset();
+    std::lock_guard<std::mutex> lock(window_mutex_);
     ++total_resets_;
     ++window_.resets;
   }
@@ -197,7 +207,10 @@ void HandIkNode::handleMarkers(const hand_ik_msgs::MarkerArray& msg) {
   // even if that promise were broken: the last good pose is published instead.
   const hand::HandPose* pose = &solved;
   if (!poseIsFinite(solved)) {
-    ++window_.non_finite;
+    {
+      std::lock_guard<std::mutex> lock(window_mutex_);
+      ++window_.non_finite;
+    }
     ROS_ERROR_THROTTLE(5.0, "hand_ik: solver produced a non-finite pose; holding the last one");
     if (!have_last_good_) return;
     pose = &last_good_;
@@ -206,14 +219,17 @@ void HandIkNode::handleMarkers(const hand_ik_msgs::MarkerArray& msg) {
     have_last_good_ = true;
   }
 
-  ++total_frames_;
-  ++window_.frames;
-  window_.solve_sum += solve_time;
-  window_.solve_max = std::max(window_.solve_max, solve_time);
-  window_.missing += __builtin_popcount(pose->missing_markers);
-  window_.rejected += __builtin_popcount(pose->rejected_markers);
-  for (const auto& f : pose->fingers) window_.predicted_fingers += f.predicted ? 1 : 0;
-  if (pose->status == hand::FrameStatus::kHold) ++window_.holds;
+  {
+    std::lock_guard<std::mutex> lock(window_mutex_);
+    ++total_frames_;
+    ++window_.frames;
+    window_.solve_sum += solve_time;
+    window_.solve_max = std::max(window_.solve_max, solve_time);
+    window_.missing += __builtin_popcount(pose->missing_markers);
+    window_.rejected += __builtin_popcount(pose->rejected_markers);
+    for (const auto& f : pose->fingers) window_.predicted_fingers += f.predicted ? 1 : 0;
+    if (pose->status == hand::FrameStatus::kHold) ++window_.holds;
+  }
 
   publishJointStates(msg.header, *pose);
   publishTf(msg.header, *pose);
@@ -221,7 +237,6 @@ void HandIkNode::handleMarkers(const hand_ik_msgs::MarkerArray& msg) {
   if (config_.publish_skeleton && skeleton_pub_.getNumSubscribers() > 0) {
     publishSkeleton(msg.header, *pose);
   }
-  updater_.update();
 }
 
 void HandIkNode::publishJointStates(const std_msgs::Header& header, const hand::HandPose& pose) {
@@ -277,8 +292,15 @@ void HandIkNode::publishSkeleton(const std_msgs::Header& header, const hand::Han
 }
 
 void HandIkNode::diagnose(diagnostic_updater::DiagnosticStatusWrapper& stat) {
-  const Window w = window_;
-  window_ = Window{};
+  Window w;
+  long total_frames = 0, total_resets = 0;
+  {
+    std::lock_guard<std::mutex> lock(window_mutex_);
+    w = window_;
+    window_ = Window{};
+    total_frames = total_frames_;
+    total_resets = total_resets_;
+  }
   using S = diagnostic_msgs::DiagnosticStatus;
   if (w.frames == 0) {
     stat.summary(S::WARN, "no input frames");
@@ -290,7 +312,7 @@ void HandIkNode::diagnose(diagnostic_updater::DiagnosticStatusWrapper& stat) {
     stat.summary(S::OK, "tracking");
   }
   stat.add("frames (window)", w.frames);
-  stat.add("frames (total)", total_frames_);
+  stat.add("frames (total)", total_frames);
   stat.add("mean solve time [s]", w.frames > 0 ? w.solve_sum / w.frames : 0.0);
   stat.add("max solve time [s]", w.solve_max);
   stat.add("missing markers (window, marker-frames)", w.missing);
@@ -298,7 +320,7 @@ void HandIkNode::diagnose(diagnostic_updater::DiagnosticStatusWrapper& stat) {
   stat.add("fingers predicted (window, finger-frames)", w.predicted_fingers);
   stat.add("frames held (window)", w.holds);
   stat.add("non-finite solver outputs (window)", w.non_finite);
-  stat.add("tracker resets (total)", total_resets_);
+  stat.add("tracker resets (total)", total_resets);
 }
 
 }  // namespace hand_ik::node

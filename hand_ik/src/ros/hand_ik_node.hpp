@@ -30,8 +30,16 @@ namespace hand_ik::node {
 class HandIkNode {
  public:
   /// Reads the parameters, builds the model and the tracker, subscribes and advertises.
-  /// Throws ConfigError naming the bad parameter, link, joint or marker.
-  HandIkNode(ros::NodeHandle nh, ros::NodeHandle pnh);
+  /// Throws ConfigError naming the bad parameter, link, joint or marker. `allow_inline`
+  /// false (the nodelet) keeps roscpp's queued callbacks whatever ~inline_callbacks says.
+  ///
+  /// Threads and locks: a frame's callback (inline: in roscpp's receiving thread, or, in a
+  /// nodelet manager, inside the sender's publish() with its roscpp locks held) takes
+  /// mutex_ for the frame state and window_mutex_ briefly for the diagnostics counters.
+  /// The diagnostics timer takes only window_mutex_ (in diagnose) and publishes while
+  /// holding none of ours, so the two threads never wait on each other's locks.
+  HandIkNode(ros::NodeHandle nh, ros::NodeHandle pnh, bool allow_inline = true);
+  ~HandIkNode();
 
   HandIkNode(const HandIkNode&) = delete;
   HandIkNode& operator=(const HandIkNode&) = delete;
@@ -62,7 +70,8 @@ class HandIkNode {
   std::unique_ptr<hand::Tracker> tracker_;
   std::unique_ptr<hand::HandData> data_;
 
-  std::mutex mutex_;
+  std::mutex mutex_;                  // frame state (handleMarkers)
+  std::mutex window_mutex_;           // window_, total_frames_, total_resets_
   InlineCallbackQueue inline_queue_;  // declared before sub_: outlives the subscription
   ros::Subscriber sub_;
   ros::Publisher joint_pub_, status_pub_, skeleton_pub_;
