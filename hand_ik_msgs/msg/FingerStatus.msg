@@ -7,6 +7,8 @@ uint8 STALLED=3         # tip stopped moving between iterations before tolerance
 uint8 PREDICTED=4       # tip marker missing or rejected: pose carried over from the last frame
 uint8 INVALID=5         # input unusable (e.g. palm lost): finger held
 uint8 TIME_BUDGET=6     # the solver's time budget ran out before tolerance
+uint8 BLENDING=7        # tip marker back after a prediction: the finger is still gliding
+                        # from its predicted pose to the solution (residual: distance to go)
 
 # thumb, index, middle, ring or little
 string name

@@ -62,11 +62,15 @@ class NodeInput : public ::testing::Test {
   }
 
   /// Markers of the model at a slightly flexed pose, moved by `offset` (m).
-  MarkerArray validFrame(double t, uint64_t number, const std::string& frame_id = "mocap") {
+  /// The hand slowly moving; `index_mcp` is added to the index finger's MCP flexion.
+  MarkerArray validFrame(double t, uint64_t number, const std::string& frame_id = "mocap",
+                         double index_mcp = 0.0) {
     std::vector<double> q(model_->jointCount(), 0.0);
     for (int i = 0; i < model_->jointCount(); ++i) {
       q[i] = std::clamp(0.3 + 0.05 * std::sin(t + i), model_->lower(i), model_->upper(i));
     }
+    const int mcp = model_->finger(hand_ik::hand::Finger::kIndex).joint[1];
+    q[mcp] = std::clamp(q[mcp] + index_mcp, model_->lower(mcp), model_->upper(mcp));
     Eigen::Isometry3d root = Eigen::Isometry3d::Identity();
     root.translation() = Eigen::Vector3d(0.1, 0.2, 0.9) + 0.01 * Eigen::Vector3d(std::sin(t), 0, 0);
     hand_ik::hand::HandData data(*model_);
@@ -168,6 +172,31 @@ TEST_F(NodeInput, NonFiniteIsOccluded) {
   EXPECT_EQ(out.status.fingers[1].status, hand_ik_msgs::FingerStatus::PREDICTED);
   EXPECT_EQ(out.status.fingers[3].status, hand_ik_msgs::FingerStatus::PREDICTED);
   EXPECT_EQ(out.status.status, HandStatus::PREDICTED);
+}
+
+TEST_F(NodeInput, ReappearingTipIsReportedBlending) {
+  // The index flexes by 0.3 rad at the MCP while its tip marker is hidden: when the marker
+  // is back, the finger glides to its solution, reported BLENDING with the distance to go,
+  // then CONVERGED again.
+  for (int i = 0; i < 5; ++i) ASSERT_TRUE(send(validFrame(nextT(), nextN())));
+  Output out;
+  for (int i = 0; i < 5; ++i) {
+    auto msg = validFrame(nextT(), nextN(), "mocap", 0.3);
+    for (auto& m : msg.markers)
+      if (m.label == "index_tip") m.occluded = true;
+    ASSERT_TRUE(send(msg, &out));
+    EXPECT_EQ(out.status.fingers[1].status, hand_ik_msgs::FingerStatus::PREDICTED);
+  }
+  ASSERT_TRUE(send(validFrame(nextT(), nextN(), "mocap", 0.3), &out));
+  expectFinite(out);
+  EXPECT_EQ(out.status.fingers[1].status, hand_ik_msgs::FingerStatus::BLENDING);
+  EXPECT_GT(out.status.fingers[1].residual, 0.001f);
+  bool converged = false;
+  for (int i = 0; i < 50 && !converged; ++i) {
+    ASSERT_TRUE(send(validFrame(nextT(), nextN(), "mocap", 0.3), &out));
+    converged = out.status.fingers[1].status == hand_ik_msgs::FingerStatus::CONVERGED;
+  }
+  EXPECT_TRUE(converged) << "still status " << int(out.status.fingers[1].status);
 }
 
 TEST_F(NodeInput, UnknownLabelsAreIgnored) {

@@ -127,4 +127,12 @@ TEST(Serialization, StatusConstantsAreDistinct) {
     for (size_t j = i + 1; j < codes.size(); ++j) EXPECT_NE(codes[i], codes[j]);
 }
 
+TEST(Serialization, FingerStatusConstantsAreDistinct) {
+  using F = hand_ik_msgs::FingerStatus;
+  const std::vector<int> codes = {F::CONVERGED, F::UNREACHABLE, F::MAX_ITERATIONS, F::STALLED,
+                                  F::PREDICTED, F::INVALID,     F::TIME_BUDGET,    F::BLENDING};
+  for (size_t i = 0; i < codes.size(); ++i)
+    for (size_t j = i + 1; j < codes.size(); ++j) EXPECT_NE(codes[i], codes[j]);
+}
+
 }  // namespace
