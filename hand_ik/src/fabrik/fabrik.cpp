@@ -284,8 +284,15 @@ Result solve(Chain& chain, const Vec3& target, const StopRules& rules) noexcept 
               break;
             }
           }
+          // The residual of the pose the next iteration starts from (a restart's, or the
+          // best one's): what is reported if the iteration cap or the budget ends it here.
+          result.residual = (pos[n - 1] - target).norm();
           window_start = result.iterations;
-          window_residual = (pos[n - 1] - target).norm();
+          window_residual = result.residual;
+          if (budget.expired()) {
+            result.status = Status::kTimeBudgetExceeded;
+            break;
+          }
           continue;
         }
         if (stalled) {
@@ -298,7 +305,7 @@ Result solve(Chain& chain, const Vec3& target, const StopRules& rules) noexcept 
         }
       }
       if (result.status != Status::kConverged &&
-          best_residual < result.residual - rules.tolerance) {
+          best_residual < result.residual - rules.tolerance) {  // never end on a worse pose
         std::copy(best.begin(), best.begin() + n, pos);
         result.residual = best_residual;
       }
@@ -526,8 +533,13 @@ Result solve(Tree& tree, const Vec3* targets, const double* weights, int count,
             break;
           }
         }
+        result.residual = treeResidual(tree, pos, targets, weights);  // as the chain
         window_start = result.iterations;
-        window_residual = treeResidual(tree, pos, targets, weights);
+        window_residual = result.residual;
+        if (budget.expired()) {
+          result.status = Status::kTimeBudgetExceeded;
+          break;
+        }
         continue;
       }
       if (stalled) {

@@ -395,6 +395,33 @@ TEST(FabrikChain, RestartsRescueATargetNearTwoLimitsWithoutAllocating) {
   EXPECT_TRUE(testing::chainValid(b, testing::lengthsOf(b)));
 }
 
+TEST(FabrikChain, ResultMatchesThePoseWhereverTheCapEndsTheRestarts) {
+  // The target above with every iteration cap from 1 to 500 (restarts at 250 and 450 on
+  // this target, before the fix the cap there returned a stale residual): whichever
+  // iteration the cap falls on (the one that detects the creep and reseeds included), the
+  // reported residual is the returned pose's, and that pose is never worse than the start.
+  const Vec3 target = fingerTip(0.615, 1.868, 1.368);
+  const Vec3 s1 = 0.045 * Vec3(std::cos(0.1), std::sin(0.1), 0.0);
+  const Vec3 s2 = s1 + 0.025 * Vec3(std::cos(0.2), std::sin(0.2), 0.0);
+  const Vec3 start[4] = {Vec3::Zero(), s1, s2,
+                         s2 + 0.020 * Vec3(std::cos(0.3), std::sin(0.3), 0.0)};
+  Chain c0 = finger();
+  ASSERT_TRUE(c0.setPose(start, 4));
+  const double start_residual = (c0.effector() - target).norm();
+  for (int cap = 1; cap <= 500; ++cap) {
+    StopRules rules;
+    rules.tolerance = 1e-4;
+    rules.max_iterations = cap;
+    rules.min_change = 1e-12;
+    Chain c = finger();
+    ASSERT_TRUE(c.setPose(start, 4));
+    const Result r = solve(c, target, rules);
+    EXPECT_NEAR(r.residual, (c.effector() - target).norm(), 1e-12) << "cap " << cap;
+    EXPECT_LE(r.residual, start_residual + 1e-12) << "cap " << cap;
+    EXPECT_TRUE(testing::chainValid(c, testing::lengthsOf(c))) << "cap " << cap;
+  }
+}
+
 TEST(FabrikChain, BaselinesMeetTheSameFingerTarget) {
   const Vec3 target = fingerTip(0.6, 0.8, 0.4);
   StopRules rules = tightRules();
