@@ -786,7 +786,7 @@ void Tracker::reacquire(int f, const Eigen::Isometry3d& root, const Vec3& root_p
   // is back, else the one kept from the last frame; decayed once per frame.
   std::array<double, 4> offset = s.blend_offset;
   if (s.predicted) {
-    offset[0] = from_abduction - solved[0];
+    offset[0] = wrapAngle(from_abduction - solved[0]);
     for (int k = 0; k < 3; ++k)
       offset[static_cast<std::size_t>(k + 1)] = from_flexion[k] - solved[k + 1];
   }

@@ -217,6 +217,9 @@ TEST(TrackerSim, DefaultsAreFiniteAndContinuous) {
     print(side + " hand, defaults", s);
     EXPECT_EQ(s.nan_outputs, 0) << side;
     EXPECT_EQ(s.jumps, 0) << side;
+    // Not the 3 mm (see above); a guard against regressions of the defaults,
+    // measured 5.6 (right) and 5.8 mm (left) at 6a7ea95.
+    EXPECT_LE(s.overall_rmse(), 0.0065) << side;
   }
 }
 
