@@ -7,6 +7,10 @@
 //
 // Frames then queue in the socket and in the publisher's roscpp queue instead of the
 // subscriber's, so `~queue_size` no longer applies (README, `~inline_callbacks`).
+//
+// A callback run by this queue must not shut down or re-subscribe its own subscription:
+// roscpp holds the subscription's callback lock while it calls addCallback, so that would
+// deadlock. Destroy the subscriber from another thread (HandIkNode's destructor does).
 
 #include <ros/callback_queue_interface.h>
 
