@@ -206,6 +206,82 @@ void reseed(const Chain& chain, Vec3* pos, const double* len, const Vec3& root, 
   }
 }
 
+/// The stop rules between iterations, for chains and trees alike: stall and creep
+/// detection, restarts (keeping the best pose; earlier attempts win ties within the
+/// tolerance, for continuity when tracking), going on from the best pose once the restarts
+/// are used up, and the time budget. N: the pose's capacity.
+template <std::size_t N>
+class Attempts {
+ public:
+  Attempts(const StopRules& rules, int max_restarts, double start_residual) noexcept
+      : rules_(rules), max_restarts_(max_restarts), window_residual_(start_residual) {}
+
+  /// After an iteration that did not converge (`result.residual` is the pose's): true when
+  /// the solve ends here, with `result.status` set. `reseed(k)` puts the k-th restart pose
+  /// into `pos`; `residual()` measures `pos`.
+  template <class Reseed, class Residual>
+  [[nodiscard]] bool stop(Result& result, bool stalled, Vec3* pos, int n, const Budget& budget,
+                          Reseed&& reseed, Residual&& residual) noexcept {
+    bool creeping = false;
+    if (rules_.creep_window > 0 && result.iterations - window_start_ >= rules_.creep_window) {
+      creeping = result.residual > (1.0 - rules_.creep_min_progress) * window_residual_;
+      window_start_ = result.iterations;
+      window_residual_ = result.residual;
+    }
+    if ((stalled || creeping) && !resumed_) {
+      // A fixed point or a slow slide (e.g. along a limit): remember the pose if it is
+      // clearly the best so far, then restart; after the last restart, go on from the best.
+      if (result.residual < best_residual_ - rules_.tolerance) {
+        best_residual_ = result.residual;
+        std::copy(pos, pos + n, best_.begin());
+      }
+      if (result.restarts < max_restarts_) {
+        ++result.restarts;
+        reseed(result.restarts);
+      } else {
+        resumed_ = true;
+        if (best_residual_ < result.residual + rules_.tolerance) {  // earlier wins ties
+          std::copy(best_.begin(), best_.begin() + n, pos);
+        } else if (stalled) {
+          result.status = Status::kStalled;  // this fixed point is the best pose
+          return true;
+        }
+      }
+      // The residual of the pose the next iteration starts from (a restart's, or the
+      // best one's): what is reported if the iteration cap or the budget ends it here.
+      result.residual = residual();
+      window_start_ = result.iterations;
+      window_residual_ = result.residual;
+    } else if (stalled) {
+      result.status = Status::kStalled;
+      return true;
+    }
+    if (budget.expired()) {
+      result.status = Status::kTimeBudgetExceeded;
+      return true;
+    }
+    return false;
+  }
+
+  /// At the end of an unconverged solve: never end on a pose worse than the best.
+  void finish(Result& result, Vec3* pos, int n) const noexcept {
+    if (result.status != Status::kConverged &&
+        best_residual_ < result.residual - rules_.tolerance) {
+      std::copy(best_.begin(), best_.begin() + n, pos);
+      result.residual = best_residual_;
+    }
+  }
+
+ private:
+  const StopRules& rules_;
+  int max_restarts_;
+  double best_residual_{std::numeric_limits<double>::infinity()};
+  std::array<Vec3, N> best_;
+  bool resumed_{false};  // restarts used up, going on from the best pose
+  int window_start_{0};  // iteration at which the current creep window opened
+  double window_residual_;
+};
+
 }  // namespace
 
 Result solve(Chain& chain, const Vec3& target, const StopRules& rules) noexcept {
@@ -234,12 +310,7 @@ Result solve(Chain& chain, const Vec3& target, const StopRules& rules) noexcept 
     if (result.residual <= rules.tolerance) {
       result.status = Status::kConverged;
     } else {
-      // The best pose over the attempts, recorded when an attempt ends.
-      double best_residual = std::numeric_limits<double>::infinity();
-      std::array<Vec3, kMaxJoints> best;
-      bool resumed = false;  // restarts used up, going on from the best pose
-      int window_start = 0;  // iteration at which the current creep window opened
-      double window_residual = result.residual;
+      Attempts<kMaxJoints> attempts(rules, rules.stall_restarts, result.residual);
       while (true) {
         if (result.iterations >= rules.max_iterations) {
           result.status = Status::kMaxIterations;
@@ -255,60 +326,13 @@ Result solve(Chain& chain, const Vec3& target, const StopRules& rules) noexcept 
           break;
         }
         const bool stalled = (pos[n - 1] - previous).norm() < rules.min_change;
-        bool creeping = false;
-        if (rules.creep_window > 0 && result.iterations - window_start >= rules.creep_window) {
-          creeping = result.residual > (1.0 - rules.creep_min_progress) * window_residual;
-          window_start = result.iterations;
-          window_residual = result.residual;
-        }
-        if ((stalled || creeping) && !resumed) {
-          // A fixed point or a slow slide (e.g. along a limit): remember the pose if it is
-          // the best so far, then restart from the next deterministic start pose; after
-          // the last restart, go on from the best pose of all attempts.
-          if (result.residual < best_residual - rules.tolerance) {
-            // Earlier attempts win ties (within the tolerance): a restart changes the
-            // solution only when it is clearly better (continuity when tracking).
-            best_residual = result.residual;
-            std::copy(pos, pos + n, best.begin());
-          }
-          if (result.restarts < rules.stall_restarts) {
-            ++result.restarts;
-            reseed(chain, pos, len, root, target, result.restarts);
-          } else {
-            resumed = true;
-            if (best_residual < result.residual + rules.tolerance) {  // earlier wins ties
-              std::copy(best.begin(), best.begin() + n, pos);
-              result.residual = best_residual;
-            } else if (stalled) {
-              result.status = Status::kStalled;  // this fixed point is the best pose
-              break;
-            }
-          }
-          // The residual of the pose the next iteration starts from (a restart's, or the
-          // best one's): what is reported if the iteration cap or the budget ends it here.
-          result.residual = (pos[n - 1] - target).norm();
-          window_start = result.iterations;
-          window_residual = result.residual;
-          if (budget.expired()) {
-            result.status = Status::kTimeBudgetExceeded;
-            break;
-          }
-          continue;
-        }
-        if (stalled) {
-          result.status = Status::kStalled;
+        if (attempts.stop(
+                result, stalled, pos, n, budget,
+                [&](int k) { reseed(chain, pos, len, root, target, k); },
+                [&] { return (pos[n - 1] - target).norm(); }))
           break;
-        }
-        if (budget.expired()) {
-          result.status = Status::kTimeBudgetExceeded;
-          break;
-        }
       }
-      if (result.status != Status::kConverged &&
-          best_residual < result.residual - rules.tolerance) {  // never end on a worse pose
-        std::copy(best.begin(), best.begin() + n, pos);
-        result.residual = best_residual;
-      }
+      attempts.finish(result, pos, n);
     }
   }
   if (!poseFinite(pos, n) || !std::isfinite(result.residual)) {
@@ -442,11 +466,7 @@ Result solve(Tree& tree, const Vec3* targets, const double* weights, int count,
   if (result.residual <= rules.tolerance) {
     result.status = Status::kConverged;
   } else {
-    double best_residual = std::numeric_limits<double>::infinity();
-    std::array<Vec3, kMaxTreeJoints> best;
-    bool resumed = false;
-    int window_start = 0;
-    double window_residual = result.residual;
+    Attempts<kMaxTreeJoints> attempts(rules, rules.tree_restarts, result.residual);
     while (true) {
       if (result.iterations >= rules.max_iterations) {
         result.status = Status::kMaxIterations;
@@ -506,55 +526,16 @@ Result solve(Tree& tree, const Vec3* targets, const double* weights, int count,
         change = std::max(change, (pos[tree.effector(k)] - previous[k]).norm());
       }
       const bool stalled = change < rules.min_change;
-      bool creeping = false;
-      if (rules.creep_window > 0 && result.iterations - window_start >= rules.creep_window) {
-        creeping = result.residual > (1.0 - rules.creep_min_progress) * window_residual;
-        window_start = result.iterations;
-        window_residual = result.residual;
-      }
-      if ((stalled || creeping) && !resumed) {
-        // As the chain: remember the pose if clearly the best so far, restart, and after
-        // the last restart go on from the best pose.
-        if (result.residual < best_residual - rules.tolerance) {
-          best_residual = result.residual;
-          std::copy(pos, pos + n, best.begin());
-        }
-        if (result.restarts < rules.tree_restarts) {
-          ++result.restarts;
-          reseedTree(tree, pos, root, result.restarts);
-          treeBackwardPass(tree, pos, root);
-        } else {
-          resumed = true;
-          if (best_residual < result.residual + rules.tolerance) {  // earlier wins ties
-            std::copy(best.begin(), best.begin() + n, pos);
-            result.residual = best_residual;
-          } else if (stalled) {
-            result.status = Status::kStalled;  // this fixed point is the best pose
-            break;
-          }
-        }
-        result.residual = treeResidual(tree, pos, targets, weights);  // as the chain
-        window_start = result.iterations;
-        window_residual = result.residual;
-        if (budget.expired()) {
-          result.status = Status::kTimeBudgetExceeded;
-          break;
-        }
-        continue;
-      }
-      if (stalled) {
-        result.status = Status::kStalled;
+      if (attempts.stop(
+              result, stalled, pos, n, budget,
+              [&](int k) {
+                reseedTree(tree, pos, root, k);
+                treeBackwardPass(tree, pos, root);
+              },
+              [&] { return treeResidual(tree, pos, targets, weights); }))
         break;
-      }
-      if (budget.expired()) {
-        result.status = Status::kTimeBudgetExceeded;
-        break;
-      }
     }
-    if (result.status != Status::kConverged && best_residual < result.residual - rules.tolerance) {
-      std::copy(best.begin(), best.begin() + n, pos);
-      result.residual = best_residual;
-    }
+    attempts.finish(result, pos, n);
   }
   if (!poseFinite(pos, n) || !std::isfinite(result.residual)) {
     std::copy(backup.begin(), backup.begin() + n, pos);
