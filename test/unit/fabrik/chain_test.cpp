@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <limits>
@@ -358,15 +359,19 @@ TEST(FabrikChain, CircularConeProjectionKeepsTheAzimuth) {
   EXPECT_LT((cl - rl).norm(), 1e-12);
 }
 
+// The finger at q = 0.1 on every joint: the start pose of the benchmark's finger scenario.
+std::array<Vec3, 4> creepStart() {
+  const Vec3 s1 = 0.045 * Vec3(std::cos(0.1), std::sin(0.1), 0.0);
+  const Vec3 s2 = s1 + 0.025 * Vec3(std::cos(0.2), std::sin(0.2), 0.0);
+  return {Vec3::Zero(), s1, s2, s2 + 0.020 * Vec3(std::cos(0.3), std::sin(0.3), 0.0)};
+}
+
 TEST(FabrikChain, RestartsRescueATargetNearTwoLimitsWithoutAllocating) {
   // The finger target of benchmark (a) that plain FABRIK misses: made from q = (0.615,
   // 1.868, 1.368), PIP and DIP close to their upper limits; from the start pose q = 0.1
   // the passes pin PIP on its limit and creep (sub-linear) towards the target.
   const Vec3 target = fingerTip(0.615, 1.868, 1.368);
-  const Vec3 s1 = 0.045 * Vec3(std::cos(0.1), std::sin(0.1), 0.0);
-  const Vec3 s2 = s1 + 0.025 * Vec3(std::cos(0.2), std::sin(0.2), 0.0);
-  const Vec3 start[4] = {Vec3::Zero(), s1, s2,
-                         s2 + 0.020 * Vec3(std::cos(0.3), std::sin(0.3), 0.0)};
+  const auto start = creepStart();
   StopRules rules;
   rules.tolerance = 1e-4;
   rules.max_iterations = 500;
@@ -375,14 +380,14 @@ TEST(FabrikChain, RestartsRescueATargetNearTwoLimitsWithoutAllocating) {
   StopRules plain = rules;
   plain.stall_restarts = 0;
   Chain a = finger();
-  ASSERT_TRUE(a.setPose(start, 4));
+  ASSERT_TRUE(a.setPose(start.data(), 4));
   const Result rp = solve(a, target, plain);
   EXPECT_EQ(rp.status, Status::kMaxIterations);
   EXPECT_EQ(rp.restarts, 0);
   EXPECT_GT(rp.residual, rules.tolerance);
 
   Chain b = finger();
-  ASSERT_TRUE(b.setPose(start, 4));
+  ASSERT_TRUE(b.setPose(start.data(), 4));
   hand_ik::test::AllocationCounter counter;
   const Result r = solve(b, target, rules);
   EXPECT_EQ(counter.count(), 0u);
@@ -401,12 +406,9 @@ TEST(FabrikChain, ResultMatchesThePoseWhereverTheCapEndsTheRestarts) {
   // iteration the cap falls on (the one that detects the creep and reseeds included), the
   // reported residual is the returned pose's, and that pose is never worse than the start.
   const Vec3 target = fingerTip(0.615, 1.868, 1.368);
-  const Vec3 s1 = 0.045 * Vec3(std::cos(0.1), std::sin(0.1), 0.0);
-  const Vec3 s2 = s1 + 0.025 * Vec3(std::cos(0.2), std::sin(0.2), 0.0);
-  const Vec3 start[4] = {Vec3::Zero(), s1, s2,
-                         s2 + 0.020 * Vec3(std::cos(0.3), std::sin(0.3), 0.0)};
+  const auto start = creepStart();
   Chain c0 = finger();
-  ASSERT_TRUE(c0.setPose(start, 4));
+  ASSERT_TRUE(c0.setPose(start.data(), 4));
   const double start_residual = (c0.effector() - target).norm();
   for (int cap = 1; cap <= 500; ++cap) {
     StopRules rules;
@@ -414,7 +416,7 @@ TEST(FabrikChain, ResultMatchesThePoseWhereverTheCapEndsTheRestarts) {
     rules.max_iterations = cap;
     rules.min_change = 1e-12;
     Chain c = finger();
-    ASSERT_TRUE(c.setPose(start, 4));
+    ASSERT_TRUE(c.setPose(start.data(), 4));
     const Result r = solve(c, target, rules);
     EXPECT_NEAR(r.residual, (c.effector() - target).norm(), 1e-12) << "cap " << cap;
     EXPECT_LE(r.residual, start_residual + 1e-12) << "cap " << cap;

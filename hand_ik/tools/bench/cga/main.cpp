@@ -194,17 +194,18 @@ void cgaPlaneThrough(benchmark::State& state) {
     return PlaneOut{cga::normal(p), cga::distance(p)};
   });
 }
+// The Euclidean plane with (unnormalised) normal n through point a; zero for n = 0.
+PlaneOut planeFromNormal(const Vec3& n, const Vec3& a) {
+  const double len = n.norm();
+  PlaneOut out{Vec3::Zero(), 0.0};
+  if (len > 0.0) {
+    out.normal = n / len;
+    out.distance = out.normal.dot(a);
+  }
+  return out;
+}
 void euclidPlaneThrough(benchmark::State& state) {
-  each(state, [](const Case& c) {
-    const Vec3 n = (c.b - c.a).cross(c.c - c.a);
-    const double len = n.norm();
-    PlaneOut out{Vec3::Zero(), 0.0};
-    if (len > 0.0) {
-      out.normal = n / len;
-      out.distance = out.normal.dot(c.a);
-    }
-    return out;
-  });
+  each(state, [](const Case& c) { return planeFromNormal((c.b - c.a).cross(c.c - c.a), c.a); });
 }
 void cgaPlaneThroughWithDirection(benchmark::State& state) {
   each(state, [](const Case& c) {
@@ -213,16 +214,7 @@ void cgaPlaneThroughWithDirection(benchmark::State& state) {
   });
 }
 void euclidPlaneThroughWithDirection(benchmark::State& state) {
-  each(state, [](const Case& c) {
-    const Vec3 n = (c.b - c.a).cross(c.u);
-    const double len = n.norm();
-    PlaneOut out{Vec3::Zero(), 0.0};
-    if (len > 0.0) {
-      out.normal = n / len;
-      out.distance = out.normal.dot(c.a);
-    }
-    return out;
-  });
+  each(state, [](const Case& c) { return planeFromNormal((c.b - c.a).cross(c.u), c.a); });
 }
 
 // --- sphere through four points ----------------------------------------------------------
