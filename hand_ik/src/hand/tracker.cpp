@@ -171,6 +171,9 @@ Tracker::Tracker(const HandModel& model, const TrackerParams& params)
           "TrackerParams.reacquire_time_constant must be finite");
   require(std::isfinite(p.reacquire_done_distance) && p.reacquire_done_distance > 0.0,
           "TrackerParams.reacquire_done_distance must be finite and > 0");
+  require(std::isfinite(p.reacquire_max_residual),
+          "TrackerParams.reacquire_max_residual must be finite");
+  require(std::isfinite(p.reacquire_max_speed), "TrackerParams.reacquire_max_speed must be finite");
   require(std::isfinite(p.palm_joint_tolerance) && p.palm_joint_tolerance > 0.0,
           "TrackerParams.palm_joint_tolerance must be finite and > 0");
   require(std::isfinite(p.initial_flexion), "TrackerParams.initial_flexion must be finite");
@@ -790,14 +793,53 @@ void Tracker::reacquire(int f, const Eigen::Isometry3d& root, const Vec3& root_p
     for (int k = 0; k < 3; ++k)
       offset[static_cast<std::size_t>(k + 1)] = from_flexion[k] - solved[k + 1];
   }
+  // The blend at weight w of the offset (w = decay: the exponential glide; 0: the solution).
   double q[4];
-  for (int k = 0; k < 4; ++k) {
-    q[k] = solved[k] + decay * offset[static_cast<std::size_t>(k)];
-    if (params_.joint_limits) q[k] = clampTo(q[k], g.lower[k], g.upper[k]);
-    offset[static_cast<std::size_t>(k)] = q[k] - solved[k];
-  }
   std::array<Vec3, 5> pts;
-  buildPoints(f, root, root_point, q[0], q + 1, pts);
+  auto blendAt = [&](double w) {
+    for (int k = 0; k < 4; ++k) {
+      q[k] = solved[k] + w * offset[static_cast<std::size_t>(k)];
+      if (params_.joint_limits) q[k] = clampTo(q[k], g.lower[k], g.upper[k]);
+    }
+    buildPoints(f, root, root_point, q[0], q + 1, pts);
+  };
+  auto residualAt = [&](double w) {
+    blendAt(w);
+    return (pts[4] - target).norm();
+  };
+  // The previous output's joint centres, relative to this frame's palm.
+  std::array<Vec3, 5> before;
+  buildPoints(f, root, root_point, from_abduction, from_flexion, before);
+  auto stepAt = [&](double w) {
+    blendAt(w);
+    double step = 0.0;
+    for (std::size_t k = 1; k < 5; ++k) step = std::max(step, (pts[k] - before[k]).norm());
+    return step;
+  };
+  // Bisection for the boundary of a condition that holds at `good` and fails at `bad`.
+  constexpr int kBisections = 24;
+  auto boundary = [&](double good, double bad, auto&& holds) {
+    for (int it = 0; it < kBisections; ++it) {
+      const double mid = 0.5 * (good + bad);
+      (holds(mid) ? good : bad) = mid;
+    }
+    return good;
+  };
+  double w = decay;
+  const double cap = params_.reacquire_max_residual;
+  if (cap > 0.0 && residualAt(w) > cap) {
+    w = residualAt(0.0) > cap ? 0.0
+                              : boundary(0.0, w, [&](double x) { return residualAt(x) <= cap; });
+  }
+  if (params_.reacquire_max_speed > 0.0 && frame_dt_ > 0.0) {
+    const double allowed = params_.reacquire_max_speed * frame_dt_;
+    if (stepAt(w) > allowed) {
+      w = stepAt(1.0) > allowed ? 1.0
+                                : boundary(1.0, w, [&](double x) { return stepAt(x) <= allowed; });
+    }
+  }
+  blendAt(w);
+  for (int k = 0; k < 4; ++k) offset[static_cast<std::size_t>(k)] = q[k] - solved[k];
   if (!((pts[4] - s.chain[4]).norm() > params_.reacquire_done_distance)) return;  // caught up
   writeFinger(f, root, root_point, q[0], q + 1);
   // The coupled solve's branch choice extrapolates the middle joint: none while blending.

@@ -169,6 +169,8 @@ NodeConfig loadConfig(const ros::NodeHandle& nh, const ros::NodeHandle& pnh) {
   require(t.max_frame_gap > 0.0, pnh, "input/max_frame_gap", "must be > 0 (seconds)");
   optionalDouble(pnh, "input/reacquire_time_constant", t.reacquire_time_constant);
   optionalDouble(pnh, "input/reacquire_done_distance", t.reacquire_done_distance);
+  optionalDouble(pnh, "input/reacquire_max_residual", t.reacquire_max_residual);
+  optionalDouble(pnh, "input/reacquire_max_speed", t.reacquire_max_speed);
   require(t.reacquire_done_distance > 0.0, pnh, "input/reacquire_done_distance",
           "must be > 0 (metres)");
   return c;

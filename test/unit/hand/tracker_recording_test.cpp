@@ -61,13 +61,17 @@ TEST(TrackerRecording, RealGloveRecordingTracksAfterCalibration) {
   }
   // The thumb tip is occluded in six bursts (20-50 frames): all are bridged by prediction.
   // When the marker comes back the thumb glides to its solution (offset decaying with the
-  // default reacquire_time_constant, 0.02 s): no step on leaving a burst or while blending
-  // exceeds 1.5x the 99th percentile of its steps while tracked (without blending the exit
-  // step was 5.7 mm against a p99 of 2.1 mm). The blend is short: at most 10 frames per
-  // burst, and only the thumb (the other tips are never occluded).
+  // default reacquire_time_constant, 0.02 s), but never more than reacquire_max_residual
+  // (1 mm) from its marker: the residual <= 1 mm holds on the blending frames too. So the
+  // first frame back takes most of the gap from the prediction at once: that step must be
+  // no larger than the thumb's largest step while tracked (its own motion; the evaluator's
+  // jump threshold is 20 mm), and within reacquire_max_speed. The blend is short: at most
+  // 10 frames per burst, and only the thumb (the other tips are never occluded).
   EXPECT_EQ(run.thumb_bursts, 6);
   EXPECT_EQ(run.thumb_predicted_frames, 3000 - run.solved_frames[0] - run.blend_frames[0]);
-  EXPECT_LE(run.thumb_exit_jump, 1.5 * run.thumb_solved_step_p99);
+  EXPECT_LE(run.max_blend_residual[0], 1e-3 + 1e-9);  // the 1 mm
+  EXPECT_LE(run.thumb_exit_jump, run.thumb_solved_step_max);
+  EXPECT_LE(run.thumb_exit_jump, defaults.reacquire_max_speed * 0.01 + 1e-9);  // 100 Hz
   EXPECT_GT(run.blend_frames[0], 0);
   EXPECT_LE(run.blend_frames[0], 10 * run.thumb_bursts);
   for (int f = 1; f < kFingers; ++f) EXPECT_EQ(run.blend_frames[f], 0) << fingerName(fingerAt(f));

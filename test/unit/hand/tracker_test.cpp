@@ -128,8 +128,14 @@ TEST_P(TrackerFk, OccludedTipIsPredictedRelativeToThePalm) {
 TEST_P(TrackerFk, ReappearingTipGlidesToItsSolution) {
   // The index finger flexes by 0.25 rad at the MCP while its tip marker is hidden. When the
   // marker comes back, the output's offset from the solution decays by exp(-dt / tau) per
-  // frame (flagged blending): the first step is that fraction of the gap, not all of it;
-  // then the finger tracks exactly. With the blend off it jumps the whole gap at once.
+  // frame (flagged blending). Three configurations:
+  //  - defaults: the blend is also bounded: the tip within reacquire_max_residual (1 mm) of
+  //    its marker, unless that needs a joint centre to move faster than
+  //    reacquire_max_speed; here the gap (> 1 cm) needs more than one frame at that speed,
+  //    so the finger moves at that speed until the tip is within 1 mm, then glides;
+  //  - the bounds off: the first step is 1 - exp(-dt / tau) of the gap;
+  //  - tau = 0: it jumps the whole gap at once.
+  // Then it tracks exactly.
   const HandModel model = loadModel(GetParam().side, GetParam().layout);
   std::mt19937 rng(11);
   Angles q0 = randomPose(model, rng);
@@ -139,9 +145,15 @@ TEST_P(TrackerFk, ReappearingTipGlidesToItsSolution) {
   q1[mcp] += 0.25;
   const int index_tip = model.finger(Finger::kIndex).tip_marker;
   constexpr double kDt = 0.01;
-  for (const double tau : {0.02, 0.0}) {
+  enum class Mode { kDefaults, kUnbounded, kOff };
+  for (const Mode mode : {Mode::kDefaults, Mode::kUnbounded, Mode::kOff}) {
     TrackerParams params;
-    params.reacquire_time_constant = tau;
+    if (mode != Mode::kDefaults) {
+      params.reacquire_max_residual = 0.0;
+      params.reacquire_max_speed = 0.0;
+    }
+    if (mode == Mode::kOff) params.reacquire_time_constant = 0.0;
+    const double allowed = params.reacquire_max_speed * kDt;
     Tracker tracker(model, params);
     HandData data(model);
     fk(model, q0, rootPose(0.0), data);
@@ -155,8 +167,9 @@ TEST_P(TrackerFk, ReappearingTipGlidesToItsSolution) {
     }
     Eigen::Vector3d previous_tip = tracker.pose().joints[1][4];
     const double gap = (truthJoint(model, data, 1, 4) - previous_tip).norm();
-    ASSERT_GT(gap, 0.01);  // the finger moved while hidden
+    ASSERT_GT(gap, 1.5 * 0.01);  // the finger moved while hidden, by more than a bounded step
     int blending = 0;
+    int at_speed = 0;
     double first_step = -1.0;
     for (; frame < 60; ++frame) {
       const HandPose& pose = tracker.update(frameFrom(model, data, kDt * frame));
@@ -167,6 +180,15 @@ TEST_P(TrackerFk, ReappearingTipGlidesToItsSolution) {
       if (!pose.fingers[1].blending) break;
       ++blending;
       EXPECT_GT(pose.fingers[1].residual, params.reacquire_done_distance / 2.0);
+      if (mode == Mode::kDefaults) {
+        // The tip point is one of the joint centres the speed bound covers.
+        EXPECT_LE(step, allowed + 1e-6) << "frame " << frame;
+        if (pose.fingers[1].residual > params.reacquire_max_residual + 1e-9) {
+          // Beyond the residual bound only because the speed bound holds it back: at speed.
+          EXPECT_GT(step, 0.9 * allowed) << "frame " << frame;
+          ++at_speed;
+        }
+      }
     }
     const HandPose& pose = tracker.pose();
     EXPECT_FALSE(pose.fingers[1].blending);
@@ -175,15 +197,24 @@ TEST_P(TrackerFk, ReappearingTipGlidesToItsSolution) {
     // allows; 0 with the limit off), the joints on the truth.
     EXPECT_LE(pose.fingers[1].residual, params.coupling_reach_slack + 1e-6);
     expectMatches(model, data, q1, pose, 1e-3, 1.0 * kDeg, "after reacquisition");
-    if (tau > 0.0) {
-      // 1 - exp(-0.5) = 39 % of the gap (in joint angles; the tip moves about as much).
-      EXPECT_LT(first_step, 0.5 * gap);
-      EXPECT_GT(first_step, 0.25 * gap);
-      EXPECT_GE(blending, 4);
-      EXPECT_LE(blending, 20);
-    } else {
-      EXPECT_EQ(blending, 0);
-      EXPECT_GT(first_step, 0.9 * gap);
+    switch (mode) {
+      case Mode::kDefaults:
+        EXPECT_GE(at_speed, 1);  // the gap needs more than one bounded step
+        EXPECT_LE(at_speed, static_cast<int>(gap / allowed) + 1);
+        EXPECT_GE(blending, at_speed + 1);  // then the glide within 1 mm
+        EXPECT_LE(blending, 20);
+        break;
+      case Mode::kUnbounded:
+        // 1 - exp(-0.5) = 39 % of the gap (in joint angles; the tip moves about as much).
+        EXPECT_LT(first_step, 0.5 * gap);
+        EXPECT_GT(first_step, 0.25 * gap);
+        EXPECT_GE(blending, 4);
+        EXPECT_LE(blending, 20);
+        break;
+      case Mode::kOff:
+        EXPECT_EQ(blending, 0);
+        EXPECT_GT(first_step, 0.9 * gap);
+        break;
     }
   }
 }

@@ -152,10 +152,20 @@ struct TrackerParams {
   /// following the motion. Until the offset moves the skin tip point by no more than
   /// reacquire_done_distance (m) the finger is flagged `blending`, and its residual is the
   /// distance still to go. reacquire_time_constant <= 0: off (jump to the solution).
-  /// Default 0.02 s: at 100 Hz the first step is 39 % of the gap (real recording: 2.2 mm
-  /// of a 5.7 mm gap, against a 2.1 mm 99th percentile of the thumb's tracked steps).
+  /// Default 0.02 s (at 100 Hz the offset keeps 61 % per frame), bounded by the two
+  /// parameters below.
   double reacquire_time_constant{0.02};
   double reacquire_done_distance{0.0002};
+  /// While blending, the output's tip skin point stays within reacquire_max_residual (m) of
+  /// its marker (the 1 mm wherever the tip marker is seen): the offset is shortened
+  /// until it does, so the first frame back takes most of the step from the prediction at
+  /// once. Except when that step would move a joint centre (relative to the palm) faster
+  /// than reacquire_max_speed (m/s): then the offset is kept long enough to stay within
+  /// that speed, and the residual shows what is left (a long occlusion of a moving finger,
+  /// where a jump would be worse). 1 m/s is about the thumb's fastest tracked step on the
+  /// real recording (10.3 mm at 100 Hz); its exit steps are smaller. <= 0: either bound off.
+  double reacquire_max_residual{0.001};
+  double reacquire_max_speed{1.0};
 
   /// Palm: spheres that do not meet the joint plane (no real point pair) fall back to
   /// the rigid-fit joint position; so does a CGA point further than this from it (m).
