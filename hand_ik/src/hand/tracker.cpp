@@ -495,7 +495,8 @@ void Tracker::writeFinger(int f, const Eigen::Isometry3d& root, const Vec3& root
   buildPoints(f, root, root_point, abduction, flexion, s.chain);
   Vec3 d;
   fingerFrame(f, root, abduction, s.plane_normal, d);
-  s.previous_middle = s.valid ? s.flexion[1] : std::numeric_limits<double>::quiet_NaN();
+  const FingerStart& start = start_[static_cast<std::size_t>(f)];
+  s.previous_middle = start.valid ? start.flexion[1] : std::numeric_limits<double>::quiet_NaN();
   s.root = root_point;
   s.abduction = abduction;
   for (int k = 0; k < 3; ++k) s.flexion[static_cast<std::size_t>(k)] = flexion[k];
@@ -679,6 +680,7 @@ void Tracker::solveFinger(int f, const Eigen::Isometry3d& root, const Vec3& root
   FingerState& s = state_[f];
   fabrik::Chain& chain = chains_[f];
   FingerResult& result = pose_.fingers[static_cast<std::size_t>(f)];
+  const FingerStart& before = start_[static_cast<std::size_t>(f)];
   Vec3 b;
   Vec3 d;
   fingerFrame(f, root, abduction, b, d);
@@ -715,10 +717,10 @@ void Tracker::solveFinger(int f, const Eigen::Isometry3d& root, const Vec3& root
     const Vec3 v = target - root_point;
     double coupled[3];
     // The previous PIP, extrapolated by its last step (see coupledSolve).
-    const double predicted = !s.valid ? std::numeric_limits<double>::quiet_NaN()
-                             : std::isfinite(s.previous_middle)
-                                 ? 2.0 * s.flexion[1] - s.previous_middle
-                                 : s.flexion[1];
+    const double predicted = !before.valid ? std::numeric_limits<double>::quiet_NaN()
+                             : std::isfinite(before.previous_middle)
+                                 ? 2.0 * before.flexion[1] - before.previous_middle
+                                 : before.flexion[1];
     if (!coupledSolve(f, v.dot(d), v.dot(u), predicted, coupled)) return false;
     for (int k = 0; k < 3; ++k) q[k] = coupled[k];
     result.status = fabrik::Status::kConverged;
@@ -753,25 +755,33 @@ void Tracker::solveFinger(int f, const Eigen::Isometry3d& root, const Vec3& root
   // most frames move far less than allowed and skip the two forward kinematics.
   const double allowed = params_.max_joint_speed * frame_dt_;
   const double reach0 = g.length[0] + g.length[1] + g.length[2];
-  const double bound = s.valid ? reach0 * (std::abs(wrapAngle(abduction - s.abduction)) +
-                                           std::abs(q[0] - s.flexion[0])) +
-                                     (g.length[1] + g.length[2]) * std::abs(q[1] - s.flexion[1]) +
-                                     g.length[2] * std::abs(q[2] - s.flexion[2])
-                               : 0.0;
-  if (s.valid && params_.max_joint_speed > 0.0 && frame_dt_ > 0.0 && bound > allowed) {
+  const double bound = before.valid
+                           ? reach0 * (std::abs(wrapAngle(abduction - before.abduction)) +
+                                       std::abs(q[0] - before.flexion[0])) +
+                                 (g.length[1] + g.length[2]) * std::abs(q[1] - before.flexion[1]) +
+                                 g.length[2] * std::abs(q[2] - before.flexion[2])
+                           : 0.0;
+  if (before.valid && params_.max_joint_speed > 0.0 && frame_dt_ > 0.0 && bound > allowed) {
     std::array<Vec3, 5> now;
-    std::array<Vec3, 5> before;
-    buildPoints(f, root, root_point, abduction, q, now);
-    buildPoints(f, root, root_point, s.abduction, s.flexion.data(), before);
-    double step = 0.0;
-    for (std::size_t k = 1; k < 4; ++k) step = std::max(step, (now[k] - before[k]).norm());
-    if (step > allowed) {
-      const double w = allowed / step;
-      for (int k = 0; k < 3; ++k) {
-        const auto kk = static_cast<std::size_t>(k);
-        q[k] = s.flexion[kk] + w * (q[k] - s.flexion[kk]);
-      }
-      abduction = wrapAngle(s.abduction + w * wrapAngle(abduction - s.abduction));
+    std::array<Vec3, 5> then;
+    buildPoints(f, root, root_point, before.abduction, before.flexion.data(), then);
+    // The pose a fraction w of the way in joint angles. A joint centre's step grows a
+    // little faster than w (a chord of a partial rotation), so w is shrunk until the step
+    // is within the limit (a few passes; each takes allowed / step of the last).
+    const double full[4] = {wrapAngle(abduction - before.abduction), q[0] - before.flexion[0],
+                            q[1] - before.flexion[1], q[2] - before.flexion[2]};
+    constexpr int kSpeedPasses = 8;
+    double w = 1.0;
+    for (int pass = 0; pass <= kSpeedPasses; ++pass) {
+      abduction = wrapAngle(before.abduction + w * full[0]);
+      for (int k = 0; k < 3; ++k)
+        q[k] = before.flexion[static_cast<std::size_t>(k)] + w * full[k + 1];
+      if (pass == kSpeedPasses) break;
+      buildPoints(f, root, root_point, abduction, q, now);
+      double step = 0.0;
+      for (std::size_t k = 1; k < 4; ++k) step = std::max(step, (now[k] - then[k]).norm());
+      if (step <= allowed) break;
+      w *= allowed / step;
     }
   }
   writeFinger(f, root, root_point, abduction, q);
@@ -1006,6 +1016,7 @@ const HandPose& Tracker::update(const MarkerFrame& frame) noexcept {
                   (s.predicted || s.blending);
     from_abduction[i] = s.abduction;
     from_flexion[i] = s.flexion;
+    start_[i] = FingerStart{s.valid, s.abduction, s.flexion, s.previous_middle};
     pose_.fingers[i].blending = false;
   }
 
@@ -1015,11 +1026,6 @@ const HandPose& Tracker::update(const MarkerFrame& frame) noexcept {
     FingerState& s = state_[f];
     if (free[i]) {
       solveFinger(f, root, root_point[i], abduction[i], target[i]);
-      const auto slot = static_cast<std::size_t>(s.history_next);
-      s.history_stamp[slot] = stamp;
-      s.history[slot] = s.flexion;
-      s.history_next = (s.history_next + 1) % kMaxPredictionWindow;
-      s.history_count = std::min(s.history_count + 1, kMaxPredictionWindow);
       s.tracked = true;
     } else {
       double q[3] = {0.0, 0.0, 0.0};
@@ -1140,6 +1146,18 @@ const HandPose& Tracker::update(const MarkerFrame& frame) noexcept {
       }
       if (!any) break;
     }
+  }
+
+  // The solved frames an occluded finger's prediction extrapolates: after the collision
+  // step's re-solves, before the reacquisition blend (the solution, not the glide).
+  for (int f = 0; f < kFingers; ++f) {
+    if (!free[static_cast<std::size_t>(f)]) continue;
+    FingerState& s = state_[f];
+    const auto slot = static_cast<std::size_t>(s.history_next);
+    s.history_stamp[slot] = stamp;
+    s.history[slot] = s.flexion;
+    s.history_next = (s.history_next + 1) % kMaxPredictionWindow;
+    s.history_count = std::min(s.history_count + 1, kMaxPredictionWindow);
   }
 
   for (int f = 0; f < kFingers; ++f) {

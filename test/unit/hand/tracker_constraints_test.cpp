@@ -156,5 +156,41 @@ TEST(TrackerConstraints, SelfCollisionKeepsNeighbouringCapsulesApart) {
     EXPECT_GE(capsuleGap(on, i, i + 1), 2.0 * p.phalanx_radius - 2e-4) << "pair " << i;
 }
 
+TEST(TrackerConstraints, JointSpeedLimitHoldsThroughCollisionResolves) {
+  // The joint-speed limit bounds a finger's step per frame, however many times the
+  // self-collision step re-solves it. Index and middle converge (the overlap of the test
+  // above) in both frames; between them (10 ms) both flex at the MCP by far more than the
+  // limit allows in a frame: the first solve is cut to the limit, then the collision step
+  // spreads and re-solves both, which must not add a second step.
+  const HandModel model = loadModel("right", "seed");
+  HandData data(model);
+  Angles converged = baseWithIndex(-0.2, 0.1, 0.1, 0.1 * 2.0 / 3.0);
+  converged[8] = 0.25;
+  converged[9] = 0.1;
+  converged[10] = 0.1;
+  converged[11] = 0.1 * 2.0 / 3.0;
+  Angles flexed = converged;
+  flexed[5] += 0.6;
+  flexed[9] += 0.6;
+  TrackerParams p = only(true, true, false, true);
+  p.collision_max_iterations = 20;
+  p.max_joint_speed = 0.5;  // m/s: 5 mm in the frame
+  constexpr double kDt = 0.01;
+  Tracker tracker(model, p);
+  fk(model, converged, rootPose(0.0), data);
+  const HandPose before = tracker.update(frameFrom(model, data, 0.0));
+  fk(model, flexed, rootPose(0.0), data);
+  const HandPose& after = tracker.update(frameFrom(model, data, kDt));
+  double largest = 0.0;
+  for (int f = 1; f <= 2; ++f) {
+    double step = 0.0;
+    for (int k = 2; k < kPointsPerFinger; ++k)
+      step = std::max(step, (after.joints[f][k] - before.joints[f][k]).norm());
+    EXPECT_LE(step, p.max_joint_speed * kDt + 1e-6) << fingerName(fingerAt(f));
+    largest = std::max(largest, step);
+  }
+  EXPECT_GT(largest, 0.9 * p.max_joint_speed * kDt);  // the limit was what held them back
+}
+
 }  // namespace
 }  // namespace hand_ik::hand::test

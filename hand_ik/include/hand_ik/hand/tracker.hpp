@@ -303,6 +303,16 @@ class Tracker {
     double base_stamp{0.0};
   };
 
+  /// A finger's output at the start of the frame: what this frame's continuity limits and
+  /// the coupled solve's extrapolation compare against, however often the finger is solved
+  /// (self-collision re-solves).
+  struct FingerStart {
+    bool valid{false};
+    double abduction{0.0};
+    std::array<double, 3> flexion{};
+    double previous_middle{0.0};  ///< the middle joint one frame before that (NaN: none)
+  };
+
   void hold(FrameStatus status) noexcept;
   [[nodiscard]] bool fitPalm(Eigen::Isometry3d& root) const noexcept;
   [[nodiscard]] Eigen::Vector3d palmJoint(int f, const Eigen::Isometry3d& root) const noexcept;
@@ -335,6 +345,7 @@ class Tracker {
 
   std::array<FingerGeometry, kFingers> geometry_{};
   std::array<FingerState, kFingers> state_{};
+  std::array<FingerStart, kFingers> start_{};
   std::array<fabrik::Chain, kFingers> chains_{};
   bool thumb_plane_through_index_mcp_{false};
   Eigen::Vector3d palm_normal_model_{Eigen::Vector3d::UnitZ()};   ///< marker plane, dorsal
