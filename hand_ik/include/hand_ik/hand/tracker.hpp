@@ -46,9 +46,10 @@ inline constexpr int kMaxPredictionWindow = 16;
 struct TrackerParams {
   /// FABRIK stop rules (tolerance, iteration cap, stall rule) for every finger. Without
   /// FABRIK's restarts by default (stall_restarts = 0): the tracker warm-starts from the
-  /// last frame, and a restart from another pose can leap to a distant solution (on the
-  /// real recording one then ended outside the thumb's limits, 20 mm off its marker once
-  /// clamped).
+  /// last frame, and a restart from another pose may land on another solution (a jump).
+  /// (The 20 mm-off thumb frames that first led to this default were FABRIK's bug fixed in
+  /// f3420fc, the cap falling on a restart iteration; since then 16 restarts give the same
+  /// figures on the real and the simulated recordings as 0.)
   fabrik::StopRules stop = [] {
     fabrik::StopRules rules;
     rules.stall_restarts = 0;
