@@ -41,19 +41,22 @@ StopRules propertyRules() {
   return rules;
 }
 
-/// A miss is accepted only at a near-singular pose: every pair of consecutive bones within
+/// A miss is accepted only for a target made by a near-singular pose (the random pose whose
+/// effector is the target, not the solver's answer, which could be stuck in a singular
+/// pose on a target well inside the workspace): every pair of consecutive bones within
 /// this angle [rad] of parallel or anti-parallel (a straight or folded chain, the outer or
 /// inner boundary of the workspace) ...
 constexpr double kSingularBend = 0.1;
 /// ... and within this many tolerances of the target.
 constexpr double kSingularMissFactor = 10.0;
 
-/// Largest angle between consecutive bones, measured from parallel or anti-parallel.
-double largestBend(const Chain& chain) {
+/// Largest angle between consecutive bones of a pose, measured from parallel or
+/// anti-parallel.
+double largestBend(const std::vector<Vec3>& pose) {
   double worst = 0.0;
-  for (int i = 1; i < chain.boneCount(); ++i) {
-    const Vec3 a = (chain.position(i) - chain.position(i - 1)).normalized();
-    const Vec3 b = (chain.position(i + 1) - chain.position(i)).normalized();
+  for (std::size_t i = 1; i + 1 < pose.size(); ++i) {
+    const Vec3 a = (pose[i] - pose[i - 1]).normalized();
+    const Vec3 b = (pose[i + 1] - pose[i]).normalized();
     const double angle = std::acos(std::clamp(a.dot(b), -1.0, 1.0));
     worst = std::max(worst, std::min(angle, testing::kPi - angle));
   }
@@ -78,11 +81,13 @@ void runProperty(ChainKind kind, int cases, std::uint64_t seed, double unreachab
     const Vec3 root = chain.root();
     const bool unreachable = testing::uniform(rng, 0.0, 1.0) < unreachable_share;
     Vec3 target;
+    std::vector<Vec3> goal;  // the pose that made a reachable target
     if (unreachable) {
       target =
           root + chain.totalLength() * testing::uniform(rng, 1.01, 3.0) * testing::randomUnit(rng);
     } else {
-      target = testing::samplePose(chain, rng).back();
+      goal = testing::samplePose(chain, rng);
+      target = goal.back();
     }
     const Result r = solve(chain, target, rules);
     ++tally.cases;
@@ -107,10 +112,10 @@ void runProperty(ChainKind kind, int cases, std::uint64_t seed, double unreachab
         EXPECT_LE(r.residual, rules.tolerance);
       } else {
         // Every miss is printed, with what is needed to reproduce it, and must be a
-        // near-singular target: the pose that meets it is (nearly) straight or folded,
+        // near-singular target: the pose that made it is (nearly) straight or folded,
         // where FABRIK converges sub-linearly, and the miss is small.
         ++tally.singular_misses;
-        const double bend = largestBend(chain);
+        const double bend = largestBend(goal);
         std::printf(
             "miss: seed %llu case %d, n=%d status=%s it=%d restarts=%d res=%g "
             "dist/reach=%g, largest bend from straight/folded %.3g rad\n",
