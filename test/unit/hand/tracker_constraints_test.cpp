@@ -57,6 +57,16 @@ Angles baseWithIndex(double abduction, double flexion, double pip, double dip) {
   return q;
 }
 
+/// Index and middle converging strongly while extended: their capsules overlap.
+Angles indexAndMiddleConverging() {
+  Angles q = baseWithIndex(-0.2, 0.1, 0.1, 0.1 * 2.0 / 3.0);
+  q[8] = 0.25;
+  q[9] = 0.1;
+  q[10] = 0.1;
+  q[11] = 0.1 * 2.0 / 3.0;
+  return q;
+}
+
 TEST(TrackerConstraints, JointLimitsClampAbductionAndFlexion) {
   const HandModel model = loadModel("right", "seed");
   HandData data(model);
@@ -136,12 +146,7 @@ TEST(TrackerConstraints, TransdigitalLimitsBoundTheSpreadOfNeighbours) {
 TEST(TrackerConstraints, SelfCollisionKeepsNeighbouringCapsulesApart) {
   const HandModel model = loadModel("right", "seed");
   HandData data(model);
-  // Index and middle converge strongly while extended: their capsules overlap.
-  Angles q = baseWithIndex(-0.2, 0.1, 0.1, 0.1 * 2.0 / 3.0);
-  q[8] = 0.25;
-  q[9] = 0.1;
-  q[10] = 0.1;
-  q[11] = 0.1 * 2.0 / 3.0;
+  const Angles q = indexAndMiddleConverging();
   fk(model, q, rootPose(0.0), data);
   const MarkerFrame frame = frameFrom(model, data, 0.0);
   TrackerParams p = only(true, true, false, true);
@@ -164,11 +169,7 @@ TEST(TrackerConstraints, JointSpeedLimitHoldsThroughCollisionResolves) {
   // spreads and re-solves both, which must not add a second step.
   const HandModel model = loadModel("right", "seed");
   HandData data(model);
-  Angles converged = baseWithIndex(-0.2, 0.1, 0.1, 0.1 * 2.0 / 3.0);
-  converged[8] = 0.25;
-  converged[9] = 0.1;
-  converged[10] = 0.1;
-  converged[11] = 0.1 * 2.0 / 3.0;
+  const Angles converged = indexAndMiddleConverging();
   Angles flexed = converged;
   flexed[5] += 0.6;
   flexed[9] += 0.6;
