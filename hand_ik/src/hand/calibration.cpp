@@ -4,8 +4,11 @@
 #include <cmath>
 #include <cstdio>
 #include <limits>
+#include <map>
 #include <sstream>
+#include <utility>
 
+#include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
 #include <Eigen/SVD>
 
@@ -178,6 +181,129 @@ double restShift(const std::vector<JointSample>& samples, double lo, double hi, 
   return std::clamp(0.0, from, to);
 }
 
+/// Step 3a's fit (CalibrationParams::fit_palm_offset): one offset `offset` of all finger
+/// roots and a radius per finger such that the upper envelope of the root -> tip-marker
+/// vectors `tips` (right-hand geometry) lies on the spheres |v - offset| = R_f.
+struct PalmOffsetFit {
+  Eigen::Vector3d offset{Eigen::Vector3d::Zero()};
+  Eigen::Matrix3d axes{Eigen::Matrix3d::Identity()};
+  std::array<double, 3> spread{{0.0, 0.0, 0.0}};
+  int rank{0};
+  int points{0};
+};
+
+/// Indices of the farthest of `tips` (from the root moved by `offset`) in each direction
+/// bin (flexion and abduction angles of the direction in the rest frame `rest`, bins of
+/// `bin` rad).
+std::vector<std::size_t> envelope(const std::vector<Eigen::Vector3d>& tips,
+                                  const Eigen::Vector3d& offset, const Eigen::Matrix3d& rest,
+                                  double bin) {
+  std::map<std::pair<long, long>, std::size_t> best;
+  for (std::size_t i = 0; i < tips.size(); ++i) {
+    const Eigen::Vector3d v = rest.transpose() * (tips[i] - offset);
+    const double flex = std::atan2(-v.z(), v.x());
+    const double abd = std::atan2(v.y(), std::hypot(v.x(), v.z()));
+    const std::pair<long, long> key{static_cast<long>(std::floor(flex / bin)),
+                                    static_cast<long>(std::floor(abd / bin))};
+    const auto it = best.find(key);
+    if (it == best.end()) {
+      best.emplace(key, i);
+    } else if ((tips[i] - offset).squaredNorm() > (tips[it->second] - offset).squaredNorm()) {
+      it->second = i;
+    }
+  }
+  std::vector<std::size_t> out;
+  out.reserve(best.size());
+  for (const auto& kv : best) out.push_back(kv.second);
+  return out;
+}
+
+/// Gauss-Newton on sum (|v_i - offset| - R_f)^2 over the envelope points within the band
+/// of their finger's sphere, the radii eliminated (per-finger centring); each step only
+/// along the principal directions whose RMS direction spread is >= min_spread, and the
+/// result projected onto them, so that unobserved components stay exactly 0.
+PalmOffsetFit fitPalmOffset(const std::array<std::vector<Eigen::Vector3d>, kFingers>& tips,
+                            const std::array<Eigen::Matrix3d, kFingers>& rest,
+                            const CalibrationParams& params) {
+  PalmOffsetFit fit;
+  std::array<double, kFingers> radius{};
+  radius.fill(-1.0);  // first selection: from the farthest envelope point
+  constexpr double kBandScale[] = {4.0, 2.0, 1.0};
+  constexpr int kIterations = 8;
+  constexpr double kConverged = 1e-7;  // m
+  constexpr int kMinPointsPerFinger = 3;
+  Eigen::Matrix3d identified = Eigen::Matrix3d::Zero();  // projector onto fitted directions
+  for (double scale : kBandScale) {
+    const double band = scale * params.palm_offset_band;
+    for (int it = 0; it < kIterations; ++it) {
+      Eigen::Matrix3d h = Eigen::Matrix3d::Zero();
+      Eigen::Vector3d g = Eigen::Vector3d::Zero();
+      std::array<Eigen::Vector3d, kFingers> mean_u;
+      std::array<double, kFingers> mean_r{};
+      std::array<std::vector<std::pair<Eigen::Vector3d, double>>, kFingers> used;
+      int n = 0;
+      for (int fi = 0; fi < kFingers; ++fi) {
+        const auto idx = envelope(tips[fi], fit.offset, rest[fi], params.palm_offset_bin);
+        // The selection's sphere: the fitted one, but never more than one band below the
+        // farthest envelope point, so that a finger seen flexed in most directions does not
+        // pull the sphere (and then the selection) down into its flexed poses.
+        double r_max = 0.0;
+        for (std::size_t i : idx) r_max = std::max(r_max, (tips[fi][i] - fit.offset).norm());
+        const double r_ref = std::max(radius[fi], r_max - params.palm_offset_band);
+        mean_u[fi].setZero();
+        for (std::size_t i : idx) {
+          const Eigen::Vector3d v = tips[fi][i] - fit.offset;
+          const double r = v.norm();
+          if (r < r_ref - band) continue;
+          used[fi].emplace_back(v / r, r);
+          mean_u[fi] += v / r;
+          mean_r[fi] += r;
+        }
+        if (static_cast<int>(used[fi].size()) < kMinPointsPerFinger) {
+          used[fi].clear();
+          continue;
+        }
+        const double k = static_cast<double>(used[fi].size());
+        mean_u[fi] /= k;
+        mean_r[fi] /= k;
+        for (const auto& [u, r] : used[fi]) {
+          const Eigen::Vector3d c = u - mean_u[fi];
+          h += c * c.transpose();
+          g += c * (r - mean_r[fi]);
+        }
+        n += static_cast<int>(used[fi].size());
+      }
+      fit.points = n;
+      if (n == 0) {
+        fit.rank = 0;
+        fit.offset.setZero();
+        return fit;
+      }
+      const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(h);
+      Eigen::Vector3d step = Eigen::Vector3d::Zero();
+      identified.setZero();
+      fit.rank = 0;
+      for (int k = 2; k >= 0; --k) {  // largest spread first
+        const double lambda = std::max(eig.eigenvalues()(k), 0.0);
+        const int col = 2 - k;
+        fit.axes.col(col) = eig.eigenvectors().col(k);
+        fit.spread[static_cast<std::size_t>(col)] = std::sqrt(lambda / n);
+        if (fit.spread[static_cast<std::size_t>(col)] < params.palm_offset_min_spread) continue;
+        const Eigen::Vector3d e = eig.eigenvectors().col(k);
+        step += e * (e.dot(g) / lambda);
+        identified += e * e.transpose();
+        ++fit.rank;
+      }
+      fit.offset = identified * (fit.offset + step);
+      for (int fi = 0; fi < kFingers; ++fi) {
+        if (!used[fi].empty()) radius[fi] = mean_r[fi] - mean_u[fi].dot(step);
+      }
+      if (step.norm() < kConverged) break;
+    }
+  }
+  return fit;
+}
+
 }  // namespace
 
 bool fitRigid(const Eigen::Vector3d* a, const Eigen::Vector3d* b, int n,
@@ -224,6 +350,12 @@ CalibrationResult calibrate(const HandModel& model, const HandDimensions& nomina
     throw CalibrationError(
         "calibration: CalibrationParams.max_finger_roll must be >= 0, finger_roll_step and "
         "finger_roll_tolerance > 0");
+  }
+  if (!(params.palm_offset_bin > 0.0 && params.palm_offset_band > 0.0 &&
+        params.palm_offset_min_spread >= 0.0 && params.max_palm_offset >= 0.0)) {
+    throw CalibrationError(
+        "calibration: CalibrationParams.palm_offset_bin and palm_offset_band must be > 0, "
+        "palm_offset_min_spread and max_palm_offset >= 0");
   }
   if (!(params.rest_offset_tolerance > 0.0) || params.rest_offset_passes < 0) {
     throw CalibrationError(
@@ -336,6 +468,33 @@ CalibrationResult calibrate(const HandModel& model, const HandDimensions& nomina
       dist[fi].push_back((world_to_root * f[tm] - root).norm());
       tips[fi].push_back(mirrored(world_to_root * f[tm] - root, side));
     }
+  }
+  // 3a. Joint placement relative to the palm markers: the roots' common offset from the
+  // tip markers' upper envelope; the palm markers move by minus it, the tip vectors (from
+  // the moved roots) likewise.
+  if (params.fit_palm_offset) {
+    std::array<Eigen::Matrix3d, kFingers> rest;
+    for (int fi = 0; fi < kFingers; ++fi) rest[fi] = rpyMatrix(dims.finger[fi].rpy);
+    const PalmOffsetFit fit = fitPalmOffset(tips, rest, params);
+    if (!(fit.offset.norm() <= params.max_palm_offset)) {
+      throw CalibrationError("calibration: the fitted finger-root offset from the palm markers (" +
+                             fmt(fit.offset.norm()) +
+                             " m) exceeds CalibrationParams.max_palm_offset (" +
+                             fmt(params.max_palm_offset) + " m): wrong marker layout or side?");
+    }
+    for (auto& m : layout_markers) m -= fit.offset;
+    for (int k = 0; k < 3; ++k) palm_in_root[k] = mirrored(layout_markers[k], side);
+    for (int fi = 0; fi < kFingers; ++fi) {
+      for (std::size_t i = 0; i < tips[fi].size(); ++i) {
+        tips[fi][i] -= fit.offset;
+        dist[fi][i] = tips[fi][i].norm();
+      }
+    }
+    result.palm_offset = fit.offset;
+    result.palm_offset_axes = fit.axes;
+    result.palm_offset_spread = fit.spread;
+    result.palm_offset_rank = fit.rank;
+    result.palm_offset_points = fit.points;
   }
   result.palm_frames = static_cast<int>(rms_used.size());
   result.palm_fit_rms = rms_used.empty() ? 0.0 : median(rms_used);
@@ -496,6 +655,9 @@ CalibrationResult calibrate(const HandModel& model, const HandDimensions& nomina
   comment += "scale " + fmt(result.scale) + ", finger bone scales";
   for (double k : result.finger_scale) comment += " " + fmt(k);
   comment += " (thumb..little), " + std::to_string(result.palm_frames) + " palm frames.\n";
+  comment += "palm offset " + fmt(result.palm_offset.x()) + " " + fmt(result.palm_offset.y()) +
+             " " + fmt(result.palm_offset.z()) + " m (" + std::to_string(result.palm_offset_rank) +
+             " directions fitted), ";
   comment += "finger roll";
   for (double k : result.finger_roll) comment += " " + fmt(k);
   comment += ", abduction offset";

@@ -23,11 +23,13 @@ constexpr const char* kUsage =
     "Usage: hand_ik_calibrate INPUT -o SUBJECT.urdf [--map-out SUBJECT_MARKERS.yaml]\n"
     "                         [--markers MAP.yaml] [--side right|left]\n"
     "                         [--hand-length M] [--hand-breadth M] [--first N] [--last N]\n"
-    "                         [--topic /markers] [--quantile Q]\n"
+    "                         [--topic /markers] [--quantile Q] [--palm-offset]\n"
+    "                         [--palm-offset-min-spread RAD]\n"
     "\n"
     "Fits the anthropometric hand (hand_ik_make_urdf) to one subject: hand scale from the\n"
-    "palm markers' distances, palm-marker placement, each finger's bone lengths from the\n"
-    "largest root-to-tip-marker distances seen, each finger's roll relative to the palm\n"
+    "palm markers' distances, palm-marker placement (shape; translation relative to the\n"
+    "finger roots where the tips' reach envelope shows it), each finger's bone lengths from\n"
+    "the largest root-to-tip-marker distances seen, each finger's roll relative to the palm\n"
     "markers and the rest posture (see docs/hand_model.md). The recording\n"
     "should show every finger fully extended at least a few times.\n"
     "\n"
@@ -41,6 +43,10 @@ constexpr const char* kUsage =
     "  --hand-breadth M  nominal hand breadth (default 0.085)\n"
     "  --first N --last N  use frames N..N (0-based, inclusive; default: all)\n"
     "  --quantile Q      quantile of root-to-tip distances taken as extended (default 1)\n"
+    "  --palm-offset     fit the finger roots' placement relative to the palm markers\n"
+    "                    (step 3a, off by default: it does not help on the shared recording)\n"
+    "  --palm-offset-min-spread RAD  least RMS spread of the extended tips' directions\n"
+    "                    for a component of the root offset to be fitted (default 0.12)\n"
     "  -h, --help        this text\n";
 
 [[noreturn]] void fail(const std::string& msg) {
@@ -171,6 +177,10 @@ int main(int argc, char** argv) {
       topic = value();
     } else if (a == "--quantile") {
       params.tip_distance_quantile = number(a, value());
+    } else if (a == "--palm-offset") {
+      params.fit_palm_offset = true;
+    } else if (a == "--palm-offset-min-spread") {
+      params.palm_offset_min_spread = number(a, value());
     } else if (!a.empty() && a[0] == '-') {
       std::cerr << "hand_ik_calibrate: unknown option '" << a << "'\n" << kUsage;
       return 2;
@@ -208,6 +218,17 @@ int main(int argc, char** argv) {
               << ", median palm fit rms " << r.palm_fit_rms * 1e3 << " mm\n"
               << "scale " << r.scale << " (hand length " << r.dimensions.hand_length
               << " m, breadth " << r.dimensions.hand_breadth << " m)\n";
+    std::cout << "palm offset (finger roots relative to the palm markers, step 3a) "
+              << r.palm_offset.x() * 1e3 << " " << r.palm_offset.y() * 1e3 << " "
+              << r.palm_offset.z() * 1e3 << " mm, " << r.palm_offset_rank
+              << " of 3 directions fitted (" << r.palm_offset_points
+              << " envelope points; direction spreads";
+    for (int k = 0; k < 3; ++k) {
+      const Eigen::Vector3d a = r.palm_offset_axes.col(k);
+      std::cout << " " << r.palm_offset_spread[k] << " rad along (" << a.x() << " " << a.y() << " "
+                << a.z() << ")";
+    }
+    std::cout << ", minimum " << params.palm_offset_min_spread << ")\n";
     for (int f = 0; f < hh::kFingers; ++f) {
       const auto& fd = r.dimensions.finger[f];
       std::cout << hh::fingerName(hh::fingerAt(f)) << ": bone scale " << r.finger_scale[f]

@@ -29,10 +29,17 @@ constexpr double kScaleTolerance = 0.005;  // relative
 /// The subject's fingers are rolled about their rest direction relative to the palm markers
 /// (index..little; glove tilt plus metacarpal arch), which calibration step 4 must find.
 constexpr double kFingerRoll[kFingers] = {0.0, 0.15, 0.25, -0.10, 0.30};
-constexpr double kAxisTolerance = 0.03;  // rad, each finger's rest abduction axis
+constexpr double kAxisTolerance = 0.03;         // rad, each finger's rest abduction axis
+constexpr double kPalmOffsetTolerance = 0.001;  // m, step 3a's root offset (norm)
+/// A glove worn off the nominal layout: palm markers moved relative to the joints (m).
+const Eigen::Vector3d kMarkerShift(0.004, -0.003, 0.0025);
 
-HandDimensions subjectDimensions() {
+/// The subject's palm markers are also moved by `marker_shift` (hand_root, right-hand
+/// geometry) relative to its joints: a glove worn differently (calibration step 3a).
+HandDimensions subjectDimensions(const Eigen::Vector3d& marker_shift = Eigen::Vector3d::Zero()) {
   HandDimensions d = anthropometricDimensions(0.19 * kSubjectScale, 0.085 * kSubjectScale);
+  for (auto* set : {&d.seed_palm_marker, &d.glove_palm_marker})
+    for (Eigen::Vector3d& p : *set) p += marker_shift;
   for (int f = 0; f < kFingers; ++f) {
     FingerDimensions& fd = d.finger[f];
     const double setback = fd.bone_length[2] - fd.tip_marker.x();
@@ -53,8 +60,11 @@ HandDimensions subjectDimensions() {
 /// Frames of the subject: random palm poses, random finger angles within limits, every 8th
 /// frame with a straight finger (the calibration recording's "flat hand"), noise, and some
 /// occluded markers.
+/// `flat_hand_only`: a recording of a flat hand and fists: the fingers and thumb are straight
+/// only in the flat hand (root joints unabducted, flexion within +-0.05 rad of 0) and
+/// otherwise fully curled (middle and distal joints at their upper limits).
 CalibrationInput simulate(const HandModel& subject, const HandModel& nominal, int n,
-                          std::mt19937& rng) {
+                          std::mt19937& rng, bool flat_hand_only = false) {
   std::normal_distribution<double> noise(0.0, kNoise);
   std::uniform_real_distribution<double> u(0.0, 1.0);
   CalibrationInput in;
@@ -65,8 +75,15 @@ CalibrationInput simulate(const HandModel& subject, const HandModel& nominal, in
       q[j] = subject.lower(j) + u(rng) * (subject.upper(j) - subject.lower(j));
     }
     for (int f = 0; f < kFingers; ++f) {
+      const FingerModel& fm = subject.finger(fingerAt(f));
       if ((i + f) % 8 == 0) {
-        for (int j = 1; j < kFingerJoints; ++j) q[subject.finger(fingerAt(f)).joint[j]] = 0.0;
+        for (int j = 1; j < kFingerJoints; ++j) q[fm.joint[j]] = 0.0;
+        if (flat_hand_only) {
+          q[fm.joint[0]] = 0.0;
+          q[fm.joint[1]] = 0.1 * (u(rng) - 0.5);
+        }
+      } else if (flat_hand_only) {
+        for (int j = 2; j < kFingerJoints; ++j) q[fm.joint[j]] = subject.upper(fm.joint[j]);
       }
     }
     Eigen::Isometry3d root = Eigen::Isometry3d::Identity();
@@ -85,15 +102,24 @@ CalibrationInput simulate(const HandModel& subject, const HandModel& nominal, in
   return in;
 }
 
-void checkRecovers(Side side, const char* map_path) {
+/// Calibration as the tests run it: step 3a on (it is off by default, see calibration.hpp).
+CalibrationParams withPalmOffset() {
+  CalibrationParams p;
+  p.fit_palm_offset = true;
+  return p;
+}
+
+void checkRecovers(Side side, const char* map_path,
+                   const Eigen::Vector3d& marker_shift = Eigen::Vector3d::Zero(),
+                   const CalibrationParams& params = CalibrationParams{}) {
   const MarkerMap map = loadMarkerMap(map_path);
-  const HandDimensions truth = subjectDimensions();
+  const HandDimensions truth = subjectDimensions(marker_shift);
   const HandModel subject = HandModel::fromUrdfString(makeHandUrdf(truth, side), map);
   const HandDimensions nominal_dims = anthropometricDimensions();
   const HandModel nominal = HandModel::fromUrdfString(makeHandUrdf(nominal_dims, side), map);
   std::mt19937 rng(side == Side::kRight ? 1 : 2);
   const CalibrationInput in = simulate(subject, nominal, 1500, rng);
-  const CalibrationResult r = calibrate(nominal, nominal_dims, in);
+  const CalibrationResult r = calibrate(nominal, nominal_dims, in, params);
   EXPECT_EQ(r.side, side);
   EXPECT_NEAR(r.scale, kSubjectScale, kScaleTolerance * kSubjectScale);
   EXPECT_GT(r.palm_frames, 1000);
@@ -126,6 +152,17 @@ void checkRecovers(Side side, const char* map_path) {
               kPalmTolerance)
         << nominal.markerLabel(nominal.palm().marker[k]);
   }
+  // Step 3a: the roots' offset from the palm markers is minus the markers' shift (right-hand
+  // geometry), in every direction (this recording spreads the extended fingers widely).
+  // Step 3a off: zero.
+  EXPECT_EQ(r.palm_offset_rank, params.fit_palm_offset ? 3 : 0);
+  EXPECT_LT((r.palm_offset + marker_shift).norm(), kPalmOffsetTolerance)
+      << "fitted " << r.palm_offset.transpose() * 1e3 << " mm, truth "
+      << -marker_shift.transpose() * 1e3 << " mm";
+  std::cout << "palm offset " << r.palm_offset.transpose() * 1e3 << " mm (truth "
+            << -marker_shift.transpose() * 1e3 << "), spreads " << r.palm_offset_spread[0] << " "
+            << r.palm_offset_spread[1] << " " << r.palm_offset_spread[2] << " rad, "
+            << r.palm_offset_points << " envelope points\n";
   std::cout << sideName(side) << " " << map_path << ": scale " << r.scale << ", worst bone error "
             << worst_bone * 1e3 << " mm, worst palm marker error " << worst_palm * 1e3
             << " mm, worst root-joint axis error " << worst_axis << " rad\n";
@@ -146,6 +183,56 @@ TEST(Calibration, RecoversALargerRightHandWithTheGloveLayout) {
 }
 TEST(Calibration, RecoversALargerLeftHandWithTheSeedLayout) {
   checkRecovers(Side::kLeft, "config/markers_seed.yaml");
+}
+
+// Step 3a on a glove worn as the nominal layout: the offset it fits is noise, and small.
+TEST(Calibration, PalmOffsetOfANominallyPlacedGloveIsSmall) {
+  checkRecovers(Side::kRight, "config/markers_glove.yaml", Eigen::Vector3d::Zero(),
+                withPalmOffset());
+}
+// Step 3a on a glove shifted relative to the joints (and without it the same checks fail:
+// bones and palm markers off by the shift).
+TEST(Calibration, RecoversTheJointPlacementOfAShiftedGloveRightHand) {
+  checkRecovers(Side::kRight, "config/markers_glove.yaml", kMarkerShift, withPalmOffset());
+}
+TEST(Calibration, RecoversTheJointPlacementOfAShiftedSeedLayoutLeftHand) {
+  checkRecovers(Side::kLeft, "config/markers_seed.yaml", kMarkerShift, withPalmOffset());
+}
+
+// Step 3a where the recording does not show the offset: flat hand and fists, the fingers
+// extended only in the flat hand, so each finger's tip envelope is a small cap (RMS direction
+// spread below palm_offset_min_spread in every direction). The offset must stay at the nominal
+// layout (exactly 0, not a fit to noise), although the subject's is 5.6 mm.
+TEST(Calibration, PalmOffsetLeavesWhatTheRecordingDoesNotShowNominal) {
+  const MarkerMap map = loadMarkerMap("config/markers_glove.yaml");
+  const HandModel subject =
+      HandModel::fromUrdfString(makeHandUrdf(subjectDimensions(kMarkerShift), Side::kRight), map);
+  const HandDimensions nominal_dims = anthropometricDimensions();
+  const HandModel nominal =
+      HandModel::fromUrdfString(makeHandUrdf(nominal_dims, Side::kRight), map);
+  std::mt19937 rng(3);
+  const CalibrationInput in = simulate(subject, nominal, 1500, rng, true);
+  const CalibrationResult r = calibrate(nominal, nominal_dims, in, withPalmOffset());
+  std::cout << "flat hand and fists: palm offset " << r.palm_offset.transpose() * 1e3
+            << " mm (truth " << -kMarkerShift.transpose() * 1e3 << "), " << r.palm_offset_rank
+            << " directions fitted, spreads";
+  for (int k = 0; k < 3; ++k)
+    std::cout << " " << r.palm_offset_spread[k] << " along ("
+              << r.palm_offset_axes.col(k).transpose() << ")";
+  std::cout << "\n";
+  EXPECT_EQ(r.palm_offset_rank, 0);
+  for (int k = 0; k < 3; ++k)
+    EXPECT_LT(r.palm_offset_spread[k], withPalmOffset().palm_offset_min_spread) << "axis " << k;
+  EXPECT_EQ(r.palm_offset.norm(), 0.0);
+  EXPECT_GT(r.palm_offset_points, 20);  // the envelope was there, only too narrow
+  // Fitted anyway (no spread required), the offset is noise: far from the subject's.
+  CalibrationParams all = withPalmOffset();
+  all.palm_offset_min_spread = 0.0;
+  all.max_palm_offset = 1.0;
+  const CalibrationResult forced = calibrate(nominal, nominal_dims, in, all);
+  std::cout << "fitted in every direction: " << forced.palm_offset.transpose() * 1e3 << " mm\n";
+  EXPECT_EQ(forced.palm_offset_rank, 3);
+  EXPECT_GT((forced.palm_offset + kMarkerShift).norm(), 2.0 * kPalmOffsetTolerance);
 }
 
 TEST(Calibration, NamesTheFingerThatIsNeverSeen) {

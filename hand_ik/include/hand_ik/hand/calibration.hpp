@@ -16,6 +16,12 @@
 ///      finger's root-to-marker distance; the finger's three bones are scaled together so
 ///      that the model's straight finger has exactly that root-to-tip-marker distance (the
 ///      marker's skin offset is kept).
+///   3a. Joint placement relative to the palm markers (fit_palm_offset): extended fingers
+///      put their tip markers on a sphere about the root; the upper envelope of the tip
+///      markers over directions (farthest tip per direction bin) is fitted by five spheres
+///      (a radius per finger) about the roots shifted by one common offset. Only the
+///      components the envelope's directions span are fitted (the rest stay nominal); the
+///      palm markers move by minus the offset, and step 3's distances use the moved roots.
 ///   4. Finger axes relative to the palm markers (index..little): each finger's rest frame
 ///      is rolled about its rest direction by the angle that minimises the spread of the
 ///      tip marker's apparent abduction over the frames (weighted by the tip's distance
@@ -77,6 +83,23 @@ struct CalibrationParams {
   double max_finger_roll{0.9};
   double finger_roll_step{0.01};
   double finger_roll_tolerance{1e-4};
+  /// Step 3a: fit the joints' translation relative to the palm markers (one offset shared
+  /// by the five finger roots: where the glove sits on the hand) from the upper envelope of
+  /// the tip markers: extended fingers put the tip on a sphere about the root. The tip
+  /// vectors are binned by direction (palm_offset_bin, rad) in each finger's rest frame;
+  /// each bin's farthest tip is an envelope point; bins within palm_offset_band (m) of the
+  /// finger's sphere are fitted (the band shrinks from 4x to 1x over the rounds, a bin whose
+  /// farthest tip is a flexed finger falls out). Only the directions in which the envelope
+  /// points' unit directions spread by at least palm_offset_min_spread (rad, RMS about each
+  /// finger's mean) are fitted; the others stay at the nominal layout (not fitted to noise).
+  /// Off by default: on the shared real recording only one direction is fitted (spread
+  /// 0.19 rad, the next 0.05) and the *_middle check does not improve (docs/hand_model.md).
+  bool fit_palm_offset{false};
+  double palm_offset_bin{0.05};
+  double palm_offset_band{0.0015};
+  double palm_offset_min_spread{0.12};
+  /// Largest accepted offset (m); a larger fit is an error (a wrong layout or side).
+  double max_palm_offset{0.02};
   /// Step 5: fit the rest posture so that clamping the observed root-joint angles to the
   /// URDF limits moves no tip marker by more than `rest_offset_tolerance` (m; lever about
   /// the joint times the angle outside the range); `rest_offset_passes` rounds.
@@ -100,6 +123,17 @@ struct CalibrationResult {
   Side side{Side::kRight};
   /// Palm scale (subject / nominal) from the palm-marker triangle.
   double scale{1.0};
+  /// Step 3a: the finger roots' offset from where the scaled nominal layout puts them
+  /// relative to the palm markers (m, hand_root, right-hand geometry; the palm markers are
+  /// moved by -palm_offset). Zero along the directions not identified.
+  Eigen::Vector3d palm_offset{Eigen::Vector3d::Zero()};
+  /// The three principal directions of the fit (columns, right-hand geometry), the RMS
+  /// spread (rad) of the envelope directions along each, and how many were fitted (those
+  /// with spread >= palm_offset_min_spread). palm_offset_points: envelope points used.
+  Eigen::Matrix3d palm_offset_axes{Eigen::Matrix3d::Identity()};
+  std::array<double, 3> palm_offset_spread{{0.0, 0.0, 0.0}};
+  int palm_offset_rank{0};
+  int palm_offset_points{0};
   /// Bone scale of each finger relative to the scaled nominal finger.
   std::array<double, kFingers> finger_scale{{1.0, 1.0, 1.0, 1.0, 1.0}};
   /// Step 4: roll (rad) added to each finger's rest frame (0 for the thumb).
