@@ -254,17 +254,27 @@ TEST(Calibration, NamesTheFingerThatIsNeverSeen) {
 }
 
 // Step 5 (rest posture) on a simulated recording: a subject whose thumb rests 0.25 rad more
-// extended about its CMC flexion axis than the nominal model, sweeping its CMC flexion over
-// its whole URDF range. Without step 5 the nominal thumb would read angles 0.25 rad below
-// its lower limit; with it the fitted thumb's rest direction should match the subject's.
-// DISABLED: not met. Step 5 recovers -0.036 of the -0.25 rad, because the tracker does not
-// read this thumb exactly even on the true model (CMC flexion [-0.41, 0.95] for a true
-// sweep over [-0.35, 0.87], tip on its marker): step 5 fits the limits to the tracker's
-// reading, not to the anatomy (docs/hand_model.md). Run with --gtest_also_run_disabled_tests.
-TEST(Calibration, DISABLED_RestPostureFromASimulatedRecording) {
+// extended about its CMC flexion axis than the nominal model. Without step 5 the nominal
+// thumb reads CMC flexions 0.25 rad below its lower limit; with it the fitted thumb's rest
+// direction must match the subject's.
+// The motion is chosen so that the tracker can read the thumb (see docs/hand_model.md,
+// "Step 5 on a simulated recording"): its thumb keeps IP = 0.5 MCP (the tracker's coupling)
+// and first (4 s) extends and flexes its MCP over 0..0.9 rad at mid CMC flexion, so that
+// step 3 sees the extended thumb (a thumb never extended comes out short and the tracker
+// reads its CMC ~0.2 rad more flexed, which hid the offset: -0.036 of -0.25 recovered);
+// then sweeps its CMC flexion over the whole URDF range with the MCP at 0.9 rad, where one
+// tip marker determines the MCP well. (Swept with the MCP at 0..0.6 rad, near the thumb's
+// reach peak, 0.3 mm of marker noise makes the tracker read the CMC flexion with a 0.11 rad
+// std and +-0.45 rad extremes even on the true model; step 5 sees those extremes.)
+// The tolerance, kAxisTolerance: even here the tracker's CMC range on the true model is
+// 0.04-0.06 rad wider per side than the truth (noise); over seeds 1-6 and 9 step 5's
+// offset is within 0.021 rad of the truth.
+TEST(Calibration, RestPostureFromASimulatedRecording) {
   constexpr double kThumbRest = -0.25;  // rad about the thumb's flexion axis (y)
   constexpr double kPeriod = 0.01;      // s, 100 Hz
   constexpr int kFrames = 1500;
+  constexpr double kExtendPhase = 4.0;  // s
+  constexpr double kThumbMcp = 0.9;     // rad
   const MarkerMap map = loadMarkerMap("config/markers_glove.yaml");
   const HandDimensions nominal_dims = anthropometricDimensions();
   HandDimensions truth = nominal_dims;
@@ -291,11 +301,19 @@ TEST(Calibration, DISABLED_RestPostureFromASimulatedRecording) {
   for (int i = 0; i < kFrames; ++i) {
     const double t = i * kPeriod;
     const FingerModel& th = subject.finger(Finger::kThumb);
-    // Thumb: CMC flexion over its whole range (5 s period), abduction 0, MCP 0.5, IP 0.25.
-    q[th.joint[1]] =
-        th.lower[1] + (th.upper[1] - th.lower[1]) * (0.5 - 0.5 * std::cos(kTwoPi * t / 5.0));
-    q[th.joint[2]] = 0.5;
-    q[th.joint[3]] = 0.25;
+    // Thumb, abduction 0, IP = 0.5 MCP: for kExtendPhase seconds CMC flexion at mid range
+    // and MCP 0.9 -> 0 -> 0.9 rad (2 s period); then MCP 0.9 and CMC flexion over its whole
+    // range (5 s period).
+    const double mid = 0.5 * (th.lower[1] + th.upper[1]);
+    const double amplitude = 0.5 * (th.upper[1] - th.lower[1]);
+    if (t < kExtendPhase) {
+      q[th.joint[1]] = mid;
+      q[th.joint[2]] = 0.5 * kThumbMcp * (1.0 + std::cos(kTwoPi * t / 2.0));
+    } else {
+      q[th.joint[1]] = mid + amplitude * std::sin(kTwoPi * (t - kExtendPhase) / 5.0);
+      q[th.joint[2]] = kThumbMcp;
+    }
+    q[th.joint[3]] = 0.5 * q[th.joint[2]];
     // Fingers: curl and open (3 s period, from flexed: the tracker's first frame is then
     // unambiguous), DIP = 2/3 PIP.
     for (int f = 1; f < kFingers; ++f) {
@@ -338,6 +356,14 @@ TEST(Calibration, DISABLED_RestPostureFromASimulatedRecording) {
   }
   std::cout << " rad\n";
   EXPECT_NEAR(r.flexion_offset[0], kThumbRest, kAxisTolerance);
+  // Without step 5 the same recording leaves the thumb off by the rest offset (the test can
+  // fail).
+  CalibrationParams no_step5;
+  no_step5.fit_rest_offsets = false;
+  const CalibrationResult r0 = calibrate(nominal, nominal_dims, in, no_step5);
+  const HandModel fitted0 = HandModel::fromUrdfString(r0.urdf, parseMarkerMap(r0.marker_map_yaml));
+  EXPECT_GT(angle(restDirection(fitted0, Finger::kThumb), restDirection(subject, Finger::kThumb)),
+            0.2);
 }
 
 // The real Qualisys recording (glove layout, right hand), all 3000 frames: the calibration
