@@ -218,17 +218,22 @@ int main(int argc, char** argv) {
               << ", median palm fit rms " << r.palm_fit_rms * 1e3 << " mm\n"
               << "scale " << r.scale << " (hand length " << r.dimensions.hand_length
               << " m, breadth " << r.dimensions.hand_breadth << " m)\n";
-    std::cout << "palm offset (finger roots relative to the palm markers, step 3a) "
-              << r.palm_offset.x() * 1e3 << " " << r.palm_offset.y() * 1e3 << " "
-              << r.palm_offset.z() * 1e3 << " mm, " << r.palm_offset_rank
-              << " of 3 directions fitted (" << r.palm_offset_points
-              << " envelope points; direction spreads";
-    for (int k = 0; k < 3; ++k) {
-      const Eigen::Vector3d a = r.palm_offset_axes.col(k);
-      std::cout << " " << r.palm_offset_spread[k] << " rad along (" << a.x() << " " << a.y() << " "
-                << a.z() << ")";
+    if (!params.fit_palm_offset) {
+      std::cout << "palm offset (finger roots relative to the palm markers, step 3a): not "
+                   "fitted (--palm-offset), nominal layout\n";
+    } else {
+      std::cout << "palm offset (finger roots relative to the palm markers, step 3a) "
+                << r.palm_offset.x() * 1e3 << " " << r.palm_offset.y() * 1e3 << " "
+                << r.palm_offset.z() * 1e3 << " mm, " << r.palm_offset_rank
+                << " of 3 directions fitted (" << r.palm_offset_points
+                << " envelope points; direction spreads";
+      for (int k = 0; k < 3; ++k) {
+        const Eigen::Vector3d a = r.palm_offset_axes.col(k);
+        std::cout << " " << r.palm_offset_spread[k] << " rad along (" << a.x() << " " << a.y()
+                  << " " << a.z() << ")";
+      }
+      std::cout << ", minimum " << params.palm_offset_min_spread << ")\n";
     }
-    std::cout << ", minimum " << params.palm_offset_min_spread << ")\n";
     for (int f = 0; f < hh::kFingers; ++f) {
       const auto& fd = r.dimensions.finger[f];
       std::cout << hh::fingerName(hh::fingerAt(f)) << ": bone scale " << r.finger_scale[f]
