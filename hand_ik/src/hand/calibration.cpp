@@ -288,7 +288,9 @@ PalmOffsetFit fitPalmOffset(const std::array<std::vector<Eigen::Vector3d>, kFing
         const int col = 2 - k;
         fit.axes.col(col) = eig.eigenvectors().col(k);
         fit.spread[static_cast<std::size_t>(col)] = std::sqrt(lambda / n);
-        if (fit.spread[static_cast<std::size_t>(col)] < params.palm_offset_min_spread) continue;
+        if (!(lambda > 0.0) ||
+            fit.spread[static_cast<std::size_t>(col)] < params.palm_offset_min_spread)
+          continue;
         const Eigen::Vector3d e = eig.eigenvectors().col(k);
         step += e * (e.dot(g) / lambda);
         identified += e * e.transpose();

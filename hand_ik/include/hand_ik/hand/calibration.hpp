@@ -89,7 +89,8 @@ struct CalibrationParams {
   /// vectors are binned by direction (palm_offset_bin, rad) in each finger's rest frame;
   /// each bin's farthest tip is an envelope point; bins within palm_offset_band (m) of the
   /// finger's sphere are fitted (the band shrinks from 4x to 1x over the rounds, a bin whose
-  /// farthest tip is a flexed finger falls out). Only the directions in which the envelope
+  /// farthest tip is a flexed finger falls out; the sphere is never taken more than one band
+  /// below the farthest envelope point). Only the directions in which the envelope
   /// points' unit directions spread by at least palm_offset_min_spread (rad, RMS about each
   /// finger's mean) are fitted; the others stay at the nominal layout (not fitted to noise).
   /// Off by default: on the shared real recording only one direction is fitted (spread
