@@ -29,10 +29,17 @@ constexpr double kScaleTolerance = 0.005;  // relative
 /// The subject's fingers are rolled about their rest direction relative to the palm markers
 /// (index..little; glove tilt plus metacarpal arch), which calibration step 4 must find.
 constexpr double kFingerRoll[kFingers] = {0.0, 0.15, 0.25, -0.10, 0.30};
-constexpr double kAxisTolerance = 0.03;  // rad, each finger's rest abduction axis
+constexpr double kAxisTolerance = 0.03;         // rad, each finger's rest abduction axis
+constexpr double kPalmOffsetTolerance = 0.001;  // m, step 3a's root offset (norm)
+/// A glove worn off the nominal layout: palm markers moved relative to the joints (m).
+const Eigen::Vector3d kMarkerShift(0.004, -0.003, 0.0025);
 
-HandDimensions subjectDimensions() {
+/// The subject's palm markers are also moved by `marker_shift` (hand_root, right-hand
+/// geometry) relative to its joints: a glove worn differently (calibration step 3a).
+HandDimensions subjectDimensions(const Eigen::Vector3d& marker_shift = Eigen::Vector3d::Zero()) {
   HandDimensions d = anthropometricDimensions(0.19 * kSubjectScale, 0.085 * kSubjectScale);
+  for (auto* set : {&d.seed_palm_marker, &d.glove_palm_marker})
+    for (Eigen::Vector3d& p : *set) p += marker_shift;
   for (int f = 0; f < kFingers; ++f) {
     FingerDimensions& fd = d.finger[f];
     const double setback = fd.bone_length[2] - fd.tip_marker.x();
@@ -53,8 +60,11 @@ HandDimensions subjectDimensions() {
 /// Frames of the subject: random palm poses, random finger angles within limits, every 8th
 /// frame with a straight finger (the calibration recording's "flat hand"), noise, and some
 /// occluded markers.
+/// `flat_hand_only`: a recording of a flat hand and fists: the fingers and thumb are straight
+/// only in the flat hand (root joints unabducted, flexion within +-0.05 rad of 0) and
+/// otherwise fully curled (middle and distal joints at their upper limits).
 CalibrationInput simulate(const HandModel& subject, const HandModel& nominal, int n,
-                          std::mt19937& rng) {
+                          std::mt19937& rng, bool flat_hand_only = false) {
   std::normal_distribution<double> noise(0.0, kNoise);
   std::uniform_real_distribution<double> u(0.0, 1.0);
   CalibrationInput in;
@@ -65,8 +75,15 @@ CalibrationInput simulate(const HandModel& subject, const HandModel& nominal, in
       q[j] = subject.lower(j) + u(rng) * (subject.upper(j) - subject.lower(j));
     }
     for (int f = 0; f < kFingers; ++f) {
+      const FingerModel& fm = subject.finger(fingerAt(f));
       if ((i + f) % 8 == 0) {
-        for (int j = 1; j < kFingerJoints; ++j) q[subject.finger(fingerAt(f)).joint[j]] = 0.0;
+        for (int j = 1; j < kFingerJoints; ++j) q[fm.joint[j]] = 0.0;
+        if (flat_hand_only) {
+          q[fm.joint[0]] = 0.0;
+          q[fm.joint[1]] = 0.1 * (u(rng) - 0.5);
+        }
+      } else if (flat_hand_only) {
+        for (int j = 2; j < kFingerJoints; ++j) q[fm.joint[j]] = subject.upper(fm.joint[j]);
       }
     }
     Eigen::Isometry3d root = Eigen::Isometry3d::Identity();
@@ -85,15 +102,24 @@ CalibrationInput simulate(const HandModel& subject, const HandModel& nominal, in
   return in;
 }
 
-void checkRecovers(Side side, const char* map_path) {
+/// Calibration as the tests run it: step 3a on (it is off by default, see calibration.hpp).
+CalibrationParams withPalmOffset() {
+  CalibrationParams p;
+  p.fit_palm_offset = true;
+  return p;
+}
+
+void checkRecovers(Side side, const char* map_path,
+                   const Eigen::Vector3d& marker_shift = Eigen::Vector3d::Zero(),
+                   const CalibrationParams& params = CalibrationParams{}) {
   const MarkerMap map = loadMarkerMap(map_path);
-  const HandDimensions truth = subjectDimensions();
+  const HandDimensions truth = subjectDimensions(marker_shift);
   const HandModel subject = HandModel::fromUrdfString(makeHandUrdf(truth, side), map);
   const HandDimensions nominal_dims = anthropometricDimensions();
   const HandModel nominal = HandModel::fromUrdfString(makeHandUrdf(nominal_dims, side), map);
   std::mt19937 rng(side == Side::kRight ? 1 : 2);
   const CalibrationInput in = simulate(subject, nominal, 1500, rng);
-  const CalibrationResult r = calibrate(nominal, nominal_dims, in);
+  const CalibrationResult r = calibrate(nominal, nominal_dims, in, params);
   EXPECT_EQ(r.side, side);
   EXPECT_NEAR(r.scale, kSubjectScale, kScaleTolerance * kSubjectScale);
   EXPECT_GT(r.palm_frames, 1000);
@@ -126,6 +152,17 @@ void checkRecovers(Side side, const char* map_path) {
               kPalmTolerance)
         << nominal.markerLabel(nominal.palm().marker[k]);
   }
+  // Step 3a: the roots' offset from the palm markers is minus the markers' shift (right-hand
+  // geometry), in every direction (this recording spreads the extended fingers widely).
+  // Step 3a off: zero.
+  EXPECT_EQ(r.palm_offset_rank, params.fit_palm_offset ? 3 : 0);
+  EXPECT_LT((r.palm_offset + marker_shift).norm(), kPalmOffsetTolerance)
+      << "fitted " << r.palm_offset.transpose() * 1e3 << " mm, truth "
+      << -marker_shift.transpose() * 1e3 << " mm";
+  std::cout << "palm offset " << r.palm_offset.transpose() * 1e3 << " mm (truth "
+            << -marker_shift.transpose() * 1e3 << "), spreads " << r.palm_offset_spread[0] << " "
+            << r.palm_offset_spread[1] << " " << r.palm_offset_spread[2] << " rad, "
+            << r.palm_offset_points << " envelope points\n";
   std::cout << sideName(side) << " " << map_path << ": scale " << r.scale << ", worst bone error "
             << worst_bone * 1e3 << " mm, worst palm marker error " << worst_palm * 1e3
             << " mm, worst root-joint axis error " << worst_axis << " rad\n";
@@ -148,6 +185,56 @@ TEST(Calibration, RecoversALargerLeftHandWithTheSeedLayout) {
   checkRecovers(Side::kLeft, "config/markers_seed.yaml");
 }
 
+// Step 3a on a glove worn as the nominal layout: the offset it fits is noise, and small.
+TEST(Calibration, PalmOffsetOfANominallyPlacedGloveIsSmall) {
+  checkRecovers(Side::kRight, "config/markers_glove.yaml", Eigen::Vector3d::Zero(),
+                withPalmOffset());
+}
+// Step 3a on a glove shifted relative to the joints (and without it the same checks fail:
+// bones and palm markers off by the shift).
+TEST(Calibration, RecoversTheJointPlacementOfAShiftedGloveRightHand) {
+  checkRecovers(Side::kRight, "config/markers_glove.yaml", kMarkerShift, withPalmOffset());
+}
+TEST(Calibration, RecoversTheJointPlacementOfAShiftedSeedLayoutLeftHand) {
+  checkRecovers(Side::kLeft, "config/markers_seed.yaml", kMarkerShift, withPalmOffset());
+}
+
+// Step 3a where the recording does not show the offset: flat hand and fists, the fingers
+// extended only in the flat hand, so each finger's tip envelope is a small cap (RMS direction
+// spread below palm_offset_min_spread in every direction). The offset must stay at the nominal
+// layout (exactly 0, not a fit to noise), although the subject's is 5.6 mm.
+TEST(Calibration, PalmOffsetLeavesWhatTheRecordingDoesNotShowNominal) {
+  const MarkerMap map = loadMarkerMap("config/markers_glove.yaml");
+  const HandModel subject =
+      HandModel::fromUrdfString(makeHandUrdf(subjectDimensions(kMarkerShift), Side::kRight), map);
+  const HandDimensions nominal_dims = anthropometricDimensions();
+  const HandModel nominal =
+      HandModel::fromUrdfString(makeHandUrdf(nominal_dims, Side::kRight), map);
+  std::mt19937 rng(3);
+  const CalibrationInput in = simulate(subject, nominal, 1500, rng, true);
+  const CalibrationResult r = calibrate(nominal, nominal_dims, in, withPalmOffset());
+  std::cout << "flat hand and fists: palm offset " << r.palm_offset.transpose() * 1e3
+            << " mm (truth " << -kMarkerShift.transpose() * 1e3 << "), " << r.palm_offset_rank
+            << " directions fitted, spreads";
+  for (int k = 0; k < 3; ++k)
+    std::cout << " " << r.palm_offset_spread[k] << " along ("
+              << r.palm_offset_axes.col(k).transpose() << ")";
+  std::cout << "\n";
+  EXPECT_EQ(r.palm_offset_rank, 0);
+  for (int k = 0; k < 3; ++k)
+    EXPECT_LT(r.palm_offset_spread[k], withPalmOffset().palm_offset_min_spread) << "axis " << k;
+  EXPECT_EQ(r.palm_offset.norm(), 0.0);
+  EXPECT_GT(r.palm_offset_points, 20);  // the envelope was there, only too narrow
+  // Fitted anyway (no spread required), the offset is noise: far from the subject's.
+  CalibrationParams all = withPalmOffset();
+  all.palm_offset_min_spread = 0.0;
+  all.max_palm_offset = 1.0;
+  const CalibrationResult forced = calibrate(nominal, nominal_dims, in, all);
+  std::cout << "fitted in every direction: " << forced.palm_offset.transpose() * 1e3 << " mm\n";
+  EXPECT_EQ(forced.palm_offset_rank, 3);
+  EXPECT_GT((forced.palm_offset + kMarkerShift).norm(), 2.0 * kPalmOffsetTolerance);
+}
+
 TEST(Calibration, NamesTheFingerThatIsNeverSeen) {
   const MarkerMap map = loadMarkerMap("config/markers_glove.yaml");
   const HandDimensions dims = anthropometricDimensions();
@@ -167,17 +254,27 @@ TEST(Calibration, NamesTheFingerThatIsNeverSeen) {
 }
 
 // Step 5 (rest posture) on a simulated recording: a subject whose thumb rests 0.25 rad more
-// extended about its CMC flexion axis than the nominal model, sweeping its CMC flexion over
-// its whole URDF range. Without step 5 the nominal thumb would read angles 0.25 rad below
-// its lower limit; with it the fitted thumb's rest direction should match the subject's.
-// DISABLED: not met. Step 5 recovers -0.036 of the -0.25 rad, because the tracker does not
-// read this thumb exactly even on the true model (CMC flexion [-0.41, 0.95] for a true
-// sweep over [-0.35, 0.87], tip on its marker): step 5 fits the limits to the tracker's
-// reading, not to the anatomy (docs/hand_model.md). Run with --gtest_also_run_disabled_tests.
-TEST(Calibration, DISABLED_RestPostureFromASimulatedRecording) {
+// extended about its CMC flexion axis than the nominal model. Without step 5 the nominal
+// thumb reads CMC flexions 0.25 rad below its lower limit; with it the fitted thumb's rest
+// direction must match the subject's.
+// The motion is chosen so that the tracker can read the thumb (see docs/hand_model.md,
+// "Step 5 on a simulated recording"): its thumb keeps IP = 0.5 MCP (the tracker's coupling)
+// and first (4 s) extends and flexes its MCP over 0..0.9 rad at mid CMC flexion, so that
+// step 3 sees the extended thumb (a thumb never extended comes out short and the tracker
+// reads its CMC ~0.2 rad more flexed, which hid the offset: -0.036 of -0.25 recovered);
+// then sweeps its CMC flexion over the whole URDF range with the MCP at 0.9 rad, where one
+// tip marker determines the MCP well. (Swept with the MCP at 0..0.6 rad, near the thumb's
+// reach peak, 0.3 mm of marker noise makes the tracker read the CMC flexion with a 0.11 rad
+// std and +-0.45 rad extremes even on the true model; step 5 sees those extremes.)
+// The tolerance, kAxisTolerance: even here the tracker's CMC range on the true model is
+// 0.04-0.06 rad wider per side than the truth (noise); over seeds 1-6 and 9 step 5's
+// offset is within 0.021 rad of the truth.
+TEST(Calibration, RestPostureFromASimulatedRecording) {
   constexpr double kThumbRest = -0.25;  // rad about the thumb's flexion axis (y)
   constexpr double kPeriod = 0.01;      // s, 100 Hz
   constexpr int kFrames = 1500;
+  constexpr double kExtendPhase = 4.0;  // s
+  constexpr double kThumbMcp = 0.9;     // rad
   const MarkerMap map = loadMarkerMap("config/markers_glove.yaml");
   const HandDimensions nominal_dims = anthropometricDimensions();
   HandDimensions truth = nominal_dims;
@@ -204,11 +301,19 @@ TEST(Calibration, DISABLED_RestPostureFromASimulatedRecording) {
   for (int i = 0; i < kFrames; ++i) {
     const double t = i * kPeriod;
     const FingerModel& th = subject.finger(Finger::kThumb);
-    // Thumb: CMC flexion over its whole range (5 s period), abduction 0, MCP 0.5, IP 0.25.
-    q[th.joint[1]] =
-        th.lower[1] + (th.upper[1] - th.lower[1]) * (0.5 - 0.5 * std::cos(kTwoPi * t / 5.0));
-    q[th.joint[2]] = 0.5;
-    q[th.joint[3]] = 0.25;
+    // Thumb, abduction 0, IP = 0.5 MCP: for kExtendPhase seconds CMC flexion at mid range
+    // and MCP 0.9 -> 0 -> 0.9 rad (2 s period); then MCP 0.9 and CMC flexion over its whole
+    // range (5 s period).
+    const double mid = 0.5 * (th.lower[1] + th.upper[1]);
+    const double amplitude = 0.5 * (th.upper[1] - th.lower[1]);
+    if (t < kExtendPhase) {
+      q[th.joint[1]] = mid;
+      q[th.joint[2]] = 0.5 * kThumbMcp * (1.0 + std::cos(kTwoPi * t / 2.0));
+    } else {
+      q[th.joint[1]] = mid + amplitude * std::sin(kTwoPi * (t - kExtendPhase) / 5.0);
+      q[th.joint[2]] = kThumbMcp;
+    }
+    q[th.joint[3]] = 0.5 * q[th.joint[2]];
     // Fingers: curl and open (3 s period, from flexed: the tracker's first frame is then
     // unambiguous), DIP = 2/3 PIP.
     for (int f = 1; f < kFingers; ++f) {
@@ -251,6 +356,14 @@ TEST(Calibration, DISABLED_RestPostureFromASimulatedRecording) {
   }
   std::cout << " rad\n";
   EXPECT_NEAR(r.flexion_offset[0], kThumbRest, kAxisTolerance);
+  // Without step 5 the same recording leaves the thumb off by the rest offset (the test can
+  // fail).
+  CalibrationParams no_step5;
+  no_step5.fit_rest_offsets = false;
+  const CalibrationResult r0 = calibrate(nominal, nominal_dims, in, no_step5);
+  const HandModel fitted0 = HandModel::fromUrdfString(r0.urdf, parseMarkerMap(r0.marker_map_yaml));
+  EXPECT_GT(angle(restDirection(fitted0, Finger::kThumb), restDirection(subject, Finger::kThumb)),
+            0.2);
 }
 
 // The real Qualisys recording (glove layout, right hand), all 3000 frames: the calibration
