@@ -65,8 +65,8 @@ input:
   max_frame_gap: 0.5           # s: a larger gap, or time going backwards, resets the tracker
   reacquire_time_constant: 0.02 # s: a finger whose tip marker is back glides from its prediction to the solution with this time constant; <= 0: off
   reacquire_done_distance: 0.0002 # m: blending ends when the remaining tip offset is below this
-  reacquire_max_residual: 0.001 # m: while blending the tip stays this near its marker...
-  reacquire_max_speed: 1.0     # m/s: ...unless that moves a joint centre faster than this (relative to the palm); <= 0: off
+  reacquire_max_residual: 0.001 # m: while blending the tip stays this near its marker (<= 0: off)...
+  reacquire_max_speed: 1.0     # m/s: ...unless the glide would close the gap faster than this (joint centres, relative to the solution); <= 0: off
 
 # /diagnostics: the expected input rate window.
 diagnostics:

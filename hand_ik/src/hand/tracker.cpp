@@ -753,7 +753,7 @@ void Tracker::solveFinger(int f, const Eigen::Isometry3d& root, const Vec3& root
   // the way this frame (the angles blended from the previous ones), the rest next frame.
   // Cheap bound first (a point r from a rotation's centre moves at most r x the angle):
   // most frames move far less than allowed and skip the two forward kinematics.
-  const double allowed = params_.max_joint_speed * frame_dt_;
+  const double allowed = params_.max_joint_speed * limit_dt_;
   const double reach0 = g.length[0] + g.length[1] + g.length[2];
   const double bound = before.valid
                            ? reach0 * (std::abs(wrapAngle(abduction - before.abduction)) +
@@ -761,7 +761,8 @@ void Tracker::solveFinger(int f, const Eigen::Isometry3d& root, const Vec3& root
                                  (g.length[1] + g.length[2]) * std::abs(q[1] - before.flexion[1]) +
                                  g.length[2] * std::abs(q[2] - before.flexion[2])
                            : 0.0;
-  if (before.valid && params_.max_joint_speed > 0.0 && frame_dt_ > 0.0 && bound > allowed) {
+  if (before.valid && !catching_up_[static_cast<std::size_t>(f)] && params_.max_joint_speed > 0.0 &&
+      limit_dt_ > 0.0 && bound > allowed) {
     std::array<Vec3, 5> now;
     std::array<Vec3, 5> then;
     buildPoints(f, root, root_point, before.abduction, before.flexion.data(), then);
@@ -781,7 +782,10 @@ void Tracker::solveFinger(int f, const Eigen::Isometry3d& root, const Vec3& root
       double step = 0.0;
       for (std::size_t k = 1; k < 4; ++k) step = std::max(step, (now[k] - then[k]).norm());
       if (step <= allowed) break;
-      w *= allowed / step;
+      // A hair under the ratio: the chord makes step(w) >= w step(1), so the ratio alone
+      // would approach the limit from above.
+      constexpr double kUnder = 1.0 - 1e-3;
+      w *= kUnder * allowed / step;
     }
   }
   writeFinger(f, root, root_point, abduction, q);
@@ -817,13 +821,16 @@ void Tracker::reacquire(int f, const Eigen::Isometry3d& root, const Vec3& root_p
     blendAt(w);
     return (pts[4] - target).norm();
   };
-  // The previous output's joint centres, relative to this frame's palm.
-  std::array<Vec3, 5> before;
-  buildPoints(f, root, root_point, from_abduction, from_flexion, before);
-  auto stepAt = [&](double w) {
+  // The offset kept whole (w = 1): the previous output on the first frame back, else the
+  // solution moved by last frame's offset. How far the glide moves the joint centres and
+  // the tip's skin point from there is its speed relative to the solution.
+  std::array<Vec3, 5> kept;
+  blendAt(1.0);
+  kept = pts;
+  auto closingAt = [&](double w) {
     blendAt(w);
     double step = 0.0;
-    for (std::size_t k = 1; k < 5; ++k) step = std::max(step, (pts[k] - before[k]).norm());
+    for (std::size_t k = 1; k < 5; ++k) step = std::max(step, (pts[k] - kept[k]).norm());
     return step;
   };
   // Bisection for the boundary of a condition that holds at `good` and fails at `bad`.
@@ -835,18 +842,18 @@ void Tracker::reacquire(int f, const Eigen::Isometry3d& root, const Vec3& root_p
     }
     return good;
   };
-  double w = decay;
+  // No time known to have passed (a repeated stamp before any frame period is known): the
+  // offset stays.
+  double w = limit_dt_ > 0.0 ? decay : 1.0;
   const double cap = params_.reacquire_max_residual;
-  if (cap > 0.0 && residualAt(w) > cap) {
+  if (limit_dt_ > 0.0 && cap > 0.0 && residualAt(w) > cap) {
     w = residualAt(0.0) > cap ? 0.0
                               : boundary(0.0, w, [&](double x) { return residualAt(x) <= cap; });
   }
-  if (params_.reacquire_max_speed > 0.0 && frame_dt_ > 0.0) {
-    const double allowed = params_.reacquire_max_speed * frame_dt_;
-    if (stepAt(w) > allowed) {
-      w = stepAt(1.0) > allowed ? 1.0
-                                : boundary(1.0, w, [&](double x) { return stepAt(x) <= allowed; });
-    }
+  if (limit_dt_ > 0.0 && params_.reacquire_max_speed > 0.0) {
+    const double allowed = params_.reacquire_max_speed * limit_dt_;
+    if (closingAt(w) > allowed)
+      w = boundary(1.0, w, [&](double x) { return closingAt(x) <= allowed; });
   }
   blendAt(w);
   for (int k = 0; k < 4; ++k) offset[static_cast<std::size_t>(k)] = q[k] - solved[k];
@@ -910,6 +917,11 @@ const HandPose& Tracker::update(const MarkerFrame& frame) noexcept {
                          stamp - previous_stamp_ > params_.max_frame_gap;
   if (reset_now) reset();
   frame_dt_ = has_previous_ ? stamp - previous_stamp_ : 0.0;
+  if (frame_dt_ > 0.0) {
+    limit_dt_ = frame_dt_;
+  } else if (!has_previous_) {
+    limit_dt_ = 0.0;
+  }  // else a repeated stamp: the last frame period
   pose_.missing_markers = 0;
   pose_.rejected_markers = 0;
 
@@ -994,7 +1006,7 @@ const HandPose& Tracker::update(const MarkerFrame& frame) noexcept {
     // marker noise / the tip's distance from the axis): a plane turning faster than a
     // finger abducts is noise, and the abduction follows it at max_abduction_speed.
     if (free[i] && state_[f].valid && has_previous_ && params_.max_abduction_speed > 0.0) {
-      const double max_step = params_.max_abduction_speed * (stamp - previous_stamp_);
+      const double max_step = params_.max_abduction_speed * limit_dt_;
       abduction[i] =
           wrapAngle(previous + clampTo(wrapAngle(abduction[i] - previous), -max_step, max_step));
     }
@@ -1008,12 +1020,13 @@ const HandPose& Tracker::update(const MarkerFrame& frame) noexcept {
   std::array<std::array<double, 3>, kFingers> from_flexion{};
   const double decay = reset_now || !(params_.reacquire_time_constant > 0.0)
                            ? 0.0
-                           : std::exp(-(stamp - previous_stamp_) / params_.reacquire_time_constant);
+                           : std::exp(-limit_dt_ / params_.reacquire_time_constant);
   for (int f = 0; f < kFingers; ++f) {
     const std::size_t i = static_cast<std::size_t>(f);
     const FingerState& s = state_[f];
     catch_up[i] = free[i] && !reset_now && params_.reacquire_time_constant > 0.0 && s.valid &&
                   (s.predicted || s.blending);
+    catching_up_[i] = catch_up[i];
     from_abduction[i] = s.abduction;
     from_flexion[i] = s.flexion;
     start_[i] = FingerStart{s.valid, s.abduction, s.flexion, s.previous_middle};

@@ -65,13 +65,12 @@ TEST(TrackerRecording, RealGloveRecordingTracksAfterCalibration) {
   // (1 mm) from its marker: the residual <= 1 mm holds on the blending frames too. So the
   // first frame back takes most of the gap from the prediction at once: that step must be
   // no larger than the thumb's largest step while tracked (its own motion; the evaluator's
-  // jump threshold is 20 mm), and within reacquire_max_speed. The blend is short: at most
+  // jump threshold is 20 mm). The blend is short: at most
   // 10 frames per burst, and only the thumb (the other tips are never occluded).
   EXPECT_EQ(run.thumb_bursts, 6);
   EXPECT_EQ(run.thumb_predicted_frames, 3000 - run.solved_frames[0] - run.blend_frames[0]);
   EXPECT_LE(run.max_blend_residual[0], 1e-3 + 1e-9);  // the 1 mm
   EXPECT_LE(run.thumb_exit_jump, run.thumb_solved_step_max);
-  EXPECT_LE(run.thumb_exit_jump, defaults.reacquire_max_speed * 0.01 + 1e-9);  // 100 Hz
   EXPECT_GT(run.blend_frames[0], 0);
   EXPECT_LE(run.blend_frames[0], 10 * run.thumb_bursts);
   for (int f = 1; f < kFingers; ++f) EXPECT_EQ(run.blend_frames[f], 0) << fingerName(fingerAt(f));

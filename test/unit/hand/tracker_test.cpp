@@ -190,12 +190,13 @@ TEST_P(TrackerFk, ReappearingTipGlidesToItsSolution) {
         }
       }
     }
-    const HandPose& pose = tracker.pose();
+    EXPECT_FALSE(tracker.pose().fingers[1].blending);
+    // Then, from the next frame, it tracks as any frame does: tip on its marker, joints on
+    // the truth. (Without the blend the first frame back is cut by the joint-speed limit,
+    // 2 m/s = 20 mm in the frame, about 0.9 mm short of this gap.)
+    const HandPose& pose = tracker.update(frameFrom(model, data, kDt * (frame + 1)));
     EXPECT_FALSE(pose.fingers[1].blending);
-    // Then it tracks as any frame does: the tip within the coupled solve's reach slack
-    // (with the joint-speed limit on, this finger settles 0.89 mm short, which the slack
-    // allows; 0 with the limit off), the joints on the truth.
-    EXPECT_LE(pose.fingers[1].residual, params.coupling_reach_slack + 1e-6);
+    EXPECT_LE(pose.fingers[1].residual, 1e-6);
     expectMatches(model, data, q1, pose, 1e-3, 1.0 * kDeg, "after reacquisition");
     switch (mode) {
       case Mode::kDefaults:
@@ -365,6 +366,77 @@ TEST(Tracker, OccludedFingerContinuesAtItsRecentRate) {
   // Held: 40 ms of 0.5 rad/s behind (0.02 rad); continued: on the line.
   EXPECT_GT(error_held, 0.012);
   EXPECT_LT(error_predicted, 0.002);
+}
+
+TEST(Tracker, ReappearingFastFingerCatchesUp) {
+  // The reacquisition speed bound is on the glide relative to the solution, not on the
+  // output: a finger whose marker comes back moving faster than reacquire_max_speed still
+  // catches up (closing at that speed) instead of falling further behind. Index MCP flexes
+  // at 5 rad/s (tip ~0.45 m/s), hidden for 50 ms with its angles held (prediction off), so
+  // it comes back ~20 mm behind; the bound is set below the tip speed (0.3 m/s).
+  const HandModel model = loadModel("right", "seed");
+  const int index_tip = model.finger(Finger::kIndex).tip_marker;
+  constexpr double kDt = 0.005;
+  constexpr double kRate = 5.0;  // rad/s
+  TrackerParams params;
+  params.prediction_window = 0;
+  params.reacquire_max_speed = 0.3;
+  Tracker tracker(model, params);
+  HandData data(model);
+  auto at = [&](int i) {
+    std::array<std::array<double, 3>, kFingers> a{};
+    for (int f = 0; f < kFingers; ++f) a[f] = {f == 0 ? 0.2 : 0.0, 0.3, 0.6};
+    a[1] = {0.0, -0.2 + kRate * kDt * i, 0.6};
+    fk(model, coupledPose(a), rootPose(0.0), data);
+    return frameFrom(model, data, kDt * i);
+  };
+  constexpr int kVisible = 6;
+  constexpr int kHidden = 10;
+  constexpr int kBack = 30;  // frames allowed for catching up
+  for (int i = 0; i < kVisible + kHidden; ++i) {
+    MarkerFrame f = at(i);
+    if (i >= kVisible) f.visible[index_tip] = false;
+    (void)tracker.update(f);
+  }
+  int blending = 0;
+  double first_residual = -1.0;
+  for (int i = kVisible + kHidden; i < kVisible + kHidden + kBack; ++i) {
+    const HandPose& pose = tracker.update(at(i));
+    if (first_residual < 0.0) first_residual = pose.fingers[1].residual;
+    if (!pose.fingers[1].blending) break;
+    ++blending;
+  }
+  EXPECT_GT(first_residual, 0.01);  // it did come back far behind
+  EXPECT_FALSE(tracker.pose().fingers[1].blending) << "still blending after " << blending;
+  EXPECT_LE(tracker.pose().fingers[1].residual, params.coupling_reach_slack + 1e-6);
+}
+
+TEST(Tracker, RepeatedStampLimitsStepsByTheLastFramePeriod) {
+  // A frame with the same stamp as the last (dt = 0) is no licence to jump: the rate
+  // limits use the last frame period. Here the index tip comes back 10 frames after it was
+  // hidden, 20+ mm from its held pose, on a frame stamped like the one before.
+  const HandModel model = loadModel("right", "seed");
+  const int index_tip = model.finger(Finger::kIndex).tip_marker;
+  constexpr double kDt = 0.01;
+  const TrackerParams params;
+  Tracker tracker(model, params);
+  HandData data(model);
+  std::array<std::array<double, 3>, kFingers> a{};
+  for (int f = 0; f < kFingers; ++f) a[f] = {f == 0 ? 0.2 : 0.0, 0.3, 0.6};
+  fk(model, coupledPose(a), rootPose(0.0), data);
+  (void)tracker.update(frameFrom(model, data, 0.0));
+  a[1][1] += 0.3;
+  fk(model, coupledPose(a), rootPose(0.0), data);
+  for (int i = 1; i <= 10; ++i) {
+    MarkerFrame f = frameFrom(model, data, kDt * i);
+    f.visible[index_tip] = false;
+    (void)tracker.update(f);
+  }
+  const Eigen::Vector3d held = tracker.pose().joints[1][4];
+  ASSERT_GT((truthJoint(model, data, 1, 4) - held).norm(), 0.02);
+  const HandPose& back = tracker.update(frameFrom(model, data, kDt * 10));  // same stamp
+  EXPECT_TRUE(back.fingers[1].blending);
+  EXPECT_LE((back.joints[1][4] - held).norm(), params.reacquire_max_speed * kDt + 1e-6);
 }
 
 TEST(Tracker, RejectsBadParametersNamingThem) {

@@ -159,12 +159,14 @@ struct TrackerParams {
   double reacquire_done_distance{0.0002};
   /// While blending, the output's tip skin point stays within reacquire_max_residual (m) of
   /// its marker (the 1 mm wherever the tip marker is seen): the offset is shortened
-  /// until it does, so the first frame back takes most of the step from the prediction at
-  /// once. Except when that step would move a joint centre (relative to the palm) faster
-  /// than reacquire_max_speed (m/s): then the offset is kept long enough to stay within
-  /// that speed, and the residual shows what is left (a long occlusion of a moving finger,
-  /// where a jump would be worse). 1 m/s is about the thumb's fastest tracked step on the
-  /// real recording (10.3 mm at 100 Hz); its exit steps are smaller. <= 0: either bound off.
+  /// until it does, so the first frame back takes most of the way from the prediction at
+  /// once. Except that the glide moves the joint centres and the tip's skin point, relative
+  /// to the solution (which the output follows as well), at most at reacquire_max_speed
+  /// (m/s): then the residual shows what is left (a long occlusion of a moving finger,
+  /// where one big step would be a jump). 1 m/s is about the thumb's fastest tracked step
+  /// on the real recording (10.3 mm at 100 Hz); its exit gaps are smaller. A catching-up
+  /// finger's solution is not cut by max_joint_speed: the glide spreads its step.
+  /// On a repeated stamp (dt = 0) the last frame period is used. <= 0: either bound off.
   double reacquire_max_residual{0.001};
   double reacquire_max_speed{1.0};
 
@@ -357,6 +359,12 @@ class Tracker {
   bool has_previous_{false};
   double previous_stamp_{0.0};
   double frame_dt_{0.0};  ///< this frame's stamp minus the previous one (0 after a reset)
+  /// The frame period the rate limits use: frame_dt_, or on a repeated stamp (dt = 0) the
+  /// last positive one (0 until one is known: the limits then hold still).
+  double limit_dt_{0.0};
+  /// This frame: the finger's marker is back (or it is still gliding): the reacquisition
+  /// blend, not the joint-speed limit, spreads its step.
+  std::array<bool, kFingers> catching_up_{};
   Eigen::Isometry3d previous_root_{Eigen::Isometry3d::Identity()};
   std::array<Eigen::Vector3d, kMaxMarkers> accepted_{};  ///< last accepted marker positions
   std::array<double, kMaxMarkers> accepted_stamp_{};
