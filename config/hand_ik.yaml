@@ -49,6 +49,13 @@ constraints:
   # relaxed index and thumb are on the flexed solution). docs/method.md, "Accuracy".
   claw_prior: false
   claw_mcp_extension: 0.15     # rad of MCP hyperextension that makes a flexed pose a claw
+  # Branch hysteresis (index..little): a straight finger stays straight against marker noise
+  # (docs/method.md, "Branch hysteresis").
+  branch_filter_time: 0.03     # s: low-pass of the tip's distance for the branch choice
+  branch_hold_time: 0.03       # s: longest a finger is held on the straight side against its data
+  branch_peak_margin: 0.0002   # m: this near the largest reach, no side is preferred
+  straight_distal_hyperextension: true  # hold a resting straight finger with the DIP hyperextended
+  straight_rest_band: 0.0005   # m: "resting straight" = filtered reach this near the straight one
 
 # Continuity of the output.
 continuity:

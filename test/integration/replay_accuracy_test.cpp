@@ -2,9 +2,9 @@
 // occlusions), replay it with `rosbag play` through the real hand_ik node on its own
 // master (scripts/replay), and score the recorded output with hand_ik_eval: one finite
 // output per input frame, palm and fingertips on their markers, and the node issue's
-// joint-centre thresholds (RMSE <= 3 mm, no jump). The node runs with config/hand_ik.yaml
-// and the claw prior on (constraints/claw_prior: the simulator's open hand is flat; off by
-// default, see docs/method.md "Accuracy on a simulated recording").
+// joint-centre thresholds (RMSE <= 3 mm, no jump). The node runs with config/hand_ik.yaml as
+// shipped (the defaults; before the branch hysteresis this needed constraints/claw_prior,
+// see docs/method.md "Accuracy on a simulated recording").
 #include <gtest/gtest.h>
 
 #include <cstdio>
@@ -73,26 +73,6 @@ class ReplayAccuracy : public ::testing::Test {
     const std::string markers = (src / "config/markers_seed.yaml").string();
     const std::string env = "HAND_IK_WS='" + ws.string() + "' ";
     const std::string bin = (ws / "devel/lib/hand_ik/").string();
-    // The shipped node config with the claw prior switched on.
-    std::string config;
-    {
-      std::ifstream in(src / "config/hand_ik.yaml");
-      std::stringstream text;
-      text << in.rdbuf();
-      config = text.str();
-    }
-    const std::string off = "claw_prior: false";
-    const std::size_t at = config.find(off);
-    ok_ = at != std::string::npos;
-    if (!ok_) {
-      ADD_FAILURE() << "config/hand_ik.yaml has no '" << off << "'";
-      return;
-    }
-    config.replace(at, off.size(), "claw_prior: true");
-    {
-      std::ofstream out(dir_ / "hand_ik.yaml");
-      out << config;
-    }
     ok_ = run(bin + "hand_ik_sim -o '" + (dir_ / "in.bag").string() +
               "' --motion all --duration 8 --rate 120 --noise 0.5"
               " --occlusion-probability 0.002 --occlusion-burst 10 --seed 7 --quiet"
@@ -100,7 +80,7 @@ class ReplayAccuracy : public ::testing::Test {
               markers + "'") == 0 &&
           run(env + "bash '" + (src / "scripts/replay").string() + "' '" +
               (dir_ / "in.bag").string() + "' '" + (dir_ / "out.bag").string() +
-              "' --layout seed --config '" + (dir_ / "hand_ik.yaml").string() + "'") == 0 &&
+              "' --layout seed --config '" + (src / "config/hand_ik.yaml").string() + "'") == 0 &&
           run(bin + "hand_ik_eval '" + (dir_ / "out.bag").string() + "' --markers '" + markers +
               "' --json '" + (dir_ / "out.json").string() + "'") == 0;
     if (ok_) scores_ = readScores(dir_ / "out.json");

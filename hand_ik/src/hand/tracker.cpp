@@ -143,6 +143,14 @@ Tracker::Tracker(const HandModel& model, const TrackerParams& params)
           "TrackerParams.coupling_reach_slack must be finite and >= 0");
   require(std::isfinite(p.claw_mcp_extension) && p.claw_mcp_extension >= 0.0,
           "TrackerParams.claw_mcp_extension must be finite and >= 0");
+  require(std::isfinite(p.branch_filter_time) && p.branch_filter_time >= 0.0,
+          "TrackerParams.branch_filter_time must be finite and >= 0");
+  require(std::isfinite(p.branch_hold_time) && p.branch_hold_time >= 0.0,
+          "TrackerParams.branch_hold_time must be finite and >= 0");
+  require(std::isfinite(p.branch_peak_margin) && p.branch_peak_margin >= 0.0,
+          "TrackerParams.branch_peak_margin must be finite and >= 0");
+  require(std::isfinite(p.straight_rest_band) && p.straight_rest_band >= 0.0,
+          "TrackerParams.straight_rest_band must be finite and >= 0");
   require(std::isfinite(p.max_joint_speed) && p.max_joint_speed >= 0.0,
           "TrackerParams.max_joint_speed must be finite and >= 0");
   require(std::isfinite(p.max_abduction_speed) && p.max_abduction_speed >= 0.0,
@@ -316,6 +324,7 @@ void Tracker::reset() noexcept {
     s.valid = false;
     s.tracked = false;
     s.history_count = 0;
+    s.branch = 0;
   }
 }
 
@@ -505,6 +514,7 @@ void Tracker::writeFinger(int f, const Eigen::Isometry3d& root, const Vec3& root
 }
 
 bool Tracker::coupledSolve(int f, double target_x, double target_y, double q_predicted,
+                           double filtered_reach, double rest_reach, int& branch, double& off_side,
                            double* q_out) const noexcept {
   const FingerGeometry& g = geometry_[f];
   const double ratio = g.coupling_ratio;
@@ -536,81 +546,70 @@ bool Tracker::coupledSolve(int f, double target_x, double target_y, double q_pre
   const double reach = std::hypot(target_x, target_y);
   C dv;
   auto h = [&](double q) { return std::abs(chainEnd(q, dv)) - reach; };
+  auto rising = [&](double q) {
+    const C v = chainEnd(q, dv);
+    return (std::conj(v) * dv).real() > 0.0;
+  };
   // The reach is not monotone in PIP (the tip marker sits dorsal of the bone): it rises to
   // a peak, then falls, and changes by only ~1 mm from the straight finger to PIP ~0.6 rad,
-  // so there can be two coupled solutions, and marker noise decides which exist. Candidates:
-  // every solution; on a finger whose coupled range starts straight (PIP >= 0, not the
-  // thumb) and whose previous PIP was on the rising side, the straight finger when the
-  // target is up to coupling_reach_slack nearer than its reach (noise on an open hand).
-  // Kept: the candidate nearest `q_predicted` (the previous PIP
+  // so there can be two coupled solutions, one on each side of the peak (the rising side,
+  // towards the straight finger; the falling side, flexed with the MCP more extended), and
+  // marker noise decides which exist. Candidates: every solution; on a finger whose coupled
+  // range starts straight (PIP >= 0, not the thumb), for a target nearer than the straight
+  // finger's reach, the straight finger (within coupling_reach_slack; beyond it, for a
+  // finger resting straight, with the DIP hyperextended so that the tip is on the target);
+  // the pose of the largest reach when the target is up to the slack beyond it.
+  // Kept: on index..little, a candidate on the finger's side of the peak first (`branch`,
+  // the branch hysteresis below), then the one nearest `q_predicted` (the previous PIP
   // extrapolated by its last step, so that a finger passing through the peak carries on);
-  // on a first frame the more flexed.
+  // on a first frame the most flexed.
   // Candidates whose MCP flexion is out of range (with joint_limits) are refused.
   // A claw (MCP hyperextended by more than claw_mcp_extension with the PIP flexed past
-  // the reach peak) is ranked below every other candidate; with claw_prior on and no other
-  // candidate there is no coupled solution (FABRIK then solves from the carried-over pose).
+  // the reach peak) is ranked below every other candidate of its rank; with claw_prior on
+  // and no other candidate there is no coupled solution (FABRIK then solves the finger).
   const double slack = params_.coupling_reach_slack;
-  const bool first = !std::isfinite(q_predicted);
   const bool straight_at_limit = lo >= 0.0;
-  auto score = [&](double q) { return first ? -q : std::abs(q - q_predicted); };
-  double best = std::numeric_limits<double>::infinity();
-  bool best_claw = false;
-  auto consider = [&](double q, double tolerance) {
-    const C v = chainEnd(q, dv);
-    const double q1 = wrapAngle(std::atan2(target_y, target_x) - std::arg(v));
-    const bool ok = std::abs(std::abs(v) - reach) <= tolerance && std::isfinite(q1) &&
-                    std::isfinite(q) && q >= lo && q <= hi &&
-                    (!params_.joint_limits || (q1 >= g.lower[1] && q1 <= g.upper[1]));
-    const bool claw =
-        params_.claw_prior && q1 < -params_.claw_mcp_extension && (std::conj(v) * dv).real() < 0.0;
-    const bool better = best_claw ? (!claw || score(q) < best) : (!claw && score(q) < best);
-    if (ok && (better || best == std::numeric_limits<double>::infinity())) {
-      best = score(q);
-      best_claw = claw;
-      q_out[0] = q1;
-      q_out[1] = q;
-      q_out[2] = ratio * q;
-    }
-    return ok;
-  };
+  const bool first = !std::isfinite(q_predicted) || (straight_at_limit && branch == 0);
   const double h_lo = h(lo);
-  // The target a little nearer than the straight finger's reach (no rising-side solution)
-  // while the finger was on the rising side: still straight.
-  bool was_rising = false;
-  if (!first) {
-    const C v = chainEnd(clampTo(q_predicted, lo, hi), dv);
-    was_rising = (std::conj(v) * dv).real() > 0.0;
-  }
-  if (straight_at_limit && was_rising && h_lo > 0.0 && h_lo <= slack) (void)consider(lo, slack);
-  // Warm start: Newton from the prediction converges to the nearest solution in a few
-  // steps (it must stay on the prediction's side of the peak: the derivative keeps its
-  // sign); otherwise the full search below.
-  if (!first) {
-    double q = clampTo(q_predicted, lo, hi);
-    C v = chainEnd(q, dv);
-    const double slope0 = (std::conj(v) * dv).real();
-    for (int it = 0; it < params_.coupling_max_iterations; ++it) {
-      const double hq = std::abs(v) - reach;
-      const double dh = std::abs(v) > kTiny ? (std::conj(v) * dv).real() / std::abs(v) : 0.0;
-      if (std::abs(hq) <= params_.coupling_tolerance) {
-        // Nearer the prediction than the straight candidate, if there is one.
-        if ((dh < 0.0) == (slope0 < 0.0)) {
-          (void)consider(q, params_.stop.tolerance);
-          if (best < std::numeric_limits<double>::infinity() && !best_claw) return true;
-        }
-        break;
-      }
-      if (std::abs(dh) <= kTiny || (dh < 0.0) != (slope0 < 0.0)) break;
-      q -= hq / dh;
-      if (!(q >= lo && q <= hi)) break;
-      v = chainEnd(q, dv);
-    }
-  }
   // Grid search: bracket every sign change, refine by safeguarded Newton.
+  struct Candidate {
+    double q;
+    double tolerance;
+    int side;       // +1 rising, -1 falling, 0 the peak (either)
+    double distal;  // the DIP angle (NaN: coupled, ratio * q)
+  };
+  constexpr double kCoupled = std::numeric_limits<double>::quiet_NaN();
+  // Roots of a unimodal reach (2, each possibly also from the warm start), straight, peak.
+  constexpr int kMaxCandidates = 8;
+  std::array<Candidate, kMaxCandidates> candidates{};
+  int n = 0;
+  auto add = [&](double q, double tolerance, int side, double distal) {
+    if (n < kMaxCandidates)
+      candidates[static_cast<std::size_t>(n++)] = {q, tolerance, side, distal};
+  };
+  // The root of h in [a, b] (h(a), h(b) of opposite signs) by safeguarded Newton.
+  auto refine = [&](double a, double ha_, double b, double hb_) {
+    double fa = ha_;
+    double q = std::abs(ha_) <= std::abs(hb_) ? a : b;
+    for (int it = 0; it < params_.coupling_max_iterations; ++it) {
+      const double hq = h(q);
+      if (std::abs(hq) <= params_.coupling_tolerance) break;
+      if ((hq < 0.0) == (fa < 0.0)) {
+        a = q;
+        fa = hq;
+      } else {
+        b = q;
+      }
+      const C v = chainEnd(q, dv);
+      const double dh = std::abs(v) > kTiny ? (std::conj(v) * dv).real() / std::abs(v) : 0.0;
+      const double newton = std::abs(dh) > kTiny ? q - hq / dh : 0.5 * (a + b);
+      q = (newton > std::min(a, b) && newton < std::max(a, b)) ? newton : 0.5 * (a + b);
+    }
+    return q;
+  };
   const int samples = params_.coupling_samples;
   double qa = lo;
   double ha = h_lo;
-  bool any = best < std::numeric_limits<double>::infinity();
   int i_peak = 0;  // the grid sample of the largest reach
   double h_peak = h_lo;
   for (int i = 1; i <= samples; ++i) {
@@ -620,54 +619,183 @@ bool Tracker::coupledSolve(int f, double target_x, double target_y, double q_pre
       h_peak = hb;
       i_peak = i;
     }
-    const bool bracket = (ha <= 0.0 && hb >= 0.0) || (ha >= 0.0 && hb <= 0.0);
-    if (bracket) {
-      double a = qa;
-      double b = qb;
-      double fa = ha;
-      double q = std::abs(ha) <= std::abs(hb) ? qa : qb;
-      for (int it = 0; it < params_.coupling_max_iterations; ++it) {
-        const double hq = h(q);
-        if (std::abs(hq) <= params_.coupling_tolerance) break;
-        if ((hq < 0.0) == (fa < 0.0)) {
-          a = q;
-          fa = hq;
-        } else {
-          b = q;
-        }
-        const C v = chainEnd(q, dv);
-        const double dh = std::abs(v) > kTiny ? (std::conj(v) * dv).real() / std::abs(v) : 0.0;
-        const double newton = std::abs(dh) > kTiny ? q - hq / dh : 0.5 * (a + b);
-        q = (newton > std::min(a, b) && newton < std::max(a, b)) ? newton : 0.5 * (a + b);
-      }
-      any = consider(q, params_.stop.tolerance) || any;
+    if ((ha <= 0.0 && hb >= 0.0) || (ha >= 0.0 && hb <= 0.0)) {
+      const double q = refine(qa, ha, qb, hb);
+      add(q, params_.stop.tolerance, rising(q) ? 1 : -1, kCoupled);
     }
     qa = qb;
     ha = hb;
   }
-  // Only claws: the straight finger if the target is within the slack of its reach.
-  if (any && best_claw && straight_at_limit && h_lo > 0.0 && h_lo <= slack)
-    (void)consider(lo, slack);
-  // No solution, the target up to the slack beyond the chain's largest reach (marker noise
-  // on a finger near its reach peak): the pose of the largest reach (golden-section search
-  // about the best grid sample).
-  if (!any && h_peak < 0.0 && h_peak >= -slack) {
-    const double step = (hi - lo) / samples;
-    double a = std::max(lo, lo + step * (i_peak - 1));
-    double b = std::min(hi, lo + step * (i_peak + 1));
-    const double ratio_g = 0.5 * (std::sqrt(5.0) - 1.0);
-    for (int it = 0; it < params_.coupling_max_iterations; ++it) {
-      const double c = b - ratio_g * (b - a);
-      const double d = a + ratio_g * (b - a);
-      if (h(c) >= h(d)) {
-        b = d;
-      } else {
-        a = c;
-      }
+  // The peak (golden-section search about the best grid sample). Both roots can lie in the
+  // grid cells next to it (a target just below the peak's reach): bracketed by the peak.
+  const double step = (hi - lo) / samples;
+  const double cell_lo = std::max(lo, lo + step * (i_peak - 1));
+  const double cell_hi = std::min(hi, lo + step * (i_peak + 1));
+  double pa = cell_lo;
+  double pb = cell_hi;
+  const double ratio_g = 0.5 * (std::sqrt(5.0) - 1.0);
+  for (int it = 0; it < params_.coupling_max_iterations; ++it) {
+    const double c = pb - ratio_g * (pb - pa);
+    const double d = pa + ratio_g * (pb - pa);
+    if (h(c) >= h(d)) {
+      pb = d;
+    } else {
+      pa = c;
     }
-    any = consider(0.5 * (a + b), slack);
   }
-  return any && !(params_.claw_prior && best_claw);
+  const double q_peak = 0.5 * (pa + pb);
+  const double h_top = h(q_peak);
+  if (h_top > 0.0) {
+    auto have = [&](double a, double b) {
+      for (int k = 0; k < n; ++k) {
+        const double q = candidates[static_cast<std::size_t>(k)].q;
+        if (q >= a && q <= b) return true;
+      }
+      return false;
+    };
+    const double h_cell_lo = h(cell_lo);
+    const double h_cell_hi = h(cell_hi);
+    if (h_cell_lo < 0.0 && !have(cell_lo, q_peak))
+      add(refine(cell_lo, h_cell_lo, q_peak, h_top), params_.stop.tolerance, 1, kCoupled);
+    if (h_cell_hi < 0.0 && !have(q_peak, cell_hi))
+      add(refine(q_peak, h_top, cell_hi, h_cell_hi), params_.stop.tolerance, -1, kCoupled);
+  }
+  // Warm start: Newton from the prediction converges to the nearest solution on the
+  // prediction's side of the peak (the derivative keeps its sign); it stands for the grid's
+  // root on that side (the same root, reached from the previous frame's side).
+  if (!first) {
+    double q = clampTo(q_predicted, lo, hi);
+    C v = chainEnd(q, dv);
+    const double slope0 = (std::conj(v) * dv).real();
+    for (int it = 0; it < params_.coupling_max_iterations; ++it) {
+      const double hq = std::abs(v) - reach;
+      const double dh = std::abs(v) > kTiny ? (std::conj(v) * dv).real() / std::abs(v) : 0.0;
+      if (std::abs(hq) <= params_.coupling_tolerance) {
+        if ((dh < 0.0) == (slope0 < 0.0)) {
+          const int side_w = slope0 < 0.0 ? -1 : 1;
+          bool replaced = false;
+          for (int k = 0; k < n; ++k) {
+            Candidate& cand = candidates[static_cast<std::size_t>(k)];
+            if (cand.side == side_w && std::abs(cand.q - q) < step) {
+              cand.q = q;
+              replaced = true;
+            }
+          }
+          if (!replaced) add(q, params_.stop.tolerance, side_w, kCoupled);
+        }
+        break;
+      }
+      if (std::abs(dh) <= kTiny || (dh < 0.0) != (slope0 < 0.0)) break;
+      q -= hq / dh;
+      if (!(q >= lo && q <= hi)) break;
+      v = chainEnd(q, dv);
+    }
+  }
+  const bool any_root = n > 0;
+  // The target nearer than the straight finger's reach (no rising-side solution): the
+  // straight finger (PIP at its limit) with the DIP hyperextended within its range, so that
+  // the tip is on the target (straight_distal_hyperextension); else, within the slack, the
+  // straight finger.
+  auto endWithDistal = [&](double distal) {
+    const C e1 = std::polar(1.0, g.rest_angle[1] + g.sign[1] * lo);
+    const C e2 = std::polar(1.0, g.rest_angle[3] + g.sign[2] * distal);
+    return C(g.length[0]) + e1 * (g.length[1] + e2 * tail);
+  };
+  bool straight_found = false;
+  if (straight_at_limit && h_lo > slack && params_.straight_distal_hyperextension &&
+      g.lower[3] < 0.0 && std::isfinite(rest_reach) &&
+      std::abs(std::abs(chainEnd(lo, dv)) - rest_reach) <= params_.straight_rest_band) {
+    double a = g.lower[3];
+    double b = 0.0;
+    if (std::abs(endWithDistal(a)) - reach <= 0.0) {
+      for (int it = 0; it < params_.coupling_max_iterations; ++it) {
+        const double m = 0.5 * (a + b);
+        if (std::abs(endWithDistal(m)) - reach > 0.0) {
+          b = m;
+        } else {
+          a = m;
+        }
+      }
+      add(lo, params_.stop.tolerance, 1, 0.5 * (a + b));
+      straight_found = true;
+    }
+  }
+  if (straight_at_limit && h_lo > 0.0 && h_lo <= slack && !straight_found)
+    add(lo, slack, 1, kCoupled);
+  // No solution, the target up to the slack beyond the chain's largest reach (marker noise
+  // on a finger near its reach peak): the pose of the largest reach, on either side.
+  if (!any_root && h_top < 0.0 && h_top >= -slack) add(q_peak, slack, 0, kCoupled);
+
+  // Branch hysteresis (index..little; docs/method.md): a finger on the rising side stays
+  // there against marker noise (its candidates first) until the filtered target is nearer
+  // than the straight reach by more than the slack, or the finger has been taken off the
+  // coupled rising side (a falling candidate, or the DIP hold beyond the slack) for longer
+  // than branch_hold_time; near the peak's reach (branch_peak_margin) no side is preferred.
+  // On the falling side, or without a side, continuity alone decides. The thumb's coupled
+  // range starts at its MCP's hyperextension limit, not at a straight finger: continuity.
+  const bool hysteresis = straight_at_limit;
+  int side = hysteresis ? branch : 0;
+  if (hysteresis && !first && std::isfinite(filtered_reach) && side > 0) {
+    if (std::abs(chainEnd(lo, dv)) - filtered_reach > slack || off_side > params_.branch_hold_time)
+      side = -1;
+    if (filtered_reach >= std::abs(chainEnd(q_peak, dv)) - params_.branch_peak_margin) side = 0;
+  }
+  auto score = [&](double q) { return first ? -q : std::abs(q - q_predicted); };
+  double best = std::numeric_limits<double>::infinity();
+  bool best_claw = false;
+  bool best_on_side = false;
+  bool best_distal = false;
+  int best_side = 0;
+  for (int k = 0; k < n; ++k) {
+    const Candidate& cand = candidates[static_cast<std::size_t>(k)];
+    const double q = cand.q;
+    const bool coupled = std::isnan(cand.distal);
+    const C v = coupled ? chainEnd(q, dv) : endWithDistal(cand.distal);
+    const double q1 = wrapAngle(std::atan2(target_y, target_x) - std::arg(v));
+    const bool ok = std::abs(std::abs(v) - reach) <= cand.tolerance && std::isfinite(q1) &&
+                    std::isfinite(q) && q >= lo && q <= hi &&
+                    (!params_.joint_limits || (q1 >= g.lower[1] && q1 <= g.upper[1]));
+    if (!ok) continue;
+    // The hyperextended DIP only holds a finger on the rising side against noise.
+    if (!coupled && !first && side <= 0) continue;
+    // Ranking: on the finger's side first, then not a claw, then nearest the prediction.
+    const bool on_side = first || side <= 0 || cand.side == 0 || cand.side == side;
+    const bool claw = params_.claw_prior && q1 < -params_.claw_mcp_extension && cand.side < 0;
+    const bool empty = best == std::numeric_limits<double>::infinity();
+    bool better = false;
+    if (on_side != best_on_side) {
+      better = on_side;
+    } else if (claw != best_claw) {
+      better = !claw;
+    } else {
+      better = score(q) < best;
+    }
+    if (empty || better) {
+      best = score(q);
+      best_claw = claw;
+      best_on_side = on_side;
+      best_side = cand.side;
+      best_distal = !coupled;
+      q_out[0] = q1;
+      q_out[1] = q;
+      q_out[2] = coupled ? ratio * q : cand.distal;
+    }
+  }
+  const bool found = best < std::numeric_limits<double>::infinity();
+  if (first) {
+    if (found) branch = best_side != 0 ? best_side : -1;
+  } else if (side > 0) {
+    branch = 1;
+    // Taken off the rising side this frame (no coupled candidate there, the target nearer
+    // than the straight reach by more than the slack): for how long.
+    off_side =
+        found && (best_side < 0 || (best_distal && h_lo > slack)) ? off_side + frame_dt_ : 0.0;
+  } else if (found && best_side != 0) {
+    branch = best_side;
+  } else {
+    branch = -1;
+  }
+  return found && !(params_.claw_prior && best_claw);
 }
 
 void Tracker::solveFinger(int f, const Eigen::Isometry3d& root, const Vec3& root_point,
@@ -716,7 +844,26 @@ void Tracker::solveFinger(int f, const Eigen::Isometry3d& root, const Vec3& root
                              : std::isfinite(s.previous_middle)
                                  ? 2.0 * s.flexion[1] - s.previous_middle
                                  : s.flexion[1];
-    if (!coupledSolve(f, v.dot(d), v.dot(u), predicted, coupled)) return false;
+    const double x = v.dot(d);
+    const double y = v.dot(u);
+    // The target's distance from the root, low-passed for the branch choice (once a frame).
+    const double reach = std::hypot(x, y);
+    // The filtered distance before this frame: whether the finger was resting straight.
+    const double rest_reach =
+        s.valid && s.tracked ? s.filtered_reach : std::numeric_limits<double>::quiet_NaN();
+    if (!s.filter_updated) {
+      const double tau = params_.branch_filter_time;
+      const double alpha = tau > 0.0 && frame_dt_ > 0.0 ? 1.0 - std::exp(-frame_dt_ / tau) : 1.0;
+      s.filtered_reach = s.valid && s.tracked && std::isfinite(s.filtered_reach)
+                             ? s.filtered_reach + alpha * (reach - s.filtered_reach)
+                             : reach;
+      s.filter_updated = true;
+    }
+    if (!s.valid) s.branch = 0;
+    if (!s.valid || s.branch <= 0) s.off_side = 0.0;
+    if (!coupledSolve(f, x, y, predicted, s.filtered_reach, rest_reach, s.branch, s.off_side,
+                      coupled))
+      return false;
     for (int k = 0; k < 3; ++k) q[k] = coupled[k];
     result.status = fabrik::Status::kConverged;
     return true;
@@ -858,6 +1005,7 @@ const HandPose& Tracker::update(const MarkerFrame& frame) noexcept {
                          stamp - previous_stamp_ > params_.max_frame_gap;
   if (reset_now) reset();
   frame_dt_ = has_previous_ ? stamp - previous_stamp_ : 0.0;
+  for (FingerState& s : state_) s.filter_updated = false;
   pose_.missing_markers = 0;
   pose_.rejected_markers = 0;
 

@@ -154,6 +154,11 @@ NodeConfig loadConfig(const ros::NodeHandle& nh, const ros::NodeHandle& pnh) {
   optionalDouble(pnh, "constraints/phalanx_radius", t.phalanx_radius);
   optional(pnh, "constraints/claw_prior", t.claw_prior);
   optionalDouble(pnh, "constraints/claw_mcp_extension", t.claw_mcp_extension);
+  optionalDouble(pnh, "constraints/branch_filter_time", t.branch_filter_time);
+  optionalDouble(pnh, "constraints/branch_hold_time", t.branch_hold_time);
+  optionalDouble(pnh, "constraints/branch_peak_margin", t.branch_peak_margin);
+  optional(pnh, "constraints/straight_distal_hyperextension", t.straight_distal_hyperextension);
+  optionalDouble(pnh, "constraints/straight_rest_band", t.straight_rest_band);
 
   // Continuity: rate limits and the prediction of occluded fingers.
   optionalDouble(pnh, "continuity/max_abduction_speed", t.max_abduction_speed);

@@ -5,6 +5,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <functional>
 #include <limits>
 #include <memory>
@@ -86,6 +88,10 @@ struct RecordingRun {
 /// Calibrates the nominal right glove model on the recording's frames [0, count), then
 /// tracks them. Returns the figures; `subject` receives the calibrated model.
 /// `subject_urdf` receives the calibrated URDF text, `on_frame` (if set) sees every pose.
+/// With HAND_IK_RECORDING_TRACE=FILE set, writes one line per frame and finger to FILE:
+/// frame, finger, predicted, blending; abduction, flexion, middle and distal angles (rad);
+/// tip residual (mm, -1: no marker); the tip marker's distance from the finger root (mm);
+/// the `_middle` marker's distance from its solved bone (mm, -1: not seen).
 inline RecordingRun runRecording(const io::Recording& rec, std::size_t count,
                                  std::unique_ptr<HandModel>& subject,
                                  const TrackerParams& params = TrackerParams{},
@@ -115,6 +121,8 @@ inline RecordingRun runRecording(const io::Recording& rec, std::size_t count,
   bool previous_thumb_valid = false;
   bool previous_thumb_predicted = false;
   bool previous_thumb_blending = false;
+  const char* trace_path = std::getenv("HAND_IK_RECORDING_TRACE");
+  FILE* trace = trace_path != nullptr ? std::fopen(trace_path, "w") : nullptr;
   for (std::size_t i = 0; i < frames.size(); ++i) {
     MarkerFrame frame;
     frame.stamp = rec.frames[i].time;
@@ -156,6 +164,17 @@ inline RecordingRun runRecording(const io::Recording& rec, std::size_t count,
               pointSegmentDistance(frame.position[mm], pose.joints[f][k], pose.joints[f][k + 1]));
         }
       }
+      if (trace != nullptr) {
+        const FingerModel& fm = m.finger(fingerAt(f));
+        const Eigen::Vector3d& tip = frame.position[fm.tip_marker];
+        const bool middle_seen =
+            mm >= 0 && frame.position[mm].allFinite() && pose.status != FrameStatus::kHold;
+        std::fprintf(trace, "%zu %d %d %d", i, f, r.predicted ? 1 : 0, r.blending ? 1 : 0);
+        for (int j = 0; j < 4; ++j) std::fprintf(trace, " %.4f", pose.angles[fm.joint[j]]);
+        std::fprintf(trace, " %.3f %.3f %.3f\n", r.residual >= 0.0 ? r.residual * 1e3 : -1.0,
+                     tip.allFinite() ? (tip - pose.joints[f][1]).norm() * 1e3 : -1.0,
+                     middle_seen && !middle[f].empty() ? middle[f].back() * 1e3 : -1.0);
+      }
     }
     // Thumb continuity, in the palm frame.
     std::array<Eigen::Vector3d, kPointsPerFinger> thumb;
@@ -180,6 +199,7 @@ inline RecordingRun runRecording(const io::Recording& rec, std::size_t count,
     previous_thumb_predicted = predicted;
     previous_thumb_blending = blending;
   }
+  if (trace != nullptr) std::fclose(trace);
   for (int f = 0; f < kFingers; ++f) {
     run.solved_frames[f] = static_cast<int>(residuals[f].size());
     if (!residuals[f].empty()) {

@@ -58,6 +58,12 @@ TEST(TrackerRecording, RealGloveRecordingTracksAfterCalibration) {
     // A glued marker keeps a near-constant distance from its bone: a few mm spread (the
     // glove slides, and the model's bone is a line, not the skin).
     EXPECT_LT(run.middle_std[f], 5e-3) << name;
+    // Regression guard on the independent check, per finger (mm): measured 2.14 / 1.76 /
+    // 2.11 / 2.02 / 3.09 with the branch hysteresis (docs/method.md), 2.14 / 3.60 / 2.11 /
+    // 1.96 / 3.09 before it (the index then started on the straight solution, 20 mm from
+    // its middle marker, for its first 270 frames).
+    constexpr double kMiddleStdBound[kFingers] = {2.2e-3, 1.85e-3, 2.15e-3, 2.1e-3, 3.15e-3};
+    EXPECT_LE(run.middle_std[f], kMiddleStdBound[f]) << name;
   }
   // The thumb tip is occluded in six bursts (20-50 frames): all are bridged by prediction.
   // When the marker comes back the thumb glides to its solution (offset decaying with the

@@ -208,18 +208,17 @@ void print(const std::string& title, const Score& s) {
               s.overall_rmse() * 1e3);
 }
 
-// The defaults: one tip marker leaves an open finger ambiguous (the flexed coupled solution
-// fits as well), so the error stays above the issue's 3 mm; the output must still be
-// finite and continuous.
-TEST(TrackerSim, DefaultsAreFiniteAndContinuous) {
+// The defaults: the node issue's thresholds. One tip marker leaves an open finger
+// ambiguous (the flexed coupled solution fits as well); the branch hysteresis keeps the
+// open fingers straight against the 0.5 mm noise (docs/method.md). 5.6 (right) and 5.8 mm
+// (left) before it (6a7ea95), now 2.7 / 2.8 mm.
+TEST(TrackerSim, DefaultsMeetTheNodeIssueThresholds) {
   for (const std::string side : {"right", "left"}) {
     const Score s = run(replayOptions(side), TrackerParams{});
     print(side + " hand, defaults", s);
     EXPECT_EQ(s.nan_outputs, 0) << side;
     EXPECT_EQ(s.jumps, 0) << side;
-    // Not the issue's 3 mm (see above); a guard against regressions of the defaults,
-    // measured 5.6 (right) and 5.8 mm (left) at 6a7ea95.
-    EXPECT_LE(s.overall_rmse(), 0.0065) << side;
+    EXPECT_LE(s.overall_rmse(), 0.003) << side;
   }
 }
 

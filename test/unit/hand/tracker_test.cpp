@@ -188,6 +188,72 @@ TEST_P(TrackerFk, ReappearingTipGlidesToItsSolution) {
   }
 }
 
+TEST_P(TrackerFk, StraightFingerStaysStraightAgainstANoisyFrame) {
+  // Branch hysteresis (docs/method.md): the hand opens from a fist to flat and rests; then
+  // one frame's index tip marker comes 1.2 mm nearer its MCP (beyond coupling_reach_slack,
+  // so that only the flexed coupled solution fits it: noise of that size is common at
+  // 0.5 mm per axis). The finger stays straight, the DIP hyperextended to put the tip on the
+  // marker; a shortening that lasts longer than branch_hold_time is a real flexion and takes
+  // the flexed solution. Without the hold the noisy frame flips the finger to the flexed
+  // solution (and continuity then keeps it there: the open hand's 14-16 mm PIP error on the
+  // simulated recording before the hysteresis).
+  const HandModel model = loadModel(GetParam().side, GetParam().layout);
+  const Angles open{};
+  const Angles fist = coupledPose(
+      {{{0.0, 0.3, 0.5}, {0.0, 0.8, 0.9}, {0.0, 0.8, 0.9}, {0.0, 0.8, 0.9}, {0.0, 0.8, 0.9}}});
+  const FingerModel& index = model.finger(Finger::kIndex);
+  const int pip = index.joint[2];
+  const int dip = index.joint[3];
+  constexpr double kDt = 0.01;
+  constexpr double kShorter = 0.0012;
+  HandData data(model);
+  auto shortened = [&](double stamp) {
+    MarkerFrame f = frameFrom(model, data, stamp);
+    const Eigen::Vector3d mcp = truthJoint(model, data, 1, 1);
+    Eigen::Vector3d& tip = f.position[index.tip_marker];
+    tip -= kShorter * (tip - mcp).normalized();
+    return f;
+  };
+  for (const bool hold : {true, false}) {
+    TrackerParams params;
+    ASSERT_GT(kShorter, params.coupling_reach_slack);
+    if (!hold) {
+      params.straight_distal_hyperextension = false;
+      params.branch_hold_time = 0.0;
+    }
+    Tracker tracker(model, params);
+    int frame = 0;
+    constexpr int kOpening = 50;
+    for (; frame <= kOpening; ++frame) {
+      Angles q{};
+      const double s = static_cast<double>(frame) / kOpening;
+      const double w = s * s * (3.0 - 2.0 * s);  // smooth start and stop
+      for (int j = 0; j < kMaxJoints; ++j) q[j] = (1.0 - w) * fist[j] + w * open[j];
+      fk(model, q, rootPose(0.0), data);
+      (void)tracker.update(frameFrom(model, data, kDt * frame));
+    }
+    for (int k = 0; k < 20; ++k, ++frame) (void)tracker.update(frameFrom(model, data, kDt * frame));
+    ASSERT_LT(tracker.pose().angles[pip], 0.02) << "at rest, open";
+    const HandPose& noisy = tracker.update(shortened(kDt * frame++));
+    if (!hold) {
+      EXPECT_GT(noisy.angles[pip], 0.3) << "without the hold: the flexed solution";
+      continue;
+    }
+    EXPECT_LT(noisy.angles[pip], 0.02) << "noisy frame";
+    EXPECT_LT(noisy.angles[dip], -0.01) << "noisy frame: DIP hyperextended";
+    EXPECT_GE(noisy.angles[dip], model.lower(dip));
+    EXPECT_LT(noisy.fingers[1].residual, 1e-5);
+    for (int k = 0; k < 5; ++k, ++frame) (void)tracker.update(frameFrom(model, data, kDt * frame));
+    EXPECT_LT(tracker.pose().angles[pip], 0.02) << "after the noisy frame";
+    EXPECT_NEAR(tracker.pose().angles[dip], 0.0, 0.02);
+    // Sustained: after branch_hold_time the flexed solution, the tip on the marker.
+    const int held = static_cast<int>(std::ceil(params.branch_hold_time / kDt));
+    for (int k = 0; k < held + 5; ++k, ++frame) (void)tracker.update(shortened(kDt * frame));
+    EXPECT_GT(tracker.pose().angles[pip], 0.3) << "sustained shortening";
+    EXPECT_LT(tracker.pose().fingers[1].residual, 1e-4);
+  }
+}
+
 TEST_P(TrackerFk, PalmWithTwoMarkersIsRigidWithFewerItHolds) {
   const HandModel model = loadModel(GetParam().side, GetParam().layout);
   Tracker tracker(model, TrackerParams{});
@@ -358,6 +424,10 @@ TEST(Tracker, RejectsBadParametersNamingThem) {
     }
   };
   expectRejected("claw_mcp_extension", [](TrackerParams& p) { p.claw_mcp_extension = -0.1; });
+  expectRejected("branch_filter_time", [](TrackerParams& p) { p.branch_filter_time = -0.1; });
+  expectRejected("branch_hold_time", [](TrackerParams& p) { p.branch_hold_time = std::nan(""); });
+  expectRejected("branch_peak_margin", [](TrackerParams& p) { p.branch_peak_margin = -1e-3; });
+  expectRejected("straight_rest_band", [](TrackerParams& p) { p.straight_rest_band = -1e-3; });
   expectRejected("max_abduction_speed", [](TrackerParams& p) { p.max_abduction_speed = -1.0; });
   expectRejected("max_joint_speed", [](TrackerParams& p) { p.max_joint_speed = std::nan(""); });
   expectRejected("prediction_window",

@@ -93,6 +93,24 @@ struct TrackerParams {
   /// carried-over pose. docs/method.md "Accuracy on a simulated recording".
   bool claw_prior{false};
   double claw_mcp_extension{0.15};
+  /// Branch hysteresis (index..little; docs/method.md "Branch hysteresis"). Near full reach
+  /// one tip marker fits a straight finger (the rising side of the reach peak) and a flexed
+  /// one (the falling side); 0.5 mm marker noise moves the target across the straight
+  /// finger's reach every few frames. A finger on the rising side stays there (its
+  /// candidates are preferred) until the target's distance from the root, low-passed with
+  /// time constant branch_filter_time (s), is nearer than the straight reach by more than
+  /// coupling_reach_slack, or the finger has been off the coupled rising side for more than
+  /// branch_hold_time (s); within branch_peak_margin (m) of the peak's reach (filtered) no
+  /// side is preferred. On the falling side continuity alone decides, as before.
+  double branch_filter_time{0.03};
+  double branch_hold_time{0.03};
+  double branch_peak_margin{0.0002};
+  /// A finger resting straight (filtered target within straight_rest_band, m, of the
+  /// straight reach) whose target comes nearer than the slack is held straight with the DIP
+  /// hyperextended within its URDF range (tip on the target) instead of jumping to the
+  /// flexed solution, for at most branch_hold_time.
+  bool straight_distal_hyperextension{true};
+  double straight_rest_band{0.0005};
 
   /// A curled finger's tip near its abduction axis fixes the finger plane poorly (the
   /// abduction's noise is the marker noise over the tip's distance from the axis): per
@@ -287,6 +305,13 @@ class Tracker {
     int history_count{0};
     int history_next{0};
     bool tracked{false};  ///< solved from its marker in the last frame
+    /// The side of the coupled solve's reach peak the finger is on (+1 rising, towards the
+    /// straight finger; -1 falling; 0 unknown), and the low-passed distance of its target
+    /// from the root (m) that moves it (TrackerParams::branch_filter_time).
+    int branch{0};
+    double filtered_reach{0.0};
+    double off_side{0.0};        ///< s the coupled solve has been off its rising side
+    bool filter_updated{false};  ///< this frame
     /// Prediction: from `base` at `base_stamp` at `rate` (rad/s), for prediction_horizon.
     std::array<double, 3> base{};
     std::array<double, 3> rate{};
@@ -309,7 +334,8 @@ class Tracker {
   void writeFinger(int f, const Eigen::Isometry3d& root, const Eigen::Vector3d& root_point,
                    double abduction, const double* flexion) noexcept;
   [[nodiscard]] bool coupledSolve(int f, double target_x, double target_y, double q_predicted,
-                                  double* q_out) const noexcept;
+                                  double filtered_reach, double rest_reach, int& branch,
+                                  double& off_side, double* q_out) const noexcept;
   void solveFinger(int f, const Eigen::Isometry3d& root, const Eigen::Vector3d& root_point,
                    double abduction, const Eigen::Vector3d& target) noexcept;
   void reacquire(int f, const Eigen::Isometry3d& root, const Eigen::Vector3d& root_point,
