@@ -262,6 +262,44 @@ Tracker::Tracker(const HandModel& model, const TrackerParams& params)
       g.upper[j] = fm.upper[j];
     }
     g.coupling_ratio = f == 0 ? p.thumb_ip_mcp_ratio : p.dip_pip_ratio;
+    {
+      // The coupled chain's largest reach over the coupled PIP range (the coupled solve's
+      // reach peak; it depends on the finger only): the best of a fine grid, refined by
+      // golden-section search.
+      const double ratio = g.coupling_ratio;
+      double lo = g.lower[2];
+      double hi = g.upper[2];
+      if (ratio > 0.0) {
+        lo = std::max(lo, g.lower[3] / ratio);
+        hi = std::min(hi, g.upper[3] / ratio);
+      }
+      auto reachAt = [&](double q) {
+        const std::complex<double> e1 = std::polar(1.0, g.rest_angle[1] + g.sign[1] * q);
+        const std::complex<double> e2 = std::polar(1.0, g.rest_angle[3] + g.sign[2] * ratio * q);
+        return std::abs(g.length[0] + e1 * (g.length[1] + e2 * g.length[3]));
+      };
+      if (lo <= hi) {
+        constexpr int kPeakSamples = 256;
+        const double step = (hi - lo) / kPeakSamples;
+        int best = 0;
+        for (int i = 1; i <= kPeakSamples; ++i)
+          if (reachAt(lo + step * i) > reachAt(lo + step * best)) best = i;
+        double a = std::max(lo, lo + step * (best - 1));
+        double b = std::min(hi, lo + step * (best + 1));
+        const double golden = 0.5 * (std::sqrt(5.0) - 1.0);
+        for (int it = 0; it < 100; ++it) {
+          const double c = b - golden * (b - a);
+          const double d = a + golden * (b - a);
+          if (reachAt(c) >= reachAt(d)) {
+            b = d;
+          } else {
+            a = c;
+          }
+        }
+        g.peak_flexion = 0.5 * (a + b);
+        g.peak_reach = reachAt(g.peak_flexion);
+      }
+    }
 
     // Step 2 pairs, best conditioned first: distance of the joint from the line pq.
     double cond[3];
@@ -571,6 +609,64 @@ bool Tracker::coupledSolve(int f, double target_x, double target_y, double q_pre
   const bool straight_at_limit = lo >= 0.0;
   const bool first = !std::isfinite(q_predicted) || (straight_at_limit && branch == 0);
   const double h_lo = h(lo);
+  // Branch hysteresis (index..little; docs/method.md): a finger on the rising side stays
+  // there against marker noise (its candidates first) until the filtered target is nearer
+  // than the straight reach by more than the slack, or the finger has been taken off the
+  // coupled rising side (a falling candidate, or the DIP hold beyond the slack) for longer
+  // than branch_hold_time; near the peak's reach (branch_peak_margin) no side is preferred.
+  // On the falling side, or without a side, continuity alone decides. The thumb's coupled
+  // range starts at its MCP's hyperextension limit, not at a straight finger: continuity.
+  const bool hysteresis = straight_at_limit;
+  int side = hysteresis ? branch : 0;
+  if (hysteresis && !first && std::isfinite(filtered_reach) && side > 0) {
+    if (std::abs(chainEnd(lo, dv)) - filtered_reach > slack || off_side > params_.branch_hold_time)
+      side = -1;
+    if (filtered_reach >= g.peak_reach - params_.branch_peak_margin) side = 0;
+  }
+  // Warm start: Newton from the prediction converges to the nearest solution on the
+  // prediction's side of the peak (the derivative keeps its sign). On the finger's side (or
+  // with no side preferred) it is the answer, as nearest the prediction, unless it is a
+  // claw with claw_prior on; otherwise it stands for the grid's root on its side.
+  bool warm_ok = false;
+  double warm_q = 0.0;
+  int warm_side = 0;
+  if (!first) {
+    double q = clampTo(q_predicted, lo, hi);
+    C v = chainEnd(q, dv);
+    const double slope0 = (std::conj(v) * dv).real();
+    for (int it = 0; it < params_.coupling_max_iterations; ++it) {
+      const double hq = std::abs(v) - reach;
+      const double dh = std::abs(v) > kTiny ? (std::conj(v) * dv).real() / std::abs(v) : 0.0;
+      if (std::abs(hq) <= params_.coupling_tolerance) {
+        warm_ok = (dh < 0.0) == (slope0 < 0.0);
+        warm_q = q;
+        warm_side = slope0 < 0.0 ? -1 : 1;
+        break;
+      }
+      if (std::abs(dh) <= kTiny || (dh < 0.0) != (slope0 < 0.0)) break;
+      q -= hq / dh;
+      if (!(q >= lo && q <= hi)) break;
+      v = chainEnd(q, dv);
+    }
+  }
+  if (warm_ok && (side <= 0 || warm_side == side)) {
+    const C v = chainEnd(warm_q, dv);
+    const double q1 = wrapAngle(std::atan2(target_y, target_x) - std::arg(v));
+    const bool ok =
+        std::isfinite(q1) && (!params_.joint_limits || (q1 >= g.lower[1] && q1 <= g.upper[1]));
+    const bool claw = params_.claw_prior && q1 < -params_.claw_mcp_extension && warm_side < 0;
+    if (ok && !claw) {
+      q_out[0] = q1;
+      q_out[1] = warm_q;
+      q_out[2] = ratio * warm_q;
+      if (side > 0) {
+        off_side = 0.0;
+      } else {
+        branch = warm_side;
+      }
+      return true;
+    }
+  }
   // Grid search: bracket every sign change, refine by safeguarded Newton.
   struct Candidate {
     double q;
@@ -583,9 +679,8 @@ bool Tracker::coupledSolve(int f, double target_x, double target_y, double q_pre
   constexpr int kMaxCandidates = 8;
   std::array<Candidate, kMaxCandidates> candidates{};
   int n = 0;
-  auto add = [&](double q, double tolerance, int side, double distal) {
-    if (n < kMaxCandidates)
-      candidates[static_cast<std::size_t>(n++)] = {q, tolerance, side, distal};
+  auto add = [&](double q, double tolerance, int on, double distal) {
+    if (n < kMaxCandidates) candidates[static_cast<std::size_t>(n++)] = {q, tolerance, on, distal};
   };
   // The root of h in [a, b] (h(a), h(b) of opposite signs) by safeguarded Newton.
   auto refine = [&](double a, double ha_, double b, double hb_) {
@@ -610,15 +705,9 @@ bool Tracker::coupledSolve(int f, double target_x, double target_y, double q_pre
   const int samples = params_.coupling_samples;
   double qa = lo;
   double ha = h_lo;
-  int i_peak = 0;  // the grid sample of the largest reach
-  double h_peak = h_lo;
   for (int i = 1; i <= samples; ++i) {
     const double qb = lo + (hi - lo) * static_cast<double>(i) / samples;
     const double hb = h(qb);
-    if (hb > h_peak) {
-      h_peak = hb;
-      i_peak = i;
-    }
     if ((ha <= 0.0 && hb >= 0.0) || (ha >= 0.0 && hb <= 0.0)) {
       const double q = refine(qa, ha, qb, hb);
       add(q, params_.stop.tolerance, rising(q) ? 1 : -1, kCoupled);
@@ -626,24 +715,12 @@ bool Tracker::coupledSolve(int f, double target_x, double target_y, double q_pre
     qa = qb;
     ha = hb;
   }
-  // The peak (golden-section search about the best grid sample). Both roots can lie in the
-  // grid cells next to it (a target just below the peak's reach): bracketed by the peak.
+  // The peak (found at construction: it depends on the finger only). Both roots can lie in
+  // the grid cells next to it (a target just below the peak's reach): bracketed by the peak.
   const double step = (hi - lo) / samples;
-  const double cell_lo = std::max(lo, lo + step * (i_peak - 1));
-  const double cell_hi = std::min(hi, lo + step * (i_peak + 1));
-  double pa = cell_lo;
-  double pb = cell_hi;
-  const double ratio_g = 0.5 * (std::sqrt(5.0) - 1.0);
-  for (int it = 0; it < params_.coupling_max_iterations; ++it) {
-    const double c = pb - ratio_g * (pb - pa);
-    const double d = pa + ratio_g * (pb - pa);
-    if (h(c) >= h(d)) {
-      pb = d;
-    } else {
-      pa = c;
-    }
-  }
-  const double q_peak = 0.5 * (pa + pb);
+  const double q_peak = g.peak_flexion;
+  const double cell_lo = std::max(lo, q_peak - step);
+  const double cell_hi = std::min(hi, q_peak + step);
   const double h_top = h(q_peak);
   if (h_top > 0.0) {
     auto have = [&](double a, double b) {
@@ -660,36 +737,16 @@ bool Tracker::coupledSolve(int f, double target_x, double target_y, double q_pre
     if (h_cell_hi < 0.0 && !have(q_peak, cell_hi))
       add(refine(q_peak, h_top, cell_hi, h_cell_hi), params_.stop.tolerance, -1, kCoupled);
   }
-  // Warm start: Newton from the prediction converges to the nearest solution on the
-  // prediction's side of the peak (the derivative keeps its sign); it stands for the grid's
-  // root on that side (the same root, reached from the previous frame's side).
-  if (!first) {
-    double q = clampTo(q_predicted, lo, hi);
-    C v = chainEnd(q, dv);
-    const double slope0 = (std::conj(v) * dv).real();
-    for (int it = 0; it < params_.coupling_max_iterations; ++it) {
-      const double hq = std::abs(v) - reach;
-      const double dh = std::abs(v) > kTiny ? (std::conj(v) * dv).real() / std::abs(v) : 0.0;
-      if (std::abs(hq) <= params_.coupling_tolerance) {
-        if ((dh < 0.0) == (slope0 < 0.0)) {
-          const int side_w = slope0 < 0.0 ? -1 : 1;
-          bool replaced = false;
-          for (int k = 0; k < n; ++k) {
-            Candidate& cand = candidates[static_cast<std::size_t>(k)];
-            if (cand.side == side_w && std::abs(cand.q - q) < step) {
-              cand.q = q;
-              replaced = true;
-            }
-          }
-          if (!replaced) add(q, params_.stop.tolerance, side_w, kCoupled);
-        }
-        break;
+  if (warm_ok) {
+    bool replaced = false;
+    for (int k = 0; k < n; ++k) {
+      Candidate& cand = candidates[static_cast<std::size_t>(k)];
+      if (cand.side == warm_side && std::abs(cand.q - warm_q) < step) {
+        cand.q = warm_q;
+        replaced = true;
       }
-      if (std::abs(dh) <= kTiny || (dh < 0.0) != (slope0 < 0.0)) break;
-      q -= hq / dh;
-      if (!(q >= lo && q <= hi)) break;
-      v = chainEnd(q, dv);
     }
+    if (!replaced) add(warm_q, params_.stop.tolerance, warm_side, kCoupled);
   }
   const bool any_root = n > 0;
   // The target nearer than the straight finger's reach (no rising-side solution): the
@@ -726,20 +783,6 @@ bool Tracker::coupledSolve(int f, double target_x, double target_y, double q_pre
   // on a finger near its reach peak): the pose of the largest reach, on either side.
   if (!any_root && h_top < 0.0 && h_top >= -slack) add(q_peak, slack, 0, kCoupled);
 
-  // Branch hysteresis (index..little; docs/method.md): a finger on the rising side stays
-  // there against marker noise (its candidates first) until the filtered target is nearer
-  // than the straight reach by more than the slack, or the finger has been taken off the
-  // coupled rising side (a falling candidate, or the DIP hold beyond the slack) for longer
-  // than branch_hold_time; near the peak's reach (branch_peak_margin) no side is preferred.
-  // On the falling side, or without a side, continuity alone decides. The thumb's coupled
-  // range starts at its MCP's hyperextension limit, not at a straight finger: continuity.
-  const bool hysteresis = straight_at_limit;
-  int side = hysteresis ? branch : 0;
-  if (hysteresis && !first && std::isfinite(filtered_reach) && side > 0) {
-    if (std::abs(chainEnd(lo, dv)) - filtered_reach > slack || off_side > params_.branch_hold_time)
-      side = -1;
-    if (filtered_reach >= std::abs(chainEnd(q_peak, dv)) - params_.branch_peak_margin) side = 0;
-  }
   auto score = [&](double q) { return first ? -q : std::abs(q - q_predicted); };
   double best = std::numeric_limits<double>::infinity();
   bool best_claw = false;
