@@ -79,10 +79,11 @@ struct TrackerParams {
   int coupling_samples{16};
   int coupling_max_iterations{30};
   double coupling_tolerance{1e-7};
-  /// index..little: a target up to this much (m) nearer than the straight finger's reach,
-  /// with the previous PIP on the rising side of the reach peak, is a candidate for the
-  /// straight finger (marker noise on an open hand, whose other coupled solution is
-  /// flexed; docs/method.md). It is the largest tip residual this allows.
+  /// index..little: a target up to this much (m) nearer than the straight finger's reach
+  /// is a candidate for the straight finger on the rising side of the reach peak (marker
+  /// noise on an open hand, whose other coupled solution is flexed; docs/method.md). It is
+  /// the largest tip residual this allows; the branch hysteresis below uses it as the
+  /// distance beyond which a target leaves the rising side.
   double coupling_reach_slack{0.0009};
   /// Claw prior (index..little, and the thumb's CMC/MCP): near full reach one tip marker
   /// fits two coupled poses, the straight finger and a flexed one whose MCP (thumb CMC) is
@@ -337,6 +338,9 @@ class Tracker {
                    std::array<Eigen::Vector3d, 5>& out) const noexcept;
   void writeFinger(int f, const Eigen::Isometry3d& root, const Eigen::Vector3d& root_point,
                    double abduction, const double* flexion) noexcept;
+  /// The coupled closed-form solve of finger f for a target in its plane (docs/method.md,
+  /// step 5). `filtered_reach` / `rest_reach`: the low-passed target distance this frame and
+  /// before it (NaN: none); `branch` and `off_side` (s): the branch hysteresis' state, updated.
   [[nodiscard]] bool coupledSolve(int f, double target_x, double target_y, double q_predicted,
                                   double filtered_reach, double rest_reach, int& branch,
                                   double& off_side, double* q_out) const noexcept;
