@@ -80,10 +80,11 @@ struct TrackerParams {
   int coupling_samples{16};
   int coupling_max_iterations{30};
   double coupling_tolerance{1e-7};
-  /// index..little: a target up to this much (m) nearer than the straight finger's reach,
-  /// with the previous PIP on the rising side of the reach peak, is a candidate for the
-  /// straight finger (marker noise on an open hand, whose other coupled solution is
-  /// flexed; docs/method.md). It is the largest tip residual this allows.
+  /// index..little: a target up to this much (m) nearer than the straight finger's reach
+  /// is a candidate for the straight finger on the rising side of the reach peak (marker
+  /// noise on an open hand, whose other coupled solution is flexed; docs/method.md). It is
+  /// the largest tip residual this allows; the branch hysteresis below uses it as the
+  /// distance beyond which a target leaves the rising side.
   double coupling_reach_slack{0.0009};
   /// Claw prior (index..little, and the thumb's CMC/MCP): near full reach one tip marker
   /// fits two coupled poses, the straight finger and a flexed one whose MCP (thumb CMC) is
@@ -94,6 +95,24 @@ struct TrackerParams {
   /// carried-over pose. docs/method.md "Accuracy on a simulated recording".
   bool claw_prior{false};
   double claw_mcp_extension{0.15};
+  /// Branch hysteresis (index..little; docs/method.md "Branch hysteresis"). Near full reach
+  /// one tip marker fits a straight finger (the rising side of the reach peak) and a flexed
+  /// one (the falling side); 0.5 mm marker noise moves the target across the straight
+  /// finger's reach every few frames. A finger on the rising side stays there (its
+  /// candidates are preferred) until the target's distance from the root, low-passed with
+  /// time constant branch_filter_time (s), is nearer than the straight reach by more than
+  /// coupling_reach_slack, or the finger has been off the coupled rising side for more than
+  /// branch_hold_time (s); within branch_peak_margin (m) of the peak's reach (filtered) no
+  /// side is preferred. On the falling side continuity alone decides, as before.
+  double branch_filter_time{0.03};
+  double branch_hold_time{0.03};
+  double branch_peak_margin{0.0002};
+  /// A finger resting straight (filtered target within straight_rest_band, m, of the
+  /// straight reach) whose target comes nearer than the slack is held straight with the DIP
+  /// hyperextended within its URDF range (tip on the target) instead of jumping to the
+  /// flexed solution, for at most branch_hold_time.
+  bool straight_distal_hyperextension{true};
+  double straight_rest_band{0.0005};
 
   /// A curled finger's tip near its abduction axis fixes the finger plane poorly (the
   /// abduction's noise is the marker noise over the tip's distance from the axis): per
@@ -278,6 +297,10 @@ class Tracker {
     double plane_offset{0.0};      ///< signed distance of the joint below the marker plane
     double handedness[3]{};        ///< sign of ((j − p) × (q − p)) · n in the model, per pair
     double coupling_ratio{2.0 / 3.0};
+    /// The coupled chain's (DIP = ratio PIP) largest root-to-skin-point distance over the
+    /// coupled PIP range, and the PIP angle of it (the coupled solve's reach peak).
+    double peak_flexion{0.0};
+    double peak_reach{0.0};
   };
 
   /// What one finger carries between frames (world frame).
@@ -300,6 +323,12 @@ class Tracker {
     int history_count{0};
     int history_next{0};
     bool tracked{false};  ///< solved from its marker in the last frame
+    /// The side of the coupled solve's reach peak the finger is on (+1 rising, towards the
+    /// straight finger; -1 falling; 0 unknown), and the low-passed distance of its target
+    /// from the root (m) that moves it (TrackerParams::branch_filter_time).
+    int branch{0};
+    double filtered_reach{0.0};
+    double off_side{0.0};  ///< s the coupled solve has been off its rising side
     /// Prediction: from `base` at `base_stamp` at `rate` (rad/s), for prediction_horizon.
     std::array<double, 3> base{};
     std::array<double, 3> rate{};
@@ -314,6 +343,10 @@ class Tracker {
     double abduction{0.0};
     std::array<double, 3> flexion{};
     double previous_middle{0.0};  ///< the middle joint one frame before that (NaN: none)
+    bool tracked{false};          ///< solved from its marker in the last frame
+    double filtered_reach{0.0};   ///< FingerState::filtered_reach
+    int branch{0};                ///< FingerState::branch
+    double off_side{0.0};         ///< FingerState::off_side
   };
 
   void hold(FrameStatus status) noexcept;
@@ -331,8 +364,17 @@ class Tracker {
                    std::array<Eigen::Vector3d, 5>& out) const noexcept;
   void writeFinger(int f, const Eigen::Isometry3d& root, const Eigen::Vector3d& root_point,
                    double abduction, const double* flexion) noexcept;
+  /// The coupled closed-form solve of finger f for a target in its plane (docs/method.md,
+  /// step 5). `filtered_reach` / `rest_reach`: the low-passed target distance this frame and
+  /// before it (NaN: none); `branch` and `off_side` (s): the branch hysteresis' state, updated.
   [[nodiscard]] bool coupledSolve(int f, double target_x, double target_y, double q_predicted,
-                                  double* q_out) const noexcept;
+                                  double filtered_reach, double rest_reach, int& branch,
+                                  double& off_side, double* q_out) const noexcept;
+  /// The joint-speed limit (TrackerParams::max_joint_speed): moves (abduction, q) back
+  /// towards the pose `from` until no joint centre steps further than the limit allows.
+  void limitSpeed(int f, const Eigen::Isometry3d& root, const Eigen::Vector3d& root_point,
+                  double from_abduction, const double* from_flexion, double& abduction,
+                  double* q) const noexcept;
   void solveFinger(int f, const Eigen::Isometry3d& root, const Eigen::Vector3d& root_point,
                    double abduction, const Eigen::Vector3d& target) noexcept;
   void reacquire(int f, const Eigen::Isometry3d& root, const Eigen::Vector3d& root_point,
