@@ -15,7 +15,7 @@ if(NOT TARGET hand_ik_msgs_generate_messages_cpp)
 endif()
 
 set(HAND_IK_ROS_COMPONENTS
-  roscpp nodelet pluginlib tf2 tf2_ros tf2_eigen urdf rosbag std_msgs geometry_msgs sensor_msgs
+  roscpp nodelet pluginlib tf2 tf2_ros tf2_msgs tf2_eigen urdf rosbag std_msgs geometry_msgs sensor_msgs
   visualization_msgs diagnostic_msgs diagnostic_updater kdl_parser hand_ik_msgs)
 find_package(catkin REQUIRED COMPONENTS ${HAND_IK_ROS_COMPONENTS})
 find_package(Eigen3 REQUIRED)

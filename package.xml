@@ -19,6 +19,7 @@
   <depend>pluginlib</depend>
   <depend>tf2</depend>
   <depend>tf2_ros</depend>
+  <depend>tf2_msgs</depend>
   <depend>tf2_eigen</depend>
   <depend>urdf</depend>
   <depend>rosbag</depend>

@@ -6,17 +6,24 @@
 #include <hand_ik_msgs/MarkerArray.h>
 #include <ros/ros.h>
 #include <sensor_msgs/JointState.h>
+#include <tf2_msgs/TFMessage.h>
 #include <visualization_msgs/MarkerArray.h>
 
+#include <dirent.h>
+#include <pthread.h>
+#include <sched.h>
 #include <unistd.h>
 #include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdio>
 #include <deque>
+#include <fstream>
 #include <limits>
 #include <mutex>
+#include <sstream>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "hand_ik/hand/model.hpp"
@@ -288,6 +295,172 @@ TEST_F(NodeInput, FloodIsBoundedAndSurvived) {
     for (double v : j.position) ASSERT_TRUE(std::isfinite(v));
 }
 
+TEST_F(NodeInput, TfMatchesTheJointStatesWhileSubscribed) {
+  // The node fills /tf only while someone listens: subscribe, then check the message of a
+  // frame against the joint_states of the same frame (publish_tf: all, hand_ik.yaml).
+  std::mutex m;
+  std::vector<tf2_msgs::TFMessage> got;
+  ros::Subscriber sub =
+      nh_.subscribe<tf2_msgs::TFMessage>("/tf", 1000, [&](const tf2_msgs::TFMessage::ConstPtr& t) {
+        std::lock_guard<std::mutex> lock(m);
+        got.push_back(*t);
+      });
+  const ros::WallTime ready = ros::WallTime::now() + ros::WallDuration(20.0);
+  while (sub.getNumPublishers() < 2 && ros::WallTime::now() < ready)  // both nodes' /tf
+    ros::WallDuration(0.05).sleep();
+  ASSERT_GE(sub.getNumPublishers(), 1u);
+  ros::WallDuration(0.2).sleep();  // the node's side of the connection, too
+  auto tfOf = [&](const ros::Time& stamp, tf2_msgs::TFMessage* out) {
+    const ros::WallTime deadline = ros::WallTime::now() + ros::WallDuration(5.0);
+    while (ros::WallTime::now() < deadline) {
+      {
+        std::lock_guard<std::mutex> lock(m);
+        for (const auto& t : got) {
+          if (!t.transforms.empty() && t.transforms[0].header.stamp == stamp) {
+            *out = t;
+            return true;
+          }
+        }
+      }
+      ros::WallDuration(0.002).sleep();
+    }
+    return false;
+  };
+  for (int i = 0; i < 5; ++i) ASSERT_TRUE(send(validFrame(nextT(), nextN())));
+  Output out;
+  const auto frame = validFrame(nextT(), nextN());
+  ASSERT_TRUE(send(frame, &out));
+  tf2_msgs::TFMessage tf;
+  ASSERT_TRUE(tfOf(frame.header.stamp, &tf)) << "no /tf for the frame";
+  ASSERT_EQ(tf.transforms.size(), static_cast<size_t>(model_->linkCount()));
+  EXPECT_EQ(tf.transforms[0].header.frame_id, "mocap");
+  EXPECT_EQ(tf.transforms[0].child_frame_id, model_->rootLink());
+  // The root where validFrame put it (its markers are exact), the links where the
+  // published joint angles put them.
+  const auto& r = tf.transforms[0].transform.translation;
+  EXPECT_NEAR(r.x, 0.1 + 0.01 * std::sin(clock_), 1e-3);
+  EXPECT_NEAR(r.y, 0.2, 1e-3);
+  EXPECT_NEAR(r.z, 0.9, 1e-3);
+  ASSERT_EQ(out.joints.position.size(), static_cast<size_t>(model_->jointCount()));
+  std::vector<Eigen::Isometry3d> link(model_->linkCount());
+  ASSERT_EQ(hand_ik::hand::forwardKinematics(*model_, out.joints.position.data(),
+                                             Eigen::Isometry3d::Identity(), link.data()),
+            hand_ik::hand::FkStatus::kOk);
+  for (int i = 1; i < model_->linkCount(); ++i) {
+    const auto& t = tf.transforms[i];
+    const int parent = model_->parentLink(i);
+    EXPECT_EQ(t.header.frame_id, model_->linkName(parent));
+    EXPECT_EQ(t.child_frame_id, model_->linkName(i));
+    EXPECT_EQ(t.header.stamp, frame.header.stamp);
+    const Eigen::Isometry3d want = link[parent].inverse() * link[i];
+    const auto& q = t.transform.rotation;
+    const Eigen::Quaterniond got_q(q.w, q.x, q.y, q.z);
+    EXPECT_LT(
+        (want.translation() - Eigen::Vector3d(t.transform.translation.x, t.transform.translation.y,
+                                              t.transform.translation.z))
+            .norm(),
+        1e-9)
+        << model_->linkName(i);
+    EXPECT_NEAR(std::abs(Eigen::Quaterniond(want.rotation()).dot(got_q)), 1.0, 1e-9)
+        << model_->linkName(i);
+  }
+  // The root's parent follows the input's frame_id.
+  const auto other = validFrame(nextT(), nextN(), "other_mocap");
+  ASSERT_TRUE(send(other));
+  ASSERT_TRUE(tfOf(other.header.stamp, &tf));
+  EXPECT_EQ(tf.transforms[0].header.frame_id, "other_mocap");
+  const auto back = validFrame(nextT(), nextN());
+  ASSERT_TRUE(send(back));
+  ASSERT_TRUE(tfOf(back.header.stamp, &tf));
+  EXPECT_EQ(tf.transforms[0].header.frame_id, "mocap");
+}
+
+/// The pid of the process started with `__name:=name` (roslaunch's argument), or -1.
+int pidOfNode(const std::string& name) {
+  DIR* proc = opendir("/proc");
+  if (!proc) return -1;
+  int found = -1;
+  while (dirent* e = readdir(proc)) {
+    const int pid = std::atoi(e->d_name);
+    if (pid <= 0) continue;
+    std::ifstream f("/proc/" + std::to_string(pid) + "/cmdline");
+    std::string arg;
+    while (std::getline(f, arg, '\0')) {
+      if (arg == "__name:=" + name) found = pid;
+    }
+  }
+  closedir(proc);
+  return found;
+}
+
+struct ThreadSched {
+  int tid, rt_priority, policy;
+};
+
+/// Every thread of `pid` with its scheduling (fields 40 and 41 of /proc/PID/task/TID/stat).
+std::vector<ThreadSched> threadsOf(int pid) {
+  std::vector<ThreadSched> out;
+  const std::string dir = "/proc/" + std::to_string(pid) + "/task";
+  DIR* d = opendir(dir.c_str());
+  if (!d) return out;
+  while (dirent* e = readdir(d)) {
+    const int tid = std::atoi(e->d_name);
+    if (tid <= 0) continue;
+    std::ifstream f(dir + "/" + e->d_name + "/stat");
+    std::string line;
+    if (!std::getline(f, line)) continue;
+    std::istringstream rest(line.substr(line.rfind(')') + 2));
+    std::string field;
+    ThreadSched t{tid, -1, -1};
+    for (int i = 3; i <= 41 && rest >> field; ++i) {
+      if (i == 40) t.rt_priority = std::stoi(field);
+      if (i == 41) t.policy = std::stoi(field);
+    }
+    out.push_back(t);
+  }
+  closedir(d);
+  return out;
+}
+
+/// Whether this process may make a thread SCHED_FIFO (root, CAP_SYS_NICE or an rtprio limit).
+bool fifoPermitted() {
+  bool ok = false;
+  std::thread t([&] {
+    sched_param p{};
+    p.sched_priority = 1;
+    ok = pthread_setschedparam(pthread_self(), SCHED_FIFO, &p) == 0;
+  });
+  t.join();
+  return ok;
+}
+
+TEST_F(NodeInput, RealtimePriorityIsTheCallbackThreads) {
+  // node_input.test gives the inline node ~realtime_priority 10: after a frame, exactly
+  // the thread that ran its callback (roscpp's receiving thread, not main) is SCHED_FIFO
+  // at 10. Where that is not permitted, the node warns and goes on with no FIFO thread.
+  // The other node (default 0) has none either way.
+  ASSERT_TRUE(send(validFrame(nextT(), nextN())));
+  const int pid = pidOfNode("hand_ik"), viz_pid = pidOfNode("hand_ik_viz");
+  ASSERT_GT(pid, 0);
+  ASSERT_GT(viz_pid, 0);
+  std::vector<ThreadSched> fifo;
+  for (const auto& t : threadsOf(pid))
+    if (t.policy == SCHED_FIFO) fifo.push_back(t);
+  std::string threads;
+  for (const auto& t : threadsOf(pid))
+    threads += " " + std::to_string(t.tid) + ":" + std::to_string(t.policy) + "/" +
+               std::to_string(t.rt_priority);
+  if (fifoPermitted()) {
+    ASSERT_EQ(fifo.size(), 1u) << "pid " << pid << ", threads (tid:policy/priority)" << threads;
+    EXPECT_EQ(fifo[0].rt_priority, 10);
+    EXPECT_NE(fifo[0].tid, pid) << "the main thread does not run inline callbacks";
+  } else {
+    EXPECT_TRUE(fifo.empty());
+  }
+  for (const auto& t : threadsOf(viz_pid)) EXPECT_NE(t.policy, SCHED_FIFO) << t.tid;
+  ASSERT_TRUE(send(validFrame(nextT(), nextN()))) << "the node goes on";
+}
+
 TEST_F(NodeInput, VisualizationMsgsInput) {
   ros::Publisher viz = nh_.advertise<visualization_msgs::MarkerArray>("/viz_markers", 10);
   std::mutex m;
@@ -368,6 +541,16 @@ TEST(NodeStartup, BadParameterIsNamedAndExitsNonZero) {
       out);
   EXPECT_EQ(rc, 1) << out;
   EXPECT_NE(out.find("publish_tf"), std::string::npos) << out;
+}
+
+TEST(NodeStartup, BadRealtimePriorityIsNamed) {
+  std::string out;
+  const int rc = runNode(
+      "bad_realtime_priority",
+      "_realtime_priority:=100 _marker_map_file:=$(rospack find hand_ik)/config/markers_seed.yaml",
+      out);
+  EXPECT_EQ(rc, 1) << out;
+  EXPECT_NE(out.find("realtime_priority"), std::string::npos) << out;
 }
 
 TEST(NodeStartup, MissingMarkerMapIsNamed) {

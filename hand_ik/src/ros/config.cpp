@@ -126,6 +126,9 @@ NodeConfig loadConfig(const ros::NodeHandle& nh, const ros::NodeHandle& pnh) {
   require(c.queue_size >= 1 && c.queue_size <= 1000, pnh, "queue_size", "must be in 1..1000");
   optional(pnh, "publish_skeleton", c.publish_skeleton);
   optional(pnh, "inline_callbacks", c.inline_callbacks);
+  optional(pnh, "realtime_priority", c.realtime_priority);
+  require(c.realtime_priority >= 0 && c.realtime_priority <= 99, pnh, "realtime_priority",
+          "must be in 0..99 (0: normal scheduling, 1..99: SCHED_FIFO priority)");
 
   // Solver stop rules.
   auto& stop = c.tracker.stop;

@@ -42,6 +42,8 @@ struct NodeConfig {
   bool publish_skeleton{true};
   // Run the tracker in the thread that receives the frame (InlineCallbackQueue).
   bool inline_callbacks{true};
+  // > 0: SCHED_FIFO at this priority (1..99) for the thread that runs the callback.
+  int realtime_priority{0};
   hand::TrackerParams tracker{};
 };
 

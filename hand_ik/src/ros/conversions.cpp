@@ -24,12 +24,9 @@ enum SkeletonPart { kJoints = 0, kBones = 1, kMarkers = 2, kParts = 3 };
 
 }  // namespace
 
-geometry_msgs::TransformStamped toTransform(const Eigen::Isometry3d& pose, const ros::Time& stamp,
-                                            const std::string& parent, const std::string& child) {
-  geometry_msgs::TransformStamped t;
+void fillTransform(const Eigen::Isometry3d& pose, const ros::Time& stamp,
+                   geometry_msgs::TransformStamped& t) {
   t.header.stamp = stamp;
-  t.header.frame_id = parent;
-  t.child_frame_id = child;
   const Eigen::Vector3d p = pose.translation();
   Eigen::Quaterniond q(pose.rotation());
   q.normalize();
@@ -40,7 +37,6 @@ geometry_msgs::TransformStamped toTransform(const Eigen::Isometry3d& pose, const
   t.transform.rotation.y = q.y();
   t.transform.rotation.z = q.z();
   t.transform.rotation.w = q.w();
-  return t;
 }
 
 void fromVisualizationMarkers(const visualization_msgs::MarkerArray& in,

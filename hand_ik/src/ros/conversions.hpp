@@ -14,11 +14,10 @@
 
 namespace hand_ik::node {
 
-/// `pose` (child in parent) as a stamped transform.
-[[nodiscard]] geometry_msgs::TransformStamped toTransform(const Eigen::Isometry3d& pose,
-                                                          const ros::Time& stamp,
-                                                          const std::string& parent,
-                                                          const std::string& child);
+/// Writes `pose` (child in parent) and `stamp` into `out`, leaving its frame ids as they
+/// are (the names are not copied per frame).
+void fillTransform(const Eigen::Isometry3d& pose, const ros::Time& stamp,
+                   geometry_msgs::TransformStamped& out);
 
 /// visualization_msgs/MarkerArray -> hand_ik_msgs/MarkerArray. Label: the marker's `text`
 /// when set, else its `ns`. Position: `pose.position`. A marker whose action is not ADD

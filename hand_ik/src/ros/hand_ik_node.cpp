@@ -1,7 +1,11 @@
 #include "hand_ik_node.hpp"
 
+#include <sched.h>
+
+#include <cerrno>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 
 #include "conversions.hpp"
 
@@ -59,7 +63,16 @@ HandIkNode::HandIkNode(ros::NodeHandle nh, ros::NodeHandle pnh, bool allow_inlin
   joint_msg_.name.reserve(model_->jointCount());
   for (int i = 0; i < model_->jointCount(); ++i) joint_msg_.name.push_back(model_->jointName(i));
   joint_msg_.position.resize(model_->jointCount());
-  tf_msgs_.resize(config_.publish_tf == PublishTf::kAll ? model_->linkCount() : 1);
+  // tf: the frame ids are written once here; the root's parent (the input's frame_id)
+  // when it changes (publishTf).
+  if (config_.publish_tf != PublishTf::kNone) {
+    tf_msg_.transforms.resize(config_.publish_tf == PublishTf::kAll ? model_->linkCount() : 1);
+    tf_msg_.transforms[0].child_frame_id = model_->rootLink();
+    for (size_t i = 1; i < tf_msg_.transforms.size(); ++i) {
+      tf_msg_.transforms[i].header.frame_id = model_->linkName(model_->parentLink(i));
+      tf_msg_.transforms[i].child_frame_id = model_->linkName(i);
+    }
+  }
   status_msg_.fingers.resize(hand::kFingers);
   for (int f = 0; f < hand::kFingers; ++f) status_msg_.fingers[f].name = kFingerNames[f];
   initSkeleton(*model_, skeleton_msg_);
@@ -70,8 +83,10 @@ HandIkNode::HandIkNode(ros::NodeHandle nh, ros::NodeHandle pnh, bool allow_inlin
   status_pub_ = pnh_.advertise<hand_ik_msgs::HandStatus>("status", kOutputQueue);
   if (config_.publish_skeleton)
     skeleton_pub_ = pnh_.advertise<visualization_msgs::MarkerArray>("skeleton", 2);
+  // What tf2_ros::TransformBroadcaster does (/tf, a queue of 100), with a message that is
+  // filled in place and only while someone listens.
   if (config_.publish_tf != PublishTf::kNone)
-    tf_ = std::make_unique<tf2_ros::TransformBroadcaster>();
+    tf_pub_ = ros::NodeHandle().advertise<tf2_msgs::TFMessage>("/tf", kOutputQueue);
 
   updater_.setHardwareID("hand_ik/" + model_->robotName());
   freq_ = std::make_unique<diagnostic_updater::FrequencyStatus>(
@@ -193,7 +208,27 @@ bool HandIkNode::poseIsFinite(const hand::HandPose& pose) const noexcept {
   return true;
 }
 
+void HandIkNode::applyRealtimePriority() {
+  const std::thread::id self = std::this_thread::get_id();
+  if (config_.realtime_priority <= 0 || self == realtime_thread_) return;
+  realtime_thread_ = self;
+  sched_param param{};
+  param.sched_priority = config_.realtime_priority;
+  // This thread only (0: the caller); threads it starts later (the node_input rostest saw
+  // one) get normal scheduling again (SCHED_RESET_ON_FORK), not an inherited FIFO.
+  if (sched_setscheduler(0, SCHED_FIFO | SCHED_RESET_ON_FORK, &param) != 0) {
+    const int err = errno;
+    ROS_WARN(
+        "hand_ik: ~realtime_priority %d: cannot run the callback thread SCHED_FIFO (%s; needs "
+        "root, CAP_SYS_NICE or an rtprio limit): continuing with normal scheduling",
+        config_.realtime_priority, std::strerror(err));
+  } else {
+    ROS_INFO("hand_ik: callback thread runs SCHED_FIFO, priority %d", config_.realtime_priority);
+  }
+}
+
 void HandIkNode::handleMarkers(const hand_ik_msgs::MarkerArray& msg) {
+  applyRealtimePriority();
   if (freq_) freq_->tick();
   checkContinuity(msg);
   fillFrame(msg);
@@ -232,8 +267,8 @@ void HandIkNode::handleMarkers(const hand_ik_msgs::MarkerArray& msg) {
   }
 
   publishJointStates(msg.header, *pose);
-  publishTf(msg.header, *pose);
-  publishStatus(msg, *pose, solve_time);
+  if (tf_pub_ && tf_pub_.getNumSubscribers() > 0) publishTf(msg.header, *pose);
+  if (status_pub_.getNumSubscribers() > 0) publishStatus(msg, *pose, solve_time);
   if (config_.publish_skeleton && skeleton_pub_.getNumSubscribers() > 0) {
     publishSkeleton(msg.header, *pose);
   }
@@ -246,20 +281,21 @@ void HandIkNode::publishJointStates(const std_msgs::Header& header, const hand::
 }
 
 void HandIkNode::publishTf(const std_msgs::Header& header, const hand::HandPose& pose) {
-  if (!tf_) return;
-  const std::string& world = header.frame_id.empty() ? std::string("mocap") : header.frame_id;
-  tf_msgs_[0] = toTransform(pose.root, header.stamp, world, model_->rootLink());
+  auto& root = tf_msg_.transforms[0];
+  // (compared first: assigning an equal string would still copy it)
+  const char* world = header.frame_id.empty() ? "mocap" : header.frame_id.c_str();
+  if (root.header.frame_id != world) root.header.frame_id = world;
+  fillTransform(pose.root, header.stamp, root);
   if (config_.publish_tf == PublishTf::kAll) {
     (void)hand::forwardKinematics(*model_, pose.angles.data(), Eigen::Isometry3d::Identity(),
                                   data_->link_pose.data());
     for (int i = 1; i < model_->linkCount(); ++i) {
       const int parent = model_->parentLink(i);
       const Eigen::Isometry3d in_parent = data_->link_pose[parent].inverse() * data_->link_pose[i];
-      tf_msgs_[i] =
-          toTransform(in_parent, header.stamp, model_->linkName(parent), model_->linkName(i));
+      fillTransform(in_parent, header.stamp, tf_msg_.transforms[i]);
     }
   }
-  tf_->sendTransform(tf_msgs_);
+  tf_pub_.publish(tf_msg_);
 }
 
 void HandIkNode::publishStatus(const hand_ik_msgs::MarkerArray& msg, const hand::HandPose& pose,

@@ -11,7 +11,7 @@
 #include <hand_ik_msgs/MarkerArray.h>
 #include <ros/ros.h>
 #include <sensor_msgs/JointState.h>
-#include <tf2_ros/transform_broadcaster.h>
+#include <tf2_msgs/TFMessage.h>
 #include <visualization_msgs/MarkerArray.h>
 
 #include <memory>
@@ -19,6 +19,7 @@
 #include <optional>
 #include <set>
 #include <string>
+#include <thread>
 
 #include "config.hpp"
 #include "hand_ik/hand/model.hpp"
@@ -63,6 +64,7 @@ class HandIkNode {
                      double solve_time);
   void publishSkeleton(const std_msgs::Header& header, const hand::HandPose& pose);
   void diagnose(diagnostic_updater::DiagnosticStatusWrapper& stat);
+  void applyRealtimePriority();  // to the calling thread, once per thread
 
   ros::NodeHandle nh_, pnh_;
   NodeConfig config_;
@@ -74,14 +76,15 @@ class HandIkNode {
   std::mutex window_mutex_;           // window_, total_frames_, total_resets_
   InlineCallbackQueue inline_queue_;  // declared before sub_: outlives the subscription
   ros::Subscriber sub_;
-  ros::Publisher joint_pub_, status_pub_, skeleton_pub_;
-  std::unique_ptr<tf2_ros::TransformBroadcaster> tf_;
+  // tf_pub_ (on /tf, queue 100, as tf2_ros::TransformBroadcaster) is empty with
+  // publish_tf none. The tf, status and skeleton messages are only filled while subscribed.
+  ros::Publisher joint_pub_, status_pub_, skeleton_pub_, tf_pub_;
 
   // Per-frame scratch, sized once.
   hand::MarkerFrame frame_{};
   std::array<bool, hand::kMaxMarkers> seen_{};
   sensor_msgs::JointState joint_msg_;
-  std::vector<geometry_msgs::TransformStamped> tf_msgs_;
+  tf2_msgs::TFMessage tf_msg_;  // frame ids set once (the root's parent: per input frame_id)
   hand_ik_msgs::HandStatus status_msg_;
   visualization_msgs::MarkerArray skeleton_msg_;
   hand_ik_msgs::MarkerArray converted_;  // visualization_msgs input, converted
@@ -92,6 +95,9 @@ class HandIkNode {
   std::optional<ros::Time> last_stamp_;
   std::string last_frame_id_;
   std::set<std::string> warned_unknown_;
+
+  // ~realtime_priority: the thread it was last applied to (or failed on).
+  std::thread::id realtime_thread_{};
 
   // Diagnostics.
   diagnostic_updater::Updater updater_;

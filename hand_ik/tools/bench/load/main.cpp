@@ -2,9 +2,9 @@
 // loopback into a running hand_ik node and measures, from the node's outputs:
 // end-to-end latency (receipt of joint_states minus the input stamp), dropped frames
 // (input frames whose stamp never comes back in a joint_states), and the node's CPU share
-// (from /proc/PID/stat). With --with-status it also subscribes to ~status, which costs
-// the node one more message per frame.
-// A benchmark: it prints figures and asserts nothing. See scripts/bench_load.
+// (from /proc/PID/stat, also per frame). With --with-status it also subscribes to ~status, which
+// costs the node one more message per frame. A benchmark: it prints figures and asserts nothing.
+// See scripts/bench_load.
 #include <hand_ik_msgs/HandStatus.h>
 #include <hand_ik_msgs/MarkerArray.h>
 #include <ros/ros.h>
@@ -21,6 +21,8 @@
 #include <string>
 #include <vector>
 
+#include <pthread.h>
+#include <sched.h>
 #include <unistd.h>
 
 #include "hand_ik/hand/model.hpp"
@@ -30,6 +32,7 @@ namespace {
 struct Options {
   double rate = 1000.0, duration = 30.0;
   int node_pid = -1;
+  int realtime_priority = 0;
   bool with_status = false;
   std::string urdf, marker_map;
 };
@@ -39,10 +42,13 @@ void usage() {
       "hand_ik_bench_load: load benchmark of a running hand_ik node\n\n"
       "Usage: rosrun hand_ik hand_ik_bench_load --urdf FILE --marker-map FILE\n"
       "         [--rate HZ (1000)] [--duration S (30)] [--node-pid PID] [--with-status]\n"
+      "         [--realtime-priority P (0: off)]\n"
       "Publishes hand_ik_msgs/MarkerArray on /markers (stamp = wall clock at send),\n"
       "listens to /joint_states (and /hand_ik/status with --with-status), prints latency\n"
       "p50/p99/max, dropped frames (stamps not answered) and the node's CPU share\n"
-      "(with --node-pid).\n");
+      "(with --node-pid), in %% of one core and in us per frame. --realtime-priority runs\n"
+      "all of this process's threads (sender, roscpp's network thread, the receiving\n"
+      "spinners) SCHED_FIFO, so that a loaded machine delays the measurement less.\n");
 }
 
 double cpuSeconds(int pid) {
@@ -90,6 +96,8 @@ int main(int argc, char** argv) {
       o.duration = std::stod(next());
     } else if (a == "--node-pid") {
       o.node_pid = std::stoi(next());
+    } else if (a == "--realtime-priority") {
+      o.realtime_priority = std::stoi(next());
     } else if (a == "--with-status") {
       o.with_status = true;
     } else if (a == "--urdf") {
@@ -108,6 +116,17 @@ int main(int argc, char** argv) {
   const auto model =
       hand_ik::hand::HandModel::fromUrdfFile(o.urdf, hand_ik::hand::loadMarkerMap(o.marker_map));
 
+  if (o.realtime_priority > 0) {
+    // Before ros::init: roscpp's threads inherit the policy from this one.
+    sched_param param{};
+    param.sched_priority = o.realtime_priority;
+    const int err = pthread_setschedparam(pthread_self(), SCHED_FIFO, &param);
+    if (err != 0) {
+      std::fprintf(stderr, "--realtime-priority %d: cannot set SCHED_FIFO: %s\n",
+                   o.realtime_priority, std::strerror(err));
+      return 1;
+    }
+  }
   ros::init(argc, argv, "hand_ik_bench_load", ros::init_options::AnonymousName);
   ros::NodeHandle nh;
   const auto frames = static_cast<long>(o.rate * o.duration);
@@ -207,7 +226,9 @@ int main(int argc, char** argv) {
               1e3 * percentile(latency, 0.99),
               latency.empty() ? NAN : 1e3 * *std::max_element(latency.begin(), latency.end()));
   std::printf("dropped frames: %ld of %ld\n", dropped, frames);
+  // (the second after the last frame is in both: the CPU it costs is the idle node's)
   if (cpu0 >= 0 && cpu1 >= 0)
-    std::printf("node CPU: %.1f %% of one core\n", 100.0 * (cpu1 - cpu0) / (wall + 1.0));
+    std::printf("node CPU: %.1f %% of one core, %.1f us per frame\n",
+                100.0 * (cpu1 - cpu0) / (wall + 1.0), 1e6 * (cpu1 - cpu0) / frames);
   return 0;
 }
