@@ -1,4 +1,6 @@
 add_executable(hand_ik_bench_load main.cpp)
 hand_ik_ros_target(hand_ik_bench_load)
-target_link_libraries(hand_ik_bench_load hand_ik_core)
+# (hand_ik_ros for the node's InlineCallbackQueue: receipt timed in the network thread)
+target_include_directories(hand_ik_bench_load PRIVATE ${PROJECT_SOURCE_DIR}/hand_ik/src/ros)
+target_link_libraries(hand_ik_bench_load hand_ik_ros hand_ik_core)
 install(TARGETS hand_ik_bench_load RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})

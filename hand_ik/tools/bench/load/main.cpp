@@ -26,6 +26,7 @@
 #include <unistd.h>
 
 #include "hand_ik/hand/model.hpp"
+#include "inline_callback_queue.hpp"
 
 namespace {
 
@@ -34,6 +35,7 @@ struct Options {
   int node_pid = -1;
   int realtime_priority = 0;
   bool with_status = false;
+  bool receive_inline = false;
   std::string urdf, marker_map;
 };
 
@@ -42,13 +44,16 @@ void usage() {
       "hand_ik_bench_load: load benchmark of a running hand_ik node\n\n"
       "Usage: rosrun hand_ik hand_ik_bench_load --urdf FILE --marker-map FILE\n"
       "         [--rate HZ (1000)] [--duration S (30)] [--node-pid PID] [--with-status]\n"
-      "         [--realtime-priority P (0: off)]\n"
+      "         [--realtime-priority P (0: off)] [--receive-inline]\n"
       "Publishes hand_ik_msgs/MarkerArray on /markers (stamp = wall clock at send),\n"
       "listens to /joint_states (and /hand_ik/status with --with-status), prints latency\n"
       "p50/p99/max, dropped frames (stamps not answered) and the node's CPU share\n"
       "(with --node-pid), in %% of one core and in us per frame. --realtime-priority runs\n"
       "all of this process's threads (sender, roscpp's network thread, the receiving\n"
-      "spinners) SCHED_FIFO, so that a loaded machine delays the measurement less.\n");
+      "spinners) SCHED_FIFO, so that a loaded machine delays the measurement less.\n"
+      "Receipt is timed in a spinner thread, after roscpp's hand-over between threads (as\n"
+      "for the figures in docs/benchmarks.md); --receive-inline times it in roscpp's network\n"
+      "thread as the message is read (the node's InlineCallbackQueue).\n");
 }
 
 double cpuSeconds(int pid) {
@@ -98,6 +103,8 @@ int main(int argc, char** argv) {
       o.node_pid = std::stoi(next());
     } else if (a == "--realtime-priority") {
       o.realtime_priority = std::stoi(next());
+    } else if (a == "--receive-inline") {
+      o.receive_inline = true;
     } else if (a == "--with-status") {
       o.with_status = true;
     } else if (a == "--urdf") {
@@ -139,9 +146,12 @@ int main(int argc, char** argv) {
   long sent = 0;
   std::vector<char> answered(frames + 1, 0);
   long outputs = 0, statuses = 0;
-  auto joints_sub = nh.subscribe<sensor_msgs::JointState>(
-      "/joint_states", 10000,
-      [&](const sensor_msgs::JointState::ConstPtr& m) {
+  // Receipt in a spinner thread (default) or, --receive-inline, in the network thread.
+  hand_ik::node::InlineCallbackQueue inline_queue;
+  ros::CallbackQueueInterface* queue = o.receive_inline ? &inline_queue : nullptr;
+  ros::SubscribeOptions joints_ops;
+  joints_ops.init<sensor_msgs::JointState>(
+      "/joint_states", 10000, [&](const sensor_msgs::JointState::ConstPtr& m) {
         const double now = ros::WallTime::now().toSec();
         std::lock_guard<std::mutex> lock(mutex);
         latency.push_back(now - m->header.stamp.toSec());
@@ -150,17 +160,21 @@ int main(int argc, char** argv) {
         const auto begin = sent_stamp.begin() + 1, end = begin + sent;
         const auto it = std::lower_bound(begin, end, stamp);
         if (it != end && *it == stamp) answered[it - sent_stamp.begin()] = 1;
-      },
-      ros::VoidConstPtr(), ros::TransportHints().tcpNoDelay());
+      });
+  joints_ops.transport_hints = ros::TransportHints().tcpNoDelay();
+  joints_ops.callback_queue = queue;
+  ros::Subscriber joints_sub = nh.subscribe(joints_ops);
   ros::Subscriber status_sub;
   if (o.with_status) {
-    status_sub = nh.subscribe<hand_ik_msgs::HandStatus>(
-        "/hand_ik/status", 10000,
-        [&](const hand_ik_msgs::HandStatus::ConstPtr&) {
-          std::lock_guard<std::mutex> lock(mutex);
-          ++statuses;
-        },
-        ros::VoidConstPtr(), ros::TransportHints().tcpNoDelay());
+    ros::SubscribeOptions status_ops;
+    status_ops.init<hand_ik_msgs::HandStatus>("/hand_ik/status", 10000,
+                                              [&](const hand_ik_msgs::HandStatus::ConstPtr&) {
+                                                std::lock_guard<std::mutex> lock(mutex);
+                                                ++statuses;
+                                              });
+    status_ops.transport_hints = ros::TransportHints().tcpNoDelay();
+    status_ops.callback_queue = queue;
+    status_sub = nh.subscribe(status_ops);
   }
   auto pub = nh.advertise<hand_ik_msgs::MarkerArray>("/markers", 100);
   ros::AsyncSpinner spinner(2);
@@ -214,6 +228,8 @@ int main(int argc, char** argv) {
   ros::WallDuration(1.0).sleep();
   const double cpu1 = cpuSeconds(o.node_pid);
   spinner.stop();
+  joints_sub.shutdown();  // (an inline callback in progress is waited for)
+  status_sub.shutdown();
 
   std::lock_guard<std::mutex> lock(mutex);
   long dropped = 0;
