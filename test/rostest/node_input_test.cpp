@@ -12,6 +12,7 @@
 #include <dirent.h>
 #include <pthread.h>
 #include <sched.h>
+#include <signal.h>
 #include <unistd.h>
 #include <algorithm>
 #include <array>
@@ -306,7 +307,7 @@ TEST_F(NodeInput, TfMatchesTheJointStatesWhileSubscribed) {
         got.push_back(*t);
       });
   const ros::WallTime ready = ros::WallTime::now() + ros::WallDuration(20.0);
-  while (sub.getNumPublishers() < 2 && ros::WallTime::now() < ready)  // both nodes' /tf
+  while (sub.getNumPublishers() == 0 && ros::WallTime::now() < ready)  // (hand_ik_viz: none)
     ros::WallDuration(0.05).sleep();
   ASSERT_GE(sub.getNumPublishers(), 1u);
   ros::WallDuration(0.2).sleep();  // the node's side of the connection, too
@@ -517,13 +518,17 @@ TEST_F(NodeInput, VisualizationMsgsInput) {
 
 /// Runs the node with extra arguments in its own process; returns exit code and output.
 /// Each call uses its own node name: private parameters set with _name:= stay on the master.
-int runNode(const std::string& name, const std::string& args, std::string& output) {
-  // The node binary beside this test binary (devel/lib/hand_ik/): rosrun's `find -L`
-  // would also search the source tree, which links back into the workspace.
+/// The node binary beside this test binary (devel/lib/hand_ik/): rosrun's `find -L`
+/// would also search the source tree, which links back into the workspace.
+std::string nodeExe() {
   std::string exe(4096, '\0');
   const ssize_t n = readlink("/proc/self/exe", exe.data(), exe.size() - 1);
   exe.resize(n > 0 ? static_cast<size_t>(n) : 0);
-  exe = exe.substr(0, exe.rfind('/') + 1) + "hand_ik_node";
+  return exe.substr(0, exe.rfind('/') + 1) + "hand_ik_node";
+}
+
+int runNode(const std::string& name, const std::string& args, std::string& output) {
+  const std::string exe = nodeExe();
   const std::string cmd = "timeout 30 '" + exe + "' __name:=" + name + " " + args + " 2>&1";
   FILE* p = popen(cmd.c_str(), "r");
   if (!p) return -1;
@@ -531,6 +536,54 @@ int runNode(const std::string& name, const std::string& args, std::string& outpu
   while (fgets(buf, sizeof buf, p)) output += buf;
   const int status = pclose(p);
   return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+TEST_F(NodeInput, RealtimePriorityNotPermittedWarnsAndGoesOn) {
+  // A node with ~realtime_priority 10 that may not use SCHED_FIFO: an rtprio limit of 0
+  // and, as root, no CAP_SYS_NICE (util-linux's prlimit and setpriv). It must say so and
+  // answer frames.
+  ros::Publisher pub = nh_.advertise<MarkerArray>("/noperm/markers", 10);
+  std::mutex m;
+  int answered = 0;
+  ros::Subscriber sub = nh_.subscribe<sensor_msgs::JointState>(
+      "/noperm/joint_states", 10, [&](const sensor_msgs::JointState::ConstPtr&) {
+        std::lock_guard<std::mutex> lock(m);
+        ++answered;
+      });
+  const std::string drop_caps =
+      geteuid() == 0 ? "setpriv --bounding-set=-sys_nice --inh-caps=-sys_nice " : "";
+  // `exec` keeps the shell's pid down to timeout's, which passes a SIGINT on as SIGTERM.
+  const std::string cmd = "sh -c 'echo $$; exec prlimit --rtprio=0 " + drop_caps + "timeout 30 " +
+                          nodeExe() +
+                          " __name:=hand_ik_noperm _realtime_priority:=10 "
+                          "_marker_map_file:=$(rospack find hand_ik)/config/markers_seed.yaml "
+                          "markers:=/noperm/markers joint_states:=/noperm/joint_states' 2>&1";
+  FILE* p = popen(cmd.c_str(), "r");
+  ASSERT_NE(p, nullptr);
+  char buf[512];
+  ASSERT_NE(fgets(buf, sizeof buf, p), nullptr);
+  const int pid = std::atoi(buf);
+  ASSERT_GT(pid, 0);
+  const ros::WallTime deadline = ros::WallTime::now() + ros::WallDuration(20.0);
+  while (pub.getNumSubscribers() == 0 && ros::WallTime::now() < deadline)
+    ros::WallDuration(0.05).sleep();
+  while (ros::WallTime::now() < deadline) {
+    {
+      std::lock_guard<std::mutex> lock(m);
+      if (answered >= 3) break;
+    }
+    pub.publish(validFrame(nextT(), nextN()));
+    ros::WallDuration(0.05).sleep();
+  }
+  kill(pid, SIGINT);
+  std::string out;
+  while (fgets(buf, sizeof buf, p)) out += buf;
+  pclose(p);
+  std::lock_guard<std::mutex> lock(m);
+  EXPECT_GE(answered, 3) << out;
+  EXPECT_NE(out.find("~realtime_priority 10: cannot run the callback thread SCHED_FIFO"),
+            std::string::npos)
+      << out;
 }
 
 TEST(NodeStartup, BadParameterIsNamedAndExitsNonZero) {
