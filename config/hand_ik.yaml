@@ -8,8 +8,9 @@ input_type: hand_ik_msgs
 # Run the tracker in roscpp's receiving thread (no hand-over to a spinner thread). Then
 # frames arriving faster than they are solved wait in the socket and the sender's queue.
 inline_callbacks: true
-# 1..99: the thread that runs the callback is SCHED_FIFO at this priority (needs root,
-# CAP_SYS_NICE or an rtprio limit; otherwise a warning and normal scheduling). 0: off.
+# 1..99: the thread that runs the callback is SCHED_FIFO at this priority (needs
+# CAP_SYS_NICE, as root normally has, or an rtprio limit; otherwise one warning and normal
+# scheduling). 0: off.
 realtime_priority: 0
 # Subscriber queue (with inline_callbacks: false): frames arriving faster than they are
 # solved are dropped, oldest first.

@@ -210,7 +210,7 @@ bool HandIkNode::poseIsFinite(const hand::HandPose& pose) const noexcept {
 
 void HandIkNode::applyRealtimePriority() {
   const std::thread::id self = std::this_thread::get_id();
-  if (config_.realtime_priority <= 0 || self == realtime_thread_) return;
+  if (config_.realtime_priority <= 0 || realtime_failed_ || self == realtime_thread_) return;
   realtime_thread_ = self;
   sched_param param{};
   param.sched_priority = config_.realtime_priority;
@@ -218,9 +218,11 @@ void HandIkNode::applyRealtimePriority() {
   // one) get normal scheduling again (SCHED_RESET_ON_FORK), not an inherited FIFO.
   if (sched_setscheduler(0, SCHED_FIFO | SCHED_RESET_ON_FORK, &param) != 0) {
     const int err = errno;
+    realtime_failed_ = true;  // warned once, not again for every thread
     ROS_WARN(
         "hand_ik: ~realtime_priority %d: cannot run the callback thread SCHED_FIFO (%s; needs "
-        "root, CAP_SYS_NICE or an rtprio limit): continuing with normal scheduling",
+        "CAP_SYS_NICE, as root normally has, or an rtprio limit): continuing with normal "
+        "scheduling",
         config_.realtime_priority, std::strerror(err));
   } else {
     ROS_INFO("hand_ik: callback thread runs SCHED_FIFO, priority %d", config_.realtime_priority);

@@ -64,7 +64,7 @@ class HandIkNode {
                      double solve_time);
   void publishSkeleton(const std_msgs::Header& header, const hand::HandPose& pose);
   void diagnose(diagnostic_updater::DiagnosticStatusWrapper& stat);
-  void applyRealtimePriority();  // to the calling thread, once per thread
+  void applyRealtimePriority();  // to the calling thread, once per thread (mutex_ held)
 
   ros::NodeHandle nh_, pnh_;
   NodeConfig config_;
@@ -96,8 +96,10 @@ class HandIkNode {
   std::string last_frame_id_;
   std::set<std::string> warned_unknown_;
 
-  // ~realtime_priority: the thread it was last applied to (or failed on).
+  // ~realtime_priority: the thread it was last applied to; whether it failed (then the node
+  // stays with normal scheduling and does not try again).
   std::thread::id realtime_thread_{};
+  bool realtime_failed_{false};
 
   // Diagnostics.
   diagnostic_updater::Updater updater_;
