@@ -2,9 +2,9 @@
 // loopback into a running hand_ik node and measures, from the node's outputs:
 // end-to-end latency (receipt of joint_states minus the input stamp), dropped frames
 // (input frames whose stamp never comes back in a joint_states), and the node's CPU share
-// (from /proc/PID/stat). With --with-status it also subscribes to ~status, which costs
-// the node one more message per frame.
-// A benchmark: it prints figures and asserts nothing. See scripts/bench_load.
+// (from /proc/PID/stat, also per frame). With --with-status it also subscribes to ~status, which
+// costs the node one more message per frame. A benchmark: it prints figures and asserts nothing.
+// See scripts/bench_load.
 #include <hand_ik_msgs/HandStatus.h>
 #include <hand_ik_msgs/MarkerArray.h>
 #include <ros/ros.h>
@@ -21,16 +21,21 @@
 #include <string>
 #include <vector>
 
+#include <pthread.h>
+#include <sched.h>
 #include <unistd.h>
 
 #include "hand_ik/hand/model.hpp"
+#include "inline_callback_queue.hpp"
 
 namespace {
 
 struct Options {
   double rate = 1000.0, duration = 30.0;
   int node_pid = -1;
+  int realtime_priority = 0;
   bool with_status = false;
+  bool receive_inline = false;
   std::string urdf, marker_map;
 };
 
@@ -39,10 +44,16 @@ void usage() {
       "hand_ik_bench_load: load benchmark of a running hand_ik node\n\n"
       "Usage: rosrun hand_ik hand_ik_bench_load --urdf FILE --marker-map FILE\n"
       "         [--rate HZ (1000)] [--duration S (30)] [--node-pid PID] [--with-status]\n"
+      "         [--realtime-priority P (0: off)] [--receive-inline]\n"
       "Publishes hand_ik_msgs/MarkerArray on /markers (stamp = wall clock at send),\n"
       "listens to /joint_states (and /hand_ik/status with --with-status), prints latency\n"
       "p50/p99/max, dropped frames (stamps not answered) and the node's CPU share\n"
-      "(with --node-pid).\n");
+      "(with --node-pid), in %% of one core and in us per frame. --realtime-priority runs\n"
+      "all of this process's threads (sender, roscpp's network thread, the receiving\n"
+      "spinners) SCHED_FIFO, so that a loaded machine delays the measurement less.\n"
+      "Receipt is timed in a spinner thread, after roscpp's hand-over between threads (as\n"
+      "for the figures in docs/benchmarks.md); --receive-inline times it in roscpp's network\n"
+      "thread as the message is read (the node's InlineCallbackQueue).\n");
 }
 
 double cpuSeconds(int pid) {
@@ -90,6 +101,10 @@ int main(int argc, char** argv) {
       o.duration = std::stod(next());
     } else if (a == "--node-pid") {
       o.node_pid = std::stoi(next());
+    } else if (a == "--realtime-priority") {
+      o.realtime_priority = std::stoi(next());
+    } else if (a == "--receive-inline") {
+      o.receive_inline = true;
     } else if (a == "--with-status") {
       o.with_status = true;
     } else if (a == "--urdf") {
@@ -108,6 +123,17 @@ int main(int argc, char** argv) {
   const auto model =
       hand_ik::hand::HandModel::fromUrdfFile(o.urdf, hand_ik::hand::loadMarkerMap(o.marker_map));
 
+  if (o.realtime_priority > 0) {
+    // Before ros::init: roscpp's threads inherit the policy from this one.
+    sched_param param{};
+    param.sched_priority = o.realtime_priority;
+    const int err = pthread_setschedparam(pthread_self(), SCHED_FIFO, &param);
+    if (err != 0) {
+      std::fprintf(stderr, "--realtime-priority %d: cannot set SCHED_FIFO: %s\n",
+                   o.realtime_priority, std::strerror(err));
+      return 1;
+    }
+  }
   ros::init(argc, argv, "hand_ik_bench_load", ros::init_options::AnonymousName);
   ros::NodeHandle nh;
   const auto frames = static_cast<long>(o.rate * o.duration);
@@ -120,9 +146,12 @@ int main(int argc, char** argv) {
   long sent = 0;
   std::vector<char> answered(frames + 1, 0);
   long outputs = 0, statuses = 0;
-  auto joints_sub = nh.subscribe<sensor_msgs::JointState>(
-      "/joint_states", 10000,
-      [&](const sensor_msgs::JointState::ConstPtr& m) {
+  // Receipt in a spinner thread (default) or, --receive-inline, in the network thread.
+  hand_ik::node::InlineCallbackQueue inline_queue;
+  ros::CallbackQueueInterface* queue = o.receive_inline ? &inline_queue : nullptr;
+  ros::SubscribeOptions joints_ops;
+  joints_ops.init<sensor_msgs::JointState>(
+      "/joint_states", 10000, [&](const sensor_msgs::JointState::ConstPtr& m) {
         const double now = ros::WallTime::now().toSec();
         std::lock_guard<std::mutex> lock(mutex);
         latency.push_back(now - m->header.stamp.toSec());
@@ -131,17 +160,21 @@ int main(int argc, char** argv) {
         const auto begin = sent_stamp.begin() + 1, end = begin + sent;
         const auto it = std::lower_bound(begin, end, stamp);
         if (it != end && *it == stamp) answered[it - sent_stamp.begin()] = 1;
-      },
-      ros::VoidConstPtr(), ros::TransportHints().tcpNoDelay());
+      });
+  joints_ops.transport_hints = ros::TransportHints().tcpNoDelay();
+  joints_ops.callback_queue = queue;
+  ros::Subscriber joints_sub = nh.subscribe(joints_ops);
   ros::Subscriber status_sub;
   if (o.with_status) {
-    status_sub = nh.subscribe<hand_ik_msgs::HandStatus>(
-        "/hand_ik/status", 10000,
-        [&](const hand_ik_msgs::HandStatus::ConstPtr&) {
-          std::lock_guard<std::mutex> lock(mutex);
-          ++statuses;
-        },
-        ros::VoidConstPtr(), ros::TransportHints().tcpNoDelay());
+    ros::SubscribeOptions status_ops;
+    status_ops.init<hand_ik_msgs::HandStatus>("/hand_ik/status", 10000,
+                                              [&](const hand_ik_msgs::HandStatus::ConstPtr&) {
+                                                std::lock_guard<std::mutex> lock(mutex);
+                                                ++statuses;
+                                              });
+    status_ops.transport_hints = ros::TransportHints().tcpNoDelay();
+    status_ops.callback_queue = queue;
+    status_sub = nh.subscribe(status_ops);
   }
   auto pub = nh.advertise<hand_ik_msgs::MarkerArray>("/markers", 100);
   ros::AsyncSpinner spinner(2);
@@ -195,6 +228,8 @@ int main(int argc, char** argv) {
   ros::WallDuration(1.0).sleep();
   const double cpu1 = cpuSeconds(o.node_pid);
   spinner.stop();
+  joints_sub.shutdown();  // (an inline callback in progress is waited for)
+  status_sub.shutdown();
 
   std::lock_guard<std::mutex> lock(mutex);
   long dropped = 0;
@@ -207,7 +242,9 @@ int main(int argc, char** argv) {
               1e3 * percentile(latency, 0.99),
               latency.empty() ? NAN : 1e3 * *std::max_element(latency.begin(), latency.end()));
   std::printf("dropped frames: %ld of %ld\n", dropped, frames);
+  // (the second after the last frame is in both: the CPU it costs is the idle node's)
   if (cpu0 >= 0 && cpu1 >= 0)
-    std::printf("node CPU: %.1f %% of one core\n", 100.0 * (cpu1 - cpu0) / (wall + 1.0));
+    std::printf("node CPU: %.1f %% of one core, %.1f us per frame\n",
+                100.0 * (cpu1 - cpu0) / (wall + 1.0), 1e6 * (cpu1 - cpu0) / frames);
   return 0;
 }
