@@ -184,7 +184,8 @@ struct TrackerParams {
   /// (m/s): then the residual shows what is left (a long occlusion of a moving finger,
   /// where one big step would be a jump). 1 m/s is about the thumb's fastest tracked step
   /// on the real recording (10.3 mm at 100 Hz); its exit gaps are smaller. A catching-up
-  /// finger's solution is not cut by max_joint_speed: the glide spreads its step.
+  /// finger's solution is not cut by max_joint_speed; its output (the solution plus the
+  /// glide's offset) is.
   /// On a repeated stamp (dt = 0) the last frame period is used. <= 0: either bound off.
   double reacquire_max_residual{0.001};
   double reacquire_max_speed{1.0};
