@@ -188,6 +188,7 @@ struct PalmOffsetFit {
   Eigen::Vector3d offset{Eigen::Vector3d::Zero()};
   Eigen::Matrix3d axes{Eigen::Matrix3d::Identity()};
   std::array<double, 3> spread{{0.0, 0.0, 0.0}};
+  std::array<double, 3> error{{0.0, 0.0, 0.0}};
   int rank{0};
   int points{0};
 };
@@ -279,6 +280,16 @@ PalmOffsetFit fitPalmOffset(const std::array<std::vector<Eigen::Vector3d>, kFing
         fit.offset.setZero();
         return fit;
       }
+      // The residual scatter about each finger's mean radius (at convergence: the fit's
+      // residual), for the standard errors.
+      double sq = 0.0;
+      for (int fi = 0; fi < kFingers; ++fi) {
+        for (const auto& ur : used[fi]) {
+          const double e = ur.second - mean_r[fi];
+          sq += e * e;
+        }
+      }
+      const double rms = std::sqrt(sq / n);
       const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(h);
       Eigen::Vector3d step = Eigen::Vector3d::Zero();
       identified.setZero();
@@ -288,8 +299,11 @@ PalmOffsetFit fitPalmOffset(const std::array<std::vector<Eigen::Vector3d>, kFing
         const int col = 2 - k;
         fit.axes.col(col) = eig.eigenvectors().col(k);
         fit.spread[static_cast<std::size_t>(col)] = std::sqrt(lambda / n);
+        fit.error[static_cast<std::size_t>(col)] =
+            lambda > 0.0 ? rms / std::sqrt(lambda) : std::numeric_limits<double>::infinity();
         if (!(lambda > 0.0) ||
-            fit.spread[static_cast<std::size_t>(col)] < params.palm_offset_min_spread)
+            fit.spread[static_cast<std::size_t>(col)] < params.palm_offset_min_spread ||
+            !(fit.error[static_cast<std::size_t>(col)] <= params.palm_offset_max_error))
           continue;
         const Eigen::Vector3d e = eig.eigenvectors().col(k);
         step += e * (e.dot(g) / lambda);
@@ -353,12 +367,16 @@ CalibrationResult calibrate(const HandModel& model, const HandDimensions& nomina
         "calibration: CalibrationParams.max_finger_roll must be >= 0, finger_roll_step and "
         "finger_roll_tolerance > 0");
   }
-  if (!(params.palm_offset_bin > 0.0 && params.palm_offset_band > 0.0 &&
-        params.palm_offset_min_spread >= 0.0 && params.max_palm_offset >= 0.0)) {
-    throw CalibrationError(
-        "calibration: CalibrationParams.palm_offset_bin and palm_offset_band must be > 0, "
-        "palm_offset_min_spread and max_palm_offset >= 0");
-  }
+  auto requireParam = [](bool ok, const std::string& what) {
+    if (!ok) throw CalibrationError("calibration: CalibrationParams." + what);
+  };
+  requireParam(params.palm_offset_bin > 0.0, "palm_offset_bin must be > 0 (rad)");
+  requireParam(params.palm_offset_band > 0.0, "palm_offset_band must be > 0 (m)");
+  requireParam(params.palm_offset_min_spread >= 0.0,
+               "palm_offset_min_spread must be >= 0 (rad; --palm-offset-min-spread)");
+  requireParam(params.palm_offset_max_error > 0.0,
+               "palm_offset_max_error must be > 0 (m; --palm-offset-max-error)");
+  requireParam(params.max_palm_offset >= 0.0, "max_palm_offset must be >= 0 (m)");
   if (!(params.rest_offset_tolerance > 0.0) || params.rest_offset_passes < 0) {
     throw CalibrationError(
         "calibration: CalibrationParams.rest_offset_tolerance must be > 0 and rest_offset_passes "
@@ -482,7 +500,9 @@ CalibrationResult calibrate(const HandModel& model, const HandDimensions& nomina
       throw CalibrationError("calibration: the fitted finger-root offset from the palm markers (" +
                              fmt(fit.offset.norm()) +
                              " m) exceeds CalibrationParams.max_palm_offset (" +
-                             fmt(params.max_palm_offset) + " m): wrong marker layout or side?");
+                             fmt(params.max_palm_offset) +
+                             " m): wrong marker layout or --side? Or calibrate without "
+                             "--palm-offset");
     }
     for (auto& m : layout_markers) m -= fit.offset;
     for (int k = 0; k < 3; ++k) palm_in_root[k] = mirrored(layout_markers[k], side);
@@ -495,6 +515,7 @@ CalibrationResult calibrate(const HandModel& model, const HandDimensions& nomina
     result.palm_offset = fit.offset;
     result.palm_offset_axes = fit.axes;
     result.palm_offset_spread = fit.spread;
+    result.palm_offset_error = fit.error;
     result.palm_offset_rank = fit.rank;
     result.palm_offset_points = fit.points;
   }
@@ -657,9 +678,13 @@ CalibrationResult calibrate(const HandModel& model, const HandDimensions& nomina
   comment += "scale " + fmt(result.scale) + ", finger bone scales";
   for (double k : result.finger_scale) comment += " " + fmt(k);
   comment += " (thumb..little), " + std::to_string(result.palm_frames) + " palm frames.\n";
-  comment += "palm offset " + fmt(result.palm_offset.x()) + " " + fmt(result.palm_offset.y()) +
-             " " + fmt(result.palm_offset.z()) + " m (" + std::to_string(result.palm_offset_rank) +
-             " directions fitted), ";
+  if (params.fit_palm_offset) {
+    comment += "palm offset " + fmt(result.palm_offset.x()) + " " + fmt(result.palm_offset.y()) +
+               " " + fmt(result.palm_offset.z()) + " m (" +
+               std::to_string(result.palm_offset_rank) + " directions fitted), ";
+  } else {
+    comment += "palm offset not fitted (nominal layout), ";
+  }
   comment += "finger roll";
   for (double k : result.finger_roll) comment += " " + fmt(k);
   comment += ", abduction offset";

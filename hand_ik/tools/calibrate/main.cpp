@@ -24,7 +24,7 @@ constexpr const char* kUsage =
     "                         [--markers MAP.yaml] [--side right|left]\n"
     "                         [--hand-length M] [--hand-breadth M] [--first N] [--last N]\n"
     "                         [--topic /markers] [--quantile Q] [--palm-offset]\n"
-    "                         [--palm-offset-min-spread RAD]\n"
+    "                         [--palm-offset-min-spread RAD] [--palm-offset-max-error MM]\n"
     "\n"
     "Fits the anthropometric hand (hand_ik_make_urdf) to one subject: hand scale from the\n"
     "palm markers' distances, palm-marker placement (shape; translation relative to the\n"
@@ -47,6 +47,8 @@ constexpr const char* kUsage =
     "                    (step 3a, off by default: it does not help on the shared recording)\n"
     "  --palm-offset-min-spread RAD  least RMS spread of the extended tips' directions\n"
     "                    for a component of the root offset to be fitted (default 0.12)\n"
+    "  --palm-offset-max-error MM  largest standard error of a fitted component\n"
+    "                    (default 0.5 mm); the others keep the nominal layout\n"
     "  -h, --help        this text\n";
 
 [[noreturn]] void fail(const std::string& msg) {
@@ -62,7 +64,8 @@ double number(const std::string& flag, const std::string& text) {
   } catch (const std::exception&) {
     used = 0;
   }
-  if (text.empty() || used != text.size()) fail(flag + " needs a number, got '" + text + "'");
+  if (text.empty() || used != text.size() || !std::isfinite(v))
+    fail(flag + " needs a finite number, got '" + text + "'");
   return v;
 }
 
@@ -181,6 +184,8 @@ int main(int argc, char** argv) {
       params.fit_palm_offset = true;
     } else if (a == "--palm-offset-min-spread") {
       params.palm_offset_min_spread = number(a, value());
+    } else if (a == "--palm-offset-max-error") {
+      params.palm_offset_max_error = number(a, value()) * 1e-3;
     } else if (!a.empty() && a[0] == '-') {
       std::cerr << "hand_ik_calibrate: unknown option '" << a << "'\n" << kUsage;
       return 2;
@@ -222,17 +227,21 @@ int main(int argc, char** argv) {
       std::cout << "palm offset (finger roots relative to the palm markers, step 3a): not "
                    "fitted (--palm-offset), nominal layout\n";
     } else {
-      std::cout << "palm offset (finger roots relative to the palm markers, step 3a) "
+      std::cout << "palm offset (finger roots relative to the palm markers, step 3a; "
+                   "hand_root frame, right-hand geometry) "
                 << r.palm_offset.x() * 1e3 << " " << r.palm_offset.y() * 1e3 << " "
                 << r.palm_offset.z() * 1e3 << " mm, " << r.palm_offset_rank
-                << " of 3 directions fitted (" << r.palm_offset_points
-                << " envelope points; direction spreads";
+                << " of 3 directions fitted (" << r.palm_offset_points << " envelope points):\n";
       for (int k = 0; k < 3; ++k) {
         const Eigen::Vector3d a = r.palm_offset_axes.col(k);
-        std::cout << " " << r.palm_offset_spread[k] << " rad along (" << a.x() << " " << a.y()
-                  << " " << a.z() << ")";
+        const bool fitted = r.palm_offset_spread[k] >= params.palm_offset_min_spread &&
+                            r.palm_offset_error[k] <= params.palm_offset_max_error;
+        std::cout << "  along (" << a.x() << " " << a.y() << " " << a.z() << "): spread "
+                  << r.palm_offset_spread[k] << " rad (minimum " << params.palm_offset_min_spread
+                  << "), standard error " << r.palm_offset_error[k] * 1e3 << " mm (maximum "
+                  << params.palm_offset_max_error * 1e3
+                  << "): " << (fitted ? "fitted" : "not identifiable, nominal") << "\n";
       }
-      std::cout << ", minimum " << params.palm_offset_min_spread << ")\n";
     }
     for (int f = 0; f < hh::kFingers; ++f) {
       const auto& fd = r.dimensions.finger[f];

@@ -161,8 +161,10 @@ void checkRecovers(Side side, const char* map_path,
       << -marker_shift.transpose() * 1e3 << " mm";
   std::cout << "palm offset " << r.palm_offset.transpose() * 1e3 << " mm (truth "
             << -marker_shift.transpose() * 1e3 << "), spreads " << r.palm_offset_spread[0] << " "
-            << r.palm_offset_spread[1] << " " << r.palm_offset_spread[2] << " rad, "
-            << r.palm_offset_points << " envelope points\n";
+            << r.palm_offset_spread[1] << " " << r.palm_offset_spread[2] << " rad, standard errors "
+            << r.palm_offset_error[0] * 1e3 << " " << r.palm_offset_error[1] * 1e3 << " "
+            << r.palm_offset_error[2] * 1e3 << " mm, " << r.palm_offset_points
+            << " envelope points\n";
   std::cout << sideName(side) << " " << map_path << ": scale " << r.scale << ", worst bone error "
             << worst_bone * 1e3 << " mm, worst palm marker error " << worst_palm * 1e3
             << " mm, worst root-joint axis error " << worst_axis << " rad\n";
@@ -225,10 +227,28 @@ TEST(Calibration, PalmOffsetLeavesWhatTheRecordingDoesNotShowNominal) {
     EXPECT_LT(r.palm_offset_spread[k], withPalmOffset().palm_offset_min_spread) << "axis " << k;
   EXPECT_EQ(r.palm_offset.norm(), 0.0);
   EXPECT_GT(r.palm_offset_points, 20);  // the envelope was there, only too narrow
-  // Fitted anyway (no spread required), the offset is noise: far from the subject's.
-  CalibrationParams all = withPalmOffset();
-  all.palm_offset_min_spread = 0.0;
-  all.max_palm_offset = 1.0;
+  // Without the spread rule the standard-error rule alone refuses the ill-determined
+  // directions: what it fits is within a few standard errors of the truth.
+  CalibrationParams no_spread = withPalmOffset();
+  no_spread.palm_offset_min_spread = 0.0;
+  no_spread.max_palm_offset = 1.0;
+  const CalibrationResult by_error = calibrate(nominal, nominal_dims, in, no_spread);
+  std::cout << "no spread rule: " << by_error.palm_offset.transpose() * 1e3 << " mm, "
+            << by_error.palm_offset_rank << " directions fitted, standard errors (mm)";
+  for (int k = 0; k < 3; ++k) std::cout << " " << by_error.palm_offset_error[k] * 1e3;
+  std::cout << "\n";
+  EXPECT_LT(by_error.palm_offset_rank, 3);
+  for (int k = 0; k < 3; ++k) {
+    const Eigen::Vector3d a = by_error.palm_offset_axes.col(k);
+    if (by_error.palm_offset_error[k] <= no_spread.palm_offset_max_error) {
+      EXPECT_LT(std::abs((by_error.palm_offset + kMarkerShift).dot(a)),
+                4.0 * by_error.palm_offset_error[k] + 1e-4)
+          << "axis " << k;
+    }
+  }
+  // Fitted anyway (neither rule), the offset is noise: far from the subject's.
+  CalibrationParams all = no_spread;
+  all.palm_offset_max_error = 1.0;
   const CalibrationResult forced = calibrate(nominal, nominal_dims, in, all);
   std::cout << "fitted in every direction: " << forced.palm_offset.transpose() * 1e3 << " mm\n";
   EXPECT_EQ(forced.palm_offset_rank, 3);

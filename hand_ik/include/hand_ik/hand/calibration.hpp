@@ -92,13 +92,17 @@ struct CalibrationParams {
   /// farthest tip is a flexed finger falls out; the sphere is never taken more than one band
   /// below the farthest envelope point). Only the directions in which the envelope
   /// points' unit directions spread by at least palm_offset_min_spread (rad, RMS about each
-  /// finger's mean) are fitted; the others stay at the nominal layout (not fitted to noise).
+  /// finger's mean) and whose standard error (the fit's RMS residual over the square root
+  /// of the direction's information, as in linear least squares) is at most
+  /// palm_offset_max_error (m) are fitted; the others stay at the nominal layout (not fitted
+  /// to noise).
   /// Off by default: on the shared real recording only one direction is fitted (spread
   /// 0.19 rad, the next 0.05) and the *_middle check does not improve (docs/hand_model.md).
   bool fit_palm_offset{false};
   double palm_offset_bin{0.05};
   double palm_offset_band{0.0015};
   double palm_offset_min_spread{0.12};
+  double palm_offset_max_error{0.0005};
   /// Largest accepted offset (m); a larger fit is an error (a wrong layout or side).
   double max_palm_offset{0.02};
   /// Step 5: fit the rest posture so that clamping the observed root-joint angles to the
@@ -129,10 +133,12 @@ struct CalibrationResult {
   /// moved by -palm_offset). Zero along the directions not identified.
   Eigen::Vector3d palm_offset{Eigen::Vector3d::Zero()};
   /// The three principal directions of the fit (columns, right-hand geometry), the RMS
-  /// spread (rad) of the envelope directions along each, and how many were fitted (those
-  /// with spread >= palm_offset_min_spread). palm_offset_points: envelope points used.
+  /// spread (rad) of the envelope directions along each, the offset's standard error (m)
+  /// along each, and how many were fitted (spread >= palm_offset_min_spread and error <=
+  /// palm_offset_max_error). palm_offset_points: envelope points used.
   Eigen::Matrix3d palm_offset_axes{Eigen::Matrix3d::Identity()};
   std::array<double, 3> palm_offset_spread{{0.0, 0.0, 0.0}};
+  std::array<double, 3> palm_offset_error{{0.0, 0.0, 0.0}};
   int palm_offset_rank{0};
   int palm_offset_points{0};
   /// Bone scale of each finger relative to the scaled nominal finger.
