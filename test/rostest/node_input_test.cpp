@@ -260,6 +260,16 @@ TEST_F(NodeInput, TimeGoingBackwardsResets) {
   EXPECT_EQ(out.status.status, HandStatus::OK);
 }
 
+TEST_F(NodeInput, RepeatedStampIsTrackedWithoutReset) {
+  for (int i = 0; i < 3; ++i) ASSERT_TRUE(send(validFrame(nextT(), nextN())));
+  Output out;
+  ASSERT_TRUE(send(validFrame(clock_, nextN()), &out));  // the same stamp again
+  EXPECT_EQ(out.status.status, HandStatus::OK);
+  expectFinite(out);
+  ASSERT_TRUE(send(validFrame(nextT(), nextN()), &out));
+  EXPECT_EQ(out.status.status, HandStatus::OK);
+}
+
 TEST_F(NodeInput, TimeJumpResets) {
   for (int i = 0; i < 3; ++i) ASSERT_TRUE(send(validFrame(nextT(), nextN())));
   Output out;

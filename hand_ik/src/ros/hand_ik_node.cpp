@@ -152,6 +152,11 @@ bool HandIkNode::checkContinuity(const hand_ik_msgs::MarkerArray& msg) {
           "tracker reset",
           -dt);
       reset = true;
+    } else if (dt == 0.0) {
+      ROS_WARN_THROTTLE(10.0,
+                        "hand_ik: input frame with the same stamp as the last one (a driver "
+                        "or bag repeating stamps?): tracked, the rate limits using the last "
+                        "frame period");
     } else if (dt > config_.tracker.max_frame_gap) {
       ROS_WARN(
           "hand_ik: input time jumped %.3f s (more than input/max_frame_gap = %.3f s): "
