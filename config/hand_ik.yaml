@@ -59,7 +59,7 @@ constraints:
   branch_hold_time: 0.03       # s: longest a finger is held on the straight side against its data
   branch_peak_margin: 0.0002   # m: this near the largest reach, no side is preferred
   straight_distal_hyperextension: true  # hold a resting straight finger with the DIP hyperextended
-  straight_rest_band: 0.0005   # m: "resting straight" = filtered reach this near the straight one
+  straight_rest_band: 0.0005   # m: "resting straight" = filtered reach this near the straight one (and the PIP on the rising side of the reach peak)
 
 # Continuity of the output.
 continuity:

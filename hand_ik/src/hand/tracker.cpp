@@ -763,9 +763,13 @@ bool Tracker::coupledSolve(int f, double target_x, double target_y, double q_pre
     return C(g.length[0]) + e1 * (g.length[1] + e2 * tail);
   };
   bool straight_found = false;
+  const FingerStart& before = start_[static_cast<std::size_t>(f)];
+  const double q_previous =
+      before.valid ? before.flexion[1] : std::numeric_limits<double>::quiet_NaN();
   if (straight_at_limit && h_lo > slack && params_.straight_distal_hyperextension &&
       g.lower[3] < 0.0 && std::isfinite(rest_reach) &&
-      std::abs(std::abs(chainEnd(lo, dv)) - rest_reach) <= params_.straight_rest_band) {
+      std::abs(std::abs(chainEnd(lo, dv)) - rest_reach) <= params_.straight_rest_band &&
+      std::isfinite(q_previous) && q_previous <= g.peak_flexion) {
     double a = g.lower[3];
     double b = 0.0;
     if (std::abs(endWithDistal(a)) - reach <= 0.0) {

@@ -108,9 +108,12 @@ struct TrackerParams {
   double branch_hold_time{0.03};
   double branch_peak_margin{0.0002};
   /// A finger resting straight (filtered target within straight_rest_band, m, of the
-  /// straight reach) whose target comes nearer than the slack is held straight with the DIP
-  /// hyperextended within its URDF range (tip on the target) instead of jumping to the
-  /// flexed solution, for at most branch_hold_time.
+  /// straight reach, and its PIP on the rising side of the reach peak in the last frame)
+  /// whose target comes nearer than the slack is held straight with the DIP hyperextended
+  /// within its URDF range (tip on the target) instead of jumping to the flexed solution,
+  /// for at most branch_hold_time. (Without the PIP condition a flexed finger whose tip
+  /// happened to be at the straight reach was pulled straight for 2-4 frames: 14-20 mm
+  /// steps there and back on the real recording.)
   bool straight_distal_hyperextension{true};
   double straight_rest_band{0.0005};
 
