@@ -88,6 +88,55 @@ TEST(TrackerRecording, RealGloveRecordingTracksAfterCalibration) {
             << run.thumb_solved_step_max * 1e3 << " mm\n";
 }
 
+TEST(TrackerRecording, NoFingerSwitchesSolutionsThereAndBack) {
+  // A switch between the coupled solutions moves a finger's joint centres by 1-2 cm in a
+  // frame with the tip on its marker. One as a finger starts to curl is the data (six on
+  // this recording, printed); a switch there and back within a few frames is an
+  // oscillation: a step > 10 mm (palm frame) followed within 5 frames by one > 10 mm the
+  // other way. (The straight-finger DIP hold once made three: middle 867-871, ring 923-925
+  // and 2929-2931.)
+  const std::string path = hand_ik::test::realRecordingPath();
+  if (path.empty()) GTEST_SKIP() << hand_ik::test::kRealRecordingMissing;
+  const io::Recording rec = io::readMocapFile(path);
+  constexpr double kBigStep = 0.01;  // m
+  constexpr int kWindow = 5;         // frames
+  std::unique_ptr<HandModel> subject;
+  std::array<std::vector<std::pair<int, Eigen::Vector3d>>, kFingers> big;  // frame, step
+  HandPose previous;
+  int frame = 0;
+  (void)runRecording(rec, 3000, subject, TrackerParams{}, nullptr, [&](const HandPose& pose) {
+    if (frame > 0) {
+      for (int f = 0; f < kFingers; ++f) {
+        Eigen::Vector3d largest = Eigen::Vector3d::Zero();
+        for (int k = 2; k < kPointsPerFinger; ++k) {
+          const Eigen::Vector3d d = pose.root.inverse() * pose.joints[f][k] -
+                                    previous.root.inverse() * previous.joints[f][k];
+          if (d.norm() > largest.norm()) largest = d;
+        }
+        if (largest.norm() > kBigStep) big[f].emplace_back(frame, largest);
+      }
+    }
+    previous = pose;
+    ++frame;
+  });
+  int oscillations = 0;
+  for (int f = 0; f < kFingers; ++f) {
+    for (std::size_t i = 0; i < big[f].size(); ++i) {
+      std::cout << fingerName(fingerAt(f)) << ": " << big[f][i].second.norm() * 1e3
+                << " mm step at frame " << big[f][i].first << "\n";
+      for (std::size_t j = i + 1; j < big[f].size(); ++j) {
+        if (big[f][j].first - big[f][i].first > kWindow) break;
+        if (big[f][j].second.dot(big[f][i].second) < 0.0) {
+          ++oscillations;
+          ADD_FAILURE() << fingerName(fingerAt(f)) << " there and back at frames "
+                        << big[f][i].first << " and " << big[f][j].first;
+        }
+      }
+    }
+  }
+  EXPECT_EQ(oscillations, 0);
+}
+
 TEST(TrackerRecording, PhysiologicalConstraintsHoldOnTheRealRecording) {
   // With the default (all constraints on), every solved frame of the recording keeps every
   // URDF joint within its limits and neighbouring fingers within the transdigital spread;
