@@ -1063,7 +1063,8 @@ void Tracker::reacquire(int f, const Eigen::Isometry3d& root, const Vec3& root_p
     for (int k = 0; k < 4; ++k) q[k] = clampTo(q[k], g.lower[k], g.upper[k]);
   }
   buildPoints(f, root, root_point, q[0], q + 1, pts);
-  for (int k = 0; k < 4; ++k) offset[static_cast<std::size_t>(k)] = q[k] - solved[k];
+  offset[0] = wrapAngle(q[0] - solved[0]);
+  for (int k = 1; k < 4; ++k) offset[static_cast<std::size_t>(k)] = q[k] - solved[k];
   if (!((pts[4] - s.chain[4]).norm() > params_.reacquire_done_distance)) return;  // caught up
   writeFinger(f, root, root_point, q[0], q + 1);
   // The coupled solve's branch choice extrapolates the middle joint: none while blending.

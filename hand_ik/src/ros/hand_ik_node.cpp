@@ -214,9 +214,12 @@ bool HandIkNode::poseIsFinite(const hand::HandPose& pose) const noexcept {
 }
 
 void HandIkNode::applyRealtimePriority() {
-  const std::thread::id self = std::this_thread::get_id();
-  if (config_.realtime_priority <= 0 || realtime_failed_ || self == realtime_thread_) return;
-  realtime_thread_ = self;
+  // Once per thread: a nodelet manager's worker threads take turns running the callback, so
+  // the thread is remembered by the thread itself, not by the node (no system call or log
+  // line per frame when they alternate).
+  thread_local bool tried = false;
+  if (config_.realtime_priority <= 0 || realtime_failed_ || tried) return;
+  tried = true;
   sched_param param{};
   param.sched_priority = config_.realtime_priority;
   // This thread only (0: the caller); threads it starts later (the node_input rostest saw
@@ -229,7 +232,8 @@ void HandIkNode::applyRealtimePriority() {
         "CAP_SYS_NICE, as root normally has, or an rtprio limit): continuing with normal "
         "scheduling",
         config_.realtime_priority, std::strerror(err));
-  } else {
+  } else if (!realtime_logged_) {
+    realtime_logged_ = true;  // once per node, however many threads
     ROS_INFO("hand_ik: callback thread runs SCHED_FIFO, priority %d", config_.realtime_priority);
   }
 }

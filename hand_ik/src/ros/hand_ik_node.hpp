@@ -19,7 +19,6 @@
 #include <optional>
 #include <set>
 #include <string>
-#include <thread>
 
 #include "config.hpp"
 #include "hand_ik/hand/model.hpp"
@@ -96,10 +95,11 @@ class HandIkNode {
   std::string last_frame_id_;
   std::set<std::string> warned_unknown_;
 
-  // ~realtime_priority: the thread it was last applied to; whether it failed (then the node
-  // stays with normal scheduling and does not try again).
-  std::thread::id realtime_thread_{};
+  // ~realtime_priority (applied once per thread, see applyRealtimePriority): whether it
+  // failed (then the node stays with normal scheduling and does not try again), and whether
+  // the success was logged.
   bool realtime_failed_{false};
+  bool realtime_logged_{false};
 
   // Diagnostics.
   diagnostic_updater::Updater updater_;

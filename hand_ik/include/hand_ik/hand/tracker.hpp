@@ -111,7 +111,9 @@ struct TrackerParams {
   /// straight reach, and its PIP on the rising side of the reach peak in the last frame)
   /// whose target comes nearer than the slack is held straight with the DIP hyperextended
   /// within its URDF range (tip on the target) instead of jumping to the flexed solution,
-  /// for at most branch_hold_time. (Without the PIP condition a flexed finger whose tip
+  /// for at most branch_hold_time; with the defaults the filtered distance leaves the rest
+  /// band first (a target more than the slack short ends the hold in about 25 ms at
+  /// 100 Hz). (Without the PIP condition a flexed finger whose tip
   /// happened to be at the straight reach was pulled straight for 2-4 frames: 14-20 mm
   /// steps there and back on the real recording.)
   bool straight_distal_hyperextension{true};
