@@ -228,7 +228,11 @@ TEST_P(TrackerFk, StraightFingerStaysStraightAgainstANoisyFrame) {
   // marker; a shortening that lasts longer than branch_hold_time is a real flexion and takes
   // the flexed solution. Without the hold the noisy frame flips the finger to the flexed
   // solution (and continuity then keeps it there: the open hand's 14-16 mm PIP error on the
-  // simulated recording before the hysteresis).
+  // simulated recording before the hysteresis). With the defaults the filtered distance
+  // leaves straight_rest_band (in 2 frames here) before branch_hold_time has passed; with a
+  // wide band and a 20 ms hold (second case) the hold time is what ends it: straight for
+  // 2 frames, flexed on the 3rd (the filtered distance alone would take 5 frames to pass
+  // the slack).
   const HandModel model = loadModel(GetParam().side, GetParam().layout);
   const Angles open{};
   const Angles fist = coupledPose(
@@ -246,12 +250,18 @@ TEST_P(TrackerFk, StraightFingerStaysStraightAgainstANoisyFrame) {
     tip -= kShorter * (tip - mcp).normalized();
     return f;
   };
-  for (const bool hold : {true, false}) {
+  enum class Mode { kDefaults, kHoldTimeBinds, kNoHold };
+  for (const Mode mode : {Mode::kDefaults, Mode::kHoldTimeBinds, Mode::kNoHold}) {
+    const bool hold = mode != Mode::kNoHold;
     TrackerParams params;
     ASSERT_GT(kShorter, params.coupling_reach_slack);
     if (!hold) {
       params.straight_distal_hyperextension = false;
       params.branch_hold_time = 0.0;
+    }
+    if (mode == Mode::kHoldTimeBinds) {
+      params.straight_rest_band = 0.01;
+      params.branch_hold_time = 0.02;
     }
     Tracker tracker(model, params);
     int frame = 0;
@@ -280,7 +290,17 @@ TEST_P(TrackerFk, StraightFingerStaysStraightAgainstANoisyFrame) {
     EXPECT_NEAR(tracker.pose().angles[dip], 0.0, 0.02);
     // Sustained: after branch_hold_time the flexed solution, the tip on the marker.
     const int held = static_cast<int>(std::ceil(params.branch_hold_time / kDt));
-    for (int k = 0; k < held + 5; ++k, ++frame) (void)tracker.update(shortened(kDt * frame));
+    int k = 0;
+    if (mode == Mode::kHoldTimeBinds) {
+      for (; k < held; ++k, ++frame) {
+        const HandPose& pose = tracker.update(shortened(kDt * frame));
+        EXPECT_LT(pose.angles[pip], 0.02) << "sustained frame " << k + 1 << ", within the hold";
+      }
+      const HandPose& pose = tracker.update(shortened(kDt * frame++));
+      ++k;
+      EXPECT_GT(pose.angles[pip], 0.3) << "sustained frame " << k << ", the hold time passed";
+    }
+    for (; k < held + 5; ++k, ++frame) (void)tracker.update(shortened(kDt * frame));
     EXPECT_GT(tracker.pose().angles[pip], 0.3) << "sustained shortening";
     EXPECT_LT(tracker.pose().fingers[1].residual, 1e-4);
   }
