@@ -663,11 +663,9 @@ bool Tracker::coupledSolve(int f, double target_x, double target_y, double q_pre
       q_out[0] = q1;
       q_out[1] = warm_q;
       q_out[2] = ratio * warm_q;
-      if (side > 0) {
-        off_side = 0.0;
-      } else {
-        branch = warm_side;
-      }
+      // Back on the rising side, coupled: the hold time starts again.
+      if (side > 0 || warm_side > 0) off_side = 0.0;
+      if (side <= 0) branch = warm_side;
       return true;
     }
   }
@@ -843,6 +841,7 @@ bool Tracker::coupledSolve(int f, double target_x, double target_y, double q_pre
         found && (best_side < 0 || (best_distal && h_lo > slack)) ? off_side + limit_dt_ : 0.0;
   } else if (found && best_side != 0) {
     branch = best_side;
+    if (best_side > 0 && !best_distal) off_side = 0.0;  // back on the rising side, coupled
   } else {
     branch = -1;
   }
