@@ -280,17 +280,30 @@ PalmOffsetFit fitPalmOffset(const std::array<std::vector<Eigen::Vector3d>, kFing
         fit.offset.setZero();
         return fit;
       }
-      // The residual scatter about each finger's mean radius (at convergence: the fit's
-      // residual), for the standard errors.
+      const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(h);
+      // The standard errors come from the residual of the full linearised least-squares
+      // step (every direction with information), so that an offset not fitted yet (the
+      // first iterations, or a direction refused so far) does not inflate them; divided by
+      // the degrees of freedom (points - fingers' radii - directions).
+      Eigen::Vector3d full = Eigen::Vector3d::Zero();
+      int dims = 0;
+      for (int k = 0; k < 3; ++k) {
+        const double lambda = eig.eigenvalues()(k);
+        if (!(lambda > 0.0)) continue;
+        const Eigen::Vector3d e = eig.eigenvectors().col(k);
+        full += e * (e.dot(g) / lambda);
+        ++dims;
+      }
       double sq = 0.0;
+      int fingers_used = 0;
       for (int fi = 0; fi < kFingers; ++fi) {
+        if (!used[fi].empty()) ++fingers_used;
         for (const auto& ur : used[fi]) {
-          const double e = ur.second - mean_r[fi];
+          const double e = ur.second - mean_r[fi] - (ur.first - mean_u[fi]).dot(full);
           sq += e * e;
         }
       }
-      const double rms = std::sqrt(sq / n);
-      const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(h);
+      const double rms = std::sqrt(sq / std::max(1, n - fingers_used - dims));
       Eigen::Vector3d step = Eigen::Vector3d::Zero();
       identified.setZero();
       fit.rank = 0;
