@@ -167,6 +167,25 @@ void backwardPass(const Chain& chain, Vec3* pos, const double* len, const Vec3& 
   return Vec3(r * std::cos(az), r * std::sin(az), z);
 }
 
+/// A restart's direction for one bone, from its current direction `c` and the parent's
+/// (see reseed): restart 1 = hinge mid-range, cone centre, free bone kept; later restarts
+/// draw the hinge angle, cone swing or free direction from (u, v) in [0, 1)^2.
+[[nodiscard]] Vec3 restartDirection(ConstraintType type, const HingeLimit& h, const ConeLimit& k,
+                                    const Vec3& parent_dir, const Vec3& c, int restart, double u,
+                                    double v) noexcept {
+  switch (type) {
+    case ConstraintType::kHinge: {
+      const double t = restart == 1 ? 0.5 : u;
+      return hingeDirection(h, parent_dir, h.min_angle + t * (h.max_angle - h.min_angle));
+    }
+    case ConstraintType::kCone:
+      return restart == 1 ? parent_dir : randomConeDirection(k, parent_dir, u, v);
+    case ConstraintType::kNone:
+      break;
+  }
+  return restart == 1 ? c : sphereDirection(u, v);
+}
+
 /// Re-seeds the pose for restart number `restart` (1, 2, ...) after an attempt stalled or
 /// crept: 1 = hinge bones at the middle of their range, cone bones along their parent
 /// (the cone's centre), free bones keep their direction; 2 = every bone aimed at the target
@@ -184,23 +203,11 @@ void reseed(const Chain& chain, Vec3* pos, const double* len, const Vec3& root, 
   pos[0] = root;
   Vec3 parent_dir = chain.referenceDirection();
   for (int i = 0; i + 1 < n; ++i) {
-    Vec3 c = normalizedOr(pos[i + 1] - pos[i], parent_dir);
     const double u = nextUnit(state);
     const double v = nextUnit(state);
-    switch (chain.constraintType(i)) {
-      case ConstraintType::kHinge: {
-        const HingeLimit& h = chain.hinge(i);
-        const double t = restart == 1 ? 0.5 : u;
-        c = hingeDirection(h, parent_dir, h.min_angle + t * (h.max_angle - h.min_angle));
-        break;
-      }
-      case ConstraintType::kCone:
-        c = restart == 1 ? parent_dir : randomConeDirection(chain.cone(i), parent_dir, u, v);
-        break;
-      case ConstraintType::kNone:
-        if (restart != 1) c = sphereDirection(u, v);
-        break;
-    }
+    const Vec3 c =
+        restartDirection(chain.constraintType(i), chain.hinge(i), chain.cone(i), parent_dir,
+                         normalizedOr(pos[i + 1] - pos[i], parent_dir), restart, u, v);
     pos[i + 1] = pos[i] + len[i] * c;
     parent_dir = c;
   }
@@ -356,13 +363,17 @@ namespace {
   return worst;
 }
 
+/// The direction of the bone into joint p (the tree's reference direction at the root).
+[[nodiscard]] Vec3 parentDirection(const Tree& tree, const Vec3* pos, int p) noexcept {
+  return p == 0 ? tree.referenceDirection()
+                : normalizedOr(pos[p] - pos[tree.parent(p)], tree.referenceDirection());
+}
+
 void treeBackwardPass(const Tree& tree, Vec3* pos, const Vec3& root) noexcept {
   pos[0] = root;
   for (int j = 1; j < tree.size(); ++j) {
     const int p = tree.parent(j);
-    const Vec3 parent_dir =
-        p == 0 ? tree.referenceDirection()
-               : normalizedOr(pos[p] - pos[tree.parent(p)], tree.referenceDirection());
+    const Vec3 parent_dir = parentDirection(tree, pos, p);
     Vec3 c = normalizedOr(pos[j] - pos[p], parent_dir);
     c = detail::constrainBackward(tree.constraintType(j), tree.hinge(j), TreeAccess::arc(tree, j),
                                   tree.cone(j), parent_dir, c);
@@ -379,26 +390,11 @@ void reseedTree(const Tree& tree, Vec3* pos, const Vec3& root, int restart) noex
   pos[0] = root;
   for (int j = 1; j < tree.size(); ++j) {
     const int p = tree.parent(j);
-    const Vec3 parent_dir =
-        p == 0 ? tree.referenceDirection()
-               : normalizedOr(pos[p] - pos[tree.parent(p)], tree.referenceDirection());
-    Vec3 c = normalizedOr(pos[j] - pos[p], parent_dir);
+    const Vec3 parent_dir = parentDirection(tree, pos, p);
     const double u = nextUnit(state);
     const double v = nextUnit(state);
-    switch (tree.constraintType(j)) {
-      case ConstraintType::kHinge: {
-        const HingeLimit& h = tree.hinge(j);
-        const double t = restart == 1 ? 0.5 : u;
-        c = hingeDirection(h, parent_dir, h.min_angle + t * (h.max_angle - h.min_angle));
-        break;
-      }
-      case ConstraintType::kCone:
-        c = restart == 1 ? parent_dir : randomConeDirection(tree.cone(j), parent_dir, u, v);
-        break;
-      case ConstraintType::kNone:
-        if (restart != 1) c = sphereDirection(u, v);
-        break;
-    }
+    const Vec3 c = restartDirection(tree.constraintType(j), tree.hinge(j), tree.cone(j), parent_dir,
+                                    normalizedOr(pos[j] - pos[p], parent_dir), restart, u, v);
     pos[j] = pos[p] + tree.length(j) * c;
   }
 }
