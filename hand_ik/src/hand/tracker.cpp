@@ -992,9 +992,12 @@ void Tracker::solveFinger(int f, const Eigen::Isometry3d& root, const Vec3& root
 }
 
 void Tracker::reacquire(int f, const Eigen::Isometry3d& root, const Vec3& root_point,
-                        const Vec3& target, double from_abduction, const double* from_flexion,
-                        double decay) noexcept {
+                        const Vec3& target, double decay) noexcept {
   FingerState& s = state_[f];
+  // The previous output (this frame's start).
+  const FingerStart& before = start_[static_cast<std::size_t>(f)];
+  const double from_abduction = before.abduction;
+  const double* from_flexion = before.flexion.data();
   const FingerGeometry& g = geometry_[f];
   FingerResult& result = pose_.fingers[static_cast<std::size_t>(f)];
   const double solved[4] = {s.abduction, s.flexion[0], s.flexion[1], s.flexion[2]};
@@ -1220,22 +1223,17 @@ const HandPose& Tracker::update(const MarkerFrame& frame) noexcept {
   }
   applyAbductionConstraints(abduction, free, lever);
 
-  // Reacquisition: the carried pose of fingers whose tip marker is back after a prediction
-  // (or that are still catching up), to blend from after solving.
-  std::array<bool, kFingers> catch_up{};
-  std::array<double, kFingers> from_abduction{};
-  std::array<std::array<double, 3>, kFingers> from_flexion{};
+  // Each finger's output at the start of the frame (start_): what the continuity limits
+  // compare against and, for fingers whose tip marker is back after a prediction (or that
+  // are still catching up), the pose the reacquisition blends from after solving.
   const double decay = reset_now || !(params_.reacquire_time_constant > 0.0)
                            ? 0.0
                            : std::exp(-limit_dt_ / params_.reacquire_time_constant);
   for (int f = 0; f < kFingers; ++f) {
     const std::size_t i = static_cast<std::size_t>(f);
     const FingerState& s = state_[f];
-    catch_up[i] = free[i] && !reset_now && params_.reacquire_time_constant > 0.0 && s.valid &&
-                  (s.predicted || s.blending);
-    catching_up_[i] = catch_up[i];
-    from_abduction[i] = s.abduction;
-    from_flexion[i] = s.flexion;
+    catching_up_[i] = free[i] && !reset_now && params_.reacquire_time_constant > 0.0 && s.valid &&
+                      (s.predicted || s.blending);
     start_[i] = FingerStart{s.valid,   s.abduction,      s.flexion, s.previous_middle,
                             s.tracked, s.filtered_reach, s.branch,  s.off_side};
     pose_.fingers[i].blending = false;
@@ -1383,10 +1381,7 @@ const HandPose& Tracker::update(const MarkerFrame& frame) noexcept {
 
   for (int f = 0; f < kFingers; ++f) {
     const std::size_t i = static_cast<std::size_t>(f);
-    if (catch_up[i]) {
-      reacquire(f, root, root_point[i], target[i], from_abduction[i], from_flexion[i].data(),
-                decay);
-    }
+    if (catching_up_[i]) reacquire(f, root, root_point[i], target[i], decay);
   }
 
   // Joints that are not finger joints stay at 0.

@@ -384,8 +384,7 @@ class Tracker {
   void solveFinger(int f, const Eigen::Isometry3d& root, const Eigen::Vector3d& root_point,
                    double abduction, const Eigen::Vector3d& target) noexcept;
   void reacquire(int f, const Eigen::Isometry3d& root, const Eigen::Vector3d& root_point,
-                 const Eigen::Vector3d& target, double from_abduction, const double* from_flexion,
-                 double decay) noexcept;
+                 const Eigen::Vector3d& target, double decay) noexcept;
   void applyAbductionConstraints(std::array<double, kFingers>& abduction,
                                  const std::array<bool, kFingers>& free,
                                  const std::array<double, kFingers>& lever) const noexcept;
