@@ -25,6 +25,8 @@
 #include <sstream>
 #include <string>
 #include <thread>
+#include <tuple>
+#include <utility>
 #include <vector>
 
 #include "hand_ik/hand/model.hpp"
@@ -433,6 +435,40 @@ std::vector<ThreadSched> threadsOf(int pid) {
   return out;
 }
 
+/// Cpus_allowed_list of every thread of `pid` (tid -> "0-1"), from /proc/PID/task/TID/status.
+std::vector<std::pair<int, std::string>> cpusOf(int pid) {
+  std::vector<std::pair<int, std::string>> out;
+  for (const auto& t : threadsOf(pid)) {
+    std::ifstream f("/proc/" + std::to_string(pid) + "/task/" + std::to_string(t.tid) + "/status");
+    std::string line;
+    while (std::getline(f, line)) {
+      if (line.rfind("Cpus_allowed_list:", 0) != 0) continue;
+      std::istringstream value(line.substr(line.find(':') + 1));
+      std::string list;
+      value >> list;
+      out.emplace_back(t.tid, list);
+    }
+  }
+  return out;
+}
+
+/// The CPUs this process may run on, as Cpus_allowed_list says ("0-1"), and how many.
+std::string ownCpus(int* count) {
+  cpu_set_t set;
+  CPU_ZERO(&set);
+  sched_getaffinity(0, sizeof set, &set);
+  *count = CPU_COUNT(&set);
+  for (const auto& [tid, list] : cpusOf(getpid()))
+    if (tid == getpid()) return list;
+  return "";
+}
+
+std::string describe(const std::vector<std::pair<int, std::string>>& threads) {
+  std::string text;
+  for (const auto& [tid, list] : threads) text += " " + std::to_string(tid) + ":" + list;
+  return text;
+}
+
 /// Whether this process may make a thread SCHED_FIFO (root, CAP_SYS_NICE or an rtprio limit).
 bool fifoPermitted() {
   bool ok = false;
@@ -470,6 +506,49 @@ TEST_F(NodeInput, RealtimePriorityIsTheCallbackThreads) {
   }
   for (const auto& t : threadsOf(viz_pid)) EXPECT_NE(t.policy, SCHED_FIFO) << t.tid;
   ASSERT_TRUE(send(validFrame(nextT(), nextN()))) << "the node goes on";
+}
+
+TEST_F(NodeInput, CpuAffinityPinsTheWholeProcess) {
+  // node_input.test gives the inline node ~cpu_affinity [0]: every thread of its process
+  // runs on CPU 0 only (those roscpp started before the node read it, and those after). The
+  // other node, without the parameter, keeps this test's CPUs.
+  int cpus = 0;
+  const std::string own = ownCpus(&cpus);
+  if (cpus < 2) {
+    GTEST_SKIP() << "this process may use one CPU (" << own << "): not observable";
+  }
+  ASSERT_TRUE(send(validFrame(nextT(), nextN())));
+  const int pid = pidOfNode("hand_ik"), viz_pid = pidOfNode("hand_ik_viz");
+  ASSERT_GT(pid, 0);
+  ASSERT_GT(viz_pid, 0);
+  const auto pinned = cpusOf(pid), other = cpusOf(viz_pid);
+  ASSERT_GE(pinned.size(), 3u) << describe(pinned);  // main, network, xmlrpc, rosout, ...
+  for (const auto& [tid, list] : pinned) EXPECT_EQ(list, "0") << "thread " << tid;
+  ASSERT_FALSE(other.empty());
+  for (const auto& [tid, list] : other) EXPECT_EQ(list, own) << "thread " << tid;
+}
+
+TEST_F(NodeInput, NodeletPinsOnlyItsCallbackThreads) {
+  // (nodelet.test only.) In a manager shared with other nodelets, ~cpu_affinity "0-0"
+  // pins the manager's threads that have run the callback, not the manager's process.
+  int cpus = 0;
+  const std::string own = ownCpus(&cpus);
+  if (cpus < 2) {
+    GTEST_SKIP() << "this process may use one CPU (" << own << "): not observable";
+  }
+  for (int k = 0; k < 5; ++k) ASSERT_TRUE(send(validFrame(nextT(), nextN())));
+  const int pid = pidOfNode("manager");
+  ASSERT_GT(pid, 0);
+  const auto threads = cpusOf(pid);
+  int pinned = 0;
+  for (const auto& [tid, list] : threads) {
+    if (tid == pid) {
+      EXPECT_EQ(list, own) << "the manager's main thread";
+    }
+    if (list == "0") ++pinned;
+  }
+  EXPECT_GE(pinned, 1) << describe(threads);
+  EXPECT_LT(pinned, static_cast<int>(threads.size())) << describe(threads);
 }
 
 TEST_F(NodeInput, VisualizationMsgsInput) {
@@ -614,6 +693,23 @@ TEST(NodeStartup, BadRealtimePriorityIsNamed) {
       out);
   EXPECT_EQ(rc, 1) << out;
   EXPECT_NE(out.find("realtime_priority"), std::string::npos) << out;
+}
+
+TEST(NodeStartup, BadCpuAffinityIsNamed) {
+  const std::string map = " _marker_map_file:=$(rospack find hand_ik)/config/markers_seed.yaml";
+  // A CPU this process may not use (the kernel's limit is far below), a list that is not
+  // one, and a negative number.
+  for (const auto& [name, value, says] :
+       {std::tuple<std::string, std::string, std::string>{"cpu_far", "100000", "CPU 100000"},
+        {"cpu_text", "one", "must be a list of CPU numbers"},
+        {"cpu_range", "3-1", "must be a list of CPU numbers"},
+        {"cpu_negative", "-1", "CPU -1"}}) {
+    std::string out;
+    const int rc = runNode(name, "_cpu_affinity:=" + value + map, out);
+    EXPECT_EQ(rc, 1) << value << ": " << out;
+    EXPECT_NE(out.find("/" + name + "/cpu_affinity"), std::string::npos) << value << ": " << out;
+    EXPECT_NE(out.find(says), std::string::npos) << value << ": " << out;
+  }
 }
 
 TEST(NodeStartup, MissingMarkerMapIsNamed) {

@@ -1,6 +1,7 @@
 #include "config.hpp"
 
 #include <XmlRpcValue.h>
+#include <sched.h>
 
 #include <cmath>
 #include <initializer_list>
@@ -76,6 +77,81 @@ hand::MarkerMap markerMapFromParam(const ros::NodeHandle& pnh) {
   return map;
 }
 
+/// "0-1,3" for a CPU set (the form of taskset -c and Cpus_allowed_list).
+std::string cpuSetText(const cpu_set_t& set) {
+  std::string text;
+  for (int c = 0; c < CPU_SETSIZE; ++c) {
+    if (!CPU_ISSET(c, &set)) continue;
+    int last = c;
+    while (last + 1 < CPU_SETSIZE && CPU_ISSET(last + 1, &set)) ++last;
+    text += (text.empty() ? "" : ",") + std::to_string(c) +
+            (last > c ? "-" + std::to_string(last) : std::string());
+    c = last;
+  }
+  return text;
+}
+
+/// Parses "1", "0,2" or "2-3" (taskset -c's form) into `cpus`; false if it is not one.
+bool parseCpuList(const std::string& text, std::vector<int>& cpus) {
+  std::istringstream in(text);
+  std::string item;
+  while (std::getline(in, item, ',')) {
+    const auto dash = item.find('-');
+    try {
+      size_t used = 0;
+      const int first = std::stoi(item.substr(0, dash), &used);
+      if (used != item.substr(0, dash).size()) return false;
+      int last = first;
+      if (dash != std::string::npos) {
+        const std::string tail = item.substr(dash + 1);
+        last = std::stoi(tail, &used);
+        if (used != tail.size()) return false;
+      }
+      if (first < 0 || last < first || last - first >= CPU_SETSIZE) return false;
+      for (int c = first; c <= last; ++c) cpus.push_back(c);
+    } catch (const std::exception&) {
+      return false;
+    }
+  }
+  return !cpus.empty();
+}
+
+/// ~cpu_affinity: a list of CPU numbers ([1], [0, 2]), one number, or a string in taskset's
+/// form ("2-3", which is also what `_cpu_affinity:=0,1` on a command line gives). Every CPU
+/// must be one this process may run on. Absent or empty: no change.
+std::vector<int> cpuAffinity(const ros::NodeHandle& pnh, const std::string& name) {
+  std::vector<int> cpus;
+  if (!pnh.hasParam(name)) return cpus;
+  XmlRpc::XmlRpcValue v;
+  pnh.getParam(name, v);
+  bool ok = true;
+  if (v.getType() == XmlRpc::XmlRpcValue::TypeInt) {
+    cpus.push_back(static_cast<int>(v));
+  } else if (v.getType() == XmlRpc::XmlRpcValue::TypeArray) {
+    for (int i = 0; i < v.size() && ok; ++i) {
+      ok = v[i].getType() == XmlRpc::XmlRpcValue::TypeInt;
+      if (ok) cpus.push_back(static_cast<int>(v[i]));
+    }
+  } else if (v.getType() == XmlRpc::XmlRpcValue::TypeString) {
+    const std::string text = static_cast<std::string>(v);
+    ok = text.empty() || parseCpuList(text, cpus);
+  } else {
+    ok = false;
+  }
+  require(ok, pnh, name,
+          "must be a list of CPU numbers such as [1] or [0, 2], or a string such as \"2-3\" "
+          "(empty: any CPU)");
+  cpu_set_t allowed;
+  CPU_ZERO(&allowed);
+  if (sched_getaffinity(0, sizeof allowed, &allowed) != 0) return cpus;  // checked when applied
+  for (const int c : cpus) {
+    require(c >= 0 && c < CPU_SETSIZE && CPU_ISSET(c, &allowed), pnh, name,
+            "names CPU " + std::to_string(c) + ", which this process may not run on (it may use " +
+                cpuSetText(allowed) + ")");
+  }
+  return cpus;
+}
+
 }  // namespace
 
 NodeConfig loadConfig(const ros::NodeHandle& nh, const ros::NodeHandle& pnh) {
@@ -129,6 +205,7 @@ NodeConfig loadConfig(const ros::NodeHandle& nh, const ros::NodeHandle& pnh) {
   optional(pnh, "realtime_priority", c.realtime_priority);
   require(c.realtime_priority >= 0 && c.realtime_priority <= 99, pnh, "realtime_priority",
           "must be in 0..99 (0: normal scheduling, 1..99: SCHED_FIFO priority)");
+  c.cpu_affinity = cpuAffinity(pnh, "cpu_affinity");
 
   // Solver stop rules.
   auto& stop = c.tracker.stop;
@@ -182,6 +259,14 @@ NodeConfig loadConfig(const ros::NodeHandle& nh, const ros::NodeHandle& pnh) {
   require(t.reacquire_done_distance > 0.0, pnh, "input/reacquire_done_distance",
           "must be > 0 (metres)");
   return c;
+}
+
+std::string cpuListText(const std::vector<int>& cpus) {
+  cpu_set_t set;
+  CPU_ZERO(&set);
+  for (const int c : cpus)
+    if (c >= 0 && c < CPU_SETSIZE) CPU_SET(c, &set);
+  return cpuSetText(set);
 }
 
 }  // namespace hand_ik::node

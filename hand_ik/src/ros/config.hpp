@@ -6,6 +6,7 @@
 
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include "hand_ik/hand/model.hpp"
 #include "hand_ik/hand/tracker.hpp"
@@ -44,11 +45,16 @@ struct NodeConfig {
   bool inline_callbacks{true};
   // > 0: SCHED_FIFO at this priority (1..99) for the thread that runs the callback.
   int realtime_priority{0};
+  // Non-empty: the CPUs the node runs on (its process; in a nodelet, the callback thread).
+  std::vector<int> cpu_affinity;
   hand::TrackerParams tracker{};
 };
 
 /// Reads the configuration: `robot_description` from `nh` (searched upward), the rest
 /// from the private handle `pnh`. Throws ConfigError naming the parameter.
 [[nodiscard]] NodeConfig loadConfig(const ros::NodeHandle& nh, const ros::NodeHandle& pnh);
+
+/// "0-1,3": CPU numbers in the form of `taskset -c` and /proc's Cpus_allowed_list.
+[[nodiscard]] std::string cpuListText(const std::vector<int>& cpus);
 
 }  // namespace hand_ik::node

@@ -1,6 +1,8 @@
 #include "hand_ik_node.hpp"
 
+#include <dirent.h>
 #include <sched.h>
+#include <unistd.h>
 
 #include <cerrno>
 #include <chrono>
@@ -39,11 +41,44 @@ constexpr uint32_t kOutputQueue = 100;
 
 const char* const kFingerNames[hand::kFingers] = {"thumb", "index", "middle", "ring", "little"};
 
+cpu_set_t cpuSet(const std::vector<int>& cpus) {
+  cpu_set_t set;
+  CPU_ZERO(&set);
+  for (const int c : cpus) CPU_SET(c, &set);
+  return set;
+}
+
+/// Pins every thread of this process to `cpus` (the threads roscpp has started by now;
+/// those started later inherit it from the thread that starts them). Throws ConfigError.
+void pinProcess(const std::vector<int>& cpus, const std::string& param) {
+  const cpu_set_t set = cpuSet(cpus);
+  DIR* tasks = opendir("/proc/self/task");
+  if (!tasks) {
+    throw ConfigError("parameter " + param + ": cannot list this process's threads (" +
+                      std::string(std::strerror(errno)) + ")");
+  }
+  int err = 0;
+  while (const dirent* e = readdir(tasks)) {
+    const pid_t tid = static_cast<pid_t>(std::atoi(e->d_name));
+    if (tid > 0 && sched_setaffinity(tid, sizeof set, &set) != 0 && errno != ESRCH) err = errno;
+  }
+  closedir(tasks);
+  if (err != 0) {
+    throw ConfigError("parameter " + param + ": cannot run on CPU " + cpuListText(cpus) + " (" +
+                      std::strerror(err) + ")");
+  }
+}
+
 }  // namespace
 
-HandIkNode::HandIkNode(ros::NodeHandle nh, ros::NodeHandle pnh, bool allow_inline)
-    : nh_(nh), pnh_(pnh), config_(loadConfig(nh, pnh)), updater_(nh, pnh) {
-  config_.inline_callbacks = config_.inline_callbacks && allow_inline;
+HandIkNode::HandIkNode(ros::NodeHandle nh, ros::NodeHandle pnh, Host host)
+    : nh_(nh), pnh_(pnh), config_(loadConfig(nh, pnh)), host_(host), updater_(nh, pnh) {
+  config_.inline_callbacks = config_.inline_callbacks && host_ == Host::kOwnProcess;
+  // Its own process: pinned now, before it subscribes (in a manager: applyThreadSettings).
+  if (!config_.cpu_affinity.empty() && host_ == Host::kOwnProcess) {
+    pinProcess(config_.cpu_affinity, pnh_.resolveName("cpu_affinity"));
+    ROS_INFO("hand_ik: runs on CPU %s (~cpu_affinity)", cpuListText(config_.cpu_affinity).c_str());
+  }
   try {
     model_ = std::make_unique<hand::HandModel>(hand::HandModel::fromUrdfString(
         config_.robot_description, config_.marker_map, config_.root_link));
@@ -213,13 +248,28 @@ bool HandIkNode::poseIsFinite(const hand::HandPose& pose) const noexcept {
   return true;
 }
 
-void HandIkNode::applyRealtimePriority() {
+void HandIkNode::applyThreadSettings() {
   // Once per thread: a nodelet manager's worker threads take turns running the callback, so
   // the thread is remembered by the thread itself, not by the node (no system call or log
   // line per frame when they alternate).
   thread_local bool tried = false;
-  if (config_.realtime_priority <= 0 || realtime_failed_ || tried) return;
+  if (tried) return;
   tried = true;
+  if (!config_.cpu_affinity.empty() && host_ == Host::kNodeletManager && !affinity_failed_) {
+    const cpu_set_t set = cpuSet(config_.cpu_affinity);
+    if (sched_setaffinity(0, sizeof set, &set) != 0) {
+      affinity_failed_ = true;
+      ROS_WARN("hand_ik: ~cpu_affinity %s: cannot pin the callback thread (%s): continuing",
+               cpuListText(config_.cpu_affinity).c_str(), std::strerror(errno));
+    } else if (!affinity_logged_) {
+      affinity_logged_ = true;
+      ROS_INFO(
+          "hand_ik: the manager's threads that run the callback run on CPU %s "
+          "(~cpu_affinity)",
+          cpuListText(config_.cpu_affinity).c_str());
+    }
+  }
+  if (config_.realtime_priority <= 0 || realtime_failed_) return;
   sched_param param{};
   param.sched_priority = config_.realtime_priority;
   // This thread only (0: the caller); threads it starts later (the node_input rostest saw
@@ -239,7 +289,7 @@ void HandIkNode::applyRealtimePriority() {
 }
 
 void HandIkNode::handleMarkers(const hand_ik_msgs::MarkerArray& msg) {
-  applyRealtimePriority();
+  applyThreadSettings();
   if (freq_) freq_->tick();
   checkContinuity(msg);
   fillFrame(msg);

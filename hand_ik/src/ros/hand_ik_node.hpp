@@ -29,16 +29,21 @@ namespace hand_ik::node {
 
 class HandIkNode {
  public:
+  /// Where the node runs: in a process of its own (hand_ik_node), or in a nodelet manager's
+  /// process, shared with other nodelets. In a manager the node keeps roscpp's queued
+  /// callbacks whatever ~inline_callbacks says, and ~cpu_affinity pins only the threads that
+  /// run its callback, not the whole process.
+  enum class Host { kOwnProcess, kNodeletManager };
+
   /// Reads the parameters, builds the model and the tracker, subscribes and advertises.
-  /// Throws ConfigError naming the bad parameter, link, joint or marker. `allow_inline`
-  /// false (the nodelet) keeps roscpp's queued callbacks whatever ~inline_callbacks says.
+  /// Throws ConfigError naming the bad parameter, link, joint or marker.
   ///
   /// Threads and locks: a frame's callback (inline: in roscpp's receiving thread, or, in a
   /// nodelet manager, inside the sender's publish() with its roscpp locks held) takes
   /// mutex_ for the frame state and window_mutex_ briefly for the diagnostics counters.
   /// The diagnostics timer takes only window_mutex_ (in diagnose) and publishes while
   /// holding none of ours, so the two threads never wait on each other's locks.
-  HandIkNode(ros::NodeHandle nh, ros::NodeHandle pnh, bool allow_inline = true);
+  HandIkNode(ros::NodeHandle nh, ros::NodeHandle pnh, Host host = Host::kOwnProcess);
   ~HandIkNode();
 
   HandIkNode(const HandIkNode&) = delete;
@@ -63,7 +68,9 @@ class HandIkNode {
                      double solve_time);
   void publishSkeleton(const std_msgs::Header& header, const hand::HandPose& pose);
   void diagnose(diagnostic_updater::DiagnosticStatusWrapper& stat);
-  void applyRealtimePriority();  // to the calling thread, once per thread (mutex_ held)
+  // ~realtime_priority and (in a nodelet manager) ~cpu_affinity, to the calling thread, once
+  // per thread (mutex_ held).
+  void applyThreadSettings();
 
   ros::NodeHandle nh_, pnh_;
   NodeConfig config_;
@@ -95,11 +102,14 @@ class HandIkNode {
   std::string last_frame_id_;
   std::set<std::string> warned_unknown_;
 
-  // ~realtime_priority (applied once per thread, see applyRealtimePriority): whether it
-  // failed (then the node stays with normal scheduling and does not try again), and whether
-  // the success was logged.
+  Host host_;
+  // ~realtime_priority and ~cpu_affinity (applied once per thread, see applyThreadSettings):
+  // whether they failed (then the node does not try again), and whether the success was
+  // logged.
   bool realtime_failed_{false};
   bool realtime_logged_{false};
+  bool affinity_failed_{false};
+  bool affinity_logged_{false};
 
   // Diagnostics.
   diagnostic_updater::Updater updater_;

@@ -16,7 +16,7 @@ class HandIkNodelet : public nodelet::Nodelet {
       // Queued callbacks in the manager's threads: inline, a frame would be solved inside
       // the sending nodelet's publish() call, under roscpp's process-wide publish lock.
       node_ = std::make_unique<HandIkNode>(getNodeHandle(), getPrivateNodeHandle(),
-                                           /*allow_inline=*/false);
+                                           HandIkNode::Host::kNodeletManager);
     } catch (const ConfigError& e) {
       NODELET_FATAL("hand_ik: cannot start: %s", e.what());
       throw;  // the manager reports the failed load
