@@ -11,6 +11,7 @@
 #include <sensor_msgs/JointState.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
@@ -34,6 +35,7 @@ struct Options {
   double rate = 1000.0, duration = 30.0;
   int node_pid = -1;
   int realtime_priority = 0;
+  std::string cpu_affinity;  // taskset -c form; empty: any CPU
   bool with_status = false;
   bool receive_inline = false;
   std::string urdf, marker_map;
@@ -44,13 +46,15 @@ void usage() {
       "hand_ik_bench_load: load benchmark of a running hand_ik node\n\n"
       "Usage: rosrun hand_ik hand_ik_bench_load --urdf FILE --marker-map FILE\n"
       "         [--rate HZ (1000)] [--duration S (30)] [--node-pid PID] [--with-status]\n"
-      "         [--realtime-priority P (0: off)] [--receive-inline]\n"
+      "         [--realtime-priority P (0: off)] [--cpu-affinity LIST] [--receive-inline]\n"
       "Publishes hand_ik_msgs/MarkerArray on /markers (stamp = wall clock at send),\n"
       "listens to /joint_states (and /hand_ik/status with --with-status), prints latency\n"
       "p50/p99/max, dropped frames (stamps not answered) and the node's CPU share\n"
       "(with --node-pid), in %% of one core and in us per frame. --realtime-priority runs\n"
       "all of this process's threads (sender, roscpp's network thread, the receiving\n"
       "spinners) SCHED_FIFO, so that a loaded machine delays the measurement less.\n"
+      "--cpu-affinity (taskset -c's form, e.g. 1 or 0,2) runs all of them on those CPUs,\n"
+      "as a driver pinned beside the node (the node's ~cpu_affinity) would run.\n"
       "Receipt is timed in a spinner thread, after roscpp's hand-over between threads (as\n"
       "for the figures in docs/benchmarks.md); --receive-inline times it in roscpp's network\n"
       "thread as the message is read (the node's InlineCallbackQueue).\n");
@@ -70,6 +74,25 @@ double cpuSeconds(int pid) {
     if (i == 15) stime = std::stod(field);
   }
   return (utime + stime) / static_cast<double>(sysconf(_SC_CLK_TCK));
+}
+
+/// "1", "0,2" or "2-3" into `set`; false if the text is not such a list.
+bool parseCpuList(const std::string& text, cpu_set_t& set) {
+  std::istringstream in(text);
+  std::string item;
+  bool any = false;
+  while (std::getline(in, item, ',')) {
+    int first = -1, last = -1;
+    char dash = 0;
+    std::istringstream one(item);
+    if (!(one >> first)) return false;
+    last = first;
+    if (one >> dash && (dash != '-' || !(one >> last))) return false;
+    if (first < 0 || last < first || last >= CPU_SETSIZE) return false;
+    for (int c = first; c <= last; ++c) CPU_SET(c, &set);
+    any = true;
+  }
+  return any;
 }
 
 double percentile(std::vector<double> v, double p) {
@@ -103,6 +126,8 @@ int main(int argc, char** argv) {
       o.node_pid = std::stoi(next());
     } else if (a == "--realtime-priority") {
       o.realtime_priority = std::stoi(next());
+    } else if (a == "--cpu-affinity") {
+      o.cpu_affinity = next();
     } else if (a == "--receive-inline") {
       o.receive_inline = true;
     } else if (a == "--with-status") {
@@ -131,6 +156,21 @@ int main(int argc, char** argv) {
     if (err != 0) {
       std::fprintf(stderr, "--realtime-priority %d: cannot set SCHED_FIFO: %s\n",
                    o.realtime_priority, std::strerror(err));
+      return 1;
+    }
+  }
+  if (!o.cpu_affinity.empty()) {
+    // Before ros::init, as above: every thread started later inherits the affinity.
+    cpu_set_t set;
+    CPU_ZERO(&set);
+    if (!parseCpuList(o.cpu_affinity, set)) {
+      std::fprintf(stderr, "--cpu-affinity '%s': expected CPU numbers such as 1, 0,2 or 2-3\n",
+                   o.cpu_affinity.c_str());
+      return 2;
+    }
+    if (sched_setaffinity(0, sizeof set, &set) != 0) {
+      std::fprintf(stderr, "--cpu-affinity %s: cannot run on these CPUs (%s)\n",
+                   o.cpu_affinity.c_str(), std::strerror(errno));
       return 1;
     }
   }
