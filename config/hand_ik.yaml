@@ -12,6 +12,10 @@ inline_callbacks: true
 # CAP_SYS_NICE, as root normally has, or an rtprio limit; otherwise one warning and normal
 # scheduling). 0: off.
 realtime_priority: 0
+# CPUs the node runs on: [2], [2, 3] or "2-3" (taskset -c's form); [] or "": any. Best the
+# CPU of the driver that publishes the markers (README, ~cpu_affinity). In the nodelet: the
+# manager's threads that run the callback.
+cpu_affinity: []
 # Subscriber queue (with inline_callbacks: false): frames arriving faster than they are
 # solved are dropped, oldest first.
 queue_size: 4

@@ -10,6 +10,7 @@
   <arg name="units_scale" default="1.0" doc="1.0 for metres, 0.001 for millimetre data"/>
   <arg name="publish_tf" default="root" doc="root (robot_state_publisher does the links), all or none"/>
   <arg name="queue_size" default="4" doc="subscriber queue: small for live data (drop the oldest), large for bag replay"/>
+  <arg name="cpu_affinity" default="" doc="CPUs of the node, e.g. 2 or 2-3 (the driver's CPU: README, ~cpu_affinity); empty: any"/>
   <arg name="rviz" default="false"/>
   <arg name="rviz_config" default="$(find hand_ik)/config/hand_ik.rviz"/>
 
@@ -21,6 +22,7 @@
     <param name="units_scale" value="$(arg units_scale)"/>
     <param name="publish_tf" value="$(arg publish_tf)"/>
     <param name="queue_size" value="$(arg queue_size)"/>
+    <param name="cpu_affinity" type="str" value="$(arg cpu_affinity)"/>
     <remap from="markers" to="$(arg markers)"/>
   </node>
 

@@ -20,7 +20,7 @@ endif()
 # Launch-file checks: every node's package and type exists, args resolve.
 find_package(roslaunch REQUIRED)
 roslaunch_add_file_check(${PROJECT_SOURCE_DIR}/launch/hand_ik.launch DEPENDENCIES hand_ik_node)
-roslaunch_add_file_check(${PROJECT_SOURCE_DIR}/launch/hand_ik.launch side=left layout=glove
+roslaunch_add_file_check(${PROJECT_SOURCE_DIR}/launch/hand_ik.launch side=left layout=glove cpu_affinity=0
   DEPENDENCIES hand_ik_node)
 roslaunch_add_file_check(${PROJECT_SOURCE_DIR}/launch/replay.launch bag:=/tmp/none.bag rviz:=true
   DEPENDENCIES hand_ik_node)
