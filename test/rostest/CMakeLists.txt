@@ -15,6 +15,7 @@ target_link_libraries(test_node_input hand_ik_core)
 # uninstrumented nodelet manager there (observed; the node tests above cover the class).
 if(NOT HAND_IK_SANITIZE)
   add_rostest(nodelet.test DEPENDENCIES test_node_input hand_ik_ros)
+  add_rostest(nodelet_affinity.test DEPENDENCIES test_node_input hand_ik_ros)
 endif()
 
 # Launch-file checks: every node's package and type exists, args resolve.

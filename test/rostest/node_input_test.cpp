@@ -529,14 +529,45 @@ TEST_F(NodeInput, CpuAffinityPinsTheWholeProcess) {
 }
 
 TEST_F(NodeInput, NodeletPinsOnlyItsCallbackThreads) {
-  // (nodelet.test only.) In a manager shared with other nodelets, ~cpu_affinity "0-0"
-  // pins the manager's threads that have run the callback, not the manager's process.
+  // (nodelet_affinity.test only.) In a manager shared with other nodelets, ~cpu_affinity "0-0"
+  // pins the manager's threads that have run the callback, not the manager's process. The
+  // manager's one worker thread first runs another hand_ik nodelet without
+  // the parameter (/plain/...), then this one: it is pinned all the same.
   int cpus = 0;
   const std::string own = ownCpus(&cpus);
   if (cpus < 2) {
     GTEST_SKIP() << "this process may use one CPU (" << own << "): not observable";
   }
-  for (int k = 0; k < 5; ++k) ASSERT_TRUE(send(validFrame(nextT(), nextN())));
+  ros::Publisher plain = nh_.advertise<MarkerArray>("/plain/markers", 100);
+  std::mutex m;
+  int answered = 0;
+  ros::Subscriber sub = nh_.subscribe<sensor_msgs::JointState>(
+      "/plain/joint_states", 100, [&](const sensor_msgs::JointState::ConstPtr&) {
+        std::lock_guard<std::mutex> lock(m);
+        ++answered;
+      });
+  const ros::WallTime deadline = ros::WallTime::now() + ros::WallDuration(20.0);
+  while ((plain.getNumSubscribers() == 0 || sub.getNumPublishers() == 0) &&
+         ros::WallTime::now() < deadline)
+    ros::WallDuration(0.05).sleep();
+  ASSERT_GT(plain.getNumSubscribers(), 0u);
+  constexpr int kPlainFrames = 40;
+  for (int k = 0; k < kPlainFrames; ++k) {
+    plain.publish(validFrame(nextT(), nextN()));
+    ros::WallDuration(0.005).sleep();
+  }
+  while (ros::WallTime::now() < deadline) {
+    {
+      std::lock_guard<std::mutex> lock(m);
+      if (answered >= kPlainFrames) break;
+    }
+    ros::WallDuration(0.01).sleep();
+  }
+  {
+    std::lock_guard<std::mutex> lock(m);
+    ASSERT_EQ(answered, kPlainFrames);
+  }
+  for (int k = 0; k < 20; ++k) ASSERT_TRUE(send(validFrame(nextT(), nextN())));
   const int pid = pidOfNode("manager");
   ASSERT_GT(pid, 0);
   const auto threads = cpusOf(pid);

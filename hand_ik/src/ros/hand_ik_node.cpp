@@ -4,6 +4,8 @@
 #include <sched.h>
 #include <unistd.h>
 
+#include <array>
+#include <atomic>
 #include <cerrno>
 #include <chrono>
 #include <cmath>
@@ -39,6 +41,8 @@ hand_ik_msgs::FingerStatus::_status_type fingerStatusCode(const hand::FingerResu
 
 constexpr uint32_t kOutputQueue = 100;
 
+std::atomic<uint64_t> node_count{0};  // HandIkNode::id_: 1, 2, ... in this process
+
 const char* const kFingerNames[hand::kFingers] = {"thumb", "index", "middle", "ring", "little"};
 
 cpu_set_t cpuSet(const std::vector<int>& cpus) {
@@ -72,7 +76,12 @@ void pinProcess(const std::vector<int>& cpus, const std::string& param) {
 }  // namespace
 
 HandIkNode::HandIkNode(ros::NodeHandle nh, ros::NodeHandle pnh, Host host)
-    : nh_(nh), pnh_(pnh), config_(loadConfig(nh, pnh)), host_(host), updater_(nh, pnh) {
+    : nh_(nh),
+      pnh_(pnh),
+      config_(loadConfig(nh, pnh)),
+      host_(host),
+      id_(++node_count),
+      updater_(nh, pnh) {
   config_.inline_callbacks = config_.inline_callbacks && host_ == Host::kOwnProcess;
   // Its own process: pinned now, before it subscribes (in a manager: applyThreadSettings).
   if (!config_.cpu_affinity.empty() && host_ == Host::kOwnProcess) {
@@ -249,12 +258,18 @@ bool HandIkNode::poseIsFinite(const hand::HandPose& pose) const noexcept {
 }
 
 void HandIkNode::applyThreadSettings() {
-  // Once per thread: a nodelet manager's worker threads take turns running the callback, so
-  // the thread is remembered by the thread itself, not by the node (no system call or log
-  // line per frame when they alternate).
-  thread_local bool tried = false;
-  if (tried) return;
-  tried = true;
+  // Once per thread and node: a nodelet manager's worker threads take turns running the
+  // callbacks of its nodelets, so each thread remembers the nodes it has applied settings
+  // for (no system call or log line per frame when they alternate). A fixed array of the
+  // last few, not a set: nothing is allocated per frame; beyond that many hand_ik nodes on
+  // one thread, a node's settings are applied again when it comes back.
+  constexpr size_t kRemembered = 8;
+  thread_local std::array<uint64_t, kRemembered> applied{};  // node ids; 0: none
+  thread_local size_t next = 0;
+  for (const uint64_t id : applied)
+    if (id == id_) return;
+  applied[next] = id_;
+  next = (next + 1) % kRemembered;
   if (!config_.cpu_affinity.empty() && host_ == Host::kNodeletManager && !affinity_failed_) {
     const cpu_set_t set = cpuSet(config_.cpu_affinity);
     if (sched_setaffinity(0, sizeof set, &set) != 0) {

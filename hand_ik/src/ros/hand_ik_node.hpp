@@ -14,6 +14,7 @@
 #include <tf2_msgs/TFMessage.h>
 #include <visualization_msgs/MarkerArray.h>
 
+#include <cstdint>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -103,6 +104,7 @@ class HandIkNode {
   std::set<std::string> warned_unknown_;
 
   Host host_;
+  uint64_t id_;  // unique in the process, for applyThreadSettings
   // ~realtime_priority and ~cpu_affinity (applied once per thread, see applyThreadSettings):
   // whether they failed (then the node does not try again), and whether the success was
   // logged.
