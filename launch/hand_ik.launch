@@ -22,7 +22,7 @@
     <param name="units_scale" value="$(arg units_scale)"/>
     <param name="publish_tf" value="$(arg publish_tf)"/>
     <param name="queue_size" value="$(arg queue_size)"/>
-    <param name="cpu_affinity" type="str" value="$(arg cpu_affinity)"/>
+    <param name="cpu_affinity" type="str" value="$(arg cpu_affinity)" if="$(eval cpu_affinity != '')"/>
     <remap from="markers" to="$(arg markers)"/>
   </node>
 

@@ -4,6 +4,8 @@
 #include <gtest/gtest.h>
 #include <hand_ik_msgs/HandStatus.h>
 #include <hand_ik_msgs/MarkerArray.h>
+#include <nodelet/NodeletLoad.h>
+#include <ros/package.h>
 #include <ros/ros.h>
 #include <sensor_msgs/JointState.h>
 #include <tf2_msgs/TFMessage.h>
@@ -463,6 +465,17 @@ std::string ownCpus(int* count) {
   return "";
 }
 
+/// The first CPU this process may run on (the tests pin nodes to it: any fixed number may be
+/// outside a CI machine's cpuset).
+int firstOwnCpu() {
+  cpu_set_t set;
+  CPU_ZERO(&set);
+  sched_getaffinity(0, sizeof set, &set);
+  for (int c = 0; c < CPU_SETSIZE; ++c)
+    if (CPU_ISSET(c, &set)) return c;
+  return 0;
+}
+
 std::string describe(const std::vector<std::pair<int, std::string>>& threads) {
   std::string text;
   for (const auto& [tid, list] : threads) text += " " + std::to_string(tid) + ":" + list;
@@ -508,66 +521,58 @@ TEST_F(NodeInput, RealtimePriorityIsTheCallbackThreads) {
   ASSERT_TRUE(send(validFrame(nextT(), nextN()))) << "the node goes on";
 }
 
-TEST_F(NodeInput, CpuAffinityPinsTheWholeProcess) {
-  // node_input.test gives the inline node ~cpu_affinity [0]: every thread of its process
-  // runs on CPU 0 only (those roscpp started before the node read it, and those after). The
-  // other node, without the parameter, keeps this test's CPUs.
-  int cpus = 0;
-  const std::string own = ownCpus(&cpus);
-  if (cpus < 2) {
-    GTEST_SKIP() << "this process may use one CPU (" << own << "): not observable";
-  }
-  ASSERT_TRUE(send(validFrame(nextT(), nextN())));
-  const int pid = pidOfNode("hand_ik"), viz_pid = pidOfNode("hand_ik_viz");
-  ASSERT_GT(pid, 0);
-  ASSERT_GT(viz_pid, 0);
-  const auto pinned = cpusOf(pid), other = cpusOf(viz_pid);
-  ASSERT_GE(pinned.size(), 3u) << describe(pinned);  // main, network, xmlrpc, rosout, ...
-  for (const auto& [tid, list] : pinned) EXPECT_EQ(list, "0") << "thread " << tid;
-  ASSERT_FALSE(other.empty());
-  for (const auto& [tid, list] : other) EXPECT_EQ(list, own) << "thread " << tid;
-}
-
 TEST_F(NodeInput, NodeletPinsOnlyItsCallbackThreads) {
-  // (nodelet_affinity.test only.) In a manager shared with other nodelets, ~cpu_affinity "0-0"
-  // pins the manager's threads that have run the callback, not the manager's process. The
-  // manager's one worker thread first runs another hand_ik nodelet without
-  // the parameter (/plain/...), then this one: it is pinned all the same.
+  // (nodelet_affinity.test only.) In a manager shared with other nodelets, ~cpu_affinity
+  // (the first CPU this test may use, in taskset's string form "C-C") pins the manager's
+  // threads that have run the nodelet's callback, not the manager's process. The manager's
+  // one worker thread first serves another hand_ik nodelet without the parameter (the
+  // launch file's, on /markers); then this test loads the pinned one (/pinned/...) and feeds
+  // it: the same thread is pinned all the same.
   int cpus = 0;
   const std::string own = ownCpus(&cpus);
   if (cpus < 2) {
     GTEST_SKIP() << "this process may use one CPU (" << own << "): not observable";
   }
-  ros::Publisher plain = nh_.advertise<MarkerArray>("/plain/markers", 100);
+  const std::string cpu = std::to_string(firstOwnCpu());
+  for (int k = 0; k < 10; ++k) ASSERT_TRUE(send(validFrame(nextT(), nextN())));
+
+  nh_.setParam("/hand_ik_pinned/cpu_affinity", cpu + "-" + cpu);
+  nh_.setParam("/hand_ik_pinned/marker_map_file",
+               ros::package::getPath("hand_ik") + "/config/markers_seed.yaml");
+  nodelet::NodeletLoad load;
+  load.request.name = "/hand_ik_pinned";
+  load.request.type = "hand_ik/HandIkNodelet";
+  load.request.remap_source_args = {"markers", "joint_states"};
+  load.request.remap_target_args = {"/pinned/markers", "/pinned/joint_states"};
+  ASSERT_TRUE(ros::service::waitForService("/manager/load_nodelet", ros::Duration(20.0)));
+  ASSERT_TRUE(ros::service::call("/manager/load_nodelet", load));
+  ASSERT_TRUE(load.response.success);
+
+  ros::Publisher pub = nh_.advertise<MarkerArray>("/pinned/markers", 10);
   std::mutex m;
   int answered = 0;
   ros::Subscriber sub = nh_.subscribe<sensor_msgs::JointState>(
-      "/plain/joint_states", 100, [&](const sensor_msgs::JointState::ConstPtr&) {
+      "/pinned/joint_states", 10, [&](const sensor_msgs::JointState::ConstPtr&) {
         std::lock_guard<std::mutex> lock(m);
         ++answered;
       });
   const ros::WallTime deadline = ros::WallTime::now() + ros::WallDuration(20.0);
-  while ((plain.getNumSubscribers() == 0 || sub.getNumPublishers() == 0) &&
+  while ((pub.getNumSubscribers() == 0 || sub.getNumPublishers() == 0) &&
          ros::WallTime::now() < deadline)
     ros::WallDuration(0.05).sleep();
-  ASSERT_GT(plain.getNumSubscribers(), 0u);
-  constexpr int kPlainFrames = 40;
-  for (int k = 0; k < kPlainFrames; ++k) {
-    plain.publish(validFrame(nextT(), nextN()));
-    ros::WallDuration(0.005).sleep();
-  }
   while (ros::WallTime::now() < deadline) {
     {
       std::lock_guard<std::mutex> lock(m);
-      if (answered >= kPlainFrames) break;
+      if (answered >= 3) break;
     }
-    ros::WallDuration(0.01).sleep();
+    pub.publish(validFrame(nextT(), nextN()));
+    ros::WallDuration(0.05).sleep();
   }
   {
     std::lock_guard<std::mutex> lock(m);
-    ASSERT_EQ(answered, kPlainFrames);
+    ASSERT_GE(answered, 3);
   }
-  for (int k = 0; k < 20; ++k) ASSERT_TRUE(send(validFrame(nextT(), nextN())));
+
   const int pid = pidOfNode("manager");
   ASSERT_GT(pid, 0);
   const auto threads = cpusOf(pid);
@@ -576,10 +581,9 @@ TEST_F(NodeInput, NodeletPinsOnlyItsCallbackThreads) {
     if (tid == pid) {
       EXPECT_EQ(list, own) << "the manager's main thread";
     }
-    if (list == "0") ++pinned;
+    if (list == cpu) ++pinned;
   }
-  EXPECT_GE(pinned, 1) << describe(threads);
-  EXPECT_LT(pinned, static_cast<int>(threads.size())) << describe(threads);
+  EXPECT_EQ(pinned, 1) << "one worker thread: " << describe(threads);
 }
 
 TEST_F(NodeInput, VisualizationMsgsInput) {
@@ -658,6 +662,64 @@ int runNode(const std::string& name, const std::string& args, std::string& outpu
   return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
 }
 
+TEST_F(NodeInput, CpuAffinityPinsTheWholeProcess) {
+  // A node with ~cpu_affinity (the first CPU this test may use, as a plain number): every
+  // thread of its process runs on that CPU only, those roscpp started before the node read
+  // the parameter and those after; it answers frames. The launch file's node, without the
+  // parameter, keeps this test's CPUs.
+  int cpus = 0;
+  const std::string own = ownCpus(&cpus);
+  if (cpus < 2) {
+    GTEST_SKIP() << "this process may use one CPU (" << own << "): not observable";
+  }
+  const std::string cpu = std::to_string(firstOwnCpu());
+  ros::Publisher pub = nh_.advertise<MarkerArray>("/pinned/markers", 10);
+  std::mutex m;
+  int answered = 0;
+  ros::Subscriber sub = nh_.subscribe<sensor_msgs::JointState>(
+      "/pinned/joint_states", 10, [&](const sensor_msgs::JointState::ConstPtr&) {
+        std::lock_guard<std::mutex> lock(m);
+        ++answered;
+      });
+  // `exec` keeps the shell's pid down to timeout's, which passes a SIGINT on as SIGTERM.
+  const std::string cmd = "sh -c 'echo $$; exec timeout 30 " + nodeExe() +
+                          " __name:=hand_ik_pinned _cpu_affinity:=" + cpu +
+                          " _marker_map_file:=$(rospack find hand_ik)/config/markers_seed.yaml "
+                          "markers:=/pinned/markers joint_states:=/pinned/joint_states' 2>&1";
+  FILE* p = popen(cmd.c_str(), "r");
+  ASSERT_NE(p, nullptr);
+  char buf[512];
+  ASSERT_NE(fgets(buf, sizeof buf, p), nullptr);
+  const int pid = std::atoi(buf);
+  ASSERT_GT(pid, 0);
+  const ros::WallTime deadline = ros::WallTime::now() + ros::WallDuration(20.0);
+  while (pub.getNumSubscribers() == 0 && ros::WallTime::now() < deadline)
+    ros::WallDuration(0.05).sleep();
+  while (ros::WallTime::now() < deadline) {
+    {
+      std::lock_guard<std::mutex> lock(m);
+      if (answered >= 3) break;
+    }
+    pub.publish(validFrame(nextT(), nextN()));
+    ros::WallDuration(0.05).sleep();
+  }
+  const int node_pid = pidOfNode("hand_ik_pinned");
+  const auto pinned = cpusOf(node_pid), other = cpusOf(pidOfNode("hand_ik"));
+  kill(pid, SIGINT);
+  std::string out;
+  while (fgets(buf, sizeof buf, p)) out += buf;
+  pclose(p);
+  {
+    std::lock_guard<std::mutex> lock(m);
+    EXPECT_GE(answered, 3) << out;
+  }
+  ASSERT_GE(pinned.size(), 3u) << describe(pinned) << out;  // main, network, xmlrpc, rosout
+  for (const auto& [tid, list] : pinned) EXPECT_EQ(list, cpu) << "thread " << tid;
+  ASSERT_FALSE(other.empty());
+  for (const auto& [tid, list] : other) EXPECT_EQ(list, own) << "thread " << tid;
+  EXPECT_NE(out.find("runs on CPU " + cpu + " (~cpu_affinity)"), std::string::npos) << out;
+}
+
 TEST_F(NodeInput, RealtimePriorityNotPermittedWarnsAndGoesOn) {
   // A node with ~realtime_priority 10 that may not use SCHED_FIFO: an rtprio limit of 0
   // and, as root, no CAP_SYS_NICE (util-linux's prlimit and setpriv). It must say so and
@@ -734,7 +796,9 @@ TEST(NodeStartup, BadCpuAffinityIsNamed) {
        {std::tuple<std::string, std::string, std::string>{"cpu_far", "100000", "CPU 100000"},
         {"cpu_text", "one", "must be a list of CPU numbers"},
         {"cpu_range", "3-1", "must be a list of CPU numbers"},
-        {"cpu_negative", "-1", "CPU -1"}}) {
+        {"cpu_negative", "-1", "CPU -1"},
+        {"cpu_unavailable", "1023", "CPU 1023"},
+        {"cpu_trailing_comma", "0,", "must be a list of CPU numbers"}}) {
     std::string out;
     const int rc = runNode(name, "_cpu_affinity:=" + value + map, out);
     EXPECT_EQ(rc, 1) << value << ": " << out;

@@ -93,10 +93,14 @@ std::string cpuSetText(const cpu_set_t& set) {
 
 /// Parses "1", "0,2" or "2-3" (taskset -c's form) into `cpus`; false if it is not one.
 bool parseCpuList(const std::string& text, std::vector<int>& cpus) {
-  std::istringstream in(text);
+  // Items between commas, spaces around them allowed; an empty item ("1,", ",1") is not.
+  std::istringstream in(text + ",");
   std::string item;
   while (std::getline(in, item, ',')) {
-    const auto dash = item.find('-');
+    const auto first_char = item.find_first_not_of(' ');
+    if (first_char == std::string::npos) return false;
+    item = item.substr(first_char, item.find_last_not_of(' ') - first_char + 1);
+    const auto dash = item.find('-', 1);
     try {
       size_t used = 0;
       const int first = std::stoi(item.substr(0, dash), &used);

@@ -52,24 +52,29 @@ cpu_set_t cpuSet(const std::vector<int>& cpus) {
   return set;
 }
 
-/// Pins every thread of this process to `cpus` (the threads roscpp has started by now;
-/// those started later inherit it from the thread that starts them). Throws ConfigError.
+/// Pins every thread of this process to `cpus`: the threads roscpp has started by now,
+/// twice over (a thread started during the first pass by one not yet pinned is pinned in
+/// the second); those started later inherit it from the thread that starts them, all of
+/// which are pinned then. Throws ConfigError.
 void pinProcess(const std::vector<int>& cpus, const std::string& param) {
   const cpu_set_t set = cpuSet(cpus);
-  DIR* tasks = opendir("/proc/self/task");
-  if (!tasks) {
-    throw ConfigError("parameter " + param + ": cannot list this process's threads (" +
-                      std::string(std::strerror(errno)) + ")");
-  }
-  int err = 0;
-  while (const dirent* e = readdir(tasks)) {
-    const pid_t tid = static_cast<pid_t>(std::atoi(e->d_name));
-    if (tid > 0 && sched_setaffinity(tid, sizeof set, &set) != 0 && errno != ESRCH) err = errno;
-  }
-  closedir(tasks);
-  if (err != 0) {
-    throw ConfigError("parameter " + param + ": cannot run on CPU " + cpuListText(cpus) + " (" +
-                      std::strerror(err) + ")");
+  for (int pass = 0; pass < 2; ++pass) {
+    DIR* tasks = opendir("/proc/self/task");
+    if (!tasks) {
+      throw ConfigError("parameter " + param + ": cannot list this process's threads (" +
+                        std::string(std::strerror(errno)) + ")");
+    }
+    int err = 0;
+    while (const dirent* e = readdir(tasks)) {
+      const pid_t tid = static_cast<pid_t>(std::atoi(e->d_name));
+      // (ESRCH: the thread has ended since the listing)
+      if (tid > 0 && sched_setaffinity(tid, sizeof set, &set) != 0 && errno != ESRCH) err = errno;
+    }
+    closedir(tasks);
+    if (err != 0) {
+      throw ConfigError("parameter " + param + ": cannot run on CPU " + cpuListText(cpus) + " (" +
+                        std::strerror(err) + ")");
+    }
   }
 }
 
