@@ -3,7 +3,9 @@
 // end-to-end latency (receipt of joint_states minus the input stamp), dropped frames
 // (input frames whose stamp never comes back in a joint_states), and the node's CPU share
 // (from /proc/PID/stat, also per frame). With --with-status it also subscribes to ~status, which
-// costs the node one more message per frame. A benchmark: it prints figures and asserts nothing.
+// costs the node one more message per frame. With --separate-receiver the outputs are received
+// by a second process (a consumer beside the driver, e.g. robot_state_publisher), which can
+// run on other CPUs than the sender. A benchmark: it prints figures and asserts nothing.
 // See scripts/bench_load.
 #include <hand_ik_msgs/HandStatus.h>
 #include <hand_ik_msgs/MarkerArray.h>
@@ -17,13 +19,18 @@
 #include <cstdio>
 #include <cstring>
 #include <fstream>
+#include <memory>
 #include <mutex>
 #include <sstream>
 #include <string>
 #include <vector>
 
+#include <poll.h>
 #include <pthread.h>
 #include <sched.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include "hand_ik/hand/model.hpp"
@@ -38,6 +45,9 @@ struct Options {
   std::string cpu_affinity;  // taskset -c form; empty: any CPU
   bool with_status = false;
   bool receive_inline = false;
+  bool separate_receiver = false;
+  std::string receiver_cpu_affinity;  // of the separate receiver; empty: any CPU
+  bool receiver_role = false;         // this process is the separate receiver
   std::string urdf, marker_map;
 };
 
@@ -47,6 +57,7 @@ void usage() {
       "Usage: rosrun hand_ik hand_ik_bench_load --urdf FILE --marker-map FILE\n"
       "         [--rate HZ (1000)] [--duration S (30)] [--node-pid PID] [--with-status]\n"
       "         [--realtime-priority P (0: off)] [--cpu-affinity LIST] [--receive-inline]\n"
+      "         [--separate-receiver [--receiver-cpu-affinity LIST]]\n"
       "Publishes hand_ik_msgs/MarkerArray on /markers (stamp = wall clock at send),\n"
       "listens to /joint_states (and /hand_ik/status with --with-status), prints latency\n"
       "p50/p99/max, dropped frames (stamps not answered) and the node's CPU share\n"
@@ -55,6 +66,10 @@ void usage() {
       "spinners) SCHED_FIFO, so that a loaded machine delays the measurement less.\n"
       "--cpu-affinity (taskset -c's form, e.g. 1 or 0,2) runs all of them on those CPUs,\n"
       "as a driver pinned beside the node (the node's ~cpu_affinity) would run.\n"
+      "--separate-receiver: the outputs are received in a second process, started by this\n"
+      "one (a consumer of joint_states beside the driver), on --receiver-cpu-affinity's\n"
+      "CPUs or, without it, wherever the scheduler puts it; dropped frames are then the\n"
+      "frames sent less the distinct stamps received.\n"
       "Receipt is timed in a spinner thread, after roscpp's hand-over between threads (as\n"
       "for the figures in docs/benchmarks.md); --receive-inline times it in roscpp's network\n"
       "thread as the message is read (the node's InlineCallbackQueue).\n");
@@ -88,6 +103,7 @@ bool parseCpuList(const std::string& text, cpu_set_t& set) {
     if (!(one >> first)) return false;
     last = first;
     if (one >> dash && (dash != '-' || !(one >> last))) return false;
+    if (!(one >> std::ws).eof()) return false;  // "1-2junk"
     if (first < 0 || last < first || last >= CPU_SETSIZE) return false;
     for (int c = first; c <= last; ++c) CPU_SET(c, &set);
     any = true;
@@ -100,6 +116,204 @@ double percentile(std::vector<double> v, double p) {
   std::sort(v.begin(), v.end());
   const size_t i = std::min(v.size() - 1, static_cast<size_t>(p * (v.size() - 1) + 0.5));
   return v[i];
+}
+
+/// --realtime-priority: SCHED_FIFO for this thread (before ros::init: roscpp's threads
+/// inherit the policy from it).
+bool applyRealtime(int priority) {
+  if (priority <= 0) return true;
+  sched_param param{};
+  param.sched_priority = priority;
+  const int err = pthread_setschedparam(pthread_self(), SCHED_FIFO, &param);
+  if (err != 0) {
+    std::fprintf(stderr, "--realtime-priority %d: cannot set SCHED_FIFO: %s\n", priority,
+                 std::strerror(err));
+    return false;
+  }
+  return true;
+}
+
+/// Applies --cpu-affinity to this thread (before ros::init: roscpp's threads inherit it).
+bool applyAffinity(const std::string& list, const char* flag) {
+  if (list.empty()) return true;
+  cpu_set_t set;
+  CPU_ZERO(&set);
+  if (!parseCpuList(list, set)) {
+    std::fprintf(stderr, "%s '%s': expected CPU numbers such as 1, 0,2 or 2-3\n", flag,
+                 list.c_str());
+    return false;
+  }
+  if (sched_setaffinity(0, sizeof set, &set) != 0) {
+    std::fprintf(stderr, "%s %s: cannot run on these CPUs (%s)\n", flag, list.c_str(),
+                 std::strerror(errno));
+    return false;
+  }
+  return true;
+}
+
+/// Receives joint_states (and ~status): receipt time minus stamp per message.
+class Receiver {
+ public:
+  Receiver(ros::NodeHandle& nh, const Options& o, long frames)
+      : inline_(o.receive_inline), with_status_(o.with_status) {
+    latency_.reserve(frames);
+    stamps_.reserve(frames);
+    ros::CallbackQueueInterface* queue = inline_ ? &inline_queue_ : nullptr;
+    ros::SubscribeOptions joints_ops;
+    joints_ops.init<sensor_msgs::JointState>(
+        "/joint_states", 10000, [this](const sensor_msgs::JointState::ConstPtr& m) {
+          const double now = ros::WallTime::now().toSec();
+          std::lock_guard<std::mutex> lock(mutex_);
+          latency_.push_back(now - m->header.stamp.toSec());
+          stamps_.push_back(static_cast<int64_t>(m->header.stamp.toNSec()));
+        });
+    joints_ops.transport_hints = ros::TransportHints().tcpNoDelay();
+    joints_ops.callback_queue = queue;
+    joints_ = nh.subscribe(joints_ops);
+    if (with_status_) {
+      ros::SubscribeOptions status_ops;
+      status_ops.init<hand_ik_msgs::HandStatus>("/hand_ik/status", 10000,
+                                                [this](const hand_ik_msgs::HandStatus::ConstPtr&) {
+                                                  std::lock_guard<std::mutex> lock(mutex_);
+                                                  ++statuses_;
+                                                });
+      status_ops.transport_hints = ros::TransportHints().tcpNoDelay();
+      status_ops.callback_queue = queue;
+      status_ = nh.subscribe(status_ops);
+    }
+  }
+  [[nodiscard]] bool connected() const {
+    return joints_.getNumPublishers() > 0 && (!with_status_ || status_.getNumPublishers() > 0);
+  }
+  void stop() {
+    joints_.shutdown();  // (an inline callback in progress is waited for)
+    status_.shutdown();
+  }
+  /// "N joint_states received[, M statuses]"; then the latency line. Dropped frames: the
+  /// `frames` sent less the received stamps found among `sent` (sorted), or, without them,
+  /// less the distinct stamps received.
+  void report(long frames, const std::vector<int64_t>* sent, std::string& received,
+              std::string& lines) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    std::vector<int64_t> got = stamps_;
+    std::sort(got.begin(), got.end());
+    got.erase(std::unique(got.begin(), got.end()), got.end());
+    long answered = 0;
+    for (const int64_t s : got)
+      answered += !sent || std::binary_search(sent->begin(), sent->end(), s) ? 1 : 0;
+    char buf[256];
+    std::snprintf(buf, sizeof buf, "%zu joint_states received", stamps_.size());
+    received = buf;
+    if (with_status_) {
+      std::snprintf(buf, sizeof buf, ", %ld statuses", statuses_);
+      received += buf;
+    }
+    std::snprintf(
+        buf, sizeof buf, "latency [ms]: p50 %.3f  p99 %.3f  max %.3f\n",
+        1e3 * percentile(latency_, 0.5), 1e3 * percentile(latency_, 0.99),
+        latency_.empty() ? NAN : 1e3 * *std::max_element(latency_.begin(), latency_.end()));
+    lines = buf;
+    std::snprintf(buf, sizeof buf, "dropped frames: %ld of %ld\n", std::max(0L, frames - answered),
+                  frames);
+    lines += buf;
+  }
+
+ private:
+  bool inline_, with_status_;
+  hand_ik::node::InlineCallbackQueue inline_queue_;  // before the subscribers: outlives them
+  ros::Subscriber joints_, status_;
+  std::mutex mutex_;
+  std::vector<double> latency_;
+  std::vector<int64_t> stamps_;
+  long statuses_ = 0;
+};
+
+/// --separate-receiver's process: says "ready" on stdout once connected, reads "frames N"
+/// from stdin when the sender is done, prints its two lines and the received counts.
+int runReceiver(const Options& o, int argc, char** argv) {
+  if (!applyAffinity(o.cpu_affinity, "--receiver-cpu-affinity")) return 1;
+  if (!applyRealtime(o.realtime_priority)) return 1;
+  ros::init(argc, argv, "hand_ik_bench_load_receiver", ros::init_options::AnonymousName);
+  ros::NodeHandle nh;
+  Receiver receiver(nh, o, static_cast<long>(o.rate * o.duration));
+  ros::AsyncSpinner spinner(2);
+  spinner.start();
+  for (int i = 0; i < 400 && !receiver.connected(); ++i) ros::WallDuration(0.05).sleep();
+  if (!receiver.connected()) {
+    std::fprintf(stderr, "receiver: no hand_ik node publishes /joint_states\n");
+    return 1;
+  }
+  std::printf("ready\n");
+  std::fflush(stdout);
+  long frames = -1;
+  if (std::scanf(" frames %ld", &frames) != 1) return 1;
+  receiver.stop();
+  spinner.stop();
+  std::string received, lines;
+  receiver.report(frames, nullptr, received, lines);
+  std::printf("%s\n%s", received.c_str(), lines.c_str());
+  std::fflush(stdout);
+  return 0;
+}
+
+/// Starts this executable again as the receiver; its stdin and stdout are pipes to us.
+bool spawnReceiver(const Options& o, pid_t& pid, int& to_child, int& from_child) {
+  std::vector<std::string> args = {"/proc/self/exe", "--receiver-role",
+                                   "--rate",         std::to_string(o.rate),
+                                   "--duration",     std::to_string(o.duration)};
+  if (!o.receiver_cpu_affinity.empty()) {
+    args.push_back("--cpu-affinity");
+    args.push_back(o.receiver_cpu_affinity);
+  }
+  if (o.with_status) args.push_back("--with-status");
+  if (o.receive_inline) args.push_back("--receive-inline");
+  args.push_back("--realtime-priority");
+  args.push_back(std::to_string(o.realtime_priority));
+  std::vector<char*> argv;
+  for (auto& a : args) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  int in[2], out[2];
+  if (pipe(in) != 0 || pipe(out) != 0) return false;
+  posix_spawn_file_actions_t actions;
+  posix_spawn_file_actions_init(&actions);
+  posix_spawn_file_actions_adddup2(&actions, in[0], 0);
+  posix_spawn_file_actions_adddup2(&actions, out[1], 1);
+  posix_spawn_file_actions_addclose(&actions, in[1]);
+  posix_spawn_file_actions_addclose(&actions, out[0]);
+  const int err = posix_spawn(&pid, "/proc/self/exe", &actions, nullptr, argv.data(), environ);
+  posix_spawn_file_actions_destroy(&actions);
+  close(in[0]);
+  close(out[1]);
+  if (err != 0) {
+    std::fprintf(stderr, "--separate-receiver: cannot start the receiver (%s)\n",
+                 std::strerror(err));
+    return false;
+  }
+  to_child = in[1];
+  from_child = out[0];
+  return true;
+}
+
+/// One line from `fd` (read byte by byte: nothing is buffered past it), waiting at most
+/// `timeout_s` for each byte; "" when the receiver is gone or silent.
+std::string lineFrom(int fd, double timeout_s) {
+  std::string line;
+  for (char c = 0; c != '\n';) {
+    pollfd p{fd, POLLIN, 0};
+    if (poll(&p, 1, static_cast<int>(timeout_s * 1000)) <= 0 || read(fd, &c, 1) != 1) return "";
+    line += c;
+  }
+  return line;
+}
+
+/// Reads the receiver's lines until `line` (true) or until it is gone or silent (false);
+/// other lines (roscpp's log) go to stderr.
+bool waitForLine(int fd, const std::string& line, double timeout_s) {
+  for (std::string got; !(got = lineFrom(fd, timeout_s)).empty();) {
+    if (got == line) return true;
+    std::fputs(got.c_str(), stderr);
+  }
+  return false;
 }
 
 }  // namespace
@@ -128,6 +342,12 @@ int main(int argc, char** argv) {
       o.realtime_priority = std::stoi(next());
     } else if (a == "--cpu-affinity") {
       o.cpu_affinity = next();
+    } else if (a == "--separate-receiver") {
+      o.separate_receiver = true;
+    } else if (a == "--receiver-cpu-affinity") {
+      o.receiver_cpu_affinity = next();
+    } else if (a == "--receiver-role") {
+      o.receiver_role = true;
     } else if (a == "--receive-inline") {
       o.receive_inline = true;
     } else if (a == "--with-status") {
@@ -141,6 +361,7 @@ int main(int argc, char** argv) {
       return 2;
     }
   }
+  if (o.receiver_role) return runReceiver(o, argc, argv);
   if (o.urdf.empty() || o.marker_map.empty() || !(o.rate > 0) || !(o.duration > 0)) {
     usage();
     return 2;
@@ -148,84 +369,36 @@ int main(int argc, char** argv) {
   const auto model =
       hand_ik::hand::HandModel::fromUrdfFile(o.urdf, hand_ik::hand::loadMarkerMap(o.marker_map));
 
-  if (o.realtime_priority > 0) {
-    // Before ros::init: roscpp's threads inherit the policy from this one.
-    sched_param param{};
-    param.sched_priority = o.realtime_priority;
-    const int err = pthread_setschedparam(pthread_self(), SCHED_FIFO, &param);
-    if (err != 0) {
-      std::fprintf(stderr, "--realtime-priority %d: cannot set SCHED_FIFO: %s\n",
-                   o.realtime_priority, std::strerror(err));
-      return 1;
-    }
-  }
-  if (!o.cpu_affinity.empty()) {
-    // Before ros::init, as above: every thread started later inherits the affinity.
-    cpu_set_t set;
-    CPU_ZERO(&set);
-    if (!parseCpuList(o.cpu_affinity, set)) {
-      std::fprintf(stderr, "--cpu-affinity '%s': expected CPU numbers such as 1, 0,2 or 2-3\n",
-                   o.cpu_affinity.c_str());
-      return 2;
-    }
-    if (sched_setaffinity(0, sizeof set, &set) != 0) {
-      std::fprintf(stderr, "--cpu-affinity %s: cannot run on these CPUs (%s)\n",
-                   o.cpu_affinity.c_str(), std::strerror(errno));
-      return 1;
-    }
-  }
+  // The receiver first, so that it does not inherit this process's affinity or policy.
+  pid_t receiver_pid = -1;
+  int to_receiver = -1;
+  int from_receiver = -1;
+  if (o.separate_receiver && !spawnReceiver(o, receiver_pid, to_receiver, from_receiver)) return 1;
+  if (!applyAffinity(o.cpu_affinity, "--cpu-affinity")) return 1;
+  if (!applyRealtime(o.realtime_priority)) return 1;
   ros::init(argc, argv, "hand_ik_bench_load", ros::init_options::AnonymousName);
   ros::NodeHandle nh;
   const auto frames = static_cast<long>(o.rate * o.duration);
-  std::mutex mutex;
-  std::vector<double> latency;
-  latency.reserve(frames);
-  // The node copies the input stamp into joint_states; stamps rise with the frame number,
-  // so a received stamp names its frame by binary search over the stamps sent so far.
-  std::vector<int64_t> sent_stamp(frames + 1, -1);
-  long sent = 0;
-  std::vector<char> answered(frames + 1, 0);
-  long outputs = 0, statuses = 0;
-  // Receipt in a spinner thread (default) or, --receive-inline, in the network thread.
-  hand_ik::node::InlineCallbackQueue inline_queue;
-  ros::CallbackQueueInterface* queue = o.receive_inline ? &inline_queue : nullptr;
-  ros::SubscribeOptions joints_ops;
-  joints_ops.init<sensor_msgs::JointState>(
-      "/joint_states", 10000, [&](const sensor_msgs::JointState::ConstPtr& m) {
-        const double now = ros::WallTime::now().toSec();
-        std::lock_guard<std::mutex> lock(mutex);
-        latency.push_back(now - m->header.stamp.toSec());
-        ++outputs;
-        const auto stamp = static_cast<int64_t>(m->header.stamp.toNSec());
-        const auto begin = sent_stamp.begin() + 1, end = begin + sent;
-        const auto it = std::lower_bound(begin, end, stamp);
-        if (it != end && *it == stamp) answered[it - sent_stamp.begin()] = 1;
-      });
-  joints_ops.transport_hints = ros::TransportHints().tcpNoDelay();
-  joints_ops.callback_queue = queue;
-  ros::Subscriber joints_sub = nh.subscribe(joints_ops);
-  ros::Subscriber status_sub;
-  if (o.with_status) {
-    ros::SubscribeOptions status_ops;
-    status_ops.init<hand_ik_msgs::HandStatus>("/hand_ik/status", 10000,
-                                              [&](const hand_ik_msgs::HandStatus::ConstPtr&) {
-                                                std::lock_guard<std::mutex> lock(mutex);
-                                                ++statuses;
-                                              });
-    status_ops.transport_hints = ros::TransportHints().tcpNoDelay();
-    status_ops.callback_queue = queue;
-    status_sub = nh.subscribe(status_ops);
-  }
+  // The node copies the input stamp into joint_states: a received stamp names its frame.
+  std::vector<int64_t> sent_stamp;
+  sent_stamp.reserve(frames);
+  std::unique_ptr<Receiver> receiver;
+  if (!o.separate_receiver) receiver = std::make_unique<Receiver>(nh, o, frames);
   auto pub = nh.advertise<hand_ik_msgs::MarkerArray>("/markers", 100);
   ros::AsyncSpinner spinner(2);
   spinner.start();
-  for (int i = 0; i < 200 && (pub.getNumSubscribers() == 0 || joints_sub.getNumPublishers() == 0 ||
-                              (o.with_status && status_sub.getNumPublishers() == 0));
+  for (int i = 0; i < 200 && (pub.getNumSubscribers() == 0 || (receiver && !receiver->connected()));
        ++i)
     ros::WallDuration(0.05).sleep();
+  if (o.separate_receiver && !waitForLine(from_receiver, "ready\n", 20.0)) {
+    std::fprintf(stderr, "--separate-receiver: the receiver did not connect to the node\n");
+    kill(receiver_pid, SIGTERM);
+    return 1;
+  }
   ros::WallDuration(0.5).sleep();  // both directions connected before the first frame
   if (pub.getNumSubscribers() == 0) {
     std::fprintf(stderr, "no hand_ik node subscribed to /markers\n");
+    if (o.separate_receiver) kill(receiver_pid, SIGTERM);
     return 1;
   }
 
@@ -257,31 +430,43 @@ int main(int argc, char** argv) {
     const ros::WallTime now = ros::WallTime::now();
     msg.header.stamp = ros::Time(now.sec, now.nsec);
     msg.frame_number = static_cast<uint64_t>(k);
-    {
-      std::lock_guard<std::mutex> lock(mutex);
-      sent_stamp[k] = static_cast<int64_t>(msg.header.stamp.toNSec());
-      sent = k;
-    }
+    sent_stamp.push_back(static_cast<int64_t>(msg.header.stamp.toNSec()));
     pub.publish(msg);
   }
   const double wall = (ros::WallTime::now() - start).toSec();
   ros::WallDuration(1.0).sleep();
   const double cpu1 = cpuSeconds(o.node_pid);
-  spinner.stop();
-  joints_sub.shutdown();  // (an inline callback in progress is waited for)
-  status_sub.shutdown();
-
-  std::lock_guard<std::mutex> lock(mutex);
-  long dropped = 0;
-  for (long k = 1; k <= frames; ++k) dropped += answered[k] ? 0 : 1;
-  std::printf("rate %.0f Hz, %.1f s: sent %ld frames in %.2f s wall, %ld joint_states received",
-              o.rate, o.duration, frames, wall, outputs);
-  if (o.with_status) std::printf(", %ld statuses", statuses);
-  std::printf("\n");
-  std::printf("latency [ms]: p50 %.3f  p99 %.3f  max %.3f\n", 1e3 * percentile(latency, 0.5),
-              1e3 * percentile(latency, 0.99),
-              latency.empty() ? NAN : 1e3 * *std::max_element(latency.begin(), latency.end()));
-  std::printf("dropped frames: %ld of %ld\n", dropped, frames);
+  std::string received, lines;
+  if (receiver) {
+    receiver->stop();
+    spinner.stop();
+    receiver->report(frames, &sent_stamp, received, lines);
+  } else {
+    spinner.stop();
+    const std::string go = "frames " + std::to_string(frames) + "\n";
+    if (write(to_receiver, go.data(), go.size()) != static_cast<ssize_t>(go.size())) return 1;
+    close(to_receiver);
+    // Its report, up to its exit: the received counts, the latency and dropped lines.
+    for (std::string line; !(line = lineFrom(from_receiver, 30.0)).empty();) {
+      if (line.find(" joint_states received") != std::string::npos) {
+        received = line.substr(0, line.size() - 1);
+      } else if (line.rfind("latency [ms]:", 0) == 0 || line.rfind("dropped frames:", 0) == 0) {
+        lines += line;
+      } else {
+        std::fputs(line.c_str(), stderr);
+      }
+    }
+    close(from_receiver);
+    int status = 0;
+    waitpid(receiver_pid, &status, 0);
+    if (!WIFEXITED(status) || WEXITSTATUS(status) != 0 || lines.empty()) {
+      std::fprintf(stderr, "--separate-receiver: the receiver failed\n");
+      return 1;
+    }
+  }
+  std::printf("rate %.0f Hz, %.1f s: sent %ld frames in %.2f s wall, %s%s\n", o.rate, o.duration,
+              frames, wall, received.c_str(), o.separate_receiver ? " (separate receiver)" : "");
+  std::printf("%s", lines.c_str());
   // (the second after the last frame is in both: the CPU it costs is the idle node's)
   if (cpu0 >= 0 && cpu1 >= 0)
     std::printf("node CPU: %.1f %% of one core, %.1f us per frame\n",
