@@ -10,7 +10,7 @@
   <arg name="units_scale" default="1.0" doc="1.0 for metres, 0.001 for millimetre data"/>
   <arg name="publish_tf" default="root" doc="root (robot_state_publisher does the links), all or none"/>
   <arg name="queue_size" default="4" doc="subscriber queue: small for live data (drop the oldest), large for bag replay"/>
-  <arg name="cpu_affinity" default="" doc="CPUs of the node, e.g. 2 or 2-3 (the driver's CPU: README, ~cpu_affinity); empty: any"/>
+  <arg name="cpu_affinity" default="" doc="CPUs of the node and of robot_state_publisher, e.g. 2 or 2-3: the driver's too (README, ~cpu_affinity); empty: any"/>
   <arg name="rviz" default="false"/>
   <arg name="rviz_config" default="$(find hand_ik)/config/hand_ik.rviz"/>
 
@@ -26,8 +26,13 @@
     <remap from="markers" to="$(arg markers)"/>
   </node>
 
+  <!-- The consumer of joint_states on the node's CPUs too, when they are given
+       (docs/benchmarks.md: the node and its driver pinned with the consumer free is worse). -->
   <node pkg="robot_state_publisher" type="robot_state_publisher" name="robot_state_publisher"
-        if="$(eval publish_tf == 'root')"/>
+        if="$(eval publish_tf == 'root' and cpu_affinity == '')"/>
+  <node pkg="robot_state_publisher" type="robot_state_publisher" name="robot_state_publisher"
+        if="$(eval publish_tf == 'root' and cpu_affinity != '')"
+        launch-prefix="taskset -c $(arg cpu_affinity)"/>
 
   <node if="$(arg rviz)" pkg="rviz" type="rviz" name="rviz" args="-d $(arg rviz_config)"/>
 </launch>

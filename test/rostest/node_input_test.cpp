@@ -390,14 +390,20 @@ TEST_F(NodeInput, TfMatchesTheJointStatesWhileSubscribed) {
   EXPECT_EQ(tf.transforms[0].header.frame_id, "mocap");
 }
 
-/// The pid of the process started with `__name:=name` (roslaunch's argument), or -1.
-int pidOfNode(const std::string& name) {
+/// The pid of the process started with `__name:=name` (roslaunch's argument), or -1; with
+/// `comm`, only a process of that name (not, say, the `timeout` that started it).
+int pidOfNode(const std::string& name, const std::string& comm = "") {
   DIR* proc = opendir("/proc");
   if (!proc) return -1;
   int found = -1;
   while (dirent* e = readdir(proc)) {
     const int pid = std::atoi(e->d_name);
     if (pid <= 0) continue;
+    if (!comm.empty()) {
+      std::ifstream c("/proc/" + std::to_string(pid) + "/comm");
+      std::string got;
+      if (!std::getline(c, got) || got != comm) continue;
+    }
     std::ifstream f("/proc/" + std::to_string(pid) + "/cmdline");
     std::string arg;
     while (std::getline(f, arg, '\0')) {
@@ -703,7 +709,7 @@ TEST_F(NodeInput, CpuAffinityPinsTheWholeProcess) {
     pub.publish(validFrame(nextT(), nextN()));
     ros::WallDuration(0.05).sleep();
   }
-  const int node_pid = pidOfNode("hand_ik_pinned");
+  const int node_pid = pidOfNode("hand_ik_pinned", "hand_ik_node");
   const auto pinned = cpusOf(node_pid), other = cpusOf(pidOfNode("hand_ik"));
   kill(pid, SIGINT);
   std::string out;

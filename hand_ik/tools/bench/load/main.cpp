@@ -25,6 +25,7 @@
 #include <string>
 #include <vector>
 
+#include <fcntl.h>
 #include <poll.h>
 #include <pthread.h>
 #include <sched.h>
@@ -273,7 +274,13 @@ bool spawnReceiver(const Options& o, pid_t& pid, int& to_child, int& from_child)
   for (auto& a : args) argv.push_back(a.data());
   argv.push_back(nullptr);
   int in[2], out[2];
-  if (pipe(in) != 0 || pipe(out) != 0) return false;
+  if (pipe2(in, O_CLOEXEC) != 0) return false;
+  if (pipe2(out, O_CLOEXEC) != 0) {
+    std::fprintf(stderr, "--separate-receiver: cannot make a pipe (%s)\n", std::strerror(errno));
+    close(in[0]);
+    close(in[1]);
+    return false;
+  }
   posix_spawn_file_actions_t actions;
   posix_spawn_file_actions_init(&actions);
   posix_spawn_file_actions_adddup2(&actions, in[0], 0);
@@ -374,8 +381,10 @@ int main(int argc, char** argv) {
   int to_receiver = -1;
   int from_receiver = -1;
   if (o.separate_receiver && !spawnReceiver(o, receiver_pid, to_receiver, from_receiver)) return 1;
-  if (!applyAffinity(o.cpu_affinity, "--cpu-affinity")) return 1;
-  if (!applyRealtime(o.realtime_priority)) return 1;
+  if (!applyAffinity(o.cpu_affinity, "--cpu-affinity") || !applyRealtime(o.realtime_priority)) {
+    if (receiver_pid > 0) kill(receiver_pid, SIGTERM);
+    return 1;
+  }
   ros::init(argc, argv, "hand_ik_bench_load", ros::init_options::AnonymousName);
   ros::NodeHandle nh;
   const auto frames = static_cast<long>(o.rate * o.duration);
@@ -458,7 +467,13 @@ int main(int argc, char** argv) {
     }
     close(from_receiver);
     int status = 0;
-    waitpid(receiver_pid, &status, 0);
+    // It exits after its report; one that does not within 5 s is stopped.
+    for (int i = 0; i < 50 && waitpid(receiver_pid, &status, WNOHANG) == 0; ++i)
+      ros::WallDuration(0.1).sleep();
+    if (waitpid(receiver_pid, &status, WNOHANG) == 0) {
+      kill(receiver_pid, SIGTERM);
+      waitpid(receiver_pid, &status, 0);
+    }
     if (!WIFEXITED(status) || WEXITSTATUS(status) != 0 || lines.empty()) {
       std::fprintf(stderr, "--separate-receiver: the receiver failed\n");
       return 1;
