@@ -91,35 +91,6 @@ std::string cpuSetText(const cpu_set_t& set) {
   return text;
 }
 
-/// Parses "1", "0,2" or "2-3" (taskset -c's form) into `cpus`; false if it is not one.
-bool parseCpuList(const std::string& text, std::vector<int>& cpus) {
-  // Items between commas, spaces around them allowed; an empty item ("1,", ",1") is not.
-  std::istringstream in(text + ",");
-  std::string item;
-  while (std::getline(in, item, ',')) {
-    const auto first_char = item.find_first_not_of(' ');
-    if (first_char == std::string::npos) return false;
-    item = item.substr(first_char, item.find_last_not_of(' ') - first_char + 1);
-    const auto dash = item.find('-', 1);
-    try {
-      size_t used = 0;
-      const int first = std::stoi(item.substr(0, dash), &used);
-      if (used != item.substr(0, dash).size()) return false;
-      int last = first;
-      if (dash != std::string::npos) {
-        const std::string tail = item.substr(dash + 1);
-        last = std::stoi(tail, &used);
-        if (used != tail.size()) return false;
-      }
-      if (first < 0 || last < first || last - first >= CPU_SETSIZE) return false;
-      for (int c = first; c <= last; ++c) cpus.push_back(c);
-    } catch (const std::exception&) {
-      return false;
-    }
-  }
-  return !cpus.empty();
-}
-
 /// ~cpu_affinity: a list of CPU numbers ([1], [0, 2]), one number, or a string in taskset's
 /// form ("2-3", which is also what `_cpu_affinity:=0,1` on a command line gives). Every CPU
 /// must be one this process may run on. Absent or empty: no change.
@@ -265,12 +236,44 @@ NodeConfig loadConfig(const ros::NodeHandle& nh, const ros::NodeHandle& pnh) {
   return c;
 }
 
-std::string cpuListText(const std::vector<int>& cpus) {
+bool parseCpuList(const std::string& text, std::vector<int>& cpus) {
+  // Items between commas, spaces around them allowed; an empty item ("1,", ",1") is not.
+  std::istringstream in(text + ",");
+  std::string item;
+  while (std::getline(in, item, ',')) {
+    const auto first_char = item.find_first_not_of(' ');
+    if (first_char == std::string::npos) return false;
+    item = item.substr(first_char, item.find_last_not_of(' ') - first_char + 1);
+    const auto dash = item.find('-', 1);
+    try {
+      size_t used = 0;
+      const int first = std::stoi(item.substr(0, dash), &used);
+      if (used != item.substr(0, dash).size()) return false;
+      int last = first;
+      if (dash != std::string::npos) {
+        const std::string tail = item.substr(dash + 1);
+        last = std::stoi(tail, &used);
+        if (used != tail.size()) return false;
+      }
+      if (first < 0 || last < first || last - first >= CPU_SETSIZE) return false;
+      for (int c = first; c <= last; ++c) cpus.push_back(c);
+    } catch (const std::exception&) {
+      return false;
+    }
+  }
+  return !cpus.empty();
+}
+
+cpu_set_t cpuSet(const std::vector<int>& cpus) {
   cpu_set_t set;
   CPU_ZERO(&set);
   for (const int c : cpus)
     if (c >= 0 && c < CPU_SETSIZE) CPU_SET(c, &set);
-  return cpuSetText(set);
+  return set;
+}
+
+std::string cpuListText(const std::vector<int>& cpus) {
+  return cpuSetText(cpuSet(cpus));
 }
 
 }  // namespace hand_ik::node

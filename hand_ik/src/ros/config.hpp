@@ -3,6 +3,7 @@
 // A bad or missing parameter throws ConfigError whose message names it.
 
 #include <ros/node_handle.h>
+#include <sched.h>
 
 #include <stdexcept>
 #include <string>
@@ -53,6 +54,13 @@ struct NodeConfig {
 /// Reads the configuration: `robot_description` from `nh` (searched upward), the rest
 /// from the private handle `pnh`. Throws ConfigError naming the parameter.
 [[nodiscard]] NodeConfig loadConfig(const ros::NodeHandle& nh, const ros::NodeHandle& pnh);
+
+/// Parses "1", "0,2" or "2-3" (taskset -c's form; spaces around items allowed, no empty
+/// item) into `cpus`; false if the text is not such a list.
+[[nodiscard]] bool parseCpuList(const std::string& text, std::vector<int>& cpus);
+
+/// The CPU set of `cpus`; numbers outside 0..CPU_SETSIZE-1 are left out.
+[[nodiscard]] cpu_set_t cpuSet(const std::vector<int>& cpus);
 
 /// "0-1,3": CPU numbers in the form of `taskset -c` and /proc's Cpus_allowed_list.
 [[nodiscard]] std::string cpuListText(const std::vector<int>& cpus);

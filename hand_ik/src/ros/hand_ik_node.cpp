@@ -45,13 +45,6 @@ std::atomic<uint64_t> node_count{0};  // HandIkNode::id_: 1, 2, ... in this proc
 
 const char* const kFingerNames[hand::kFingers] = {"thumb", "index", "middle", "ring", "little"};
 
-cpu_set_t cpuSet(const std::vector<int>& cpus) {
-  cpu_set_t set;
-  CPU_ZERO(&set);
-  for (const int c : cpus) CPU_SET(c, &set);
-  return set;
-}
-
 /// Pins every thread of this process to `cpus`: the threads roscpp has started by now,
 /// twice over (a thread started during the first pass by one not yet pinned is pinned in
 /// the second); those started later inherit it from the thread that starts them, all of

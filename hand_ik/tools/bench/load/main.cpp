@@ -34,6 +34,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include "config.hpp"
 #include "hand_ik/hand/model.hpp"
 #include "inline_callback_queue.hpp"
 
@@ -92,26 +93,6 @@ double cpuSeconds(int pid) {
   return (utime + stime) / static_cast<double>(sysconf(_SC_CLK_TCK));
 }
 
-/// "1", "0,2" or "2-3" into `set`; false if the text is not such a list.
-bool parseCpuList(const std::string& text, cpu_set_t& set) {
-  std::istringstream in(text);
-  std::string item;
-  bool any = false;
-  while (std::getline(in, item, ',')) {
-    int first = -1, last = -1;
-    char dash = 0;
-    std::istringstream one(item);
-    if (!(one >> first)) return false;
-    last = first;
-    if (one >> dash && (dash != '-' || !(one >> last))) return false;
-    if (!(one >> std::ws).eof()) return false;  // "1-2junk"
-    if (first < 0 || last < first || last >= CPU_SETSIZE) return false;
-    for (int c = first; c <= last; ++c) CPU_SET(c, &set);
-    any = true;
-  }
-  return any;
-}
-
 double percentile(std::vector<double> v, double p) {
   if (v.empty()) return NAN;
   std::sort(v.begin(), v.end());
@@ -137,13 +118,14 @@ bool applyRealtime(int priority) {
 /// Applies --cpu-affinity to this thread (before ros::init: roscpp's threads inherit it).
 bool applyAffinity(const std::string& list, const char* flag) {
   if (list.empty()) return true;
-  cpu_set_t set;
-  CPU_ZERO(&set);
-  if (!parseCpuList(list, set)) {
+  std::vector<int> cpus;
+  if (!hand_ik::node::parseCpuList(list, cpus) ||
+      !std::all_of(cpus.begin(), cpus.end(), [](int c) { return c < CPU_SETSIZE; })) {
     std::fprintf(stderr, "%s '%s': expected CPU numbers such as 1, 0,2 or 2-3\n", flag,
                  list.c_str());
     return false;
   }
+  const cpu_set_t set = hand_ik::node::cpuSet(cpus);
   if (sched_setaffinity(0, sizeof set, &set) != 0) {
     std::fprintf(stderr, "%s %s: cannot run on these CPUs (%s)\n", flag, list.c_str(),
                  std::strerror(errno));
