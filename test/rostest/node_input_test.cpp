@@ -153,6 +153,35 @@ class NodeInput : public ::testing::Test {
   static uint64_t number_;
   double nextT() { return clock_ += 0.01; }
   uint64_t nextN() { return ++number_; }
+
+  /// For a node other than the launch file's, on `ns`/markers and `ns`/joint_states: once
+  /// connected, publishes a frame every 50 ms until `n` have been answered or 20 s have
+  /// passed; returns how many were answered.
+  int feedUntilAnswered(const std::string& ns, int n) {
+    ros::Publisher pub = nh_.advertise<MarkerArray>(ns + "/markers", 10);
+    std::mutex m;
+    int answered = 0;
+    ros::Subscriber sub = nh_.subscribe<sensor_msgs::JointState>(
+        ns + "/joint_states", 10, [&](const sensor_msgs::JointState::ConstPtr&) {
+          std::lock_guard<std::mutex> lock(m);
+          ++answered;
+        });
+    const ros::WallTime deadline = ros::WallTime::now() + ros::WallDuration(20.0);
+    while ((pub.getNumSubscribers() == 0 || sub.getNumPublishers() == 0) &&
+           ros::WallTime::now() < deadline)
+      ros::WallDuration(0.05).sleep();
+    while (ros::WallTime::now() < deadline) {
+      {
+        std::lock_guard<std::mutex> lock(m);
+        if (answered >= n) break;
+      }
+      pub.publish(validFrame(nextT(), nextN()));
+      ros::WallDuration(0.05).sleep();
+    }
+    sub.shutdown();  // (its callback refers to this frame's locals)
+    std::lock_guard<std::mutex> lock(m);
+    return answered;
+  }
 };
 double NodeInput::clock_ = 0.0;
 uint64_t NodeInput::number_ = 0;
@@ -554,30 +583,7 @@ TEST_F(NodeInput, NodeletPinsOnlyItsCallbackThreads) {
   ASSERT_TRUE(ros::service::call("/manager/load_nodelet", load));
   ASSERT_TRUE(load.response.success);
 
-  ros::Publisher pub = nh_.advertise<MarkerArray>("/pinned/markers", 10);
-  std::mutex m;
-  int answered = 0;
-  ros::Subscriber sub = nh_.subscribe<sensor_msgs::JointState>(
-      "/pinned/joint_states", 10, [&](const sensor_msgs::JointState::ConstPtr&) {
-        std::lock_guard<std::mutex> lock(m);
-        ++answered;
-      });
-  const ros::WallTime deadline = ros::WallTime::now() + ros::WallDuration(20.0);
-  while ((pub.getNumSubscribers() == 0 || sub.getNumPublishers() == 0) &&
-         ros::WallTime::now() < deadline)
-    ros::WallDuration(0.05).sleep();
-  while (ros::WallTime::now() < deadline) {
-    {
-      std::lock_guard<std::mutex> lock(m);
-      if (answered >= 3) break;
-    }
-    pub.publish(validFrame(nextT(), nextN()));
-    ros::WallDuration(0.05).sleep();
-  }
-  {
-    std::lock_guard<std::mutex> lock(m);
-    ASSERT_GE(answered, 3);
-  }
+  ASSERT_GE(feedUntilAnswered("/pinned", 3), 3);
 
   const int pid = pidOfNode("manager");
   ASSERT_GT(pid, 0);
@@ -668,6 +674,37 @@ int runNode(const std::string& name, const std::string& args, std::string& outpu
   return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
 }
 
+/// A node (or any command) a test starts in its own process: `sh -c 'echo $$; exec
+/// COMMAND'`, where `exec` keeps the shell's pid down to COMMAND's (a `timeout` there
+/// passes a SIGINT on as SIGTERM). stop() interrupts it and returns what it printed.
+class ChildNode {
+ public:
+  explicit ChildNode(const std::string& command)
+      : p_(popen(("sh -c 'echo $$; exec " + command + "' 2>&1").c_str(), "r")) {
+    char buf[512];
+    if (p_ && fgets(buf, sizeof buf, p_)) pid_ = std::atoi(buf);
+  }
+  ~ChildNode() { stop(); }
+  ChildNode(const ChildNode&) = delete;
+  ChildNode& operator=(const ChildNode&) = delete;
+
+  [[nodiscard]] bool started() const { return pid_ > 0; }
+  std::string stop() {
+    std::string out;
+    if (!p_) return out;
+    if (pid_ > 0) kill(pid_, SIGINT);
+    char buf[512];
+    while (fgets(buf, sizeof buf, p_)) out += buf;
+    pclose(p_);
+    p_ = nullptr;
+    return out;
+  }
+
+ private:
+  FILE* p_;
+  int pid_ = -1;
+};
+
 TEST_F(NodeInput, CpuAffinityPinsTheWholeProcess) {
   // A node with ~cpu_affinity (the first CPU this test may use, as a plain number): every
   // thread of its process runs on that CPU only, those roscpp started before the node read
@@ -679,46 +716,15 @@ TEST_F(NodeInput, CpuAffinityPinsTheWholeProcess) {
     GTEST_SKIP() << "this process may use one CPU (" << own << "): not observable";
   }
   const std::string cpu = std::to_string(firstOwnCpu());
-  ros::Publisher pub = nh_.advertise<MarkerArray>("/pinned/markers", 10);
-  std::mutex m;
-  int answered = 0;
-  ros::Subscriber sub = nh_.subscribe<sensor_msgs::JointState>(
-      "/pinned/joint_states", 10, [&](const sensor_msgs::JointState::ConstPtr&) {
-        std::lock_guard<std::mutex> lock(m);
-        ++answered;
-      });
-  // `exec` keeps the shell's pid down to timeout's, which passes a SIGINT on as SIGTERM.
-  const std::string cmd = "sh -c 'echo $$; exec timeout 30 " + nodeExe() +
-                          " __name:=hand_ik_pinned _cpu_affinity:=" + cpu +
-                          " _marker_map_file:=$(rospack find hand_ik)/config/markers_seed.yaml "
-                          "markers:=/pinned/markers joint_states:=/pinned/joint_states' 2>&1";
-  FILE* p = popen(cmd.c_str(), "r");
-  ASSERT_NE(p, nullptr);
-  char buf[512];
-  ASSERT_NE(fgets(buf, sizeof buf, p), nullptr);
-  const int pid = std::atoi(buf);
-  ASSERT_GT(pid, 0);
-  const ros::WallTime deadline = ros::WallTime::now() + ros::WallDuration(20.0);
-  while (pub.getNumSubscribers() == 0 && ros::WallTime::now() < deadline)
-    ros::WallDuration(0.05).sleep();
-  while (ros::WallTime::now() < deadline) {
-    {
-      std::lock_guard<std::mutex> lock(m);
-      if (answered >= 3) break;
-    }
-    pub.publish(validFrame(nextT(), nextN()));
-    ros::WallDuration(0.05).sleep();
-  }
-  const int node_pid = pidOfNode("hand_ik_pinned", "hand_ik_node");
-  const auto pinned = cpusOf(node_pid), other = cpusOf(pidOfNode("hand_ik"));
-  kill(pid, SIGINT);
-  std::string out;
-  while (fgets(buf, sizeof buf, p)) out += buf;
-  pclose(p);
-  {
-    std::lock_guard<std::mutex> lock(m);
-    EXPECT_GE(answered, 3) << out;
-  }
+  ChildNode node("timeout 30 " + nodeExe() + " __name:=hand_ik_pinned _cpu_affinity:=" + cpu +
+                 " _marker_map_file:=$(rospack find hand_ik)/config/markers_seed.yaml "
+                 "markers:=/pinned/markers joint_states:=/pinned/joint_states");
+  ASSERT_TRUE(node.started());
+  const int answered = feedUntilAnswered("/pinned", 3);
+  const auto pinned = cpusOf(pidOfNode("hand_ik_pinned", "hand_ik_node"));
+  const auto other = cpusOf(pidOfNode("hand_ik"));
+  const std::string out = node.stop();
+  EXPECT_GE(answered, 3) << out;
   ASSERT_GE(pinned.size(), 3u) << describe(pinned) << out;  // main, network, xmlrpc, rosout
   for (const auto& [tid, list] : pinned) EXPECT_EQ(list, cpu) << "thread " << tid;
   ASSERT_FALSE(other.empty());
@@ -730,44 +736,15 @@ TEST_F(NodeInput, RealtimePriorityNotPermittedWarnsAndGoesOn) {
   // A node with ~realtime_priority 10 that may not use SCHED_FIFO: an rtprio limit of 0
   // and, as root, no CAP_SYS_NICE (util-linux's prlimit and setpriv). It must say so and
   // answer frames.
-  ros::Publisher pub = nh_.advertise<MarkerArray>("/noperm/markers", 10);
-  std::mutex m;
-  int answered = 0;
-  ros::Subscriber sub = nh_.subscribe<sensor_msgs::JointState>(
-      "/noperm/joint_states", 10, [&](const sensor_msgs::JointState::ConstPtr&) {
-        std::lock_guard<std::mutex> lock(m);
-        ++answered;
-      });
   const std::string drop_caps =
       geteuid() == 0 ? "setpriv --bounding-set=-sys_nice --inh-caps=-sys_nice " : "";
-  // `exec` keeps the shell's pid down to timeout's, which passes a SIGINT on as SIGTERM.
-  const std::string cmd = "sh -c 'echo $$; exec prlimit --rtprio=0 " + drop_caps + "timeout 30 " +
-                          nodeExe() +
-                          " __name:=hand_ik_noperm _realtime_priority:=10 "
-                          "_marker_map_file:=$(rospack find hand_ik)/config/markers_seed.yaml "
-                          "markers:=/noperm/markers joint_states:=/noperm/joint_states' 2>&1";
-  FILE* p = popen(cmd.c_str(), "r");
-  ASSERT_NE(p, nullptr);
-  char buf[512];
-  ASSERT_NE(fgets(buf, sizeof buf, p), nullptr);
-  const int pid = std::atoi(buf);
-  ASSERT_GT(pid, 0);
-  const ros::WallTime deadline = ros::WallTime::now() + ros::WallDuration(20.0);
-  while (pub.getNumSubscribers() == 0 && ros::WallTime::now() < deadline)
-    ros::WallDuration(0.05).sleep();
-  while (ros::WallTime::now() < deadline) {
-    {
-      std::lock_guard<std::mutex> lock(m);
-      if (answered >= 3) break;
-    }
-    pub.publish(validFrame(nextT(), nextN()));
-    ros::WallDuration(0.05).sleep();
-  }
-  kill(pid, SIGINT);
-  std::string out;
-  while (fgets(buf, sizeof buf, p)) out += buf;
-  pclose(p);
-  std::lock_guard<std::mutex> lock(m);
+  ChildNode node("prlimit --rtprio=0 " + drop_caps + "timeout 30 " + nodeExe() +
+                 " __name:=hand_ik_noperm _realtime_priority:=10 "
+                 "_marker_map_file:=$(rospack find hand_ik)/config/markers_seed.yaml "
+                 "markers:=/noperm/markers joint_states:=/noperm/joint_states");
+  ASSERT_TRUE(node.started());
+  const int answered = feedUntilAnswered("/noperm", 3);
+  const std::string out = node.stop();
   EXPECT_GE(answered, 3) << out;
   EXPECT_NE(out.find("~realtime_priority 10: cannot run the callback thread SCHED_FIFO"),
             std::string::npos)
