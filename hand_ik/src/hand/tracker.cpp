@@ -128,63 +128,53 @@ Tracker::Tracker(const HandModel& model, const TrackerParams& params)
     if (!ok) throw std::invalid_argument("hand_ik::hand::Tracker: " + what);
   };
   const TrackerParams& p = params_;
-  require(std::isfinite(p.stop.tolerance) && p.stop.tolerance > 0.0,
-          "TrackerParams.stop.tolerance must be finite and > 0");
+  // "TrackerParams.NAME must be finite[ and >= 0 | and > 0]"
+  const auto finite = [&](double v, const char* name) {
+    require(std::isfinite(v), std::string("TrackerParams.") + name + " must be finite");
+  };
+  const auto nonNegative = [&](double v, const char* name) {
+    require(std::isfinite(v) && v >= 0.0,
+            std::string("TrackerParams.") + name + " must be finite and >= 0");
+  };
+  const auto positive = [&](double v, const char* name) {
+    require(std::isfinite(v) && v > 0.0,
+            std::string("TrackerParams.") + name + " must be finite and > 0");
+  };
+  positive(p.stop.tolerance, "stop.tolerance");
   require(p.stop.max_iterations > 0, "TrackerParams.stop.max_iterations must be > 0");
-  require(std::isfinite(p.dip_pip_ratio) && p.dip_pip_ratio >= 0.0,
-          "TrackerParams.dip_pip_ratio must be finite and >= 0");
-  require(std::isfinite(p.thumb_ip_mcp_ratio) && p.thumb_ip_mcp_ratio >= 0.0,
-          "TrackerParams.thumb_ip_mcp_ratio must be finite and >= 0");
+  nonNegative(p.dip_pip_ratio, "dip_pip_ratio");
+  nonNegative(p.thumb_ip_mcp_ratio, "thumb_ip_mcp_ratio");
   require(p.coupling_samples > 0, "TrackerParams.coupling_samples must be > 0");
   require(p.coupling_max_iterations > 0, "TrackerParams.coupling_max_iterations must be > 0");
-  require(std::isfinite(p.coupling_tolerance) && p.coupling_tolerance > 0.0,
-          "TrackerParams.coupling_tolerance must be finite and > 0");
-  require(std::isfinite(p.coupling_reach_slack) && p.coupling_reach_slack >= 0.0,
-          "TrackerParams.coupling_reach_slack must be finite and >= 0");
-  require(std::isfinite(p.claw_mcp_extension) && p.claw_mcp_extension >= 0.0,
-          "TrackerParams.claw_mcp_extension must be finite and >= 0");
-  require(std::isfinite(p.branch_filter_time) && p.branch_filter_time >= 0.0,
-          "TrackerParams.branch_filter_time must be finite and >= 0");
-  require(std::isfinite(p.branch_hold_time) && p.branch_hold_time >= 0.0,
-          "TrackerParams.branch_hold_time must be finite and >= 0");
-  require(std::isfinite(p.branch_peak_margin) && p.branch_peak_margin >= 0.0,
-          "TrackerParams.branch_peak_margin must be finite and >= 0");
-  require(std::isfinite(p.straight_rest_band) && p.straight_rest_band >= 0.0,
-          "TrackerParams.straight_rest_band must be finite and >= 0");
-  require(std::isfinite(p.max_joint_speed) && p.max_joint_speed >= 0.0,
-          "TrackerParams.max_joint_speed must be finite and >= 0");
-  require(std::isfinite(p.max_abduction_speed) && p.max_abduction_speed >= 0.0,
-          "TrackerParams.max_abduction_speed must be finite and >= 0");
+  positive(p.coupling_tolerance, "coupling_tolerance");
+  nonNegative(p.coupling_reach_slack, "coupling_reach_slack");
+  nonNegative(p.claw_mcp_extension, "claw_mcp_extension");
+  nonNegative(p.branch_filter_time, "branch_filter_time");
+  nonNegative(p.branch_hold_time, "branch_hold_time");
+  nonNegative(p.branch_peak_margin, "branch_peak_margin");
+  nonNegative(p.straight_rest_band, "straight_rest_band");
+  nonNegative(p.max_joint_speed, "max_joint_speed");
+  nonNegative(p.max_abduction_speed, "max_abduction_speed");
   require(std::isfinite(p.min_adjacent_spread) && std::isfinite(p.max_adjacent_spread) &&
               p.min_adjacent_spread <= p.max_adjacent_spread,
           "TrackerParams.min_adjacent_spread must be <= max_adjacent_spread (both finite)");
   require(p.constraint_sweeps > 0, "TrackerParams.constraint_sweeps must be > 0");
-  require(std::isfinite(p.phalanx_radius) && p.phalanx_radius >= 0.0,
-          "TrackerParams.phalanx_radius must be finite and >= 0");
+  nonNegative(p.phalanx_radius, "phalanx_radius");
   require(p.collision_max_iterations >= 0, "TrackerParams.collision_max_iterations must be >= 0");
   require(p.prediction_window >= 0 && p.prediction_window <= kMaxPredictionWindow,
           "TrackerParams.prediction_window must be in [0, " + std::to_string(kMaxPredictionWindow) +
               "]");
-  require(std::isfinite(p.prediction_horizon) && p.prediction_horizon >= 0.0,
-          "TrackerParams.prediction_horizon must be finite and >= 0");
-  require(std::isfinite(p.prediction_max_scatter) && p.prediction_max_scatter >= 0.0,
-          "TrackerParams.prediction_max_scatter must be finite and >= 0");
-  require(std::isfinite(p.max_marker_speed) && p.max_marker_speed > 0.0,
-          "TrackerParams.max_marker_speed must be finite and > 0");
-  require(std::isfinite(p.marker_jump_slack) && p.marker_jump_slack >= 0.0,
-          "TrackerParams.marker_jump_slack must be finite and >= 0");
-  require(std::isfinite(p.max_frame_gap) && p.max_frame_gap > 0.0,
-          "TrackerParams.max_frame_gap must be finite and > 0");
-  require(std::isfinite(p.reacquire_time_constant),
-          "TrackerParams.reacquire_time_constant must be finite");
-  require(std::isfinite(p.reacquire_done_distance) && p.reacquire_done_distance > 0.0,
-          "TrackerParams.reacquire_done_distance must be finite and > 0");
-  require(std::isfinite(p.reacquire_max_residual),
-          "TrackerParams.reacquire_max_residual must be finite");
-  require(std::isfinite(p.reacquire_max_speed), "TrackerParams.reacquire_max_speed must be finite");
-  require(std::isfinite(p.palm_joint_tolerance) && p.palm_joint_tolerance > 0.0,
-          "TrackerParams.palm_joint_tolerance must be finite and > 0");
-  require(std::isfinite(p.initial_flexion), "TrackerParams.initial_flexion must be finite");
+  nonNegative(p.prediction_horizon, "prediction_horizon");
+  nonNegative(p.prediction_max_scatter, "prediction_max_scatter");
+  positive(p.max_marker_speed, "max_marker_speed");
+  nonNegative(p.marker_jump_slack, "marker_jump_slack");
+  positive(p.max_frame_gap, "max_frame_gap");
+  finite(p.reacquire_time_constant, "reacquire_time_constant");
+  positive(p.reacquire_done_distance, "reacquire_done_distance");
+  finite(p.reacquire_max_residual, "reacquire_max_residual");
+  finite(p.reacquire_max_speed, "reacquire_max_speed");
+  positive(p.palm_joint_tolerance, "palm_joint_tolerance");
+  finite(p.initial_flexion, "initial_flexion");
   require(model.markerCount() <= kMaxMarkers && model.jointCount() <= kMaxJoints,
           "the hand model has more markers or joints than the tracker's capacity");
 
