@@ -4,4 +4,5 @@ set(HAND_IK_CORE_SOURCES ${HAND_IK_CORE_SOURCES}
   ${CMAKE_CURRENT_SOURCE_DIR}/urdf_generator.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/calibration.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/tracker.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/labelling.cpp
   PARENT_SCOPE)
