@@ -21,6 +21,9 @@ constexpr int kFlexionSteps = 12;
 constexpr int kMiddleSteps = 12;
 constexpr double kDistalOffsets[] = {-0.3, 0.0, 0.3};  ///< rad, from the coupled DIP
 constexpr double kDipPipRatio = 2.0 / 3.0;
+/// Weight of the abduction prior in the reach cost: (abduction / half range)² at this weight
+/// decides between neighbouring fingers whose reachable sets overlap.
+constexpr double kAbductionPrior = 0.25;
 /// Candidate palm triangles scored at acquisition (the best by side error).
 constexpr int kMaxTriangles = 24;
 
@@ -114,6 +117,8 @@ Labeller::Labeller(const HandModel& model, const LabellerParams& params)
   require(std::isfinite(p.min_acquired_fraction) && p.min_acquired_fraction >= 0.0 &&
               p.min_acquired_fraction <= 1.0,
           "min_acquired_fraction must be in [0, 1]");
+  require(std::isfinite(p.max_acquisition_cost) && p.max_acquisition_cost > 0.0,
+          "max_acquisition_cost must be finite and > 0");
   require(std::isfinite(p.max_marker_speed) && p.max_marker_speed > 0.0,
           "max_marker_speed must be finite and > 0 (m/s)");
   require(model.markerCount() <= kMaxMarkers, "the model has more markers than kMaxMarkers");
@@ -160,7 +165,7 @@ Labeller::Labeller(const HandModel& model, const LabellerParams& params)
             q[fm.joint[3]] = std::clamp(kDipPipRatio * mid + off, fm.lower[3], fm.upper[3]);
             (void)forwardKinematics(model, q.data(), Eigen::Isometry3d::Identity(), data_);
             const double rel = (abd - centre) / half_range;
-            samples_.push_back({data_.marker_position[m], rel * rel});
+            samples_.push_back({data_.marker_position[m], kAbductionPrior * rel * rel});
             reach_[f] =
                 std::max(reach_[f], (data_.marker_position[m] - fm.joint_position[1]).norm());
           }
@@ -194,19 +199,24 @@ void Labeller::reset() noexcept {
 // ---------------------------------------------------------------------------------------
 
 double Labeller::reachCost(int m, const Eigen::Vector3d& local) const noexcept {
-  const double inv = 1.0 / (params_.reach_tolerance * params_.reach_tolerance);
-  if (finger_of_[m] < 0) return (local - rest_local_[m]).squaredNorm() * inv;
+  const double tol2 = params_.reach_tolerance * params_.reach_tolerance;
+  if (finger_of_[m] < 0) {
+    const double d2 = (local - rest_local_[m]).squaredNorm();
+    return d2 <= tol2 ? d2 / tol2 : kForbidden;
+  }
   const FingerModel& fm = model_.finger(fingerAt(finger_of_[m]));
   // Beyond the finger's reach sphere: no sample can be near.
   const double from_root = (local - fm.joint_position[1]).norm();
-  if (from_root > reach_[finger_of_[m]] + 2.0 * params_.reach_tolerance) return kForbidden;
+  if (from_root > reach_[finger_of_[m]] + params_.reach_tolerance) return kForbidden;
   double best = kForbidden;
+  double nearest = kForbidden;
   for (int s = sample_begin_[m]; s < sample_end_[m]; ++s) {
     const Sample& sm = samples_[static_cast<std::size_t>(s)];
-    const double c = (local - sm.position).squaredNorm() * inv + sm.prior;
-    best = std::min(best, c);
+    const double d2 = (local - sm.position).squaredNorm();
+    nearest = std::min(nearest, d2);
+    if (d2 <= tol2) best = std::min(best, d2 / tol2 + sm.prior);
   }
-  return best;
+  return nearest <= tol2 ? best : kForbidden;
 }
 
 bool Labeller::palmPose(const PointFrame& points, Eigen::Isometry3d& root) const noexcept {
@@ -267,7 +277,7 @@ void Labeller::assignStage(const int* markers, int n, const Eigen::Vector3d* pre
       } else if (m < kMaxMarkers && ever_seen_[m] && since_[i] < last_seen_[m]) {
         cost = kForbidden;  // this point was there while marker m was seen elsewhere
       } else if (root != nullptr && m < kMaxMarkers && finger_of_[m] >= 0 &&
-                 reachCost(m, to_local * x) > 2.0 * kMissCost) {
+                 reachCost(m, to_local * x) >= kForbidden) {
         cost = kForbidden;  // not where its finger can reach
       }
       assignment_.cost(r, c) = cost;
@@ -376,12 +386,11 @@ void Labeller::acquire(const PointFrame& points) noexcept {
                reach_[f] + 2.0 * params_.reach_tolerance;
       if (near) candidate_[k++] = i;
     }
-    const double miss = 2.0 * kMissCost;
+    // A marker within its reach set always costs less than one not found (<= 2).
+    const double miss = 3.0;
     for (int r = 0; r < nr; ++r) {
-      for (int c = 0; c < k; ++c) {
-        const double cost = reachCost(rows[r], to_local * points.position[candidate_[c]]);
-        assignment_.cost(r, c) = cost < miss ? cost : kForbidden;
-      }
+      for (int c = 0; c < k; ++c)
+        assignment_.cost(r, c) = reachCost(rows[r], to_local * points.position[candidate_[c]]);
       for (int c = 0; c < nr; ++c) assignment_.cost(r, k + c) = miss;
     }
     const double total = assignment_.solve(nr, k + nr, col_of_row_.data());
@@ -400,7 +409,11 @@ void Labeller::acquire(const PointFrame& points) noexcept {
   if (best_t < 0) return;
   int found = 0;
   for (int r = 0; r < nr; ++r) found += best_point[r] >= 0 ? 1 : 0;
-  if (static_cast<double>(found) < params_.min_acquired_fraction * nr) return;
+  report_.acquisition_found = found;
+  report_.acquisition_cost = best;
+  if (static_cast<double>(found) < params_.min_acquired_fraction * nr ||
+      best > params_.max_acquisition_cost * nr)
+    return;
   for (int s = 0; s < kPalmMarkers; ++s) {
     const int i = tri[best_t].i[s];
     report_.point[palm.marker[s]] = i;

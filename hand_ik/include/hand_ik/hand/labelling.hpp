@@ -81,12 +81,16 @@ struct LabellerParams {
   double max_relative_speed{2.0};
   /// A finger marker's point is at most this far (m) from the marker's reachable set
   /// (sampled over the URDF joint ranges); also the scale of the acquisition cost.
-  double reach_tolerance{0.01};
+  double reach_tolerance{0.015};
   /// The palm triangle's side lengths match the model's within this (m), at acquisition and
   /// while tracking (a palm whose assigned sides do not is lost and acquired again).
   double palm_tolerance{0.004};
-  /// At acquisition, at least this fraction of the finger markers must be found.
-  double min_acquired_fraction{0.5};
+  /// At acquisition, at least this fraction of the finger markers must be found, and the
+  /// best triangle's score (LabelReport::acquisition_cost) be at most max_acquisition_cost
+  /// per finger marker. A hand whose markers lie on their reachable sets scores about 0.5;
+  /// each one not found adds 3.
+  double min_acquired_fraction{0.7};
+  double max_acquisition_cost{1.0};
   /// Velocity estimates are clamped to this speed (m/s).
   double max_marker_speed{10.0};
 };
@@ -118,6 +122,11 @@ struct LabelReport {
   std::uint32_t reacquired{0};
   /// Bit m: marker m's point carried another label, or none, in labelled input.
   std::uint32_t repaired{0};
+  /// The last acquisition attempt: finger markers found, and the score of the best palm
+  /// triangle (sum of the normalised side errors and of the finger markers' reach costs,
+  /// 3 for each one not found).
+  int acquisition_found{0};
+  double acquisition_cost{0.0};
   /// Point index of each marker (-1: none); marker of each point (-1: left out).
   std::array<int, kMaxMarkers> point{};
   std::array<int, kMaxPoints> marker{};
@@ -144,7 +153,8 @@ class Labeller {
   [[nodiscard]] bool tracking() const noexcept { return tracking_; }
 
   /// The acquisition cost of marker m at `local` (hand_root frame): min over the reachable
-  /// set's samples s of |local - s|² / reach_tolerance² + (abduction_s / half range)².
+  /// set's samples s within reach_tolerance of |local - s|² / reach_tolerance² +
+  /// (abduction_s / half range)² / 4; 1e9 when no sample is that near.
   /// Palm markers: distance to their model position, same scale. Exposed for tests.
   [[nodiscard]] double reachCost(int m, const Eigen::Vector3d& local) const noexcept;
 
