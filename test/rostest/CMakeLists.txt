@@ -25,3 +25,8 @@ roslaunch_add_file_check(${PROJECT_SOURCE_DIR}/launch/hand_ik.launch side=left l
   DEPENDENCIES hand_ik_node)
 roslaunch_add_file_check(${PROJECT_SOURCE_DIR}/launch/replay.launch bag:=/tmp/none.bag rviz:=true
   DEPENDENCIES hand_ik_node)
+
+# Unlabelled input (PointCloud, PointCloud2, empty labels), ~input/relabel, ~frame_prefix,
+# ~input/workspace.
+hand_ik_add_rostest(test_node_labelling node_labelling.test node_labelling_test.cpp)
+target_link_libraries(test_node_labelling hand_ik_core)

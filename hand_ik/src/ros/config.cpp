@@ -127,6 +127,35 @@ std::vector<int> cpuAffinity(const ros::NodeHandle& pnh, const std::string& name
   return cpus;
 }
 
+/// ~input/workspace: {min: [x, y, z], max: [x, y, z]} (metres), min < max on every axis.
+Workspace workspace(const ros::NodeHandle& pnh, const std::string& name) {
+  Workspace w;
+  if (!pnh.hasParam(name)) return w;
+  XmlRpc::XmlRpcValue v;
+  pnh.getParam(name, v);
+  const char* form = "must be {min: [x, y, z], max: [x, y, z]} (metres, in the input frame)";
+  require(v.getType() == XmlRpc::XmlRpcValue::TypeStruct, pnh, name, form);
+  if (v.size() == 0) return w;  // {}: unbounded
+  for (const char* key : {"min", "max"}) {
+    require(v.hasMember(key), pnh, name, form);
+    XmlRpc::XmlRpcValue& a = v[key];
+    require(a.getType() == XmlRpc::XmlRpcValue::TypeArray && a.size() == 3, pnh, name + "/" + key,
+            "must be a list of three numbers [x, y, z] (metres)");
+    Eigen::Vector3d& out = std::string(key) == "min" ? w.min : w.max;
+    for (int i = 0; i < 3; ++i) {
+      const auto t = a[i].getType();
+      require(t == XmlRpc::XmlRpcValue::TypeInt || t == XmlRpc::XmlRpcValue::TypeDouble, pnh,
+              name + "/" + key, "must be a list of three numbers [x, y, z] (metres)");
+      out[i] = t == XmlRpc::XmlRpcValue::TypeInt ? static_cast<double>(static_cast<int>(a[i]))
+                                                 : static_cast<double>(a[i]);
+      require(std::isfinite(out[i]), pnh, name + "/" + key, "must be finite");
+    }
+  }
+  require((w.min.array() < w.max.array()).all(), pnh, name, "needs min < max on every axis");
+  w.bounded = true;
+  return w;
+}
+
 }  // namespace
 
 NodeConfig loadConfig(const ros::NodeHandle& nh, const ros::NodeHandle& pnh) {
@@ -171,7 +200,28 @@ NodeConfig loadConfig(const ros::NodeHandle& nh, const ros::NodeHandle& pnh) {
              {{"all", PublishTf::kAll}, {"root", PublishTf::kRoot}, {"none", PublishTf::kNone}});
   c.input_type = choice(pnh, "input_type", c.input_type,
                         {{"hand_ik_msgs", InputType::kHandIkMsgs},
-                         {"visualization_msgs", InputType::kVisualizationMsgs}});
+                         {"visualization_msgs", InputType::kVisualizationMsgs},
+                         {"point_cloud", InputType::kPointCloud},
+                         {"point_cloud2", InputType::kPointCloud2}});
+  optional(pnh, "input/relabel", c.relabel);
+  c.workspace = workspace(pnh, "input/workspace");
+  optional(pnh, "frame_prefix", c.frame_prefix);
+  auto& l = c.labelling;
+  optionalDouble(pnh, "labelling/gate_distance", l.gate_distance);
+  optionalDouble(pnh, "labelling/max_relative_speed", l.max_relative_speed);
+  optionalDouble(pnh, "labelling/reach_tolerance", l.reach_tolerance);
+  optionalDouble(pnh, "labelling/palm_tolerance", l.palm_tolerance);
+  optionalDouble(pnh, "labelling/min_acquired_fraction", l.min_acquired_fraction);
+  optionalDouble(pnh, "labelling/max_acquisition_cost", l.max_acquisition_cost);
+  optionalDouble(pnh, "labelling/max_marker_speed", l.max_marker_speed);
+  require(l.gate_distance > 0.0, pnh, "labelling/gate_distance", "must be > 0 (metres)");
+  require(l.max_relative_speed >= 0.0, pnh, "labelling/max_relative_speed", "must be >= 0 (m/s)");
+  require(l.reach_tolerance > 0.0, pnh, "labelling/reach_tolerance", "must be > 0 (metres)");
+  require(l.palm_tolerance > 0.0, pnh, "labelling/palm_tolerance", "must be > 0 (metres)");
+  require(l.min_acquired_fraction >= 0.0 && l.min_acquired_fraction <= 1.0, pnh,
+          "labelling/min_acquired_fraction", "must be in [0, 1]");
+  require(l.max_acquisition_cost > 0.0, pnh, "labelling/max_acquisition_cost", "must be > 0");
+  require(l.max_marker_speed > 0.0, pnh, "labelling/max_marker_speed", "must be > 0 (m/s)");
 
   optional(pnh, "queue_size", c.queue_size);
   require(c.queue_size >= 1 && c.queue_size <= 1000, pnh, "queue_size", "must be in 1..1000");

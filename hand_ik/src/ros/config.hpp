@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "hand_ik/hand/labelling.hpp"
 #include "hand_ik/hand/model.hpp"
 #include "hand_ik/hand/tracker.hpp"
 
@@ -31,6 +32,16 @@ enum class PublishTf {
 enum class InputType {
   kHandIkMsgs,         ///< hand_ik_msgs/MarkerArray
   kVisualizationMsgs,  ///< visualization_msgs/MarkerArray (label from `text`, else `ns`)
+  kPointCloud,         ///< sensor_msgs/PointCloud of unlabelled markers
+  kPointCloud2,  ///< sensor_msgs/PointCloud2 (float32 or float64 x, y, z) of unlabelled markers
+};
+
+/// `~input/workspace`: the capture volume, an axis-aligned box in the input frame (metres,
+/// after `~units_scale`). A marker outside it is occluded.
+struct Workspace {
+  bool bounded{false};
+  Eigen::Vector3d min{Eigen::Vector3d::Constant(-1.0)};
+  Eigen::Vector3d max{Eigen::Vector3d::Constant(1.0)};
 };
 
 struct NodeConfig {
@@ -40,6 +51,13 @@ struct NodeConfig {
   double units_scale{1.0};  ///< input positions are multiplied by this (0.001 for mm)
   PublishTf publish_tf{PublishTf::kAll};
   InputType input_type{InputType::kHandIkMsgs};
+  /// `~input/relabel`: labelled input also goes through the labeller, which repairs swaps.
+  bool relabel{false};
+  Workspace workspace{};
+  /// `~frame_prefix`: prepended to every published link name (tf), as robot_state_publisher's
+  /// frame_prefix.
+  std::string frame_prefix;
+  hand::LabellerParams labelling{};
   int queue_size{4};
   bool publish_skeleton{true};
   // Run the tracker in the thread that receives the frame (InlineCallbackQueue).

@@ -39,7 +39,45 @@ hand_ik_msgs::FingerStatus::_status_type fingerStatusCode(const hand::FingerResu
   return F::INVALID;
 }
 
+hand_ik_msgs::HandStatus::_labelling_type labellingCode(hand::LabelStatus s) {
+  using H = hand_ik_msgs::HandStatus;
+  switch (s) {
+    case hand::LabelStatus::kTracking:
+      return H::LABELS_TRACKED;
+    case hand::LabelStatus::kAcquired:
+      return H::LABELS_ACQUIRED;
+    case hand::LabelStatus::kLost:
+      return H::LABELS_LOST;
+  }
+  return H::LABELS_LOST;
+}
+
 constexpr uint32_t kOutputQueue = 100;
+
+/// A coordinate beyond this (m) is no marker in any capture volume: the marker is occluded.
+constexpr double kMaxCoordinate = 1e4;
+
+/// Field `name` of a PointCloud2 as FLOAT32 or FLOAT64: its offset and datatype (0: absent).
+std::pair<uint32_t, uint8_t> cloudField(const sensor_msgs::PointCloud2& msg, const char* name) {
+  for (const auto& f : msg.fields) {
+    if (f.name == name && f.count >= 1 &&
+        (f.datatype == sensor_msgs::PointField::FLOAT32 ||
+         f.datatype == sensor_msgs::PointField::FLOAT64))
+      return {f.offset, f.datatype};
+  }
+  return {0, 0};
+}
+
+double readField(const uint8_t* p, uint8_t type) noexcept {
+  if (type == sensor_msgs::PointField::FLOAT32) {
+    float v;
+    std::memcpy(&v, p, sizeof v);
+    return v;
+  }
+  double v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
+}
 
 std::atomic<uint64_t> node_count{0};  // HandIkNode::id_: 1, 2, ... in this process
 
@@ -98,6 +136,11 @@ HandIkNode::HandIkNode(ros::NodeHandle nh, ros::NodeHandle pnh, Host host)
     throw ConfigError(std::string("solver/constraints parameters: ") + e.what());
   }
   data_ = std::make_unique<hand::HandData>(*model_);
+  try {
+    labeller_ = std::make_unique<hand::Labeller>(*model_, config_.labelling);
+  } catch (const std::exception& e) {
+    throw ConfigError(std::string("labelling parameters: ") + e.what());
+  }
 
   pnh_.param("diagnostics/min_rate", min_freq_, min_freq_);
   pnh_.param("diagnostics/max_rate", max_freq_, max_freq_);
@@ -109,10 +152,13 @@ HandIkNode::HandIkNode(ros::NodeHandle nh, ros::NodeHandle pnh, Host host)
   // when it changes (publishTf).
   if (config_.publish_tf != PublishTf::kNone) {
     tf_msg_.transforms.resize(config_.publish_tf == PublishTf::kAll ? model_->linkCount() : 1);
-    tf_msg_.transforms[0].child_frame_id = model_->rootLink();
+    // ~frame_prefix on every link (as robot_state_publisher's frame_prefix), not on the
+    // input frame.
+    const std::string& prefix = config_.frame_prefix;
+    tf_msg_.transforms[0].child_frame_id = prefix + model_->rootLink();
     for (size_t i = 1; i < tf_msg_.transforms.size(); ++i) {
-      tf_msg_.transforms[i].header.frame_id = model_->linkName(model_->parentLink(i));
-      tf_msg_.transforms[i].child_frame_id = model_->linkName(i);
+      tf_msg_.transforms[i].header.frame_id = prefix + model_->linkName(model_->parentLink(i));
+      tf_msg_.transforms[i].child_frame_id = prefix + model_->linkName(i);
     }
   }
   status_msg_.fingers.resize(hand::kFingers);
@@ -146,6 +192,14 @@ HandIkNode::HandIkNode(ros::NodeHandle nh, ros::NodeHandle pnh, Host host)
     ops.init<hand_ik_msgs::MarkerArray>(
         "markers", config_.queue_size,
         [this](const hand_ik_msgs::MarkerArray::ConstPtr& m) { onMarkers(*m); });
+  } else if (config_.input_type == InputType::kPointCloud) {
+    ops.init<sensor_msgs::PointCloud>(
+        "markers", config_.queue_size,
+        [this](const sensor_msgs::PointCloud::ConstPtr& m) { onPointCloud(*m); });
+  } else if (config_.input_type == InputType::kPointCloud2) {
+    ops.init<sensor_msgs::PointCloud2>(
+        "markers", config_.queue_size,
+        [this](const sensor_msgs::PointCloud2::ConstPtr& m) { onPointCloud2(*m); });
   } else {
     ops.init<visualization_msgs::MarkerArray>(
         "markers", config_.queue_size,
@@ -179,15 +233,79 @@ void HandIkNode::onMarkers(const hand_ik_msgs::MarkerArray& msg) {
   handleMarkers(msg);
 }
 
-bool HandIkNode::checkContinuity(const hand_ik_msgs::MarkerArray& msg) {
+void HandIkNode::onPointCloud(const sensor_msgs::PointCloud& msg) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  points_.count = 0;
+  points_dropped_ = 0;
+  outside_ = 0;
+  const double s = config_.units_scale;
+  for (const auto& p : msg.points) addPoint(Eigen::Vector3d(p.x * s, p.y * s, p.z * s), -1);
+  frame_.visible.fill(false);
+  frame_.stamp = msg.header.stamp.toSec();
+  handleFrame(msg.header, msg.header.seq, true);
+}
+
+void HandIkNode::onPointCloud2(const sensor_msgs::PointCloud2& msg) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  points_.count = 0;
+  points_dropped_ = 0;
+  outside_ = 0;
+  const auto [ox, tx] = cloudField(msg, "x");
+  const auto [oy, ty] = cloudField(msg, "y");
+  const auto [oz, tz] = cloudField(msg, "z");
+  const size_t need =
+      std::max({ox + (tx == 8 ? 8u : 4u), oy + (ty == 8 ? 8u : 4u), oz + (tz == 8 ? 8u : 4u)});
+  const size_t n = static_cast<size_t>(msg.width) * msg.height;
+  if (tx == 0 || ty == 0 || tz == 0 || msg.is_bigendian || msg.point_step < need ||
+      msg.row_step < static_cast<size_t>(msg.width) * msg.point_step ||
+      msg.data.size() < static_cast<size_t>(msg.height) * msg.row_step) {
+    ROS_WARN_THROTTLE(5.0,
+                      "hand_ik: PointCloud2 without little-endian float32/float64 x, y, z fields "
+                      "or shorter than its size: frame ignored");
+  } else {
+    const double s = config_.units_scale;
+    for (size_t i = 0; i < n; ++i) {
+      const uint8_t* p =
+          msg.data.data() + (i / msg.width) * msg.row_step + (i % msg.width) * msg.point_step;
+      addPoint(Eigen::Vector3d(readField(p + ox, tx) * s, readField(p + oy, ty) * s,
+                               readField(p + oz, tz) * s),
+               -1);
+    }
+  }
+  frame_.visible.fill(false);
+  frame_.stamp = msg.header.stamp.toSec();
+  handleFrame(msg.header, msg.header.seq, true);
+}
+
+bool HandIkNode::usable(const Eigen::Vector3d& p) const noexcept {
+  if (!p.allFinite() || p.cwiseAbs().maxCoeff() > kMaxCoordinate) return false;
+  const Workspace& w = config_.workspace;
+  return !w.bounded || ((p.array() >= w.min.array()).all() && (p.array() <= w.max.array()).all());
+}
+
+void HandIkNode::addPoint(const Eigen::Vector3d& p, int given) noexcept {
+  if (!usable(p)) {
+    if (p.allFinite()) ++outside_;
+    return;
+  }
+  if (points_.count >= hand::kMaxPoints) {
+    ++points_dropped_;
+    return;
+  }
+  points_.position[points_.count] = p;
+  points_.given[points_.count] = static_cast<int8_t>(given);
+  ++points_.count;
+}
+
+bool HandIkNode::checkContinuity(const std_msgs::Header& msg) {
   bool reset = false;
-  if (!last_frame_id_.empty() && msg.header.frame_id != last_frame_id_) {
+  if (!last_frame_id_.empty() && msg.frame_id != last_frame_id_) {
     ROS_WARN("hand_ik: input frame_id changed from '%s' to '%s': tracker reset",
-             last_frame_id_.c_str(), msg.header.frame_id.c_str());
+             last_frame_id_.c_str(), msg.frame_id.c_str());
     reset = true;
   }
   if (last_stamp_) {
-    const double dt = (msg.header.stamp - *last_stamp_).toSec();
+    const double dt = (msg.stamp - *last_stamp_).toSec();
     if (dt < 0.0) {
       ROS_WARN(
           "hand_ik: input time went backwards by %.3f s (bag loop or driver restart?): "
@@ -207,10 +325,11 @@ bool HandIkNode::checkContinuity(const hand_ik_msgs::MarkerArray& msg) {
       reset = true;
     }
   }
-  if (last_frame_id_ != msg.header.frame_id) last_frame_id_ = msg.header.frame_id;
-  last_stamp_ = msg.header.stamp;
+  if (last_frame_id_ != msg.frame_id) last_frame_id_ = msg.frame_id;
+  last_stamp_ = msg.stamp;
   if (reset) {
     tracker_->reset();
+    labeller_->reset();
     std::lock_guard<std::mutex> lock(window_mutex_);
     ++total_resets_;
     ++window_.resets;
@@ -218,13 +337,27 @@ bool HandIkNode::checkContinuity(const hand_ik_msgs::MarkerArray& msg) {
   return reset;
 }
 
-void HandIkNode::fillFrame(const hand_ik_msgs::MarkerArray& msg) {
+bool HandIkNode::fillFrame(const hand_ik_msgs::MarkerArray& msg) {
   frame_.visible.fill(false);
   seen_.fill(false);
   frame_.stamp = msg.header.stamp.toSec();
+  points_.count = 0;
+  points_dropped_ = 0;
+  outside_ = 0;
+  bool unlabelled = false;
   const double s = config_.units_scale;
   for (const auto& m : msg.markers) {
+    const Eigen::Vector3d p(m.position.x * s, m.position.y * s, m.position.z * s);
+    if (m.label.empty()) {
+      // An unlabelled marker (vicon_bridge's unlabelled ones, or an indices-only driver):
+      // the labeller decides which it is, if any.
+      unlabelled = true;
+      if (!m.occluded) addPoint(p, -1);
+      continue;
+    }
     const int idx = model_->markerIndex(m.label);
+    // Every entry is a point for the labeller too (used when the frame needs it).
+    if (!m.occluded) addPoint(p, idx >= 0 && !seen_[idx] ? idx : -1);
     if (idx < 0) {
       if (warned_unknown_.size() < 1000 && warned_unknown_.insert(m.label).second) {
         ROS_WARN("hand_ik: ignoring marker label '%s': not in the marker map (%s)", m.label.c_str(),
@@ -238,11 +371,13 @@ void HandIkNode::fillFrame(const hand_ik_msgs::MarkerArray& msg) {
       continue;
     }
     seen_[idx] = true;
-    const Eigen::Vector3d p(m.position.x * s, m.position.y * s, m.position.z * s);
-    if (m.occluded || !p.allFinite()) continue;
+    if (m.occluded || !usable(p)) {
+      continue;
+    }
     frame_.position[idx] = p;
     frame_.visible[idx] = true;
   }
+  return unlabelled || config_.relabel;
 }
 
 bool HandIkNode::poseIsFinite(const hand::HandPose& pose) const noexcept {
@@ -302,13 +437,22 @@ void HandIkNode::applyThreadSettings() {
 }
 
 void HandIkNode::handleMarkers(const hand_ik_msgs::MarkerArray& msg) {
+  const bool label = fillFrame(msg);
+  handleFrame(msg.header, msg.frame_number, label);
+}
+
+void HandIkNode::handleFrame(const std_msgs::Header& header, uint64_t frame_number, bool label) {
   applyThreadSettings();
   if (freq_) freq_->tick();
-  checkContinuity(msg);
-  fillFrame(msg);
+  checkContinuity(header);
 
   const auto t0 = std::chrono::steady_clock::now();
+  if (label) {
+    points_.stamp = frame_.stamp;
+    (void)labeller_->label(points_, frame_);
+  }
   const hand::HandPose& solved = tracker_->update(frame_);
+  if (label) labeller_->observe(solved);
   const double solve_time =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 
@@ -338,13 +482,24 @@ void HandIkNode::handleMarkers(const hand_ik_msgs::MarkerArray& msg) {
     window_.rejected += __builtin_popcount(pose->rejected_markers);
     for (const auto& f : pose->fingers) window_.predicted_fingers += f.predicted ? 1 : 0;
     if (pose->status == hand::FrameStatus::kHold) ++window_.holds;
+    window_.outside += outside_;
+    if (label) {
+      const hand::LabelReport& r = labeller_->report();
+      ++window_.labelled;
+      if (r.status == hand::LabelStatus::kAcquired) ++window_.acquired;
+      if (r.status == hand::LabelStatus::kLost) ++window_.lost;
+      window_.left_out += r.left_out + points_dropped_;
+      window_.reacquired += __builtin_popcount(r.reacquired);
+      window_.repaired += __builtin_popcount(r.repaired);
+    }
   }
 
-  publishJointStates(msg.header, *pose);
-  if (tf_pub_ && tf_pub_.getNumSubscribers() > 0) publishTf(msg.header, *pose);
-  if (status_pub_.getNumSubscribers() > 0) publishStatus(msg, *pose, solve_time);
+  publishJointStates(header, *pose);
+  if (tf_pub_ && tf_pub_.getNumSubscribers() > 0) publishTf(header, *pose);
+  if (status_pub_.getNumSubscribers() > 0)
+    publishStatus(header, frame_number, *pose, solve_time, label);
   if (config_.publish_skeleton && skeleton_pub_.getNumSubscribers() > 0) {
-    publishSkeleton(msg.header, *pose);
+    publishSkeleton(header, *pose);
   }
 }
 
@@ -372,10 +527,10 @@ void HandIkNode::publishTf(const std_msgs::Header& header, const hand::HandPose&
   tf_pub_.publish(tf_msg_);
 }
 
-void HandIkNode::publishStatus(const hand_ik_msgs::MarkerArray& msg, const hand::HandPose& pose,
-                               double solve_time) {
-  status_msg_.header = msg.header;
-  status_msg_.frame_number = msg.frame_number;
+void HandIkNode::publishStatus(const std_msgs::Header& header, uint64_t frame_number,
+                               const hand::HandPose& pose, double solve_time, bool labelled) {
+  status_msg_.header = header;
+  status_msg_.frame_number = frame_number;
   status_msg_.status = static_cast<uint8_t>(pose.status);
   status_msg_.solve_time = static_cast<float>(solve_time);
   status_msg_.missing_markers.clear();
@@ -392,6 +547,26 @@ void HandIkNode::publishStatus(const hand_ik_msgs::MarkerArray& msg, const hand:
     out.status = fingerStatusCode(r, pose.status);
     out.iterations = static_cast<uint16_t>(std::clamp(r.iterations, 0, 65535));
     out.residual = std::isfinite(r.residual) ? static_cast<float>(r.residual) : -1.0f;
+  }
+  using H = hand_ik_msgs::HandStatus;
+  status_msg_.reacquired_markers.clear();
+  status_msg_.repaired_markers.clear();
+  if (!labelled) {
+    status_msg_.labelling = H::LABELS_AS_GIVEN;
+    status_msg_.points = 0;
+    status_msg_.assigned_markers = 0;
+    status_msg_.left_out_points = 0;
+  } else {
+    const hand::LabelReport& r = labeller_->report();
+    status_msg_.labelling = labellingCode(r.status);
+    status_msg_.points = static_cast<uint32_t>(r.points + points_dropped_);
+    status_msg_.assigned_markers = static_cast<uint32_t>(r.assigned);
+    status_msg_.left_out_points = static_cast<uint32_t>(r.left_out + points_dropped_);
+    for (int m = 0; m < model_->markerCount(); ++m) {
+      if (r.reacquired & (1u << m))
+        status_msg_.reacquired_markers.push_back(model_->markerLabel(m));
+      if (r.repaired & (1u << m)) status_msg_.repaired_markers.push_back(model_->markerLabel(m));
+    }
   }
   status_pub_.publish(status_msg_);
 }
@@ -431,6 +606,13 @@ void HandIkNode::diagnose(diagnostic_updater::DiagnosticStatusWrapper& stat) {
   stat.add("frames held (window)", w.holds);
   stat.add("non-finite solver outputs (window)", w.non_finite);
   stat.add("tracker resets (total)", total_resets);
+  stat.add("markers outside the workspace (window)", w.outside);
+  stat.add("frames labelled (window)", w.labelled);
+  stat.add("hand acquisitions (window)", w.acquired);
+  stat.add("frames with no hand found (window)", w.lost);
+  stat.add("points left out (window)", w.left_out);
+  stat.add("markers reacquired (window)", w.reacquired);
+  stat.add("markers repaired (window)", w.repaired);
 }
 
 }  // namespace hand_ik::node

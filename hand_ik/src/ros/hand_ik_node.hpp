@@ -11,6 +11,8 @@
 #include <hand_ik_msgs/MarkerArray.h>
 #include <ros/ros.h>
 #include <sensor_msgs/JointState.h>
+#include <sensor_msgs/PointCloud.h>
+#include <sensor_msgs/PointCloud2.h>
 #include <tf2_msgs/TFMessage.h>
 #include <visualization_msgs/MarkerArray.h>
 
@@ -22,6 +24,7 @@
 #include <string>
 
 #include "config.hpp"
+#include "hand_ik/hand/labelling.hpp"
 #include "hand_ik/hand/model.hpp"
 #include "hand_ik/hand/tracker.hpp"
 #include "inline_callback_queue.hpp"
@@ -55,18 +58,29 @@ class HandIkNode {
   void onMarkers(const hand_ik_msgs::MarkerArray& msg);
   /// One input frame (visualization_msgs): converted, then as above.
   void onVisualizationMarkers(const visualization_msgs::MarkerArray& msg);
+  /// One frame of unlabelled points (sensor_msgs), labelled by the labeller.
+  void onPointCloud(const sensor_msgs::PointCloud& msg);
+  void onPointCloud2(const sensor_msgs::PointCloud2& msg);
 
   [[nodiscard]] const hand::HandModel& model() const noexcept { return *model_; }
 
  private:
   void handleMarkers(const hand_ik_msgs::MarkerArray& msg);  // with mutex_ held
-  void fillFrame(const hand_ik_msgs::MarkerArray& msg);
-  bool checkContinuity(const hand_ik_msgs::MarkerArray& msg);
+  /// frame_ (labelled entries) and points_ (every usable entry); true when the frame needs
+  /// the labeller (an unlabelled entry, or ~input/relabel).
+  bool fillFrame(const hand_ik_msgs::MarkerArray& msg);
+  /// A point of the input (scaled): finite, within the sanity bound and ~input/workspace.
+  [[nodiscard]] bool usable(const Eigen::Vector3d& p) const noexcept;
+  /// Adds a point to points_ (if usable and there is room); `given`: model marker or -1.
+  void addPoint(const Eigen::Vector3d& p, int given) noexcept;
+  /// Tracks frame_ (labelled by the labeller from points_ when `label`), publishes.
+  void handleFrame(const std_msgs::Header& header, uint64_t frame_number, bool label);
+  bool checkContinuity(const std_msgs::Header& header);
   [[nodiscard]] bool poseIsFinite(const hand::HandPose& pose) const noexcept;
   void publishJointStates(const std_msgs::Header& header, const hand::HandPose& pose);
   void publishTf(const std_msgs::Header& header, const hand::HandPose& pose);
-  void publishStatus(const hand_ik_msgs::MarkerArray& msg, const hand::HandPose& pose,
-                     double solve_time);
+  void publishStatus(const std_msgs::Header& header, uint64_t frame_number,
+                     const hand::HandPose& pose, double solve_time, bool labelled);
   void publishSkeleton(const std_msgs::Header& header, const hand::HandPose& pose);
   void diagnose(diagnostic_updater::DiagnosticStatusWrapper& stat);
   // ~realtime_priority and (in a nodelet manager) ~cpu_affinity, to the calling thread, once
@@ -78,6 +92,7 @@ class HandIkNode {
   std::unique_ptr<hand::HandModel> model_;
   std::unique_ptr<hand::Tracker> tracker_;
   std::unique_ptr<hand::HandData> data_;
+  std::unique_ptr<hand::Labeller> labeller_;
 
   std::mutex mutex_;                  // frame state (handleMarkers)
   std::mutex window_mutex_;           // window_, total_frames_, total_resets_
@@ -89,6 +104,8 @@ class HandIkNode {
 
   // Per-frame scratch, sized once.
   hand::MarkerFrame frame_{};
+  hand::PointFrame points_{};
+  long points_dropped_{0};  // this frame: usable points beyond hand::kMaxPoints
   std::array<bool, hand::kMaxMarkers> seen_{};
   sensor_msgs::JointState joint_msg_;
   tf2_msgs::TFMessage tf_msg_;  // frame ids set once (the root's parent: per input frame_id)
@@ -102,6 +119,7 @@ class HandIkNode {
   std::optional<ros::Time> last_stamp_;
   std::string last_frame_id_;
   std::set<std::string> warned_unknown_;
+  long outside_{0};  // this frame: markers outside ~input/workspace or the sanity bound
 
   Host host_;
   uint64_t id_;  // unique in the process, for applyThreadSettings
@@ -121,6 +139,8 @@ class HandIkNode {
   struct Window {
     long frames = 0, missing = 0, predicted_fingers = 0, holds = 0, resets = 0, rejected = 0,
          non_finite = 0;
+    long labelled = 0, acquired = 0, lost = 0, left_out = 0, reacquired = 0, repaired = 0,
+         outside = 0;
     double solve_sum = 0.0, solve_max = 0.0;
   } window_;
   long total_frames_{0}, total_resets_{0};
