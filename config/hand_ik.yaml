@@ -82,6 +82,19 @@ input:
   reacquire_done_distance: 0.0002 # m: blending ends when the remaining tip offset is below this
   reacquire_max_residual: 0.001 # m: while blending the tip stays this near its marker (<= 0: off)...
   reacquire_max_speed: 1.0     # m/s: ...unless the glide would close the gap faster than this (joint centres, relative to the solution); <= 0: off
+  relabel: false               # labelled input through the labeller too: swaps repaired (and reported)
+  # workspace: {min: [-2.0, -2.0, 0.0], max: [2.0, 2.0, 2.5]}  # m, input frame: markers outside are occluded (absent: no bound)
+
+# Labelling of unlabelled points (point_cloud, point_cloud2, empty labels) and ~input/relabel
+# (docs/labelling.md).
+labelling:
+  gate_distance: 0.01          # m: largest error of a marker's constant-velocity prediction over a frame
+  max_relative_speed: 2.0      # m/s: a finger marker relative to the palm, for one unseen for a while
+  reach_tolerance: 0.015       # m: a finger marker's point at most this far from its reachable set
+  palm_tolerance: 0.004        # m: the palm triangle's side lengths match the model's within this
+  min_acquired_fraction: 0.7   # of the finger markers found, to acquire a hand
+  max_acquisition_cost: 1.0    # per finger marker: the acquisition score's bound
+  max_marker_speed: 10.0       # m/s: velocity estimates clamped to this
 
 # /diagnostics: the expected input rate window.
 diagnostics:
