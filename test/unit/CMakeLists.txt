@@ -70,3 +70,8 @@ target_compile_definitions(test_sim PRIVATE HAND_IK_SIM_EXE="$<TARGET_FILE:hand_
 # Labeller: assignment, acquisition and tracking of unlabelled points (real recording).
 hand_ik_add_unit_test(test_hand_labelling hand/labelling_test.cpp
   LIBS hand_ik_core hand_ik_test_support)
+# hand_ik_stream's transforms (unlabelled, shuffled, ghosts, merged hands, swaps, clouds).
+hand_ik_add_unit_test(test_stream tools/stream_test.cpp LIBS hand_ik_tools_common hand_ik_core)
+target_include_directories(test_stream SYSTEM PRIVATE ${catkin_INCLUDE_DIRS})
+target_link_libraries(test_stream ${catkin_LIBRARIES})
+add_dependencies(test_stream hand_ik_msgs_generate_messages_cpp)

@@ -7,6 +7,7 @@ add_library(hand_ik_tools_common STATIC
   import.cpp
   progress.cpp
   sim.cpp
+  stream.cpp
   urdf_tree.cpp)
 hand_ik_ros_target(hand_ik_tools_common)
 target_include_directories(hand_ik_tools_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/..)

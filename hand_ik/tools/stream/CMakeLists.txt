@@ -1,0 +1,4 @@
+add_executable(hand_ik_stream main.cpp)
+hand_ik_ros_target(hand_ik_stream)
+target_link_libraries(hand_ik_stream hand_ik_tools_common)
+install(TARGETS hand_ik_stream RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
