@@ -1,6 +1,7 @@
 // The running hand_ik node under input that goes wrong. Valid frames are made from the
 // URDF's forward kinematics at a fixed pose; each case then breaks one thing and checks
 // what the node publishes: never a NaN, a status that says what happened, no crash.
+#include <diagnostic_msgs/DiagnosticArray.h>
 #include <gtest/gtest.h>
 #include <hand_ik_msgs/HandStatus.h>
 #include <hand_ik_msgs/MarkerArray.h>
@@ -749,6 +750,167 @@ TEST_F(NodeInput, RealtimePriorityNotPermittedWarnsAndGoesOn) {
   EXPECT_NE(out.find("~realtime_priority 10: cannot run the callback thread SCHED_FIFO"),
             std::string::npos)
       << out;
+}
+
+TEST_F(NodeInput, HeldHandStaysHoldForLongerThanTheFrameGap) {
+  // Empty frames for 1.2 s of stamps (input/max_frame_gap is 0.5 s here): every one is HOLD
+  // with the last pose (finite, published), never RESET or INVALID; the hand then tracks on.
+  for (int i = 0; i < 3; ++i) ASSERT_TRUE(send(validFrame(nextT(), nextN())));
+  Output out;
+  for (int i = 0; i < 60; ++i) {
+    clock_ += 0.01;  // 0.02 s per held frame
+    MarkerArray empty;
+    empty.header.stamp = ros::Time(100.0 + nextT());
+    empty.header.frame_id = "mocap";
+    empty.frame_number = nextN();
+    ASSERT_TRUE(send(empty, &out)) << "held frame " << i;
+    ASSERT_EQ(out.status.status, HandStatus::HOLD) << "held frame " << i;
+    expectFinite(out);
+  }
+  ASSERT_TRUE(send(validFrame(nextT(), nextN()), &out));
+  EXPECT_EQ(out.status.status, HandStatus::OK);
+}
+
+TEST_F(NodeInput, FrameIdChangeFromEmptyResets) {
+  // An empty frame_id is a frame like any other: '' -> 'mocap' is a change (tf's parent
+  // changes), so it resets as 'mocap' -> '' does.
+  for (int i = 0; i < 3; ++i) ASSERT_TRUE(send(validFrame(nextT(), nextN())));
+  Output out;
+  ASSERT_TRUE(send(validFrame(nextT(), nextN(), ""), &out));
+  EXPECT_EQ(out.status.status, HandStatus::RESET);
+  ASSERT_TRUE(send(validFrame(nextT(), nextN(), ""), &out));
+  EXPECT_EQ(out.status.status, HandStatus::OK);
+  ASSERT_TRUE(send(validFrame(nextT(), nextN(), "mocap"), &out));
+  EXPECT_EQ(out.status.status, HandStatus::RESET);
+  EXPECT_EQ(out.status.header.frame_id, "mocap");
+}
+
+long residentKiB(int pid) {
+  std::ifstream f("/proc/" + std::to_string(pid) + "/status");
+  std::string line;
+  while (std::getline(f, line)) {
+    if (line.rfind("VmRSS:", 0) == 0) return std::atol(line.c_str() + 6);
+  }
+  return -1;
+}
+
+TEST_F(NodeInput, UnknownLabelsAreBoundedAndCounted) {
+  // 1000 frames, each with a new 32 KiB label the map does not have (stored whole, they were
+  // 32 MB): the node's memory grows by less than 8 MB, every frame is still tracked, and
+  // /diagnostics counts every unknown marker.
+  const int pid = pidOfNode("hand_ik");
+  ASSERT_GT(pid, 0);
+  std::mutex m;
+  long counted = -1;
+  ros::Subscriber diag = nh_.subscribe<diagnostic_msgs::DiagnosticArray>(
+      "/diagnostics", 100, [&](const diagnostic_msgs::DiagnosticArray::ConstPtr& d) {
+        for (const auto& st : d->status) {
+          if (st.name.find("hand_ik") == std::string::npos ||
+              st.name.find("viz") != std::string::npos)
+            continue;
+          for (const auto& kv : st.values) {
+            if (kv.key == "unknown-label markers (total)") {
+              std::lock_guard<std::mutex> lock(m);
+              counted = std::max(counted, std::atol(kv.value.c_str()));
+            }
+          }
+        }
+      });
+  for (int i = 0; i < 3; ++i) ASSERT_TRUE(send(validFrame(nextT(), nextN())));
+  const long before = residentKiB(pid);
+  long before_count = -1;
+  {
+    const ros::WallTime deadline = ros::WallTime::now() + ros::WallDuration(5.0);
+    while (ros::WallTime::now() < deadline) {
+      {
+        std::lock_guard<std::mutex> lock(m);
+        if (counted >= 0) break;
+      }
+      ros::WallDuration(0.05).sleep();
+    }
+    std::lock_guard<std::mutex> lock(m);
+    before_count = counted;
+  }
+  ASSERT_GE(before_count, 0) << "no hand_ik diagnostics with the unknown-label count";
+  const int kFrames = 1000;
+  for (int i = 0; i < kFrames; ++i) {
+    auto msg = validFrame(nextT(), nextN());
+    hand_ik_msgs::Marker stray;
+    stray.label = std::to_string(i) + std::string(32 * 1024, 'x');
+    msg.markers.push_back(stray);
+    Output out;
+    ASSERT_TRUE(send(msg, &out)) << "frame " << i;
+    ASSERT_EQ(out.status.status, HandStatus::OK) << "frame " << i;
+  }
+  const long after = residentKiB(pid);
+  EXPECT_LT(after - before, 8 * 1024) << "RSS " << before << " -> " << after << " KiB";
+  const ros::WallTime deadline = ros::WallTime::now() + ros::WallDuration(5.0);
+  long got = -1;
+  while (ros::WallTime::now() < deadline) {
+    {
+      std::lock_guard<std::mutex> lock(m);
+      got = counted;
+    }
+    if (got >= before_count + kFrames) break;
+    ros::WallDuration(0.05).sleep();
+  }
+  EXPECT_GE(got, before_count + kFrames);
+}
+
+TEST_F(NodeInput, NothingSeenYetIsInvalidAndPublishesNoPose) {
+  // A new node fed default-constructed frames (no markers, stamp 0, frame_id ''): status
+  // INVALID, and no joint state (there is no pose to claim); its first real frame is
+  // RESET with a pose.
+  ChildNode node("timeout 30 " + nodeExe() +
+                 " __name:=hand_ik_fresh "
+                 "_marker_map_file:=$(rospack find hand_ik)/config/markers_seed.yaml "
+                 "markers:=/fresh/markers joint_states:=/fresh/joint_states");
+  ASSERT_TRUE(node.started());
+  ros::Publisher pub = nh_.advertise<MarkerArray>("/fresh/markers", 10);
+  std::mutex m;
+  std::vector<uint8_t> statuses;
+  int joint_states = 0;
+  ros::Subscriber st =
+      nh_.subscribe<HandStatus>("/hand_ik_fresh/status", 100, [&](const HandStatus::ConstPtr& s) {
+        std::lock_guard<std::mutex> lock(m);
+        statuses.push_back(s->status);
+      });
+  ros::Subscriber js = nh_.subscribe<sensor_msgs::JointState>(
+      "/fresh/joint_states", 100, [&](const sensor_msgs::JointState::ConstPtr&) {
+        std::lock_guard<std::mutex> lock(m);
+        ++joint_states;
+      });
+  auto count = [&] {
+    std::lock_guard<std::mutex> lock(m);
+    return std::make_pair(statuses.size(), joint_states);
+  };
+  ros::WallTime deadline = ros::WallTime::now() + ros::WallDuration(20.0);
+  while (
+      (pub.getNumSubscribers() == 0 || st.getNumPublishers() == 0 || js.getNumPublishers() == 0) &&
+      ros::WallTime::now() < deadline)
+    ros::WallDuration(0.05).sleep();
+  for (int i = 0; i < 5; ++i) {
+    pub.publish(MarkerArray());
+    ros::WallDuration(0.05).sleep();
+  }
+  deadline = ros::WallTime::now() + ros::WallDuration(5.0);
+  while (count().first < 5 && ros::WallTime::now() < deadline) ros::WallDuration(0.02).sleep();
+  ros::WallDuration(0.2).sleep();  // a joint state published late would arrive by now
+  {
+    std::lock_guard<std::mutex> lock(m);
+    ASSERT_EQ(statuses.size(), 5u) << node.stop();
+    for (uint8_t s : statuses) EXPECT_EQ(s, HandStatus::INVALID);
+    EXPECT_EQ(joint_states, 0);
+  }
+  pub.publish(validFrame(nextT(), nextN()));
+  deadline = ros::WallTime::now() + ros::WallDuration(5.0);
+  while ((count().first < 6 || count().second < 1) && ros::WallTime::now() < deadline)
+    ros::WallDuration(0.02).sleep();
+  const std::string out = node.stop();
+  std::lock_guard<std::mutex> lock(m);
+  ASSERT_EQ(statuses.size(), 6u) << out;
+  EXPECT_EQ(statuses.back(), HandStatus::RESET);
+  EXPECT_EQ(joint_states, 1) << out;
 }
 
 TEST(NodeStartup, BadParameterIsNamedAndExitsNonZero) {

@@ -8,6 +8,8 @@ hand_ik_add_unit_test(test_support support_test.cpp LIBS hand_ik_test_support)
 
 # --- msgs ---
 hand_ik_add_ros_unit_test(test_msgs_serialization msgs/serialization_test.cpp)
+hand_ik_add_ros_unit_test(test_msgs_status_names msgs/status_names_test.cpp
+  LIBS hand_ik_conversions)
 
 # --- cga ---
 hand_ik_add_unit_test(test_cga_agreement cga/oracle_test.cpp cga/agreement_test.cpp

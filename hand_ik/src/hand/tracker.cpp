@@ -1151,6 +1151,9 @@ const HandPose& Tracker::update(const MarkerFrame& frame) noexcept {
   Eigen::Isometry3d root = Eigen::Isometry3d::Identity();
   if (!fitPalm(root)) {
     hold(has_previous_ ? FrameStatus::kHold : FrameStatus::kInvalid);
+    // A held hand goes on in time: the next frame's gap is measured from this one, so a hand
+    // held for longer than max_frame_gap stays held instead of being reset.
+    if (has_previous_) previous_stamp_ = stamp;
     return pose_;
   }
   pose_.root = root;

@@ -1,5 +1,8 @@
 #include "conversions.hpp"
 
+#include <hand_ik_msgs/FingerStatus.h>
+#include <hand_ik_msgs/HandStatus.h>
+
 namespace hand_ik::node {
 namespace {
 
@@ -23,6 +26,87 @@ std_msgs::ColorRGBA rgba(float r, float g, float b, float a = 1.0f) {
 enum SkeletonPart { kJoints = 0, kBones = 1, kMarkers = 2, kParts = 3 };
 
 }  // namespace
+
+std::uint8_t fingerStatusCode(const hand::FingerResult& r, hand::FrameStatus frame) noexcept {
+  using F = hand_ik_msgs::FingerStatus;
+  if (frame == hand::FrameStatus::kHold || frame == hand::FrameStatus::kInvalid) return F::INVALID;
+  if (r.predicted) return F::PREDICTED;
+  if (r.blending) return F::BLENDING;
+  switch (r.status) {
+    case fabrik::Status::kConverged:
+      return F::CONVERGED;
+    case fabrik::Status::kUnreachable:
+      return F::UNREACHABLE;
+    case fabrik::Status::kMaxIterations:
+      return F::MAX_ITERATIONS;
+    case fabrik::Status::kStalled:
+      return F::STALLED;
+    case fabrik::Status::kTimeBudgetExceeded:
+      return F::TIME_BUDGET;
+    case fabrik::Status::kInvalidInput:
+      return F::INVALID;
+  }
+  return F::INVALID;
+}
+
+std::uint8_t handStatusCode(hand::FrameStatus s) noexcept {
+  using H = hand_ik_msgs::HandStatus;
+  switch (s) {
+    case hand::FrameStatus::kOk:
+      return H::OK;
+    case hand::FrameStatus::kPredicted:
+      return H::PREDICTED;
+    case hand::FrameStatus::kHold:
+      return H::HOLD;
+    case hand::FrameStatus::kReset:
+      return H::RESET;
+    case hand::FrameStatus::kInvalid:
+      return H::INVALID;
+  }
+  return H::INVALID;
+}
+
+const char* fingerStatusName(std::uint8_t code) noexcept {
+  using F = hand_ik_msgs::FingerStatus;
+  switch (code) {
+    case F::CONVERGED:
+      return "CONVERGED";
+    case F::UNREACHABLE:
+      return "UNREACHABLE";
+    case F::MAX_ITERATIONS:
+      return "MAX_ITERATIONS";
+    case F::STALLED:
+      return "STALLED";
+    case F::PREDICTED:
+      return "PREDICTED";
+    case F::INVALID:
+      return "INVALID";
+    case F::TIME_BUDGET:
+      return "TIME_BUDGET";
+    case F::BLENDING:
+      return "BLENDING";
+    default:
+      return "UNKNOWN";
+  }
+}
+
+const char* handStatusName(std::uint8_t code) noexcept {
+  using H = hand_ik_msgs::HandStatus;
+  switch (code) {
+    case H::OK:
+      return "OK";
+    case H::PREDICTED:
+      return "PREDICTED";
+    case H::HOLD:
+      return "HOLD";
+    case H::RESET:
+      return "RESET";
+    case H::INVALID:
+      return "INVALID";
+    default:
+      return "UNKNOWN";
+  }
+}
 
 void fillTransform(const Eigen::Isometry3d& pose, const ros::Time& stamp,
                    geometry_msgs::TransformStamped& t) {

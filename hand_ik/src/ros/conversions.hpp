@@ -7,12 +7,27 @@
 #include <visualization_msgs/MarkerArray.h>
 
 #include <Eigen/Geometry>
+#include <cstdint>
 #include <string>
 
 #include "hand_ik/hand/model.hpp"
 #include "hand_ik/hand/tracker.hpp"
 
 namespace hand_ik::node {
+
+/// The one mapping of each status enum, core -> message constant -> the constant's name in
+/// hand_ik_msgs (HandStatus.msg, FingerStatus.msg). The node, the evaluator and the tests
+/// use these; nothing else spells the codes or names.
+/// A finger's FingerStatus code in a frame whose hand status is `frame` (a held or invalid
+/// frame makes every finger INVALID).
+[[nodiscard]] std::uint8_t fingerStatusCode(const hand::FingerResult& r,
+                                            hand::FrameStatus frame) noexcept;
+[[nodiscard]] std::uint8_t handStatusCode(hand::FrameStatus s) noexcept;
+/// "CONVERGED", "UNREACHABLE", ...: the constant's name; "UNKNOWN" for a code the message
+/// does not define.
+[[nodiscard]] const char* fingerStatusName(std::uint8_t code) noexcept;
+/// "OK", "PREDICTED", "HOLD", "RESET", "INVALID"; "UNKNOWN" for an undefined code.
+[[nodiscard]] const char* handStatusName(std::uint8_t code) noexcept;
 
 /// Writes `pose` (child in parent) and `stamp` into `out`, leaving its frame ids as they
 /// are (the names are not copied per frame).

@@ -4,40 +4,19 @@
 #include <sched.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <array>
 #include <atomic>
 #include <cerrno>
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <string_view>
 
 #include "conversions.hpp"
 
 namespace hand_ik::node {
 namespace {
-
-hand_ik_msgs::FingerStatus::_status_type fingerStatusCode(const hand::FingerResult& r,
-                                                          hand::FrameStatus frame) {
-  using F = hand_ik_msgs::FingerStatus;
-  if (frame == hand::FrameStatus::kHold || frame == hand::FrameStatus::kInvalid) return F::INVALID;
-  if (r.predicted) return F::PREDICTED;
-  if (r.blending) return F::BLENDING;
-  switch (r.status) {
-    case fabrik::Status::kConverged:
-      return F::CONVERGED;
-    case fabrik::Status::kUnreachable:
-      return F::UNREACHABLE;
-    case fabrik::Status::kMaxIterations:
-      return F::MAX_ITERATIONS;
-    case fabrik::Status::kStalled:
-      return F::STALLED;
-    case fabrik::Status::kTimeBudgetExceeded:
-      return F::TIME_BUDGET;
-    case fabrik::Status::kInvalidInput:
-      return F::INVALID;
-  }
-  return F::INVALID;
-}
 
 constexpr uint32_t kOutputQueue = 100;
 
@@ -181,9 +160,9 @@ void HandIkNode::onMarkers(const hand_ik_msgs::MarkerArray& msg) {
 
 bool HandIkNode::checkContinuity(const hand_ik_msgs::MarkerArray& msg) {
   bool reset = false;
-  if (!last_frame_id_.empty() && msg.header.frame_id != last_frame_id_) {
+  if (last_frame_id_ && msg.header.frame_id != *last_frame_id_) {
     ROS_WARN("hand_ik: input frame_id changed from '%s' to '%s': tracker reset",
-             last_frame_id_.c_str(), msg.header.frame_id.c_str());
+             last_frame_id_->c_str(), msg.header.frame_id.c_str());
     reset = true;
   }
   if (last_stamp_) {
@@ -207,7 +186,9 @@ bool HandIkNode::checkContinuity(const hand_ik_msgs::MarkerArray& msg) {
       reset = true;
     }
   }
-  if (last_frame_id_ != msg.header.frame_id) last_frame_id_ = msg.header.frame_id;
+  if (!last_frame_id_ || *last_frame_id_ != msg.header.frame_id) {
+    last_frame_id_ = msg.header.frame_id;
+  }
   last_stamp_ = msg.header.stamp;
   if (reset) {
     tracker_->reset();
@@ -218,18 +199,39 @@ bool HandIkNode::checkContinuity(const hand_ik_msgs::MarkerArray& msg) {
   return reset;
 }
 
+void HandIkNode::noteUnknownLabel(const std::string& label) {
+  ++unknown_total_;
+  const std::string_view shown(label.data(), std::min(label.size(), kMaxStoredLabelLength));
+  const char* cut = label.size() > kMaxStoredLabelLength ? "..." : "";
+  const int n = static_cast<int>(shown.size());
+  if (warned_unknown_.size() < kMaxWarnedLabels) {
+    if (warned_unknown_.find(shown) == warned_unknown_.end()) {
+      warned_unknown_.emplace(shown);
+      ROS_WARN("hand_ik: ignoring marker label '%.*s%s': not in the marker map (%s)", n,
+               shown.data(), cut, config_.marker_map.source.c_str());
+    }
+    return;
+  }
+  if (warned_unknown_.find(shown) != warned_unknown_.end()) return;
+  ROS_WARN_THROTTLE(10.0,
+                    "hand_ik: ignoring marker label '%.*s%s': not in the marker map (%s); %ld "
+                    "marker samples with unknown labels so far (more than %zu distinct labels: "
+                    "the rest are not listed)",
+                    n, shown.data(), cut, config_.marker_map.source.c_str(), unknown_total_,
+                    kMaxWarnedLabels);
+}
+
 void HandIkNode::fillFrame(const hand_ik_msgs::MarkerArray& msg) {
   frame_.visible.fill(false);
   seen_.fill(false);
   frame_.stamp = msg.header.stamp.toSec();
   const double s = config_.units_scale;
+  long unknown = 0;
   for (const auto& m : msg.markers) {
     const int idx = model_->markerIndex(m.label);
     if (idx < 0) {
-      if (warned_unknown_.size() < 1000 && warned_unknown_.insert(m.label).second) {
-        ROS_WARN("hand_ik: ignoring marker label '%s': not in the marker map (%s)", m.label.c_str(),
-                 config_.marker_map.source.c_str());
-      }
+      ++unknown;
+      noteUnknownLabel(m.label);
       continue;
     }
     if (seen_[idx]) {
@@ -242,6 +244,11 @@ void HandIkNode::fillFrame(const hand_ik_msgs::MarkerArray& msg) {
     if (m.occluded || !p.allFinite()) continue;
     frame_.position[idx] = p;
     frame_.visible[idx] = true;
+  }
+  if (unknown > 0) {
+    std::lock_guard<std::mutex> lock(window_mutex_);
+    window_.unknown += unknown;
+    total_unknown_ += unknown;
   }
 }
 
@@ -340,8 +347,12 @@ void HandIkNode::handleMarkers(const hand_ik_msgs::MarkerArray& msg) {
     if (pose->status == hand::FrameStatus::kHold) ++window_.holds;
   }
 
-  publishJointStates(msg.header, *pose);
-  if (tf_pub_ && tf_pub_.getNumSubscribers() > 0) publishTf(msg.header, *pose);
+  // INVALID: no pose exists (nothing seen yet to hold), so none is published; the status
+  // says why.
+  if (pose->status != hand::FrameStatus::kInvalid) {
+    publishJointStates(msg.header, *pose);
+    if (tf_pub_ && tf_pub_.getNumSubscribers() > 0) publishTf(msg.header, *pose);
+  }
   if (status_pub_.getNumSubscribers() > 0) publishStatus(msg, *pose, solve_time);
   if (config_.publish_skeleton && skeleton_pub_.getNumSubscribers() > 0) {
     publishSkeleton(msg.header, *pose);
@@ -376,7 +387,7 @@ void HandIkNode::publishStatus(const hand_ik_msgs::MarkerArray& msg, const hand:
                                double solve_time) {
   status_msg_.header = msg.header;
   status_msg_.frame_number = msg.frame_number;
-  status_msg_.status = static_cast<uint8_t>(pose.status);
+  status_msg_.status = handStatusCode(pose.status);
   status_msg_.solve_time = static_cast<float>(solve_time);
   status_msg_.missing_markers.clear();
   status_msg_.rejected_markers.clear();
@@ -403,13 +414,14 @@ void HandIkNode::publishSkeleton(const std_msgs::Header& header, const hand::Han
 
 void HandIkNode::diagnose(diagnostic_updater::DiagnosticStatusWrapper& stat) {
   Window w;
-  long total_frames = 0, total_resets = 0;
+  long total_frames = 0, total_resets = 0, total_unknown = 0;
   {
     std::lock_guard<std::mutex> lock(window_mutex_);
     w = window_;
     window_ = Window{};
     total_frames = total_frames_;
     total_resets = total_resets_;
+    total_unknown = total_unknown_;
   }
   using S = diagnostic_msgs::DiagnosticStatus;
   if (w.frames == 0) {
@@ -431,6 +443,8 @@ void HandIkNode::diagnose(diagnostic_updater::DiagnosticStatusWrapper& stat) {
   stat.add("frames held (window)", w.holds);
   stat.add("non-finite solver outputs (window)", w.non_finite);
   stat.add("tracker resets (total)", total_resets);
+  stat.add("unknown-label markers (window)", w.unknown);
+  stat.add("unknown-label markers (total)", total_unknown);
 }
 
 }  // namespace hand_ik::node

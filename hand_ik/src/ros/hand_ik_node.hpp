@@ -98,10 +98,19 @@ class HandIkNode {
   hand::HandPose last_good_{};
   bool have_last_good_{false};
 
-  // Input continuity.
+  // Input continuity: the last frame's stamp and frame_id (none before the first frame; an
+  // empty frame_id is a frame_id like any other).
   std::optional<ros::Time> last_stamp_;
-  std::string last_frame_id_;
-  std::set<std::string> warned_unknown_;
+  std::optional<std::string> last_frame_id_;
+  // Labels not in the marker map: each of the first kMaxWarnedLabels distinct ones is warned
+  // once and stored (cut to kMaxStoredLabelLength characters); any further one gets a
+  // throttled warning with the count, and nothing is stored, so that a publisher of ever
+  // new labels cannot grow the node's memory.
+  static constexpr std::size_t kMaxWarnedLabels = 64;
+  static constexpr std::size_t kMaxStoredLabelLength = 64;
+  void noteUnknownLabel(const std::string& label);
+  std::set<std::string, std::less<>> warned_unknown_;
+  long unknown_total_{0};  // marker samples with an unknown label
 
   Host host_;
   uint64_t id_;  // unique in the process, for applyThreadSettings
@@ -120,10 +129,10 @@ class HandIkNode {
   ros::Timer diag_timer_;
   struct Window {
     long frames = 0, missing = 0, predicted_fingers = 0, holds = 0, resets = 0, rejected = 0,
-         non_finite = 0;
+         non_finite = 0, unknown = 0;
     double solve_sum = 0.0, solve_max = 0.0;
   } window_;
-  long total_frames_{0}, total_resets_{0};
+  long total_frames_{0}, total_resets_{0}, total_unknown_{0};
 };
 
 }  // namespace hand_ik::node

@@ -20,6 +20,8 @@
 #include <tf2/exceptions.h>
 #include <tf2_msgs/TFMessage.h>
 
+#include "conversions.hpp"
+
 namespace hand_ik::tools {
 
 namespace {
@@ -83,42 +85,6 @@ bool finiteTransform(const geometry_msgs::Transform& t) {
   return std::isfinite(t.translation.x) && std::isfinite(t.translation.y) &&
          std::isfinite(t.translation.z) && std::isfinite(t.rotation.x) &&
          std::isfinite(t.rotation.y) && std::isfinite(t.rotation.z) && std::isfinite(t.rotation.w);
-}
-
-const char* fingerStatusName(std::uint8_t s) {
-  switch (s) {
-    case hand_ik_msgs::FingerStatus::CONVERGED:
-      return "CONVERGED";
-    case hand_ik_msgs::FingerStatus::UNREACHABLE:
-      return "UNREACHABLE";
-    case hand_ik_msgs::FingerStatus::MAX_ITERATIONS:
-      return "MAX_ITERATIONS";
-    case hand_ik_msgs::FingerStatus::STALLED:
-      return "STALLED";
-    case hand_ik_msgs::FingerStatus::PREDICTED:
-      return "PREDICTED";
-    case hand_ik_msgs::FingerStatus::INVALID:
-      return "INVALID";
-    default:
-      return "UNKNOWN";
-  }
-}
-
-const char* statusName(std::uint8_t s) {
-  switch (s) {
-    case hand_ik_msgs::HandStatus::OK:
-      return "OK";
-    case hand_ik_msgs::HandStatus::PREDICTED:
-      return "PREDICTED";
-    case hand_ik_msgs::HandStatus::HOLD:
-      return "HOLD";
-    case hand_ik_msgs::HandStatus::RESET:
-      return "RESET";
-    case hand_ik_msgs::HandStatus::INVALID:
-      return "INVALID";
-    default:
-      return "UNKNOWN";
-  }
 }
 
 /// One output frame after tf resolution.
@@ -338,13 +304,13 @@ EvalReport evaluateBag(const std::string& bag_path, const EvalHand& hand,
     if (topic == options.status_topic) {
       const auto st = mi.instantiate<hand_ik_msgs::HandStatus>();
       if (!st) continue;
-      ++report.status_counts[statusName(st->status)];
+      ++report.status_counts[node::handStatusName(st->status)];
       for (const hand_ik_msgs::FingerStatus& fs : st->fingers) {
         for (int f = 0; f < kToolFingers; ++f) {
           if (fs.name == kFingerNames[f])
-            ++report.rows[f].finger_status[fingerStatusName(fs.status)];
+            ++report.rows[f].finger_status[node::fingerStatusName(fs.status)];
         }
-        ++report.rows[kOverallRow].finger_status[fingerStatusName(fs.status)];
+        ++report.rows[kOverallRow].finger_status[node::fingerStatusName(fs.status)];
       }
     }
   }

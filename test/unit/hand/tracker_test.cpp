@@ -350,6 +350,50 @@ TEST_P(TrackerFk, PalmWithTwoMarkersIsRigidWithFewerItHolds) {
   for (double a : invalid.angles) EXPECT_TRUE(std::isfinite(a));
 }
 
+TEST_P(TrackerFk, NothingSeenYetIsInvalidAndFinite) {
+  // A new tracker's first frame without a palm: INVALID, and every output number finite
+  // (the node publishes the status of such a frame).
+  const HandModel model = loadModel(GetParam().side, GetParam().layout);
+  Tracker tracker(model, TrackerParams{});
+  const HandPose& pose = tracker.update(MarkerFrame{});
+  EXPECT_EQ(pose.status, FrameStatus::kInvalid);
+  for (const auto& finger : pose.joints) {
+    for (const Eigen::Vector3d& p : finger) EXPECT_TRUE(p.allFinite());
+  }
+  EXPECT_TRUE(pose.root.matrix().allFinite());
+  for (int i = 0; i < model.jointCount(); ++i) EXPECT_TRUE(std::isfinite(pose.angles[i]));
+}
+
+TEST_P(TrackerFk, HeldHandStaysHeldForLongerThanTheFrameGap) {
+  // Palm markers lost for 2 s at 100 Hz (four times max_frame_gap): every frame is HOLD
+  // with the last pose, none RESET or INVALID; when the palm comes back it is tracked on
+  // without a reset.
+  const HandModel model = loadModel(GetParam().side, GetParam().layout);
+  TrackerParams params;
+  params.max_frame_gap = 0.5;
+  Tracker tracker(model, params);
+  HandData data(model);
+  std::mt19937 rng(5);
+  const Angles q = randomPose(model, rng);
+  double t = 0.0;
+  for (int i = 0; i < 5; ++i, t += 0.01) {
+    fk(model, q, rootPose(t), data);
+    (void)tracker.update(frameFrom(model, data, t));
+  }
+  const Eigen::Isometry3d held = tracker.pose().root;
+  const PalmModel& palm = model.palm();
+  for (int i = 0; i < 200; ++i, t += 0.01) {
+    MarkerFrame frame = frameFrom(model, data, t);
+    for (int k = 0; k < kPalmMarkers; ++k) frame.visible[palm.marker[k]] = false;
+    const HandPose& pose = tracker.update(frame);
+    ASSERT_EQ(pose.status, FrameStatus::kHold) << "frame " << i << " of the hold";
+    EXPECT_TRUE(pose.root.isApprox(held));
+  }
+  fk(model, q, rootPose(t), data);
+  const HandPose& back = tracker.update(frameFrom(model, data, t));
+  EXPECT_EQ(back.status, FrameStatus::kOk);
+}
+
 TEST_P(TrackerFk, JumpingMarkerIsRejectedAsOutlier) {
   const HandModel model = loadModel(GetParam().side, GetParam().layout);
   TrackerParams params;

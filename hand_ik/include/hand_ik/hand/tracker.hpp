@@ -242,8 +242,13 @@ struct FingerResult {
 struct HandPose {
   /// hand_root in the mocap frame.
   Eigen::Isometry3d root{Eigen::Isometry3d::Identity()};
-  /// Joint centres per finger in the mocap frame, see kPointsPerFinger.
-  std::array<std::array<Eigen::Vector3d, kPointsPerFinger>, kFingers> joints{};
+  /// Joint centres per finger in the mocap frame, see kPointsPerFinger (zero until solved:
+  /// Eigen does not initialise its vectors).
+  std::array<std::array<Eigen::Vector3d, kPointsPerFinger>, kFingers> joints{[] {
+    std::array<std::array<Eigen::Vector3d, kPointsPerFinger>, kFingers> zero;
+    zero.fill(zeroVectors<kPointsPerFinger>());
+    return zero;
+  }()};
   /// Every URDF joint angle (rad), in the HandModel's joint order.
   std::array<double, kMaxJoints> angles{};
   std::array<FingerResult, kFingers> fingers{};

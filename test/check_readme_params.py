@@ -1,0 +1,99 @@
+#!/usr/bin/env python3
+"""README's parameter reference against the code and the shipped configuration.
+
+Every parameter the node reads (hand_ik/src/ros/*.cpp) has one line in README.md's
+"Parameters" section, of the form
+
+    - `~name` (type, default): meaning, unit.
+
+and every default there equals config/hand_ik.yaml's value for the parameter; every
+parameter of config/hand_ik.yaml is read by the node. Prints what differs; exit 1 if any.
+Usage: check_readme_params.py [REPO_ROOT]
+"""
+import pathlib
+import re
+import sys
+
+import yaml
+
+root = pathlib.Path(sys.argv[1] if len(sys.argv) > 1 else pathlib.Path(__file__).parent.parent)
+problems = []
+
+# Parameters the node reads: the first string argument of the config helpers, and
+# NodeHandle param/getParam/hasParam/searchParam calls on the private handle.
+read = set()
+call = re.compile(
+    r'\b(?:optional|optionalDouble|choice|cpuAffinity|require|optionalString|optionalBool|'
+    r'optionalInt|optionalList)\(\s*pnh_?\s*,\s*"([A-Za-z0-9_/]+)"')
+member = re.compile(r'\bpnh_?\s*\.\s*(?:param|getParam|hasParam|searchParam)\s*(?:<[^>]*>)?\(\s*"([A-Za-z0-9_/]+)"')
+for src in sorted((root / "hand_ik/src/ros").glob("*.cpp")):
+    text = src.read_text()
+    for rx in (call, member):
+        for m in rx.finditer(text):
+            name = m.group(1).rstrip("/")
+            if name == "markers" or name.startswith("markers/"):
+                name = "markers"
+            read.add(name)
+
+# README's lines.
+readme = (root / "README.md").read_text()
+sec = re.search(r"^#{2,3} Parameters\n(.*?)(?=^#{2,3} )", readme, re.S | re.M)
+if not sec:
+    print("README.md has no 'Parameters' section")
+    sys.exit(1)
+line_rx = re.compile(r"^- `(~?)([A-Za-z0-9_/]+)` \(([^,()]+), ([^()]*?)\): \S")
+documented = {}
+for line in sec.group(1).splitlines():
+    if not line.startswith("- `"):
+        continue
+    m = line_rx.match(line)
+    if not m:
+        problems.append(f"README parameter line not in the form '- `~name` (type, default): meaning': {line[:80]}")
+        continue
+    private, name, typ, default = m.groups()
+    if name in documented:
+        problems.append(f"README lists `{name}` twice")
+    documented[name] = (private, typ.strip(), default.strip())
+
+for name in sorted(read):
+    if name not in documented:
+        problems.append(f"the node reads ~{name}, which README's Parameters section does not list")
+for name in sorted(documented):
+    if documented[name][0] == "~" and name not in read:
+        problems.append(f"README lists ~{name}, which the node does not read")
+
+# config/hand_ik.yaml, flattened to a/b/c keys.
+def flatten(d, prefix=""):
+    for k, v in d.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict):
+            yield from flatten(v, key + "/")
+        else:
+            yield key, v
+
+config = dict(flatten(yaml.safe_load((root / "config/hand_ik.yaml").read_text()) or {}))
+for key, value in sorted(config.items()):
+    if key not in read:
+        problems.append(f"config/hand_ik.yaml sets {key}, which the node does not read")
+    if key not in documented:
+        continue
+    text = documented[key][2].strip("`")
+    if text.startswith("default "):
+        text = text[len("default "):].strip("`")
+    try:
+        readme_value = yaml.safe_load(text)
+    except yaml.YAMLError:
+        readme_value = text
+    same = readme_value == value
+    if isinstance(value, (int, float)) and isinstance(readme_value, (int, float)):
+        same = abs(float(readme_value) - float(value)) <= 1e-12 * max(1.0, abs(float(value)))
+    if isinstance(value, list) and readme_value in ("[]", "", None):
+        same = value == []
+    if not same:
+        problems.append(f"~{key}: README's default {documented[key][2]} differs from config/hand_ik.yaml's {value!r}")
+
+for p in problems:
+    print(p)
+print(f"check_readme_params: {len(read)} parameters read by the node, {len(documented)} in README, "
+      f"{len(config)} in config/hand_ik.yaml, {len(problems)} problems")
+sys.exit(1 if problems else 0)
