@@ -50,9 +50,12 @@ struct Sink {
           status[m->header.stamp.toSec()] = *m;
         });
   }
+  /// Status for `stamp` (and its joint states, unless the status is INVALID: then none).
   bool has(double stamp) {
     std::lock_guard<std::mutex> lock(mutex);
-    return joints.count(stamp) > 0 && status.count(stamp) > 0;
+    const auto it = status.find(stamp);
+    return it != status.end() &&
+           (it->second.status == HandStatus::INVALID || joints.count(stamp) > 0);
   }
 };
 
@@ -292,7 +295,8 @@ TEST_F(NodeLabelling, FramePrefixOnEveryLink) {
 
 TEST_F(NodeLabelling, FarAwayHandAfterAGapIsNotTracked) {
   // A hand at 1e30 m (and one outside ~input/workspace) after a gap that resets the tracker:
-  // every marker is occluded, the hand is held, nothing non-finite is published.
+  // every marker is occluded, nothing is tracked (after the reset there is no pose to hold:
+  // INVALID, and no joint states), nothing non-finite is published.
   for (int k = 0; k < 10; ++k) {
     const double stamp = 300.0 + 0.01 * k;
     publishFrame(stamp, markersAt(0.01 * k));

@@ -4,53 +4,19 @@
 #include <sched.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <array>
 #include <atomic>
 #include <cerrno>
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <string_view>
 
 #include "conversions.hpp"
 
 namespace hand_ik::node {
 namespace {
-
-hand_ik_msgs::FingerStatus::_status_type fingerStatusCode(const hand::FingerResult& r,
-                                                          hand::FrameStatus frame) {
-  using F = hand_ik_msgs::FingerStatus;
-  if (frame == hand::FrameStatus::kHold || frame == hand::FrameStatus::kInvalid) return F::INVALID;
-  if (r.predicted) return F::PREDICTED;
-  if (r.blending) return F::BLENDING;
-  switch (r.status) {
-    case fabrik::Status::kConverged:
-      return F::CONVERGED;
-    case fabrik::Status::kUnreachable:
-      return F::UNREACHABLE;
-    case fabrik::Status::kMaxIterations:
-      return F::MAX_ITERATIONS;
-    case fabrik::Status::kStalled:
-      return F::STALLED;
-    case fabrik::Status::kTimeBudgetExceeded:
-      return F::TIME_BUDGET;
-    case fabrik::Status::kInvalidInput:
-      return F::INVALID;
-  }
-  return F::INVALID;
-}
-
-hand_ik_msgs::HandStatus::_labelling_type labellingCode(hand::LabelStatus s) {
-  using H = hand_ik_msgs::HandStatus;
-  switch (s) {
-    case hand::LabelStatus::kTracking:
-      return H::LABELS_TRACKED;
-    case hand::LabelStatus::kAcquired:
-      return H::LABELS_ACQUIRED;
-    case hand::LabelStatus::kLost:
-      return H::LABELS_LOST;
-  }
-  return H::LABELS_LOST;
-}
 
 constexpr uint32_t kOutputQueue = 100;
 
@@ -299,9 +265,9 @@ void HandIkNode::addPoint(const Eigen::Vector3d& p, int given) noexcept {
 
 bool HandIkNode::checkContinuity(const std_msgs::Header& msg) {
   bool reset = false;
-  if (!last_frame_id_.empty() && msg.frame_id != last_frame_id_) {
+  if (last_frame_id_ && msg.frame_id != *last_frame_id_) {
     ROS_WARN("hand_ik: input frame_id changed from '%s' to '%s': tracker reset",
-             last_frame_id_.c_str(), msg.frame_id.c_str());
+             last_frame_id_->c_str(), msg.frame_id.c_str());
     reset = true;
   }
   if (last_stamp_) {
@@ -325,7 +291,7 @@ bool HandIkNode::checkContinuity(const std_msgs::Header& msg) {
       reset = true;
     }
   }
-  if (last_frame_id_ != msg.frame_id) last_frame_id_ = msg.frame_id;
+  if (!last_frame_id_ || *last_frame_id_ != msg.frame_id) last_frame_id_ = msg.frame_id;
   last_stamp_ = msg.stamp;
   if (reset) {
     tracker_->reset();
@@ -337,6 +303,28 @@ bool HandIkNode::checkContinuity(const std_msgs::Header& msg) {
   return reset;
 }
 
+void HandIkNode::noteUnknownLabel(const std::string& label) {
+  ++unknown_total_;
+  const std::string_view shown(label.data(), std::min(label.size(), kMaxStoredLabelLength));
+  const char* cut = label.size() > kMaxStoredLabelLength ? "..." : "";
+  const int n = static_cast<int>(shown.size());
+  if (warned_unknown_.size() < kMaxWarnedLabels) {
+    if (warned_unknown_.find(shown) == warned_unknown_.end()) {
+      warned_unknown_.emplace(shown);
+      ROS_WARN("hand_ik: ignoring marker label '%.*s%s': not in the marker map (%s)", n,
+               shown.data(), cut, config_.marker_map.source.c_str());
+    }
+    return;
+  }
+  if (warned_unknown_.find(shown) != warned_unknown_.end()) return;
+  ROS_WARN_THROTTLE(10.0,
+                    "hand_ik: ignoring marker label '%.*s%s': not in the marker map (%s); %ld "
+                    "marker samples with unknown labels so far (more than %zu distinct labels: "
+                    "the rest are not listed)",
+                    n, shown.data(), cut, config_.marker_map.source.c_str(), unknown_total_,
+                    kMaxWarnedLabels);
+}
+
 bool HandIkNode::fillFrame(const hand_ik_msgs::MarkerArray& msg) {
   frame_.visible.fill(false);
   seen_.fill(false);
@@ -346,6 +334,7 @@ bool HandIkNode::fillFrame(const hand_ik_msgs::MarkerArray& msg) {
   outside_ = 0;
   bool unlabelled = false;
   const double s = config_.units_scale;
+  long unknown = 0;
   for (const auto& m : msg.markers) {
     const Eigen::Vector3d p(m.position.x * s, m.position.y * s, m.position.z * s);
     if (m.label.empty()) {
@@ -359,10 +348,8 @@ bool HandIkNode::fillFrame(const hand_ik_msgs::MarkerArray& msg) {
     // Every entry is a point for the labeller too (used when the frame needs it).
     if (!m.occluded) addPoint(p, idx >= 0 && !seen_[idx] ? idx : -1);
     if (idx < 0) {
-      if (warned_unknown_.size() < 1000 && warned_unknown_.insert(m.label).second) {
-        ROS_WARN("hand_ik: ignoring marker label '%s': not in the marker map (%s)", m.label.c_str(),
-                 config_.marker_map.source.c_str());
-      }
+      ++unknown;
+      noteUnknownLabel(m.label);
       continue;
     }
     if (seen_[idx]) {
@@ -376,6 +363,11 @@ bool HandIkNode::fillFrame(const hand_ik_msgs::MarkerArray& msg) {
     }
     frame_.position[idx] = p;
     frame_.visible[idx] = true;
+  }
+  if (unknown > 0) {
+    std::lock_guard<std::mutex> lock(window_mutex_);
+    window_.unknown += unknown;
+    total_unknown_ += unknown;
   }
   return unlabelled || config_.relabel;
 }
@@ -494,8 +486,12 @@ void HandIkNode::handleFrame(const std_msgs::Header& header, uint64_t frame_numb
     }
   }
 
-  publishJointStates(header, *pose);
-  if (tf_pub_ && tf_pub_.getNumSubscribers() > 0) publishTf(header, *pose);
+  // INVALID: no pose exists (nothing seen yet to hold), so none is published; the status
+  // says why.
+  if (pose->status != hand::FrameStatus::kInvalid) {
+    publishJointStates(header, *pose);
+    if (tf_pub_ && tf_pub_.getNumSubscribers() > 0) publishTf(header, *pose);
+  }
   if (status_pub_.getNumSubscribers() > 0)
     publishStatus(header, frame_number, *pose, solve_time, label);
   if (config_.publish_skeleton && skeleton_pub_.getNumSubscribers() > 0) {
@@ -531,7 +527,7 @@ void HandIkNode::publishStatus(const std_msgs::Header& header, uint64_t frame_nu
                                const hand::HandPose& pose, double solve_time, bool labelled) {
   status_msg_.header = header;
   status_msg_.frame_number = frame_number;
-  status_msg_.status = static_cast<uint8_t>(pose.status);
+  status_msg_.status = handStatusCode(pose.status);
   status_msg_.solve_time = static_cast<float>(solve_time);
   status_msg_.missing_markers.clear();
   status_msg_.rejected_markers.clear();
@@ -578,13 +574,14 @@ void HandIkNode::publishSkeleton(const std_msgs::Header& header, const hand::Han
 
 void HandIkNode::diagnose(diagnostic_updater::DiagnosticStatusWrapper& stat) {
   Window w;
-  long total_frames = 0, total_resets = 0;
+  long total_frames = 0, total_resets = 0, total_unknown = 0;
   {
     std::lock_guard<std::mutex> lock(window_mutex_);
     w = window_;
     window_ = Window{};
     total_frames = total_frames_;
     total_resets = total_resets_;
+    total_unknown = total_unknown_;
   }
   using S = diagnostic_msgs::DiagnosticStatus;
   if (w.frames == 0) {
@@ -606,6 +603,8 @@ void HandIkNode::diagnose(diagnostic_updater::DiagnosticStatusWrapper& stat) {
   stat.add("frames held (window)", w.holds);
   stat.add("non-finite solver outputs (window)", w.non_finite);
   stat.add("tracker resets (total)", total_resets);
+  stat.add("unknown-label markers (window)", w.unknown);
+  stat.add("unknown-label markers (total)", total_unknown);
   stat.add("markers outside the workspace (window)", w.outside);
   stat.add("frames labelled (window)", w.labelled);
   stat.add("hand acquisitions (window)", w.acquired);
