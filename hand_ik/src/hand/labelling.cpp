@@ -183,6 +183,7 @@ Labeller::Labeller(const HandModel& model, const LabellerParams& params)
 
 void Labeller::reset() noexcept {
   tracking_ = false;
+  fk_pending_ = false;
   other_count_ = 0;
   have_pose_ = false;
   seen_last_.fill(false);
@@ -491,6 +492,9 @@ const LabelReport& Labeller::label(const PointFrame& points, MarkerFrame& out) n
       // Stage 2: this frame's palm pose, then every marker still without a point, where the
       // last pose puts it relative to the palm.
       Eigen::Isometry3d root = root_;
+      bool complete = true;
+      for (int m = 0; m < markers; ++m) complete = complete && report_.point[m] >= 0;
+      if (!complete) updateLocal();
       if (!palmPose(in, root)) {
         // Two palm markers: move the last pose by their mean displacement.
         Eigen::Vector3d shift = Eigen::Vector3d::Zero();
@@ -582,12 +586,20 @@ void Labeller::observe(const HandPose& pose) noexcept {
   if (!tracking_ || pose.status == FrameStatus::kHold || pose.status == FrameStatus::kInvalid)
     return;
   if (!pose.root.matrix().allFinite()) return;
-  (void)forwardKinematics(model_, pose.angles.data(), Eigen::Isometry3d::Identity(), data_);
+  // The forward kinematics waits until a frame needs it (a marker without a point).
+  angles_ = pose.angles;
+  fk_pending_ = true;
+  root_ = pose.root;
+  have_pose_ = true;
+}
+
+void Labeller::updateLocal() noexcept {
+  if (!fk_pending_) return;
+  fk_pending_ = false;
+  (void)forwardKinematics(model_, angles_.data(), Eigen::Isometry3d::Identity(), data_);
   for (int m = 0; m < model_.markerCount(); ++m) {
     if (data_.marker_position[m].allFinite()) local_[m] = data_.marker_position[m];
   }
-  root_ = pose.root;
-  have_pose_ = true;
 }
 
 }  // namespace hand_ik::hand

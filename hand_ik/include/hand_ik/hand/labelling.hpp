@@ -174,6 +174,8 @@ class Labeller {
   /// within gate_distance.
   void continueOtherTracks(const PointFrame& points) noexcept;
   [[nodiscard]] bool palmConsistent(const PointFrame& points) const noexcept;
+  /// local_ from the last observed pose, if not done yet.
+  void updateLocal() noexcept;
   [[nodiscard]] bool palmPose(const PointFrame& points, Eigen::Isometry3d& root) const noexcept;
 
   const HandModel& model_;
@@ -196,6 +198,8 @@ class Labeller {
   bool have_pose_{false};
   Eigen::Isometry3d root_{Eigen::Isometry3d::Identity()};  ///< this/last frame's palm pose
   std::array<Eigen::Vector3d, kMaxMarkers> local_{};       ///< FK in hand_root (last pose)
+  std::array<double, kMaxJoints> angles_{};                ///< the last observed pose's
+  bool fk_pending_{false};                                 ///< local_ not yet from angles_
   std::array<Eigen::Vector3d, kMaxMarkers> last_{};        ///< last assigned position
   std::array<Eigen::Vector3d, kMaxMarkers> velocity_{};
   std::array<double, kMaxMarkers> last_seen_{};

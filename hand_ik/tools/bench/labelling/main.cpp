@@ -114,27 +114,37 @@ int main(int argc, char** argv) {
     Tracker tracker(model, TrackerParams{});
     MarkerFrame out;
     int acquisitions = 0;
-    const double label_us = median(
-        [&] {
-          labeller.reset();
-          const auto a = std::chrono::steady_clock::now();
-          for (std::size_t k = 0; k < clouds.size(); ++k) {
-            if (labeller.label(clouds[k], out).status == LabelStatus::kAcquired) ++acquisitions;
-            labeller.observe(poses[k]);
-          }
-          const auto b = std::chrono::steady_clock::now();
-          return std::chrono::duration<double, std::micro>(b - a).count() / n;
-        },
-        repeats);
-    const double tracker_us = median(
-        [&] {
-          tracker.reset();
-          const auto a = std::chrono::steady_clock::now();
-          for (const auto& f : labelled) (void)tracker.update(f);
-          const auto b = std::chrono::steady_clock::now();
-          return std::chrono::duration<double, std::micro>(b - a).count() / n;
-        },
-        repeats);
+    // The two passes alternate, so that the machine's load changes both alike; the ratio is
+    // the median of the per-round ratios.
+    auto label_pass = [&] {
+      labeller.reset();
+      const auto a = std::chrono::steady_clock::now();
+      for (std::size_t k = 0; k < clouds.size(); ++k) {
+        if (labeller.label(clouds[k], out).status == LabelStatus::kAcquired) ++acquisitions;
+        labeller.observe(poses[k]);
+      }
+      const auto b = std::chrono::steady_clock::now();
+      return std::chrono::duration<double, std::micro>(b - a).count() / n;
+    };
+    auto tracker_pass = [&] {
+      tracker.reset();
+      const auto a = std::chrono::steady_clock::now();
+      for (const auto& f : labelled) (void)tracker.update(f);
+      const auto b = std::chrono::steady_clock::now();
+      return std::chrono::duration<double, std::micro>(b - a).count() / n;
+    };
+    std::vector<double> label_t, tracker_t, ratio;
+    for (int r = 0; r < repeats; ++r) {
+      label_t.push_back(label_pass());
+      tracker_t.push_back(tracker_pass());
+      ratio.push_back(label_t.back() / tracker_t.back());
+    }
+    auto med = [](std::vector<double> v) {
+      std::nth_element(v.begin(), v.begin() + static_cast<long>(v.size() / 2), v.end());
+      return v[v.size() / 2];
+    };
+    const double label_us = med(label_t);
+    const double tracker_us = med(tracker_t);
     const double acquire_us = median(
         [&] {
           double sum = 0.0;
@@ -155,7 +165,8 @@ int main(int argc, char** argv) {
                 label_us, repeats);
     std::printf("tracker update (baseline, same frames): %8.2f us per frame (median of %d)\n",
                 tracker_us, repeats);
-    std::printf("labelling / tracker update:             %8.2f\n", label_us / tracker_us);
+    std::printf("labelling / tracker update:             %8.2f (median of the %d rounds' ratios)\n",
+                med(ratio), repeats);
     std::printf(
         "acquisition (no track, one frame):      %8.0f us (mean of 30 frames, median of %d)\n",
         acquire_us, std::max(1, repeats / 4));
