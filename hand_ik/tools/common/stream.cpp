@@ -58,6 +58,9 @@ hand_ik_msgs::MarkerArray StreamTransform::apply(const hand_ik_msgs::MarkerArray
   if (other != nullptr) {
     for (auto m : other->markers) {
       if (!m.label.empty()) m.label = options_.merge_label_prefix + m.label;
+      m.position.x += options_.merge_offset[0];
+      m.position.y += options_.merge_offset[1];
+      m.position.z += options_.merge_offset[2];
       out.markers.push_back(m);
     }
   }

@@ -11,6 +11,7 @@
 ///   hand_ik::tools::StreamTransform t(opt);
 ///   const hand_ik_msgs::MarkerArray out = t.apply(in, nullptr);
 
+#include <array>
 #include <cstdint>
 #include <random>
 #include <string>
@@ -36,8 +37,10 @@ struct StreamOptions {
   double swap_probability{0.0};
   int swap_min_length{1};
   int swap_max_length{100};
-  /// Labels of the merged (second) stream's markers get this prefix (when labels are kept).
+  /// Labels of the merged (second) stream's markers get this prefix (when labels are kept),
+  /// and their positions this offset (m): where the second hand passes the first.
   std::string merge_label_prefix{"other/"};
+  std::array<double, 3> merge_offset{{0.0, 0.0, 0.0}};
   std::uint64_t seed{1};
 };
 

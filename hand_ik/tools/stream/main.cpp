@@ -36,6 +36,7 @@ int main(int argc, char** argv) {
   args.addOption("merge", "BAG", "a second bag whose markers join each frame (frame by frame)");
   args.addOption("merge-ns", "NS", "namespace for the merged bag's other topics", "/other");
   args.addOption("merge-label-prefix", "TEXT", "prefix of the merged markers' labels", "other/");
+  args.addOption("merge-offset", "X,Y,Z", "added to the merged markers' positions (m)", "0,0,0");
   args.addOption("swap-probability", "P", "per frame: chance a label swap starts", "0");
   args.addOption("swap-length", "MIN-MAX", "frames a swap lasts, uniform", "1-100");
   args.addOption("seed", "N", "random seed", "1");
@@ -62,6 +63,14 @@ int main(int argc, char** argv) {
     o.body = static_cast<int>(args.integer("body"));
     o.swap_probability = args.number("swap-probability");
     o.merge_label_prefix = args.value("merge-label-prefix");
+    {
+      const std::string text = args.value("merge-offset");
+      std::istringstream s(text);
+      char c1 = 0, c2 = 0;
+      if (!(s >> o.merge_offset[0] >> c1 >> o.merge_offset[1] >> c2 >> o.merge_offset[2]) ||
+          c1 != ',' || c2 != ',')
+        throw tools::UsageError("--merge-offset must be X,Y,Z (metres), got '" + text + "'");
+    }
     o.seed = static_cast<std::uint64_t>(args.integer("seed"));
     {
       const std::string len = args.value("swap-length");

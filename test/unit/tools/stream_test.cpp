@@ -76,6 +76,7 @@ TEST(Stream, GhostsBodyAndMerge) {
   o.ghosts = 5;
   o.body = 3;
   o.ghost_box = 1.0;
+  o.merge_offset = {0.0, 0.03, 0.0};
   StreamTransform t(o);
   const auto in = frame(1);
   auto other = frame(1, 4);
@@ -88,7 +89,11 @@ TEST(Stream, GhostsBodyAndMerge) {
       EXPECT_LE(std::abs(m.position.z - 1.0), 0.5 + 1e-9);
     }
     if (m.label.rfind("body_", 0) == 0) ++body;
-    if (m.label.rfind("other/", 0) == 0) ++merged;
+    if (m.label.rfind("other/", 0) == 0) {
+      ++merged;
+      const int k = std::stoi(m.label.substr(7));
+      EXPECT_DOUBLE_EQ(m.position.y, other.markers[static_cast<std::size_t>(k)].position.y + 0.03);
+    }
   }
   EXPECT_EQ(ghosts, 5);
   EXPECT_EQ(body, 3);
