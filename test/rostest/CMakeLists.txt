@@ -34,5 +34,7 @@ target_link_libraries(test_node_labelling hand_ik_core)
 # launch/two_hands.launch: both hands from one cloud, disjoint tf names.
 hand_ik_add_rostest(test_two_hands two_hands.test two_hands_test.cpp)
 target_link_libraries(test_two_hands hand_ik_core)
+roslaunch_add_file_check(${PROJECT_SOURCE_DIR}/launch/hand_ik.launch frame_prefix:=right/
+  DEPENDENCIES hand_ik_node)
 roslaunch_add_file_check(${PROJECT_SOURCE_DIR}/launch/two_hands.launch rviz:=true
   DEPENDENCIES hand_ik_node)
