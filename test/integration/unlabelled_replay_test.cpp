@@ -22,7 +22,9 @@ namespace fs = std::filesystem;
 
 namespace {
 
-fs::path workspace() { return fs::canonical("/proc/self/exe").parent_path() / "../../.."; }
+fs::path workspace() {
+  return fs::canonical("/proc/self/exe").parent_path() / "../../..";
+}
 
 int run(const std::string& cmd, std::string* out = nullptr) {
   FILE* p = popen((cmd + " 2>&1").c_str(), "r");
@@ -102,11 +104,11 @@ class UnlabelledReplay : public ::testing::Test {
 TEST_F(UnlabelledReplay, RealRecordingAsAPointCloudWithGhosts) {
   const std::string rec = hand_ik::test::realRecordingPath();
   if (rec.empty()) GTEST_SKIP() << hand_ik::test::kRealRecordingMissing;
-  const std::string args =
-      "--layout glove --urdf '" + (src_ / "config/urdf/hand_right_qualisys_subject.urdf").string() + "'";
-  ASSERT_EQ(run(bin_ + "hand_ik_import '" + rec + "' -o '" + (dir_ / "glove.bag").string() +
-                "' --quiet"),
-            0);
+  const std::string args = "--layout glove --urdf '" +
+                           (src_ / "config/urdf/hand_right_qualisys_subject.urdf").string() + "'";
+  ASSERT_EQ(
+      run(bin_ + "hand_ik_import '" + rec + "' -o '" + (dir_ / "glove.bag").string() + "' --quiet"),
+      0);
   ASSERT_EQ(run(bin_ + "hand_ik_stream '" + (dir_ / "glove.bag").string() + "' -o '" +
                 (dir_ / "cloud.bag").string() +
                 "' --unlabel --shuffle --ghosts 5 --output-type point_cloud2 --seed 3"),
@@ -115,9 +117,10 @@ TEST_F(UnlabelledReplay, RealRecordingAsAPointCloudWithGhosts) {
   ASSERT_TRUE(replay(dir_ / "cloud.bag", dir_ / "out_cloud.bag", args, "input_type: point_cloud2"));
   // 1e-4 rad moves a joint centre 10 cm out by 0.01 mm; the cloud's float32 points cost less.
   const Comparison c = compare(dir_, dir_ / "out_labelled.bag", dir_ / "out_cloud.bag", 1e-4);
-  std::printf("real recording as PointCloud2 with 5 ghosts: %ld of %ld frames equal to the "
-              "labelled replay's (largest difference %.3g rad)\n",
-              c.equal, c.common, c.largest);
+  std::printf(
+      "real recording as PointCloud2 with 5 ghosts: %ld of %ld frames equal to the "
+      "labelled replay's (largest difference %.3g rad)\n",
+      c.equal, c.common, c.largest);
   EXPECT_EQ(c.frames_a, 3000);
   EXPECT_EQ(c.frames_b, 3000);
   EXPECT_GE(static_cast<double>(c.equal), 0.99 * 3000);
@@ -139,9 +142,10 @@ TEST_F(UnlabelledReplay, LabelSwapsRepairedAt400Hz) {
   ASSERT_TRUE(replay(dir_ / "swapped.bag", dir_ / "out_swapped.bag", "--layout seed",
                      "input:\n  relabel: true"));
   const Comparison c = compare(dir_, dir_ / "out_clean.bag", dir_ / "out_swapped.bag", 1e-9);
-  std::printf("400 Hz with swaps under relabel: %ld of %ld frames equal to the run without "
-              "swaps, longest run of differing frames %ld\n",
-              c.equal, c.common, c.longest_run);
+  std::printf(
+      "400 Hz with swaps under relabel: %ld of %ld frames equal to the run without "
+      "swaps, longest run of differing frames %ld\n",
+      c.equal, c.common, c.longest_run);
   EXPECT_NE(out.find(" label swaps ("), std::string::npos);
   EXPECT_GT(c.common, 2300);
   EXPECT_GE(static_cast<double>(c.equal), 0.99 * static_cast<double>(c.common));
