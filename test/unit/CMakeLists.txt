@@ -66,3 +66,7 @@ target_include_directories(test_sim SYSTEM PRIVATE ${catkin_INCLUDE_DIRS} ${oroc
 target_link_libraries(test_sim ${catkin_LIBRARIES} ${orocos_kdl_LIBRARIES})
 add_dependencies(test_sim hand_ik_msgs_generate_messages_cpp hand_ik_sim)
 target_compile_definitions(test_sim PRIVATE HAND_IK_SIM_EXE="$<TARGET_FILE:hand_ik_sim>")
+hand_ik_add_unit_test(test_sim_motions tools/sim_motions_test.cpp LIBS hand_ik_tools_common hand_ik_core)
+target_include_directories(test_sim_motions SYSTEM PRIVATE ${catkin_INCLUDE_DIRS})
+target_link_libraries(test_sim_motions ${catkin_LIBRARIES})
+add_dependencies(test_sim_motions hand_ik_msgs_generate_messages_cpp)

@@ -6,6 +6,7 @@
 #include <limits>
 #include <optional>
 #include <sstream>
+#include <utility>
 
 #include <geometry_msgs/TransformStamped.h>
 #include <hand_ik_msgs/MarkerArray.h>
@@ -33,33 +34,42 @@ class KeyBuilder {
       : tree_(tree), layout_(layout), opt_(opt), rng_(rng) {
     for (int f = 0; f < kToolFingers; ++f) {
       const std::optional<double> r = f == 0 ? opt.thumb_ip_mcp_ratio : opt.dip_pip_ratio;
-      Coupling& c = coupling_[static_cast<std::size_t>(f)];
-      c.active = r.has_value();
-      if (!c.active) continue;
-      c.ratio = *r;
-      const int m = joint(f, kMiddle);
-      const int d = joint(f, kDistal);
-      c.lower = tree.lower(m);
-      c.upper = tree.upper(m);
-      if (c.ratio > 0.0) {
-        c.lower = std::max(c.lower, tree.lower(d) / c.ratio);
-        c.upper = std::min(c.upper, tree.upper(d) / c.ratio);
-      } else if (tree.lower(d) > 0.0 || tree.upper(d) < 0.0) {
-        c.upper = c.lower - 1.0;  // distal = 0 is outside its limits
-      }
-      if (!(c.lower <= c.upper)) {
+      configured_[static_cast<std::size_t>(f)] = r;
+      if (!r) continue;
+      double lo = 0.0;
+      double hi = 0.0;
+      if (!middleRange(f, *r, lo, hi)) {
+        const int m = joint(f, kMiddle);
+        const int d = joint(f, kDistal);
         std::ostringstream msg;
-        msg << "coupling " << tree.jointNames()[static_cast<std::size_t>(d)] << " = " << c.ratio
-            << " x " << tree.jointNames()[static_cast<std::size_t>(m)]
+        msg << "coupling " << tree.jointNames()[static_cast<std::size_t>(d)] << " = " << *r << " x "
+            << tree.jointNames()[static_cast<std::size_t>(m)]
             << ": no angle keeps both joints within their limits";
         throw ToolConfigError(msg.str());
       }
     }
+    ratio_ = configured_;
     Keyframe k;
     k.q = openHand();
     couple(k.q);
     k.wrist_position = opt.volume_centre;
     keys_.push_back(k);
+  }
+
+  /// The middle-joint range [lo, hi] that keeps both the middle joint and distal = ratio x
+  /// middle within their limits; false if empty.
+  bool middleRange(int f, double ratio, double& lo, double& hi) const {
+    const int m = joint(f, kMiddle);
+    const int d = joint(f, kDistal);
+    lo = tree_.lower(m);
+    hi = tree_.upper(m);
+    if (ratio > 0.0) {
+      lo = std::max(lo, tree_.lower(d) / ratio);
+      hi = std::min(hi, tree_.upper(d) / ratio);
+    } else if (tree_.lower(d) > 0.0 || tree_.upper(d) < 0.0) {
+      hi = lo - 1.0;  // distal = 0 is outside its limits
+    }
+    return lo <= hi;
   }
 
   /// Fraction a in [0, 1] of joint j's range.
@@ -78,22 +88,35 @@ class KeyBuilder {
     return q;
   }
   [[nodiscard]] Keyframe current() const { return keys_.back(); }
-  /// The intradigital coupling (SimOptions::dip_pip_ratio): distal = ratio * middle, the
-  /// middle joint first clamped to where both are within their limits.
+  /// The intradigital coupling (SimOptions::dip_pip_ratio, or the ratios a grasp keyframe
+  /// drew): distal = ratio * middle, the middle joint first clamped to where both are within
+  /// their limits.
   void couple(std::vector<double>& q) const {
     for (int f = 0; f < kToolFingers; ++f) {
-      const Coupling& c = coupling_[static_cast<std::size_t>(f)];
-      if (!c.active) continue;
+      const std::optional<double>& r = ratio_[static_cast<std::size_t>(f)];
+      if (!r) continue;
+      double lo = 0.0;
+      double hi = 0.0;
+      if (!middleRange(f, *r, lo, hi)) continue;  // a drawn ratio always has a range
       const int d = joint(f, kDistal);
       double& middle = q[static_cast<std::size_t>(joint(f, kMiddle))];
-      middle = std::clamp(middle, c.lower, c.upper);
+      middle = std::clamp(middle, lo, hi);
       // The clamp only absorbs rounding: ratio * middle is within the distal limits.
-      q[static_cast<std::size_t>(d)] = std::clamp(c.ratio * middle, tree_.lower(d), tree_.upper(d));
+      q[static_cast<std::size_t>(d)] = std::clamp(*r * middle, tree_.lower(d), tree_.upper(d));
     }
   }
   [[nodiscard]] bool coupled(int finger) const {
-    return coupling_[static_cast<std::size_t>(finger)].active;
+    return ratio_[static_cast<std::size_t>(finger)].has_value();
   }
+  /// New ratios for the next keyframe (SimOptions::grasp_ratio_*), one draw per finger.
+  void drawRatios() {
+    for (int f = 0; f < kToolFingers; ++f) {
+      ratio_[static_cast<std::size_t>(f)] =
+          f == 0 ? uniform(opt_.grasp_thumb_ratio_min, opt_.grasp_thumb_ratio_max)
+                 : uniform(opt_.grasp_ratio_min, opt_.grasp_ratio_max);
+    }
+  }
+  void restoreRatios() { ratio_ = configured_; }
   void push(Keyframe k, double duration) {
     couple(k.q);
     k.time = keys_.back().time + duration;
@@ -136,47 +159,19 @@ class KeyBuilder {
       set(k, 0, kAbduction, 0.8);
       curl(k, 0, 0.55, 0.5, 0.4);
       curl(k, f, 0.55, 0.5, 0.35);
-      closePinch(k, f);
+      closeTips(k, {{0, f, opt_.pinch.gap}});
       push(k, opt_.move_time);
       push(k, 0.25 * opt_.move_time);  // hold the pinch
       push(opened(), opt_.move_time);
     }
   }
-  /// Moves the thumb's and finger f's joints (within limits) so that the two tip links end
-  /// `pinch.gap` apart: coordinate descent with step halving, deterministic.
-  void closePinch(Keyframe& k, int f) const {
+  /// Coordinate descent with step halving over `joints` (within limits, PinchSearch margin
+  /// from each), coupled distal joints following: k.q ends where `cost` is least found.
+  /// Deterministic.
+  template <typename Cost>
+  void descend(Keyframe& k, const std::vector<int>& joints, Cost cost) const {
     const PinchSearch& ps = opt_.pinch;
-    const int thumb_tip = layout_.fingers[0].centre[3];
-    const int finger_tip = layout_.fingers[static_cast<std::size_t>(f)].centre[3];
-    // A coupled distal joint follows its middle joint instead of being searched.
-    std::vector<int> joints;
-    for (const int finger : {0, f}) {
-      for (int w = 0; w < 4; ++w) {
-        if (w != kDistal || !coupled(finger)) joints.push_back(joint(finger, w));
-      }
-    }
     couple(k.q);
-    std::vector<Eigen::Isometry3d> poses;
-    auto gap = [&](const std::vector<double>& q) {
-      tree_.forwardKinematics(q, Eigen::Isometry3d::Identity(), poses);
-      return (poses[static_cast<std::size_t>(thumb_tip)].translation() -
-              poses[static_cast<std::size_t>(finger_tip)].translation())
-          .norm();
-    };
-    // The gap at the keyframe, and no closer on the way there from the open hand (the
-    // segment is linear in joint space; checked at a few blend fractions).
-    const std::vector<double> open = opened().q;
-    std::vector<double> between(open.size());
-    auto cost = [&](const std::vector<double>& q) {
-      const double d = gap(q);
-      double c = (d - ps.gap) * (d - ps.gap);
-      for (const double b : {0.6, 0.8, 0.9}) {
-        for (std::size_t j = 0; j < q.size(); ++j) between[j] = open[j] + b * (q[j] - open[j]);
-        const double e = std::max(0.0, ps.gap - gap(between));
-        c += e * e;
-      }
-      return c;
-    };
     double best = cost(k.q);
     double step = ps.initial_step;
     for (int it = 0; it < ps.max_iterations && step >= ps.min_step; ++it) {
@@ -198,6 +193,254 @@ class KeyBuilder {
       }
       if (!improved) step *= 0.5;
     }
+  }
+  /// The searched joints of `fingers`: all four, but a coupled distal joint follows.
+  [[nodiscard]] std::vector<int> searchedJoints(const std::vector<int>& fingers) const {
+    std::vector<int> joints;
+    for (const int finger : fingers) {
+      for (int w = 0; w < 4; ++w) {
+        if (w != kDistal || !coupled(finger)) joints.push_back(joint(finger, w));
+      }
+    }
+    return joints;
+  }
+  [[nodiscard]] Eigen::Vector3d centre(const std::vector<Eigen::Isometry3d>& poses, int finger,
+                                       int which) const {
+    const auto l =
+        layout_.fingers[static_cast<std::size_t>(finger)].centre[static_cast<std::size_t>(which)];
+    return poses[static_cast<std::size_t>(l)].translation();
+  }
+  struct TipPair {
+    int a;
+    int b;
+    double gap;  ///< tip-link distance at contact, m
+  };
+  /// Moves the joints of the fingers in `pairs` so that each pair's tip links end `gap`
+  /// apart, and no closer on the way there from the open hand (the segment is linear in
+  /// joint space; checked at a few blend fractions).
+  void closeTips(Keyframe& k, const std::vector<TipPair>& pairs) const {
+    std::vector<int> fingers;
+    for (const TipPair& p : pairs) {
+      for (const int f : {p.a, p.b}) {
+        if (std::find(fingers.begin(), fingers.end(), f) == fingers.end()) fingers.push_back(f);
+      }
+    }
+    std::vector<Eigen::Isometry3d> poses;
+    const std::vector<double> open = opened().q;
+    std::vector<double> between(open.size());
+    auto cost = [&](const std::vector<double>& q) {
+      tree_.forwardKinematics(q, Eigen::Isometry3d::Identity(), poses);
+      double c = 0.0;
+      for (const TipPair& p : pairs) {
+        const double d = (centre(poses, p.a, 3) - centre(poses, p.b, 3)).norm();
+        c += (d - p.gap) * (d - p.gap);
+      }
+      for (const double b : {0.6, 0.8, 0.9}) {
+        for (std::size_t j = 0; j < q.size(); ++j) between[j] = open[j] + b * (q[j] - open[j]);
+        tree_.forwardKinematics(between, Eigen::Isometry3d::Identity(), poses);
+        for (const TipPair& p : pairs) {
+          const double d = (centre(poses, p.a, 3) - centre(poses, p.b, 3)).norm();
+          const double e = std::max(0.0, p.gap - d);
+          c += e * e;
+        }
+      }
+      return c;
+    };
+    descend(k, searchedJoints(fingers), cost);
+  }
+  /// Lateral (key) pinch: the thumb's joints move its tip link to PinchSearch::gap from the
+  /// middle of the index middle phalanx (PIP to DIP centre), along the PIP axis on the
+  /// thumb's side; on the way there it keeps that distance from the phalanx.
+  void closeKeyPinch(Keyframe& k) const {
+    const PinchSearch& ps = opt_.pinch;
+    const int pip_joint = joint(1, kMiddle);
+    const int pip_link = tree_.jointLink(pip_joint);
+    const Eigen::Vector3d axis = tree_.links()[static_cast<std::size_t>(pip_link)].axis;
+    std::vector<Eigen::Isometry3d> poses;
+    const std::vector<double> open = opened().q;
+    std::vector<double> between(open.size());
+    auto cost = [&](const std::vector<double>& q) {
+      tree_.forwardKinematics(q, Eigen::Isometry3d::Identity(), poses);
+      const Eigen::Vector3d a = centre(poses, 1, 1);
+      const Eigen::Vector3d b = centre(poses, 1, 2);
+      const Eigen::Vector3d mid = 0.5 * (a + b);
+      Eigen::Vector3d radial = poses[static_cast<std::size_t>(pip_link)].linear() * axis;
+      if (radial.dot(centre(poses, 0, 0) - mid) < 0.0) radial = -radial;
+      const double c0 = (centre(poses, 0, 3) - (mid + ps.gap * radial.normalized())).squaredNorm();
+      double c = c0;
+      for (const double f : {0.6, 0.8, 0.9}) {
+        for (std::size_t j = 0; j < q.size(); ++j) between[j] = open[j] + f * (q[j] - open[j]);
+        tree_.forwardKinematics(between, Eigen::Isometry3d::Identity(), poses);
+        const double e =
+            std::max(0.0, ps.gap - segmentDistance(centre(poses, 0, 3), centre(poses, 1, 1),
+                                                   centre(poses, 1, 2)));
+        c += e * e;
+      }
+      return c;
+    };
+    descend(k, searchedJoints({0}), cost);
+  }
+  static double segmentDistance(const Eigen::Vector3d& p, const Eigen::Vector3d& a,
+                                const Eigen::Vector3d& b) {
+    const Eigen::Vector3d ab = b - a;
+    const double len_sq = ab.squaredNorm();
+    const double t = len_sq > 0.0 ? std::clamp((p - a).dot(ab) / len_sq, 0.0, 1.0) : 0.0;
+    return (a + t * ab - p).norm();
+  }
+  /// Fraction a of the way from the open hand's angle to the upper (a > 0) or lower
+  /// (a < 0) limit of finger f's joint `which`.
+  void toward(Keyframe& k, int finger, int which, double a) const {
+    const int j = joint(finger, which);
+    const double open = std::clamp(0.0, tree_.lower(j), tree_.upper(j));
+    const double end = a >= 0.0 ? tree_.upper(j) : tree_.lower(j);
+    k.q[static_cast<std::size_t>(j)] = open + std::abs(a) * (end - open);
+  }
+  /// A jittered fraction (+-0.05) in [0, 1].
+  double jitter(double a) { return std::clamp(a + uniform(-0.05, 0.05), 0.0, 1.0); }
+
+  enum Grasp : int {
+    kPower,          ///< large cylinder (a bottle)
+    kSmallCylinder,  ///< a handle
+    kSphere,         ///< a ball: fingers spread
+    kHook,           ///< a bag handle: MCPs straight, PIPs curled, thumb relaxed
+    kFlat,           ///< a plate: MCPs flexed, fingers straight, thumb adducted
+    kTipPinch,       ///< thumb and index pads
+    kTripodGrasp,    ///< thumb, index and middle pads (a pen)
+    kKeyPinchGrasp,  ///< thumb pad on the side of the index (a key)
+    kGraspCount,
+  };
+  /// The closed posture of grasp g, with the current (drawn) coupling ratios.
+  Keyframe graspShape(int g) {
+    Keyframe k = opened();
+    // Fingers: MCP and PIP fractions of their ranges (the distal joint follows the ratio).
+    auto fingers = [&](double mcp, double pip) {
+      for (int f = 1; f < kToolFingers; ++f) {
+        set(k, f, kFlexion, jitter(mcp));
+        set(k, f, kMiddle, jitter(pip));
+        set(k, f, kDistal, jitter(pip));
+      }
+    };
+    auto thumb = [&](double abd, double flex, double mcp) {
+      set(k, 0, kAbduction, jitter(abd));
+      curl(k, 0, jitter(flex), jitter(mcp), jitter(mcp));
+    };
+    switch (g) {
+      case kPower:
+        fingers(0.5, 0.55);
+        thumb(0.55, 0.45, 0.4);
+        break;
+      case kSmallCylinder:
+        fingers(0.7, 0.75);
+        thumb(0.45, 0.6, 0.55);
+        break;
+      case kSphere:
+        fingers(0.4, 0.45);
+        toward(k, 1, kAbduction, 0.5);
+        toward(k, 3, kAbduction, -0.3);
+        toward(k, 4, kAbduction, -0.5);
+        thumb(0.75, 0.4, 0.35);
+        break;
+      case kHook:
+        fingers(0.05, 0.75);
+        thumb(0.2, 0.15, 0.15);
+        break;
+      case kFlat:
+        fingers(0.55, 0.08);
+        thumb(0.25, 0.2, 0.15);
+        break;
+      case kTipPinch:
+        fingers(0.3, 0.35);
+        set(k, 0, kAbduction, 0.8);
+        curl(k, 0, 0.55, 0.5, 0.4);
+        curl(k, 1, 0.55, 0.5, 0.35);
+        closeTips(k, {{0, 1, opt_.pinch.gap}});
+        break;
+      case kTripodGrasp:
+        tripodShape(k);
+        break;
+      default:
+        keyPinchShape(k);
+        break;
+    }
+    return k;
+  }
+  void tripodShape(Keyframe& k) {
+    for (const int f : {3, 4}) curl(k, f, jitter(0.55), jitter(0.6), 0.5);
+    set(k, 0, kAbduction, 0.8);
+    curl(k, 0, 0.55, 0.5, 0.4);
+    curl(k, 1, 0.5, 0.45, 0.35);
+    curl(k, 2, 0.5, 0.45, 0.35);
+    closeTips(k, {{0, 1, opt_.pinch.gap}, {0, 2, opt_.pinch.gap}, {1, 2, opt_.pinch.gap}});
+  }
+  void keyPinchShape(Keyframe& k) {
+    curl(k, 1, jitter(0.45), jitter(0.55), 0.5);
+    for (const int f : {2, 3, 4}) curl(k, f, jitter(0.6), jitter(0.65), 0.5);
+    set(k, 0, kAbduction, 0.3);
+    curl(k, 0, 0.3, 0.3, 0.3);
+    closeKeyPinch(k);
+  }
+  /// A relaxed, slightly curled open hand (the pre-shape and the release).
+  Keyframe relaxed() {
+    Keyframe k = opened();
+    for (int f = 1; f < kToolFingers; ++f) {
+      set(k, f, kFlexion, jitter(0.1));
+      set(k, f, kMiddle, jitter(0.15));
+    }
+    curl(k, 0, jitter(0.15), jitter(0.15), 0.1);
+    return k;
+  }
+  /// Everyday grasps, each once in a random order: reach (relaxed pre-shape), close, hold,
+  /// release, at natural speed (segments of 0.8..1.2 move_time). Every keyframe draws new
+  /// coupling ratios.
+  void grasp() {
+    std::array<int, kGraspCount> order{};
+    for (int g = 0; g < kGraspCount; ++g) order[static_cast<std::size_t>(g)] = g;
+    shuffle(order);
+    for (const int g : order) {
+      drawRatios();
+      push(relaxed(), uniform(0.8, 1.2) * opt_.move_time);
+      drawRatios();
+      const Keyframe k = graspShape(g);
+      push(k, uniform(0.8, 1.2) * opt_.move_time);
+      push(k, uniform(0.2, 0.5) * opt_.move_time);  // hold: same ratios, same posture
+    }
+    drawRatios();
+    push(relaxed(), uniform(0.8, 1.2) * opt_.move_time);
+    restoreRatios();
+  }
+  /// One contact posture (kTripodGrasp, kKeyPinchGrasp) from the open hand and back.
+  void contact(int g) {
+    drawRatios();
+    push(opened(), opt_.move_time);
+    drawRatios();
+    const Keyframe k = graspShape(g);
+    push(k, opt_.move_time);
+    push(k, 0.25 * opt_.move_time);
+    drawRatios();
+    push(opened(), opt_.move_time);
+    restoreRatios();
+  }
+  /// Fisher-Yates with our own uniform.
+  template <std::size_t N>
+  void shuffle(std::array<int, N>& order) {
+    for (int i = static_cast<int>(N) - 1; i > 0; --i) {
+      const int r = static_cast<int>(uniform01(rng_) * (i + 1));
+      std::swap(order[static_cast<std::size_t>(i)], order[static_cast<std::size_t>(r)]);
+    }
+  }
+  /// A fist closing while one tip marker is hidden (ScriptedGap), the fingers in turn.
+  void occludedFist() {
+    push(opened(), opt_.move_time);
+    Keyframe k = opened();
+    for (int f = 1; f < kToolFingers; ++f) curl(k, f, 0.9, 0.9, 0.8);
+    curl(k, 0, 0.6, 0.6, 0.5);
+    const double gap = static_cast<double>(opt_.gap_frames) / opt_.rate;
+    const double closure = std::max(opt_.move_time, 1.5 * gap);
+    gaps_.push_back({next_gap_finger_, lastTime() + 0.5 * (closure - gap)});
+    next_gap_finger_ = (next_gap_finger_ + 1) % kToolFingers;
+    push(k, closure);
+    push(k, 0.3 * opt_.move_time);
+    push(opened(), opt_.move_time);
   }
   void spread() {
     Keyframe k = opened();
@@ -234,7 +477,7 @@ class KeyBuilder {
       curl(k, f, 0.85, 0.85, 0.8);
       push(k, 0.5 * opt_.move_time);
       push(k, 0.2 * opt_.move_time);
-      push(opened(), opt_.flick_time);  // the flick
+      push(opened(), uniform(opt_.flick_time_min, opt_.flick_time_max));  // the flick
       push(opened(), 0.3 * opt_.move_time);
     }
   }
@@ -278,6 +521,7 @@ class KeyBuilder {
     }
   }
   std::vector<Keyframe> take() { return std::move(keys_); }
+  std::vector<ScriptedGap> takeGaps() { return std::move(gaps_); }
   [[nodiscard]] double lastTime() const { return keys_.back().time; }
 
  private:
@@ -286,13 +530,11 @@ class KeyBuilder {
   const SimOptions& opt_;
   std::mt19937_64& rng_;
   std::vector<Keyframe> keys_;
-  struct Coupling {
-    bool active{false};
-    double ratio{0.0};
-    double lower{0.0};  ///< middle-joint range that keeps both joints within their limits
-    double upper{0.0};
-  };
-  std::array<Coupling, kToolFingers> coupling_{};
+  /// The coupling of SimOptions, and the one the keyframes being built use.
+  std::array<std::optional<double>, kToolFingers> configured_{};
+  std::array<std::optional<double>, kToolFingers> ratio_{};
+  std::vector<ScriptedGap> gaps_;
+  int next_gap_finger_{1};
 };
 
 }  // namespace
@@ -313,6 +555,14 @@ const char* motionName(Motion m) {
       return "wrist";
     case Motion::kRandom:
       return "random";
+    case Motion::kGrasp:
+      return "grasp";
+    case Motion::kTripod:
+      return "tripod";
+    case Motion::kKeyPinch:
+      return "key_pinch";
+    case Motion::kOccludedFist:
+      return "occluded_fist";
   }
   return "?";
 }
@@ -321,16 +571,17 @@ std::vector<Motion> parseMotions(const std::string& list) {
   std::vector<Motion> out;
   std::stringstream s(list);
   std::string item;
-  const std::array<Motion, 7> all = {Motion::kFist,  Motion::kPinch, Motion::kSpread,
-                                     Motion::kPiano, Motion::kFlick, Motion::kWrist,
-                                     Motion::kRandom};
+  const std::array<Motion, 11> every = {Motion::kFist,     Motion::kPinch,       Motion::kSpread,
+                                        Motion::kPiano,    Motion::kFlick,       Motion::kWrist,
+                                        Motion::kRandom,   Motion::kGrasp,       Motion::kTripod,
+                                        Motion::kKeyPinch, Motion::kOccludedFist};
   while (std::getline(s, item, ',')) {
     if (item == "all") {
-      out.insert(out.end(), all.begin(), all.end() - 1);
+      out.insert(out.end(), every.begin(), every.begin() + 6);  // fist .. wrist
       continue;
     }
     bool found = false;
-    for (const Motion m : all) {
+    for (const Motion m : every) {
       if (item == motionName(m)) {
         out.push_back(m);
         found = true;
@@ -338,7 +589,8 @@ std::vector<Motion> parseMotions(const std::string& list) {
     }
     if (!found) {
       throw ToolConfigError("unknown motion '" + item +
-                            "' (fist, pinch, spread, piano, flick, wrist, random, all)");
+                            "' (fist, pinch, spread, piano, flick, wrist, random, grasp, tripod, "
+                            "key_pinch, occluded_fist, all)");
     }
   }
   if (out.empty()) throw ToolConfigError("no motion given");
@@ -359,7 +611,24 @@ void validate(const SimOptions& o) {
     bad("swap probability must be in [0, 1]");
   }
   if (o.swap_length < 1) bad("swap length must be >= 1 frame");
-  if (!(o.move_time > 0.0) || !(o.flick_time > 0.0)) bad("segment times must be > 0");
+  if (!(o.move_time > 0.0) || !(o.flick_time_min > 0.0) ||
+      !(o.flick_time_min <= o.flick_time_max) || !std::isfinite(o.move_time) ||
+      !std::isfinite(o.flick_time_max)) {
+    bad("segment times must be finite and > 0, flick time min <= max");
+  }
+  for (const auto& [lo, hi] : {std::pair{o.grasp_ratio_min, o.grasp_ratio_max},
+                               std::pair{o.grasp_thumb_ratio_min, o.grasp_thumb_ratio_max}}) {
+    if (!(lo >= 0.0 && lo <= hi && std::isfinite(hi))) {
+      bad("grasp coupling ratio ranges must be finite with 0 <= min <= max");
+    }
+  }
+  if (o.gap_frames < 1) bad("gap frames must be >= 1");
+  if (o.hand_length && !(std::isfinite(*o.hand_length) && *o.hand_length > 0.0)) {
+    bad("hand length must be > 0 m");
+  }
+  if (!(o.marker_offset_noise >= 0.0) || !std::isfinite(o.marker_offset_noise)) {
+    bad("marker offset noise must be >= 0 m");
+  }
   if (o.motions.empty()) bad("no motion given");
   for (const auto& r : {o.dip_pip_ratio, o.thumb_ip_mcp_ratio}) {
     if (r && !(std::isfinite(*r) && *r >= 0.0)) bad("coupling ratios must be finite and >= 0");
@@ -390,6 +659,38 @@ std::optional<double> parseCouplingRatio(const std::string& text, const std::str
                        : number(text.substr(0, slash)) / number(text.substr(slash + 1));
   if (!std::isfinite(v) || v < 0.0) bad();
   return v;
+}
+
+double restHandLength(const UrdfTree& tree) {
+  const HandLayout layout = HandLayout::fromTree(tree);
+  std::vector<double> q(static_cast<std::size_t>(tree.jointCount()));
+  for (int j = 0; j < tree.jointCount(); ++j) {
+    q[static_cast<std::size_t>(j)] = std::clamp(0.0, tree.lower(j), tree.upper(j));
+  }
+  std::vector<Eigen::Isometry3d> poses;
+  tree.forwardKinematics(q, Eigen::Isometry3d::Identity(), poses);
+  const auto tip = static_cast<std::size_t>(layout.fingers[2].centre[3]);
+  const auto root = static_cast<std::size_t>(layout.root_link);
+  return (poses[tip].translation() - poses[root].translation()).norm();
+}
+
+double effectiveScale(const SimOptions& options, const UrdfTree& unscaled) {
+  if (!options.hand_length) return options.scale;
+  const double length = restHandLength(unscaled);
+  if (!(length > 0.0)) throw ToolConfigError("the URDF's hand length is 0: cannot scale it");
+  return *options.hand_length / length;
+}
+
+std::vector<Eigen::Vector3d> markerOffsetPerturbations(const SimOptions& options,
+                                                       std::size_t markers) {
+  std::vector<Eigen::Vector3d> out(markers, Eigen::Vector3d::Zero());
+  if (options.marker_offset_noise == 0.0) return out;
+  // Its own stream: switching the perturbation on leaves every other draw unchanged.
+  std::mt19937_64 rng(options.seed ^ 0x6d61726b65727321ULL);
+  for (Eigen::Vector3d& d : out) {
+    for (int a = 0; a < 3; ++a) d[a] = options.marker_offset_noise * (2.0 * uniform01(rng) - 1.0);
+  }
+  return out;
 }
 
 double minimumJerk(double s) {
@@ -437,11 +738,24 @@ Trajectory::Trajectory(const UrdfTree& tree, const SimOptions& options, std::mt1
           b.randomMix(options.motions.size() == 1 ? options.duration
                                                   : b.lastTime() + 10.0 * options.move_time);
           break;
+        case Motion::kGrasp:
+          b.grasp();
+          break;
+        case Motion::kTripod:
+          b.contact(KeyBuilder::kTripodGrasp);
+          break;
+        case Motion::kKeyPinch:
+          b.contact(KeyBuilder::kKeyPinchGrasp);
+          break;
+        case Motion::kOccludedFist:
+          b.occludedFist();
+          break;
       }
       if (b.lastTime() >= options.duration) break;
     }
   }
   keys_ = b.take();
+  gaps_ = b.takeGaps();
   lower_.resize(static_cast<std::size_t>(tree.jointCount()));
   upper_.resize(lower_.size());
   for (int j = 0; j < tree.jointCount(); ++j) {
@@ -466,14 +780,45 @@ void Trajectory::sample(double t, std::vector<double>& q, Eigen::Isometry3d& wri
   wrist.linear() = k0.wrist_orientation.slerp(b, k1.wrist_orientation).toRotationMatrix();
 }
 
+namespace {
+
+/// Per marker, the frame ranges [first, end) of the trajectory's scripted gaps (tip markers
+/// of the gap's finger); listed in `summary`.
+std::vector<std::vector<std::pair<std::size_t, std::size_t>>> scriptedGaps(
+    const SimOptions& options, const Trajectory& trajectory,
+    const std::vector<MappedMarker>& markers, std::size_t frames, SimSummary& summary) {
+  std::vector<std::vector<std::pair<std::size_t, std::size_t>>> out(markers.size());
+  for (const ScriptedGap& g : trajectory.gaps()) {
+    const auto first = static_cast<std::size_t>(std::ceil(g.start * options.rate - 1e-9));
+    if (first >= frames) continue;
+    const std::size_t end = std::min(frames, first + static_cast<std::size_t>(options.gap_frames));
+    for (std::size_t m = 0; m < markers.size(); ++m) {
+      if (!markers[m].is_tip || markers[m].finger != g.finger) continue;
+      out[m].emplace_back(first, end);
+      summary.gaps.push_back({markers[m].label, first, end - first});
+    }
+  }
+  return out;
+}
+
+bool inGap(const std::vector<std::pair<std::size_t, std::size_t>>& gaps, std::size_t frame) {
+  return std::any_of(gaps.begin(), gaps.end(),
+                     [&](const auto& g) { return frame >= g.first && frame < g.second; });
+}
+
+}  // namespace
+
 SimSummary simulate(const SimOptions& options, rosbag::Bag& bag, Progress* progress) {
   validate(options);
   UrdfTree tree = UrdfTree::fromFile(options.urdf);
-  tree.scale(options.scale);
+  const double scale = effectiveScale(options, tree);
+  tree.scale(scale);
   const HandLayout layout = HandLayout::fromTree(tree);
   const std::vector<MappedMarker> markers = loadMarkerMapForTools(options.marker_map, tree, layout);
   std::mt19937_64 rng(options.seed);
   const Trajectory trajectory(tree, options, rng);
+  const std::vector<Eigen::Vector3d> offset_noise =
+      markerOffsetPerturbations(options, markers.size());
 
   const auto frames = static_cast<std::size_t>(std::floor(options.duration * options.rate)) + 1;
   const double unit = options.millimetres ? 1000.0 : 1.0;
@@ -484,6 +829,9 @@ SimSummary simulate(const SimOptions& options, rosbag::Bag& bag, Progress* progr
   std::size_t swap_b = 0;
   SimSummary summary;
   summary.markers = markers.size();
+  summary.scale = scale;
+  const std::vector<std::vector<std::pair<std::size_t, std::size_t>>> scripted =
+      scriptedGaps(options, trajectory, markers, frames, summary);
   std::vector<double> q;
   Eigen::Isometry3d wrist;
   std::vector<Eigen::Isometry3d> poses;
@@ -504,6 +852,10 @@ SimSummary simulate(const SimOptions& options, rosbag::Bag& bag, Progress* progr
       mk.label = markers[m].label;
       mk.residual = -1.0F;
       Eigen::Vector3d p = poses[static_cast<std::size_t>(markers[m].link_index)].translation();
+      if (options.marker_offset_noise > 0.0) {
+        p = poses[static_cast<std::size_t>(markers[m].bone_link)] *
+            (markers[m].offset + offset_noise[m]);
+      }
       // Fixed draw order per marker: 3 normals, then 2 uniforms (occlusion start, length).
       const Eigen::Vector3d n(standardNormal(rng), standardNormal(rng), standardNormal(rng));
       const double start = uniform01(rng);
@@ -513,9 +865,9 @@ SimSummary simulate(const SimOptions& options, rosbag::Bag& bag, Progress* progr
           start < options.occlusion_probability) {
         occluded_left[m] = 1 + static_cast<int>(length * (2 * options.occlusion_burst - 1));
       }
-      mk.occluded = occluded_left[m] > 0;
+      mk.occluded = occluded_left[m] > 0 || inGap(scripted[m], i);
       if (mk.occluded) {
-        --occluded_left[m];
+        if (occluded_left[m] > 0) --occluded_left[m];
         ++summary.occluded_samples;
         mk.position.x = mk.position.y = mk.position.z = nan;
       } else {

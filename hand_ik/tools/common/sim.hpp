@@ -32,10 +32,20 @@ enum class Motion {
   kFlick,   ///< fast flexion then extension of each finger
   kWrist,   ///< wrist rotation and translation through the capture volume, hand open
   kRandom,  ///< random joint and wrist targets (a long random mix)
+  /// Everyday grasps at natural speed (power, small cylinder, sphere, hook, flat, lateral,
+  /// tip pinch, tripod, key pinch) in a random order; every keyframe draws each finger's
+  /// DIP/PIP ratio (thumb IP/MCP) from SimOptions::grasp_ratio (grasp_thumb_ratio).
+  kGrasp,
+  kTripod,        ///< thumb, index and middle pads together (ratios drawn as kGrasp)
+  kKeyPinch,      ///< thumb pad on the radial side of the index middle phalanx (drawn)
+  kOccludedFist,  ///< a fist closing with one tip marker hidden (SimOptions::gap_frames)
 };
-/// "fist", "pinch", "spread", "piano", "flick", "wrist", "random".
+/// "fist", "pinch", "spread", "piano", "flick", "wrist", "random", "grasp", "tripod",
+/// "key_pinch", "occluded_fist".
 [[nodiscard]] const char* motionName(Motion m);
-/// Parses a comma-separated list; "all" = every motion but random. Throws ToolConfigError.
+/// Parses a comma-separated list; "all" = fist, pinch, spread, piano, flick, wrist (the
+/// motions with the configured coupling; not random nor the grasp set). Throws
+/// ToolConfigError.
 [[nodiscard]] std::vector<Motion> parseMotions(const std::string& list);
 
 /// How the pinch keyframes bring a fingertip to the thumb: coordinate descent over the
@@ -67,9 +77,29 @@ struct SimOptions {
   /// Centre of the capture volume where the wrist starts, and its half extents (m).
   Eigen::Vector3d volume_centre{0.0, 0.0, 1.0};
   Eigen::Vector3d volume_half_extent{0.4, 0.4, 0.25};
-  /// Segment durations (s): normal moves and fast flicks.
+  /// Segment durations (s): normal moves; a flick's extension is drawn uniformly in
+  /// [flick_time_min, flick_time_max] per flick.
   double move_time{0.8};
-  double flick_time{0.08};
+  double flick_time_min{0.06};
+  double flick_time_max{0.08};
+  /// kGrasp, kTripod, kKeyPinch: each keyframe draws DIP/PIP per finger uniformly in
+  /// [grasp_ratio_min, grasp_ratio_max] and thumb IP/MCP in [grasp_thumb_ratio_min,
+  /// grasp_thumb_ratio_max], instead of the fixed coupling below.
+  double grasp_ratio_min{0.3};
+  double grasp_ratio_max{1.0};
+  double grasp_thumb_ratio_min{0.2};
+  double grasp_thumb_ratio_max{1.0};
+  /// kOccludedFist: frames the tip marker is hidden, centred in each closure (which lasts at
+  /// least 1.5 gaps); the fingers take turns (index, middle, ring, little, thumb).
+  int gap_frames{40};
+  /// Hand length (m, hand_root to the middle fingertip link with every joint at 0, clamped
+  /// to its limits): when set, replaces `scale` by hand_length / the URDF's own length.
+  std::optional<double> hand_length;
+  /// Each marker's offset from its bone is moved by a fixed vector for the whole recording,
+  /// uniform in [-marker_offset_noise, +marker_offset_noise] per axis of the bone's frame
+  /// (m; a glove or skin placement the tracker's map does not know). 0: off. Drawn from its
+  /// own generator (seeded from `seed`), so 0 leaves every other draw as it was.
+  double marker_offset_noise{0.0};
   PinchSearch pinch;
   /// Intradigital coupling of natural finger motion (Rijpkema & Girard 1991; Kamper et al.
   /// 2003): DIP = dip_pip_ratio * PIP on index..little, thumb IP = thumb_ip_mcp_ratio *
@@ -88,12 +118,29 @@ struct SimOptions {
 /// Throws ToolConfigError naming the bad option.
 void validate(const SimOptions& options);
 
+/// Distance (m) from hand_root to the middle fingertip link with every joint at 0 (clamped
+/// into its limits): the length SimOptions::hand_length sets.
+[[nodiscard]] double restHandLength(const UrdfTree& tree);
+/// The scale simulate() applies to the URDF of `options` (`scale`, or from `hand_length`).
+[[nodiscard]] double effectiveScale(const SimOptions& options, const UrdfTree& unscaled);
+/// Per marker of the map, the fixed offset perturbation (bone frame, m) simulate() adds:
+/// zero vectors when marker_offset_noise is 0.
+[[nodiscard]] std::vector<Eigen::Vector3d> markerOffsetPerturbations(const SimOptions& options,
+                                                                     std::size_t markers);
+
 /// A joint-space + wrist keyframe.
 struct Keyframe {
   double time{0.0};  ///< s from the start
   std::vector<double> q;
   Eigen::Vector3d wrist_position{Eigen::Vector3d::Zero()};
   Eigen::Quaterniond wrist_orientation{Eigen::Quaterniond::Identity()};
+};
+
+/// A tip marker hidden on purpose (Motion::kOccludedFist): from `start` (s) for
+/// SimOptions::gap_frames frames.
+struct ScriptedGap {
+  int finger{0};  ///< 0 thumb .. 4 little
+  double start{0.0};
 };
 
 /// The whole trajectory: keyframes joined by minimum-jerk segments.
@@ -104,9 +151,11 @@ class Trajectory {
   /// Joint angles and wrist pose at time t (clamped to [0, duration]).
   void sample(double t, std::vector<double>& q, Eigen::Isometry3d& wrist) const;
   [[nodiscard]] const std::vector<Keyframe>& keyframes() const { return keys_; }
+  [[nodiscard]] const std::vector<ScriptedGap>& gaps() const { return gaps_; }
 
  private:
   std::vector<Keyframe> keys_;
+  std::vector<ScriptedGap> gaps_;
   std::vector<double> lower_, upper_;
 };
 
@@ -122,6 +171,14 @@ struct SimSummary {
   std::size_t markers{0};
   std::size_t occluded_samples{0};
   std::size_t swapped_samples{0};
+  double scale{1.0};  ///< applied to the URDF
+  /// Scripted tip occlusions (Motion::kOccludedFist) as written: marker, frames.
+  struct Gap {
+    std::string label;
+    std::size_t first_frame{0};  ///< index from 0
+    std::size_t frames{0};
+  };
+  std::vector<Gap> gaps;
 };
 
 /// Writes /markers, /ground_truth/joint_states and /ground_truth/tf into `bag`.

@@ -21,7 +21,9 @@ int main(int argc, char** argv) {
   args.addShort('o', "output");
   args.addOption("motion", "LIST",
                  "comma-separated motions, played in order and repeated: fist, pinch, spread, "
-                 "piano, flick, wrist, random (a long random mix), all (every one but random)",
+                 "piano, flick, wrist, random (a long random mix), grasp (everyday grasps, "
+                 "coupling ratios drawn per keyframe), tripod, key_pinch (both drawn too), "
+                 "occluded_fist (a tip hidden during each closure), all (fist .. wrist)",
                  "all");
   args.addOption("duration", "SECONDS", "length of the recording", "10");
   args.addOption("rate", "HZ", "capture rate, 60..1000", "120");
@@ -34,6 +36,20 @@ int main(int argc, char** argv) {
   args.addOption("units", "m|mm", "unit of the marker positions (ground truth stays in m)", "m");
   args.addOption("side", "right|left", "hand side (selects the default URDF)", "right");
   args.addOption("scale", "FACTOR", "scales every length of the hand", "1");
+  args.addOption("hand-length", "METRES",
+                 "scale the hand to this length (hand_root to the middle fingertip, joints at "
+                 "0); replaces --scale");
+  args.addOption("marker-offset-noise", "METRES",
+                 "moves each marker on its bone by a fixed vector, uniform in +-this per axis "
+                 "of the bone frame, for the whole recording",
+                 "0");
+  args.addOption("flick-time", "MIN,MAX", "a flick's extension time is drawn in [MIN, MAX] s",
+                 "0.06,0.08");
+  args.addOption("grasp-ratio", "MIN,MAX",
+                 "grasp, tripod, key_pinch: DIP/PIP drawn in [MIN, MAX] per finger and keyframe",
+                 "0.3,1.0");
+  args.addOption("grasp-thumb-ratio", "MIN,MAX", "the same for thumb IP/MCP", "0.2,1.0");
+  args.addOption("gap-frames", "FRAMES", "occluded_fist: frames a tip marker is hidden", "40");
   args.addOption("urdf", "FILE", "hand URDF [default: config/urdf/hand_<side>.urdf]");
   args.addOption("markers", "FILE", "marker map YAML: the markers to emit",
                  tools::defaultConfigPath("config/markers_glove.yaml"));
@@ -80,6 +96,28 @@ int main(int argc, char** argv) {
     }
     opt.millimetres = units == "mm";
     opt.scale = args.number("scale");
+    if (args.has("hand-length")) opt.hand_length = args.number("hand-length");
+    opt.marker_offset_noise = args.number("marker-offset-noise");
+    auto range = [&](const std::string& name, double& lo, double& hi) {
+      const std::string v = args.value(name);
+      const auto comma = v.find(',');
+      try {
+        if (comma == std::string::npos) throw std::invalid_argument(v);
+        std::size_t a = 0;
+        std::size_t b = 0;
+        const std::string first = v.substr(0, comma);
+        const std::string second = v.substr(comma + 1);
+        lo = std::stod(first, &a);
+        hi = std::stod(second, &b);
+        if (a != first.size() || b != second.size()) throw std::invalid_argument(v);
+      } catch (const std::exception&) {
+        throw tools::UsageError("--" + name + " must be MIN,MAX, got '" + v + "'");
+      }
+    };
+    range("flick-time", opt.flick_time_min, opt.flick_time_max);
+    range("grasp-ratio", opt.grasp_ratio_min, opt.grasp_ratio_max);
+    range("grasp-thumb-ratio", opt.grasp_thumb_ratio_min, opt.grasp_thumb_ratio_max);
+    opt.gap_frames = static_cast<int>(args.integer("gap-frames"));
     try {  // a bad ratio is a bad command line (exit 2)
       opt.dip_pip_ratio = tools::parseCouplingRatio(args.value("coupling"), "--coupling");
       opt.thumb_ip_mcp_ratio =
@@ -105,7 +143,8 @@ int main(int argc, char** argv) {
     if (!quiet) {
       std::cerr << "hand_ik_sim: wrote " << s.frames << " frames of " << s.markers << " markers ("
                 << s.occluded_samples << " occluded, " << s.swapped_samples
-                << " relabelled samples) to " << output << "\n";
+                << " relabelled samples, " << s.gaps.size() << " scripted gaps, scale " << s.scale
+                << ") to " << output << "\n";
     }
     return 0;
   } catch (const tools::UsageError& e) {

@@ -1,0 +1,278 @@
+// hand_ik_sim's benchmark motions: natural grasps whose DIP/PIP (thumb IP/MCP) ratio is
+// drawn per finger and keyframe, the contact postures (tripod, key pinch), flicks extending
+// in [flick_time_min, flick_time_max], a fist closing with a tip hidden for gap_frames, the
+// hand-length scale and the fixed per-marker offset perturbation.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <map>
+#include <random>
+#include <string>
+#include <vector>
+
+#include <hand_ik_msgs/MarkerArray.h>
+#include <rosbag/bag.h>
+#include <rosbag/view.h>
+#include <sensor_msgs/JointState.h>
+
+#include "common/sim.hpp"
+#include "common/urdf_tree.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+using hand_ik::tools::HandLayout;
+using hand_ik::tools::Motion;
+using hand_ik::tools::SimOptions;
+using hand_ik::tools::Trajectory;
+using hand_ik::tools::UrdfTree;
+
+SimOptions options(Motion m, double duration) {
+  SimOptions o;
+  o.urdf = "config/urdf/hand_right.urdf";
+  o.marker_map = "config/markers_glove.yaml";
+  o.rate = 100.0;
+  o.motions = {m};
+  o.duration = duration;
+  o.seed = 11;
+  return o;
+}
+
+std::vector<hand_ik::tools::Keyframe> keyframes(const SimOptions& o) {
+  const UrdfTree tree = UrdfTree::fromFile(o.urdf);
+  std::mt19937_64 rng(o.seed);
+  return Trajectory(tree, o, rng).keyframes();
+}
+
+std::string tempBag(const std::string& name) {
+  return (fs::path(::testing::TempDir()) / ("hand_ik_sim_motions_" + name + ".bag")).string();
+}
+
+TEST(SimMotions, GraspRatiosAreDrawnPerFingerAndKeyframe) {
+  const SimOptions o = options(Motion::kGrasp, 25.0);
+  const UrdfTree tree = UrdfTree::fromFile(o.urdf);
+  const HandLayout layout = HandLayout::fromTree(tree);
+  const auto keys = keyframes(o);
+  ASSERT_GT(keys.size(), 20u);
+  for (int f = 0; f < hand_ik::tools::kToolFingers; ++f) {
+    const int mid = layout.fingers[f].joint[2];
+    const int dist = layout.fingers[f].joint[3];
+    const double lo = f == 0 ? o.grasp_thumb_ratio_min : o.grasp_ratio_min;
+    const double hi = f == 0 ? o.grasp_thumb_ratio_max : o.grasp_ratio_max;
+    double seen_lo = 10.0;
+    double seen_hi = -10.0;
+    int flexed = 0;
+    for (const auto& k : keys) {
+      const double m = k.q[static_cast<std::size_t>(mid)];
+      if (m < 0.1) continue;  // ratio undefined near straight
+      ++flexed;
+      const double r = k.q[static_cast<std::size_t>(dist)] / m;
+      EXPECT_GE(r, lo - 1e-9) << hand_ik::tools::kFingerNames[f];
+      EXPECT_LE(r, hi + 1e-9) << hand_ik::tools::kFingerNames[f];
+      seen_lo = std::min(seen_lo, r);
+      seen_hi = std::max(seen_hi, r);
+    }
+    EXPECT_GE(flexed, 8) << hand_ik::tools::kFingerNames[f];
+    // Not the fixed 2/3 (1/2) coupling: the ratios cover most of their range.
+    EXPECT_GT(seen_hi - seen_lo, 0.5 * (hi - lo)) << hand_ik::tools::kFingerNames[f];
+    for (const auto& k : keys) {
+      for (int j = 0; j < tree.jointCount(); ++j) {
+        EXPECT_GE(k.q[static_cast<std::size_t>(j)], tree.lower(j) - 1e-12);
+        EXPECT_LE(k.q[static_cast<std::size_t>(j)], tree.upper(j) + 1e-12);
+      }
+    }
+  }
+  // The fixed coupling is still what the classic motions use.
+  const SimOptions fist = options(Motion::kFist, 2.4);
+  for (const auto& k : keyframes(fist)) {
+    const int pip = layout.fingers[1].joint[2];
+    const int dip = layout.fingers[1].joint[3];
+    EXPECT_NEAR(k.q[static_cast<std::size_t>(dip)], 2.0 / 3.0 * k.q[static_cast<std::size_t>(pip)],
+                1e-12);
+  }
+}
+
+TEST(SimMotions, ContactPosturesTouch) {
+  const SimOptions base = options(Motion::kTripod, 3.0);
+  const UrdfTree tree = UrdfTree::fromFile(base.urdf);
+  const HandLayout layout = HandLayout::fromTree(tree);
+  std::vector<Eigen::Isometry3d> poses;
+  auto at = [&](int f, int c) {
+    return poses[static_cast<std::size_t>(layout.fingers[f].centre[c])].translation();
+  };
+  // Tripod: the contact keyframe (the 3rd) has thumb, index and middle tips gap apart.
+  {
+    const auto keys = keyframes(base);
+    ASSERT_GE(keys.size(), 4u);
+    tree.forwardKinematics(keys[2].q, Eigen::Isometry3d::Identity(), poses);
+    EXPECT_NEAR((at(0, 3) - at(1, 3)).norm(), base.pinch.gap, 0.004);
+    EXPECT_NEAR((at(0, 3) - at(2, 3)).norm(), base.pinch.gap, 0.004);
+    EXPECT_NEAR((at(1, 3) - at(2, 3)).norm(), base.pinch.gap, 0.004);
+  }
+  // Key pinch: the thumb tip gap from the middle of the index middle phalanx, beside it
+  // (the offset is across the phalanx, not along it), on the thumb's side.
+  {
+    const SimOptions o = options(Motion::kKeyPinch, 3.0);
+    const auto keys = keyframes(o);
+    ASSERT_GE(keys.size(), 4u);
+    tree.forwardKinematics(keys[2].q, Eigen::Isometry3d::Identity(), poses);
+    const Eigen::Vector3d mid = 0.5 * (at(1, 1) + at(1, 2));
+    const Eigen::Vector3d along = (at(1, 2) - at(1, 1)).normalized();
+    const Eigen::Vector3d off = at(0, 3) - mid;
+    EXPECT_NEAR(off.norm(), o.pinch.gap, 0.004);
+    EXPECT_LT(std::abs(off.dot(along)), 0.004);
+    const int pip_link = tree.jointLink(layout.fingers[1].joint[2]);
+    const Eigen::Vector3d axis = poses[static_cast<std::size_t>(pip_link)].linear() *
+                                 tree.links()[static_cast<std::size_t>(pip_link)].axis;
+    EXPECT_GT(std::abs(off.normalized().dot(axis)), 0.9);  // lateral, not dorsal or palmar
+    // The thumb's side: farther from the middle finger's middle phalanx than the index is.
+    const Eigen::Vector3d middle_mid = 0.5 * (at(2, 1) + at(2, 2));
+    EXPECT_GT((at(0, 3) - middle_mid).norm(), (mid - middle_mid).norm());
+  }
+}
+
+TEST(SimMotions, FlickExtensionTimesAreDrawnInTheirRange) {
+  SimOptions o = options(Motion::kFlick, 20.0);
+  const auto keys = keyframes(o);
+  std::vector<double> flicks;
+  for (std::size_t i = 1; i < keys.size(); ++i) {
+    const double dt = keys[i].time - keys[i - 1].time;
+    if (dt < 0.1) flicks.push_back(dt);  // the other segments are >= 0.16 s
+  }
+  ASSERT_GE(flicks.size(), 12u);
+  for (const double t : flicks) {
+    EXPECT_GE(t, 0.06);
+    EXPECT_LE(t, 0.08);
+  }
+  const auto [lo, hi] = std::minmax_element(flicks.begin(), flicks.end());
+  EXPECT_GT(*hi - *lo, 0.01);  // drawn, not one fixed time
+  // Each flick extends the finger: from a curled keyframe to the open hand.
+  o.flick_time_min = o.flick_time_max = 0.07;
+  for (std::size_t i = 1; i < keyframes(o).size(); ++i) {
+    const double dt = keyframes(o)[i].time - keyframes(o)[i - 1].time;
+    if (dt < 0.1) {
+      EXPECT_NEAR(dt, 0.07, 1e-9);
+    }
+  }
+}
+
+struct Bag {
+  std::vector<hand_ik_msgs::MarkerArray> markers;
+  std::vector<sensor_msgs::JointState> joints;
+};
+Bag readBag(const std::string& path) {
+  Bag c;
+  rosbag::Bag bag(path, rosbag::bagmode::Read);
+  for (const rosbag::MessageInstance& m : rosbag::View(bag)) {
+    if (m.getTopic() == "/markers")
+      c.markers.push_back(*m.instantiate<hand_ik_msgs::MarkerArray>());
+    if (m.getTopic() == "/ground_truth/joint_states")
+      c.joints.push_back(*m.instantiate<sensor_msgs::JointState>());
+  }
+  return c;
+}
+
+double angle(const sensor_msgs::JointState& js, const std::string& name) {
+  for (std::size_t j = 0; j < js.name.size(); ++j) {
+    if (js.name[j] == name) return js.position[j];
+  }
+  return std::nan("");
+}
+
+TEST(SimMotions, OccludedFistHidesATipForGapFramesDuringTheClosure) {
+  for (const char* map : {"config/markers_seed.yaml", "config/markers_glove.yaml"}) {
+    SimOptions o = options(Motion::kOccludedFist, 12.0);
+    o.marker_map = map;
+    const std::string p = tempBag("occluded");
+    const auto summary = hand_ik::tools::simulateToBag(o, p);
+    const Bag c = readBag(p);
+    fs::remove(p);
+    ASSERT_EQ(c.markers.size(), c.joints.size());  // truth kept on every frame
+    ASSERT_GE(summary.gaps.size(), 5u) << map;
+    EXPECT_EQ(summary.occluded_samples, summary.gaps.size() * 40u);
+    std::vector<std::string> labels;
+    for (const auto& g : summary.gaps) {
+      EXPECT_EQ(g.frames, 40u);
+      labels.push_back(g.label);
+      // Exactly those frames of that marker are occluded.
+      for (std::size_t i = 0; i < c.markers.size(); ++i) {
+        for (const auto& mk : c.markers[i].markers) {
+          if (mk.label != g.label) continue;
+          const bool inside = i >= g.first_frame && i < g.first_frame + g.frames;
+          if (inside) {
+            EXPECT_TRUE(mk.occluded && std::isnan(mk.position.x)) << g.label << " " << i;
+          }
+          if (!inside && mk.occluded) {
+            // only inside another gap of the same marker
+            bool other = false;
+            for (const auto& h : summary.gaps) {
+              other = other ||
+                      (h.label == g.label && i >= h.first_frame && i < h.first_frame + h.frames);
+            }
+            EXPECT_TRUE(other) << g.label << " " << i;
+          }
+        }
+      }
+      // During the gap the hand closes: the middle finger's PIP flexes by most of its fist
+      // travel between the gap's first and last frame.
+      const double before = angle(c.joints[g.first_frame], "middle_pip");
+      const double after = angle(c.joints[g.first_frame + g.frames - 1], "middle_pip");
+      EXPECT_GT(after - before, 0.8) << g.label;
+    }
+    // The fingers take turns: the first five gaps hide five different tips.
+    std::sort(labels.begin(), labels.begin() + 5);
+    EXPECT_EQ(std::unique(labels.begin(), labels.begin() + 5) - labels.begin(), 5) << map;
+  }
+}
+
+TEST(SimMotions, HandLengthAndMarkerOffsetPerturbation) {
+  SimOptions o = options(Motion::kFist, 2.4);
+  const UrdfTree tree = UrdfTree::fromFile(o.urdf);
+  o.hand_length = 0.165;
+  const double s = hand_ik::tools::effectiveScale(o, tree);
+  UrdfTree scaled = tree;
+  scaled.scale(s);
+  EXPECT_NEAR(hand_ik::tools::restHandLength(scaled), 0.165, 1e-12);
+
+  // Offsets: bounded per axis, fixed per marker, different between markers; in the bag the
+  // marker moves by exactly that vector on its bone (its norm, whatever the bone's pose).
+  o.hand_length.reset();
+  o.marker_offset_noise = 0.003;
+  const auto d = hand_ik::tools::markerOffsetPerturbations(o, 13);
+  double largest = 0.0;
+  for (const auto& v : d) {
+    EXPECT_LE(v.cwiseAbs().maxCoeff(), 0.003);
+    largest = std::max(largest, v.cwiseAbs().maxCoeff());
+  }
+  EXPECT_GT(largest, 0.002);
+  EXPECT_GT((d[0] - d[1]).norm(), 1e-4);
+  const std::string pn = tempBag("nominal");
+  const std::string pp = tempBag("perturbed");
+  SimOptions nominal = o;
+  nominal.marker_offset_noise = 0.0;
+  for (const auto& v : hand_ik::tools::markerOffsetPerturbations(nominal, 13)) {
+    EXPECT_EQ(v.norm(), 0.0);
+  }
+  (void)hand_ik::tools::simulateToBag(nominal, pn);
+  (void)hand_ik::tools::simulateToBag(o, pp);
+  const Bag a = readBag(pn);
+  const Bag b = readBag(pp);
+  fs::remove(pn);
+  fs::remove(pp);
+  ASSERT_EQ(a.markers.size(), b.markers.size());
+  ASSERT_EQ(a.markers[0].markers.size(), d.size());
+  for (std::size_t i = 0; i < a.markers.size(); ++i) {
+    for (std::size_t m = 0; m < d.size(); ++m) {
+      const auto& p = a.markers[i].markers[m].position;
+      const auto& q = b.markers[i].markers[m].position;
+      const double moved = Eigen::Vector3d(q.x - p.x, q.y - p.y, q.z - p.z).norm();
+      EXPECT_NEAR(moved, d[m].norm(), 1e-9) << m;
+    }
+  }
+  o.marker_offset_noise = -0.001;
+  EXPECT_THROW(hand_ik::tools::validate(o), hand_ik::tools::ToolConfigError);
+}
+
+}  // namespace
