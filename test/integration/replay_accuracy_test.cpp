@@ -82,7 +82,7 @@ class ReplayAccuracy : public ::testing::Test {
               (dir_ / "in.bag").string() + "' '" + (dir_ / "out.bag").string() +
               "' --layout seed --config '" + (src / "config/hand_ik.yaml").string() + "'") == 0 &&
           run(bin + "hand_ik_eval '" + (dir_ / "out.bag").string() + "' --markers '" + markers +
-              "' --json '" + (dir_ / "out.json").string() + "'") == 0;
+              "' --jump-threshold 0.02 --json '" + (dir_ / "out.json").string() + "'") == 0;
     if (ok_) scores_ = readScores(dir_ / "out.json");
   }
   static void TearDownTestSuite() { fs::remove_all(dir_); }
@@ -116,6 +116,8 @@ TEST_F(ReplayAccuracy, EveryFrameGivesOneFiniteOutput) {
 TEST_F(ReplayAccuracy, MeetsTheNodeIssueThresholds) {
   ASSERT_TRUE(ok_);
   EXPECT_LE(score("/rows/overall/joint_centre_rmse_mm"), 3.0);
+  // The node issue's jump: a joint-centre step over 20 mm (the evaluator's default is now
+  // 10 mm; hand_ik_bench_accuracy reports the 10 mm and spurious jumps).
   EXPECT_EQ(score("/rows/overall/jumps"), 0.0);
 }
 

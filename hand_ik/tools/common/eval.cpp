@@ -19,6 +19,8 @@
 #include <tf2/buffer_core.h>
 #include <tf2/exceptions.h>
 #include <tf2_msgs/TFMessage.h>
+#include <Eigen/Geometry>
+#include <Eigen/SVD>
 
 namespace hand_ik::tools {
 
@@ -138,6 +140,254 @@ double percentile(std::vector<double> v, double p) {
   return v[lo] + (v[hi] - v[lo]) * (idx - static_cast<double>(lo));
 }
 
+/// Closest distance between segments [p1, q1] and [p2, q2] (Ericson, Real-Time Collision
+/// Detection, 5.1.9).
+double segmentSegmentDistance(const Eigen::Vector3d& p1, const Eigen::Vector3d& q1,
+                              const Eigen::Vector3d& p2, const Eigen::Vector3d& q2) {
+  constexpr double kEps = 1e-18;
+  const Eigen::Vector3d d1 = q1 - p1;
+  const Eigen::Vector3d d2 = q2 - p2;
+  const Eigen::Vector3d r = p1 - p2;
+  const double a = d1.squaredNorm();
+  const double e = d2.squaredNorm();
+  const double f = d2.dot(r);
+  double s = 0.0;
+  double t = 0.0;
+  if (a <= kEps && e <= kEps) return r.norm();
+  if (a <= kEps) {
+    t = std::clamp(f / e, 0.0, 1.0);
+  } else {
+    const double c = d1.dot(r);
+    if (e <= kEps) {
+      s = std::clamp(-c / a, 0.0, 1.0);
+    } else {
+      const double b = d1.dot(d2);
+      const double denom = a * e - b * b;
+      s = denom > kEps ? std::clamp((b * f - c * e) / denom, 0.0, 1.0) : 0.0;
+      t = (b * s + f) / e;
+      if (t < 0.0) {
+        t = 0.0;
+        s = std::clamp(-c / a, 0.0, 1.0);
+      } else if (t > 1.0) {
+        t = 1.0;
+        s = std::clamp((b - c) / a, 0.0, 1.0);
+      }
+    }
+  }
+  return ((p1 + s * d1) - (p2 + t * d2)).norm();
+}
+
+/// The rigid motion taking `from` onto `to` in the least-squares sense (Kabsch, SVD):
+/// false for fewer than 3 points or a degenerate (collinear) set.
+bool rigidFit(const std::vector<Eigen::Vector3d>& from, const std::vector<Eigen::Vector3d>& to,
+              Eigen::Isometry3d& motion) {
+  if (from.size() < 3 || from.size() != to.size()) return false;
+  Eigen::Vector3d cf = Eigen::Vector3d::Zero();
+  Eigen::Vector3d ct = Eigen::Vector3d::Zero();
+  for (std::size_t i = 0; i < from.size(); ++i) {
+    cf += from[i];
+    ct += to[i];
+  }
+  cf /= static_cast<double>(from.size());
+  ct /= static_cast<double>(to.size());
+  Eigen::Matrix3d h = Eigen::Matrix3d::Zero();
+  for (std::size_t i = 0; i < from.size(); ++i) h += (from[i] - cf) * (to[i] - ct).transpose();
+  const Eigen::JacobiSVD<Eigen::Matrix3d> svd(h, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  if (!(svd.singularValues()(1) > 1e-12)) return false;
+  Eigen::Matrix3d d = Eigen::Matrix3d::Identity();
+  d(2, 2) = (svd.matrixV() * svd.matrixU().transpose()).determinant() < 0.0 ? -1.0 : 1.0;
+  motion = Eigen::Isometry3d::Identity();
+  motion.linear() = svd.matrixV() * d * svd.matrixU().transpose();
+  motion.translation() = ct - motion.linear() * cf;
+  return true;
+}
+
+using MarkerPositions = std::vector<Eigen::Vector3d>;
+
+/// Spurious jumps (EvalOptions::spurious_reference_step) over consecutive output frames.
+void scoreSpuriousJumps(const std::vector<OutFrame>& out,
+                        const std::vector<const Positions*>& truth_of,
+                        const std::vector<const MarkerPositions*>& markers_of, const EvalHand& hand,
+                        const EvalOptions& o, EvalReport& report) {
+  for (std::size_t i = 1; i < out.size(); ++i) {
+    std::array<bool, kToolFingers> spurious{};
+    if (truth_of[i] != nullptr && truth_of[i - 1] != nullptr) {
+      const Positions& now = *truth_of[i];
+      const Positions& before = *truth_of[i - 1];
+      for (int f = 0; f < kToolFingers; ++f) {
+        ++report.rows[f].spurious_judged;
+        for (int k = 0; k < kCentres; ++k) {
+          const int t = trackedIndex(f, k);
+          const double step = (out[i].pos[t] - out[i - 1].pos[t]).norm();
+          const double truth_step = (now[t] - before[t]).norm();
+          if (step > o.jump_threshold && truth_step < o.spurious_reference_step) {
+            spurious[f] = true;
+          }
+        }
+      }
+    } else if (markers_of[i] != nullptr && markers_of[i - 1] != nullptr) {
+      const MarkerPositions& now = *markers_of[i];
+      const MarkerPositions& before = *markers_of[i - 1];
+      std::vector<Eigen::Vector3d> from;
+      std::vector<Eigen::Vector3d> to;
+      for (std::size_t m = 0; m < hand.markers.size(); ++m) {
+        if (hand.markers[m].finger >= 0 || !now[m].allFinite() || !before[m].allFinite()) continue;
+        from.push_back(before[m]);
+        to.push_back(now[m]);
+      }
+      Eigen::Isometry3d palm;
+      if (!rigidFit(from, to, palm)) continue;
+      for (int f = 0; f < kToolFingers; ++f) {
+        double reference = -1.0;
+        for (std::size_t m = 0; m < hand.markers.size(); ++m) {
+          if (hand.markers[m].finger != f || !now[m].allFinite() || !before[m].allFinite()) {
+            continue;
+          }
+          reference = std::max(reference, (now[m] - palm * before[m]).norm());
+        }
+        if (reference < 0.0) continue;  // no marker of the finger seen in both frames
+        ++report.rows[f].spurious_judged;
+        for (int k = 0; k < kCentres; ++k) {
+          const int t = trackedIndex(f, k);
+          const double step = (out[i].pos[t] - palm * out[i - 1].pos[t]).norm();
+          if (step > o.jump_threshold && reference < o.spurious_reference_step) spurious[f] = true;
+        }
+      }
+    }
+    bool any = false;
+    for (int f = 0; f < kToolFingers; ++f) {
+      if (spurious[f]) ++report.rows[f].spurious_jumps;
+      any = any || spurious[f];
+    }
+    if (any) ++report.rows[kOverallRow].spurious_jumps;
+  }
+  std::size_t judged = 0;
+  for (int f = 0; f < kToolFingers; ++f) judged = std::max(judged, report.rows[f].spurious_judged);
+  report.rows[kOverallRow].spurious_judged = judged;
+}
+
+/// Which constraints a pose violates (finger joint angles in FingerJoint order per finger,
+/// 4 f + j; joint centres). False if an angle or centre it needs is not finite.
+struct Violated {
+  bool limits{false};
+  bool transdigital{false};
+  bool collision{false};
+  double min_gap{std::numeric_limits<double>::infinity()};
+};
+bool checkConstraints(const std::vector<double>& q, const Positions& pos, const EvalHand& hand,
+                      const EvalOptions& o, Violated& v) {
+  constexpr double kGapTolerance = 1e-6;  // m: a capsule pair exactly touching is not a violation
+  if (q.size() != 4 * kToolFingers) return false;
+  if (!std::all_of(q.begin(), q.end(), [](double x) { return std::isfinite(x); })) return false;
+  for (int f = 1; f < kToolFingers; ++f) {
+    for (int k = 0; k < kCentres; ++k) {
+      if (!pos[trackedIndex(f, k)].allFinite()) return false;
+    }
+  }
+  for (int f = 0; f < kToolFingers; ++f) {
+    for (int j = 0; j < 4; ++j) {
+      const int joint = hand.layout.fingers[f].joint[j];
+      const double a = q[static_cast<std::size_t>(4 * f + j)];
+      if (a < hand.tree.lower(joint) - o.limit_tolerance ||
+          a > hand.tree.upper(joint) + o.limit_tolerance) {
+        v.limits = true;
+      }
+    }
+  }
+  for (int f = 1; f + 1 < kToolFingers; ++f) {
+    const double spread =
+        q[static_cast<std::size_t>(4 * f)] - q[static_cast<std::size_t>(4 * f + 4)];
+    if (spread < o.min_adjacent_spread - o.limit_tolerance ||
+        spread > o.max_adjacent_spread + o.limit_tolerance) {
+      v.transdigital = true;
+    }
+    for (int s = 0; s < 3; ++s) {
+      for (int t = 0; t < 3; ++t) {
+        const double gap =
+            segmentSegmentDistance(pos[trackedIndex(f, s)], pos[trackedIndex(f, s + 1)],
+                                   pos[trackedIndex(f + 1, t)], pos[trackedIndex(f + 1, t + 1)]) -
+            2.0 * o.phalanx_radius;
+        v.min_gap = std::min(v.min_gap, gap);
+        if (gap < -kGapTolerance) v.collision = true;
+      }
+    }
+  }
+  return true;
+}
+
+void scoreConstraints(const std::vector<OutFrame>& out,
+                      const std::vector<const Positions*>& truth_of,
+                      const std::vector<const std::vector<double>*>& truth_q_of,
+                      const EvalHand& hand, const EvalOptions& o, EvalReport& report) {
+  ConstraintViolations& c = report.violations;
+  double min_out = std::numeric_limits<double>::infinity();
+  double min_truth = min_out;
+  auto count = [](ViolationCount& n, bool output, bool truth, bool with_truth) {
+    ++n.frames;
+    if (output) ++n.output;
+    if (truth) ++n.truth;
+    if (with_truth && output && !truth) ++n.output_only;
+  };
+  for (std::size_t i = 0; i < out.size(); ++i) {
+    Violated v;
+    if (!checkConstraints(out[i].q, out[i].pos, hand, o, v)) continue;
+    min_out = std::min(min_out, v.min_gap);
+    Violated t;
+    const bool with_truth = truth_of[i] != nullptr && truth_q_of[i] != nullptr &&
+                            checkConstraints(*truth_q_of[i], *truth_of[i], hand, o, t);
+    if (with_truth) min_truth = std::min(min_truth, t.min_gap);
+    count(c.joint_limits, v.limits, t.limits, with_truth);
+    count(c.transdigital, v.transdigital, t.transdigital, with_truth);
+    count(c.self_collision, v.collision, t.collision, with_truth);
+    const bool any_only =
+        with_truth && ((v.limits && !t.limits) || (v.transdigital && !t.transdigital) ||
+                       (v.collision && !t.collision));
+    ++c.any.frames;
+    if (v.limits || v.transdigital || v.collision) ++c.any.output;
+    if (t.limits || t.transdigital || t.collision) ++c.any.truth;
+    if (any_only) ++c.any.output_only;
+  }
+  c.min_capsule_gap_output = std::isfinite(min_out) ? min_out : kNaN;
+  c.min_capsule_gap_truth = std::isfinite(min_truth) ? min_truth : kNaN;
+}
+
+/// Occlusion gaps of each tip marker (>= gap_min_frames input frames): the fingertip's
+/// |output - truth| at the gap's last frame.
+void scoreGapEnds(const std::map<std::int64_t, MarkerPositions>& measured,
+                  const std::map<std::int64_t, Positions>& gt_pos, const std::vector<OutFrame>& out,
+                  const std::map<std::int64_t, std::size_t>& sorted_index, std::int64_t tol,
+                  const EvalHand& hand, const EvalOptions& o, EvalReport& report) {
+  for (std::size_t m = 0; m < hand.markers.size(); ++m) {
+    const MappedMarker& mm = hand.markers[m];
+    if (!mm.is_tip || mm.finger < 0) continue;
+    int run = 0;
+    std::int64_t last = 0;
+    auto close = [&]() {
+      if (run < o.gap_min_frames) return;
+      ++report.rows[mm.finger].gaps;
+      ++report.rows[kOverallRow].gaps;
+      const auto oi = findNear(sorted_index, last, tol);
+      const auto gt = findNear(gt_pos, last, tol);
+      if (oi == sorted_index.end() || gt == gt_pos.end()) return;
+      const int t = trackedIndex(mm.finger, 3);
+      const double e = (out[oi->second].pos[t] - gt->second[t]).norm();
+      if (!std::isfinite(e)) return;
+      report.rows[mm.finger].gap_end_error.add(e);
+      report.rows[kOverallRow].gap_end_error.add(e);
+    };
+    for (const auto& [stamp, p] : measured) {
+      if (p[m].allFinite()) {
+        close();
+        run = 0;
+      } else {
+        ++run;
+        last = stamp;
+      }
+    }
+    close();
+  }
+}
+
 }  // namespace
 
 EvalHand loadEvalHand(const std::string& urdf_path, const std::string& marker_map) {
@@ -205,6 +455,16 @@ double maxOver(const std::vector<Spread>& v, F f) {
   return m;
 }
 }  // namespace
+
+double RowScore::tipFractionWithin(double limit) const {
+  if (tip_residuals.empty()) return kNaN;
+  const auto n = std::count_if(tip_residuals.begin(), tip_residuals.end(),
+                               [&](double r) { return r <= limit; });
+  return static_cast<double>(n) / static_cast<double>(tip_residuals.size());
+}
+double RowScore::tipPercentile(double p) const {
+  return percentile(tip_residuals, p);
+}
 
 double RowScore::boneLengthStd() const {
   return maxOver(bone_lengths, [](const Spread& s) { return s.stddev(); });
@@ -412,7 +672,7 @@ EvalReport evaluateBag(const std::string& bag_path, const EvalHand& hand,
     }
     f.predicted_marker.assign(hand.markers.size(), Eigen::Vector3d::Constant(kNaN));
     for (std::size_t m = 0; m < hand.markers.size(); ++m) {
-      if (!hand.markers[m].is_tip) continue;
+      if (hand.markers[m].finger < 0) continue;
       Eigen::Isometry3d pose;
       if (lookup(tree.links()[hand.markers[m].bone_link].name, pose)) {
         f.predicted_marker[m] = pose * hand.markers[m].offset;
@@ -446,6 +706,8 @@ EvalReport evaluateBag(const std::string& bag_path, const EvalHand& hand,
 
   // Per-frame scores.
   std::vector<const Positions*> truth_of(out.size(), nullptr);
+  std::vector<const std::vector<double>*> truth_q_of(out.size(), nullptr);
+  std::vector<const MarkerPositions*> markers_of(out.size(), nullptr);
   for (std::size_t i = 0; i < out.size(); ++i) {
     const OutFrame& f = out[i];
     FrameRecord rec;
@@ -474,6 +736,7 @@ EvalReport evaluateBag(const std::string& bag_path, const EvalHand& hand,
     }
     const auto gq = findNear(gt_q, f.stamp, tol);
     if (gq != gt_q.end()) {
+      truth_q_of[i] = &gq->second;
       for (std::size_t j = 0; j < joint_names.size(); ++j) {
         const double e = f.q[j] - gq->second[j];
         if (!std::isfinite(e)) continue;
@@ -485,6 +748,7 @@ EvalReport evaluateBag(const std::string& bag_path, const EvalHand& hand,
     }
     const auto ms = findNear(measured, f.stamp, tol);
     if (ms != measured.end()) {
+      markers_of[i] = &ms->second;
       for (std::size_t m = 0; m < hand.markers.size(); ++m) {
         const MappedMarker& mm = hand.markers[m];
         const Eigen::Vector3d& seen = ms->second[m];
@@ -494,6 +758,8 @@ EvalReport evaluateBag(const std::string& bag_path, const EvalHand& hand,
           if (std::isfinite(r)) {
             report.rows[mm.finger].tip_residual.add(r);
             report.rows[kOverallRow].tip_residual.add(r);
+            report.rows[mm.finger].tip_residuals.push_back(r);
+            report.rows[kOverallRow].tip_residuals.push_back(r);
           }
           if (mm.finger == options.trace_finger) rec.trace_marker = seen;
         }
@@ -525,6 +791,8 @@ EvalReport evaluateBag(const std::string& bag_path, const EvalHand& hand,
       const double d = distanceToSegment(ms->second[m], f.pos[trackedIndex(mm.finger, mm.bone)],
                                          f.pos[trackedIndex(mm.finger, mm.bone + 1)]);
       if (std::isfinite(d)) mc.distance.add(d);
+      const double r = (f.predicted_marker[m] - ms->second[m]).norm();
+      if (std::isfinite(r)) mc.residual.add(r);
     }
     report.rows[mm.finger].marker_spread.push_back(mc.distance);
     report.rows[kOverallRow].marker_spread.push_back(mc.distance);
@@ -580,6 +848,9 @@ EvalReport evaluateBag(const std::string& bag_path, const EvalHand& hand,
       }
     }
   }
+  scoreSpuriousJumps(out, truth_of, markers_of, hand, options, report);
+  scoreConstraints(out, truth_of, truth_q_of, hand, options, report);
+  scoreGapEnds(measured, gt_pos, out, sorted_index, tol, hand, options, report);
   report.has_ground_truth = report.matched_truth_frames > 0;
   if (!report.has_ground_truth) {
     for (RowScore& r : report.rows) r.jerk_sq_truth = 0.0;
@@ -620,7 +891,8 @@ void printTable(std::ostream& out, const EvalReport& r) {
   if (r.has_ground_truth) {
     out << std::setw(9) << "row" << std::right << std::setw(11) << "jc_rmse_mm" << std::setw(10)
         << "jc_max_mm" << std::setw(15) << "angle_rmse_deg" << std::setw(12) << "tip_res_mm"
-        << std::setw(11) << "jerk_ratio" << std::setw(7) << "jumps" << std::setw(6) << "nan"
+        << std::setw(11) << "jerk_ratio" << std::setw(7) << "jumps" << std::setw(6) << "spur"
+        << std::setw(10) << "tip<=1mm" << std::setw(13) << "gap_end_mm" << std::setw(6) << "nan"
         << "\n";
     for (const RowScore& row : r.rows) {
       out << std::left << std::setw(9) << row.name << std::right << std::setw(11)
@@ -628,14 +900,16 @@ void printTable(std::ostream& out, const EvalReport& r) {
           << fmt(row.joint_centre_error.maxOrNaN() * kMm, 3) << std::setw(15)
           << fmt(row.joint_angle_error.rms() * kDeg, 3) << std::setw(12)
           << fmt(row.tip_residual.rms() * kMm, 3) << std::setw(11) << fmt(row.jerkRatio(), 3)
-          << std::setw(7) << row.jumps << std::setw(6) << row.nan_count << "\n";
+          << std::setw(7) << row.jumps << std::setw(6) << row.spurious_jumps << std::setw(10)
+          << fmt(row.tipFractionWithin(1e-3) * 100.0, 2) << std::setw(13)
+          << fmt(row.gap_end_error.maxOrNaN() * kMm, 2) << std::setw(6) << row.nan_count << "\n";
     }
   } else {
     out << "(no ground truth: consistency figures)\n";
     out << std::setw(9) << "row" << std::right << std::setw(14) << "bone_std_mm" << std::setw(15)
         << "bone_range_mm" << std::setw(16) << "marker_std_mm" << std::setw(17) << "marker_range_mm"
         << std::setw(12) << "tip_res_mm" << std::setw(12) << "jerk_rms" << std::setw(7) << "jumps"
-        << std::setw(6) << "nan"
+        << std::setw(6) << "spur" << std::setw(10) << "tip<=1mm" << std::setw(6) << "nan"
         << "\n";
     for (const RowScore& row : r.rows) {
       out << std::left << std::setw(9) << row.name << std::right << std::setw(14)
@@ -644,7 +918,8 @@ void printTable(std::ostream& out, const EvalReport& r) {
           << fmt(row.markerSpreadStd() * kMm, 3) << std::setw(17)
           << fmt(row.markerSpreadRange() * kMm, 3) << std::setw(12)
           << fmt(row.tip_residual.rms() * kMm, 3) << std::setw(12) << fmt(row.jerkRms(), 1)
-          << std::setw(7) << row.jumps << std::setw(6) << row.nan_count << "\n";
+          << std::setw(7) << row.jumps << std::setw(6) << row.spurious_jumps << std::setw(10)
+          << fmt(row.tipFractionWithin(1e-3) * 100.0, 2) << std::setw(6) << row.nan_count << "\n";
     }
   }
   out << "frames: reference " << r.reference_frames << ", output " << r.output_frames
@@ -655,6 +930,20 @@ void printTable(std::ostream& out, const EvalReport& r) {
   out << "latency (receipt - stamp) ms: mean " << fmt(r.latency.mean() * 1e3, 3) << ", p50 "
       << fmt(r.latency_p50 * 1e3, 3) << ", p95 " << fmt(r.latency_p95 * 1e3, 3) << ", max "
       << fmt(r.latency.count ? r.latency.max * 1e3 : kNaN, 3) << "\n";
+  const ConstraintViolations& v = r.violations;
+  out << "constraint violations, frames output / truth / output only: joint limits "
+      << v.joint_limits.output << " / " << v.joint_limits.truth << " / "
+      << v.joint_limits.output_only << ", transdigital " << v.transdigital.output << " / "
+      << v.transdigital.truth << " / " << v.transdigital.output_only << ", self-collision "
+      << v.self_collision.output << " / " << v.self_collision.truth << " / "
+      << v.self_collision.output_only << ", any " << v.any.output << " / " << v.any.truth << " / "
+      << v.any.output_only << " (of " << v.any.frames << ")\n";
+  for (const MarkerConsistency& m : r.markers) {
+    out << "marker " << m.label << " (" << m.finger << " bone " << m.bone << "): residual rms "
+        << fmt(m.residual.rms() * kMm, 3) << " mm, distance to bone mean "
+        << fmt(m.distance.mean() * kMm, 3) << " std " << fmt(m.distance.stddev() * kMm, 3)
+        << " mm\n";
+  }
   if (!r.status_counts.empty()) {
     out << "status:";
     for (const auto& [name, n] : r.status_counts) out << " " << name << " " << n;
@@ -665,7 +954,9 @@ void printTable(std::ostream& out, const EvalReport& r) {
 void writeSummaryCsv(std::ostream& out, const EvalReport& r) {
   out << "row,joint_centre_rmse_mm,joint_centre_max_mm,joint_angle_rmse_deg,tip_residual_rmse_mm,"
          "tip_residual_max_mm,jerk_ratio,jerk_rms_m_s3,jumps,nan_count,bone_length_std_mm,"
-         "bone_length_range_mm,marker_spread_std_mm,marker_spread_range_mm\n";
+         "bone_length_range_mm,marker_spread_std_mm,marker_spread_range_mm,spurious_jumps,"
+         "tip_residual_p99_mm,tip_residual_le_1mm_fraction,gaps,gap_end_error_max_mm,"
+         "gap_end_error_rms_mm\n";
   auto c = [](double v) { return std::isfinite(v) ? json(v) : std::string(); };
   for (const RowScore& row : r.rows) {
     out << row.name << ',' << c(row.joint_centre_error.rms() * kMm) << ','
@@ -674,7 +965,10 @@ void writeSummaryCsv(std::ostream& out, const EvalReport& r) {
         << c(row.tip_residual.maxOrNaN() * kMm) << ',' << c(row.jerkRatio()) << ','
         << c(row.jerkRms()) << ',' << row.jumps << ',' << row.nan_count << ','
         << c(row.boneLengthStd() * kMm) << ',' << c(row.boneLengthRange() * kMm) << ','
-        << c(row.markerSpreadStd() * kMm) << ',' << c(row.markerSpreadRange() * kMm) << '\n';
+        << c(row.markerSpreadStd() * kMm) << ',' << c(row.markerSpreadRange() * kMm) << ','
+        << row.spurious_jumps << ',' << c(row.tipPercentile(0.99) * kMm) << ','
+        << c(row.tipFractionWithin(1e-3)) << ',' << row.gaps << ','
+        << c(row.gap_end_error.maxOrNaN() * kMm) << ',' << c(row.gap_end_error.rms() * kMm) << '\n';
   }
 }
 
@@ -719,6 +1013,20 @@ void writeJson(std::ostream& out, const EvalReport& r) {
     out << (first ? "" : ", ") << quoted(name) << ": " << n;
     first = false;
   }
+  auto violation = [&](const char* name, const ViolationCount& n) {
+    out << quoted(name) << ": {\"output\": " << n.output << ", \"truth\": " << n.truth
+        << ", \"output_only\": " << n.output_only << ", \"frames\": " << n.frames << "}";
+  };
+  out << "},\n  \"constraint_violations\": {";
+  violation("joint_limits", r.violations.joint_limits);
+  out << ", ";
+  violation("transdigital", r.violations.transdigital);
+  out << ", ";
+  violation("self_collision", r.violations.self_collision);
+  out << ", ";
+  violation("any", r.violations.any);
+  out << ", \"min_capsule_gap_output_mm\": " << json(r.violations.min_capsule_gap_output * kMm)
+      << ", \"min_capsule_gap_truth_mm\": " << json(r.violations.min_capsule_gap_truth * kMm);
   out << "},\n  \"rows\": {\n";
   for (std::size_t i = 0; i < r.rows.size(); ++i) {
     const RowScore& row = r.rows[i];
@@ -738,6 +1046,15 @@ void writeJson(std::ostream& out, const EvalReport& r) {
         << ", \"bone_length_range_mm\": " << json(row.boneLengthRange() * kMm)
         << ", \"marker_spread_std_mm\": " << json(row.markerSpreadStd() * kMm)
         << ", \"marker_spread_range_mm\": " << json(row.markerSpreadRange() * kMm)
+        << ", \"spurious_jumps\": " << row.spurious_jumps
+        << ", \"spurious_judged\": " << row.spurious_judged
+        << ", \"tip_residual_samples\": " << row.tip_residuals.size()
+        << ", \"tip_residual_p99_mm\": " << json(row.tipPercentile(0.99) * kMm)
+        << ", \"tip_residual_p995_mm\": " << json(row.tipPercentile(0.995) * kMm)
+        << ", \"tip_residual_le_1mm_fraction\": " << json(row.tipFractionWithin(1e-3))
+        << ", \"gaps\": " << row.gaps
+        << ", \"gap_end_error_max_mm\": " << json(row.gap_end_error.maxOrNaN() * kMm)
+        << ", \"gap_end_error_rms_mm\": " << json(row.gap_end_error.rms() * kMm)
         << ", \"finger_status\": {";
     bool first_status = true;
     for (const auto& [name, n] : row.finger_status) {
@@ -754,7 +1071,9 @@ void writeJson(std::ostream& out, const EvalReport& r) {
         << ", \"samples\": " << m.distance.count
         << ", \"distance_mean_mm\": " << json(m.distance.mean() * kMm)
         << ", \"distance_std_mm\": " << json(m.distance.stddev() * kMm)
-        << ", \"distance_range_mm\": " << json(m.distance.range() * kMm) << "}";
+        << ", \"distance_range_mm\": " << json(m.distance.range() * kMm)
+        << ", \"residual_rmse_mm\": " << json(m.residual.rms() * kMm)
+        << ", \"residual_max_mm\": " << json(m.residual.maxOrNaN() * kMm) << "}";
   }
   out << (r.markers.empty() ? "]\n" : "\n  ]\n") << "}\n";
 }

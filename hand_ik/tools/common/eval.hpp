@@ -34,7 +34,23 @@ struct EvalOptions {
   /// Frame in which the output tf is resolved and the ground truth is given.
   std::string world_frame{"mocap"};
   /// A joint centre moving more than this between consecutive output frames is a jump (m).
-  double jump_threshold{0.02};
+  double jump_threshold{0.01};
+  /// A jump is spurious when the reference moved less than this (m): the same joint centre
+  /// of the ground truth, or without truth, each of the finger's measured markers relative
+  /// to the palm (the palm markers' rigid motion between the two frames removed; the output
+  /// step then relative to the palm too).
+  double spurious_reference_step{0.005};
+  /// Constraint checks of output and truth (docs/tools.md): URDF limits of the finger joints
+  /// with this tolerance (rad); neighbouring fingers' abduction difference (index-middle,
+  /// middle-ring, ring-little) within [min_adjacent_spread, max_adjacent_spread] (rad);
+  /// adjacent fingers' phalanx capsules of this radius (m) not interpenetrating.
+  double limit_tolerance{1e-6};
+  double min_adjacent_spread{-0.10};
+  double max_adjacent_spread{0.70};
+  double phalanx_radius{0.0075};
+  /// A tip marker hidden for at least this many consecutive input frames is an occlusion
+  /// gap; the fingertip's error is scored at the gap's last frame.
+  int gap_min_frames{10};
   /// Output and reference stamps closer than this are the same frame (s).
   double stamp_tolerance{1e-4};
   /// Consecutive frames whose time steps differ by more than this fraction are not used for
@@ -90,7 +106,12 @@ struct RowScore {
   double jerk_sq_truth{0.0};
   std::size_t jerk_samples{0};
   std::size_t jumps{0};               ///< frames where a joint centre moved more than the threshold
-  std::size_t nan_count{0};           ///< NaN joint positions + NaN tf transforms in the output
+  std::size_t spurious_jumps{0};      ///< jumps whose reference moved < spurious_reference_step
+  std::size_t spurious_judged{0};     ///< frame pairs where a reference step was available
+  std::vector<double> tip_residuals;  ///< every tip_residual sample (m)
+  Stat gap_end_error;        ///< fingertip |output - truth| at the last frame of each occlusion gap
+  std::size_t gaps{0};       ///< tip-marker occlusion gaps >= gap_min_frames
+  std::size_t nan_count{0};  ///< NaN joint positions + NaN tf transforms in the output
   std::vector<Spread> bone_lengths;   ///< per bone (m)
   std::vector<Spread> marker_spread;  ///< per unused marker on this finger (m)
   /// FingerStatus names (CONVERGED, UNREACHABLE, ...) → frames, from /hand_ik/status.
@@ -103,6 +124,28 @@ struct RowScore {
   [[nodiscard]] double boneLengthRange() const;  ///< max over bones (m)
   [[nodiscard]] double markerSpreadStd() const;  ///< max over markers (m)
   [[nodiscard]] double markerSpreadRange() const;
+  /// Fraction of tip_residuals <= `limit` (m); NaN without samples.
+  [[nodiscard]] double tipFractionWithin(double limit) const;
+  /// The p-quantile (0..1, linear interpolation) of tip_residuals (m); NaN without samples.
+  [[nodiscard]] double tipPercentile(double p) const;
+};
+
+/// Frames in which a constraint is violated: by the output, by the truth, by the output
+/// where the truth is not (the figure that must be 0). Truth counts are 0 without truth.
+struct ViolationCount {
+  std::size_t output{0};
+  std::size_t truth{0};
+  std::size_t output_only{0};
+  std::size_t frames{0};  ///< frames checked (output with finite angles / centres)
+};
+struct ConstraintViolations {
+  ViolationCount joint_limits;
+  ViolationCount transdigital;
+  ViolationCount self_collision;
+  ViolationCount any;  ///< a frame counts once, whichever constraint
+  /// Smallest surface gap seen between adjacent fingers' capsules (m; < 0 interpenetrating).
+  double min_capsule_gap_output{0.0};
+  double min_capsule_gap_truth{0.0};
 };
 
 struct MarkerConsistency {
@@ -110,6 +153,9 @@ struct MarkerConsistency {
   std::string finger;
   int bone{-1};
   Spread distance;  ///< distance from the measured marker to its bone segment (m)
+  /// |output pose of its bone x the map's offset - measured| (m): small when the tracker
+  /// fits the marker, whatever it does with it otherwise.
+  Stat residual;
 };
 
 /// One output frame, for the per-frame CSV and the plots.
@@ -140,6 +186,7 @@ struct EvalReport {
   /// Input frames missing by the mocap's frame_number (gaps in /markers).
   std::size_t input_frame_gaps{0};
   std::array<RowScore, kToolFingers + 2> rows;  ///< fingers, palm, overall
+  ConstraintViolations violations;
   std::vector<MarkerConsistency> markers;
   std::vector<FrameRecord> frames;
   std::string trace_finger;

@@ -26,7 +26,13 @@ int main(int argc, char** argv) {
                  tools::defaultConfigPath("config/markers_glove.yaml"));
   args.addOption("world-frame", "FRAME", "frame of the ground truth and the markers", "mocap");
   args.addOption("jump-threshold", "METRES",
-                 "a joint centre moving more than this between output frames is a jump", "0.02");
+                 "a joint centre moving more than this between output frames is a jump", "0.01");
+  args.addOption("spurious-reference-step", "METRES",
+                 "a jump is spurious when the truth (or the finger's markers relative to the "
+                 "palm) moved less than this",
+                 "0.005");
+  args.addOption("gap-min-frames", "FRAMES",
+                 "a tip marker hidden this many frames is a gap (error scored at its end)", "10");
   args.addOption("stamp-tolerance", "SECONDS", "stamps closer than this are the same frame",
                  "0.0001");
   args.addOption("trace-finger", "NAME", "finger whose tip is traced in the plots", "index");
@@ -54,6 +60,12 @@ int main(int argc, char** argv) {
     tools::EvalOptions opt;
     opt.world_frame = args.value("world-frame");
     opt.jump_threshold = args.number("jump-threshold");
+    opt.spurious_reference_step = args.number("spurious-reference-step");
+    opt.gap_min_frames = static_cast<int>(args.integer("gap-min-frames"));
+    if (!(opt.spurious_reference_step > 0.0)) {
+      throw tools::UsageError("--spurious-reference-step must be > 0");
+    }
+    if (opt.gap_min_frames < 1) throw tools::UsageError("--gap-min-frames must be >= 1");
     opt.stamp_tolerance = args.number("stamp-tolerance");
     opt.joint_states_topic = args.value("joint-states-topic");
     opt.status_topic = args.value("status-topic");

@@ -52,6 +52,9 @@ struct Spec {
   double latency{0.0};         // receipt time - stamp of the output
   /// Edit the output of frame i: link poses in mocap (flat only), joint angles by URDF index.
   std::function<void(int, std::vector<Eigen::Isometry3d>&, std::vector<double>&)> perturb;
+  /// Edit the ground truth of frame i (link poses in mocap, angles by URDF index) before the
+  /// markers and the output are made from it.
+  std::function<void(int, std::vector<Eigen::Isometry3d>&, std::vector<double>&)> perturb_truth;
   std::function<bool(int)> drop_output;  // true: no output for frame i
   int swap_output_after{-1};             // write output i+1 before output i
   double marker_unit{1.0};               // 1000: /markers in millimetres
@@ -105,8 +108,9 @@ void writeBag(const std::string& path, const EvalHand& hand, const Spec& spec) {
   std::vector<Out> outs;
   for (int i = 0; i < kFrames; ++i) {
     const ros::Time stamp(kStart + i / kRate);
-    const std::vector<double> q = anglesAt(tree, i);
+    std::vector<double> q = anglesAt(tree, i);
     tree.forwardKinematics(q, rootAt(i), poses);
+    if (spec.perturb_truth) spec.perturb_truth(i, poses, q);
     hand_ik_msgs::MarkerArray markers;
     markers.header.stamp = stamp;
     markers.header.frame_id = "mocap";
@@ -221,14 +225,29 @@ TEST_F(Eval, GroundTruthAgainstItselfIsPerfect) {
     }
     EXPECT_NEAR(row.jerkRatio(), 1.0, 1e-3);
     EXPECT_EQ(row.jumps, 0u);
+    EXPECT_EQ(row.spurious_jumps, 0u);
     EXPECT_EQ(row.nan_count, 0u);
+    if (row.name != "palm") {
+      EXPECT_DOUBLE_EQ(row.tipFractionWithin(1e-3), 1.0);
+      EXPECT_EQ(row.spurious_judged, static_cast<std::size_t>(kFrames - 1));
+    }
   }
-  // Every finger's middle marker is rigid on its bone: zero spread.
+  // Every finger's middle marker is rigid on its bone: zero spread, zero residual.
   ASSERT_EQ(r.markers.size(), 5u);
   for (const auto& m : r.markers) {
     EXPECT_EQ(m.distance.count, static_cast<std::size_t>(kFrames)) << m.label;
     EXPECT_LT(m.distance.stddev(), 1e-9) << m.label;
+    EXPECT_EQ(m.residual.count, static_cast<std::size_t>(kFrames)) << m.label;
+    EXPECT_LT(m.residual.maxOrNaN(), 1e-9) << m.label;
   }
+  // The output is the truth: whatever the truth violates, nothing is output-only.
+  for (const auto* v : {&r.violations.joint_limits, &r.violations.transdigital,
+                        &r.violations.self_collision, &r.violations.any}) {
+    EXPECT_EQ(v->frames, static_cast<std::size_t>(kFrames));
+    EXPECT_EQ(v->output, v->truth);
+    EXPECT_EQ(v->output_only, 0u);
+  }
+  EXPECT_EQ(r.violations.joint_limits.truth, 0u);  // the motion stays within the limits
   EXPECT_NEAR(r.latency.mean(), 0.0, 1e-9);
 }
 
@@ -392,6 +411,173 @@ TEST_F(Eval, ExecutableWritesTableJsonCsvAndPlots) {
             1);
   fs::remove(bag);
   fs::remove_all(dir);
+}
+
+/// Adds `offset` to every link of the index finger (index_*, not the marker links).
+void shiftIndex(const EvalHand& hand, std::vector<Eigen::Isometry3d>& p,
+                const Eigen::Vector3d& offset) {
+  for (std::size_t l = 0; l < hand.tree.links().size(); ++l) {
+    if (hand.tree.links()[l].name.rfind("index_", 0) == 0) p[l].translation() += offset;
+  }
+}
+
+TEST_F(Eval, SpuriousJumpsAgainstTheTruth) {
+  const Eigen::Vector3d step(0.0, 0.012, 0.0);  // 12 mm: a jump at the 10 mm threshold
+  // The output's index steps away for frame 50 only while the truth moves < 1 mm a frame:
+  // two jumps (out at 50, back at 51), both spurious.
+  Spec flip;
+  flip.flat_output_tf = true;
+  flip.perturb = [&](int i, std::vector<Eigen::Isometry3d>& p, std::vector<double>&) {
+    if (i == 50) shiftIndex(*hand_, p, step);
+  };
+  const EvalReport a = score("flip", flip);
+  EXPECT_EQ(a.rows[kIndex].jumps, 2u);
+  EXPECT_EQ(a.rows[kIndex].spurious_jumps, 2u);
+  EXPECT_EQ(a.rows[kOverall].spurious_jumps, 2u);
+  for (int f = 0; f < 5; ++f) {
+    if (f != kIndex) {
+      EXPECT_EQ(a.rows[f].spurious_jumps, 0u) << f;
+    }
+  }
+  // At the old 20 mm threshold these are no jumps at all.
+  EvalOptions coarse;
+  coarse.jump_threshold = 0.02;
+  EXPECT_EQ(score("flip20", flip, coarse).rows[kIndex].spurious_jumps, 0u);
+
+  // The truth itself steps 12 mm at frame 50 and stays, and the output follows it: one
+  // jump, not spurious.
+  Spec follow;
+  follow.flat_output_tf = true;
+  follow.perturb_truth = [&](int i, std::vector<Eigen::Isometry3d>& p, std::vector<double>&) {
+    if (i >= 50) shiftIndex(*hand_, p, step);
+  };
+  const EvalReport b = score("follow", follow);
+  EXPECT_EQ(b.rows[kIndex].jumps, 1u);
+  EXPECT_EQ(b.rows[kIndex].spurious_jumps, 0u);
+  EXPECT_EQ(b.rows[kOverall].spurious_jumps, 0u);
+}
+
+TEST_F(Eval, SpuriousJumpsWithoutTruthUseTheMarkersRelativeToThePalm) {
+  const Eigen::Vector3d step(0.0, 0.012, 0.0);
+  Spec flip;
+  flip.ground_truth = false;
+  flip.flat_output_tf = true;
+  flip.perturb = [&](int i, std::vector<Eigen::Isometry3d>& p, std::vector<double>&) {
+    if (i == 50) shiftIndex(*hand_, p, step);
+  };
+  const EvalReport a = score("flip_markers", flip);
+  EXPECT_FALSE(a.has_ground_truth);
+  EXPECT_EQ(a.rows[kIndex].jumps, 2u);
+  EXPECT_EQ(a.rows[kIndex].spurious_jumps, 2u);
+  EXPECT_EQ(a.rows[kIndex].spurious_judged, static_cast<std::size_t>(kFrames - 1));
+  // The index markers move with it from frame 50 on (the finger really moved): not spurious.
+  Spec moved = flip;
+  moved.perturb = [&](int i, std::vector<Eigen::Isometry3d>& p, std::vector<double>&) {
+    if (i >= 50) shiftIndex(*hand_, p, step);
+  };
+  moved.perturb_markers = [&](int i, hand_ik_msgs::MarkerArray& ma) {
+    if (i < 50) return;
+    for (auto& mk : ma.markers) {
+      if (mk.label.find("index") == std::string::npos) continue;
+      mk.position.y += step.y();
+    }
+  };
+  const EvalReport b = score("moved_markers", moved);
+  EXPECT_EQ(b.rows[kIndex].jumps, 1u);
+  EXPECT_EQ(b.rows[kIndex].spurious_jumps, 0u);
+  // The whole hand translating 12 mm in a frame is no spurious jump either (the palm's
+  // rigid motion is removed from both).
+  Spec hand_moves;
+  hand_moves.ground_truth = false;
+  hand_moves.perturb_truth = [&](int i, std::vector<Eigen::Isometry3d>& p, std::vector<double>&) {
+    if (i >= 50) {
+      for (auto& pose : p) pose.translation() += step;
+    }
+  };
+  const EvalReport c = score("hand_moves", hand_moves);
+  EXPECT_EQ(c.rows[kIndex].jumps, 1u);
+  EXPECT_EQ(c.rows[kOverall].spurious_jumps, 0u);
+}
+
+TEST_F(Eval, ConstraintViolationsOfTheOutputWhereTheTruthHasNone) {
+  const int abduction = hand_->tree.requireJoint("index_mcp_abduction");
+  const double beyond = hand_->tree.upper(abduction) + 0.05;
+  // Joint limit: the output's index abduction 0.05 rad past its upper limit in frames
+  // [20, 30); the truth within limits.
+  Spec limit;
+  limit.perturb = [&](int i, std::vector<Eigen::Isometry3d>&, std::vector<double>& q) {
+    if (i >= 20 && i < 30) q[static_cast<std::size_t>(abduction)] = beyond;
+  };
+  const EvalReport a = score("limit", limit);
+  EXPECT_EQ(a.violations.joint_limits.output, 10u);
+  EXPECT_EQ(a.violations.joint_limits.truth, 0u);
+  EXPECT_EQ(a.violations.joint_limits.output_only, 10u);
+  EXPECT_GE(a.violations.any.output_only, 10u);
+  // The same in the truth too: counted in both, output-only 0.
+  Spec both;
+  both.perturb_truth = limit.perturb;
+  const EvalReport b = score("limit_both", both);
+  EXPECT_EQ(b.violations.joint_limits.output, 10u);
+  EXPECT_EQ(b.violations.joint_limits.truth, 10u);
+  EXPECT_EQ(b.violations.joint_limits.output_only, 0u);
+
+  // Self-collision: the output's middle finger lies 5 mm from the index (capsules of
+  // 7.5 mm radius interpenetrate) in frames [40, 45).
+  Spec collide;
+  collide.flat_output_tf = true;
+  collide.perturb = [&](int i, std::vector<Eigen::Isometry3d>& p, std::vector<double>&) {
+    if (i < 40 || i >= 45) return;
+    for (std::size_t l = 0; l < hand_->tree.links().size(); ++l) {
+      const std::string& name = hand_->tree.links()[l].name;
+      if (name.rfind("middle_", 0) != 0) continue;
+      const int other = hand_->tree.linkIndex("index_" + name.substr(7));
+      if (other >= 0) {
+        p[l].translation() =
+            p[static_cast<std::size_t>(other)].translation() + Eigen::Vector3d(0.0, 0.0, 0.005);
+      }
+    }
+  };
+  const EvalReport self = score("self_truth", Spec{});
+  const EvalReport c = score("collide", collide);
+  EXPECT_GE(c.violations.self_collision.output, 5u);
+  EXPECT_EQ(c.violations.self_collision.truth, self.violations.self_collision.truth);
+  EXPECT_EQ(c.violations.self_collision.output_only, 5u);
+  EXPECT_LT(c.violations.min_capsule_gap_output, -0.009);
+}
+
+TEST_F(Eval, FingertipErrorAtTheEndOfAnOcclusionGap) {
+  // The index tip marker hidden in frames [60, 100): the output's index tip 30 mm off on
+  // the gap's last frame (99) only, 1 mm elsewhere in the gap.
+  const int tip = hand_->tree.requireLink("index_tip");
+  Spec gap;
+  gap.flat_output_tf = true;
+  gap.perturb_markers = [&](int i, hand_ik_msgs::MarkerArray& ma) {
+    if (i < 60 || i >= 100) return;
+    for (auto& mk : ma.markers) {
+      if (mk.label.find("index_tip") == std::string::npos) continue;
+      mk.occluded = true;
+      mk.position.x = mk.position.y = mk.position.z = std::nan("");
+    }
+  };
+  gap.perturb = [&](int i, std::vector<Eigen::Isometry3d>& p, std::vector<double>&) {
+    if (i >= 60 && i < 100) {
+      p[static_cast<std::size_t>(tip)].translation() +=
+          Eigen::Vector3d(i == 99 ? 0.03 : 0.001, 0.0, 0.0);
+    }
+  };
+  const EvalReport r = score("gap", gap);
+  EXPECT_EQ(r.rows[kIndex].gaps, 1u);
+  EXPECT_EQ(r.rows[kOverall].gaps, 1u);
+  EXPECT_NEAR(r.rows[kIndex].gap_end_error.maxOrNaN(), 0.03, 1e-9);
+  for (int f = 0; f < 5; ++f) {
+    if (f != kIndex) {
+      EXPECT_EQ(r.rows[f].gaps, 0u) << f;
+    }
+  }
+  // A shorter gap than gap_min_frames is not one.
+  EvalOptions strict;
+  strict.gap_min_frames = 41;
+  EXPECT_EQ(score("gap41", gap, strict).rows[kIndex].gaps, 0u);
 }
 
 }  // namespace
