@@ -1,6 +1,7 @@
 # Code shared by the tools (and their tests): command line, progress bar, bag helpers,
 # the importer's conversion, the evaluator's metrics, the simulator's motion generation.
 add_library(hand_ik_tools_common STATIC
+  accuracy.cpp
   bag_util.cpp
   cli.cpp
   eval.cpp

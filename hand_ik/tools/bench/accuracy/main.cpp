@@ -1,0 +1,98 @@
+// hand_ik_bench_accuracy: the accuracy goal table of docs/benchmarks.md in one run.
+// Simulates each scenario at 100 Hz with 0.5 mm noise, tracks it with the ROS-free
+// Tracker (TrackerParams defaults = config/hand_ik.yaml as shipped), scores it with
+// hand_ik_eval's metrics, and the same on the real glove recording.
+#include <unistd.h>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <set>
+#include <sstream>
+
+#include "common/accuracy.hpp"
+#include "common/cli.hpp"
+
+int main(int argc, char** argv) {
+  using namespace hand_ik;
+  tools::ArgParser args(
+      "hand_ik_bench_accuracy", "[options]",
+      "Prints the accuracy goal table (docs/benchmarks.md): per scenario joint-centre RMSE\n"
+      "and max, jumps over 10 mm, spurious jumps, tip residual <= 1 mm, *_middle marker\n"
+      "figures, constraint violations where the truth has none, fingertip error at the end\n"
+      "of occlusion gaps; then the issue's goals, met or missed. Progress on stderr. Exit\n"
+      "status: 0 printed (goals met or not), 1 error, 2 bad command line.");
+  args.addOption("only", "LIST", "comma-separated scenario names (default: all)");
+  const char* env = std::getenv("HAND_IK_REAL_RECORDING");
+  args.addOption("recording", "FILE",
+                 "the real glove recording (TSV); empty: skip it [default: "
+                 "$HAND_IK_REAL_RECORDING, else ../shared/data/qualisys_right_hand_glove.tsv "
+                 "of the source tree]",
+                 env != nullptr
+                     ? env
+                     : tools::defaultConfigPath("../shared/data/qualisys_right_hand_glove.tsv"));
+  args.addOption("json", "FILE", "also write the figures as JSON");
+  args.addOption("work-dir", "DIR", "where the bags are written (removed unless --keep)",
+                 (std::filesystem::temp_directory_path() /
+                  ("hand_ik_bench_accuracy_" + std::to_string(getpid())))
+                     .string());
+  args.addFlag("keep", "keep the simulated and scored bags in --work-dir");
+  args.addFlag("list", "list the scenarios and exit");
+  try {
+    if (!args.parse(argc, argv, std::cout)) return 0;
+  } catch (const tools::UsageError& e) {
+    std::cerr << "hand_ik_bench_accuracy: " << e.what() << "\n";
+    return 2;
+  }
+  try {
+    std::string recording = args.value("recording");
+    if (!recording.empty() && !std::filesystem::exists(recording)) {
+      std::cerr << "hand_ik_bench_accuracy: no recording at '" << recording
+                << "': real_glove skipped\n";
+      recording.clear();
+    }
+    std::vector<tools::AccuracyScenario> scenarios = tools::standardScenarios(recording);
+    if (args.flag("list")) {
+      for (const auto& s : scenarios) std::cout << s.name << "  " << s.what << "\n";
+      return 0;
+    }
+    if (args.has("only")) {
+      std::set<std::string> wanted;
+      std::stringstream list(args.value("only"));
+      for (std::string item; std::getline(list, item, ',');) wanted.insert(item);
+      std::vector<tools::AccuracyScenario> kept;
+      for (const auto& s : scenarios) {
+        if (wanted.erase(s.name) != 0) kept.push_back(s);
+      }
+      if (!wanted.empty()) {
+        throw tools::UsageError("unknown scenario '" + *wanted.begin() + "' (see --list)");
+      }
+      scenarios = kept;
+    }
+    const std::string work = args.value("work-dir");
+    std::vector<tools::AccuracyResult> results;
+    for (const auto& s : scenarios) {
+      std::cerr << "hand_ik_bench_accuracy: " << s.name << " ..." << std::flush;
+      results.push_back(tools::runScenario(s, hand::TrackerParams{}, work, args.flag("keep")));
+      std::cerr << " " << results.back().frames << " frames, " << results.back().total_seconds
+                << " s\n";
+    }
+    if (!args.flag("keep")) {
+      std::error_code ec;
+      std::filesystem::remove(work, ec);  // only if empty
+    }
+    tools::printAccuracyTable(std::cout, results);
+    if (args.has("json")) {
+      std::ofstream j(args.value("json"));
+      if (!j) throw std::runtime_error("cannot write '" + args.value("json") + "'");
+      tools::writeAccuracyJson(j, results);
+    }
+    return 0;
+  } catch (const tools::UsageError& e) {
+    std::cerr << "hand_ik_bench_accuracy: " << e.what() << "\n";
+    return 2;
+  } catch (const std::exception& e) {
+    std::cerr << "hand_ik_bench_accuracy: error: " << e.what() << "\n";
+    return 1;
+  }
+}
