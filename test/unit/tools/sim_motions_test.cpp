@@ -7,6 +7,8 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <map>
 #include <random>
 #include <string>
@@ -273,6 +275,29 @@ TEST(SimMotions, HandLengthAndMarkerOffsetPerturbation) {
   }
   o.marker_offset_noise = -0.001;
   EXPECT_THROW(hand_ik::tools::validate(o), hand_ik::tools::ToolConfigError);
+}
+
+std::string bytes(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(in), {});
+}
+
+TEST(SimMotions, TheNewMotionsAreBitReproduciblePerSeed) {
+  SimOptions o = options(Motion::kGrasp, 6.0);
+  o.motions = hand_ik::tools::parseMotions("grasp,tripod,key_pinch,occluded_fist,flick");
+  o.noise_sigma = 0.0005;
+  o.marker_offset_noise = 0.003;
+  o.hand_length = 0.2;
+  const std::string a = tempBag("repro_a");
+  const std::string b = tempBag("repro_b");
+  const std::string c = tempBag("repro_c");
+  (void)hand_ik::tools::simulateToBag(o, a);
+  (void)hand_ik::tools::simulateToBag(o, b);
+  o.seed = 12;
+  (void)hand_ik::tools::simulateToBag(o, c);
+  EXPECT_EQ(bytes(a), bytes(b));
+  EXPECT_NE(bytes(a), bytes(c));
+  for (const auto& p : {a, b, c}) fs::remove(p);
 }
 
 }  // namespace
