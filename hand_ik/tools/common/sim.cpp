@@ -210,6 +210,22 @@ class KeyBuilder {
         layout_.fingers[static_cast<std::size_t>(finger)].centre[static_cast<std::size_t>(which)];
     return poses[static_cast<std::size_t>(l)].translation();
   }
+  /// Weighted squared excess of the neighbouring fingers' abduction differences (index -
+  /// middle, middle - ring, ring - little) outside PinchSearch's natural spread range (less 0.01
+  /// rad): the search keeps the fingers from crossing or splaying as no hand does. 0 inside.
+  [[nodiscard]] double spreadPenalty(const std::vector<double>& q) const {
+    constexpr double kMargin = 0.01;  // rad inside the range: the result is not on its edge
+    constexpr double kWeight = 1e4;   // m^2 per rad^2: dominates millimetre gap errors
+    double c = 0.0;
+    for (int f = 1; f + 1 < kToolFingers; ++f) {
+      const double spread = q[static_cast<std::size_t>(joint(f, kAbduction))] -
+                            q[static_cast<std::size_t>(joint(f + 1, kAbduction))];
+      const double e = std::max(0.0, opt_.pinch.min_adjacent_spread + kMargin - spread) +
+                       std::max(0.0, spread - opt_.pinch.max_adjacent_spread + kMargin);
+      c += e * e;
+    }
+    return kWeight * c;
+  }
   struct TipPair {
     int a;
     int b;
@@ -235,6 +251,7 @@ class KeyBuilder {
         const double d = (centre(poses, p.a, 3) - centre(poses, p.b, 3)).norm();
         c += (d - p.gap) * (d - p.gap);
       }
+      c += spreadPenalty(q);
       for (const double b : {0.6, 0.8, 0.9}) {
         for (std::size_t j = 0; j < q.size(); ++j) between[j] = open[j] + b * (q[j] - open[j]);
         tree_.forwardKinematics(between, Eigen::Isometry3d::Identity(), poses);
@@ -364,13 +381,16 @@ class KeyBuilder {
     }
     return k;
   }
+  static constexpr double kTripodFingerGap = 0.02;  ///< m, index to middle tip link
   void tripodShape(Keyframe& k) {
     for (const int f : {3, 4}) curl(k, f, jitter(0.55), jitter(0.6), 0.5);
     set(k, 0, kAbduction, 0.8);
     curl(k, 0, 0.55, 0.5, 0.4);
     curl(k, 1, 0.5, 0.45, 0.35);
     curl(k, 2, 0.5, 0.45, 0.35);
-    closeTips(k, {{0, 1, opt_.pinch.gap}, {0, 2, opt_.pinch.gap}, {1, 2, opt_.pinch.gap}});
+    // Index and middle side by side around a pen: their tips 20 mm apart (closer, their
+    // abduction would cross the natural spread range).
+    closeTips(k, {{0, 1, opt_.pinch.gap}, {0, 2, opt_.pinch.gap}, {1, 2, kTripodFingerGap}});
   }
   void keyPinchShape(Keyframe& k) {
     curl(k, 1, jitter(0.45), jitter(0.55), 0.5);
@@ -398,15 +418,28 @@ class KeyBuilder {
     shuffle(order);
     for (const int g : order) {
       drawRatios();
-      push(relaxed(), uniform(0.8, 1.2) * opt_.move_time);
+      Keyframe reach = relaxed();
+      moveWrist(reach);
+      push(reach, uniform(0.8, 1.2) * opt_.move_time);
       drawRatios();
-      const Keyframe k = graspShape(g);
+      Keyframe k = graspShape(g);
+      moveWrist(k);
       push(k, uniform(0.8, 1.2) * opt_.move_time);
       push(k, uniform(0.2, 0.5) * opt_.move_time);  // hold: same ratios, same posture
     }
     drawRatios();
     push(relaxed(), uniform(0.8, 1.2) * opt_.move_time);
     restoreRatios();
+  }
+  /// The wrist of a grasp keyframe: within 5 cm per axis of the volume centre, turned by
+  /// up to 20 degrees about a random axis (reaching and carrying at natural speed).
+  void moveWrist(Keyframe& k) {
+    const Eigen::Vector3d u(uniform(-1.0, 1.0), uniform(-1.0, 1.0), uniform(-1.0, 1.0));
+    k.wrist_position = opt_.volume_centre + 0.05 * u;
+    Eigen::Vector3d axis(standardNormal(rng_), standardNormal(rng_), standardNormal(rng_));
+    if (axis.norm() < 1e-9) axis = Eigen::Vector3d::UnitZ();
+    k.wrist_orientation =
+        Eigen::Quaterniond(Eigen::AngleAxisd(uniform(0.0, 20.0 * M_PI / 180.0), axis.normalized()));
   }
   /// One contact posture (kTripodGrasp, kKeyPinchGrasp) from the open hand and back.
   void contact(int g) {

@@ -56,6 +56,11 @@ struct PinchSearch {
   double min_step{1e-3};     ///< stop when the step is below this fraction
   int max_iterations{200};   ///< sweeps over the joints
   double margin{0.05};       ///< keep this fraction of the range away from each limit
+  /// Neighbouring fingers' abduction difference (index - middle, middle - ring, ring -
+  /// little; rad, positive = apart) the search keeps within (Lee & Kunii's transdigital
+  /// range, the tracker's defaults), as a penalty.
+  double min_adjacent_spread{-0.10};
+  double max_adjacent_spread{0.70};
 };
 
 struct SimOptions {

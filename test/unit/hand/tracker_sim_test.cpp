@@ -27,7 +27,8 @@ namespace hand_ik::hand::test {
 namespace {
 
 constexpr int kCentres = 4;  // MCP (thumb CMC), PIP, DIP, tip
-/// The evaluator's default jump threshold (hand_ik_eval --jump-threshold), m.
+/// The node issue's jump threshold (hand_ik_eval --jump-threshold 0.02; its default is now
+/// 10 mm, hand_ik_bench_accuracy reports those), m.
 constexpr double kJumpThreshold = 0.02;
 
 struct Score {

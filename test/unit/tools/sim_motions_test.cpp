@@ -86,6 +86,19 @@ TEST(SimMotions, GraspRatiosAreDrawnPerFingerAndKeyframe) {
       }
     }
   }
+  // Neighbouring fingers' abduction difference stays in the natural (transdigital) range
+  // on every keyframe of the grasps and contact postures, so on every sample (it is linear
+  // in the angles, the blend too).
+  for (const Motion m : {Motion::kGrasp, Motion::kPinch, Motion::kTripod, Motion::kKeyPinch}) {
+    for (const auto& k : keyframes(options(m, 25.0))) {
+      for (int f = 1; f + 1 < hand_ik::tools::kToolFingers; ++f) {
+        const double spread = k.q[static_cast<std::size_t>(layout.fingers[f].joint[0])] -
+                              k.q[static_cast<std::size_t>(layout.fingers[f + 1].joint[0])];
+        EXPECT_GE(spread, o.pinch.min_adjacent_spread) << hand_ik::tools::motionName(m);
+        EXPECT_LE(spread, o.pinch.max_adjacent_spread) << hand_ik::tools::motionName(m);
+      }
+    }
+  }
   // The fixed coupling is still what the classic motions use.
   const SimOptions fist = options(Motion::kFist, 2.4);
   for (const auto& k : keyframes(fist)) {
@@ -104,14 +117,15 @@ TEST(SimMotions, ContactPosturesTouch) {
   auto at = [&](int f, int c) {
     return poses[static_cast<std::size_t>(layout.fingers[f].centre[c])].translation();
   };
-  // Tripod: the contact keyframe (the 3rd) has thumb, index and middle tips gap apart.
+  // Tripod: the contact keyframe (the 3rd) has the thumb tip gap from the index and middle
+  // tips.
   {
     const auto keys = keyframes(base);
     ASSERT_GE(keys.size(), 4u);
     tree.forwardKinematics(keys[2].q, Eigen::Isometry3d::Identity(), poses);
     EXPECT_NEAR((at(0, 3) - at(1, 3)).norm(), base.pinch.gap, 0.004);
     EXPECT_NEAR((at(0, 3) - at(2, 3)).norm(), base.pinch.gap, 0.004);
-    EXPECT_NEAR((at(1, 3) - at(2, 3)).norm(), base.pinch.gap, 0.004);
+    EXPECT_NEAR((at(1, 3) - at(2, 3)).norm(), 0.02, 0.004);  // side by side around a pen
   }
   // Key pinch: the thumb tip gap from the middle of the index middle phalanx, beside it
   // (the offset is across the phalanx, not along it), on the thumb's side.
