@@ -201,6 +201,9 @@ std::vector<AccuracyScenario> standardScenarios(const std::string& recording_pat
       .hand_length = 0.16;
   add("seed_grasp_large", "seed layout, grasps, hand length 0.22 m", "grasp", "seed", 25.0)
       .hand_length = 0.22;
+  add("seed_grasp_occl", "seed layout, grasps, random occlusion bursts (0.2 %/frame, 10)", "grasp",
+      "seed", 25.0)
+      .occlusion_probability = 0.002;
   add("seed_grasp_offset3", "seed layout, grasps, marker offsets +-3 mm per axis", "grasp", "seed",
       25.0)
       .marker_offset_noise = 0.003;
@@ -249,6 +252,8 @@ AccuracyResult runScenario(const AccuracyScenario& s, const hand::TrackerParams&
     o.seed = s.seed;
     o.start_time = kStart;
     o.marker_offset_noise = s.marker_offset_noise;
+    o.occlusion_probability = s.occlusion_probability;
+    o.occlusion_burst = 10;
     (void)simulateToBag(o, input);
   }
   const hand::HandModel model =

@@ -31,6 +31,8 @@ struct AccuracyScenario {
   /// for both the simulator and the tracker; unset: config/urdf/hand_right.urdf.
   std::optional<double> hand_length;
   double marker_offset_noise{0.0};  ///< m, SimOptions::marker_offset_noise
+  /// Random occlusion bursts (SimOptions::occlusion_probability, mean 10 frames).
+  double occlusion_probability{0.0};
   /// Real recording instead of a simulation: its path, URDF and marker map.
   std::string recording;
   std::string recording_urdf;
