@@ -1,0 +1,51 @@
+// hand_ik_bench_accuracy's pipeline (common/accuracy): a short simulated scenario is tracked
+// and scored end to end. The tracker's output reaches the evaluator as posed: the palm row
+// (hand_root from the output root) is within a few millimetres of the truth, the tips sit
+// on their markers, every frame is matched; the scenario table names the cases.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <set>
+#include <sstream>
+#include <string>
+
+#include "common/accuracy.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+
+TEST(Accuracy, ShortScenarioIsTrackedAndScored) {
+  hand_ik::tools::AccuracyScenario s;
+  s.name = "test_flick";
+  s.motions = "flick";
+  s.layout = "glove";
+  s.duration = 3.0;
+  const fs::path work = fs::path(::testing::TempDir()) / "hand_ik_accuracy_test";
+  const auto r = hand_ik::tools::runScenario(s, hand_ik::hand::TrackerParams{}, work.string());
+  EXPECT_EQ(r.frames, 301u);
+  EXPECT_TRUE(r.report.has_ground_truth);
+  EXPECT_EQ(r.report.matched_truth_frames, 301u);
+  EXPECT_EQ(r.report.dropped_frames, 0u);
+  EXPECT_EQ(r.report.tf_lookup_failures, 0u);
+  const auto& palm = r.report.rows[hand_ik::tools::kToolFingers];
+  const auto& overall = r.report.rows[hand_ik::tools::kToolFingers + 1];
+  EXPECT_LT(palm.joint_centre_error.rms(), 0.003);
+  EXPECT_GT(overall.joint_centre_error.rms(), 0.0);
+  EXPECT_GT(overall.tipFractionWithin(1e-3), 0.8);
+  EXPECT_EQ(r.report.markers.size(), 5u);   // the glove's *_middle markers are scored
+  EXPECT_FALSE(fs::exists(work / s.name));  // bags removed without keep
+
+  std::set<std::string> names;
+  for (const auto& a : hand_ik::tools::standardScenarios("")) names.insert(a.name);
+  for (const char* n : {"seed_grasp", "glove_grasp", "seed_flick", "seed_occluded"}) {
+    EXPECT_EQ(names.count(n), 1u) << n;
+  }
+  EXPECT_EQ(names.count("real_glove"), 0u);  // no recording given
+  std::ostringstream table;
+  hand_ik::tools::printAccuracyTable(table, {r});
+  EXPECT_NE(table.str().find("test_flick"), std::string::npos);
+  fs::remove_all(work);
+}
+
+}  // namespace
