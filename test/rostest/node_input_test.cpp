@@ -923,6 +923,20 @@ TEST(NodeStartup, BadParameterIsNamedAndExitsNonZero) {
   EXPECT_NE(out.find("publish_tf"), std::string::npos) << out;
 }
 
+TEST(NodeStartup, BadTrackerParameterIsNamedByItsRosPath) {
+  // A value only the tracker checks: the error names the ROS parameter, not the C++ field.
+  std::string out;
+  const int rc = runNode("bad_joint_speed",
+                         "_continuity/max_joint_speed:=-1 "
+                         "_marker_map_file:=$(rospack find hand_ik)/config/markers_seed.yaml",
+                         out);
+  EXPECT_EQ(rc, 1) << out;
+  EXPECT_NE(out.find("/bad_joint_speed/continuity/max_joint_speed must be finite and >= 0"),
+            std::string::npos)
+      << out;
+  EXPECT_EQ(out.find("TrackerParams"), std::string::npos) << out;
+}
+
 TEST(NodeStartup, BadRealtimePriorityIsNamed) {
   std::string out;
   const int rc = runNode(

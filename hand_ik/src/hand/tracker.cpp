@@ -128,53 +128,53 @@ Tracker::Tracker(const HandModel& model, const TrackerParams& params)
     if (!ok) throw std::invalid_argument("hand_ik::hand::Tracker: " + what);
   };
   const TrackerParams& p = params_;
-  // "TrackerParams.NAME must be finite[ and >= 0 | and > 0]"
+  // "NAME must be finite[ and >= 0 | and > 0]". NAME is the node's ROS parameter
+  // (config/hand_ik.yaml) where there is one, else the TrackerParams field.
   const auto finite = [&](double v, const char* name) {
-    require(std::isfinite(v), std::string("TrackerParams.") + name + " must be finite");
+    require(std::isfinite(v), std::string(name) + " must be finite");
   };
   const auto nonNegative = [&](double v, const char* name) {
-    require(std::isfinite(v) && v >= 0.0,
-            std::string("TrackerParams.") + name + " must be finite and >= 0");
+    require(std::isfinite(v) && v >= 0.0, std::string(name) + " must be finite and >= 0");
   };
   const auto positive = [&](double v, const char* name) {
-    require(std::isfinite(v) && v > 0.0,
-            std::string("TrackerParams.") + name + " must be finite and > 0");
+    require(std::isfinite(v) && v > 0.0, std::string(name) + " must be finite and > 0");
   };
-  positive(p.stop.tolerance, "stop.tolerance");
-  require(p.stop.max_iterations > 0, "TrackerParams.stop.max_iterations must be > 0");
-  nonNegative(p.dip_pip_ratio, "dip_pip_ratio");
-  nonNegative(p.thumb_ip_mcp_ratio, "thumb_ip_mcp_ratio");
+  positive(p.stop.tolerance, "~solver/tolerance");
+  require(p.stop.max_iterations > 0, "~solver/max_iterations must be > 0");
+  nonNegative(p.dip_pip_ratio, "~constraints/dip_pip_ratio");
+  nonNegative(p.thumb_ip_mcp_ratio, "~constraints/thumb_ip_mcp_ratio");
   require(p.coupling_samples > 0, "TrackerParams.coupling_samples must be > 0");
   require(p.coupling_max_iterations > 0, "TrackerParams.coupling_max_iterations must be > 0");
-  positive(p.coupling_tolerance, "coupling_tolerance");
-  nonNegative(p.coupling_reach_slack, "coupling_reach_slack");
-  nonNegative(p.claw_mcp_extension, "claw_mcp_extension");
-  nonNegative(p.branch_filter_time, "branch_filter_time");
-  nonNegative(p.branch_hold_time, "branch_hold_time");
-  nonNegative(p.branch_peak_margin, "branch_peak_margin");
-  nonNegative(p.straight_rest_band, "straight_rest_band");
-  nonNegative(p.max_joint_speed, "max_joint_speed");
-  nonNegative(p.max_abduction_speed, "max_abduction_speed");
-  require(std::isfinite(p.min_adjacent_spread) && std::isfinite(p.max_adjacent_spread) &&
-              p.min_adjacent_spread <= p.max_adjacent_spread,
-          "TrackerParams.min_adjacent_spread must be <= max_adjacent_spread (both finite)");
+  positive(p.coupling_tolerance, "TrackerParams.coupling_tolerance");
+  nonNegative(p.coupling_reach_slack, "~constraints/coupling_reach_slack");
+  nonNegative(p.claw_mcp_extension, "~constraints/claw_mcp_extension");
+  nonNegative(p.branch_filter_time, "~constraints/branch_filter_time");
+  nonNegative(p.branch_hold_time, "~constraints/branch_hold_time");
+  nonNegative(p.branch_peak_margin, "~constraints/branch_peak_margin");
+  nonNegative(p.straight_rest_band, "~constraints/straight_rest_band");
+  nonNegative(p.max_joint_speed, "~continuity/max_joint_speed");
+  nonNegative(p.max_abduction_speed, "~continuity/max_abduction_speed");
+  require(
+      std::isfinite(p.min_adjacent_spread) && std::isfinite(p.max_adjacent_spread) &&
+          p.min_adjacent_spread <= p.max_adjacent_spread,
+      "~constraints/min_adjacent_spread must be <= ~constraints/max_adjacent_spread (both finite)");
   require(p.constraint_sweeps > 0, "TrackerParams.constraint_sweeps must be > 0");
-  nonNegative(p.phalanx_radius, "phalanx_radius");
+  nonNegative(p.phalanx_radius, "~constraints/phalanx_radius");
   require(p.collision_max_iterations >= 0, "TrackerParams.collision_max_iterations must be >= 0");
-  require(p.prediction_window >= 0 && p.prediction_window <= kMaxPredictionWindow,
-          "TrackerParams.prediction_window must be in [0, " + std::to_string(kMaxPredictionWindow) +
-              "]");
-  nonNegative(p.prediction_horizon, "prediction_horizon");
-  nonNegative(p.prediction_max_scatter, "prediction_max_scatter");
-  positive(p.max_marker_speed, "max_marker_speed");
-  nonNegative(p.marker_jump_slack, "marker_jump_slack");
-  positive(p.max_frame_gap, "max_frame_gap");
-  finite(p.reacquire_time_constant, "reacquire_time_constant");
-  positive(p.reacquire_done_distance, "reacquire_done_distance");
-  finite(p.reacquire_max_residual, "reacquire_max_residual");
-  finite(p.reacquire_max_speed, "reacquire_max_speed");
-  positive(p.palm_joint_tolerance, "palm_joint_tolerance");
-  finite(p.initial_flexion, "initial_flexion");
+  require(
+      p.prediction_window >= 0 && p.prediction_window <= kMaxPredictionWindow,
+      "~continuity/prediction_window must be in [0, " + std::to_string(kMaxPredictionWindow) + "]");
+  nonNegative(p.prediction_horizon, "~continuity/prediction_horizon");
+  nonNegative(p.prediction_max_scatter, "~continuity/prediction_max_scatter");
+  positive(p.max_marker_speed, "~input/max_marker_speed");
+  nonNegative(p.marker_jump_slack, "~input/marker_jump_slack");
+  positive(p.max_frame_gap, "~input/max_frame_gap");
+  finite(p.reacquire_time_constant, "~input/reacquire_time_constant");
+  positive(p.reacquire_done_distance, "~input/reacquire_done_distance");
+  finite(p.reacquire_max_residual, "~input/reacquire_max_residual");
+  finite(p.reacquire_max_speed, "~input/reacquire_max_speed");
+  positive(p.palm_joint_tolerance, "TrackerParams.palm_joint_tolerance");
+  finite(p.initial_flexion, "TrackerParams.initial_flexion");
   require(model.markerCount() <= kMaxMarkers && model.jointCount() <= kMaxJoints,
           "the hand model has more markers or joints than the tracker's capacity");
 

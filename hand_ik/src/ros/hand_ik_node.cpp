@@ -99,7 +99,15 @@ HandIkNode::HandIkNode(ros::NodeHandle nh, ros::NodeHandle pnh, Host host)
   try {
     tracker_ = std::make_unique<hand::Tracker>(*model_, config_.tracker);
   } catch (const std::exception& e) {
-    throw ConfigError(std::string("solver/constraints parameters: ") + e.what());
+    // The tracker names its parameters by their path in the node's private namespace
+    // ("~continuity/max_joint_speed"): resolve it.
+    std::string what = e.what();
+    const std::string private_ns = pnh_.getNamespace() + "/";
+    for (std::size_t at = what.find('~'); at != std::string::npos; at = what.find('~', at)) {
+      what.replace(at, 1, private_ns);
+      at += private_ns.size();
+    }
+    throw ConfigError("parameter error: " + what);
   }
   data_ = std::make_unique<hand::HandData>(*model_);
   try {

@@ -577,9 +577,10 @@ TEST(Tracker, RejectsBadParametersNamingThem) {
     Tracker tracker(model, params);
     FAIL() << "no exception";
   } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("dip_pip_ratio"), std::string::npos);
+    EXPECT_NE(std::string(e.what()).find("~constraints/dip_pip_ratio"), std::string::npos)
+        << e.what();
   }
-  // The continuity and claw-prior parameters.
+  // The continuity and claw-prior parameters, each named by its ROS parameter path.
   auto expectRejected = [&](const std::string& name, auto set) {
     TrackerParams bad;
     set(bad);
@@ -590,18 +591,29 @@ TEST(Tracker, RejectsBadParametersNamingThem) {
       EXPECT_NE(std::string(e.what()).find(name), std::string::npos) << e.what();
     }
   };
-  expectRejected("claw_mcp_extension", [](TrackerParams& p) { p.claw_mcp_extension = -0.1; });
-  expectRejected("branch_filter_time", [](TrackerParams& p) { p.branch_filter_time = -0.1; });
-  expectRejected("branch_hold_time", [](TrackerParams& p) { p.branch_hold_time = std::nan(""); });
-  expectRejected("branch_peak_margin", [](TrackerParams& p) { p.branch_peak_margin = -1e-3; });
-  expectRejected("straight_rest_band", [](TrackerParams& p) { p.straight_rest_band = -1e-3; });
-  expectRejected("max_abduction_speed", [](TrackerParams& p) { p.max_abduction_speed = -1.0; });
-  expectRejected("max_joint_speed", [](TrackerParams& p) { p.max_joint_speed = std::nan(""); });
-  expectRejected("prediction_window",
+  expectRejected("~constraints/claw_mcp_extension",
+                 [](TrackerParams& p) { p.claw_mcp_extension = -0.1; });
+  expectRejected("~constraints/branch_filter_time",
+                 [](TrackerParams& p) { p.branch_filter_time = -0.1; });
+  expectRejected("~constraints/branch_hold_time",
+                 [](TrackerParams& p) { p.branch_hold_time = std::nan(""); });
+  expectRejected("~constraints/branch_peak_margin",
+                 [](TrackerParams& p) { p.branch_peak_margin = -1e-3; });
+  expectRejected("~constraints/straight_rest_band",
+                 [](TrackerParams& p) { p.straight_rest_band = -1e-3; });
+  expectRejected("~continuity/max_abduction_speed",
+                 [](TrackerParams& p) { p.max_abduction_speed = -1.0; });
+  expectRejected("~continuity/max_joint_speed",
+                 [](TrackerParams& p) { p.max_joint_speed = std::nan(""); });
+  expectRejected("~continuity/prediction_window",
                  [](TrackerParams& p) { p.prediction_window = kMaxPredictionWindow + 1; });
-  expectRejected("prediction_horizon", [](TrackerParams& p) { p.prediction_horizon = -0.1; });
-  expectRejected("prediction_max_scatter",
+  expectRejected("~continuity/prediction_horizon",
+                 [](TrackerParams& p) { p.prediction_horizon = -0.1; });
+  expectRejected("~continuity/prediction_max_scatter",
                  [](TrackerParams& p) { p.prediction_max_scatter = -1.0; });
+  expectRejected("~input/max_marker_speed", [](TrackerParams& p) { p.max_marker_speed = 0.0; });
+  expectRejected("~input/max_frame_gap", [](TrackerParams& p) { p.max_frame_gap = -1.0; });
+  expectRejected("~solver/tolerance", [](TrackerParams& p) { p.stop.tolerance = 0.0; });
 }
 
 }  // namespace
