@@ -15,6 +15,7 @@
 #include <Eigen/SVD>
 
 #include "hand_ik/cga/cga.hpp"
+#include "hand_ik/hand/rigid_fit.hpp"
 
 namespace hand_ik::hand {
 namespace {
@@ -45,76 +46,15 @@ constexpr double kTiny = 1e-12;
   return std::min(std::max(x, lo), hi);
 }
 
-/// Closest distance between segments [p1,q1] and [p2,q2] (Ericson, Real-Time Collision
-/// Detection, 5.1.9); c1, c2 the closest points.
-double segmentDistance(const Vec3& p1, const Vec3& q1, const Vec3& p2, const Vec3& q2, Vec3& c1,
-                       Vec3& c2) noexcept {
-  const Vec3 d1 = q1 - p1;
-  const Vec3 d2 = q2 - p2;
-  const Vec3 r = p1 - p2;
-  const double a = d1.squaredNorm();
-  const double e = d2.squaredNorm();
-  const double f = d2.dot(r);
-  double s = 0.0;
-  double t = 0.0;
-  if (a <= kTiny && e <= kTiny) {
-    c1 = p1;
-    c2 = p2;
-    return (c1 - c2).norm();
-  }
-  if (a <= kTiny) {
-    t = clampTo(f / e, 0.0, 1.0);
-  } else {
-    const double c = d1.dot(r);
-    if (e <= kTiny) {
-      s = clampTo(-c / a, 0.0, 1.0);
-    } else {
-      const double b = d1.dot(d2);
-      const double denom = a * e - b * b;
-      s = denom > kTiny ? clampTo((b * f - c * e) / denom, 0.0, 1.0) : 0.0;
-      t = (b * s + f) / e;
-      if (t < 0.0) {
-        t = 0.0;
-        s = clampTo(-c / a, 0.0, 1.0);
-      } else if (t > 1.0) {
-        t = 1.0;
-        s = clampTo((b - c) / a, 0.0, 1.0);
-      }
-    }
-  }
-  c1 = p1 + d1 * s;
-  c2 = p2 + d2 * t;
-  return (c1 - c2).norm();
-}
-
 [[nodiscard]] std::string jointName(const HandModel& model, int joint) {
   return joint >= 0 && joint < model.jointCount() ? model.jointName(joint)
                                                   : std::string("<missing joint>");
 }
 
-/// Rigid fit (Kabsch) of points `from` onto `to`, n >= 3, fixed size: no allocation.
-bool kabsch(const Vec3* from, const Vec3* to, int n, Eigen::Isometry3d& out) noexcept {
-  if (n < 3) return false;
-  Vec3 cf = Vec3::Zero();
-  Vec3 ct = Vec3::Zero();
-  for (int i = 0; i < n; ++i) {
-    cf += from[i];
-    ct += to[i];
-  }
-  cf /= n;
-  ct /= n;
-  Eigen::Matrix3d h = Eigen::Matrix3d::Zero();
-  for (int i = 0; i < n; ++i) h += (from[i] - cf) * (to[i] - ct).transpose();
-  const Eigen::JacobiSVD<Eigen::Matrix3d> svd(h, Eigen::ComputeFullU | Eigen::ComputeFullV);
-  if (!(svd.singularValues()(1) > kTiny)) return false;
-  Eigen::Matrix3d d = Eigen::Matrix3d::Identity();
-  d(2, 2) = (svd.matrixV() * svd.matrixU().transpose()).determinant() < 0.0 ? -1.0 : 1.0;
-  const Eigen::Matrix3d r = svd.matrixV() * d * svd.matrixU().transpose();
-  out.linear() = r;
-  out.translation() = ct - r * cf;
-  out.makeAffine();
-  return out.matrix().allFinite();
-}
+/// The prior of a finger after a reset: standard deviations of its angles (rad) and rates
+/// (rad/s), wide enough that the first frame's markers decide.
+constexpr double kInitialAngleSigma = 0.5;
+constexpr double kInitialRateSigma = 5.0;
 
 }  // namespace
 
@@ -128,53 +68,39 @@ Tracker::Tracker(const HandModel& model, const TrackerParams& params)
     if (!ok) throw std::invalid_argument("hand_ik::hand::Tracker: " + what);
   };
   const TrackerParams& p = params_;
-  // "TrackerParams.NAME must be finite[ and >= 0 | and > 0]"
-  const auto finite = [&](double v, const char* name) {
-    require(std::isfinite(v), std::string("TrackerParams.") + name + " must be finite");
+  // Errors name the ROS parameter (config/hand_ik.yaml): "~group/name must be ...".
+  const auto positive = [&](double v, const char* name) {
+    require(std::isfinite(v) && v > 0.0, std::string("~") + name + " must be finite and > 0");
   };
   const auto nonNegative = [&](double v, const char* name) {
-    require(std::isfinite(v) && v >= 0.0,
-            std::string("TrackerParams.") + name + " must be finite and >= 0");
+    require(std::isfinite(v) && v >= 0.0, std::string("~") + name + " must be finite and >= 0");
   };
-  const auto positive = [&](double v, const char* name) {
-    require(std::isfinite(v) && v > 0.0,
-            std::string("TrackerParams.") + name + " must be finite and > 0");
-  };
-  positive(p.stop.tolerance, "stop.tolerance");
-  require(p.stop.max_iterations > 0, "TrackerParams.stop.max_iterations must be > 0");
-  nonNegative(p.dip_pip_ratio, "dip_pip_ratio");
-  nonNegative(p.thumb_ip_mcp_ratio, "thumb_ip_mcp_ratio");
-  require(p.coupling_samples > 0, "TrackerParams.coupling_samples must be > 0");
-  require(p.coupling_max_iterations > 0, "TrackerParams.coupling_max_iterations must be > 0");
-  positive(p.coupling_tolerance, "coupling_tolerance");
-  nonNegative(p.coupling_reach_slack, "coupling_reach_slack");
-  nonNegative(p.claw_mcp_extension, "claw_mcp_extension");
-  nonNegative(p.branch_filter_time, "branch_filter_time");
-  nonNegative(p.branch_hold_time, "branch_hold_time");
-  nonNegative(p.branch_peak_margin, "branch_peak_margin");
-  nonNegative(p.straight_rest_band, "straight_rest_band");
-  nonNegative(p.max_joint_speed, "max_joint_speed");
-  nonNegative(p.max_abduction_speed, "max_abduction_speed");
+  positive(p.stop.tolerance, "solver/tolerance");
+  require(p.stop.max_iterations > 0, "~solver/max_iterations must be > 0");
+  positive(p.marker_noise, "estimator/marker_noise");
+  positive(p.middle_marker_noise, "estimator/middle_marker_noise");
+  positive(p.acceleration_noise, "estimator/acceleration_noise");
+  positive(p.rate_time_constant, "estimator/rate_time_constant");
+  positive(p.posture_noise, "estimator/posture_noise");
+  require(p.iterations >= 0 && p.iterations <= 50, "~estimator/iterations must be in [0, 50]");
+  nonNegative(p.dip_pip_ratio, "constraints/dip_pip_ratio");
+  nonNegative(p.thumb_ip_mcp_ratio, "constraints/thumb_ip_mcp_ratio");
+  positive(p.coupling_noise, "constraints/coupling_noise");
   require(std::isfinite(p.min_adjacent_spread) && std::isfinite(p.max_adjacent_spread) &&
               p.min_adjacent_spread <= p.max_adjacent_spread,
-          "TrackerParams.min_adjacent_spread must be <= max_adjacent_spread (both finite)");
+          "~constraints/min_adjacent_spread must be <= ~constraints/max_adjacent_spread (both "
+          "finite)");
+  nonNegative(p.phalanx_radius, "constraints/phalanx_radius");
+  positive(p.max_marker_speed, "input/max_marker_speed");
+  nonNegative(p.marker_jump_slack, "input/marker_jump_slack");
+  positive(p.max_frame_gap, "input/max_frame_gap");
   require(p.constraint_sweeps > 0, "TrackerParams.constraint_sweeps must be > 0");
-  nonNegative(p.phalanx_radius, "phalanx_radius");
   require(p.collision_max_iterations >= 0, "TrackerParams.collision_max_iterations must be >= 0");
-  require(p.prediction_window >= 0 && p.prediction_window <= kMaxPredictionWindow,
-          "TrackerParams.prediction_window must be in [0, " + std::to_string(kMaxPredictionWindow) +
-              "]");
-  nonNegative(p.prediction_horizon, "prediction_horizon");
-  nonNegative(p.prediction_max_scatter, "prediction_max_scatter");
-  positive(p.max_marker_speed, "max_marker_speed");
-  nonNegative(p.marker_jump_slack, "marker_jump_slack");
-  positive(p.max_frame_gap, "max_frame_gap");
-  finite(p.reacquire_time_constant, "reacquire_time_constant");
-  positive(p.reacquire_done_distance, "reacquire_done_distance");
-  finite(p.reacquire_max_residual, "reacquire_max_residual");
-  finite(p.reacquire_max_speed, "reacquire_max_speed");
-  positive(p.palm_joint_tolerance, "palm_joint_tolerance");
-  finite(p.initial_flexion, "initial_flexion");
+  require(std::isfinite(p.collision_margin) && p.collision_margin >= 0.0,
+          "TrackerParams.collision_margin must be finite and >= 0");
+  require(std::isfinite(p.palm_joint_tolerance) && p.palm_joint_tolerance > 0.0,
+          "TrackerParams.palm_joint_tolerance must be finite and > 0");
+  require(std::isfinite(p.initial_flexion), "TrackerParams.initial_flexion must be finite");
   require(model.markerCount() <= kMaxMarkers && model.jointCount() <= kMaxJoints,
           "the hand model has more markers or joints than the tracker's capacity");
 
@@ -255,42 +181,41 @@ Tracker::Tracker(const HandModel& model, const TrackerParams& params)
       g.upper[j] = fm.upper[j];
     }
     g.coupling_ratio = f == 0 ? p.thumb_ip_mcp_ratio : p.dip_pip_ratio;
+    // The abduction rotor's sense: d(point)/d(abduction) = sign a0 × (point − root).
     {
-      // The coupled chain's largest reach over the coupled PIP range (the coupled solve's
-      // reach peak; it depends on the finger only): the best of a fine grid, refined by
-      // golden-section search.
-      const double ratio = g.coupling_ratio;
-      double lo = g.lower[2];
-      double hi = g.upper[2];
-      if (ratio > 0.0) {
-        lo = std::max(lo, g.lower[3] / ratio);
-        hi = std::min(hi, g.upper[3] / ratio);
-      }
-      auto reachAt = [&](double q) {
-        const std::complex<double> e1 = std::polar(1.0, g.rest_angle[1] + g.sign[1] * q);
-        const std::complex<double> e2 = std::polar(1.0, g.rest_angle[3] + g.sign[2] * ratio * q);
-        return std::abs(g.length[0] + e1 * (g.length[1] + e2 * g.length[3]));
+      const Vec3 turned = cga::rotationMatrix(cga::rotor(a0, 1e-4)) * g.forward_abd;
+      g.abduction_sign = (turned - g.forward_abd).dot(a0.cross(g.forward_abd)) >= 0.0 ? 1.0 : -1.0;
+    }
+    // Every marker on the finger's bones (proximal, intermediate, distal): its offset from
+    // the bone's proximal joint in the bone's frame (docs/method.md). The tip marker first.
+    {
+      const Vec3 u0 = b0.cross(g.forward);
+      const double bone_angle[3] = {0.0, g.rest_angle[1], g.rest_angle[1]};
+      auto add = [&](int m) {
+        const MarkerModel& mm = model.marker(m);
+        int bone = -1;
+        for (int k = 0; k < 3; ++k)
+          if (mm.bone_link == fm.joint_child_link[static_cast<std::size_t>(k + 1)]) bone = k;
+        if (bone < 0) return;
+        require(g.marker_count < kMaxFingerMarkers,
+                "finger " + fname + " has more than " + std::to_string(kMaxFingerMarkers) +
+                    " markers in the marker map");
+        const Vec3 v = data->marker_position[static_cast<std::size_t>(m)] - pts[bone];
+        const double x = v.dot(g.forward);
+        const double y = v.dot(u0);
+        const double c = std::cos(bone_angle[bone]);
+        const double s = std::sin(bone_angle[bone]);
+        FingerMarker& out = g.markers[static_cast<std::size_t>(g.marker_count++)];
+        out.marker = m;
+        out.bone = bone;
+        out.offset = Vec3(c * x + s * y, -s * x + c * y, v.dot(b0));
+        out.sigma = m == fm.tip_marker ? p.marker_noise : p.middle_marker_noise;
       };
-      if (lo <= hi) {
-        constexpr int kPeakSamples = 256;
-        const double step = (hi - lo) / kPeakSamples;
-        int best = 0;
-        for (int i = 1; i <= kPeakSamples; ++i)
-          if (reachAt(lo + step * i) > reachAt(lo + step * best)) best = i;
-        double a = std::max(lo, lo + step * (best - 1));
-        double b = std::min(hi, lo + step * (best + 1));
-        const double golden = 0.5 * (std::sqrt(5.0) - 1.0);
-        for (int it = 0; it < 100; ++it) {
-          const double c = b - golden * (b - a);
-          const double d = a + golden * (b - a);
-          if (reachAt(c) >= reachAt(d)) {
-            b = d;
-          } else {
-            a = c;
-          }
-        }
-        g.peak_flexion = 0.5 * (a + b);
-        g.peak_reach = reachAt(g.peak_flexion);
+      add(fm.tip_marker);
+      require(g.marker_count == 1, "the tip marker " + model.markerLabel(fm.tip_marker) +
+                                       " of finger " + fname + " is not on a finger bone");
+      for (int m = 0; m < model.markerCount(); ++m) {
+        if (m != fm.tip_marker && model.marker(m).role != MarkerRole::kPalm) add(m);
       }
     }
 
@@ -353,9 +278,7 @@ void Tracker::reset() noexcept {
   has_accepted_.fill(false);
   for (FingerState& s : state_) {
     s.valid = false;
-    s.tracked = false;
-    s.history_count = 0;
-    s.branch = 0;
+    s.predicted = false;
   }
 }
 
@@ -366,11 +289,11 @@ void Tracker::reset() noexcept {
 void Tracker::hold(FrameStatus status) noexcept {
   pose_.status = status;
   for (FingerResult& r : pose_.fingers) {
-    r.status = fabrik::Status::kInvalidInput;
+    r.status = FingerStatus::kInvalid;
     r.predicted = true;
-    r.blending = false;
     r.iterations = 0;
     r.residual = -1.0;
+    r.middle_residual = -1.0;
   }
 }
 
@@ -382,31 +305,9 @@ bool Tracker::fitPalm(Eigen::Isometry3d& root) const noexcept {
     if (usable_[static_cast<std::size_t>(palm.marker[k])]) slots[count++] = k;
   }
   if (count == 3) {
-    Vec3 cm = Vec3::Zero();
-    Vec3 cp = Vec3::Zero();
-    for (int k = 0; k < 3; ++k) {
-      cm += palm.marker_position[k];
-      cp += measured_[static_cast<std::size_t>(palm.marker[k])];
-    }
-    cm /= 3.0;
-    cp /= 3.0;
-    Eigen::Matrix3d h = Eigen::Matrix3d::Zero();
-    for (int k = 0; k < 3; ++k) {
-      h += (palm.marker_position[k] - cm) *
-           (measured_[static_cast<std::size_t>(palm.marker[k])] - cp).transpose();
-    }
-    const Eigen::JacobiSVD<Eigen::Matrix3d> svd(h, Eigen::ComputeFullU | Eigen::ComputeFullV);
-    if (svd.singularValues()(1) > kTiny) {
-      const Eigen::Matrix3d u = svd.matrixU();
-      const Eigen::Matrix3d v = svd.matrixV();
-      Eigen::Matrix3d d = Eigen::Matrix3d::Identity();
-      d(2, 2) = (v * u.transpose()).determinant() < 0.0 ? -1.0 : 1.0;
-      const Eigen::Matrix3d r = v * d * u.transpose();
-      root.linear() = r;
-      root.translation() = cp - r * cm;
-      root.makeAffine();
-      return root.matrix().allFinite();
-    }
+    Vec3 to[3];
+    for (int k = 0; k < 3; ++k) to[k] = measured_[static_cast<std::size_t>(palm.marker[k])];
+    if (fitRigid(palm.marker_position.data(), to, 3, root)) return true;
     // Measured markers collinear: treat as two (the outermost pair).
     count = 2;
     slots[0] = 0;
@@ -506,619 +407,15 @@ void Tracker::fingerFrame(int f, const Eigen::Isometry3d& root, double abduction
   d = rot * g.forward;
 }
 
-void Tracker::buildPoints(int f, const Eigen::Isometry3d& root, const Vec3& root_point,
-                          double abduction, const double* flexion,
-                          std::array<Vec3, 5>& out) const noexcept {
-  const FingerGeometry& g = geometry_[f];
-  Vec3 b;
-  Vec3 d;
-  fingerFrame(f, root, abduction, b, d);
-  const Vec3 u = b.cross(d);
-  auto along = [&](double phi) { return Vec3(std::cos(phi) * d + std::sin(phi) * u); };
-  const double phi0 = flexion[0];
-  const double phi1 = phi0 + g.rest_angle[1] + g.sign[1] * flexion[1];
-  const double bend = g.sign[2] * flexion[2];
-  out[0] = root_point;
-  out[1] = out[0] + g.length[0] * along(phi0);
-  out[2] = out[1] + g.length[1] * along(phi1);
-  out[3] = out[2] + g.length[2] * along(phi1 + g.rest_angle[2] + bend);
-  out[4] = out[2] + g.length[3] * along(phi1 + g.rest_angle[3] + bend);
-}
-
-void Tracker::writeFinger(int f, const Eigen::Isometry3d& root, const Vec3& root_point,
-                          double abduction, const double* flexion) noexcept {
-  const FingerGeometry& g = geometry_[f];
-  FingerState& s = state_[f];
-  buildPoints(f, root, root_point, abduction, flexion, s.chain);
-  Vec3 d;
-  fingerFrame(f, root, abduction, s.plane_normal, d);
-  const FingerStart& start = start_[static_cast<std::size_t>(f)];
-  s.previous_middle = start.valid ? start.flexion[1] : std::numeric_limits<double>::quiet_NaN();
-  s.root = root_point;
-  s.abduction = abduction;
-  for (int k = 0; k < 3; ++k) s.flexion[static_cast<std::size_t>(k)] = flexion[k];
-  s.valid = true;
-  auto& joints = pose_.joints[static_cast<std::size_t>(f)];
-  joints[0] = root.translation();
-  for (int k = 0; k < 4; ++k) joints[static_cast<std::size_t>(k + 1)] = s.chain[k];
-  pose_.angles[static_cast<std::size_t>(g.joint[0])] = abduction;
-  for (int k = 0; k < 3; ++k) pose_.angles[static_cast<std::size_t>(g.joint[k + 1])] = flexion[k];
-}
-
-bool Tracker::coupledSolve(int f, double target_x, double target_y, double q_predicted,
-                           double filtered_reach, double rest_reach, int& branch, double& off_side,
-                           double* q_out) const noexcept {
-  const FingerGeometry& g = geometry_[f];
-  const double ratio = g.coupling_ratio;
-  using C = std::complex<double>;
-  const C tail = g.length[3];
-  // V(q): the chain's end relative to the root in the frame of bone 0, for PIP = q and
-  // DIP = ratio q. |V| does not depend on the MCP flexion.
-  auto chainEnd = [&](double q, C& dv) {
-    const double a1 = g.rest_angle[1] + g.sign[1] * q;
-    const double a2 = g.rest_angle[3] + g.sign[2] * ratio * q;
-    const C e1 = std::polar(1.0, a1);
-    const C e2 = std::polar(1.0, a2);
-    const C w = g.length[1] + e2 * tail;
-    const C dw = C(0.0, g.sign[2] * ratio) * e2 * tail;
-    dv = C(0.0, g.sign[1]) * e1 * w + e1 * dw;
-    return C(g.length[0]) + e1 * w;
-  };
-  // The coupled solution is searched within the URDF flexion ranges (coupling is itself a
-  // physiological model), with or without joint_limits.
-  double lo = g.lower[2];
-  double hi = g.upper[2];
-  if (ratio > 0.0) {
-    lo = std::max(lo, g.lower[3] / ratio);
-    hi = std::min(hi, g.upper[3] / ratio);
-  } else if (g.lower[3] > 0.0 || g.upper[3] < 0.0) {
-    return false;
-  }
-  if (!(lo <= hi)) return false;
-  const double reach = std::hypot(target_x, target_y);
-  C dv;
-  auto h = [&](double q) { return std::abs(chainEnd(q, dv)) - reach; };
-  auto rising = [&](double q) {
-    const C v = chainEnd(q, dv);
-    return (std::conj(v) * dv).real() > 0.0;
-  };
-  // The reach is not monotone in PIP (the tip marker sits dorsal of the bone): it rises to
-  // a peak, then falls, and changes by only ~1 mm from the straight finger to PIP ~0.6 rad,
-  // so there can be two coupled solutions, one on each side of the peak (the rising side,
-  // towards the straight finger; the falling side, flexed with the MCP more extended), and
-  // marker noise decides which exist. Candidates: every solution; on a finger whose coupled
-  // range starts straight (PIP >= 0, not the thumb), for a target nearer than the straight
-  // finger's reach, the straight finger (within coupling_reach_slack; beyond it, for a
-  // finger resting straight, with the DIP hyperextended so that the tip is on the target);
-  // the pose of the largest reach when the target is up to the slack beyond it.
-  // Kept: on index..little, a candidate on the finger's side of the peak first (`branch`,
-  // the branch hysteresis below), then the one nearest `q_predicted` (the previous PIP
-  // extrapolated by its last step, so that a finger passing through the peak carries on);
-  // on a first frame the most flexed.
-  // Candidates whose MCP flexion is out of range (with joint_limits) are refused.
-  // A claw (MCP hyperextended by more than claw_mcp_extension with the PIP flexed past
-  // the reach peak) is ranked below every other candidate of its rank; with claw_prior on
-  // and no other candidate there is no coupled solution (FABRIK then solves the finger).
-  const double slack = params_.coupling_reach_slack;
-  const bool straight_at_limit = lo >= 0.0;
-  const bool first = !std::isfinite(q_predicted) || (straight_at_limit && branch == 0);
-  const double h_lo = h(lo);
-  // Branch hysteresis (index..little; docs/method.md): a finger on the rising side stays
-  // there against marker noise (its candidates first) until the filtered target is nearer
-  // than the straight reach by more than the slack, or the finger has been taken off the
-  // coupled rising side (a falling candidate, or the DIP hold beyond the slack) for longer
-  // than branch_hold_time; near the peak's reach (branch_peak_margin) no side is preferred.
-  // On the falling side, or without a side, continuity alone decides. The thumb's coupled
-  // range starts at its MCP's hyperextension limit, not at a straight finger: continuity.
-  const bool hysteresis = straight_at_limit;
-  int side = hysteresis ? branch : 0;
-  if (hysteresis && !first && std::isfinite(filtered_reach) && side > 0) {
-    if (std::abs(chainEnd(lo, dv)) - filtered_reach > slack || off_side > params_.branch_hold_time)
-      side = -1;
-    if (filtered_reach >= g.peak_reach - params_.branch_peak_margin) side = 0;
-  }
-  // Warm start: Newton from the prediction converges to the nearest solution on the
-  // prediction's side of the peak (the derivative keeps its sign). On the finger's side (or
-  // with no side preferred) it is the answer, as nearest the prediction, unless it is a
-  // claw with claw_prior on; otherwise it stands for the grid's root on its side.
-  bool warm_ok = false;
-  double warm_q = 0.0;
-  int warm_side = 0;
-  if (!first) {
-    double q = clampTo(q_predicted, lo, hi);
-    C v = chainEnd(q, dv);
-    const double slope0 = (std::conj(v) * dv).real();
-    for (int it = 0; it < params_.coupling_max_iterations; ++it) {
-      const double hq = std::abs(v) - reach;
-      const double dh = std::abs(v) > kTiny ? (std::conj(v) * dv).real() / std::abs(v) : 0.0;
-      if (std::abs(hq) <= params_.coupling_tolerance) {
-        warm_ok = (dh < 0.0) == (slope0 < 0.0);
-        warm_q = q;
-        warm_side = slope0 < 0.0 ? -1 : 1;
-        break;
-      }
-      if (std::abs(dh) <= kTiny || (dh < 0.0) != (slope0 < 0.0)) break;
-      q -= hq / dh;
-      if (!(q >= lo && q <= hi)) break;
-      v = chainEnd(q, dv);
-    }
-  }
-  if (warm_ok && (side <= 0 || warm_side == side)) {
-    const C v = chainEnd(warm_q, dv);
-    const double q1 = wrapAngle(std::atan2(target_y, target_x) - std::arg(v));
-    const bool ok =
-        std::isfinite(q1) && (!params_.joint_limits || (q1 >= g.lower[1] && q1 <= g.upper[1]));
-    const bool claw = params_.claw_prior && q1 < -params_.claw_mcp_extension && warm_side < 0;
-    if (ok && !claw) {
-      q_out[0] = q1;
-      q_out[1] = warm_q;
-      q_out[2] = ratio * warm_q;
-      // Back on the rising side, coupled: the hold time starts again.
-      if (side > 0 || warm_side > 0) off_side = 0.0;
-      if (side <= 0) branch = warm_side;
-      return true;
-    }
-  }
-  // Grid search: bracket every sign change, refine by safeguarded Newton.
-  struct Candidate {
-    double q;
-    double tolerance;
-    int side;       // +1 rising, -1 falling, 0 the peak (either)
-    double distal;  // the DIP angle (NaN: coupled, ratio * q)
-  };
-  constexpr double kCoupled = std::numeric_limits<double>::quiet_NaN();
-  // Roots of a unimodal reach (2, each possibly also from the warm start), straight, peak.
-  constexpr int kMaxCandidates = 8;
-  std::array<Candidate, kMaxCandidates> candidates{};
-  int n = 0;
-  auto add = [&](double q, double tolerance, int on, double distal) {
-    if (n < kMaxCandidates) candidates[static_cast<std::size_t>(n++)] = {q, tolerance, on, distal};
-  };
-  // The root of h in [a, b] (h(a), h(b) of opposite signs) by safeguarded Newton.
-  auto refine = [&](double a, double ha_, double b, double hb_) {
-    double fa = ha_;
-    double q = std::abs(ha_) <= std::abs(hb_) ? a : b;
-    for (int it = 0; it < params_.coupling_max_iterations; ++it) {
-      const double hq = h(q);
-      if (std::abs(hq) <= params_.coupling_tolerance) break;
-      if ((hq < 0.0) == (fa < 0.0)) {
-        a = q;
-        fa = hq;
-      } else {
-        b = q;
-      }
-      const C v = chainEnd(q, dv);
-      const double dh = std::abs(v) > kTiny ? (std::conj(v) * dv).real() / std::abs(v) : 0.0;
-      const double newton = std::abs(dh) > kTiny ? q - hq / dh : 0.5 * (a + b);
-      q = (newton > std::min(a, b) && newton < std::max(a, b)) ? newton : 0.5 * (a + b);
-    }
-    return q;
-  };
-  const int samples = params_.coupling_samples;
-  double qa = lo;
-  double ha = h_lo;
-  for (int i = 1; i <= samples; ++i) {
-    const double qb = lo + (hi - lo) * static_cast<double>(i) / samples;
-    const double hb = h(qb);
-    if ((ha <= 0.0 && hb >= 0.0) || (ha >= 0.0 && hb <= 0.0)) {
-      const double q = refine(qa, ha, qb, hb);
-      add(q, params_.stop.tolerance, rising(q) ? 1 : -1, kCoupled);
-    }
-    qa = qb;
-    ha = hb;
-  }
-  // The peak (found at construction: it depends on the finger only). Both roots can lie in
-  // the grid cells next to it (a target just below the peak's reach): bracketed by the peak.
-  const double step = (hi - lo) / samples;
-  const double q_peak = g.peak_flexion;
-  const double cell_lo = std::max(lo, q_peak - step);
-  const double cell_hi = std::min(hi, q_peak + step);
-  const double h_top = h(q_peak);
-  if (h_top > 0.0) {
-    auto have = [&](double a, double b) {
-      for (int k = 0; k < n; ++k) {
-        const double q = candidates[static_cast<std::size_t>(k)].q;
-        if (q >= a && q <= b) return true;
-      }
-      return false;
-    };
-    const double h_cell_lo = h(cell_lo);
-    const double h_cell_hi = h(cell_hi);
-    if (h_cell_lo < 0.0 && !have(cell_lo, q_peak))
-      add(refine(cell_lo, h_cell_lo, q_peak, h_top), params_.stop.tolerance, 1, kCoupled);
-    if (h_cell_hi < 0.0 && !have(q_peak, cell_hi))
-      add(refine(q_peak, h_top, cell_hi, h_cell_hi), params_.stop.tolerance, -1, kCoupled);
-  }
-  if (warm_ok) {
-    bool replaced = false;
-    for (int k = 0; k < n; ++k) {
-      Candidate& cand = candidates[static_cast<std::size_t>(k)];
-      if (cand.side == warm_side && std::abs(cand.q - warm_q) < step) {
-        cand.q = warm_q;
-        replaced = true;
-      }
-    }
-    if (!replaced) add(warm_q, params_.stop.tolerance, warm_side, kCoupled);
-  }
-  const bool any_root = n > 0;
-  // The target nearer than the straight finger's reach (no rising-side solution): the
-  // straight finger (PIP at its limit) with the DIP hyperextended within its range, so that
-  // the tip is on the target (straight_distal_hyperextension); else, within the slack, the
-  // straight finger.
-  auto endWithDistal = [&](double distal) {
-    const C e1 = std::polar(1.0, g.rest_angle[1] + g.sign[1] * lo);
-    const C e2 = std::polar(1.0, g.rest_angle[3] + g.sign[2] * distal);
-    return C(g.length[0]) + e1 * (g.length[1] + e2 * tail);
-  };
-  bool straight_found = false;
-  const FingerStart& before = start_[static_cast<std::size_t>(f)];
-  const double q_previous =
-      before.valid ? before.flexion[1] : std::numeric_limits<double>::quiet_NaN();
-  if (straight_at_limit && h_lo > slack && params_.straight_distal_hyperextension &&
-      g.lower[3] < 0.0 && std::isfinite(rest_reach) &&
-      std::abs(std::abs(chainEnd(lo, dv)) - rest_reach) <= params_.straight_rest_band &&
-      std::isfinite(q_previous) && q_previous <= g.peak_flexion) {
-    double a = g.lower[3];
-    double b = 0.0;
-    if (std::abs(endWithDistal(a)) - reach <= 0.0) {
-      for (int it = 0; it < params_.coupling_max_iterations; ++it) {
-        const double m = 0.5 * (a + b);
-        if (std::abs(endWithDistal(m)) - reach > 0.0) {
-          b = m;
-        } else {
-          a = m;
-        }
-      }
-      add(lo, params_.stop.tolerance, 1, 0.5 * (a + b));
-      straight_found = true;
-    }
-  }
-  if (straight_at_limit && h_lo > 0.0 && h_lo <= slack && !straight_found)
-    add(lo, slack, 1, kCoupled);
-  // No solution, the target up to the slack beyond the chain's largest reach (marker noise
-  // on a finger near its reach peak): the pose of the largest reach, on either side.
-  if (!any_root && h_top < 0.0 && h_top >= -slack) add(q_peak, slack, 0, kCoupled);
-
-  auto score = [&](double q) { return first ? -q : std::abs(q - q_predicted); };
-  double best = std::numeric_limits<double>::infinity();
-  bool best_claw = false;
-  bool best_on_side = false;
-  bool best_distal = false;
-  int best_side = 0;
-  for (int k = 0; k < n; ++k) {
-    const Candidate& cand = candidates[static_cast<std::size_t>(k)];
-    const double q = cand.q;
-    const bool coupled = std::isnan(cand.distal);
-    const C v = coupled ? chainEnd(q, dv) : endWithDistal(cand.distal);
-    const double q1 = wrapAngle(std::atan2(target_y, target_x) - std::arg(v));
-    const bool ok = std::abs(std::abs(v) - reach) <= cand.tolerance && std::isfinite(q1) &&
-                    std::isfinite(q) && q >= lo && q <= hi &&
-                    (!params_.joint_limits || (q1 >= g.lower[1] && q1 <= g.upper[1]));
-    if (!ok) continue;
-    // The hyperextended DIP only holds a finger on the rising side against noise.
-    if (!coupled && !first && side <= 0) continue;
-    // Ranking: on the finger's side first, then not a claw, then nearest the prediction.
-    const bool on_side = first || side <= 0 || cand.side == 0 || cand.side == side;
-    const bool claw = params_.claw_prior && q1 < -params_.claw_mcp_extension && cand.side < 0;
-    const bool empty = best == std::numeric_limits<double>::infinity();
-    bool better = false;
-    if (on_side != best_on_side) {
-      better = on_side;
-    } else if (claw != best_claw) {
-      better = !claw;
-    } else {
-      better = score(q) < best;
-    }
-    if (empty || better) {
-      best = score(q);
-      best_claw = claw;
-      best_on_side = on_side;
-      best_side = cand.side;
-      best_distal = !coupled;
-      q_out[0] = q1;
-      q_out[1] = q;
-      q_out[2] = coupled ? ratio * q : cand.distal;
-    }
-  }
-  const bool found = best < std::numeric_limits<double>::infinity();
-  if (first) {
-    if (found) branch = best_side != 0 ? best_side : -1;
-  } else if (side > 0) {
-    branch = 1;
-    // Taken off the rising side this frame (no coupled candidate there, the target nearer
-    // than the straight reach by more than the slack): for how long.
-    off_side =
-        found && (best_side < 0 || (best_distal && h_lo > slack)) ? off_side + limit_dt_ : 0.0;
-  } else if (found && best_side != 0) {
-    branch = best_side;
-    if (best_side > 0 && !best_distal) off_side = 0.0;  // back on the rising side, coupled
-  } else {
-    branch = -1;
-  }
-  return found && !(params_.claw_prior && best_claw);
-}
-
-void Tracker::limitSpeed(int f, const Eigen::Isometry3d& root, const Vec3& root_point,
-                         double from_abduction, const double* from_flexion, double& abduction,
-                         double* q) const noexcept {
-  // A faster step (a switch between coupled solutions, catching up after an occlusion) is
-  // taken part of the way this frame (the angles blended from the previous ones), the rest
-  // next frame. Cheap bound first (a point r from a rotation's centre moves at most r x the
-  // angle): most frames move far less than allowed and skip the forward kinematics.
-  const FingerGeometry& g = geometry_[f];
-  const double allowed = params_.max_joint_speed * limit_dt_;
-  if (!(params_.max_joint_speed > 0.0 && limit_dt_ > 0.0)) return;
-  const double reach0 = g.length[0] + g.length[1] + g.length[2];
-  const double bound = reach0 * (std::abs(wrapAngle(abduction - from_abduction)) +
-                                 std::abs(q[0] - from_flexion[0])) +
-                       (g.length[1] + g.length[2]) * std::abs(q[1] - from_flexion[1]) +
-                       g.length[2] * std::abs(q[2] - from_flexion[2]);
-  if (!(bound > allowed)) return;
-  std::array<Vec3, 5> now;
-  std::array<Vec3, 5> then;
-  buildPoints(f, root, root_point, from_abduction, from_flexion, then);
-  // The pose a fraction w of the way in joint angles. A joint centre's step grows a little
-  // faster than w (a chord of a partial rotation), so w is shrunk until the step is within
-  // the limit (a few passes; each takes allowed / step of the last).
-  const double full[4] = {wrapAngle(abduction - from_abduction), q[0] - from_flexion[0],
-                          q[1] - from_flexion[1], q[2] - from_flexion[2]};
-  constexpr int kSpeedPasses = 8;
-  double w = 1.0;
-  for (int pass = 0; pass <= kSpeedPasses; ++pass) {
-    abduction = wrapAngle(from_abduction + w * full[0]);
-    for (int k = 0; k < 3; ++k) q[k] = from_flexion[k] + w * full[k + 1];
-    if (pass == kSpeedPasses) break;
-    buildPoints(f, root, root_point, abduction, q, now);
-    double step = 0.0;
-    for (std::size_t k = 1; k < 4; ++k) step = std::max(step, (now[k] - then[k]).norm());
-    if (step <= allowed) break;
-    // A hair under the ratio: the chord makes step(w) >= w step(1), so the ratio alone
-    // would approach the limit from above.
-    constexpr double kUnder = 1.0 - 1e-3;
-    w *= kUnder * allowed / step;
-  }
-}
-
-void Tracker::solveFinger(int f, const Eigen::Isometry3d& root, const Vec3& root_point,
-                          double abduction, const Vec3& target) noexcept {
-  const FingerGeometry& g = geometry_[f];
-  FingerState& s = state_[f];
-  fabrik::Chain& chain = chains_[f];
-  FingerResult& result = pose_.fingers[static_cast<std::size_t>(f)];
-  const FingerStart& before = start_[static_cast<std::size_t>(f)];
-  Vec3 b;
-  Vec3 d;
-  fingerFrame(f, root, abduction, b, d);
-
-  // Step 4: carry the previous joints into the new plane, F̂ = T R F R̃ T̃ (rotation about
-  // the previous palm joint, then onto the new one). First frame: a slightly flexed rest.
-  std::array<Vec3, 5> start;
-  if (s.valid) {
-    const cga::Rotor rot = cga::rotorBetween(s.plane_normal, b);
-    const cga::Motor m = cga::motor(cga::translator(root_point - cga::apply(rot, s.root)), rot);
-    for (int k = 0; k < 5; ++k)
-      start[static_cast<std::size_t>(k)] = cga::apply(m, s.chain[static_cast<std::size_t>(k)]);
-  } else {
-    double flex[3];
-    for (int k = 0; k < 3; ++k) {
-      flex[k] = params_.joint_limits
-                    ? clampTo(params_.initial_flexion, g.lower[k + 1], g.upper[k + 1])
-                    : params_.initial_flexion;
-    }
-    buildPoints(f, root, root_point, abduction, flex, start);
-  }
-  start[0] = root_point;
-  const Vec3 chain_start[4] = {start[0], start[1], start[2], start[4]};
-  (void)chain.setPose(chain_start, 4);
-  (void)chain.setHingeAxes(b);
-  (void)chain.setReferenceDirection(d);
-
-  // Step 5: FABRIK (and the coupled solve, see docs/method.md).
-  double q[3];
-  result.predicted = false;
-  result.iterations = 0;
-  auto tryCoupled = [&]() {
-    const Vec3 u = b.cross(d);
-    const Vec3 v = target - root_point;
-    double coupled[3];
-    // The previous PIP, extrapolated by its last step (see coupledSolve).
-    const double predicted = !before.valid ? std::numeric_limits<double>::quiet_NaN()
-                             : std::isfinite(before.previous_middle)
-                                 ? 2.0 * before.flexion[1] - before.previous_middle
-                                 : before.flexion[1];
-    const double x = v.dot(d);
-    const double y = v.dot(u);
-    // The target's distance from the root, low-passed for the branch choice. Every solve
-    // of the frame (self-collision re-solves) starts from the frame's start state, so the
-    // filter, the branch and its hold time advance once a frame.
-    const double reach = std::hypot(x, y);
-    const bool carried = before.valid && before.tracked && std::isfinite(before.filtered_reach);
-    // The filtered distance before this frame: whether the finger was resting straight.
-    const double rest_reach =
-        carried ? before.filtered_reach : std::numeric_limits<double>::quiet_NaN();
-    const double tau = params_.branch_filter_time;
-    const double alpha = tau > 0.0 && limit_dt_ > 0.0 ? 1.0 - std::exp(-limit_dt_ / tau) : 1.0;
-    s.filtered_reach =
-        carried ? before.filtered_reach + alpha * (reach - before.filtered_reach) : reach;
-    int branch = before.valid ? before.branch : 0;
-    double off_side = before.valid && branch > 0 ? before.off_side : 0.0;
-    const bool ok =
-        coupledSolve(f, x, y, predicted, s.filtered_reach, rest_reach, branch, off_side, coupled);
-    s.branch = branch;
-    s.off_side = off_side;
-    if (!ok) return false;
-    for (int k = 0; k < 3; ++k) q[k] = coupled[k];
-    result.status = fabrik::Status::kConverged;
-    return true;
-  };
-  bool solved = false;
-  if (params_.intradigital_coupling && !params_.run_fabrik_when_coupled) solved = tryCoupled();
-  if (!solved) {
-    const fabrik::Result r = fabrik::solve(chain, target, params_.stop);
-    result.status = r.status;
-    result.iterations = r.iterations;
-    // Step 6: joint angles from the solved positions.
-    bool have = false;
-    if (r.status != fabrik::Status::kInvalidInput) {
-      q[0] = wrapAngle(chain.flexionAngle(0));
-      q[1] = g.sign[1] * wrapAngle(chain.flexionAngle(1) - g.rest_angle[1]);
-      q[2] = g.sign[2] * wrapAngle(chain.flexionAngle(2) - g.rest_angle[3]);
-      have = std::isfinite(q[0]) && std::isfinite(q[1]) && std::isfinite(q[2]);
-    }
-    if (!have) {
-      for (int k = 0; k < 3; ++k) q[k] = s.valid ? s.flexion[static_cast<std::size_t>(k)] : 0.0;
-    }
-    if (params_.intradigital_coupling && params_.run_fabrik_when_coupled) (void)tryCoupled();
-  }
-  if (params_.joint_limits) {
-    for (int k = 0; k < 3; ++k) q[k] = clampTo(q[k], g.lower[k + 1], g.upper[k + 1]);
-  }
-  // Relative to the palm no joint centre moves faster than max_joint_speed (a catching-up
-  // finger: after its blend, in reacquire).
-  if (before.valid && !catching_up_[static_cast<std::size_t>(f)])
-    limitSpeed(f, root, root_point, before.abduction, before.flexion.data(), abduction, q);
-  writeFinger(f, root, root_point, abduction, q);
-  result.residual = (s.chain[4] - target).norm();
-}
-
-void Tracker::reacquire(int f, const Eigen::Isometry3d& root, const Vec3& root_point,
-                        const Vec3& target, double decay) noexcept {
-  FingerState& s = state_[f];
-  // The previous output (this frame's start).
-  const FingerStart& before = start_[static_cast<std::size_t>(f)];
-  const double from_abduction = before.abduction;
-  const double* from_flexion = before.flexion.data();
-  const FingerGeometry& g = geometry_[f];
-  FingerResult& result = pose_.fingers[static_cast<std::size_t>(f)];
-  const double solved[4] = {s.abduction, s.flexion[0], s.flexion[1], s.flexion[2]};
-  // The offset from the solution: to the carried (predicted) pose on the frame the marker
-  // is back, else the one kept from the last frame; decayed once per frame.
-  std::array<double, 4> offset = s.blend_offset;
-  if (s.predicted) {
-    offset[0] = wrapAngle(from_abduction - solved[0]);
-    for (int k = 0; k < 3; ++k)
-      offset[static_cast<std::size_t>(k + 1)] = from_flexion[k] - solved[k + 1];
-  }
-  // The blend at weight w of the offset (w = decay: the exponential glide; 0: the solution).
-  double q[4];
-  std::array<Vec3, 5> pts;
-  auto blendAt = [&](double w) {
-    for (int k = 0; k < 4; ++k) {
-      q[k] = solved[k] + w * offset[static_cast<std::size_t>(k)];
-      if (params_.joint_limits) q[k] = clampTo(q[k], g.lower[k], g.upper[k]);
-    }
-    buildPoints(f, root, root_point, q[0], q + 1, pts);
-  };
-  auto residualAt = [&](double w) {
-    blendAt(w);
-    return (pts[4] - target).norm();
-  };
-  // The offset kept whole (w = 1): the previous output on the first frame back, else the
-  // solution moved by last frame's offset. How far the glide moves the joint centres and
-  // the tip's skin point from there is its speed relative to the solution.
-  std::array<Vec3, 5> kept;
-  blendAt(1.0);
-  kept = pts;
-  auto closingAt = [&](double w) {
-    blendAt(w);
-    double step = 0.0;
-    for (std::size_t k = 1; k < 5; ++k) step = std::max(step, (pts[k] - kept[k]).norm());
-    return step;
-  };
-  // Bisection for the boundary of a condition that holds at `good` and fails at `bad`.
-  constexpr int kBisections = 24;
-  auto boundary = [&](double good, double bad, auto&& holds) {
-    for (int it = 0; it < kBisections; ++it) {
-      const double mid = 0.5 * (good + bad);
-      (holds(mid) ? good : bad) = mid;
-    }
-    return good;
-  };
-  // No time known to have passed (a repeated stamp before any frame period is known): the
-  // offset stays.
-  double w = limit_dt_ > 0.0 ? decay : 1.0;
-  const double cap = params_.reacquire_max_residual;
-  if (limit_dt_ > 0.0 && cap > 0.0 && residualAt(w) > cap) {
-    w = residualAt(0.0) > cap ? 0.0
-                              : boundary(0.0, w, [&](double x) { return residualAt(x) <= cap; });
-  }
-  if (limit_dt_ > 0.0 && params_.reacquire_max_speed > 0.0) {
-    const double allowed = params_.reacquire_max_speed * limit_dt_;
-    if (closingAt(w) > allowed)
-      w = boundary(1.0, w, [&](double x) { return closingAt(x) <= allowed; });
-  }
-  blendAt(w);
-  // The output, like any finger's, moves no joint centre faster than max_joint_speed
-  // relative to the palm (the solution may have switched branches this frame).
-  limitSpeed(f, root, root_point, from_abduction, from_flexion, q[0], q + 1);
-  if (params_.joint_limits) {
-    for (int k = 0; k < 4; ++k) q[k] = clampTo(q[k], g.lower[k], g.upper[k]);
-  }
-  buildPoints(f, root, root_point, q[0], q + 1, pts);
-  offset[0] = wrapAngle(q[0] - solved[0]);
-  for (int k = 1; k < 4; ++k) offset[static_cast<std::size_t>(k)] = q[k] - solved[k];
-  if (!((pts[4] - s.chain[4]).norm() > params_.reacquire_done_distance)) return;  // caught up
-  writeFinger(f, root, root_point, q[0], q + 1);
-  // The coupled solve's branch choice extrapolates the middle joint: none while blending.
-  s.previous_middle = q[2];
-  s.blend_offset = offset;
-  result.residual = (s.chain[4] - target).norm();
-  result.blending = true;
-}
-
-void Tracker::applyAbductionConstraints(std::array<double, kFingers>& abduction,
-                                        const std::array<bool, kFingers>& free,
-                                        const std::array<double, kFingers>& lever) const noexcept {
-  for (int sweep = 0; sweep < params_.constraint_sweeps; ++sweep) {
-    if (params_.transdigital_limits) {
-      // Neighbouring fingers index-middle, middle-ring, ring-little.
-      for (int i = 1; i + 1 < kFingers; ++i) {
-        const double spread =
-            abduction[static_cast<std::size_t>(i)] - abduction[static_cast<std::size_t>(i + 1)];
-        double excess = 0.0;
-        if (spread < params_.min_adjacent_spread) excess = spread - params_.min_adjacent_spread;
-        if (spread > params_.max_adjacent_spread) excess = spread - params_.max_adjacent_spread;
-        if (excess == 0.0) continue;
-        const bool fi = free[static_cast<std::size_t>(i)];
-        const bool fj = free[static_cast<std::size_t>(i + 1)];
-        if (fi && fj) {
-          // Share the correction so that the tips move least: a finger whose tip is near
-          // its palm joint (curled; its abduction is ill-conditioned) takes most of it.
-          const double wi = 1.0 / std::max(lever[static_cast<std::size_t>(i)] *
-                                               lever[static_cast<std::size_t>(i)],
-                                           kTiny);
-          const double wj = 1.0 / std::max(lever[static_cast<std::size_t>(i + 1)] *
-                                               lever[static_cast<std::size_t>(i + 1)],
-                                           kTiny);
-          abduction[static_cast<std::size_t>(i)] -= excess * wi / (wi + wj);
-          abduction[static_cast<std::size_t>(i + 1)] += excess * wj / (wi + wj);
-        } else if (fi) {
-          abduction[static_cast<std::size_t>(i)] -= excess;
-        } else if (fj) {
-          abduction[static_cast<std::size_t>(i + 1)] += excess;
-        }
-      }
-    }
-    if (params_.joint_limits) {
-      for (int f = 0; f < kFingers; ++f) {
-        if (!free[static_cast<std::size_t>(f)]) continue;
-        const FingerGeometry& g = geometry_[f];
-        abduction[static_cast<std::size_t>(f)] =
-            clampTo(abduction[static_cast<std::size_t>(f)], g.lower[0], g.upper[0]);
-      }
-    }
-  }
-}
-
 const HandPose& Tracker::update(const MarkerFrame& frame) noexcept {
   backup_ = pose_;
   const double stamp = frame.stamp;
   const bool reset_now = !has_previous_ || !std::isfinite(stamp) || stamp < previous_stamp_ ||
                          stamp - previous_stamp_ > params_.max_frame_gap;
   if (reset_now) reset();
-  frame_dt_ = has_previous_ ? stamp - previous_stamp_ : 0.0;
-  if (frame_dt_ > 0.0) {
-    limit_dt_ = frame_dt_;
+  const double frame_dt = has_previous_ ? stamp - previous_stamp_ : 0.0;
+  if (frame_dt > 0.0) {
+    limit_dt_ = frame_dt;
   } else if (!has_previous_) {
     limit_dt_ = 0.0;
   }  // else a repeated stamp: the last frame period
@@ -1153,10 +450,9 @@ const HandPose& Tracker::update(const MarkerFrame& frame) noexcept {
     hold(has_previous_ ? FrameStatus::kHold : FrameStatus::kInvalid);
     return pose_;
   }
-  pose_.root = root;
 
   // Step 2: palm joints by CGA. They and the usable palm markers then refine the rigid
-  // hand_root pose (one Kabsch fit), and the fingers hang from the model's joints in that
+  // hand_root pose (one rigid fit), and the fingers hang from the model's joints in that
   // pose, so that the output (root, angles) reproduces every joint centre under URDF
   // forward kinematics.
   std::array<Vec3, kFingers> root_point;
@@ -1178,201 +474,137 @@ const HandPose& Tracker::update(const MarkerFrame& frame) noexcept {
       ++n;
     }
     Eigen::Isometry3d refined = root;
-    if (kabsch(from.data(), to.data(), n, refined)) root = refined;
+    if (fitRigid(from.data(), to.data(), n, refined)) root = refined;
     for (int f = 0; f < kFingers; ++f)
       root_point[static_cast<std::size_t>(f)] = root * geometry_[f].root;
     pose_.root = root;
   }
 
-  // Step 3: finger planes -> abduction, then the abduction constraints.
-  std::array<double, kFingers> abduction;
-  std::array<bool, kFingers> free;
-  std::array<Vec3, kFingers> target;
-  std::array<double, kFingers> lever;  // tip distance from the abduction axis
+  // Step 3: the motion model's prediction of every finger, and the finger planes of the
+  // fingers whose tip marker is seen (FABRIK's plane).
+  std::array<bool, kFingers> seen{};  // any marker of the finger usable
+  std::array<double, kFingers> plane{};
+  std::array<double, kFingers> lever{};  // tip distance from the abduction axis
+  std::array<Vec8, kFingers> x_before;
   for (int f = 0; f < kFingers; ++f) {
     const std::size_t i = static_cast<std::size_t>(f);
-    const int tm = geometry_[f].tip_marker;
-    free[i] = usable_[static_cast<std::size_t>(tm)];
-    target[i] = measured_[static_cast<std::size_t>(tm)];
     const FingerGeometry& g = geometry_[f];
+    FingerState& s = state_[f];
+    const bool tip = usable_[static_cast<std::size_t>(g.tip_marker)];
+    bool any = false;
+    for (int m = 0; m < g.marker_count; ++m)
+      any = any || usable_[static_cast<std::size_t>(g.markers[static_cast<std::size_t>(m)].marker)];
+    seen[i] = any;
+    const Vec3 target = measured_[static_cast<std::size_t>(g.tip_marker)];
+    const double fallback = s.valid ? s.x[0] : 0.5 * (g.lower[0] + g.upper[0]);
+    plane[i] = tip ? planeAbduction(f, root, root_point[i], root_point[1], target, fallback)
+                   : fallback;
     const Vec3 axis = root.linear() * g.abduction_axis;
-    const Vec3 v = target[i] - root_point[i];
-    lever[i] = free[i] ? (v - v.dot(axis) * axis).norm() : 0.0;
-    const double previous = state_[f].valid ? state_[f].abduction : 0.5 * (g.lower[0] + g.upper[0]);
-    abduction[i] = free[i]
-                       ? planeAbduction(f, root, root_point[i], root_point[1], target[i], previous)
-                       : previous;
-    // A curled finger's tip near its abduction axis fixes the plane poorly (angle noise ~
-    // marker noise / the tip's distance from the axis): a plane turning faster than a
-    // finger abducts is noise, and the abduction follows it at max_abduction_speed.
-    if (free[i] && state_[f].valid && has_previous_ && params_.max_abduction_speed > 0.0) {
-      const double max_step = params_.max_abduction_speed * limit_dt_;
-      abduction[i] =
-          wrapAngle(previous + clampTo(wrapAngle(abduction[i] - previous), -max_step, max_step));
-    }
-  }
-  applyAbductionConstraints(abduction, free, lever);
-
-  // Each finger's output at the start of the frame (start_): what the continuity limits
-  // compare against and, for fingers whose tip marker is back after a prediction (or that
-  // are still catching up), the pose the reacquisition blends from after solving.
-  const double decay = reset_now || !(params_.reacquire_time_constant > 0.0)
-                           ? 0.0
-                           : std::exp(-limit_dt_ / params_.reacquire_time_constant);
-  for (int f = 0; f < kFingers; ++f) {
-    const std::size_t i = static_cast<std::size_t>(f);
-    const FingerState& s = state_[f];
-    catching_up_[i] = free[i] && !reset_now && params_.reacquire_time_constant > 0.0 && s.valid &&
-                      (s.predicted || s.blending);
-    start_[i] = FingerStart{s.valid,   s.abduction,      s.flexion, s.previous_middle,
-                            s.tracked, s.filtered_reach, s.branch,  s.off_side};
-    pose_.fingers[i].blending = false;
-  }
-
-  // Steps 4-6 per finger; predicted fingers keep their pose relative to the palm.
-  for (int f = 0; f < kFingers; ++f) {
-    const std::size_t i = static_cast<std::size_t>(f);
-    FingerState& s = state_[f];
-    if (free[i]) {
-      solveFinger(f, root, root_point[i], abduction[i], target[i]);
-      s.tracked = true;
-    } else {
-      double q[3] = {0.0, 0.0, 0.0};
-      if (s.valid) {
-        if (s.tracked) {
-          // First predicted frame: the rate of the last solved frames (least squares).
-          s.base = s.flexion;
-          s.base_stamp = previous_stamp_;
-          s.rate = {0.0, 0.0, 0.0};
-          const int n = std::min(s.history_count, params_.prediction_window);
-          if (n >= 2) {
-            double t_mean = 0.0;
-            std::array<double, 3> q_mean{};
-            auto at = [&](int back) {
-              return static_cast<std::size_t>(
-                  (s.history_next - 1 - back + 2 * kMaxPredictionWindow) % kMaxPredictionWindow);
-            };
-            for (int j = 0; j < n; ++j) {
-              t_mean += s.history_stamp[at(j)] - s.base_stamp;
-              for (int k = 0; k < 3; ++k) q_mean[k] += s.history[at(j)][k];
-            }
-            t_mean /= n;
-            for (int k = 0; k < 3; ++k) q_mean[k] /= n;
-            double stt = 0.0;
-            std::array<double, 3> stq{};
-            for (int j = 0; j < n; ++j) {
-              const double dt = s.history_stamp[at(j)] - s.base_stamp - t_mean;
-              stt += dt * dt;
-              for (int k = 0; k < 3; ++k) stq[k] += dt * (s.history[at(j)][k] - q_mean[k]);
-            }
-            if (stt > kTiny) {
-              for (int k = 0; k < 3; ++k) s.rate[k] = stq[k] / stt;
-            }
-            // Frames that do not lie on a line (a switch between coupled solutions, FABRIK
-            // taking over) give no rate: the angles hold.
-            double sq = 0.0;
-            for (int j = 0; j < n; ++j) {
-              const double dt = s.history_stamp[at(j)] - s.base_stamp - t_mean;
-              for (int k = 0; k < 3; ++k) {
-                const double e = s.history[at(j)][k] - q_mean[k] - s.rate[k] * dt;
-                sq += e * e;
-              }
-            }
-            if (!(std::sqrt(sq / (3 * n)) <= params_.prediction_max_scatter))
-              s.rate = {0.0, 0.0, 0.0};
-          }
-        }
-        const double ahead = clampTo(stamp - s.base_stamp, 0.0, params_.prediction_horizon);
-        const FingerGeometry& g = geometry_[f];
-        for (int k = 0; k < 3; ++k) {
-          const auto kk = static_cast<std::size_t>(k);
-          // Not beyond the limits (nor further beyond them, for a pose already outside).
-          q[k] = clampTo(s.base[kk] + s.rate[kk] * ahead, std::min(g.lower[k + 1], s.base[kk]),
-                         std::max(g.upper[k + 1], s.base[kk]));
-        }
-      } else {
-        for (int k = 0; k < 3; ++k) {
-          const FingerGeometry& g = geometry_[f];
-          q[k] = params_.joint_limits
-                     ? clampTo(params_.initial_flexion, g.lower[k + 1], g.upper[k + 1])
+    const Vec3 v = target - root_point[i];
+    lever[i] = tip ? (v - v.dot(axis) * axis).norm() : 0.0;
+    if (!s.valid) {
+      // After a reset: a weak prior about a slightly flexed finger in the tip's plane.
+      s.x.setZero();
+      s.x[0] = plane[i];
+      for (int k = 1; k < 4; ++k) {
+        s.x[k] = params_.joint_limits
+                     ? clampTo(params_.initial_flexion, g.lower[k], g.upper[k])
                      : params_.initial_flexion;
-        }
       }
-      writeFinger(f, root, root_point[i], abduction[i], q);
-      FingerResult& r = pose_.fingers[i];
-      r.status = fabrik::Status::kInvalidInput;
-      r.predicted = true;
-      r.iterations = 0;
-      r.residual = -1.0;
-      s.tracked = false;
-    }
-  }
-
-  // No interpenetration of neighbouring fingers' capsules: spread and re-solve.
-  if (params_.self_collision) {
-    const double min_distance = 2.0 * params_.phalanx_radius;
-    for (int it = 0; it < params_.collision_max_iterations; ++it) {
-      bool any = false;
-      for (int i = 1; i + 1 < kFingers; ++i) {
-        const std::size_t a = static_cast<std::size_t>(i);
-        const std::size_t b = static_cast<std::size_t>(i + 1);
-        if (!free[a] && !free[b]) continue;
-        double best = std::numeric_limits<double>::infinity();
-        Vec3 ca = Vec3::Zero();
-        Vec3 cb = Vec3::Zero();
-        for (int s = 1; s < 4; ++s) {
-          for (int t = 1; t < 4; ++t) {
-            Vec3 pa = Vec3::Zero();
-            Vec3 pb = Vec3::Zero();
-            const double dist =
-                segmentDistance(pose_.joints[a][static_cast<std::size_t>(s)],
-                                pose_.joints[a][static_cast<std::size_t>(s + 1)],
-                                pose_.joints[b][static_cast<std::size_t>(t)],
-                                pose_.joints[b][static_cast<std::size_t>(t + 1)], pa, pb);
-            if (dist < best) {
-              best = dist;
-              ca = pa;
-              cb = pb;
-            }
-          }
-        }
-        if (!(best < min_distance)) continue;
-        const double depth = min_distance - best + params_.collision_margin;
-        const double lever_a = free[a] ? (ca - root_point[a]).norm() : 0.0;
-        const double lever_b = free[b] ? (cb - root_point[b]).norm() : 0.0;
-        if (lever_a + lever_b < kTiny) continue;
-        const double delta = depth / (lever_a + lever_b);
-        if (free[a]) abduction[a] += delta;  // index side towards the thumb
-        if (free[b]) abduction[b] -= delta;
-        if (params_.joint_limits) {
-          abduction[a] = clampTo(abduction[a], geometry_[i].lower[0], geometry_[i].upper[0]);
-          abduction[b] =
-              clampTo(abduction[b], geometry_[i + 1].lower[0], geometry_[i + 1].upper[0]);
-        }
-        if (free[a]) solveFinger(i, root, root_point[a], abduction[a], target[a]);
-        if (free[b]) solveFinger(i + 1, root, root_point[b], abduction[b], target[b]);
-        any = true;
+      s.p.setZero();
+      for (int k = 0; k < 4; ++k) {
+        s.p(k, k) = kInitialAngleSigma * kInitialAngleSigma;
+        s.p(k + 4, k + 4) = kInitialRateSigma * kInitialRateSigma;
       }
-      if (!any) break;
+      s.valid = true;
     }
+    x_before[i] = s.x;
+    x_pred_[i] = s.x;
+    p_pred_[i] = s.p;
+    predictFinger(f, limit_dt_ > 0.0 && !reset_now ? limit_dt_ : 0.0, x_pred_[i], p_pred_[i]);
   }
 
-  // The solved frames an occluded finger's prediction extrapolates: after the collision
-  // step's re-solves, before the reacquisition blend (the solution, not the glide).
-  for (int f = 0; f < kFingers; ++f) {
-    if (!free[static_cast<std::size_t>(f)]) continue;
-    FingerState& s = state_[f];
-    const auto slot = static_cast<std::size_t>(s.history_next);
-    s.history_stamp[slot] = stamp;
-    s.history[slot] = s.flexion;
-    s.history_next = (s.history_next + 1) % kMaxPredictionWindow;
-    s.history_count = std::min(s.history_count + 1, kMaxPredictionWindow);
-  }
-
+  // Step 4: each seen finger's MAP estimate (FABRIK from the prediction, then the
+  // criterion), then the transdigital limits as a bound on the abduction.
   for (int f = 0; f < kFingers; ++f) {
     const std::size_t i = static_cast<std::size_t>(f);
-    if (catching_up_[i]) reacquire(f, root, root_point[i], target[i], decay);
+    if (!seen[i]) continue;
+    estimateFinger(f, root, root_point[i], x_pred_[i], p_pred_[i], plane[i], true, nullptr);
   }
+  // Step 5: occluded fingers: the motion model's prediction, their flexion following the
+  // mean flexion change of their seen neighbours (index..little; fingers close together).
+  for (int f = 0; f < kFingers; ++f) {
+    const std::size_t i = static_cast<std::size_t>(f);
+    if (seen[i]) continue;
+    FingerState& s = state_[f];
+    Vec8 x = x_pred_[i];
+    if (f >= 1) {
+      Vec4 change = Vec4::Zero();
+      Vec4 rate = Vec4::Zero();
+      int n = 0;
+      for (int nb : {f - 1, f + 1}) {
+        if (nb < 1 || nb >= kFingers || !seen[static_cast<std::size_t>(nb)]) continue;
+        change += state_[nb].x.head<4>() - x_before[static_cast<std::size_t>(nb)].head<4>();
+        rate += state_[nb].x.tail<4>();
+        ++n;
+      }
+      if (n > 0) {
+        const Vec8& before = x_before[i];
+        for (int k = 1; k < 4; ++k) {
+          x[k] = before[k] + change[k] / n;
+          x[k + 4] = rate[k] / n;
+        }
+      }
+    }
+    if (params_.joint_limits) {
+      const FingerGeometry& g = geometry_[f];
+      for (int k = 0; k < 4; ++k) {
+        // Not beyond the limits (nor further beyond them, for a pose already outside).
+        const double prev = x_before[i][k];
+        x[k] = clampTo(x[k], std::min(g.lower[k], prev), std::max(g.upper[k], prev));
+      }
+    }
+    s.x = x;
+    s.p = p_pred_[i];
+    writeFinger(f, root, root_point[i], x.head<4>());
+    FingerResult& r = pose_.fingers[i];
+    r.status = FingerStatus::kPredicted;
+    r.predicted = true;
+    r.iterations = 0;
+    r.residual = -1.0;
+    r.middle_residual = -1.0;
+  }
+
+  // The transdigital limits bound the abductions: an occluded finger (no data to leave)
+  // gives way first, then seen fingers share what is left (re-estimated with the
+  // abduction fixed).
+  if (params_.transdigital_limits) {
+    std::array<double, kFingers> abduction;
+    for (int f = 0; f < kFingers; ++f) abduction[static_cast<std::size_t>(f)] = state_[f].x[0];
+    std::array<bool, kFingers> occluded;
+    for (int f = 0; f < kFingers; ++f)
+      occluded[static_cast<std::size_t>(f)] = !seen[static_cast<std::size_t>(f)];
+    applyAbductionConstraints(abduction, occluded, lever);
+    for (int f = 0; f < kFingers; ++f) {
+      const std::size_t i = static_cast<std::size_t>(f);
+      if (seen[i] || abduction[i] == state_[f].x[0]) continue;
+      state_[f].x[0] = abduction[i];
+      writeFinger(f, root, root_point[i], state_[f].x.head<4>());
+    }
+    const std::array<double, kFingers> before = abduction;
+    applyAbductionConstraints(abduction, seen, lever);
+    for (int f = 0; f < kFingers; ++f) {
+      const std::size_t i = static_cast<std::size_t>(f);
+      if (!seen[i] || std::abs(abduction[i] - before[i]) <= 1e-12) continue;
+      const double bound[2] = {abduction[i], abduction[i]};
+      estimateFinger(f, root, root_point[i], x_pred_[i], p_pred_[i], plane[i], false, bound);
+      if (pose_.fingers[i].status == FingerStatus::kLagging)
+        pose_.fingers[i].status = FingerStatus::kConstrained;
+    }
+  }
+
+  // Step 6: no interpenetration of neighbouring fingers, resolved along flexion.
+  if (params_.self_collision) resolveCollisions(root, root_point, seen);
 
   // Joints that are not finger joints stay at 0.
   for (int j = 4 * kFingers; j < model_.jointCount(); ++j)
@@ -1388,7 +620,9 @@ const HandPose& Tracker::update(const MarkerFrame& frame) noexcept {
   for (const auto& fj : pose_.joints)
     for (const Vec3& x : fj) ok = ok && finite(x);
   for (double a : pose_.angles) ok = ok && std::isfinite(a);
-  for (const FingerResult& r : pose_.fingers) ok = ok && std::isfinite(r.residual);
+  for (const FingerResult& r : pose_.fingers)
+    ok = ok && std::isfinite(r.residual) && std::isfinite(r.middle_residual);
+  for (const FingerState& s : state_) ok = ok && s.x.allFinite() && s.p.allFinite();
   if (!ok) {
     const std::uint32_t missing = pose_.missing_markers;
     const std::uint32_t rejected = pose_.rejected_markers;
@@ -1400,10 +634,8 @@ const HandPose& Tracker::update(const MarkerFrame& frame) noexcept {
     return pose_;
   }
 
-  for (int f = 0; f < kFingers; ++f) {
+  for (int f = 0; f < kFingers; ++f)
     state_[f].predicted = pose_.fingers[static_cast<std::size_t>(f)].predicted;
-    state_[f].blending = pose_.fingers[static_cast<std::size_t>(f)].blending;
-  }
 
   // Accept this frame's markers and remember the frame.
   for (int m = 0; m < markers; ++m) {

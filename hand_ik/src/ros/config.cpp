@@ -189,50 +189,37 @@ NodeConfig loadConfig(const ros::NodeHandle& nh, const ros::NodeHandle& pnh) {
   optionalDouble(pnh, "solver/min_change", stop.min_change);
   optionalDouble(pnh, "solver/time_budget", stop.time_budget);
   optional(pnh, "solver/stall_restarts", stop.stall_restarts);
-  optional(pnh, "solver/run_fabrik_when_coupled", c.tracker.run_fabrik_when_coupled);
   require(stop.tolerance > 0.0, pnh, "solver/tolerance", "must be > 0 (metres)");
   require(stop.max_iterations >= 1, pnh, "solver/max_iterations", "must be >= 1");
   require(stop.min_change >= 0.0, pnh, "solver/min_change", "must be >= 0 (metres)");
   require(stop.stall_restarts >= 0, pnh, "solver/stall_restarts", "must be >= 0");
 
-  // Constraint switches and their values.
+  // The finger estimator: its noise model (the tracker validates every value, naming
+  // the parameter).
   auto& t = c.tracker;
+  optionalDouble(pnh, "estimator/marker_noise", t.marker_noise);
+  optionalDouble(pnh, "estimator/middle_marker_noise", t.middle_marker_noise);
+  optionalDouble(pnh, "estimator/acceleration_noise", t.acceleration_noise);
+  optionalDouble(pnh, "estimator/rate_time_constant", t.rate_time_constant);
+  optional(pnh, "estimator/iterations", t.iterations);
+
+  // Constraint switches and their values.
   optional(pnh, "constraints/joint_limits", t.joint_limits);
   optional(pnh, "constraints/intradigital_coupling", t.intradigital_coupling);
-  optionalDouble(pnh, "constraints/coupling_reach_slack", t.coupling_reach_slack);
   optionalDouble(pnh, "constraints/dip_pip_ratio", t.dip_pip_ratio);
   optionalDouble(pnh, "constraints/thumb_ip_mcp_ratio", t.thumb_ip_mcp_ratio);
+  optionalDouble(pnh, "constraints/coupling_noise", t.coupling_noise);
   optional(pnh, "constraints/transdigital_limits", t.transdigital_limits);
   optionalDouble(pnh, "constraints/min_adjacent_spread", t.min_adjacent_spread);
   optionalDouble(pnh, "constraints/max_adjacent_spread", t.max_adjacent_spread);
   optional(pnh, "constraints/self_collision", t.self_collision);
   optionalDouble(pnh, "constraints/phalanx_radius", t.phalanx_radius);
-  optional(pnh, "constraints/claw_prior", t.claw_prior);
-  optionalDouble(pnh, "constraints/claw_mcp_extension", t.claw_mcp_extension);
-  optionalDouble(pnh, "constraints/branch_filter_time", t.branch_filter_time);
-  optionalDouble(pnh, "constraints/branch_hold_time", t.branch_hold_time);
-  optionalDouble(pnh, "constraints/branch_peak_margin", t.branch_peak_margin);
-  optional(pnh, "constraints/straight_distal_hyperextension", t.straight_distal_hyperextension);
-  optionalDouble(pnh, "constraints/straight_rest_band", t.straight_rest_band);
-
-  // Continuity: rate limits and the prediction of occluded fingers.
-  optionalDouble(pnh, "continuity/max_abduction_speed", t.max_abduction_speed);
-  optionalDouble(pnh, "continuity/max_joint_speed", t.max_joint_speed);
-  optional(pnh, "continuity/prediction_window", t.prediction_window);
-  optionalDouble(pnh, "continuity/prediction_horizon", t.prediction_horizon);
-  optionalDouble(pnh, "continuity/prediction_max_scatter", t.prediction_max_scatter);
 
   // Input checks.
   optionalDouble(pnh, "input/max_marker_speed", t.max_marker_speed);
   optionalDouble(pnh, "input/marker_jump_slack", t.marker_jump_slack);
   optionalDouble(pnh, "input/max_frame_gap", t.max_frame_gap);
   require(t.max_frame_gap > 0.0, pnh, "input/max_frame_gap", "must be > 0 (seconds)");
-  optionalDouble(pnh, "input/reacquire_time_constant", t.reacquire_time_constant);
-  optionalDouble(pnh, "input/reacquire_done_distance", t.reacquire_done_distance);
-  optionalDouble(pnh, "input/reacquire_max_residual", t.reacquire_max_residual);
-  optionalDouble(pnh, "input/reacquire_max_speed", t.reacquire_max_speed);
-  require(t.reacquire_done_distance > 0.0, pnh, "input/reacquire_done_distance",
-          "must be > 0 (metres)");
   return c;
 }
 

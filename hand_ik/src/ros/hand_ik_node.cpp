@@ -20,23 +20,8 @@ hand_ik_msgs::FingerStatus::_status_type fingerStatusCode(const hand::FingerResu
                                                           hand::FrameStatus frame) {
   using F = hand_ik_msgs::FingerStatus;
   if (frame == hand::FrameStatus::kHold || frame == hand::FrameStatus::kInvalid) return F::INVALID;
-  if (r.predicted) return F::PREDICTED;
-  if (r.blending) return F::BLENDING;
-  switch (r.status) {
-    case fabrik::Status::kConverged:
-      return F::CONVERGED;
-    case fabrik::Status::kUnreachable:
-      return F::UNREACHABLE;
-    case fabrik::Status::kMaxIterations:
-      return F::MAX_ITERATIONS;
-    case fabrik::Status::kStalled:
-      return F::STALLED;
-    case fabrik::Status::kTimeBudgetExceeded:
-      return F::TIME_BUDGET;
-    case fabrik::Status::kInvalidInput:
-      return F::INVALID;
-  }
-  return F::INVALID;
+  // hand::FingerStatus has FingerStatus.msg's values.
+  return static_cast<F::_status_type>(r.status);
 }
 
 constexpr uint32_t kOutputQueue = 100;
@@ -95,7 +80,7 @@ HandIkNode::HandIkNode(ros::NodeHandle nh, ros::NodeHandle pnh, Host host)
   try {
     tracker_ = std::make_unique<hand::Tracker>(*model_, config_.tracker);
   } catch (const std::exception& e) {
-    throw ConfigError(std::string("solver/constraints parameters: ") + e.what());
+    throw ConfigError(std::string("tracker parameters: ") + e.what());
   }
   data_ = std::make_unique<hand::HandData>(*model_);
 

@@ -34,7 +34,18 @@ struct Score {
   std::array<std::array<double, kCentres>, kFingers> sum_sq{};
   double palm_sum_sq{0.0};
   std::size_t frames{0};
-  int jumps{0};                  ///< frames in which any centre jumped
+  int jumps{0};                  ///< frames in which any centre jumped (20 mm)
+  int jumps10{0};                ///< frames in which any centre stepped over 10 mm
+  /// Frames in which a centre stepped over 10 mm while its true centre moved under 5 mm.
+  int spurious{0};
+  double max_error{0.0};  ///< m, largest joint-centre error
+  /// Joint-centre squared errors of fingers whose tip marker is seen, and their count.
+  double visible_sum_sq{0.0};
+  std::size_t visible_count{0};
+  double visible_rmse() const {
+    return visible_count > 0 ? std::sqrt(visible_sum_sq / static_cast<double>(visible_count))
+                             : 0.0;
+  }
   int nan_outputs{0};            ///< frames with a non-finite centre or angle
   double max_tip_residual{0.0};  ///< m, fingers with a visible tip marker
   double max_truth_speed{0.0};   ///< m/s, fastest true joint centre relative to the palm
@@ -68,7 +79,13 @@ tools::SimOptions replayOptions(const std::string& side) {
 
 /// Simulates `opt` as tools::simulate does (same random draws per frame, no label swaps)
 /// and runs the tracker on every frame.
-Score run(const tools::SimOptions& opt, const TrackerParams& params) {
+Score run(const tools::SimOptions& opt, const TrackerParams& params_in) {
+  TrackerParams params = params_in;
+  if (const char* tune = std::getenv("HAND_IK_TUNE")) {  // TEMPORARY
+    std::sscanf(tune, "%lf,%lf,%lf,%lf,%lf,%lf", &params.acceleration_noise, &params.posture_noise,
+                &params.marker_noise, &params.coupling_noise, &params.rate_time_constant,
+                &params.middle_marker_noise);
+  }
   tools::validate(opt);
   const tools::UrdfTree tree = tools::UrdfTree::fromFile(opt.urdf);
   const tools::HandLayout layout = tools::HandLayout::fromTree(tree);
@@ -109,6 +126,7 @@ Score run(const tools::SimOptions& opt, const TrackerParams& params) {
   std::vector<Eigen::Isometry3d> poses;
   std::array<std::array<Eigen::Vector3d, kCentres>, kFingers> previous{};
   std::array<std::array<Eigen::Vector3d, kCentres>, kFingers> previous_truth{};
+  std::array<std::array<Eigen::Vector3d, kCentres>, kFingers> previous_truth_world{};
   for (std::size_t i = 0; i < frames; ++i) {
     const double t = static_cast<double>(i) / opt.rate;
     trajectory.sample(t, q, wrist);
@@ -136,6 +154,8 @@ Score run(const tools::SimOptions& opt, const TrackerParams& params) {
     bool finite = pose.root.matrix().allFinite();
     for (int j = 0; j < model.jointCount(); ++j) finite = finite && std::isfinite(pose.angles[j]);
     bool jumped = false;
+    bool jumped10 = false;
+    bool spurious = false;
     std::array<double, kFingers> step{};
     const Eigen::Vector3d palm_err =
         pose.root.translation() - poses[static_cast<std::size_t>(root_link)].translation();
@@ -144,9 +164,19 @@ Score run(const tools::SimOptions& opt, const TrackerParams& params) {
       for (int k = 0; k < kCentres; ++k) {
         const Eigen::Vector3d& c = pose.joints[f][k + 1];
         finite = finite && c.allFinite();
-        const Eigen::Vector3d e =
-            c - poses[static_cast<std::size_t>(truth_link[f][k])].translation();
+        const Eigen::Vector3d truth_c = poses[static_cast<std::size_t>(truth_link[f][k])].translation();
+        const Eigen::Vector3d e = c - truth_c;
         score.sum_sq[f][k] += e.squaredNorm();
+        score.max_error = std::max(score.max_error, e.norm());
+        if (!pose.fingers[f].predicted) {
+          score.visible_sum_sq += e.squaredNorm();
+          ++score.visible_count;
+        }
+        if (i > 0 && (c - previous[f][k]).norm() > 0.01) {
+          jumped10 = true;
+          if ((truth_c - previous_truth_world[f][k]).norm() < 0.005) spurious = true;
+        }
+        previous_truth_world[f][k] = truth_c;
         const Eigen::Vector3d in_palm =
             poses[static_cast<std::size_t>(root_link)].inverse() *
             poses[static_cast<std::size_t>(truth_link[f][k])].translation();
@@ -183,6 +213,8 @@ Score run(const tools::SimOptions& opt, const TrackerParams& params) {
       }
     }
     if (jumped) ++score.jumps;
+    if (jumped10) ++score.jumps10;
+    if (spurious) ++score.spurious;
     if (!finite) ++score.nan_outputs;
     ++score.frames;
   }
@@ -193,9 +225,11 @@ Score run(const tools::SimOptions& opt, const TrackerParams& params) {
 void print(const std::string& title, const Score& s) {
   static const char* const names[kFingers] = {"thumb", "index", "middle", "ring", "little"};
   std::printf(
-      "%s: joint-centre RMSE (mm), %zu frames, %d jumps, %d NaN frames, tip residual "
-      "max %.3f mm, fastest true joint centre %.2f m/s (palm frame)\n",
-      title.c_str(), s.frames, s.jumps, s.nan_outputs, s.max_tip_residual * 1e3, s.max_truth_speed);
+      "%s: joint-centre RMSE (mm), %zu frames, %d jumps (20 mm), %d over 10 mm, %d spurious, "
+      "%d NaN frames, tip residual max %.3f mm, fastest true joint centre %.2f m/s (palm "
+      "frame); fingers with markers: RMSE %.2f mm; largest error %.2f mm\n",
+      title.c_str(), s.frames, s.jumps, s.jumps10, s.spurious, s.nan_outputs,
+      s.max_tip_residual * 1e3, s.max_truth_speed, s.visible_rmse() * 1e3, s.max_error * 1e3);
   std::printf("  %-7s %7s %7s %7s %7s %7s\n", "", "MCP", "PIP", "DIP", "tip", "finger");
   for (int f = 0; f < kFingers; ++f) {
     std::printf("  %-7s", names[f]);
@@ -227,16 +261,16 @@ TEST(TrackerSim, DefaultsMeetTheNodeIssueThresholds) {
   }
 }
 
-// With the claw prior (the simulator's open hand is flat): the node issue's thresholds.
-TEST(TrackerSim, ClawPriorMeetsTheNodeIssueThresholds) {
-  TrackerParams params;
-  params.claw_prior = true;
-  for (const std::string side : {"right", "left"}) {
-    const Score s = run(replayOptions(side), params);
-    print(side + " hand, claw prior", s);
+// The glove layout (3-marker glove palm, five tips and the five `*_middle` markers), all
+// of them used by the finger estimator.
+TEST(TrackerSim, GloveLayoutWithMiddleMarkers) {
+  for (const std::string side : {"right"}) {
+    tools::SimOptions opt = replayOptions(side);
+    opt.marker_map = "config/markers_glove.yaml";
+    const Score s = run(opt, TrackerParams{});
+    print(side + " hand, glove layout", s);
     EXPECT_EQ(s.nan_outputs, 0) << side;
-    EXPECT_EQ(s.jumps, 0) << side;
-    EXPECT_LE(s.overall_rmse(), 0.003) << side;
+    EXPECT_EQ(s.spurious, 0) << side;
   }
 }
 

@@ -39,169 +39,81 @@ namespace hand_ik::hand {
 /// marker on the skin).
 inline constexpr int kPointsPerFinger = 5;
 
-/// Largest TrackerParams::prediction_window (solved frames kept per finger).
-inline constexpr int kMaxPredictionWindow = 16;
+/// Most markers the map can attach to one finger's bones (tip, `*_middle`, others).
+inline constexpr int kMaxFingerMarkers = 4;
 
-/// Tracker parameters. Angles in radians, lengths in metres, times in seconds.
+/// Tracker parameters, grouped as config/hand_ik.yaml is (the comment names the ROS
+/// parameter). Angles in radians, lengths in metres, times in seconds.
+/// docs/method.md, "The finger estimator", has the criterion they enter.
 struct TrackerParams {
-  /// FABRIK stop rules (tolerance, iteration cap, stall rule) for every finger. Without
-  /// FABRIK's restarts by default (stall_restarts = 0): the tracker warm-starts from the
-  /// last frame, and a restart from another pose may land on another solution (a jump).
-  /// (The 20 mm-off thumb frames that first led to this default were FABRIK's bug fixed in
-  /// f3420fc, the cap falling on a restart iteration; since then 16 restarts give the same
-  /// figures on the real and the simulated recordings as 0.)
+  /// ~solver/...: FABRIK's stop rules for the marker-constrained warm start. Without
+  /// restarts by default: the warm start is the prediction, and a restart from another
+  /// pose would land on another solution.
   fabrik::StopRules stop = [] {
     fabrik::StopRules rules;
     rules.stall_restarts = 0;
+    rules.max_iterations = 30;
     return rules;
   }();
 
-  /// URDF limits on every joint: abduction (by clamping the finger plane), flexion
-  /// (planar hinge limits inside FABRIK, and a final clamp).
-  /// Default on. On the real glove recording this needs the subject calibration's finger
-  /// roll and rest-posture fit (calibration.hpp, steps 4-5; docs/method.md).
-  bool joint_limits{true};
+  /// ~estimator/marker_noise (m): standard deviation of a fingertip marker about its
+  /// model point (noise and skin motion); weighs the tip terms of the criterion.
+  double marker_noise{0.0005};
+  /// ~estimator/middle_marker_noise (m): the same for every other finger marker
+  /// (`*_middle`: skin over a joint slides more than at the nail).
+  double middle_marker_noise{0.001};
+  /// ~estimator/acceleration_noise (rad^2/s^3): spectral density of each joint's angular
+  /// acceleration, the motion prior's process noise.
+  double acceleration_noise{400.0};
+  /// ~estimator/rate_time_constant (s): joint rates decay as exp(-t / this) in the motion
+  /// model (a damped velocity; an occluded finger slows down instead of running away).
+  double rate_time_constant{0.1};
+  /// ~estimator/posture_noise (rad): standard deviation of every joint angle about the
+  /// model's rest pose (zero angles), the weak posture prior that decides what the markers
+  /// leave open (an open finger straight rather than clawed).
+  double posture_noise{0.5};
+  /// ~estimator/iterations: Gauss-Newton steps of the criterion after FABRIK.
+  int iterations{4};
 
-  /// Intradigital coupling, used because a finger with one tip marker is
-  /// under-determined (three planar hinges, a 2-D target): DIP = dip_pip_ratio * PIP
-  /// (thumb: IP = thumb_ip_mcp_ratio * MCP). The coupled solution nearest FABRIK's
-  /// is taken when it exists within the limits; otherwise FABRIK's stands.
+  /// ~constraints/joint_limits: URDF limits on every joint (box constraints of the
+  /// criterion).
+  bool joint_limits{true};
+  /// ~constraints/intradigital_coupling: the soft prior DIP = dip_pip_ratio PIP (thumb:
+  /// IP = thumb_ip_mcp_ratio MCP) with standard deviation coupling_noise (rad).
   bool intradigital_coupling{true};
   double dip_pip_ratio{2.0 / 3.0};
-  /// With coupling on: true runs FABRIK every frame and then the coupled solve, whose
-  /// solution replaces FABRIK's whenever it exists (so FABRIK's work is then discarded);
-  /// false (default) tries the coupled solve first and runs FABRIK only when it has no
-  /// solution. Same output either way on our tests; false is ~2.5x faster
-  /// (docs/benchmarks.md). With coupling off, FABRIK always runs (the seed's step 5).
-  bool run_fabrik_when_coupled{false};
   double thumb_ip_mcp_ratio{0.5};
-  /// The coupled solve brackets the solutions on a grid of this many PIP intervals, then
-  /// refines each by safeguarded Newton (iterations, tolerance in m on the reach).
-  int coupling_samples{16};
-  int coupling_max_iterations{30};
-  double coupling_tolerance{1e-7};
-  /// index..little: a target up to this much (m) nearer than the straight finger's reach
-  /// is a candidate for the straight finger on the rising side of the reach peak (marker
-  /// noise on an open hand, whose other coupled solution is flexed; docs/method.md). It is
-  /// the largest tip residual this allows; the branch hysteresis below uses it as the
-  /// distance beyond which a target leaves the rising side.
-  double coupling_reach_slack{0.0009};
-  /// Claw prior (index..little, and the thumb's CMC/MCP): near full reach one tip marker
-  /// fits two coupled poses, the straight finger and a flexed one whose MCP (thumb CMC) is
-  /// hyperextended, the intrinsic-minus "claw" posture (MCP hyperextended, PIP and DIP
-  /// flexed), which healthy active motion avoids. With claw_prior on, a coupled candidate
-  /// whose MCP flexion is below -claw_mcp_extension (rad) while its PIP is past the reach
-  /// peak is never taken: another candidate is, or else FABRIK solves the finger from its
-  /// carried-over pose. docs/method.md "Accuracy on a simulated recording".
-  bool claw_prior{false};
-  double claw_mcp_extension{0.15};
-  /// Branch hysteresis (index..little; docs/method.md "Branch hysteresis"). Near full reach
-  /// one tip marker fits a straight finger (the rising side of the reach peak) and a flexed
-  /// one (the falling side); 0.5 mm marker noise moves the target across the straight
-  /// finger's reach every few frames. A finger on the rising side stays there (its
-  /// candidates are preferred) until the target's distance from the root, low-passed with
-  /// time constant branch_filter_time (s), is nearer than the straight reach by more than
-  /// coupling_reach_slack, or the finger has been off the coupled rising side for more than
-  /// branch_hold_time (s); within branch_peak_margin (m) of the peak's reach (filtered) no
-  /// side is preferred. On the falling side continuity alone decides, as before.
-  double branch_filter_time{0.03};
-  double branch_hold_time{0.03};
-  double branch_peak_margin{0.0002};
-  /// A finger resting straight (filtered target within straight_rest_band, m, of the
-  /// straight reach, and its PIP on the rising side of the reach peak in the last frame)
-  /// whose target comes nearer than the slack is held straight with the DIP hyperextended
-  /// within its URDF range (tip on the target) instead of jumping to the flexed solution,
-  /// for at most branch_hold_time; with the defaults the filtered distance leaves the rest
-  /// band first (a target more than the slack short ends the hold in about 25 ms at
-  /// 100 Hz). (Without the PIP condition a flexed finger whose tip
-  /// happened to be at the straight reach was pulled straight for 2-4 frames: 14-20 mm
-  /// steps there and back on the real recording.)
-  bool straight_distal_hyperextension{true};
-  double straight_rest_band{0.0005};
-
-  /// A curled finger's tip near its abduction axis fixes the finger plane poorly (the
-  /// abduction's noise is the marker noise over the tip's distance from the axis): per
-  /// frame the abduction moves towards the plane's by at most max_abduction_speed * dt
-  /// (rad/s; faster is noise, not a finger). 0: off. docs/method.md "Accuracy on a
-  /// simulated recording".
-  double max_abduction_speed{10.0};
-  /// Relative to the palm, a solved finger's joint centres move at most
-  /// max_joint_speed * dt per frame (m/s): a larger step (a switch between the coupled
-  /// solutions, catching up after an occlusion) is spread over frames, the tip residual
-  /// showing the lag. Fingertips of fast flicks reach a few m/s: raise it for such data.
-  /// 0: off.
-  double max_joint_speed{2.0};
-
-  /// Transdigital limits: the difference of the abduction angles of neighbouring
-  /// fingers (index-middle, middle-ring, ring-little; positive = spreading apart)
-  /// stays within [min_adjacent_spread, max_adjacent_spread], rad.
-  /// Default on (docs/method.md has the figures on the real recording).
+  double coupling_noise{0.15};
+  /// ~constraints/transdigital_limits: the abduction difference of neighbouring fingers
+  /// (index-middle, middle-ring, ring-little; positive = apart) within
+  /// [min_adjacent_spread, max_adjacent_spread] (rad).
   bool transdigital_limits{true};
   double min_adjacent_spread{-0.10};
   double max_adjacent_spread{0.70};
-  /// Passes of (transdigital limits, then URDF abduction clamp) per frame.
-  int constraint_sweeps{2};
-
-  /// No interpenetration of adjacent fingers' phalanx capsules (index-middle,
-  /// middle-ring, ring-little): capsules of radius `phalanx_radius` (m) around the
-  /// bones; a penetrating pair is spread apart and re-solved, at most
-  /// `collision_max_iterations` times per frame.
-  /// Default on.
+  /// ~constraints/self_collision: neighbouring fingers' phalanx capsules of radius
+  /// phalanx_radius (m) do not overlap; resolved along flexion.
   bool self_collision{true};
   double phalanx_radius{0.0075};
-  int collision_max_iterations{4};
-  /// Extra clearance (m) added when spreading a penetrating pair.
-  double collision_margin{1e-4};
 
-  /// An occluded finger's flexion angles continue at their rate over the last
-  /// prediction_window solved frames (least-squares slope), for at most
-  /// prediction_horizon (s) after its last solved frame, not past the URDF flexion limits;
-  /// then they hold. prediction_window < 2: the angles hold from the start. Frames
-  /// scattered about their line by more than prediction_max_scatter (rad RMS: a switch
-  /// between coupled solutions in the window) give no rate: the angles hold.
-  int prediction_window{8};
-  double prediction_horizon{0.05};
-  double prediction_max_scatter{0.05};
-
-  /// Outlier rejection: a marker that moved further than
-  /// max_marker_speed * dt + marker_jump_slack since it was last accepted is rejected
-  /// (a label swap). m/s and m.
+  /// ~input/max_marker_speed (m/s), ~input/marker_jump_slack (m): a marker further than
+  /// speed * dt + slack from where it was last accepted is rejected (a label swap).
   double max_marker_speed{5.0};
   double marker_jump_slack{0.01};
-  /// A stamp gap larger than this (s), or a stamp going backwards, resets the tracker.
+  /// ~input/max_frame_gap (s): a larger stamp gap, or time going backwards, resets.
   double max_frame_gap{0.5};
-  /// Reacquisition: when a predicted finger's tip marker comes back, its output is the
-  /// solved pose plus the offset (joint angles) from the solution to the predicted pose,
-  /// and that offset decays by exp(-dt / reacquire_time_constant) per frame, so that a
-  /// finger that moved while hidden glides to its new place instead of jumping, while
-  /// following the motion. Until the offset moves the skin tip point by no more than
-  /// reacquire_done_distance (m) the finger is flagged `blending`, and its residual is the
-  /// distance still to go. reacquire_time_constant <= 0: off (jump to the solution).
-  /// Default 0.02 s (at 100 Hz the offset keeps 61 % per frame), bounded by the two
-  /// parameters below.
-  double reacquire_time_constant{0.02};
-  double reacquire_done_distance{0.0002};
-  /// While blending, the output's tip skin point stays within reacquire_max_residual (m) of
-  /// its marker (the issue's 1 mm wherever the tip marker is seen): the offset is shortened
-  /// until it does, so the first frame back takes most of the way from the prediction at
-  /// once. Except that the glide moves the joint centres and the tip's skin point, relative
-  /// to the solution (which the output follows as well), at most at reacquire_max_speed
-  /// (m/s): then the residual shows what is left (a long occlusion of a moving finger,
-  /// where one big step would be a jump). 1 m/s is about the thumb's fastest tracked step
-  /// on the real recording (10.3 mm at 100 Hz); its exit gaps are smaller. A catching-up
-  /// finger's solution is not cut by max_joint_speed; its output (the solution plus the
-  /// glide's offset) is.
-  /// On a repeated stamp (dt = 0) the last frame period is used. <= 0: either bound off.
-  double reacquire_max_residual{0.001};
-  double reacquire_max_speed{1.0};
 
-  /// Palm: spheres that do not meet the joint plane (no real point pair) fall back to
-  /// the rigid-fit joint position; so does a CGA point further than this from it (m).
+  // Fixed numerics (not ROS parameters).
+  /// Passes of (transdigital limits, abduction clamp) per frame.
+  int constraint_sweeps{2};
+  /// Collision resolutions per frame, and the clearance added (m).
+  int collision_max_iterations{4};
+  double collision_margin{1e-4};
+  /// Palm: a CGA joint further than this (m) from the rigid fit's falls back to it.
   double palm_joint_tolerance{0.005};
   /// The thumb uses the seed's plane through the index MCP when its abduction axis is
   /// within this angle (rad) of the CMC -> index MCP direction.
   double thumb_axis_tolerance{0.02};
-  /// Flexion (rad) of every flexion joint in the chain's starting pose after a reset.
+  /// Flexion (rad) of every flexion joint after a reset (the first frame's prior mean).
   double initial_flexion{0.2};
 };
 
@@ -222,20 +134,30 @@ enum class FrameStatus : std::uint8_t {
   kInvalid = 4,    ///< nothing solvable and no previous pose to hold
 };
 
+/// Same values and meanings as hand_ik_msgs/FingerStatus' constants (the ones the
+/// tracker produces). A claim about the published pose.
+enum class FingerStatus : std::uint8_t {
+  kConverged = 0,    ///< every visible marker of the finger within its tolerance of the pose
+  kUnreachable = 1,  ///< the tip marker beyond the finger's reach: stretched towards it
+  kPredicted = 4,    ///< no marker of the finger usable: predicted by the motion model
+  kInvalid = 5,      ///< hand held or nothing solvable
+  kConstrained = 8,  ///< a marker off its tolerance because a constraint is active
+  kLagging = 9,      ///< a marker off its tolerance, held back by the motion prior
+};
+
 /// What happened to one finger this frame.
 struct FingerResult {
-  /// FABRIK's status for the finger (meaningful when !predicted).
-  fabrik::Status status{};
-  /// Tip marker missing or rejected (or hand held): pose carried over relative to the palm.
+  FingerStatus status{FingerStatus::kInvalid};
+  /// No marker of the finger usable (or hand held): predicted by the motion model.
   bool predicted{false};
-  /// FABRIK iterations used this frame (0 when predicted).
+  /// FABRIK iterations plus Gauss-Newton steps used this frame (0 when predicted).
   int iterations{0};
-  /// Distance from the solved skin point of the fingertip to its marker, m; < 0 when
-  /// the marker was not available this frame.
+  /// Distance from the published fingertip skin point to its marker, m; < 0 when the
+  /// marker was not available this frame.
   double residual{-1.0};
-  /// Tip marker seen, but the output is still moving from a prediction towards the solution
-  /// (TrackerParams::reacquire_time_constant); `residual` is then the distance still to go.
-  bool blending{false};
+  /// The largest distance of the finger's other visible markers (`*_middle`) from their
+  /// published points, m; < 0 when none was available.
+  double middle_residual{-1.0};
 };
 
 /// The tracker's output for one frame.
@@ -279,8 +201,23 @@ class Tracker {
   }
 
  private:
-  /// A finger's constant geometry, derived from the model at construction. Angles of
-  /// the planar chain are FABRIK's hinge angles about the finger plane normal.
+  using Vec4 = Eigen::Matrix<double, 4, 1>;
+  using Mat4 = Eigen::Matrix<double, 4, 4>;
+  using Vec8 = Eigen::Matrix<double, 8, 1>;
+  using Mat8 = Eigen::Matrix<double, 8, 8>;
+
+  /// A marker rigid on one of a finger's bones: bone 0 proximal (from the MCP / thumb
+  /// CMC), 1 intermediate, 2 distal; `offset` from the bone's proximal joint in the bone's
+  /// frame (x along the bone, y = flexion axis x x, z along the flexion axis).
+  struct FingerMarker {
+    int marker{-1};
+    int bone{0};
+    Eigen::Vector3d offset{Eigen::Vector3d::Zero()};
+    double sigma{0.0005};  ///< TrackerParams::marker_noise or middle_marker_noise
+  };
+
+  /// A finger's constant geometry, derived from the model at construction (the finger's
+  /// immutable model). Angles of the planar chain are about the finger plane normal.
   struct FingerGeometry {
     int joint[4]{-1, -1, -1, -1};  ///< model joint indices, FingerJoint order
     int tip_marker{-1};
@@ -290,7 +227,7 @@ class Tracker {
     Eigen::Vector3d forward{Eigen::Vector3d::UnitX()};         ///< d0: bone 0 at rest (⟂ b0)
     Eigen::Vector3d forward_perp{Eigen::Vector3d::UnitZ()};    ///< a0 × e0 basis for abduction
     Eigen::Vector3d forward_abd{Eigen::Vector3d::UnitX()};     ///< e0: d0 projected ⟂ a0
-    /// root-mid, mid-distal, distal-tip, distal-skin (the tip marker's point).
+    /// root-mid, mid-distal, distal-tip, distal-skin (the tip marker's in-plane point).
     double length[4]{0.0, 0.0, 0.0, 0.0};
     /// Hinge angles at zero joint angles: of bones 1, 2 (distal-tip) and 3 (distal-skin),
     /// the last two both relative to bone 1; [0] = 0.
@@ -303,56 +240,33 @@ class Tracker {
     double plane_offset{0.0};      ///< signed distance of the joint below the marker plane
     double handedness[3]{};        ///< sign of ((j − p) × (q − p)) · n in the model, per pair
     double coupling_ratio{2.0 / 3.0};
-    /// The coupled chain's (DIP = ratio PIP) largest root-to-skin-point distance over the
-    /// coupled PIP range, and the PIP angle of it (the coupled solve's reach peak).
-    double peak_flexion{0.0};
-    double peak_reach{0.0};
+    /// ±1: d(point)/d(abduction) = abduction_sign a × (point − root) (the rotor's sense).
+    double abduction_sign{1.0};
+    /// Every marker the map attaches to the finger's bones; [0] is the tip marker.
+    std::array<FingerMarker, kMaxFingerMarkers> markers{};
+    int marker_count{0};
   };
 
-  /// What one finger carries between frames (world frame).
+  /// A finger's estimate between frames: the joint angles (abduction, three flexions)
+  /// and their rates, with their covariance (the per-finger filter state).
   struct FingerState {
     bool valid{false};
-    double abduction{0.0};
-    std::array<double, 3> flexion{};         ///< joint angles of flexion, middle, distal joints
-    double previous_middle{0.0};             ///< the middle joint one frame earlier (NaN: none)
-    std::array<Eigen::Vector3d, 5> chain{};  ///< root, mid, distal, tip, skin
+    Vec8 x{Vec8::Zero()};  ///< q (abduction, flexion, middle, distal), then dq/dt
+    Mat8 p{Mat8::Identity()};
+    bool predicted{false};  ///< the last output was predicted (no marker)
+    /// The published pose (world frame): joint centres root, mid, distal, tip, skin.
+    std::array<Eigen::Vector3d, 5> chain{};
     Eigen::Vector3d plane_normal{Eigen::Vector3d::UnitY()};
     Eigen::Vector3d root{Eigen::Vector3d::Zero()};
-    bool predicted{false};  ///< the last output was predicted (tip marker missing)
-    bool blending{false};   ///< the last output was still catching up (reacquisition)
-    /// While blending: output angles minus solved angles (abduction, 3 flexions).
-    std::array<double, 4> blend_offset{};
-    /// The last solved frames (ring buffer of stamps and flexion angles), for the
-    /// prediction of an occluded finger.
-    std::array<double, kMaxPredictionWindow> history_stamp{};
-    std::array<std::array<double, 3>, kMaxPredictionWindow> history{};
-    int history_count{0};
-    int history_next{0};
-    bool tracked{false};  ///< solved from its marker in the last frame
-    /// The side of the coupled solve's reach peak the finger is on (+1 rising, towards the
-    /// straight finger; -1 falling; 0 unknown), and the low-passed distance of its target
-    /// from the root (m) that moves it (TrackerParams::branch_filter_time).
-    int branch{0};
-    double filtered_reach{0.0};
-    double off_side{0.0};  ///< s the coupled solve has been off its rising side
-    /// Prediction: from `base` at `base_stamp` at `rate` (rad/s), for prediction_horizon.
-    std::array<double, 3> base{};
-    std::array<double, 3> rate{};
-    double base_stamp{0.0};
   };
 
-  /// A finger's output at the start of the frame: what this frame's continuity limits and
-  /// the coupled solve's extrapolation compare against, however often the finger is solved
-  /// (self-collision re-solves).
-  struct FingerStart {
-    bool valid{false};
-    double abduction{0.0};
-    std::array<double, 3> flexion{};
-    double previous_middle{0.0};  ///< the middle joint one frame before that (NaN: none)
-    bool tracked{false};          ///< solved from its marker in the last frame
-    double filtered_reach{0.0};   ///< FingerState::filtered_reach
-    int branch{0};                ///< FingerState::branch
-    double off_side{0.0};         ///< FingerState::off_side
+  /// A finger's points for angles q: joint centres, marker points, and the axes.
+  struct FingerPoints {
+    std::array<Eigen::Vector3d, 5> chain{};  ///< root, mid, distal, tip link, skin
+    std::array<Eigen::Vector3d, kMaxFingerMarkers> marker{};
+    Eigen::Vector3d abduction_axis{Eigen::Vector3d::UnitZ()};
+    Eigen::Vector3d flexion_axis{Eigen::Vector3d::UnitY()};
+    Eigen::Vector3d forward{Eigen::Vector3d::UnitX()};
   };
 
   void hold(FrameStatus status) noexcept;
@@ -365,29 +279,25 @@ class Tracker {
                                       double fallback) const noexcept;
   void fingerFrame(int f, const Eigen::Isometry3d& root, double abduction, Eigen::Vector3d& b,
                    Eigen::Vector3d& d) const noexcept;
-  void buildPoints(int f, const Eigen::Isometry3d& root, const Eigen::Vector3d& root_point,
-                   double abduction, const double* flexion,
-                   std::array<Eigen::Vector3d, 5>& out) const noexcept;
+  /// Forward kinematics of finger f (finger_estimator.cpp).
+  void fingerPoints(int f, const Eigen::Isometry3d& root, const Eigen::Vector3d& root_point,
+                    const Vec4& q, FingerPoints& out) const noexcept;
   void writeFinger(int f, const Eigen::Isometry3d& root, const Eigen::Vector3d& root_point,
-                   double abduction, const double* flexion) noexcept;
-  /// The coupled closed-form solve of finger f for a target in its plane (docs/method.md,
-  /// step 5). `filtered_reach` / `rest_reach`: the low-passed target distance this frame and
-  /// before it (NaN: none); `branch` and `off_side` (s): the branch hysteresis' state, updated.
-  [[nodiscard]] bool coupledSolve(int f, double target_x, double target_y, double q_predicted,
-                                  double filtered_reach, double rest_reach, int& branch,
-                                  double& off_side, double* q_out) const noexcept;
-  /// The joint-speed limit (TrackerParams::max_joint_speed): moves (abduction, q) back
-  /// towards the pose `from` until no joint centre steps further than the limit allows.
-  void limitSpeed(int f, const Eigen::Isometry3d& root, const Eigen::Vector3d& root_point,
-                  double from_abduction, const double* from_flexion, double& abduction,
-                  double* q) const noexcept;
-  void solveFinger(int f, const Eigen::Isometry3d& root, const Eigen::Vector3d& root_point,
-                   double abduction, const Eigen::Vector3d& target) noexcept;
-  void reacquire(int f, const Eigen::Isometry3d& root, const Eigen::Vector3d& root_point,
-                 const Eigen::Vector3d& target, double decay) noexcept;
+                   const Vec4& q) noexcept;
+  /// The motion model's prediction of finger f over dt (finger_estimator.cpp).
+  void predictFinger(int f, double dt, Vec8& x, Mat8& p) const noexcept;
+  /// The frame's MAP estimate of finger f from its usable markers, warm-started by FABRIK
+  /// from the prediction; updates the filter state, writes the pose and the result.
+  /// `abduction_bound`: the abduction's box constraint (transdigital limits).
+  void estimateFinger(int f, const Eigen::Isometry3d& root, const Eigen::Vector3d& root_point,
+                      const Vec8& x_pred, const Mat8& p_pred, double plane_abduction,
+                      bool run_fabrik, const double* abduction_bound) noexcept;
   void applyAbductionConstraints(std::array<double, kFingers>& abduction,
                                  const std::array<bool, kFingers>& free,
                                  const std::array<double, kFingers>& lever) const noexcept;
+  void resolveCollisions(const Eigen::Isometry3d& root,
+                         const std::array<Eigen::Vector3d, kFingers>& root_point,
+                         const std::array<bool, kFingers>& free) noexcept;
 
   const HandModel& model_;
   TrackerParams params_;
@@ -395,7 +305,9 @@ class Tracker {
 
   std::array<FingerGeometry, kFingers> geometry_{};
   std::array<FingerState, kFingers> state_{};
-  std::array<FingerStart, kFingers> start_{};
+  /// This frame's prediction per finger (mean, covariance).
+  std::array<Vec8, kFingers> x_pred_{};
+  std::array<Mat8, kFingers> p_pred_{};
   std::array<fabrik::Chain, kFingers> chains_{};
   bool thumb_plane_through_index_mcp_{false};
   Eigen::Vector3d palm_normal_model_{Eigen::Vector3d::UnitZ()};   ///< marker plane, dorsal
@@ -405,13 +317,9 @@ class Tracker {
   // Frame-to-frame state.
   bool has_previous_{false};
   double previous_stamp_{0.0};
-  double frame_dt_{0.0};  ///< this frame's stamp minus the previous one (0 after a reset)
-  /// The frame period the rate limits use: frame_dt_, or on a repeated stamp (dt = 0) the
-  /// last positive one (0 until one is known: the limits then hold still).
+  /// The frame period the motion model uses: this frame's stamp minus the last, or on a
+  /// repeated stamp (dt = 0) the last positive one (0 until one is known).
   double limit_dt_{0.0};
-  /// This frame: the finger's marker is back (or it is still gliding): the reacquisition
-  /// blend, not the joint-speed limit, spreads its step.
-  std::array<bool, kFingers> catching_up_{};
   Eigen::Isometry3d previous_root_{Eigen::Isometry3d::Identity()};
   std::array<Eigen::Vector3d, kMaxMarkers> accepted_{};  ///< last accepted marker positions
   std::array<double, kMaxMarkers> accepted_stamp_{};

@@ -139,8 +139,7 @@ int main(int argc, char** argv) {
     }
   }
 
-  // The tracker: FABRIK every frame then the coupled solve (the seed's order), and the
-  // default (coupled solve first, FABRIK only as its fallback).
+  // The tracker with its defaults (FABRIK from the prediction, then the MAP criterion).
   auto runTracker = [&](const hh::TrackerParams& params, std::vector<double>& times,
                         std::vector<double>& residuals) {
     hh::Tracker tracker(model, params);
@@ -153,15 +152,9 @@ int main(int argc, char** argv) {
       for (const hh::FingerResult& r : pose.fingers) residuals.push_back(r.residual);
     }
   };
-  std::vector<double> t_tracker;
-  std::vector<double> r_tracker;
-  hh::TrackerParams fabrik_first;
-  fabrik_first.run_fabrik_when_coupled = true;
-  runTracker(fabrik_first, t_tracker, r_tracker);
-  hh::TrackerParams coupled_first;  // the default
   std::vector<double> t_fast;
   std::vector<double> r_fast;
-  runTracker(coupled_first, t_fast, r_fast);
+  runTracker(hh::TrackerParams{}, t_fast, r_fast);
 
   // KDL LMA on the five finger chains of the same URDF.
   KDL::Tree tree;
@@ -214,29 +207,21 @@ int main(int argc, char** argv) {
     t_kdl.push_back(total);
   }
 
-  const Stats st = stats(t_tracker);
   const Stats sf = stats(t_fast);
   const Stats rf = stats(r_fast);
   const Stats sk = stats(t_kdl);
-  const Stats rt = stats(r_tracker);
   const Stats rk = stats(r_kdl);
   std::printf("hand_ik_bench_hand: %d frames, %s, 8 markers (seed layout)\n", frames,
               urdf_path.c_str());
   std::printf("%-34s %10s %10s %10s | %12s %12s\n", "per frame (5 fingers)", "median us", "p99 us",
               "max us", "tip res med", "tip res max");
-  std::printf("%-34s %10.2f %10.2f %10.2f | %9.4f mm %9.4f mm\n",
-              "Tracker::update, FABRIK every frame", st.median * 1e6, st.p99 * 1e6, st.max * 1e6,
-              rt.median * 1e3, rt.max * 1e3);
   std::printf("%-34s %10.2f %10.2f %10.2f | %9.4f mm %9.4f mm\n", "Tracker::update, default",
               sf.median * 1e6, sf.p99 * 1e6, sf.max * 1e6, rf.median * 1e3, rf.max * 1e3);
   std::printf("%-34s %10.2f %10.2f %10.2f | %9.4f mm %9.4f mm\n", "KDL ChainIkSolverPos_LMA x5",
               sk.median * 1e6, sk.p99 * 1e6, sk.max * 1e6, rk.median * 1e3, rk.max * 1e3);
   std::printf(
-      "ratio KDL / tracker (FABRIK every frame): median %.1fx, p99 %.1fx (KDL eps %.1e, given the "
-      "true "
+      "ratio KDL / tracker (default): median %.1fx, p99 %.1fx (KDL eps %.1e, given the true "
       "palm pose)\n",
-      sk.median / st.median, sk.p99 / st.p99, lma_eps);
-  std::printf("ratio KDL / tracker (default): median %.1fx, p99 %.1fx\n", sk.median / sf.median,
-              sk.p99 / sf.p99);
+      sk.median / sf.median, sk.p99 / sf.p99, lma_eps);
   return 0;
 }
