@@ -167,14 +167,23 @@ void Tracker::estimateFinger(int f, const Eigen::Isometry3d& root, const Vec3& r
     }
   }
 
-  // The criterion E(q) = Σ |x_m(q) − z_m|² / σ_m² + (q_3 − r q_2)² / σ_c² + |q|² / σ_p²
+  // The criterion E(q) = Σ |x_m(q) − z_m|² / σ_m² + (q_3 − r q_2)² / σ_c² + qᵀ W_p q
   //                      + (q − q̂)ᵀ P̂⁻¹ (q − q̂), by projected Gauss-Newton.
   const double ratio = g.coupling_ratio;
   const double wc = params_.intradigital_coupling
                         ? 1.0 / (params_.coupling_noise * params_.coupling_noise)
                         : 0.0;
   Vec4 cvec(0.0, 0.0, -ratio, 1.0);
-  const double wp = 1.0 / (params_.posture_noise * params_.posture_noise);
+  // The posture prior's information matrix W_p: abduction 1/σ_p² about zero; the three
+  // flexions free along the flexion synergy v = (1, 1, r) (a finger curls its joints
+  // together, DIP = r PIP) and 1/σ_p² across it: W = (I − v̂ v̂ᵀ) / σ_p².
+  Mat4 wp = Mat4::Zero();
+  {
+    const double w = 1.0 / (params_.posture_noise * params_.posture_noise);
+    const Eigen::Vector3d v = Eigen::Vector3d(1.0, 1.0, ratio).normalized();
+    wp(0, 0) = w;
+    wp.bottomRightCorner<3, 3>() = w * (Eigen::Matrix3d::Identity() - v * v.transpose());
+  }
   FingerPoints pts;
   auto cost = [&](const Vec4& qq) {
     fingerPoints(f, root, root_point, qq, pts);
@@ -188,7 +197,7 @@ void Tracker::estimateFinger(int f, const Eigen::Isometry3d& root, const Vec3& r
     }
     const double cr = cvec.dot(qq);
     const Vec4 dq(wrapAngle(qq[0] - qp[0]), qq[1] - qp[1], qq[2] - qp[2], qq[3] - qp[3]);
-    return e + wc * cr * cr + wp * qq.squaredNorm() + dq.dot(prior_info * dq);
+    return e + wc * cr * cr + qq.dot(wp * qq) + dq.dot(prior_info * dq);
   };
   // Normal equations at qq (pts must hold fingerPoints(qq)): H = JᵀWJ + w_c c cᵀ, and
   // gradient half JᵀW e + w_c c (cᵀq); the prior's parts are added by the caller.
@@ -212,8 +221,8 @@ void Tracker::estimateFinger(int f, const Eigen::Isometry3d& root, const Vec3& r
     }
     lambda.noalias() += wc * cvec * cvec.transpose();
     grad += wc * cvec * cvec.dot(qq);
-    lambda.diagonal().array() += wp;
-    grad += wp * qq;
+    lambda += wp;
+    grad.noalias() += wp * qq;
   };
   double e_now = cost(q);
   for (int it = 0; it < params_.iterations; ++it) {

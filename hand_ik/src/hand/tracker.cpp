@@ -53,7 +53,7 @@ constexpr double kTiny = 1e-12;
 
 /// The prior of a finger after a reset: standard deviations of its angles (rad) and rates
 /// (rad/s), wide enough that the first frame's markers decide.
-constexpr double kInitialAngleSigma = 0.5;
+constexpr double kInitialAngleSigma = 3.0;
 constexpr double kInitialRateSigma = 5.0;
 
 }  // namespace
@@ -531,8 +531,9 @@ const HandPose& Tracker::update(const MarkerFrame& frame) noexcept {
     if (!seen[i]) continue;
     estimateFinger(f, root, root_point[i], x_pred_[i], p_pred_[i], plane[i], true, nullptr);
   }
-  // Step 5: occluded fingers: the motion model's prediction, their flexion following the
-  // mean flexion change of their seen neighbours (index..little; fingers close together).
+  // Step 5: occluded fingers: the motion model's prediction; for index..little with a seen
+  // neighbour, the angles follow the mean change of their seen neighbours' (fingers move
+  // together in grasps) and take their mean rates.
   for (int f = 0; f < kFingers; ++f) {
     const std::size_t i = static_cast<std::size_t>(f);
     if (seen[i]) continue;
@@ -550,7 +551,7 @@ const HandPose& Tracker::update(const MarkerFrame& frame) noexcept {
       }
       if (n > 0) {
         const Vec8& before = x_before[i];
-        for (int k = 1; k < 4; ++k) {
+        for (int k = 0; k < 4; ++k) {
           x[k] = before[k] + change[k] / n;
           x[k + 4] = rate[k] / n;
         }

@@ -64,14 +64,16 @@ struct TrackerParams {
   double middle_marker_noise{0.001};
   /// ~estimator/acceleration_noise (rad^2/s^3): spectral density of each joint's angular
   /// acceleration, the motion prior's process noise.
-  double acceleration_noise{400.0};
+  double acceleration_noise{100.0};
   /// ~estimator/rate_time_constant (s): joint rates decay as exp(-t / this) in the motion
   /// model (a damped velocity; an occluded finger slows down instead of running away).
-  double rate_time_constant{0.1};
-  /// ~estimator/posture_noise (rad): standard deviation of every joint angle about the
-  /// model's rest pose (zero angles), the weak posture prior that decides what the markers
-  /// leave open (an open finger straight rather than clawed).
-  double posture_noise{0.5};
+  double rate_time_constant{0.03};
+  /// ~estimator/posture_noise (rad): the weak posture prior that decides what the markers
+  /// leave open: the abduction's standard deviation about zero, and the flexions' across
+  /// the flexion synergy (MCP, PIP, DIP curling together as 1 : 1 : dip_pip_ratio), so that
+  /// an open finger is straight rather than clawed and a curling one does not bend at the
+  /// MCP alone.
+  double posture_noise{0.3};
   /// ~estimator/iterations: Gauss-Newton steps of the criterion after FABRIK.
   int iterations{4};
 
@@ -83,7 +85,7 @@ struct TrackerParams {
   bool intradigital_coupling{true};
   double dip_pip_ratio{2.0 / 3.0};
   double thumb_ip_mcp_ratio{0.5};
-  double coupling_noise{0.15};
+  double coupling_noise{0.1};
   /// ~constraints/transdigital_limits: the abduction difference of neighbouring fingers
   /// (index-middle, middle-ring, ring-little; positive = apart) within
   /// [min_adjacent_spread, max_adjacent_spread] (rad).
