@@ -25,63 +25,44 @@ publish_tf: all
 # visualization_msgs/MarkerArray of the solved joints, bones and input markers on ~skeleton.
 publish_skeleton: true
 
-# FABRIK stop rules, per finger per frame.
+# FABRIK stop rules: FABRIK, warm-started from the motion model's prediction, puts each
+# finger on its tip marker before the estimator's criterion is minimised.
 solver:
   tolerance: 1.0e-5       # m, fingertip to its target
   max_iterations: 30
   min_change: 1.0e-9      # m per iteration: less is a stall
   time_budget: 0.0        # s per finger solve; <= 0: off
   stall_restarts: 0       # FABRIK restarts from other poses on a stall: 0 keeps tracking continuous
-  # false: the coupled closed form (DIP = ratio x PIP) first, FABRIK only when it has no
-  # solution (5x faster, same answer); true: FABRIK on every finger first, as in the seed.
-  run_fabrik_when_coupled: false
 
-# Constraints beyond the seed (each can be switched on and off). All on: on the real
-# Qualisys recording they cost no tip accuracy once the subject is calibrated with the
-# finger roll and rest-posture fit (hand_ik_calibrate; docs/method.md). A model that is
-# not calibrated to the subject can put the data outside the URDF's limits.
+# The finger estimator (docs/method.md, "The finger estimator"): per finger the joint
+# angles and their rates, a damped constant-velocity motion model, and per frame one MAP
+# criterion over every marker the map attaches to the finger.
+estimator:
+  marker_noise: 0.0005         # m: standard deviation of a fingertip marker about its model point
+  middle_marker_noise: 0.001   # m: the same for the other finger markers (`*_middle`)
+  acceleration_noise: 100.0    # rad^2/s^3: spectral density of each joint's angular acceleration
+  rate_time_constant: 0.03     # s: joint rates decay with this time constant (damped velocity)
+  posture_noise: 0.3           # rad: posture prior, abduction about 0 and flexion across the synergy
+  iterations: 4                # Gauss-Newton steps of the criterion per finger per frame
+
+# Constraints (each can be switched on and off).
 constraints:
-  joint_limits: true           # URDF limits on every joint
-  intradigital_coupling: true  # DIP = dip_pip_ratio * PIP when a finger is under-determined
+  joint_limits: true           # URDF limits on every joint (box constraints of the criterion)
+  intradigital_coupling: true  # soft prior DIP = dip_pip_ratio * PIP (thumb IP = thumb_ip_mcp_ratio * MCP)
   dip_pip_ratio: 0.6667
   thumb_ip_mcp_ratio: 0.5
-  coupling_reach_slack: 0.0009 # m: an open finger stays straight while the tip is this much short of full reach
+  coupling_noise: 0.1          # rad: standard deviation of DIP - ratio * PIP
   transdigital_limits: true    # abduction difference between neighbouring fingers
   min_adjacent_spread: -0.10   # rad
   max_adjacent_spread: 0.70    # rad
-  self_collision: true         # no interpenetration of neighbouring fingers' capsules
+  self_collision: true         # no interpenetration of neighbouring fingers' capsules (resolved along flexion)
   phalanx_radius: 0.0075       # m
-  # An open finger with one tip marker also fits a flexed pose with the MCP hyperextended
-  # (a claw). true: never take it (right for a flat open hand, as the simulator's);
-  # false: keep the solution nearest the previous frame (the real glove recording's
-  # relaxed index and thumb are on the flexed solution). docs/method.md, "Accuracy".
-  claw_prior: false
-  claw_mcp_extension: 0.15     # rad of MCP hyperextension that makes a flexed pose a claw
-  # Branch hysteresis (index..little): a straight finger stays straight against marker noise
-  # (docs/method.md, "Branch hysteresis").
-  branch_filter_time: 0.03     # s: low-pass of the tip's distance for the branch choice
-  branch_hold_time: 0.03       # s: longest a finger is held on the straight side against its data
-  branch_peak_margin: 0.0002   # m: this near the largest reach, no side is preferred
-  straight_distal_hyperextension: true  # hold a resting straight finger with the DIP hyperextended
-  straight_rest_band: 0.0005   # m: "resting straight" = filtered reach this near the straight one (and the PIP on the rising side of the reach peak)
-
-# Continuity of the output.
-continuity:
-  max_abduction_speed: 10.0    # rad/s: a curled finger's plane turning faster is noise
-  max_joint_speed: 2.0         # m/s relative to the palm: a faster step is spread over frames
-  prediction_window: 8         # solved frames whose rate an occluded finger continues at
-  prediction_horizon: 0.05     # s: then its angles hold
-  prediction_max_scatter: 0.05 # rad RMS about the line: more, and the angles hold
 
 # Bad input.
 input:
   max_marker_speed: 5.0        # m/s: a faster jump is an outlier (label swap)
   marker_jump_slack: 0.01      # m added to that bound
   max_frame_gap: 0.5           # s: a larger gap, or time going backwards, resets the tracker
-  reacquire_time_constant: 0.02 # s: a finger whose tip marker is back glides from its prediction to the solution with this time constant; <= 0: off
-  reacquire_done_distance: 0.0002 # m: blending ends when the remaining tip offset is below this
-  reacquire_max_residual: 0.001 # m: while blending the tip stays this near its marker (<= 0: off)...
-  reacquire_max_speed: 1.0     # m/s: ...unless the glide would close the gap faster than this (joint centres, relative to the solution); <= 0: off
 
 # /diagnostics: the expected input rate window.
 diagnostics:

@@ -85,22 +85,28 @@ TEST(TrackerConstraints, JointLimitsClampAbductionAndFlexion) {
   }
   EXPECT_NEAR(on.angles[4], abd_upper, 1e-9);
   EXPECT_GT(on.fingers[1].residual, 1e-3);  // the marker cannot be reached within limits
+  // The status says so: not converged, held by a constraint.
+  EXPECT_EQ(on.fingers[1].status, FingerStatus::kConstrained);
+  EXPECT_EQ(on.fingers[2].status, FingerStatus::kConverged);
 
   Tracker free(model, only(false, true, false, false));
   const HandPose& off = free.update(frame);
-  EXPECT_NEAR(off.angles[4], q[4], 1.0 * kDeg);
-  EXPECT_NEAR(off.angles[5], q[5], 1.0 * kDeg);
-  EXPECT_LT(off.fingers[1].residual, 1e-4);
+  // Without limits the abduction follows the marker and the tip is on it (how the
+  // flexions share the hyperextension is the posture prior's choice: one tip marker).
+  EXPECT_NEAR(off.angles[4], q[4], 2.0 * kDeg);
+  EXPECT_LT(off.fingers[1].residual, 0.5e-3);
+  EXPECT_EQ(off.fingers[1].status, FingerStatus::kConverged);
 }
 
 TEST(TrackerConstraints, IntradigitalCouplingResolvesTheRedundantDof) {
+  // The coupling is a soft prior (coupling_noise): with it the DIP/PIP ratio the tip
+  // marker leaves open is pulled to dip_pip_ratio; both fits keep the tip on its marker.
   const HandModel model = loadModel("right", "seed");
   HandData data(model);
   Tracker coupled(model, only(true, true, false, false));
-  // Without coupling (and without limits, with which FABRIK's hinges can stall short of
-  // the marker on this sweep) FABRIK alone reaches the marker with some other DIP/PIP.
-  Tracker uncoupled(model, only(false, false, false, false));
-  double worst_ratio_error_off = 0.0;
+  Tracker uncoupled(model, only(true, false, false, false));
+  double ratio_error_on = 0.0;
+  double ratio_error_off = 0.0;
   for (int i = 0; i < 100; ++i) {
     // DIP stays at 0.1 while PIP sweeps: not the 2/3 coupling.
     const double t = 0.01 * i;
@@ -109,17 +115,13 @@ TEST(TrackerConstraints, IntradigitalCouplingResolvesTheRedundantDof) {
     fk(model, q, rootPose(t), data);
     const MarkerFrame frame = frameFrom(model, data, t);
     const HandPose& on = coupled.update(frame);
-    EXPECT_NEAR(on.angles[7], 2.0 / 3.0 * on.angles[6], 1e-6) << "frame " << i;
-    EXPECT_LT(on.fingers[1].residual, 1e-4);
+    EXPECT_LT(on.fingers[1].residual, 0.5e-3) << "frame " << i;
+    ratio_error_on += std::abs(on.angles[7] - 2.0 / 3.0 * on.angles[6]);
     const HandPose& off = uncoupled.update(frame);
-    EXPECT_LT(off.fingers[1].residual, 1e-4)
-        << "frame " << i << " " << fabrik::toString(off.fingers[1].status) << " "
-        << off.fingers[1].iterations << " q " << off.angles[5] << " " << off.angles[6] << " "
-        << off.angles[7] << " true " << q[5] << " " << q[6] << " " << q[7];  // FABRIK reaches it
-    worst_ratio_error_off =
-        std::max(worst_ratio_error_off, std::abs(off.angles[7] - 2.0 / 3.0 * off.angles[6]));
+    EXPECT_LT(off.fingers[1].residual, 0.5e-3) << "frame " << i;
+    ratio_error_off += std::abs(off.angles[7] - 2.0 / 3.0 * off.angles[6]);
   }
-  EXPECT_GT(worst_ratio_error_off, 0.02);  // without coupling the ratio is not imposed
+  EXPECT_LT(ratio_error_on, 0.5 * ratio_error_off);
 }
 
 TEST(TrackerConstraints, TransdigitalLimitsBoundTheSpreadOfNeighbours) {
@@ -161,36 +163,27 @@ TEST(TrackerConstraints, SelfCollisionKeepsNeighbouringCapsulesApart) {
     EXPECT_GE(capsuleGap(on, i, i + 1), 2.0 * p.phalanx_radius - 2e-4) << "pair " << i;
 }
 
-TEST(TrackerConstraints, JointSpeedLimitHoldsThroughCollisionResolves) {
-  // The joint-speed limit bounds a finger's step per frame, however many times the
-  // self-collision step re-solves it. Index and middle converge (the overlap of the test
-  // above) in both frames; between them (10 ms) both flex at the MCP by far more than the
-  // limit allows in a frame: the first solve is cut to the limit, then the collision step
-  // spreads and re-solves both, which must not add a second step.
+TEST(TrackerConstraints, SelfCollisionResolvesAlongFlexionNotBySpreading) {
+  // Spreading curled fingers apart brings their distal bones together, and a fist's truth
+  // has them side by side: the collision step changes a finger's MCP flexion, never the
+  // abductions. A finger moved off its markers says so (constrained).
   const HandModel model = loadModel("right", "seed");
   HandData data(model);
-  const Angles converged = indexAndMiddleConverging();
-  Angles flexed = converged;
-  flexed[5] += 0.6;
-  flexed[9] += 0.6;
+  const Angles q = indexAndMiddleConverging();
+  fk(model, q, rootPose(0.0), data);
+  const MarkerFrame frame = frameFrom(model, data, 0.0);
   TrackerParams p = only(true, true, false, true);
-  p.collision_max_iterations = 20;
-  p.max_joint_speed = 0.5;  // m/s: 5 mm in the frame
-  constexpr double kDt = 0.01;
-  Tracker tracker(model, p);
-  fk(model, converged, rootPose(0.0), data);
-  const HandPose before = tracker.update(frameFrom(model, data, 0.0));
-  fk(model, flexed, rootPose(0.0), data);
-  const HandPose& after = tracker.update(frameFrom(model, data, kDt));
-  double largest = 0.0;
+  Tracker with(model, p);
+  Tracker without(model, only(true, true, false, false));
+  const HandPose& off = without.update(frame);
+  const HandPose& on = with.update(frame);
+  for (int f = 0; f < kFingers; ++f) EXPECT_NEAR(on.angles[4 * f], off.angles[4 * f], 1e-9);
   for (int f = 1; f <= 2; ++f) {
-    double step = 0.0;
-    for (int k = 2; k < kPointsPerFinger; ++k)
-      step = std::max(step, (after.joints[f][k] - before.joints[f][k]).norm());
-    EXPECT_LE(step, p.max_joint_speed * kDt + 1e-6) << fingerName(fingerAt(f));
-    largest = std::max(largest, step);
+    const bool moved = std::abs(on.angles[4 * f + 1] - off.angles[4 * f + 1]) > 1e-6;
+    if (moved) {
+      EXPECT_EQ(on.fingers[f].status, FingerStatus::kConstrained) << fingerName(fingerAt(f));
+    }
   }
-  EXPECT_GT(largest, 0.9 * p.max_joint_speed * kDt);  // the limit was what held them back
 }
 
 }  // namespace

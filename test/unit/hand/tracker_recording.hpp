@@ -59,23 +59,24 @@ inline double pointSegmentDistance(const Eigen::Vector3d& p, const Eigen::Vector
 struct RecordingRun {
   int frames{0};
   bool any_nan{false};
-  /// Fingertip residual where the tip marker was visible (and accepted) and the finger not
-  /// blending back from a prediction, per finger.
+  /// Fingertip residual where the tip marker was visible (and accepted), per finger.
   std::array<double, kFingers> max_residual{};
   std::array<int, kFingers> over_1mm{};
   std::array<int, kFingers> solved_frames{};
   std::array<double, kFingers> median_residual{};
-  /// Frames a finger was blending from a prediction to its solution, and the largest
-  /// residual (distance still to go) on them.
-  std::array<int, kFingers> blend_frames{};
-  std::array<double, kFingers> max_blend_residual{};
+  /// The `*_middle` markers' residuals (when the map uses them): sum of squares, count.
+  std::array<double, kFingers> middle_residual_sum_sq{};
+  std::array<int, kFingers> middle_residual_count{};
+  /// Frames in which a joint centre (palm frame) stepped over 10 mm while the finger's tip
+  /// marker (palm frame) moved under 5 mm.
+  std::array<int, kFingers> spurious{};
   /// Std deviation (m) of each *_middle marker's distance to the solved bone it sits on.
   std::array<double, kFingers> middle_std{};
   std::array<double, kFingers> middle_mean{};
   std::array<int, kFingers> middle_samples{};
   /// Thumb occlusion bursts: count, frames predicted, and the largest frame-to-frame move
-  /// of any thumb joint centre in the palm frame at a burst's end and while blending back,
-  /// vs the moves seen while the thumb was solved (neither side predicted nor blending).
+  /// of any thumb joint centre in the palm frame at a burst's end, vs the moves seen while
+  /// the thumb was solved (neither side predicted).
   int thumb_bursts{0};
   int thumb_predicted_frames{0};
   double thumb_exit_jump{0.0};
@@ -89,7 +90,7 @@ struct RecordingRun {
 /// tracks them. Returns the figures; `subject` receives the calibrated model.
 /// `subject_urdf` receives the calibrated URDF text, `on_frame` (if set) sees every pose.
 /// With HAND_IK_RECORDING_TRACE=FILE set, writes one line per frame and finger to FILE:
-/// frame, finger, predicted, blending; abduction, flexion, middle and distal angles (rad);
+/// frame, finger, predicted, status; abduction, flexion, middle and distal angles (rad);
 /// tip residual (mm, -1: no marker); the tip marker's distance from the finger root (mm);
 /// the `_middle` marker's distance from its solved bone (mm, -1: not seen).
 inline RecordingRun runRecording(const io::Recording& rec, std::size_t count,
@@ -97,7 +98,8 @@ inline RecordingRun runRecording(const io::Recording& rec, std::size_t count,
                                  const TrackerParams& params = TrackerParams{},
                                  std::string* subject_urdf = nullptr,
                                  const std::function<void(const HandPose&)>& on_frame = nullptr,
-                                 const CalibrationParams& calibration = CalibrationParams{}) {
+                                 const CalibrationParams& calibration = CalibrationParams{},
+                                 bool use_middle_markers = true) {
   const HandDimensions nominal = anthropometricDimensions();
   const MarkerMap map = loadMarkerMap("config/markers_glove.yaml");
   const HandModel model = HandModel::fromUrdfString(makeHandUrdf(nominal, Side::kRight), map);
@@ -120,7 +122,9 @@ inline RecordingRun runRecording(const io::Recording& rec, std::size_t count,
   previous_thumb.fill(Eigen::Vector3d::Zero());
   bool previous_thumb_valid = false;
   bool previous_thumb_predicted = false;
-  bool previous_thumb_blending = false;
+  std::array<std::array<Eigen::Vector3d, kPointsPerFinger>, kFingers> previous_centre{};
+  std::array<Eigen::Vector3d, kFingers> previous_tip{};
+  std::array<bool, kFingers> previous_tip_seen{};
   const char* trace_path = std::getenv("HAND_IK_RECORDING_TRACE");
   FILE* trace = trace_path != nullptr ? std::fopen(trace_path, "w") : nullptr;
   for (std::size_t i = 0; i < frames.size(); ++i) {
@@ -128,7 +132,10 @@ inline RecordingRun runRecording(const io::Recording& rec, std::size_t count,
     frame.stamp = rec.frames[i].time;
     for (int k = 0; k < m.markerCount(); ++k) {
       frame.position[k] = frames[i][static_cast<std::size_t>(k)];
-      frame.visible[k] = frame.position[k].allFinite();
+      // Without the middle markers the tracker never sees them (as with a map that leaves
+      // them out); they are still scored below, as an independent check.
+      frame.visible[k] = frame.position[k].allFinite() &&
+                         (use_middle_markers || m.marker(k).role != MarkerRole::kMiddle);
     }
     const HandPose& pose = tracker.update(frame);
     if (on_frame) on_frame(pose);
@@ -143,10 +150,31 @@ inline RecordingRun runRecording(const io::Recording& rec, std::size_t count,
     for (std::uint32_t bits = pose.rejected_markers; bits != 0; bits &= bits - 1) ++run.rejected;
     for (int f = 0; f < kFingers; ++f) {
       const FingerResult& r = pose.fingers[f];
-      if (r.blending) {
-        ++run.blend_frames[f];
-        run.max_blend_residual[f] = std::max(run.max_blend_residual[f], r.residual);
-      } else if (!r.predicted && r.residual >= 0.0) {
+      if (!r.predicted && r.middle_residual >= 0.0) {
+        run.middle_residual_sum_sq[f] += r.middle_residual * r.middle_residual;
+        ++run.middle_residual_count[f];
+      }
+      // Spurious jumps: a joint centre (palm frame) steps over 10 mm while the finger's
+      // tip marker (palm frame) moved under 5 mm.
+      {
+        const Eigen::Isometry3d to_palm = pose.root.inverse();
+        const int tm = m.finger(fingerAt(f)).tip_marker;
+        const bool tip_seen = frame.position[tm].allFinite();
+        const Eigen::Vector3d tip_in_palm =
+            tip_seen ? Eigen::Vector3d(to_palm * frame.position[tm]) : Eigen::Vector3d::Zero();
+        double step = 0.0;
+        for (int k = 1; k < kPointsPerFinger; ++k) {
+          const Eigen::Vector3d c = to_palm * pose.joints[f][k];
+          step = std::max(step, (c - previous_centre[f][k]).norm());
+          previous_centre[f][k] = c;
+        }
+        if (i > 0 && tip_seen && previous_tip_seen[f] && step > 0.01 &&
+            (tip_in_palm - previous_tip[f]).norm() < 0.005)
+          ++run.spurious[f];
+        previous_tip[f] = tip_in_palm;
+        previous_tip_seen[f] = tip_seen;
+      }
+      if (!r.predicted && r.residual >= 0.0) {
         residuals[f].push_back(r.residual);
         run.max_residual[f] = std::max(run.max_residual[f], r.residual);
         if (r.residual > 1e-3) ++run.over_1mm[f];
@@ -169,7 +197,8 @@ inline RecordingRun runRecording(const io::Recording& rec, std::size_t count,
         const Eigen::Vector3d& tip = frame.position[fm.tip_marker];
         const bool middle_seen =
             mm >= 0 && frame.position[mm].allFinite() && pose.status != FrameStatus::kHold;
-        std::fprintf(trace, "%zu %d %d %d", i, f, r.predicted ? 1 : 0, r.blending ? 1 : 0);
+        std::fprintf(trace, "%zu %d %d %d", i, f, r.predicted ? 1 : 0,
+                     static_cast<int>(r.status));
         for (int j = 0; j < 4; ++j) std::fprintf(trace, " %.4f", pose.angles[fm.joint[j]]);
         std::fprintf(trace, " %.3f %.3f %.3f\n", r.residual >= 0.0 ? r.residual * 1e3 : -1.0,
                      tip.allFinite() ? (tip - pose.joints[f][1]).norm() * 1e3 : -1.0,
@@ -181,14 +210,13 @@ inline RecordingRun runRecording(const io::Recording& rec, std::size_t count,
     thumb.fill(Eigen::Vector3d::Zero());
     for (int k = 0; k < kPointsPerFinger; ++k) thumb[k] = pose.root.inverse() * pose.joints[0][k];
     const bool predicted = pose.fingers[0].predicted;
-    const bool blending = pose.fingers[0].blending;
     if (previous_thumb_valid) {
       double step = 0.0;
       for (int k = 2; k < kPointsPerFinger; ++k)
         step = std::max(step, (thumb[k] - previous_thumb[k]).norm());
-      if ((previous_thumb_predicted || previous_thumb_blending) && !predicted)
+      if (previous_thumb_predicted && !predicted)
         run.thumb_exit_jump = std::max(run.thumb_exit_jump, step);
-      else if (!previous_thumb_predicted && !previous_thumb_blending && !predicted)
+      else if (!previous_thumb_predicted && !predicted)
         thumb_steps.push_back(step);
     }
     if (predicted && !previous_thumb_predicted && pose.status != FrameStatus::kHold)
@@ -197,7 +225,6 @@ inline RecordingRun runRecording(const io::Recording& rec, std::size_t count,
     previous_thumb = thumb;
     previous_thumb_valid = pose.status != FrameStatus::kHold;
     previous_thumb_predicted = predicted;
-    previous_thumb_blending = blending;
   }
   if (trace != nullptr) std::fclose(trace);
   for (int f = 0; f < kFingers; ++f) {

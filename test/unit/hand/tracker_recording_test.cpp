@@ -32,6 +32,10 @@ double segmentGap(const Eigen::Vector3d& a0, const Eigen::Vector3d& a1, const Ei
   return best;
 }
 
+// The goals on the real recording: no spurious jump, the tip residual <= 1 mm on
+// >= 99.5 % of the frames the tip marker is seen; with the `*_middle` markers used their
+// residual <= 2 mm RMS; without them each one's distance to its solved bone has a
+// standard deviation <= 2 mm.
 TEST(TrackerRecording, RealGloveRecordingTracksAfterCalibration) {
   const std::string path = hand_ik::test::realRecordingPath();
   if (path.empty()) GTEST_SKIP() << hand_ik::test::kRealRecordingMissing;
@@ -41,51 +45,43 @@ TEST(TrackerRecording, RealGloveRecordingTracksAfterCalibration) {
   // default tracker: every physiological constraint on.
   const TrackerParams defaults;
   ASSERT_TRUE(defaults.joint_limits && defaults.transdigital_limits && defaults.self_collision);
-  std::unique_ptr<HandModel> subject;
-  const RecordingRun run = runRecording(rec, 3000, subject, defaults);
-  EXPECT_EQ(run.frames, 3000);
-  EXPECT_FALSE(run.any_nan);
-  EXPECT_EQ(run.hold_frames, 0);
-  for (int f = 0; f < kFingers; ++f) {
-    const char* name = fingerName(fingerAt(f));
-    // Fingertip residual <= 1 mm wherever the tip marker is visible.
-    EXPECT_EQ(run.over_1mm[f], 0) << name << ": max residual " << run.max_residual[f] * 1e3;
-    EXPECT_LE(run.max_residual[f], 1e-3) << name;
-    EXPECT_GT(run.middle_samples[f], 2500) << name;
-    std::cout << name << ": tip visible " << run.solved_frames[f] << " frames, max residual "
-              << run.max_residual[f] * 1e3 << " mm; " << name << "_middle to its solved bone "
-              << run.middle_mean[f] * 1e3 << " mm mean, " << run.middle_std[f] * 1e3 << " mm std\n";
-    // A glued marker keeps a near-constant distance from its bone: a few mm spread (the
-    // glove slides, and the model's bone is a line, not the skin).
-    EXPECT_LT(run.middle_std[f], 5e-3) << name;
-    // Regression guard on the independent check, per finger (mm): measured 2.14 / 1.76 /
-    // 2.11 / 2.02 / 3.09 with the branch hysteresis (docs/method.md), 2.14 / 3.60 / 2.11 /
-    // 1.96 / 3.09 before it (the index then started on the straight solution, 20 mm from
-    // its middle marker, for its first 270 frames).
-    constexpr double kMiddleStdBound[kFingers] = {2.2e-3, 1.85e-3, 2.15e-3, 2.1e-3, 3.15e-3};
-    EXPECT_LE(run.middle_std[f], kMiddleStdBound[f]) << name;
+  for (const bool use_middle : {true, false}) {
+    std::unique_ptr<HandModel> subject;
+    const RecordingRun run =
+        runRecording(rec, 3000, subject, defaults, nullptr, nullptr, CalibrationParams{}, use_middle);
+    const char* with = use_middle ? "with middle markers" : "tips only";
+    EXPECT_EQ(run.frames, 3000);
+    EXPECT_FALSE(run.any_nan);
+    EXPECT_EQ(run.hold_frames, 0);
+    for (int f = 0; f < kFingers; ++f) {
+      const char* name = fingerName(fingerAt(f));
+      const double middle_rms =
+          run.middle_residual_count[f] > 0
+              ? std::sqrt(run.middle_residual_sum_sq[f] / run.middle_residual_count[f])
+              : -1.0;
+      std::cout << with << ", " << name << ": tip seen " << run.solved_frames[f]
+                << " frames, residual > 1 mm on " << run.over_1mm[f] << ", max "
+                << run.max_residual[f] * 1e3 << " mm; spurious jumps " << run.spurious[f]
+                << "; middle marker residual RMS " << middle_rms * 1e3 << " mm; its distance to "
+                << "the solved bone " << run.middle_mean[f] * 1e3 << " mm mean, "
+                << run.middle_std[f] * 1e3 << " mm std\n";
+      EXPECT_EQ(run.spurious[f], 0) << with << " " << name;
+      EXPECT_LE(run.over_1mm[f], 0.005 * run.solved_frames[f]) << with << " " << name;
+      EXPECT_GT(run.middle_samples[f], 2500) << name;
+      if (use_middle) {
+        EXPECT_LE(middle_rms, 2e-3) << name;
+      } else {
+        EXPECT_LE(run.middle_std[f], 2e-3) << name;
+      }
+    }
+    std::cout << with << ", thumb: " << run.thumb_bursts << " bursts predicted, "
+              << run.thumb_predicted_frames << " frames; largest step leaving a burst "
+              << run.thumb_exit_jump * 1e3 << " mm; steps while tracked: p99 "
+              << run.thumb_solved_step_p99 * 1e3 << " mm, max " << run.thumb_solved_step_max * 1e3
+              << " mm\n";
+    // Rejoining after a burst is no larger a step than the thumb makes while tracked.
+    EXPECT_LE(run.thumb_exit_jump, run.thumb_solved_step_max) << with;
   }
-  // The thumb tip is occluded in six bursts (20-50 frames): all are bridged by prediction.
-  // When the marker comes back the thumb glides to its solution (offset decaying with the
-  // default reacquire_time_constant, 0.02 s), but never more than reacquire_max_residual
-  // (1 mm) from its marker: the residual <= 1 mm holds on the blending frames too. So the
-  // first frame back takes most of the gap from the prediction at once: that step must be
-  // no larger than the thumb's largest step while tracked (its own motion; the evaluator's
-  // jump threshold is 20 mm). The blend is short: at most
-  // 10 frames per burst, and only the thumb (the other tips are never occluded).
-  EXPECT_EQ(run.thumb_bursts, 6);
-  EXPECT_EQ(run.thumb_predicted_frames, 3000 - run.solved_frames[0] - run.blend_frames[0]);
-  EXPECT_LE(run.max_blend_residual[0], 1e-3 + 1e-9);  // the 1 mm
-  EXPECT_LE(run.thumb_exit_jump, run.thumb_solved_step_max);
-  EXPECT_GT(run.blend_frames[0], 0);
-  EXPECT_LE(run.blend_frames[0], 10 * run.thumb_bursts);
-  for (int f = 1; f < kFingers; ++f) EXPECT_EQ(run.blend_frames[f], 0) << fingerName(fingerAt(f));
-  std::cout << "thumb: " << run.thumb_bursts << " bursts, " << run.thumb_predicted_frames
-            << " predicted frames, " << run.blend_frames[0]
-            << " blending back (largest distance still to go " << run.max_blend_residual[0] * 1e3
-            << " mm); largest step leaving a burst " << run.thumb_exit_jump * 1e3
-            << " mm; steps while tracked: p99 " << run.thumb_solved_step_p99 * 1e3 << " mm, max "
-            << run.thumb_solved_step_max * 1e3 << " mm\n";
 }
 
 TEST(TrackerRecording, NoFingerSwitchesSolutionsThereAndBack) {

@@ -79,13 +79,7 @@ tools::SimOptions replayOptions(const std::string& side) {
 
 /// Simulates `opt` as tools::simulate does (same random draws per frame, no label swaps)
 /// and runs the tracker on every frame.
-Score run(const tools::SimOptions& opt, const TrackerParams& params_in) {
-  TrackerParams params = params_in;
-  if (const char* tune = std::getenv("HAND_IK_TUNE")) {  // TEMPORARY
-    std::sscanf(tune, "%lf,%lf,%lf,%lf,%lf,%lf", &params.acceleration_noise, &params.posture_noise,
-                &params.marker_noise, &params.coupling_noise, &params.rate_time_constant,
-                &params.middle_marker_noise);
-  }
+Score run(const tools::SimOptions& opt, const TrackerParams& params) {
   tools::validate(opt);
   const tools::UrdfTree tree = tools::UrdfTree::fromFile(opt.urdf);
   const tools::HandLayout layout = tools::HandLayout::fromTree(tree);
@@ -242,35 +236,33 @@ void print(const std::string& title, const Score& s) {
               s.overall_rmse() * 1e3);
 }
 
-// The defaults: the node issue's thresholds. One tip marker leaves an open finger
-// ambiguous (the flexed coupled solution fits as well); the branch hysteresis keeps the
-// open fingers straight against the 0.5 mm noise (docs/method.md). 5.6 (right) and 5.8 mm
-// (left) before it (6a7ea95). The right hand is the node issue's case (the same recording
-// test_replay_accuracy replays through the node): <= 3 mm, measured 2.89 mm. The mirrored
-// left hand (not in the issue) is at the threshold, 3.003 mm, since the straight-finger DIP
-// hold was restricted to fingers that were on the rising side (it had pulled flexed real
-// fingers straight and back, 14-20 mm steps): asserted <= 3.05 mm, so that a regression
-// shows.
-TEST(TrackerSim, DefaultsMeetTheNodeIssueThresholds) {
+// The estimator issue's goals on the seed layout (tips visible): joint-centre RMSE
+// <= 2.0 mm, no spurious jump (a centre stepping over 10 mm while its truth moves under
+// 5 mm), largest error <= 12 mm. (These motions: the simulator's "all", 120 Hz, 0.5 mm
+// noise, occlusion bursts; the extended benchmarks are hand_ik_sim's.)
+TEST(TrackerSim, SeedLayoutMeetsTheEstimatorGoals) {
   for (const std::string side : {"right", "left"}) {
     const Score s = run(replayOptions(side), TrackerParams{});
     print(side + " hand, defaults", s);
     EXPECT_EQ(s.nan_outputs, 0) << side;
-    EXPECT_EQ(s.jumps, 0) << side;
-    EXPECT_LE(s.overall_rmse(), side == "right" ? 0.003 : 0.00305) << side;
+    EXPECT_LE(s.visible_rmse(), 0.002) << side;
+    EXPECT_EQ(s.spurious, 0) << side;
+    EXPECT_LE(s.max_error, 0.012) << side;
   }
 }
 
 // The glove layout (3-marker glove palm, five tips and the five `*_middle` markers), all
-// of them used by the finger estimator.
-TEST(TrackerSim, GloveLayoutWithMiddleMarkers) {
+// of them used by the finger estimator: RMSE <= 1.2 mm, largest error <= 6 mm.
+TEST(TrackerSim, GloveLayoutWithMiddleMarkersMeetsTheEstimatorGoals) {
   for (const std::string side : {"right"}) {
     tools::SimOptions opt = replayOptions(side);
     opt.marker_map = "config/markers_glove.yaml";
     const Score s = run(opt, TrackerParams{});
     print(side + " hand, glove layout", s);
     EXPECT_EQ(s.nan_outputs, 0) << side;
+    EXPECT_LE(s.visible_rmse(), 0.0012) << side;
     EXPECT_EQ(s.spurious, 0) << side;
+    EXPECT_LE(s.max_error, 0.006) << side;
   }
 }
 
