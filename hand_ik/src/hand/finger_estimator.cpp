@@ -54,8 +54,8 @@ void Tracker::fingerPoints(int f, const Eigen::Isometry3d& root, const Vec3& roo
     const FingerMarker& fm = g.markers[static_cast<std::size_t>(m)];
     const int k = fm.bone;
     out.marker[static_cast<std::size_t>(m)] = out.chain[static_cast<std::size_t>(k)] +
-                                              fm.offset.x() * along(k) +
-                                              fm.offset.y() * across(k) + fm.offset.z() * b;
+                                              fm.offset.x() * along(k) + fm.offset.y() * across(k) +
+                                              fm.offset.z() * b;
   }
 }
 
@@ -85,13 +85,16 @@ void Tracker::predictFinger(int f, double dt, Vec8& x, Mat8& p) const noexcept {
   const double e = std::exp(-dt / tau);
   const double k = tau * (1.0 - e);
   const double qc = params_.acceleration_noise;
-  Mat8 fm = Mat8::Identity();
-  for (int i = 0; i < 4; ++i) {
-    fm(i, i + 4) = k;
-    fm(i + 4, i + 4) = e;
-  }
-  x = fm * x;
-  p = fm * p * fm.transpose();
+  // P = [A B; Bᵀ C] (angles, rates): F P Fᵀ by blocks, F = [I, k I; 0, e I].
+  x.head<4>() += k * x.tail<4>();
+  x.tail<4>() *= e;
+  const Mat4 a = p.topLeftCorner<4, 4>();
+  const Mat4 b = p.topRightCorner<4, 4>();
+  const Mat4 c = p.bottomRightCorner<4, 4>();
+  p.topLeftCorner<4, 4>() = a + k * (b + b.transpose()) + (k * k) * c;
+  p.topRightCorner<4, 4>() = e * (b + k * c);
+  p.bottomLeftCorner<4, 4>() = p.topRightCorner<4, 4>().transpose();
+  p.bottomRightCorner<4, 4>() = (e * e) * c;
   for (int i = 0; i < 4; ++i) {
     p(i, i) += qc * dt * dt * dt / 3.0;
     p(i, i + 4) += qc * dt * dt / 2.0;
@@ -142,7 +145,16 @@ void Tracker::estimateFinger(int f, const Eigen::Isometry3d& root, const Vec3& r
   clampBox(q);
   int iterations = 0;
   fabrik::Status fabrik_status = fabrik::Status::kConverged;
+  // FABRIK is the warm start where the prediction is off its tip marker by more than the
+  // marker noise allows (3 σ): a fast move, a marker back after an occlusion, a first
+  // frame. Nearer, the prediction already is the start Gauss-Newton needs.
+  bool far_off = false;
   if (run_fabrik && tip_usable) {
+    FingerPoints pred;
+    fingerPoints(f, root, root_point, q, pred);
+    far_off = (pred.marker[0] - tip_target).norm() > 3.0 * g.markers[0].sigma;
+  }
+  if (run_fabrik && tip_usable && far_off) {
     Vec4 q0 = q;
     q0[0] = std::min(std::max(plane_abduction, lo[0]), hi[0]);
     FingerPoints pts;
@@ -170,9 +182,8 @@ void Tracker::estimateFinger(int f, const Eigen::Isometry3d& root, const Vec3& r
   // The criterion E(q) = Σ |x_m(q) − z_m|² / σ_m² + (q_3 − r q_2)² / σ_c² + qᵀ W_p q
   //                      + (q − q̂)ᵀ P̂⁻¹ (q − q̂), by projected Gauss-Newton.
   const double ratio = g.coupling_ratio;
-  const double wc = params_.intradigital_coupling
-                        ? 1.0 / (params_.coupling_noise * params_.coupling_noise)
-                        : 0.0;
+  const double wc =
+      params_.intradigital_coupling ? 1.0 / (params_.coupling_noise * params_.coupling_noise) : 0.0;
   Vec4 cvec(0.0, 0.0, -ratio, 1.0);
   // The posture prior's information matrix W_p: abduction 1/σ_p² about zero; the three
   // flexions free along the flexion synergy v = (1, 1, r) (a finger curls its joints
@@ -265,7 +276,10 @@ void Tracker::estimateFinger(int f, const Eigen::Isometry3d& root, const Vec3& r
   fingerPoints(f, root, root_point, q, pts);
   linearise(q);
   const Mat4 m = (Mat4::Identity() + pqq * lambda).partialPivLu().inverse();
-  Mat8 p_new = p_pred - p_pred.leftCols<4>() * (lambda * m) * p_pred.topRows<4>();
+  const Eigen::Matrix<double, 8, 4> pe = p_pred.leftCols<4>();
+  const Mat4 gain = lambda.lazyProduct(m);
+  const Eigen::Matrix<double, 8, 4> pg = pe.lazyProduct(gain);
+  Mat8 p_new = p_pred - pg.lazyProduct(pe.transpose());
   p_new = 0.5 * (p_new + p_new.transpose()).eval();
   Vec4 dq(wrapAngle(q[0] - qp[0]), q[1] - qp[1], q[2] - qp[2], q[3] - qp[3]);
   Vec8 x_new;
@@ -287,9 +301,9 @@ void Tracker::estimateFinger(int f, const Eigen::Isometry3d& root, const Vec3& r
   bool within = true;
   for (int i = 0; i < n_used; ++i) {
     const FingerMarker& fm = g.markers[static_cast<std::size_t>(used[i])];
-    const double r =
-        (pts.marker[static_cast<std::size_t>(used[i])] - measured_[static_cast<std::size_t>(fm.marker)])
-            .norm();
+    const double r = (pts.marker[static_cast<std::size_t>(used[i])] -
+                      measured_[static_cast<std::size_t>(fm.marker)])
+                         .norm();
     if (fm.marker == g.tip_marker) {
       tip_residual = r;
     } else {

@@ -197,9 +197,9 @@ Tracker::Tracker(const HandModel& model, const TrackerParams& params)
         for (int k = 0; k < 3; ++k)
           if (mm.bone_link == fm.joint_child_link[static_cast<std::size_t>(k + 1)]) bone = k;
         if (bone < 0) return;
-        require(g.marker_count < kMaxFingerMarkers,
-                "finger " + fname + " has more than " + std::to_string(kMaxFingerMarkers) +
-                    " markers in the marker map");
+        require(g.marker_count < kMaxFingerMarkers, "finger " + fname + " has more than " +
+                                                        std::to_string(kMaxFingerMarkers) +
+                                                        " markers in the marker map");
         const Vec3 v = data->marker_position[static_cast<std::size_t>(m)] - pts[bone];
         const double x = v.dot(g.forward);
         const double y = v.dot(u0);
@@ -497,8 +497,8 @@ const HandPose& Tracker::update(const MarkerFrame& frame) noexcept {
     seen[i] = any;
     const Vec3 target = measured_[static_cast<std::size_t>(g.tip_marker)];
     const double fallback = s.valid ? s.x[0] : 0.5 * (g.lower[0] + g.upper[0]);
-    plane[i] = tip ? planeAbduction(f, root, root_point[i], root_point[1], target, fallback)
-                   : fallback;
+    plane[i] =
+        tip ? planeAbduction(f, root, root_point[i], root_point[1], target, fallback) : fallback;
     const Vec3 axis = root.linear() * g.abduction_axis;
     const Vec3 v = target - root_point[i];
     lever[i] = tip ? (v - v.dot(axis) * axis).norm() : 0.0;
@@ -507,9 +507,8 @@ const HandPose& Tracker::update(const MarkerFrame& frame) noexcept {
       s.x.setZero();
       s.x[0] = plane[i];
       for (int k = 1; k < 4; ++k) {
-        s.x[k] = params_.joint_limits
-                     ? clampTo(params_.initial_flexion, g.lower[k], g.upper[k])
-                     : params_.initial_flexion;
+        s.x[k] = params_.joint_limits ? clampTo(params_.initial_flexion, g.lower[k], g.upper[k])
+                                      : params_.initial_flexion;
       }
       s.p.setZero();
       for (int k = 0; k < 4; ++k) {

@@ -197,8 +197,7 @@ inline RecordingRun runRecording(const io::Recording& rec, std::size_t count,
         const Eigen::Vector3d& tip = frame.position[fm.tip_marker];
         const bool middle_seen =
             mm >= 0 && frame.position[mm].allFinite() && pose.status != FrameStatus::kHold;
-        std::fprintf(trace, "%zu %d %d %d", i, f, r.predicted ? 1 : 0,
-                     static_cast<int>(r.status));
+        std::fprintf(trace, "%zu %d %d %d", i, f, r.predicted ? 1 : 0, static_cast<int>(r.status));
         for (int j = 0; j < 4; ++j) std::fprintf(trace, " %.4f", pose.angles[fm.joint[j]]);
         std::fprintf(trace, " %.3f %.3f %.3f\n", r.residual >= 0.0 ? r.residual * 1e3 : -1.0,
                      tip.allFinite() ? (tip - pose.joints[f][1]).norm() * 1e3 : -1.0,

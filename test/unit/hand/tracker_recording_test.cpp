@@ -47,8 +47,8 @@ TEST(TrackerRecording, RealGloveRecordingTracksAfterCalibration) {
   ASSERT_TRUE(defaults.joint_limits && defaults.transdigital_limits && defaults.self_collision);
   for (const bool use_middle : {true, false}) {
     std::unique_ptr<HandModel> subject;
-    const RecordingRun run =
-        runRecording(rec, 3000, subject, defaults, nullptr, nullptr, CalibrationParams{}, use_middle);
+    const RecordingRun run = runRecording(rec, 3000, subject, defaults, nullptr, nullptr,
+                                          CalibrationParams{}, use_middle);
     const char* with = use_middle ? "with middle markers" : "tips only";
     EXPECT_EQ(run.frames, 3000);
     EXPECT_FALSE(run.any_nan);

@@ -34,8 +34,8 @@ struct Score {
   std::array<std::array<double, kCentres>, kFingers> sum_sq{};
   double palm_sum_sq{0.0};
   std::size_t frames{0};
-  int jumps{0};                  ///< frames in which any centre jumped (20 mm)
-  int jumps10{0};                ///< frames in which any centre stepped over 10 mm
+  int jumps{0};    ///< frames in which any centre jumped (20 mm)
+  int jumps10{0};  ///< frames in which any centre stepped over 10 mm
   /// Frames in which a centre stepped over 10 mm while its true centre moved under 5 mm.
   int spurious{0};
   double max_error{0.0};  ///< m, largest joint-centre error
@@ -43,8 +43,7 @@ struct Score {
   double visible_sum_sq{0.0};
   std::size_t visible_count{0};
   double visible_rmse() const {
-    return visible_count > 0 ? std::sqrt(visible_sum_sq / static_cast<double>(visible_count))
-                             : 0.0;
+    return visible_count > 0 ? std::sqrt(visible_sum_sq / static_cast<double>(visible_count)) : 0.0;
   }
   int nan_outputs{0};            ///< frames with a non-finite centre or angle
   double max_tip_residual{0.0};  ///< m, fingers with a visible tip marker
@@ -158,7 +157,8 @@ Score run(const tools::SimOptions& opt, const TrackerParams& params) {
       for (int k = 0; k < kCentres; ++k) {
         const Eigen::Vector3d& c = pose.joints[f][k + 1];
         finite = finite && c.allFinite();
-        const Eigen::Vector3d truth_c = poses[static_cast<std::size_t>(truth_link[f][k])].translation();
+        const Eigen::Vector3d truth_c =
+            poses[static_cast<std::size_t>(truth_link[f][k])].translation();
         const Eigen::Vector3d e = c - truth_c;
         score.sum_sq[f][k] += e.squaredNorm();
         score.max_error = std::max(score.max_error, e.norm());
