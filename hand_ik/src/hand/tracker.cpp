@@ -1,11 +1,10 @@
-// The per-frame hand tracker (issue 5). The method is in docs/method.md; the step
-// numbers in the comments below are the ones used there.
+// The per-frame hand tracker: palm, finger planes and the order of the steps. The method
+// is in docs/method.md; the step numbers in the comments below are the ones used there.
 
 #include "hand_ik/hand/tracker.hpp"
 
 #include <algorithm>
 #include <cmath>
-#include <complex>
 #include <limits>
 #include <memory>
 #include <stdexcept>

@@ -2,15 +2,18 @@
 /// The per-frame hand tracker: Aristidou & Lasenby's method in CGA, plus the
 /// constraints the seed left as future work. See docs/method.md for the maths.
 ///
-/// Per frame (`Tracker::update`):
+/// Per frame (`Tracker::update`; docs/method.md, "Step by step"):
 ///   1. palm plane Φx and root pose from the palm markers (rigid fit, >= 2 markers);
 ///   2. palm joints (finger MCPs, thumb CMC): C = Σp ∨ Σq, B = C ∨ Φj (Φj = Φx moved
 ///      by the joint's skin offset), nearer point of B to the previous joint;
 ///   3. finger planes Φi = F_{i,2} ∧ F_{i,5} ∧ n̂ ∧ n (thumb: see docs/method.md);
-///   4. previous joints carried into the new plane: F̂ = T R F R̃ T̃;
-///   5. per finger: the coupled closed-form solve (DIP = r PIP), FABRIK with planar
-///      hinges and the URDF flexion limits when it has no solution (or coupling is off);
-///   6. every URDF joint angle from the solved positions.
+///   4. per finger the motion model's prediction of its angles and rates;
+///   5. per finger with a usable marker the frame's MAP estimate: FABRIK from the
+///      prediction in the finger plane, then Gauss-Newton on one criterion (every marker
+///      on the finger, soft coupling, posture prior, the prediction; joint limits as
+///      bounds), and the filter update; transdigital limits as a bound on abduction;
+///   6. occluded fingers predicted, following their seen neighbours;
+///   7. self-collision resolved along flexion; statuses from the published pose.
 ///
 /// Two error regimes: the constructor throws (std::invalid_argument naming the
 /// parameter) on bad parameters; `update` never throws, never allocates and never
