@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <limits>
 #include <map>
 #include <sstream>
@@ -158,29 +159,6 @@ double abductionSpread(const std::vector<Eigen::Vector3d>& tips, const Eigen::Ma
   return h2 > 0.0 ? 1.0 - std::hypot(re, im) / h2 : 0.0;
 }
 
-/// One observation of a root joint: its angle and the tip marker's lever about the joint's
-/// axis (m): clamping the angle by ε moves the tip by about lever · ε.
-struct JointSample {
-  double angle;
-  double lever;
-};
-
-/// The rest-frame shift Δ nearest 0 (the joint then reads θ - Δ) for which clamping every
-/// sample to [lo, hi] moves its tip by at most `tolerance`: the intersection over the samples
-/// of θ - hi - tolerance / lever <= Δ <= θ - lo + tolerance / lever. Empty intersection (the
-/// observed range is wider than the limits allow): its midpoint.
-double restShift(const std::vector<JointSample>& samples, double lo, double hi, double tolerance) {
-  double from = -std::numeric_limits<double>::infinity();
-  double to = std::numeric_limits<double>::infinity();
-  for (const JointSample& s : samples) {
-    const double slack = tolerance / std::max(s.lever, 1e-9);
-    from = std::max(from, s.angle - hi - slack);
-    to = std::min(to, s.angle - lo + slack);
-  }
-  if (from > to) return 0.5 * (from + to);
-  return std::clamp(0.0, from, to);
-}
-
 /// Step 3a's fit (CalibrationParams::fit_palm_offset): one offset `offset` of all finger
 /// roots and a radius per finger such that the upper envelope of the root -> tip-marker
 /// vectors `tips` (right-hand geometry) lies on the spheres |v - offset| = R_f.
@@ -333,6 +311,292 @@ PalmOffsetFit fitPalmOffset(const std::array<std::vector<Eigen::Vector3d>, kFing
   return fit;
 }
 
+// ---- Step 5: the least-squares fit of one finger to all its markers over the frames ----
+
+/// Parameter vector of one finger (right-hand geometry): root (hand_root), roll about the
+/// rest direction, l1, l2, tip marker (distal frame), middle marker (its bone's frame).
+constexpr double kPiRad = 3.14159265358979323846;
+constexpr int kFitParams = 13;
+enum FitParam : int {
+  kRootX = 0,
+  kRootY,
+  kRootZ,
+  kRoll,
+  kL1,
+  kL2,
+  kTipX,
+  kTipY,
+  kTipZ,
+  kMidX,
+  kMidY,
+  kMidZ,
+  kRatio
+};
+constexpr const char* kFitParamName[kFitParams] = {"root.x",
+                                                   "root.y",
+                                                   "root.z",
+                                                   "roll",
+                                                   "l1",
+                                                   "l2",
+                                                   "tip_marker.x",
+                                                   "tip_marker.y",
+                                                   "tip_marker.z",
+                                                   "middle_marker.x",
+                                                   "middle_marker.y",
+                                                   "middle_marker.z",
+                                                   "coupling_ratio"};
+using FitVector = Eigen::Matrix<double, kFitParams, 1>;
+using Angles = Eigen::Vector4d;
+constexpr int kMaxResiduals = 7;  // tip and middle marker, coupling prior
+
+struct FingerFit {
+  Eigen::Matrix3d rest0;  ///< rest frame before the fitted roll
+  bool thumb{false};
+  bool has_middle{false};
+  /// Metres per radian of the coupling prior's residual: marker_sigma / coupling_sigma.
+  double coupling_weight{0.0};
+  int residuals() const { return has_middle ? 7 : 4; }
+};
+
+Eigen::Matrix3d rotX(double a) {
+  return Eigen::AngleAxisd(a, Eigen::Vector3d::UnitX()).toRotationMatrix();
+}
+Eigen::Matrix3d rotY(double a) {
+  return Eigen::AngleAxisd(a, Eigen::Vector3d::UnitY()).toRotationMatrix();
+}
+Eigen::Matrix3d rotZ(double a) {
+  return Eigen::AngleAxisd(a, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+}
+
+/// The finger's markers in hand_root (right-hand geometry), as makeHandUrdf builds the
+/// chain: abduction (z) and flexion (y) at the root, PIP (MCP) at l1, DIP (IP) at l2, tip
+/// marker in the distal frame; the middle marker on the proximal phalanx (thumb: on the
+/// bone after the MCP).
+Eigen::Matrix<double, kMaxResiduals, 1> fingerMarkers(const FingerFit& f, const FitVector& p,
+                                                      const Angles& q) {
+  const Eigen::Matrix3d r1 = f.rest0 * rotX(p[kRoll]) * rotZ(q[0]) * rotY(q[1]);
+  const Eigen::Vector3d root = p.segment<3>(kRootX);
+  const Eigen::Vector3d pip = root + r1 * Eigen::Vector3d(p[kL1], 0.0, 0.0);
+  const Eigen::Matrix3d r2 = r1 * rotY(q[2]);
+  const Eigen::Vector3d tip =
+      pip + r2 * (Eigen::Vector3d(p[kL2], 0.0, 0.0) + rotY(q[3]) * p.segment<3>(kTipX));
+  Eigen::Matrix<double, kMaxResiduals, 1> out;
+  out.head<3>() = tip;
+  const Eigen::Vector3d m = p.segment<3>(kMidX);
+  out.segment<3>(3) = f.thumb ? Eigen::Vector3d(pip + r2 * m) : Eigen::Vector3d(root + r1 * m);
+  // The coupling prior (observed 0): the distal joint follows the middle one, DIP = r PIP
+  // (thumb IP = r MCP), within coupling_sigma.
+  out[6] = f.coupling_weight * (q[3] - p[kRatio] * q[2]);
+  return out;
+}
+
+struct FitFrame {
+  Eigen::Matrix<double, kMaxResiduals, 1> observed;  ///< markers in hand_root (right)
+  Angles q;
+  std::size_t index{0};          ///< frame index in the recording
+  double tracker_residual{0.0};  ///< the initial tracking's tip residual (m)
+};
+
+/// Huber weight of a marker residual of norm e (threshold k): 1 within k, k / e beyond.
+double huber(double e, double k) {
+  return e <= k ? 1.0 : k / e;
+}
+/// Huber cost of a marker residual of norm e: e² within k, 2 k e - k² beyond.
+double huberCost(double e, double k) {
+  return e <= k ? e * e : 2.0 * k * e - k * k;
+}
+
+double frameCost(const FingerFit& f, const FitVector& p, const FitFrame& fr, double k) {
+  const auto m = fingerMarkers(f, p, fr.q);
+  double c = huberCost((m.head<3>() - fr.observed.head<3>()).norm(), k);
+  if (f.has_middle) c += huberCost((m.segment<3>(3) - fr.observed.segment<3>(3)).norm(), k);
+  return c + m[6] * m[6];
+}
+
+struct FitOutcome {
+  FitVector p;
+  FitVector standard_error;
+  double rms{0.0};
+  int frames{0};
+};
+
+/// Levenberg-Marquardt on the Huber cost over every frame's angles and the active
+/// parameters, the angles eliminated per frame (Schur complement). Central-difference
+/// Jacobians. Returns the parameters and their standard errors (infinite where the reduced
+/// normal matrix has no information; 0 for inactive parameters).
+FitOutcome fitFinger(const FingerFit& f, FitVector p, std::vector<FitFrame>& frames,
+                     const std::array<bool, kFitParams>& active, const FitVector& prior_weight,
+                     const CalibrationParams& params) {
+  const FitVector p_prior = p;
+  const double k = params.robust_threshold;
+  const int nr = f.residuals();
+  const std::size_t n = frames.size();
+  using Res = Eigen::Matrix<double, kMaxResiduals, 1>;
+  using JQ = Eigen::Matrix<double, kMaxResiduals, 4>;
+  using JP = Eigen::Matrix<double, kMaxResiduals, kFitParams>;
+  std::vector<Eigen::Matrix4d> a(n);
+  std::vector<Eigen::Matrix<double, 4, kFitParams>> b(n);
+  std::vector<Angles> gq(n);
+  Eigen::Matrix<double, kFitParams, kFitParams> c;
+  FitVector gp;
+  auto total = [&](const FitVector& pp, const std::vector<FitFrame>& fs) {
+    double s = (prior_weight.cwiseProduct(pp - p_prior)).squaredNorm();
+    for (const FitFrame& fr : fs) s += frameCost(f, pp, fr, k);
+    return s;
+  };
+  auto linearise = [&]() {
+    c.setZero();
+    gp.setZero();
+    constexpr double h = 1e-6;
+    for (std::size_t t = 0; t < n; ++t) {
+      const FitFrame& fr = frames[t];
+      const Res m = fingerMarkers(f, p, fr.q);
+      Res e = m - fr.observed;
+      JQ jq = JQ::Zero();
+      JP jp = JP::Zero();
+      for (int i = 0; i < 4; ++i) {
+        Angles qa = fr.q, qb = fr.q;
+        qa[i] += h;
+        qb[i] -= h;
+        jq.col(i) = (fingerMarkers(f, p, qa) - fingerMarkers(f, p, qb)) / (2.0 * h);
+      }
+      for (int i = 0; i < kFitParams; ++i) {
+        if (!active[static_cast<std::size_t>(i)]) continue;
+        FitVector pa = p, pb = p;
+        pa[i] += h;
+        pb[i] -= h;
+        jp.col(i) = (fingerMarkers(f, pa, fr.q) - fingerMarkers(f, pb, fr.q)) / (2.0 * h);
+      }
+      // Huber as iteratively reweighted least squares, per marker.
+      Res w = Res::Ones();
+      w.head<3>().setConstant(huber(e.head<3>().norm(), k));
+      w.segment<3>(3).setConstant(f.has_middle ? huber(e.segment<3>(3).norm(), k) : 0.0);
+      if (!f.has_middle) e.segment<3>(3).setZero();
+      const JQ wjq = w.asDiagonal() * jq;
+      const JP wjp = w.asDiagonal() * jp;
+      a[t] = jq.transpose() * wjq;
+      b[t] = jq.transpose() * wjp;
+      gq[t] = wjq.transpose() * e;
+      c += jp.transpose() * wjp;
+      gp += wjp.transpose() * e;
+    }
+    // The prior on the parameters (their step 1-4 values, weight marker_sigma / sigma).
+    for (int i = 0; i < kFitParams; ++i) {
+      if (!active[static_cast<std::size_t>(i)]) continue;
+      const double w2 = prior_weight[i] * prior_weight[i];
+      c(i, i) += w2;
+      gp[i] += w2 * (p[i] - p_prior[i]);
+    }
+  };
+  double cost = total(p, frames);
+  double lambda = 1e-3;
+  if (std::getenv("HAND_IK_CALIB_DEBUG"))
+    std::fprintf(stderr, "fit: %zu frames, initial cost %g (rms %g)\n", n, cost,
+                 std::sqrt(cost / std::max<std::size_t>(n, 1)));
+  std::vector<FitFrame> trial = frames;
+  for (int it = 0; it < params.fit_iterations; ++it) {
+    linearise();
+    bool accepted = false;
+    while (lambda < 1e10) {
+      Eigen::Matrix<double, kFitParams, kFitParams> s = c;
+      FitVector h = gp;
+      std::vector<Eigen::Matrix4d> ainv(n);
+      for (std::size_t t = 0; t < n; ++t) {
+        Eigen::Matrix4d ad = a[t];
+        ad.diagonal() += lambda * a[t].diagonal() + Eigen::Vector4d::Constant(1e-12);
+        ainv[t] = ad.inverse();
+        s -= b[t].transpose() * ainv[t] * b[t];
+        h -= b[t].transpose() * ainv[t] * gq[t];
+      }
+      for (int i = 0; i < kFitParams; ++i) {
+        if (!active[static_cast<std::size_t>(i)]) {
+          s.row(i).setZero();
+          s.col(i).setZero();
+          s(i, i) = 1.0;
+          h[i] = 0.0;
+        } else {
+          s(i, i) += lambda * c(i, i) + 1e-15;
+        }
+      }
+      const FitVector dp = -s.ldlt().solve(h);
+      if (!dp.allFinite()) {
+        lambda *= 10.0;
+        continue;
+      }
+      const FitVector p_new = p + dp;
+      for (std::size_t t = 0; t < n; ++t) {
+        trial[t].q = frames[t].q - ainv[t] * (gq[t] + b[t] * dp);
+      }
+      const double cost_new = total(p_new, trial);
+      if (cost_new < cost) {
+        const double gain = cost - cost_new;
+        p = p_new;
+        frames.swap(trial);
+        for (FitFrame& fr : frames)
+          for (int j = 0; j < 4; ++j) fr.q[j] = std::remainder(fr.q[j], 2.0 * kPiRad);
+        trial = frames;
+        lambda = std::max(lambda / 3.0, 1e-9);
+        accepted = gain > 1e-12 * cost;
+        cost = cost_new;
+        break;
+      }
+      lambda *= 4.0;
+    }
+    if (!accepted) break;
+  }
+  if (std::getenv("HAND_IK_CALIB_DEBUG"))
+    std::fprintf(stderr, "fit: final cost %g lambda %g\n", cost, lambda);
+  // Standard errors: residual scale over the degrees of freedom, times the square roots of
+  // the diagonal of the inverse reduced normal matrix (undamped).
+  linearise();
+  Eigen::Matrix<double, kFitParams, kFitParams> s = c;
+  for (std::size_t t = 0; t < n; ++t) {
+    const Eigen::Matrix4d ai = (a[t] + Eigen::Matrix4d::Identity() * 1e-12).inverse();
+    s -= b[t].transpose() * ai * b[t];
+  }
+  int n_active = 0;
+  for (bool x : active) n_active += x ? 1 : 0;
+  std::vector<int> idx;
+  for (int i = 0; i < kFitParams; ++i)
+    if (active[static_cast<std::size_t>(i)]) idx.push_back(i);
+  FitOutcome out;
+  out.p = p;
+  out.frames = static_cast<int>(n);
+  out.standard_error.setZero();
+  double sq = 0.0;
+  for (const FitFrame& fr : frames) {
+    const Res e = fingerMarkers(f, p, fr.q) - fr.observed;
+    sq += e.head<3>().squaredNorm() + (f.has_middle ? e.segment<3>(3).squaredNorm() : 0.0);
+  }
+  const double n_res = static_cast<double>(n) * nr;
+  out.rms = n > 0 ? std::sqrt(sq / (static_cast<double>(n) * (f.has_middle ? 2 : 1))) : 0.0;
+  const double dof = n_res - 4.0 * static_cast<double>(n) - n_active;
+  const double sigma2 = dof > 0.0 ? cost / dof : std::numeric_limits<double>::infinity();
+  if (!idx.empty()) {
+    const int m = static_cast<int>(idx.size());
+    Eigen::MatrixXd sa(m, m);
+    for (int i = 0; i < m; ++i)
+      for (int j = 0; j < m; ++j)
+        sa(i, j) = s(idx[static_cast<std::size_t>(i)], idx[static_cast<std::size_t>(j)]);
+    const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(sa);
+    const double top = std::max(eig.eigenvalues().maxCoeff(), 0.0);
+    for (int i = 0; i < m; ++i) {
+      double var = 0.0;
+      for (int e = 0; e < m; ++e) {
+        const double lam = eig.eigenvalues()(e);
+        const double v2 = eig.eigenvectors()(i, e) * eig.eigenvectors()(i, e);
+        if (lam > 1e-12 * top && lam > 0.0) {
+          var += v2 / lam;
+        } else if (v2 > 1e-9) {
+          var = std::numeric_limits<double>::infinity();
+        }
+      }
+      out.standard_error[idx[static_cast<std::size_t>(i)]] = std::sqrt(sigma2 * var);
+    }
+  }
+  return out;
+}
+
 }  // namespace
 
 bool fitRigid(const Eigen::Vector3d* a, const Eigen::Vector3d* b, int n,
@@ -390,11 +654,18 @@ CalibrationResult calibrate(const HandModel& model, const HandDimensions& nomina
   requireParam(params.palm_offset_max_error > 0.0,
                "palm_offset_max_error must be > 0 (m; --palm-offset-max-error)");
   requireParam(params.max_palm_offset >= 0.0, "max_palm_offset must be >= 0 (m)");
-  if (!(params.rest_offset_tolerance > 0.0) || params.rest_offset_passes < 0) {
-    throw CalibrationError(
-        "calibration: CalibrationParams.rest_offset_tolerance must be > 0 and rest_offset_passes "
-        ">= 0");
-  }
+  requireParam(params.robust_threshold > 0.0, "robust_threshold must be > 0 (m)");
+  requireParam(params.fit_iterations >= 0, "fit_iterations must be >= 0");
+  requireParam(params.max_length_error > 0.0, "max_length_error must be > 0 (m)");
+  requireParam(params.max_roll_error > 0.0, "max_roll_error must be > 0 (rad)");
+  requireParam(params.max_ratio_error > 0.0, "max_ratio_error must be > 0");
+  requireParam(params.coupling_sigma > 0.0, "coupling_sigma must be > 0 (rad)");
+  requireParam(params.marker_sigma > 0.0, "marker_sigma must be > 0 (m)");
+  requireParam(params.prior_length_sigma > 0.0 && params.prior_roll_sigma > 0.0 &&
+                   params.prior_ratio_sigma > 0.0,
+               "prior_length_sigma, prior_roll_sigma and prior_ratio_sigma must be > 0");
+  requireParam(params.limit_margin >= 0.0, "limit_margin must be >= 0 (rad)");
+  requireParam(params.limit_residual > 0.0, "limit_residual must be > 0 (m)");
   const Side side = model.side();
   const PalmModel& palm = model.palm();
   const int n_markers = model.markerCount();
@@ -615,74 +886,231 @@ CalibrationResult calibrate(const HandModel& model, const HandDimensions& nomina
     }
   }
 
-  // 5. Rest posture: track the frames with the fitted hand (constraints off) and turn each
-  // finger's rest frame where its root joints leave their URDF ranges.
-  // Needs a recording (consecutive frames): independent poses, each tracked from scratch,
-  // do not give the tracker's angles reliably enough to move the rest posture.
-  if (params.fit_rest_offsets && input.frame_period > 0.0) {
+  // 5. Least-squares fit of every finger to all its markers over the frames, from the
+  // tracker's angles with the hand of steps 1-4 (constraints off).
+  // 6. Joint limits widened to the fitted angles.
+  const std::array<std::string, 2> root_joint_names{{"abduction", "flexion"}};
+  if (input.frame_period > 0.0 && (params.fit_model || params.widen_limits)) {
     const MarkerMap map = parseMarkerMap(markerMapYaml(model, ""));
     TrackerParams tp;
     tp.joint_limits = false;
     tp.transdigital_limits = false;
     tp.self_collision = false;
-    const double period = input.frame_period;
-    for (int pass = 0; pass < params.rest_offset_passes; ++pass) {
-      const HandModel fitted = HandModel::fromUrdfString(makeHandUrdf(dims, side), map);
-      std::vector<int> index(static_cast<std::size_t>(n_markers), -1);
-      for (int m = 0; m < n_markers; ++m)
-        index[static_cast<std::size_t>(m)] = fitted.markerIndex(model.markerLabel(m));
-      Tracker tracker(fitted, tp);
-      std::array<std::array<std::vector<JointSample>, 2>, kFingers> seen;
-      for (std::size_t i = 0; i < frames.size(); ++i) {
-        MarkerFrame mf;
-        mf.stamp = static_cast<double>(i) * period;
-        for (int m = 0; m < n_markers; ++m) {
-          const int k = index[static_cast<std::size_t>(m)];
-          if (k < 0) continue;
-          mf.position[static_cast<std::size_t>(k)] = frames[i][static_cast<std::size_t>(m)];
-          mf.visible[static_cast<std::size_t>(k)] = finite(frames[i][static_cast<std::size_t>(m)]);
+    const HandModel initial = HandModel::fromUrdfString(makeHandUrdf(dims, side), map);
+    std::vector<int> index(static_cast<std::size_t>(n_markers), -1);
+    for (int m = 0; m < n_markers; ++m)
+      index[static_cast<std::size_t>(m)] = initial.markerIndex(model.markerLabel(m));
+    Tracker tracker(initial, tp);
+    std::array<std::vector<FitFrame>, kFingers> fit_frames;
+    Eigen::Vector3d palm_now[3];
+    for (int k = 0; k < 3; ++k) palm_now[k] = mirrored(layout_markers[k], side);
+    for (std::size_t i = 0; i < frames.size(); ++i) {
+      const auto& f = frames[i];
+      MarkerFrame mf;
+      mf.stamp = static_cast<double>(i) * input.frame_period;
+      for (int m = 0; m < n_markers; ++m) {
+        const int k = index[static_cast<std::size_t>(m)];
+        if (k < 0) continue;
+        mf.position[static_cast<std::size_t>(k)] = f[static_cast<std::size_t>(m)];
+        mf.visible[static_cast<std::size_t>(k)] = finite(f[static_cast<std::size_t>(m)]);
+      }
+      const HandPose& pose = tracker.update(mf);
+      if (pose.status == FrameStatus::kHold || pose.status == FrameStatus::kInvalid) continue;
+      Eigen::Vector3d seen[3];
+      bool all = true;
+      for (int k = 0; k < 3; ++k) {
+        seen[k] = f[static_cast<std::size_t>(palm.marker[k])];
+        all = all && finite(seen[k]);
+      }
+      Eigen::Isometry3d root_in_world;
+      if (!all || !fitRigid(palm_now, seen, 3, root_in_world)) continue;
+      double sq = 0.0;
+      for (int k = 0; k < 3; ++k) sq += (root_in_world * palm_now[k] - seen[k]).squaredNorm();
+      if (std::sqrt(sq / 3.0) > params.max_palm_fit_rms) continue;
+      const Eigen::Isometry3d world_to_root = root_in_world.inverse();
+      for (int fi = 0; fi < kFingers; ++fi) {
+        if (pose.fingers[static_cast<std::size_t>(fi)].predicted) continue;
+        const FingerModel& nm = model.finger(fingerAt(fi));
+        const FingerModel& im = initial.finger(fingerAt(fi));
+        if (nm.tip_marker < 0 || !finite(f[static_cast<std::size_t>(nm.tip_marker)])) continue;
+        if (nm.middle_marker >= 0 && !finite(f[static_cast<std::size_t>(nm.middle_marker)]))
+          continue;
+        FitFrame fr;
+        fr.index = i;
+        fr.tracker_residual = pose.fingers[static_cast<std::size_t>(fi)].residual;
+        fr.observed.setZero();
+        fr.observed.head<3>() =
+            mirrored(world_to_root * f[static_cast<std::size_t>(nm.tip_marker)], side);
+        if (nm.middle_marker >= 0)
+          fr.observed.segment<3>(3) =
+              mirrored(world_to_root * f[static_cast<std::size_t>(nm.middle_marker)], side);
+        for (int j = 0; j < kFingerJoints; ++j)
+          fr.q[j] = pose.angles[static_cast<std::size_t>(im.joint[j])];
+        fit_frames[static_cast<std::size_t>(fi)].push_back(fr);
+      }
+    }
+    std::array<Eigen::Vector3d, kFingers> root_shift{};
+    int roots_fitted = 0;
+    Eigen::Vector3d shift_sum = Eigen::Vector3d::Zero();
+    for (int fi = 0; fi < kFingers; ++fi) {
+      const std::string name = fingerName(fingerAt(fi));
+      std::vector<FitFrame>& ff = fit_frames[static_cast<std::size_t>(fi)];
+      root_shift[static_cast<std::size_t>(fi)].setZero();
+      if (static_cast<int>(ff.size()) < params.min_frames) {
+        result.warnings.push_back(name + ": only " + std::to_string(ff.size()) +
+                                  " frames with every marker of the finger seen: not fitted "
+                                  "(steps 1-4 kept)");
+        continue;
+      }
+      FingerDimensions& fd = dims.finger[fi];
+      FingerFit fit;
+      fit.rest0 = rpyMatrix(fd.rpy);
+      FitVector p = FitVector::Zero();
+      const bool fitted_finger = params.fit_model;
+      if (fitted_finger) {
+        fit.thumb = fi == 0;
+        fit.has_middle = model.finger(fingerAt(fi)).middle_marker >= 0;
+        const double setback = fd.bone_length[2] - fd.tip_marker.x();
+        FitVector p0;
+        fit.coupling_weight = params.marker_sigma / params.coupling_sigma;
+        p0 << fd.root, 0.0, fd.bone_length[0], fd.bone_length[1], fd.tip_marker, fd.middle_marker,
+            fi == 0 ? tp.thumb_ip_mcp_ratio : tp.dip_pip_ratio;
+        std::array<bool, kFitParams> active{};
+        active.fill(true);
+        if (!fit.has_middle) active[kMidX] = active[kMidY] = active[kMidZ] = false;
+        if (!params.fit_roots) active[kRootX] = active[kRootY] = active[kRootZ] = false;
+        // The tracker's finger plane holds the finger's markers: no lateral offsets.
+        active[kTipY] = active[kMidY] = false;
+        const std::vector<FitFrame> start = ff;
+        if (std::getenv("HAND_IK_CALIB_DEBUG")) {
+          const auto m = fingerMarkers(fit, p0, ff[0].q);
+          std::fprintf(
+              stderr,
+              "%s q %g %g %g %g tip pred %g %g %g obs %g %g %g mid pred %g %g %g obs %g %g %g\n",
+              name.c_str(), ff[0].q[0], ff[0].q[1], ff[0].q[2], ff[0].q[3], m[0], m[1], m[2],
+              ff[0].observed[0], ff[0].observed[1], ff[0].observed[2], m[3], m[4], m[5],
+              ff[0].observed[3], ff[0].observed[4], ff[0].observed[5]);
         }
-        const HandPose& pose = tracker.update(mf);
-        if (pose.status == FrameStatus::kHold || pose.status == FrameStatus::kInvalid) continue;
-        const Eigen::Isometry3d world_to_root = pose.root.inverse();
-        for (int fi = 0; fi < kFingers; ++fi) {
-          if (pose.fingers[static_cast<std::size_t>(fi)].predicted) continue;
-          const FingerModel& fm = fitted.finger(fingerAt(fi));
-          const Eigen::Vector3d v =
-              world_to_root * mf.position[static_cast<std::size_t>(fm.tip_marker)] -
-              fm.joint_position[1];
-          const Eigen::Vector3d axis = fm.axis_at_rest[0].normalized();
-          const double lever[2] = {(v - v.dot(axis) * axis).norm(), v.norm()};
-          for (int j = 0; j < 2; ++j) {
-            seen[fi][j].push_back({pose.angles[static_cast<std::size_t>(fm.joint[j])], lever[j]});
+        FitOutcome out;
+        FitVector dropped_error = FitVector::Zero();
+        // The prior: marker_sigma / sigma per parameter (metres of marker residual).
+        FitVector prior_weight;
+        for (int i = 0; i < kFitParams; ++i) {
+          const double sigma = i == kRoll    ? params.prior_roll_sigma
+                               : i == kRatio ? params.prior_ratio_sigma
+                                             : params.prior_length_sigma;
+          prior_weight[i] = params.marker_sigma / sigma;
+        }
+        // Fit everything (with the prior), then keep at their step 1-4 values the parameters
+        // the recording does not determine, and fit the others again without them.
+        ff = start;
+        out = fitFinger(fit, p0, ff, active, prior_weight, params);
+        bool dropped = false;
+        for (int i = 0; i < kFitParams; ++i) {
+          if (!active[static_cast<std::size_t>(i)]) continue;
+          const double limit = i == kRoll    ? params.max_roll_error
+                               : i == kRatio ? params.max_ratio_error
+                                             : params.max_length_error;
+          if (!(out.standard_error[i] <= limit)) {
+            active[static_cast<std::size_t>(i)] = false;
+            dropped_error[i] = out.standard_error[i];
+            dropped = true;
           }
         }
+        if (dropped) {
+          ff = start;
+          out = fitFinger(fit, p0, ff, active, prior_weight, params);
+        }
+        for (int i = 0; i < kFitParams; ++i) {
+          if (!fit.has_middle && i >= kMidX && i <= kMidZ) continue;
+          FittedParameter fp;
+          fp.name = name + "." + kFitParamName[i];
+          fp.unit = i == kRoll ? "rad" : i == kRatio ? "1" : "m";
+          fp.fitted = active[static_cast<std::size_t>(i)];
+          fp.value = fp.fitted ? out.p[i] : p0[i];
+          fp.standard_error = fp.fitted ? out.standard_error[i] : dropped_error[i];
+          if (!fp.fitted) {
+            result.warnings.push_back(fp.name + " is not determined by the recording: kept at " +
+                                      fmt(fp.value) + " " + fp.unit + " (standard error " +
+                                      fmt(fp.standard_error) + ")");
+          }
+          result.parameters.push_back(fp);
+        }
+        p = out.p;
+        root_shift[static_cast<std::size_t>(fi)] = p.segment<3>(kRootX) - fd.root;
+        if (active[kRootX] || active[kRootY] || active[kRootZ]) {
+          shift_sum += root_shift[static_cast<std::size_t>(fi)];
+          ++roots_fitted;
+        }
+        fd.root = p.segment<3>(kRootX);
+        fd.rpy = matrixRpy(fit.rest0 * rotX(p[kRoll]));
+        result.finger_roll[fi] += p[kRoll];
+        fd.bone_length[0] = p[kL1];
+        fd.bone_length[1] = p[kL2];
+        fd.tip_marker = p.segment<3>(kTipX);
+        fd.bone_length[2] = fd.tip_marker.x() + setback;
+        if (fit.has_middle) fd.middle_marker = p.segment<3>(kMidX);
+        result.fit_frames[fi] = out.frames;
+        result.fit_rms[fi] = out.rms;
       }
-      bool changed = false;
-      for (int fi = 0; fi < kFingers; ++fi) {
-        if (seen[fi][0].empty()) continue;
-        FingerDimensions& fd = dims.finger[fi];
-        double shift[2];
-        for (int j = 0; j < 2; ++j)
-          shift[j] = restShift(seen[fi][j], fd.lower[j], fd.upper[j], params.rest_offset_tolerance);
-        if (shift[0] == 0.0 && shift[1] == 0.0) continue;
-        changed = true;
-        // About the abduction axis (z): exact. About the flexion axis (y) at the median
-        // abduction, so that a finger at that abduction reads exactly θ - shift.
-        std::vector<double> abductions;
-        for (const JointSample& js : seen[fi][0]) abductions.push_back(js.angle);
-        const double abd = median(abductions) - shift[0];
-        const Eigen::Matrix3d r = rpyMatrix(fd.rpy) *
-                                  Eigen::AngleAxisd(shift[0], Eigen::Vector3d::UnitZ()) *
-                                  Eigen::AngleAxisd(abd, Eigen::Vector3d::UnitZ()) *
-                                  Eigen::AngleAxisd(shift[1], Eigen::Vector3d::UnitY()) *
-                                  Eigen::AngleAxisd(-abd, Eigen::Vector3d::UnitZ());
-        fd.rpy = matrixRpy(r);
-        result.abduction_offset[fi] += shift[0];
-        result.flexion_offset[fi] += shift[1];
+      // 6. Limits: the anthropometric range, widened to the fitted angles of the frames the
+      // fit explains (every marker within limit_residual).
+      std::array<double, kFingerJoints> lo{}, hi{};
+      lo.fill(std::numeric_limits<double>::infinity());
+      hi.fill(-std::numeric_limits<double>::infinity());
+      for (const FitFrame& fr : ff) {
+        double worst = fr.tracker_residual;
+        if (fitted_finger) {
+          const auto m = fingerMarkers(fit, p, fr.q);
+          worst = (m.head<3>() - fr.observed.head<3>()).norm();
+          if (fit.has_middle)
+            worst = std::max(worst, (m.segment<3>(3) - fr.observed.segment<3>(3)).norm());
+        }
+        if (!(worst >= 0.0 && worst <= params.limit_residual)) continue;
+        for (int j = 0; j < kFingerJoints; ++j) {
+          lo[static_cast<std::size_t>(j)] = std::min(lo[static_cast<std::size_t>(j)], fr.q[j]);
+          hi[static_cast<std::size_t>(j)] = std::max(hi[static_cast<std::size_t>(j)], fr.q[j]);
+        }
       }
-      if (!changed) break;
+      // Seen beyond a limit by more than this (rad): widened to the seen angle plus the
+      // margin (a joint seen at its limit, e.g. a straight PIP at 0, is not beyond it).
+      constexpr double kBeyond = 1e-3;
+      for (int j = 0; j < kFingerJoints; ++j) {
+        const std::string jn = fingerJointName(fingerAt(fi), static_cast<FingerJoint>(j));
+        const auto sj = static_cast<std::size_t>(j);
+        if (std::isfinite(lo[sj]) && lo[sj] < fd.lower[j] - kBeyond) {
+          result.widened_limits.push_back(jn + " lower " + fmt(fd.lower[j]) + " -> " +
+                                          fmt(lo[sj] - params.limit_margin) + " rad (seen " +
+                                          fmt(lo[sj]) + ")");
+          fd.lower[j] = lo[sj] - params.limit_margin;
+        }
+        if (std::isfinite(hi[sj]) && hi[sj] > fd.upper[j] + kBeyond) {
+          result.widened_limits.push_back(jn + " upper " + fmt(fd.upper[j]) + " -> " +
+                                          fmt(hi[sj] + params.limit_margin) + " rad (seen " +
+                                          fmt(hi[sj]) + ")");
+          fd.upper[j] = hi[sj] + params.limit_margin;
+        }
+      }
     }
+    // The palm-marker placement: hand_root (the wrist centre, which no marker sees) keeps its
+    // nominal place relative to the fitted finger roots on average.
+    if (roots_fitted > 0) {
+      const Eigen::Vector3d delta = shift_sum / static_cast<double>(roots_fitted);
+      for (auto& fd : dims.finger) fd.root -= delta;
+      for (auto* set : {&dims.seed_palm_marker, &dims.glove_palm_marker})
+        for (Eigen::Vector3d& m : *set) m -= delta;
+      result.hand_root_shift = delta;
+    }
+  }
+  {
+    std::string names;
+    for (int fi = 0; fi < kFingers; ++fi)
+      for (const auto& j : root_joint_names)
+        names += std::string(names.empty() ? "" : ", ") + fingerName(fingerAt(fi)) + "." + j;
+    result.warnings.push_back(
+        "rest offsets (" + names +
+        ") are not determined by marker positions (a rest frame turned about a joint's axis is "
+        "the same hand with that joint's angle shifted): the nominal rest posture is kept");
   }
 
   result.dimensions = dims;
@@ -700,13 +1128,143 @@ CalibrationResult calibrate(const HandModel& model, const HandDimensions& nomina
   }
   comment += "finger roll";
   for (double k : result.finger_roll) comment += " " + fmt(k);
-  comment += ", abduction offset";
-  for (double k : result.abduction_offset) comment += " " + fmt(k);
-  comment += ", flexion offset";
-  for (double k : result.flexion_offset) comment += " " + fmt(k);
-  comment += " rad (thumb..little).";
+  comment += " rad (thumb..little); least-squares fit " +
+             std::string(result.parameters.empty() ? "not run" : "run") + ", " +
+             std::to_string(result.widened_limits.size()) + " limits widened.";
   result.marker_map_yaml = markerMapYaml(model, comment);
   return result;
+}
+
+double CalibrationCheck::tipFraction() const {
+  int v = 0, w = 0;
+  for (int f = 0; f < kFingers; ++f) {
+    v += tip_visible[f];
+    w += tip_within[f];
+  }
+  return v > 0 ? static_cast<double>(w) / v : 0.0;
+}
+
+int CalibrationCheck::spuriousJumps() const {
+  int n = 0;
+  for (int j : spurious_jumps) n += j;
+  return n;
+}
+
+CalibrationCheck checkCalibration(const HandModel& fitted, const HandModel& nominal,
+                                  const CalibrationInput& input,
+                                  const TrackerParams& tracker_params, const CheckParams& params) {
+  if (!(input.frame_period > 0.0))
+    throw CalibrationError("calibration check: the recording has no frame period");
+  const int n_markers = nominal.markerCount();
+  std::vector<int> index(static_cast<std::size_t>(n_markers), -1);
+  for (int m = 0; m < n_markers; ++m) {
+    index[static_cast<std::size_t>(m)] = fitted.markerIndex(nominal.markerLabel(m));
+    if (index[static_cast<std::size_t>(m)] < 0)
+      throw CalibrationError("calibration check: the calibrated model has no marker '" +
+                             nominal.markerLabel(m) + "'");
+  }
+  Tracker tracker(fitted, tracker_params);
+  HandData data(fitted);
+  CalibrationCheck out;
+  std::array<std::vector<double>, kFingers> bone_distance;
+  std::array<double, kFingers> middle_sq{};
+  bool have_previous = false;
+  std::array<std::array<Eigen::Vector3d, kPointsPerFinger>, kFingers> prev_centre{};
+  std::array<std::array<Eigen::Vector3d, 2>, kFingers> prev_marker{};
+  std::array<std::array<bool, 2>, kFingers> prev_seen{};
+  for (std::size_t i = 0; i < input.frames.size(); ++i) {
+    const auto& f = input.frames[i];
+    MarkerFrame mf;
+    mf.stamp = static_cast<double>(i) * input.frame_period;
+    for (int m = 0; m < n_markers; ++m) {
+      const auto k = static_cast<std::size_t>(index[static_cast<std::size_t>(m)]);
+      mf.position[k] = f[static_cast<std::size_t>(m)];
+      mf.visible[k] = finite(f[static_cast<std::size_t>(m)]);
+    }
+    const HandPose& pose = tracker.update(mf);
+    ++out.frames;
+    const bool solved = pose.status != FrameStatus::kHold && pose.status != FrameStatus::kInvalid;
+    if (!solved) {
+      have_previous = false;
+      continue;
+    }
+    if (forwardKinematics(fitted, pose.angles.data(), pose.root, data) != FkStatus::kOk) continue;
+    const Eigen::Isometry3d to_root = pose.root.inverse();
+    for (int fi = 0; fi < kFingers; ++fi) {
+      const FingerModel& fm = fitted.finger(fingerAt(fi));
+      const int markers[2] = {fm.tip_marker, fm.middle_marker};
+      std::array<bool, 2> seen{{false, false}};
+      std::array<Eigen::Vector3d, 2> rel{zeroVectors<2>()};
+      for (int k = 0; k < 2; ++k) {
+        if (markers[k] < 0) continue;
+        const auto mk = static_cast<std::size_t>(markers[k]);
+        seen[static_cast<std::size_t>(k)] = mf.visible[mk];
+        if (seen[static_cast<std::size_t>(k)])
+          rel[static_cast<std::size_t>(k)] = to_root * mf.position[mk];
+      }
+      if (seen[0]) {
+        const double d = (data.marker_position[static_cast<std::size_t>(fm.tip_marker)] -
+                          mf.position[static_cast<std::size_t>(fm.tip_marker)])
+                             .norm();
+        ++out.tip_visible[fi];
+        if (d <= params.tip_tolerance) ++out.tip_within[fi];
+        out.tip_max[fi] = std::max(out.tip_max[fi], d);
+      }
+      if (fm.middle_marker >= 0 && seen[1]) {
+        const auto mk = static_cast<std::size_t>(fm.middle_marker);
+        ++out.middle_seen[fi];
+        middle_sq[fi] += (data.marker_position[mk] - mf.position[mk]).squaredNorm();
+        // The bone the marker sits on: proximal phalanx (thumb: the bone after the MCP).
+        const int a = fi == 0 ? 2 : 1;
+        const Eigen::Vector3d p0 = pose.joints[fi][a], p1 = pose.joints[fi][a + 1];
+        const Eigen::Vector3d axis = p1 - p0;
+        const double s = std::clamp(
+            (mf.position[mk] - p0).dot(axis) / std::max(axis.squaredNorm(), 1e-12), 0.0, 1.0);
+        bone_distance[fi].push_back((mf.position[mk] - (p0 + s * axis)).norm());
+      }
+      for (int j = 0; j < kFingerJoints; ++j) {
+        const double q = pose.angles[static_cast<std::size_t>(fm.joint[j])];
+        if (q <= fm.lower[j] + 1e-6) ++out.at_lower[fi][j];
+        if (q >= fm.upper[j] - 1e-6) ++out.at_upper[fi][j];
+      }
+      std::array<Eigen::Vector3d, kPointsPerFinger> centre{zeroVectors<kPointsPerFinger>()};
+      for (int c = 0; c < kPointsPerFinger; ++c) centre[c] = to_root * pose.joints[fi][c];
+      if (have_previous) {
+        double step = 0.0;
+        for (int c = 0; c < kPointsPerFinger; ++c)
+          step = std::max(step, (centre[c] - prev_centre[fi][c]).norm());
+        bool quiet = seen[0] && prev_seen[fi][0];
+        double marker_step = 0.0;
+        for (int k = 0; k < 2; ++k) {
+          if (markers[k] < 0) continue;
+          if (!(seen[k] && prev_seen[fi][k])) {
+            quiet = false;
+            continue;
+          }
+          marker_step = std::max(marker_step, (rel[k] - prev_marker[fi][k]).norm());
+        }
+        if (quiet && step > params.jump_step && marker_step < params.jump_marker_step)
+          ++out.spurious_jumps[fi];
+      }
+      prev_centre[fi] = centre;
+      prev_marker[fi] = rel;
+      prev_seen[fi] = seen;
+    }
+    have_previous = true;
+  }
+  for (int fi = 0; fi < kFingers; ++fi) {
+    const auto& d = bone_distance[fi];
+    if (d.empty()) continue;
+    out.middle_rms[fi] = std::sqrt(middle_sq[fi] / static_cast<double>(d.size()));
+    double mean = 0.0;
+    for (double x : d) mean += x;
+    mean /= static_cast<double>(d.size());
+    double var = 0.0;
+    for (double x : d) var += (x - mean) * (x - mean);
+    out.middle_bone_mean[fi] = mean;
+    out.middle_bone_std[fi] = std::sqrt(var / static_cast<double>(d.size()));
+  }
+  return out;
 }
 
 }  // namespace hand_ik::hand

@@ -25,13 +25,14 @@ constexpr const char* kUsage =
     "                         [--hand-length M] [--hand-breadth M] [--first N] [--last N]\n"
     "                         [--topic /markers] [--quantile Q] [--palm-offset]\n"
     "                         [--palm-offset-min-spread RAD] [--palm-offset-max-error MM]\n"
+    "                         [--check OTHER] [--check-first N] [--check-last N]\n"
     "\n"
     "Fits the anthropometric hand (hand_ik_make_urdf) to one subject: hand scale from the\n"
-    "palm markers' distances, palm-marker placement (shape; translation relative to the\n"
-    "finger roots where the tips' reach envelope shows it), each finger's bone lengths from\n"
-    "the largest root-to-tip-marker distances seen, each finger's roll relative to the palm\n"
-    "markers and the rest posture (see docs/hand_model.md). The recording\n"
-    "should show every finger fully extended at least a few times.\n"
+    "palm markers' distances, palm-marker placement, then a least-squares fit of every\n"
+    "finger to all its markers over the recording (root, roll, bone lengths, each marker's\n"
+    "offset from its bone), each parameter printed with its standard error, and joint\n"
+    "limits widened to what the subject shows (see docs/hand_model.md). Record the\n"
+    "protocol in README (open/close, spread, thumb to each fingertip, a few grasps).\n"
     "\n"
     "  INPUT             Qualisys TSV (.tsv), plain CSV (.csv) or a bag (.bag) with\n"
     "                    hand_ik_msgs/MarkerArray on --topic (default /markers)\n"
@@ -49,6 +50,13 @@ constexpr const char* kUsage =
     "                    for a component of the root offset to be fitted (default 0.12)\n"
     "  --palm-offset-max-error MM  largest standard error of a fitted component\n"
     "                    (default 0.5 mm); the others keep the nominal layout\n"
+    "  --fit             least-squares fit of every finger (step 5; off by default: it does\n"
+    "                    not yet help the tracker on the shared recording, docs/hand_model.md)\n"
+    "  --check OTHER     then track OTHER (same formats) with the result and print its\n"
+    "                    figures: tip residual, spurious jumps, *_middle distances, joints\n"
+    "                    at a limit; OTHER is also calibrated on its own and the two fits\n"
+    "                    compared (bone lengths, limits the other fit would have allowed)\n"
+    "  --check-first N --check-last N  frames of OTHER to use (default: all)\n"
     "  -h, --help        this text\n";
 
 [[noreturn]] void fail(const std::string& msg) {
@@ -139,6 +147,48 @@ std::vector<std::vector<Eigen::Vector3d>> readBagFrames(const std::string& path,
   return frames;
 }
 
+/// The frames of `path` (by `model`'s marker index) in [first, last] (last < 0: to the end).
+hand_ik::hand::CalibrationInput readInput(const std::string& path, const std::string& topic,
+                                          const hand_ik::hand::HandModel& model, long first,
+                                          long last) {
+  hand_ik::hand::CalibrationInput in;
+  in.frames = endsWith(path, ".bag") ? readBagFrames(path, topic, model, in.frame_period)
+                                     : readFileFrames(path, model, in.frame_period);
+  const long n = static_cast<long>(in.frames.size());
+  const long end = last < 0 ? n - 1 : std::min(last, n - 1);
+  if (first < 0 || first > end)
+    fail(path + ": frame range " + std::to_string(first) + ".." + std::to_string(end) +
+         " is empty");
+  in.frames = std::vector<std::vector<Eigen::Vector3d>>(in.frames.begin() + first,
+                                                        in.frames.begin() + end + 1);
+  return in;
+}
+
+void printFit(const hand_ik::hand::CalibrationResult& r) {
+  namespace hh = hand_ik::hand;
+  for (int f = 0; f < hh::kFingers; ++f) {
+    const auto& fd = r.dimensions.finger[f];
+    std::cout << hh::fingerName(hh::fingerAt(f)) << ": bones " << fd.bone_length[0] * 1e3 << " "
+              << fd.bone_length[1] * 1e3 << " " << fd.bone_length[2] * 1e3 << " mm, roll "
+              << r.finger_roll[f] << " rad, least-squares fit over " << r.fit_frames[f]
+              << " frames, marker residual " << r.fit_rms[f] * 1e3 << " mm RMS\n";
+  }
+  std::cout << "fitted parameters (finger rest frame for marker offsets; m, rad; "
+               "value +- standard error):\n";
+  for (const auto& p : r.parameters) {
+    const double k = p.unit == "m" ? 1e3 : 1.0;
+    std::cout << "  " << p.name << " " << p.value * k << " +- " << p.standard_error * k << " "
+              << (p.unit == "m"     ? "mm"
+                  : p.unit == "rad" ? "rad"
+                                    : "")
+              << (p.fitted ? "" : "  (not determined: kept)") << "\n";
+  }
+  std::cout << "hand_root moved with the fitted finger roots by " << r.hand_root_shift.x() * 1e3
+            << " " << r.hand_root_shift.y() * 1e3 << " " << r.hand_root_shift.z() * 1e3 << " mm\n";
+  for (const auto& w : r.widened_limits) std::cout << "limit widened: " << w << "\n";
+  for (const auto& w : r.warnings) std::cerr << "hand_ik_calibrate: warning: " << w << "\n";
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -147,7 +197,8 @@ int main(int argc, char** argv) {
   std::string markers = std::string(HAND_IK_CONFIG_DIR) + "/markers_glove.yaml";
   hh::Side side = hh::Side::kRight;
   double length = hh::kDefaultHandLength, breadth = hh::kDefaultHandBreadth;
-  long first = 0, last = -1;
+  long first = 0, last = -1, check_first = 0, check_last = -1;
+  std::string check;
   hh::CalibrationParams params;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -186,6 +237,14 @@ int main(int argc, char** argv) {
       params.palm_offset_min_spread = number(a, value());
     } else if (a == "--palm-offset-max-error") {
       params.palm_offset_max_error = number(a, value()) * 1e-3;
+    } else if (a == "--fit") {
+      params.fit_model = true;
+    } else if (a == "--check") {
+      check = value();
+    } else if (a == "--check-first") {
+      check_first = static_cast<long>(number(a, value()));
+    } else if (a == "--check-last") {
+      check_last = static_cast<long>(number(a, value()));
     } else if (!a.empty() && a[0] == '-') {
       std::cerr << "hand_ik_calibrate: unknown option '" << a << "'\n" << kUsage;
       return 2;
@@ -207,15 +266,8 @@ int main(int argc, char** argv) {
     const hh::HandDimensions nominal = hh::anthropometricDimensions(length, breadth);
     const hh::HandModel model =
         hh::HandModel::fromUrdfString(hh::makeHandUrdf(nominal, side), hh::loadMarkerMap(markers));
-    hh::CalibrationInput in;
-    in.frames = endsWith(input, ".bag") ? readBagFrames(input, topic, model, in.frame_period)
-                                        : readFileFrames(input, model, in.frame_period);
-    const long n = static_cast<long>(in.frames.size());
-    const long end = last < 0 ? n - 1 : std::min(last, n - 1);
-    if (first < 0 || first > end)
-      fail("frame range " + std::to_string(first) + ".." + std::to_string(end) + " is empty");
-    in.frames = std::vector<std::vector<Eigen::Vector3d>>(in.frames.begin() + first,
-                                                          in.frames.begin() + end + 1);
+    const hh::CalibrationInput in = readInput(input, topic, model, first, last);
+    const long end = first + static_cast<long>(in.frames.size()) - 1;
     const hh::CalibrationResult r = hh::calibrate(model, nominal, in, params);
     std::ofstream(output) << r.urdf;
     std::ofstream(map_out) << r.marker_map_yaml;
@@ -243,17 +295,60 @@ int main(int argc, char** argv) {
                   << "): " << (fitted ? "fitted" : "not identifiable, nominal") << "\n";
       }
     }
-    for (int f = 0; f < hh::kFingers; ++f) {
-      const auto& fd = r.dimensions.finger[f];
-      std::cout << hh::fingerName(hh::fingerAt(f)) << ": bone scale " << r.finger_scale[f]
-                << ", root-to-tip " << r.root_to_tip[f] * 1e3 << " mm, bones "
-                << fd.bone_length[0] * 1e3 << " " << fd.bone_length[1] * 1e3 << " "
-                << fd.bone_length[2] * 1e3 << " mm, unreachable "
-                << r.unreachable_fraction[f] * 100.0 << " % of frames, roll " << r.finger_roll[f]
-                << " rad, rest offsets abduction " << r.abduction_offset[f] << " flexion "
-                << r.flexion_offset[f] << " rad\n";
-    }
+    printFit(r);
     std::cout << "wrote " << output << " and " << map_out << "\n";
+    if (!check.empty()) {
+      const hh::CalibrationInput other = readInput(check, topic, model, check_first, check_last);
+      const hh::HandModel fitted =
+          hh::HandModel::fromUrdfString(r.urdf, hh::parseMarkerMap(r.marker_map_yaml));
+      const hh::CalibrationCheck c =
+          hh::checkCalibration(fitted, model, other, hh::TrackerParams{});
+      std::cout << "check on " << check << " (" << c.frames << " frames), tracked with " << output
+                << ":\n  tip residual <= 1 mm: " << 100.0 * c.tipFraction()
+                << " % of visible frames; spurious jumps (centre step > 10 mm, markers "
+                   "< 5 mm): "
+                << c.spuriousJumps() << "\n";
+      for (int f = 0; f < hh::kFingers; ++f) {
+        std::cout << "  " << hh::fingerName(hh::fingerAt(f)) << ": tip <= 1 mm " << c.tip_within[f]
+                  << "/" << c.tip_visible[f] << ", max " << c.tip_max[f] * 1e3
+                  << " mm, spurious jumps " << c.spurious_jumps[f];
+        if (c.middle_seen[f] > 0)
+          std::cout << ", middle marker residual " << c.middle_rms[f] * 1e3
+                    << " mm RMS, distance to bone " << c.middle_bone_mean[f] * 1e3 << " +- "
+                    << c.middle_bone_std[f] * 1e3 << " mm";
+        std::cout << "\n";
+      }
+      // The same fit on OTHER: do the two agree, and is any joint clamped at a limit that
+      // OTHER's own calibration would have allowed?
+      const hh::CalibrationResult ro = hh::calibrate(model, nominal, other, params);
+      double worst = 0.0;
+      int clamped = 0;
+      for (int f = 0; f < hh::kFingers; ++f) {
+        const auto& a = r.dimensions.finger[f];
+        const auto& b = ro.dimensions.finger[f];
+        for (int k = 0; k < 3; ++k)
+          worst = std::max(worst, std::abs(a.bone_length[k] - b.bone_length[k]));
+        for (int j = 0; j < hh::kFingerJoints; ++j) {
+          const std::string jn =
+              hh::fingerJointName(hh::fingerAt(f), static_cast<hh::FingerJoint>(j));
+          if (c.at_lower[f][j] > 0 && b.lower[j] < a.lower[j] - 1e-3) {
+            std::cout << "  " << jn << ": " << c.at_lower[f][j] << " frames at the lower limit "
+                      << a.lower[j] << " rad; " << check << "'s own fit allows " << b.lower[j]
+                      << "\n";
+            clamped += c.at_lower[f][j];
+          }
+          if (c.at_upper[f][j] > 0 && b.upper[j] > a.upper[j] + 1e-3) {
+            std::cout << "  " << jn << ": " << c.at_upper[f][j] << " frames at the upper limit "
+                      << a.upper[j] << " rad; " << check << "'s own fit allows " << b.upper[j]
+                      << "\n";
+            clamped += c.at_upper[f][j];
+          }
+        }
+      }
+      std::cout << "  bone lengths against " << check << "'s own fit: largest difference "
+                << worst * 1e3 << " mm; frames clamped at a limit that fit allows: " << clamped
+                << "\n";
+    }
   } catch (const std::exception& e) {
     fail(e.what());
   }

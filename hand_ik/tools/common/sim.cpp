@@ -442,6 +442,15 @@ class KeyBuilder {
     push(k, 0.3 * opt_.move_time);
     push(opened(), opt_.move_time);
   }
+  /// The calibration protocol (README, "Calibration"): open and close the hand twice, spread
+  /// and close the fingers, the thumb to each fingertip, then the everyday grasps.
+  void calibration() {
+    fist();
+    fist();
+    spread();
+    pinch();
+    grasp();
+  }
   void spread() {
     Keyframe k = opened();
     set(k, 0, kAbduction, 1.0);
@@ -563,6 +572,8 @@ const char* motionName(Motion m) {
       return "key_pinch";
     case Motion::kOccludedFist:
       return "occluded_fist";
+    case Motion::kCalibration:
+      return "calibration";
   }
   return "?";
 }
@@ -571,10 +582,10 @@ std::vector<Motion> parseMotions(const std::string& list) {
   std::vector<Motion> out;
   std::stringstream s(list);
   std::string item;
-  const std::array<Motion, 11> every = {Motion::kFist,     Motion::kPinch,       Motion::kSpread,
-                                        Motion::kPiano,    Motion::kFlick,       Motion::kWrist,
-                                        Motion::kRandom,   Motion::kGrasp,       Motion::kTripod,
-                                        Motion::kKeyPinch, Motion::kOccludedFist};
+  const std::array<Motion, 12> every = {
+      Motion::kFist,   Motion::kPinch,    Motion::kSpread,       Motion::kPiano,
+      Motion::kFlick,  Motion::kWrist,    Motion::kRandom,       Motion::kGrasp,
+      Motion::kTripod, Motion::kKeyPinch, Motion::kOccludedFist, Motion::kCalibration};
   while (std::getline(s, item, ',')) {
     if (item == "all") {
       out.insert(out.end(), every.begin(), every.begin() + 6);  // fist .. wrist
@@ -590,7 +601,7 @@ std::vector<Motion> parseMotions(const std::string& list) {
     if (!found) {
       throw ToolConfigError("unknown motion '" + item +
                             "' (fist, pinch, spread, piano, flick, wrist, random, grasp, tripod, "
-                            "key_pinch, occluded_fist, all)");
+                            "key_pinch, occluded_fist, calibration, all)");
     }
   }
   if (out.empty()) throw ToolConfigError("no motion given");
@@ -749,6 +760,9 @@ Trajectory::Trajectory(const UrdfTree& tree, const SimOptions& options, std::mt1
           break;
         case Motion::kOccludedFist:
           b.occludedFist();
+          break;
+        case Motion::kCalibration:
+          b.calibration();
           break;
       }
       if (b.lastTime() >= options.duration) break;

@@ -39,6 +39,8 @@ enum class Motion {
   kTripod,        ///< thumb, index and middle pads together (ratios drawn as kGrasp)
   kKeyPinch,      ///< thumb pad on the radial side of the index middle phalanx (drawn)
   kOccludedFist,  ///< a fist closing with one tip marker hidden (SimOptions::gap_frames)
+  kCalibration,   ///< the calibration protocol (README): open/close, spread, thumb to each
+                  ///< fingertip, natural grasps; about 25 s
 };
 /// "fist", "pinch", "spread", "piano", "flick", "wrist", "random", "grasp", "tripod",
 /// "key_pinch", "occluded_fist".

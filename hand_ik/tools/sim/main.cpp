@@ -23,7 +23,8 @@ int main(int argc, char** argv) {
                  "comma-separated motions, played in order and repeated: fist, pinch, spread, "
                  "piano, flick, wrist, random (a long random mix), grasp (everyday grasps, "
                  "coupling ratios drawn per keyframe), tripod, key_pinch (both drawn too), "
-                 "occluded_fist (a tip hidden during each closure), all (fist .. wrist)",
+                 "occluded_fist (a tip hidden during each closure), calibration (the calibration "
+                 "protocol: fist twice, spread, pinch, grasp), all (fist .. wrist)",
                  "all");
   args.addOption("duration", "SECONDS", "length of the recording", "10");
   args.addOption("rate", "HZ", "capture rate, 60..1000", "120");

@@ -28,13 +28,26 @@
 ///      from the abduction axis; the plane a finger flexes in holds its abduction, and a
 ///      roll error makes a curling finger appear to abduct). This is the
 ///      glove's tilt on the back of the hand plus the transverse metacarpal arch.
-///   5. Rest posture: the fitted hand is tracked over the frames (Tracker, constraints
-///      off); where a finger's root joint (abduction, or flexion: MCP / thumb CMC) leaves
-///      its URDF range by more than clamping can absorb (the tip moves by lever × excess,
-///      at most rest_offset_tolerance), the rest frame is turned about that joint's axis
-///      by the least angle that fixes it (the literature ranges are kept; the subject's
-///      posture as the tracker reads it is fitted). A few passes. Only for a recording
-///      (CalibrationInput::frame_period > 0): tracking needs consecutive frames.
+///   5. Least-squares fit of every finger (only for a recording, frame_period > 0): the
+///      hand of steps 1-4 is tracked over the frames (Tracker, constraints off) for initial
+///      joint angles; then Levenberg-Marquardt on all of the finger's markers over all
+///      frames at once, the unknowns being the per-frame joint angles and the finger's
+///      parameters: root position (3), roll (1), the two proximal bone lengths, the tip
+///      marker's offset in the distal bone (3) and the middle marker's offset in its bone
+///      (3; glove). Huber-weighted residuals (robust_threshold). The per-frame angles are
+///      eliminated (Schur complement); each parameter's standard error is the residual RMS
+///      times the square root of its diagonal entry of the inverse reduced normal matrix.
+///      A parameter whose standard error exceeds max_length_error (lengths, m) or
+///      max_roll_error (rad) is not determined by the recording: it keeps its step 1-4
+///      value and a warning names it, and the fit is repeated without it. The hand root
+///      then moves with the mean of the fitted finger roots (the palm-marker placement).
+///      The distal bone is the tip marker's along-bone offset plus the nominal set-back of
+///      the marker from the fingertip (markers do not see the fingertip).
+///   6. Joint limits: the model's anthropometric ranges, widened to every angle the fitted
+///      joint takes over the frames (plus limit_margin), never narrowed. Rest offsets
+///      (rest-frame rotations about a root joint's axis) are not fitted: the same hand with
+///      the joint's angle shifted gives the same markers, so no recording determines them;
+///      the nominal rest posture is kept and a warning says so.
 /// Requirement on the recording: each finger fully extended at least a few times (the
 /// quantile sees the extended pose). Fingers never extended come out short.
 ///
@@ -50,6 +63,7 @@
 #include <Eigen/Core>
 
 #include "hand_ik/hand/model.hpp"
+#include "hand_ik/hand/tracker.hpp"
 #include "hand_ik/hand/urdf_generator.hpp"
 
 namespace hand_ik::hand {
@@ -57,6 +71,17 @@ namespace hand_ik::hand {
 class CalibrationError : public std::runtime_error {
  public:
   explicit CalibrationError(const std::string& message) : std::runtime_error(message) {}
+};
+
+/// One fitted parameter of step 5 (right-hand geometry, the finger's rest frame for
+/// offsets): value, standard error, and whether the recording determined it (false: kept at
+/// its step 1-4 value, `value` is that value).
+struct FittedParameter {
+  std::string name;  ///< e.g. "index.l1", "index.root.x", "thumb.tip_marker.z", "ring.roll"
+  std::string unit;  ///< "m" or "rad"
+  double value{0.0};
+  double standard_error{0.0};
+  bool fitted{false};
 };
 
 struct CalibrationParams {
@@ -105,12 +130,42 @@ struct CalibrationParams {
   double palm_offset_max_error{0.0005};
   /// Largest accepted offset (m); a larger fit is an error (a wrong layout or side).
   double max_palm_offset{0.02};
-  /// Step 5: fit the rest posture so that clamping the observed root-joint angles to the
-  /// URDF limits moves no tip marker by more than `rest_offset_tolerance` (m; lever about
-  /// the joint times the angle outside the range); `rest_offset_passes` rounds.
-  bool fit_rest_offsets{true};
-  double rest_offset_tolerance{0.0003};
-  int rest_offset_passes{5};
+  /// Step 5: the least-squares fit of every finger (needs a recording, frame_period > 0).
+  bool fit_model{false};
+  /// Fit each finger root's position too (off by default: on the shared real recording the
+  /// roots trade off against the markers' lateral offsets and the little finger's fit
+  /// lands in a degenerate minimum, root 60 mm off; docs/hand_model.md).
+  bool fit_roots{false};
+  /// Residuals (m, per marker) beyond this are down-weighted (Huber): outliers, swaps.
+  double robust_threshold{0.002};
+  /// Levenberg-Marquardt iterations of the fit (each: one pass over the frames).
+  int fit_iterations{30};
+  /// A parameter is fitted only if its standard error is at most this (m, positions and
+  /// lengths; rad, the roll); otherwise it keeps its step 1-4 value (warned).
+  double max_length_error{0.0005};
+  double max_roll_error{0.02};
+  double max_ratio_error{0.05};
+  /// The coupling prior of the fit: the distal joint follows the middle one (DIP = r PIP,
+  /// thumb IP = r MCP; r fitted per finger, starting at the tracker's default) within
+  /// coupling_sigma (rad), weighed against marker residuals of marker_sigma (m). One tip
+  /// marker and a marker on the proximal phalanx leave PIP and DIP free to put the tip
+  /// anywhere in the finger's plane: without a relation between them no recording fixes
+  /// the phalanx lengths.
+  double coupling_sigma{0.1};
+  /// Prior of the fit on every parameter: its step 1-4 value within these (m for positions,
+  /// lengths and marker offsets; rad for the roll; the coupling ratio), so that a direction
+  /// the recording does not inform stays there instead of drifting with the noise.
+  double prior_length_sigma{0.005};
+  double prior_roll_sigma{0.2};
+  double prior_ratio_sigma{0.3};
+  double marker_sigma{0.0005};
+  /// Step 6 (needs a recording): widen the limits to the angles the subject shows (the fit's,
+  /// or without it the tracker's with the constraints off).
+  bool widen_limits{true};
+  /// Step 6: margin (rad) beyond the extreme fitted angle when a limit is widened.
+  double limit_margin{0.05};
+  /// Frames whose fitted finger leaves a marker further than this (m) do not widen limits.
+  double limit_residual{0.003};
 };
 
 /// The recording, one entry per frame: positions indexed by the nominal HandModel's marker
@@ -145,10 +200,18 @@ struct CalibrationResult {
   std::array<double, kFingers> finger_scale{{1.0, 1.0, 1.0, 1.0, 1.0}};
   /// Step 4: roll (rad) added to each finger's rest frame (0 for the thumb).
   std::array<double, kFingers> finger_roll{{0.0, 0.0, 0.0, 0.0, 0.0}};
-  /// Step 5: rotation (rad) of each finger's rest frame about its abduction axis and about
-  /// its flexion axis (a joint angle θ then reads θ - offset), summed over the passes.
-  std::array<double, kFingers> abduction_offset{{0.0, 0.0, 0.0, 0.0, 0.0}};
-  std::array<double, kFingers> flexion_offset{{0.0, 0.0, 0.0, 0.0, 0.0}};
+  /// Step 5: every parameter of the least-squares fit, with its standard error.
+  std::vector<FittedParameter> parameters;
+  /// Step 5: frames used and RMS marker residual (m) of the fit, per finger.
+  std::array<int, kFingers> fit_frames{{0, 0, 0, 0, 0}};
+  std::array<double, kFingers> fit_rms{{0.0, 0.0, 0.0, 0.0, 0.0}};
+  /// Step 5: hand_root moved by this (m, old hand_root frame, right-hand geometry) with the
+  /// mean of the fitted finger roots (the wrist keeps its nominal place relative to them).
+  Eigen::Vector3d hand_root_shift{Eigen::Vector3d::Zero()};
+  /// Step 6: the joint limits widened beyond the anthropometric ones (one line each).
+  std::vector<std::string> widened_limits;
+  /// Parameters the recording does not determine (kept at their step 1-4 / nominal value).
+  std::vector<std::string> warnings;
   /// The extended root-to-tip-marker distance used per finger (m).
   std::array<double, kFingers> root_to_tip{{0.0, 0.0, 0.0, 0.0, 0.0}};
   /// Diagnostic per finger: fraction of the used frames whose tip-marker distance from the
@@ -173,6 +236,47 @@ struct CalibrationResult {
 [[nodiscard]] CalibrationResult calibrate(const HandModel& model, const HandDimensions& nominal,
                                           const CalibrationInput& input,
                                           const CalibrationParams& params = {});
+
+/// A calibrated hand tracked over another recording (hand_ik_calibrate --check).
+struct CalibrationCheck {
+  int frames{0};
+  /// Per finger: frames with the tip marker seen, of those with the tracker's skin tip point
+  /// within CheckParams::tip_tolerance of it, and the largest such distance (m).
+  std::array<int, kFingers> tip_visible{{0, 0, 0, 0, 0}};
+  std::array<int, kFingers> tip_within{{0, 0, 0, 0, 0}};
+  std::array<double, kFingers> tip_max{{0.0, 0.0, 0.0, 0.0, 0.0}};
+  /// Per finger: frames in which one of its output joint centres (hand_root frame) stepped
+  /// more than jump_step while each of its markers, relative to the palm, moved less than
+  /// jump_marker_step (both frames seen).
+  std::array<int, kFingers> spurious_jumps{{0, 0, 0, 0, 0}};
+  /// Per finger with a *_middle marker: frames seen, RMS distance from the model's middle
+  /// marker (m), mean and standard deviation of its distance from the bone's axis segment.
+  std::array<int, kFingers> middle_seen{{0, 0, 0, 0, 0}};
+  std::array<double, kFingers> middle_rms{{0.0, 0.0, 0.0, 0.0, 0.0}};
+  std::array<double, kFingers> middle_bone_mean{{0.0, 0.0, 0.0, 0.0, 0.0}};
+  std::array<double, kFingers> middle_bone_std{{0.0, 0.0, 0.0, 0.0, 0.0}};
+  /// Per finger and joint (FingerJoint order): frames the output sits at its lower / upper
+  /// limit (within 1e-6 rad).
+  std::array<std::array<int, kFingerJoints>, kFingers> at_lower{};
+  std::array<std::array<int, kFingerJoints>, kFingers> at_upper{};
+  [[nodiscard]] double tipFraction() const;  ///< all fingers: within / visible
+  [[nodiscard]] int spuriousJumps() const;
+};
+
+struct CheckParams {
+  double tip_tolerance{0.001};     ///< m
+  double jump_step{0.010};         ///< m
+  double jump_marker_step{0.005};  ///< m
+};
+
+/// Tracks `input` (frames indexed by `nominal`'s markers, as for calibrate) with `fitted`
+/// (a calibrated model with the same labels) and the tracker parameters `tracker`.
+/// Throws CalibrationError if a label of `nominal` is missing from `fitted` or the input has
+/// no frame period.
+[[nodiscard]] CalibrationCheck checkCalibration(const HandModel& fitted, const HandModel& nominal,
+                                                const CalibrationInput& input,
+                                                const TrackerParams& tracker,
+                                                const CheckParams& params = {});
 
 /// The marker map as YAML text (loadable by parseMarkerMap), with a comment header.
 [[nodiscard]] std::string markerMapYaml(const HandModel& model, const std::string& comment);
