@@ -363,27 +363,36 @@ TEST(Calibration, RestPostureFromASimulatedRecording) {
   auto angle = [](const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
     return std::acos(std::clamp(a.dot(b), -1.0, 1.0));
   };
-  // The nominal thumb is off by the rest offset (the test can fail) ...
-  EXPECT_GT(angle(restDirection(nominal, Finger::kThumb), restDirection(subject, Finger::kThumb)),
-            0.2);
-  // ... the fitted one is not, and no other finger was turned.
-  std::cout << "thumb flexion offset " << r.flexion_offset[0] << " rad (subject " << kThumbRest
-            << "); rest-direction errors:";
+  // No rest offset is fitted (markers cannot tell a turned rest frame from a shifted joint
+  // angle): every finger keeps the nominal rest direction ...
   for (int f = 0; f < kFingers; ++f) {
-    const double e = angle(restDirection(fitted, fingerAt(f)), restDirection(subject, fingerAt(f)));
-    std::cout << " " << e;
-    EXPECT_LT(e, kAxisTolerance) << fingerName(fingerAt(f));
+    EXPECT_LT(angle(restDirection(fitted, fingerAt(f)), restDirection(nominal, fingerAt(f))), 1e-6)
+        << fingerName(fingerAt(f));
   }
-  std::cout << " rad\n";
-  EXPECT_NEAR(r.flexion_offset[0], kThumbRest, kAxisTolerance);
-  // Without step 5 the same recording leaves the thumb off by the rest offset (the test can
-  // fail).
-  CalibrationParams no_step5;
-  no_step5.fit_rest_offsets = false;
-  const CalibrationResult r0 = calibrate(nominal, nominal_dims, in, no_step5);
+  // ... and the thumb's CMC flexion limit is widened to cover the subject's motion, which in
+  // the nominal rest frame reaches the true lower limit plus the rest offset (-0.25 rad);
+  // a warning names the rest offsets.
+  const FingerModel& th = fitted.finger(Finger::kThumb);
+  const FingerModel& th0 = nominal.finger(Finger::kThumb);
+  std::cout << "thumb CMC flexion limits " << th.lower[1] << " .. " << th.upper[1]
+            << " rad (nominal " << th0.lower[1] << " .. " << th0.upper[1] << ")\n";
+  EXPECT_LE(th.lower[1], th0.lower[1] + kThumbRest + kAxisTolerance);
+  bool warned = false;
+  for (const std::string& w : r.warnings)
+    warned = warned || w.find("thumb.flexion") != std::string::npos;
+  EXPECT_TRUE(warned);
+  // No limit is ever narrowed.
+  for (int j = 0; j < fitted.jointCount(); ++j) {
+    const int k = nominal.jointIndex(fitted.jointName(j));
+    EXPECT_LE(fitted.lower(j), nominal.lower(k)) << fitted.jointName(j);
+    EXPECT_GE(fitted.upper(j), nominal.upper(k)) << fitted.jointName(j);
+  }
+  // Without step 6 the limits stay the anthropometric ones (the test can fail).
+  CalibrationParams no_step6;
+  no_step6.widen_limits = false;
+  const CalibrationResult r0 = calibrate(nominal, nominal_dims, in, no_step6);
   const HandModel fitted0 = HandModel::fromUrdfString(r0.urdf, parseMarkerMap(r0.marker_map_yaml));
-  EXPECT_GT(angle(restDirection(fitted0, Finger::kThumb), restDirection(subject, Finger::kThumb)),
-            0.2);
+  EXPECT_DOUBLE_EQ(fitted0.finger(Finger::kThumb).lower[1], th0.lower[1]);
 }
 
 // The real Qualisys recording (glove layout, right hand), all 3000 frames: the calibration

@@ -194,7 +194,8 @@ TEST(TrackerRecording, FreeSolutionAgainstTheUrdfLimits) {
   // calibrations, with the ring/little abduction by the tip's distance h from the abduction
   // axis (a roll error shows as abduction growing with curl). Asserted for the default
   // calibration: no frame has a root joint further outside its range than clamping can
-  // absorb (lever x excess <= CalibrationParams::rest_offset_tolerance).
+  // absorb (lever x excess <= 0.3 mm): the limits are widened to what the tracker reads.
+  constexpr double kClampTolerance = 0.0003;  // m
   const std::string path = hand_ik::test::realRecordingPath();
   if (path.empty()) GTEST_SKIP() << hand_ik::test::kRealRecordingMissing;
   const io::Recording rec = io::readMocapFile(path);
@@ -205,7 +206,7 @@ TEST(TrackerRecording, FreeSolutionAgainstTheUrdfLimits) {
   for (const bool steps : {false, true}) {
     CalibrationParams calibration;
     calibration.fit_finger_roll = steps;
-    calibration.fit_rest_offsets = steps;
+    calibration.widen_limits = steps;
     std::unique_ptr<HandModel> subject;
     std::vector<HandPose> poses;
     (void)runRecording(
@@ -239,7 +240,7 @@ TEST(TrackerRecording, FreeSolutionAgainstTheUrdfLimits) {
           const Eigen::Vector3d axis = fm.axis_at_rest[0].normalized();
           const double lever = j == 0 ? (v - v.dot(axis) * axis).norm() : v.norm();
           // + 1 um: the fit puts the extreme sample on the bound; the URDF's 6 decimals.
-          if (lever * excess > calibration.rest_offset_tolerance + 1e-6) ++beyond_clamp;
+          if (lever * excess > kClampTolerance + 1e-6) ++beyond_clamp;
           if (j == 0) {
             const int bin = std::min(kBins - 1, static_cast<int>(lever / 0.02));
             sum[bin] += a;
@@ -276,7 +277,7 @@ TEST(TrackerRecording, ConstraintsWithoutTheAxisCalibrationCostTipAccuracy) {
   const io::Recording rec = io::readMocapFile(path);
   CalibrationParams calibration;
   calibration.fit_finger_roll = false;
-  calibration.fit_rest_offsets = false;
+  calibration.widen_limits = false;
   std::unique_ptr<HandModel> subject;
   const RecordingRun run =
       runRecording(rec, 3000, subject, TrackerParams{}, nullptr, nullptr, calibration);
