@@ -490,9 +490,6 @@ FitOutcome fitFinger(const FingerFit& f, FitVector p, std::vector<FitFrame>& fra
   };
   double cost = total(p, frames);
   double lambda = 1e-3;
-  if (std::getenv("HAND_IK_CALIB_DEBUG"))
-    std::fprintf(stderr, "fit: %zu frames, initial cost %g (rms %g)\n", n, cost,
-                 std::sqrt(cost / std::max<std::size_t>(n, 1)));
   std::vector<FitFrame> trial = frames;
   for (int it = 0; it < params.fit_iterations; ++it) {
     linearise();
@@ -544,8 +541,6 @@ FitOutcome fitFinger(const FingerFit& f, FitVector p, std::vector<FitFrame>& fra
     }
     if (!accepted) break;
   }
-  if (std::getenv("HAND_IK_CALIB_DEBUG"))
-    std::fprintf(stderr, "fit: final cost %g lambda %g\n", cost, lambda);
   // Standard errors: residual scale over the degrees of freedom, times the square roots of
   // the diagonal of the inverse reduced normal matrix (undamped).
   linearise();
@@ -982,15 +977,6 @@ CalibrationResult calibrate(const HandModel& model, const HandDimensions& nomina
         // The tracker's finger plane holds the finger's markers: no lateral offsets.
         active[kTipY] = active[kMidY] = false;
         const std::vector<FitFrame> start = ff;
-        if (std::getenv("HAND_IK_CALIB_DEBUG")) {
-          const auto m = fingerMarkers(fit, p0, ff[0].q);
-          std::fprintf(
-              stderr,
-              "%s q %g %g %g %g tip pred %g %g %g obs %g %g %g mid pred %g %g %g obs %g %g %g\n",
-              name.c_str(), ff[0].q[0], ff[0].q[1], ff[0].q[2], ff[0].q[3], m[0], m[1], m[2],
-              ff[0].observed[0], ff[0].observed[1], ff[0].observed[2], m[3], m[4], m[5],
-              ff[0].observed[3], ff[0].observed[4], ff[0].observed[5]);
-        }
         FitOutcome out;
         FitVector dropped_error = FitVector::Zero();
         // The prior: marker_sigma / sigma per parameter (metres of marker residual).
