@@ -170,11 +170,15 @@ void printFit(const hand_ik::hand::CalibrationResult& r) {
     const auto& fd = r.dimensions.finger[f];
     std::cout << hh::fingerName(hh::fingerAt(f)) << ": bones " << fd.bone_length[0] * 1e3 << " "
               << fd.bone_length[1] * 1e3 << " " << fd.bone_length[2] * 1e3 << " mm, roll "
-              << r.finger_roll[f] << " rad, least-squares fit over " << r.fit_frames[f]
-              << " frames, marker residual " << r.fit_rms[f] * 1e3 << " mm RMS\n";
+              << r.finger_roll[f] << " rad";
+    if (r.fit_frames[f] > 0)
+      std::cout << ", least-squares fit over " << r.fit_frames[f] << " frames, marker residual "
+                << r.fit_rms[f] * 1e3 << " mm RMS";
+    std::cout << "\n";
   }
-  std::cout << "fitted parameters (finger rest frame for marker offsets; m, rad; "
-               "value +- standard error):\n";
+  if (!r.parameters.empty())
+    std::cout << "fitted parameters (finger rest frame for marker offsets; m, rad; "
+                 "value +- standard error):\n";
   for (const auto& p : r.parameters) {
     const double k = p.unit == "m" ? 1e3 : 1.0;
     std::cout << "  " << p.name << " " << p.value * k << " +- " << p.standard_error * k << " "
