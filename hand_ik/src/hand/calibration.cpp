@@ -661,6 +661,8 @@ CalibrationResult calibrate(const HandModel& model, const HandDimensions& nomina
                "prior_length_sigma, prior_roll_sigma and prior_ratio_sigma must be > 0");
   requireParam(params.limit_margin >= 0.0, "limit_margin must be >= 0 (rad)");
   requireParam(params.limit_residual > 0.0, "limit_residual must be > 0 (m)");
+  requireParam(params.limit_quantile >= 0.0 && params.limit_quantile < 0.5,
+               "limit_quantile must be in [0, 0.5)");
   const Side side = model.side();
   const PalmModel& palm = model.palm();
   const int n_markers = model.markerCount();
@@ -1044,6 +1046,7 @@ CalibrationResult calibrate(const HandModel& model, const HandDimensions& nomina
       std::array<double, kFingerJoints> lo{}, hi{};
       lo.fill(std::numeric_limits<double>::infinity());
       hi.fill(-std::numeric_limits<double>::infinity());
+      std::array<std::vector<double>, kFingerJoints> seen_angles;
       for (const FitFrame& fr : ff) {
         double worst = fr.tracker_residual;
         if (fitted_finger) {
@@ -1053,10 +1056,16 @@ CalibrationResult calibrate(const HandModel& model, const HandDimensions& nomina
             worst = std::max(worst, (m.segment<3>(3) - fr.observed.segment<3>(3)).norm());
         }
         if (!(worst >= 0.0 && worst <= params.limit_residual)) continue;
-        for (int j = 0; j < kFingerJoints; ++j) {
-          lo[static_cast<std::size_t>(j)] = std::min(lo[static_cast<std::size_t>(j)], fr.q[j]);
-          hi[static_cast<std::size_t>(j)] = std::max(hi[static_cast<std::size_t>(j)], fr.q[j]);
-        }
+        for (int j = 0; j < kFingerJoints; ++j)
+          seen_angles[static_cast<std::size_t>(j)].push_back(fr.q[j]);
+      }
+      // The subject's range: robust quantiles of the angles, so that a few frames the
+      // tracker reads wrongly (outside a range the subject keeps) do not widen it.
+      for (int j = 0; j < kFingerJoints; ++j) {
+        const auto& v = seen_angles[static_cast<std::size_t>(j)];
+        if (v.empty()) continue;
+        lo[static_cast<std::size_t>(j)] = quantile(v, params.limit_quantile);
+        hi[static_cast<std::size_t>(j)] = quantile(v, 1.0 - params.limit_quantile);
       }
       // Seen beyond a limit by more than this (rad): widened to the seen angle plus the
       // margin (a joint seen at its limit, e.g. a straight PIP at 0, is not beyond it).

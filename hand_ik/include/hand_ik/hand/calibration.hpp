@@ -164,6 +164,12 @@ struct CalibrationParams {
   bool widen_limits{true};
   /// Step 6: margin (rad) beyond the extreme fitted angle when a limit is widened.
   double limit_margin{0.05};
+  /// Step 6: the subject's range is the [limit_quantile, 1 - limit_quantile] quantiles of
+  /// the angles seen; 0 (default): the extremes. On the real recording's halves 0.01 gives
+  /// 0 / 64 frames clamped at a limit the other half's fit allows (0: 38 / 31) and tip
+  /// residual <= 1 mm on 99.31 / 86.49 % (0: 99.42 / 86.53 %); on the simulated subjects it
+  /// changes the joint-centre RMSE by under 0.15 mm.
+  double limit_quantile{0.0};
   /// Frames whose fitted finger leaves a marker further than this (m) do not widen limits.
   double limit_residual{0.003};
 };
