@@ -108,6 +108,35 @@ const char* handStatusName(std::uint8_t code) noexcept {
   }
 }
 
+std::uint8_t labellingCode(hand::LabelStatus s) noexcept {
+  using H = hand_ik_msgs::HandStatus;
+  switch (s) {
+    case hand::LabelStatus::kTracking:
+      return H::LABELS_TRACKED;
+    case hand::LabelStatus::kAcquired:
+      return H::LABELS_ACQUIRED;
+    case hand::LabelStatus::kLost:
+      return H::LABELS_LOST;
+  }
+  return H::LABELS_LOST;
+}
+
+const char* labellingName(std::uint8_t code) noexcept {
+  using H = hand_ik_msgs::HandStatus;
+  switch (code) {
+    case H::LABELS_AS_GIVEN:
+      return "LABELS_AS_GIVEN";
+    case H::LABELS_TRACKED:
+      return "LABELS_TRACKED";
+    case H::LABELS_ACQUIRED:
+      return "LABELS_ACQUIRED";
+    case H::LABELS_LOST:
+      return "LABELS_LOST";
+    default:
+      return "UNKNOWN";
+  }
+}
+
 void fillTransform(const Eigen::Isometry3d& pose, const ros::Time& stamp,
                    geometry_msgs::TransformStamped& t) {
   t.header.stamp = stamp;

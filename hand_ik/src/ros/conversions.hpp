@@ -10,6 +10,7 @@
 #include <cstdint>
 #include <string>
 
+#include "hand_ik/hand/labelling.hpp"
 #include "hand_ik/hand/model.hpp"
 #include "hand_ik/hand/tracker.hpp"
 
@@ -28,6 +29,11 @@ namespace hand_ik::node {
 [[nodiscard]] const char* fingerStatusName(std::uint8_t code) noexcept;
 /// "OK", "PREDICTED", "HOLD", "RESET", "INVALID"; "UNKNOWN" for an undefined code.
 [[nodiscard]] const char* handStatusName(std::uint8_t code) noexcept;
+/// HandStatus `labelling`: the labeller's status (LABELS_TRACKED, LABELS_ACQUIRED,
+/// LABELS_LOST); LABELS_AS_GIVEN is a frame the labeller did not see.
+[[nodiscard]] std::uint8_t labellingCode(hand::LabelStatus s) noexcept;
+/// "LABELS_AS_GIVEN", "LABELS_TRACKED", ...; "UNKNOWN" for an undefined code.
+[[nodiscard]] const char* labellingName(std::uint8_t code) noexcept;
 
 /// Writes `pose` (child in parent) and `stamp` into `out`, leaving its frame ids as they
 /// are (the names are not copied per frame).

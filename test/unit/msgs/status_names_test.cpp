@@ -21,8 +21,11 @@ using hand_ik::node::handStatusName;
 namespace hand = hand_ik::hand;
 namespace fabrik = hand_ik::fabrik;
 
-/// `uint8 NAME=VALUE` constants of a .msg file (the test runs in the repository root).
-std::map<int, std::string> constants(const std::string& msg_file) {
+/// `uint8 NAME=VALUE` constants of a .msg file (the test runs in the repository root); with
+/// `prefix`, only those whose name starts with it, else only those whose name does not
+/// start with `exclude` (HandStatus' LABELS_* constants are another field's).
+std::map<int, std::string> constants(const std::string& msg_file, const std::string& prefix = "",
+                                     const std::string& exclude = "LABELS_") {
   std::ifstream in("hand_ik_msgs/msg/" + msg_file);
   EXPECT_TRUE(in.good()) << "cannot read hand_ik_msgs/msg/" << msg_file;
   std::map<int, std::string> out;
@@ -30,7 +33,10 @@ std::map<int, std::string> constants(const std::string& msg_file) {
   std::string text;
   while (std::getline(in, text)) {
     std::smatch m;
-    if (std::regex_search(text, m, line)) out[std::stoi(m[2])] = m[1];
+    if (!std::regex_search(text, m, line)) continue;
+    const std::string name = m[1];
+    const bool wanted = prefix.empty() ? name.rfind(exclude, 0) != 0 : name.rfind(prefix, 0) == 0;
+    if (wanted) out[std::stoi(m[2])] = name;
   }
   return out;
 }
@@ -53,6 +59,23 @@ TEST(StatusNames, EveryHandStatusConstantHasItsName) {
     const std::string expected = it == defined.end() ? "UNKNOWN" : it->second;
     EXPECT_EQ(handStatusName(static_cast<std::uint8_t>(code)), expected) << "code " << code;
   }
+}
+
+TEST(StatusNames, EveryLabellingConstantHasItsName) {
+  const auto defined = constants("HandStatus.msg", "LABELS_");
+  ASSERT_EQ(defined.size(), 4u);
+  for (int code = 0; code < 256; ++code) {
+    const auto it = defined.find(code);
+    const std::string expected = it == defined.end() ? "UNKNOWN" : it->second;
+    EXPECT_EQ(hand_ik::node::labellingName(static_cast<std::uint8_t>(code)), expected)
+        << "code " << code;
+  }
+  const std::pair<hand::LabelStatus, const char*> cases[] = {
+      {hand::LabelStatus::kTracking, "LABELS_TRACKED"},
+      {hand::LabelStatus::kAcquired, "LABELS_ACQUIRED"},
+      {hand::LabelStatus::kLost, "LABELS_LOST"}};
+  for (const auto& [status, name] : cases)
+    EXPECT_STREQ(hand_ik::node::labellingName(hand_ik::node::labellingCode(status)), name);
 }
 
 TEST(StatusNames, EveryFrameStatusMapsToTheConstantOfItsName) {
