@@ -33,7 +33,8 @@ solver:
   time_budget: 0.0        # s per finger solve; <= 0: off
   stall_restarts: 0       # FABRIK restarts from other poses on a stall: 0 keeps tracking continuous
   # false: the coupled closed form (DIP = ratio x PIP) first, FABRIK only when it has no
-  # solution (5x faster, same answer); true: FABRIK on every finger first, as in the seed.
+  # solution (about 2.5x faster, same answer: docs/benchmarks.md); true: FABRIK on every finger
+  # first, as in the seed.
   run_fabrik_when_coupled: false
 
 # Constraints beyond the seed (each can be switched on and off). All on: on the real

@@ -22,9 +22,7 @@ problems = []
 # Parameters the node reads: the first string argument of the config helpers, and
 # NodeHandle param/getParam/hasParam/searchParam calls on the private handle.
 read = set()
-call = re.compile(
-    r'\b(?:optional|optionalDouble|choice|cpuAffinity|require|optionalString|optionalBool|'
-    r'optionalInt|optionalList)\(\s*pnh_?\s*,\s*"([A-Za-z0-9_/]+)"')
+call = re.compile(r'\b[A-Za-z_]+\(\s*pnh_?\s*,\s*"([A-Za-z0-9_/]+)"')
 member = re.compile(r'\bpnh_?\s*\.\s*(?:param|getParam|hasParam|searchParam)\s*(?:<[^>]*>)?\(\s*"([A-Za-z0-9_/]+)"')
 for src in sorted((root / "hand_ik/src/ros").glob("*.cpp")):
     text = src.read_text()
@@ -84,6 +82,11 @@ for key, value in sorted(config.items()):
         readme_value = yaml.safe_load(text)
     except yaml.YAMLError:
         readme_value = text
+    if isinstance(readme_value, str):
+        try:  # YAML 1.1 reads "1e-5" (no dot) as a string
+            readme_value = float(readme_value)
+        except ValueError:
+            pass
     same = readme_value == value
     if isinstance(value, (int, float)) and isinstance(readme_value, (int, float)):
         same = abs(float(readme_value) - float(value)) <= 1e-12 * max(1.0, abs(float(value)))
