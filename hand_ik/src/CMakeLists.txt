@@ -5,6 +5,7 @@ add_subdirectory(cga)
 add_subdirectory(fabrik)
 add_subdirectory(hand)
 add_subdirectory(io)
+add_subdirectory(retarget)
 
 add_library(hand_ik_core ${CMAKE_CURRENT_SOURCE_DIR}/version.cpp ${HAND_IK_CORE_SOURCES})
 hand_ik_target_defaults(hand_ik_core)

@@ -66,3 +66,12 @@ target_include_directories(test_sim SYSTEM PRIVATE ${catkin_INCLUDE_DIRS} ${oroc
 target_link_libraries(test_sim ${catkin_LIBRARIES} ${orocos_kdl_LIBRARIES})
 add_dependencies(test_sim hand_ik_msgs_generate_messages_cpp hand_ik_sim)
 target_compile_definitions(test_sim PRIVATE HAND_IK_SIM_EXE="$<TARGET_FILE:hand_ik_sim>")
+
+# --- retarget ---
+# The robot model and mapping loader (configuration errors, mimic and couplings, FK).
+hand_ik_add_unit_test(test_retarget_model retarget/model_test.cpp LIBS hand_ik_core)
+target_compile_definitions(test_retarget_model PRIVATE HAND_IK_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+# The goals on simulated human hands (the simulator's core for the motions).
+hand_ik_add_ros_unit_test(test_retarget_goals retarget/goals_test.cpp
+  LIBS hand_ik_tools_common hand_ik_core hand_ik_test_support)
+target_compile_definitions(test_retarget_goals PRIVATE HAND_IK_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

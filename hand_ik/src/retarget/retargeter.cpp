@@ -1,0 +1,559 @@
+#include "hand_ik/retarget/retargeter.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include <Eigen/Cholesky>
+
+#include "hand_ik/fabrik/fabrik.hpp"
+
+namespace hand_ik::retarget {
+
+namespace {
+constexpr double kPi = 3.141592653589793;
+/// Two joint axes count as parallel for a FABRIK chain when their sine is below this.
+constexpr double kParallelSine = 1e-3;
+}  // namespace
+
+const char* toString(RetargetStatus status) noexcept {
+  switch (status) {
+    case RetargetStatus::kOk:
+      return "ok";
+    case RetargetStatus::kHold:
+      return "hold";
+    case RetargetStatus::kInvalid:
+      return "invalid";
+  }
+  return "?";
+}
+
+HumanHand fromHandPose(const hand::HandPose& pose) noexcept {
+  HumanHand h;
+  h.palm = pose.root;
+  bool finite = pose.root.matrix().allFinite();
+  for (int f = 0; f < kFingers; ++f) {
+    for (int k = 0; k < 4; ++k) {
+      const Eigen::Vector3d& p =
+          pose.joints[static_cast<std::size_t>(f)][static_cast<std::size_t>(k + 1)];
+      h.keypoint[static_cast<std::size_t>(f)][static_cast<std::size_t>(k)] = p;
+      finite = finite && p.allFinite();
+    }
+  }
+  h.valid = finite && pose.status != hand::FrameStatus::kInvalid;
+  return h;
+}
+
+/// Per-frame targets, all in the robot root link's frame.
+struct Retargeter::Targets {
+  std::array<Eigen::Vector3d, kFingers> tip{};
+  std::array<Eigen::Vector3d, kFingers> middle{};
+  std::array<double, kFingers> pinch_weight{};    ///< ω_k (0 = off)
+  std::array<Eigen::Vector3d, kFingers> pinch{};  ///< u_k: p_k - p_thumb aimed at
+  std::array<double, kFingers> pinch_length{};    ///< |u_k|
+};
+
+Retargeter::Retargeter(const RobotModel& robot, const Mapping& mapping)
+    : robot_(robot), mapping_(mapping), data_(robot), n_(robot.actuatedCount()) {
+  std::string problems;
+  auto problem = [&](const std::string& p) { problems += (problems.empty() ? "" : "; ") + p; };
+  tip_link_.fill(-1);
+  middle_link_.fill(-1);
+  bool any = false;
+  for (int f = 0; f < kFingers; ++f) {
+    const FingerMap& fm = mapping_.fingers[static_cast<std::size_t>(f)];
+    if (!fm.present) continue;
+    any = true;
+    const std::string key = std::string("fingers/") + hand::fingerName(hand::fingerAt(f));
+    tip_link_[static_cast<std::size_t>(f)] = robot_.linkIndex(fm.tip.link);
+    if (tip_link_[static_cast<std::size_t>(f)] < 0) {
+      problem("mapping " + mapping_.source + ": `" + key + "/link`: the robot has no link '" +
+              fm.tip.link + "'");
+    }
+    if (fm.has_middle) {
+      middle_link_[static_cast<std::size_t>(f)] = robot_.linkIndex(fm.middle.link);
+      if (middle_link_[static_cast<std::size_t>(f)] < 0) {
+        problem("mapping " + mapping_.source + ": `" + key +
+                "/middle/link`: the robot has no link '" + fm.middle.link + "'");
+      }
+    }
+  }
+  if (!any) problem("mapping " + mapping_.source + ": `fingers`: no finger mapped");
+  if (!problems.empty()) throw RetargetError(problems);
+
+  pinching_.fill(false);
+  if (mapping_.fingers[kThumb].present) {
+    if (mapping_.pinch.fingers.empty()) {
+      for (int f = 1; f < kFingers; ++f) {
+        pinching_[static_cast<std::size_t>(f)] =
+            mapping_.fingers[static_cast<std::size_t>(f)].present;
+      }
+    } else {
+      for (int f : mapping_.pinch.fingers) pinching_[static_cast<std::size_t>(f)] = true;
+    }
+  }
+
+  // depends_[link][a]: actuated variable a moves link.
+  for (int l = 0; l < robot_.linkCount(); ++l) {
+    depends_[static_cast<std::size_t>(l)].fill(false);
+    for (int p = l; p >= 0; p = robot_.link(p).parent) {
+      const int j = robot_.link(p).joint;
+      if (j >= 0 && robot_.joint(j).multiplier != 0.0) {
+        depends_[static_cast<std::size_t>(l)][static_cast<std::size_t>(robot_.joint(j).actuated)] =
+            true;
+      }
+    }
+  }
+
+  // FABRIK chains: the longest run of path joints ending at the tip link's last movable
+  // joint that are revolute, actuated, parallel, and move no other finger's mapped point.
+  forwardKinematics(robot_, x_.data(), data_);
+  for (int f = 0; f < kFingers; ++f) {
+    ChainData& c = chain_[static_cast<std::size_t>(f)];
+    const int tl = tip_link_[static_cast<std::size_t>(f)];
+    if (tl < 0) continue;
+    std::array<int, kMaxRobotJoints> path{};
+    int count = 0;
+    for (int p = tl; p >= 0; p = robot_.link(p).parent) {
+      if (robot_.link(p).joint >= 0) path[static_cast<std::size_t>(count++)] = robot_.link(p).joint;
+    }
+    // path[0] is the last joint (nearest the tip).
+    int run = 0;
+    for (int i = 0; i < count && run < static_cast<int>(c.joint.size()); ++i) {
+      const RobotJoint& rj = robot_.joint(path[static_cast<std::size_t>(i)]);
+      if (!rj.is_actuated || rj.type != JointType::kRevolute) break;
+      const Eigen::Vector3d& a0 = data_.joint_axis[static_cast<std::size_t>(path[0])];
+      if (a0.cross(data_.joint_axis[static_cast<std::size_t>(path[static_cast<std::size_t>(i)])])
+              .norm() > kParallelSine)
+        break;
+      bool exclusive = true;
+      for (int g = 0; g < kFingers; ++g) {
+        if (g == f) continue;
+        for (int l :
+             {tip_link_[static_cast<std::size_t>(g)], middle_link_[static_cast<std::size_t>(g)]}) {
+          if (l >= 0 &&
+              depends_[static_cast<std::size_t>(l)][static_cast<std::size_t>(rj.actuated)])
+            exclusive = false;
+        }
+      }
+      if (!exclusive) break;
+      ++run;
+    }
+    if (run == 0) continue;
+    c.count = run;
+    for (int i = 0; i < run; ++i)
+      c.joint[static_cast<std::size_t>(i)] = path[static_cast<std::size_t>(run - 1 - i)];
+    // At x = 0: the chain's points in the plane through the tip normal to the axis.
+    const FingerMap& fm = mapping_.fingers[static_cast<std::size_t>(f)];
+    const Eigen::Vector3d tip = data_.link_pose[static_cast<std::size_t>(tl)] * fm.tip.offset;
+    const Eigen::Vector3d axis =
+        data_.joint_axis[static_cast<std::size_t>(c.joint[0])].normalized();
+    std::vector<fabrik::Vec3> pts;
+    for (int i = 0; i < run; ++i) {
+      const Eigen::Vector3d& o =
+          data_.joint_origin[static_cast<std::size_t>(c.joint[static_cast<std::size_t>(i)])];
+      pts.push_back(o + axis * axis.dot(tip - o));
+    }
+    pts.push_back(tip);
+    bool ok = true;
+    for (std::size_t i = 0; i + 1 < pts.size(); ++i) {
+      if ((pts[i + 1] - pts[i]).norm() < 1e-6) ok = false;  // coincident joints in the plane
+    }
+    if (!ok) continue;
+    c.chain = fabrik::Chain(pts);
+    if (!c.chain.setHingeAxes(axis) || !c.chain.setReferenceDirection(pts[1] - pts[0])) continue;
+    for (int i = 0; i < run; ++i) {
+      // Hinges set with full range first so flexionAngle measures the rest geometry.
+      c.chain.setHinge(i, fabrik::HingeLimit{axis, -kPi, kPi});
+    }
+    for (int i = 0; i < run && ok; ++i) {
+      const int j = c.joint[static_cast<std::size_t>(i)];
+      const RobotJoint& rj = robot_.joint(j);
+      const double sign =
+          data_.joint_axis[static_cast<std::size_t>(j)].dot(axis) > 0.0 ? 1.0 : -1.0;
+      const double delta = c.chain.flexionAngle(i);  // q = 0 here
+      double lo = sign * robot_.actuatedLower(rj.actuated) + delta;
+      double hi = sign * robot_.actuatedUpper(rj.actuated) + delta;
+      if (lo > hi) std::swap(lo, hi);
+      if (!(lo >= -kPi && hi <= kPi)) {
+        ok = false;  // a range FABRIK's hinge cannot hold without wrapping: Gauss-Newton only
+        break;
+      }
+      c.sign[static_cast<std::size_t>(i)] = sign;
+      c.delta[static_cast<std::size_t>(i)] = delta;
+      c.chain.setHinge(i, fabrik::HingeLimit{axis, lo, hi});
+    }
+    c.usable = ok;
+  }
+  reset();
+}
+
+void Retargeter::reset() noexcept {
+  for (int a = 0; a < n_; ++a) {
+    const double lo = robot_.actuatedLower(a), hi = robot_.actuatedUpper(a);
+    double mid = 0.0;
+    if (std::isfinite(lo) && std::isfinite(hi)) {
+      mid = 0.5 * (lo + hi);
+    } else if (std::isfinite(lo)) {
+      mid = std::max(lo, 0.0);
+    } else if (std::isfinite(hi)) {
+      mid = std::min(hi, 0.0);
+    }
+    x_[static_cast<std::size_t>(a)] = mid;
+  }
+  have_prev_ = false;
+  result_ = RetargetResult{};
+  result_.status = RetargetStatus::kInvalid;
+  for (int a = 0; a < n_; ++a)
+    result_.x[static_cast<std::size_t>(a)] = x_[static_cast<std::size_t>(a)];
+  jointPositions(robot_, result_.x.data(), result_.q.data());
+}
+
+void Retargeter::computeTargets(const HumanHand& human, Targets& t) const noexcept {
+  const Eigen::Isometry3d& P = mapping_.palm;
+  const Eigen::Matrix3d Rh = human.palm.linear().transpose();
+  const Eigen::Vector3d wrist = human.palm.translation();
+  const double s = mapping_.scale;
+  const auto& kp = human.keypoint;
+  for (int f = 0; f < kFingers; ++f) {
+    const FingerMap& fm = mapping_.fingers[static_cast<std::size_t>(f)];
+    if (!fm.present) continue;
+    const auto& k = kp[static_cast<std::size_t>(f)];
+    t.tip[static_cast<std::size_t>(f)] =
+        P * (s * (Rh * (k[static_cast<std::size_t>(fm.tip.keypoint)] - wrist)));
+    if (fm.has_middle) {
+      t.middle[static_cast<std::size_t>(f)] =
+          P * (s * (Rh * (k[static_cast<std::size_t>(fm.middle.keypoint)] - wrist)));
+    }
+  }
+  const PinchParams& pp = mapping_.pinch;
+  const Eigen::Vector3d thumb_tip =
+      kp[kThumb][static_cast<std::size_t>(mapping_.fingers[kThumb].tip.keypoint)];
+  for (int f = 1; f < kFingers; ++f) {
+    t.pinch_weight[static_cast<std::size_t>(f)] = 0.0;
+    if (!pinching_[static_cast<std::size_t>(f)]) continue;
+    const Eigen::Vector3d d_world =
+        kp[static_cast<std::size_t>(f)]
+          [static_cast<std::size_t>(mapping_.fingers[static_cast<std::size_t>(f)].tip.keypoint)] -
+        thumb_tip;
+    const double d = d_world.norm();
+    if (!(d < pp.release_distance)) continue;
+    const double a = std::clamp(
+        (d - pp.contact_distance) / (pp.release_distance - pp.contact_distance), 0.0, 1.0);
+    t.pinch_weight[static_cast<std::size_t>(f)] = pp.weight * (1.0 - a);
+    const double length = pp.robot_distance + (s * pp.release_distance - pp.robot_distance) * a;
+    const Eigen::Vector3d dir =
+        d > 1e-9 ? Eigen::Vector3d(P.linear() * (Rh * d_world) / d) : Eigen::Vector3d::Zero();
+    t.pinch[static_cast<std::size_t>(f)] = dir * length;
+    t.pinch_length[static_cast<std::size_t>(f)] = length;
+  }
+}
+
+double Retargeter::evaluate(const Targets& t, const double* x, const double* previous,
+                            bool jacobian, double* gradient) noexcept {
+  forwardKinematics(robot_, x, data_);
+  int row = 0;
+  auto point = [&](int link, const Eigen::Vector3d& offset) -> Eigen::Vector3d {
+    return data_.link_pose[static_cast<std::size_t>(link)] * offset;
+  };
+  // Jacobian rows of point p on link, times `w`, added into rows [row, row+3).
+  auto jac = [&](int link, const Eigen::Vector3d& p, double w, int r0) {
+    for (int l = link; l >= 0; l = robot_.link(l).parent) {
+      const int j = robot_.link(l).joint;
+      if (j < 0) continue;
+      const RobotJoint& rj = robot_.joint(j);
+      const Eigen::Vector3d& axis = data_.joint_axis[static_cast<std::size_t>(j)];
+      const Eigen::Vector3d col =
+          rj.type == JointType::kPrismatic
+              ? axis
+              : Eigen::Vector3d(axis.cross(p - data_.joint_origin[static_cast<std::size_t>(j)]));
+      J_.block<3, 1>(r0, rj.actuated) += (w * rj.multiplier) * col;
+    }
+  };
+  if (jacobian) J_.leftCols(n_).setZero();
+  for (int f = 0; f < kFingers; ++f) {
+    const FingerMap& fm = mapping_.fingers[static_cast<std::size_t>(f)];
+    if (!fm.present) continue;
+    const double w = std::sqrt(fm.tip.weight);
+    const Eigen::Vector3d p = point(tip_link_[static_cast<std::size_t>(f)], fm.tip.offset);
+    r_.segment<3>(row) = w * (p - t.tip[static_cast<std::size_t>(f)]);
+    if (jacobian) jac(tip_link_[static_cast<std::size_t>(f)], p, w, row);
+    row += 3;
+    if (fm.has_middle) {
+      const double wm = std::sqrt(fm.middle.weight);
+      const Eigen::Vector3d pm = point(middle_link_[static_cast<std::size_t>(f)], fm.middle.offset);
+      r_.segment<3>(row) = wm * (pm - t.middle[static_cast<std::size_t>(f)]);
+      if (jacobian) jac(middle_link_[static_cast<std::size_t>(f)], pm, wm, row);
+      row += 3;
+    }
+  }
+  if (mapping_.fingers[kThumb].present) {
+    const Eigen::Vector3d pt = point(tip_link_[kThumb], mapping_.fingers[kThumb].tip.offset);
+    for (int f = 1; f < kFingers; ++f) {
+      const double wp = t.pinch_weight[static_cast<std::size_t>(f)];
+      if (!(wp > 0.0)) continue;
+      const double w = std::sqrt(wp);
+      const Eigen::Vector3d pf = point(tip_link_[static_cast<std::size_t>(f)],
+                                       mapping_.fingers[static_cast<std::size_t>(f)].tip.offset);
+      r_.segment<3>(row) = w * ((pf - pt) - t.pinch[static_cast<std::size_t>(f)]);
+      if (jacobian) {
+        jac(tip_link_[static_cast<std::size_t>(f)], pf, w, row);
+        jac(tip_link_[kThumb], pt, -w, row);
+      }
+      row += 3;
+    }
+  }
+  if (previous != nullptr && mapping_.solver.continuity > 0.0) {
+    const double c = mapping_.solver.continuity;
+    for (int a = 0; a < n_; ++a) {
+      r_[row] = c * (x[a] - previous[a]);
+      if (jacobian) J_(row, a) = c;
+      ++row;
+    }
+  }
+  m_ = row;
+  const double e = r_.head(row).squaredNorm();
+  if (gradient != nullptr) {
+    // dE/dx = 2 J^T r (needs the Jacobian).
+    for (int a = 0; a < n_; ++a) gradient[a] = 2.0 * J_.col(a).head(row).dot(r_.head(row));
+  }
+  return e;
+}
+
+double Retargeter::objective(const HumanHand& human, const double* x,
+                             const double* previous) noexcept {
+  Targets t;
+  computeTargets(human, t);
+  return evaluate(t, x, previous, false, nullptr);
+}
+
+double Retargeter::objectiveAndGradient(const HumanHand& human, const double* x,
+                                        const double* previous, double* gradient) noexcept {
+  Targets t;
+  computeTargets(human, t);
+  return evaluate(t, x, previous, true, gradient);
+}
+
+void Retargeter::fabrikStage(const Targets& t) noexcept {
+  forwardKinematics(robot_, x_.data(), data_);
+  const Eigen::Vector3d thumb_now =
+      mapping_.fingers[kThumb].present
+          ? Eigen::Vector3d(data_.link_pose[static_cast<std::size_t>(tip_link_[kThumb])] *
+                            mapping_.fingers[kThumb].tip.offset)
+          : Eigen::Vector3d::Zero();
+  fabrik::StopRules rules;
+  rules.max_iterations = mapping_.solver.fabrik_iterations;
+  rules.stall_restarts = 0;
+  rules.tolerance = 1e-5;
+  for (int f = 0; f < kFingers; ++f) {
+    ChainData& c = chain_[static_cast<std::size_t>(f)];
+    if (!c.usable) continue;
+    const FingerMap& fm = mapping_.fingers[static_cast<std::size_t>(f)];
+    const Eigen::Vector3d tip =
+        data_.link_pose[static_cast<std::size_t>(tip_link_[static_cast<std::size_t>(f)])] *
+        fm.tip.offset;
+    // The per-tip stationary point with the other tips held: vector target blended with
+    // the pinch targets relative to the other tips' current places.
+    Eigen::Vector3d target = fm.tip.weight * t.tip[static_cast<std::size_t>(f)];
+    double w = fm.tip.weight;
+    if (f == kThumb) {
+      for (int k = 1; k < kFingers; ++k) {
+        const double wp = t.pinch_weight[static_cast<std::size_t>(k)];
+        if (!(wp > 0.0)) continue;
+        const Eigen::Vector3d pk =
+            data_.link_pose[static_cast<std::size_t>(tip_link_[static_cast<std::size_t>(k)])] *
+            mapping_.fingers[static_cast<std::size_t>(k)].tip.offset;
+        target += wp * (pk - t.pinch[static_cast<std::size_t>(k)]);
+        w += wp;
+      }
+    } else if (t.pinch_weight[static_cast<std::size_t>(f)] > 0.0) {
+      const double wp = t.pinch_weight[static_cast<std::size_t>(f)];
+      target += wp * (thumb_now + t.pinch[static_cast<std::size_t>(f)]);
+      w += wp;
+    }
+    if (!(w > 0.0)) continue;
+    target /= w;
+
+    // The chain in the plane through the tip perpendicular to the (common) hinge axis.
+    const int j0 = c.joint[0];
+    const Eigen::Vector3d axis = data_.joint_axis[static_cast<std::size_t>(j0)].normalized();
+    std::array<fabrik::Vec3, 9> pts{};
+    const int n = c.count + 1;
+    for (int i = 0; i < c.count; ++i) {
+      const Eigen::Vector3d& o =
+          data_.joint_origin[static_cast<std::size_t>(c.joint[static_cast<std::size_t>(i)])];
+      pts[static_cast<std::size_t>(i)] = o + axis * axis.dot(tip - o);
+    }
+    pts[static_cast<std::size_t>(c.count)] = tip;
+    fabrik::Chain& chain = chain_[static_cast<std::size_t>(f)].chain;
+    // Parent direction of bone 0: the bone's direction at q = 0 of the first joint, i.e.
+    // the current bone turned back by the first joint's q about the axis.
+    const double q0 = data_.q[static_cast<std::size_t>(j0)];
+    const double s0 = c.sign[0];
+    const Eigen::Vector3d ref = Eigen::AngleAxisd(-s0 * q0, axis) * (pts[1] - pts[0]);
+    if (!chain.setPose(pts.data(), n) || !chain.setHingeAxes(axis) ||
+        !chain.setReferenceDirection(ref)) {
+      continue;
+    }
+    const Eigen::Vector3d planar_target = target - axis * axis.dot(target - tip);
+    (void)fabrik::solve(chain, planar_target, rules);
+    for (int i = 0; i < c.count; ++i) {
+      const int j = c.joint[static_cast<std::size_t>(i)];
+      const RobotJoint& rj = robot_.joint(j);
+      const double q = c.sign[static_cast<std::size_t>(i)] *
+                       (chain.flexionAngle(i) - c.delta[static_cast<std::size_t>(i)]);
+      x_[static_cast<std::size_t>(rj.actuated)] =
+          std::clamp(q, robot_.actuatedLower(rj.actuated), robot_.actuatedUpper(rj.actuated));
+    }
+  }
+}
+
+const RetargetResult& Retargeter::update(const HumanHand& human) noexcept {
+  bool finite = human.palm.matrix().allFinite();
+  for (const auto& finger : human.keypoint) {
+    for (const auto& p : finger) finite = finite && p.allFinite();
+  }
+  if (!human.valid || !finite) {
+    result_.status = have_prev_ ? RetargetStatus::kHold : RetargetStatus::kInvalid;
+    result_.iterations = 0;
+    return result_;
+  }
+  Targets t;
+  computeTargets(human, t);
+  for (int a = 0; a < n_; ++a) {
+    x_[static_cast<std::size_t>(a)] = std::clamp(x_[static_cast<std::size_t>(a)],
+                                                 robot_.actuatedLower(a), robot_.actuatedUpper(a));
+  }
+  if (have_prev_) {
+    prev_ = x_;
+  }
+  const double* previous = have_prev_ ? prev_.data() : nullptr;
+  if (mapping_.solver.use_fabrik) fabrikStage(t);
+
+  // Projected Levenberg-Marquardt over the actuated variables.
+  using Mat = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxActuated, kMaxActuated>;
+  using Vec = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kMaxActuated, 1>;
+  Mat H(n_, n_);
+  Vec g(n_), dx(n_);
+  std::array<double, kMaxActuated> trial{};
+  double e = evaluate(t, x_.data(), previous, true, nullptr);
+  auto normal = [&]() {
+    H.noalias() = J_.topLeftCorner(m_, n_).transpose() * J_.topLeftCorner(m_, n_);
+    g.noalias() = J_.topLeftCorner(m_, n_).transpose() * r_.head(m_);
+  };
+  normal();
+  double mu = mapping_.solver.damping;
+  int it = 0;
+  Eigen::LDLT<Mat> ldlt(n_);
+  for (; it < mapping_.solver.max_iterations; ++it) {
+    Mat A = H;
+    Vec b = -g;
+    for (int a = 0; a < n_; ++a) {
+      const double v = x_[static_cast<std::size_t>(a)];
+      const bool at_lo = v <= robot_.actuatedLower(a) && g[a] > 0.0;
+      const bool at_hi = v >= robot_.actuatedUpper(a) && g[a] < 0.0;
+      if (at_lo || at_hi) {
+        A.row(a).setZero();
+        A.col(a).setZero();
+        A(a, a) = 1.0;
+        b[a] = 0.0;
+      } else {
+        A(a, a) += mu;
+      }
+    }
+    ldlt.compute(A);
+    dx = ldlt.solve(b);
+    double step = 0.0;
+    for (int a = 0; a < n_; ++a) {
+      const double v = std::isfinite(dx[a]) ? dx[a] : 0.0;
+      trial[static_cast<std::size_t>(a)] = std::clamp(
+          x_[static_cast<std::size_t>(a)] + v, robot_.actuatedLower(a), robot_.actuatedUpper(a));
+      step = std::max(
+          step, std::abs(trial[static_cast<std::size_t>(a)] - x_[static_cast<std::size_t>(a)]));
+    }
+    const double e_new = evaluate(t, trial.data(), previous, true, nullptr);
+    if (e_new <= e) {
+      x_ = trial;
+      e = e_new;
+      normal();
+      mu = std::max(mu * 0.1, 1e-12);
+      if (step < mapping_.solver.step_tolerance) {
+        ++it;
+        break;
+      }
+    } else {
+      mu *= 10.0;
+      if (mu > 1e6) {
+        ++it;
+        break;
+      }
+      if (step < mapping_.solver.step_tolerance) {
+        ++it;
+        break;
+      }
+    }
+  }
+  // data_/r_ may hold the last rejected trial: re-evaluate at the solution for the output.
+  e = evaluate(t, x_.data(), previous, false, nullptr);
+  if (!std::isfinite(e)) {
+    // Cannot happen with finite input and bounds; never publish it: hold the last frame.
+    x_ = have_prev_ ? prev_ : x_;
+    result_.status = have_prev_ ? RetargetStatus::kHold : RetargetStatus::kInvalid;
+    return result_;
+  }
+  result_.iterations = it;
+  result_.objective = e;
+  have_prev_ = true;
+  result_.status = RetargetStatus::kOk;
+  fillResult(t);
+  return result_;
+}
+
+void Retargeter::fillResult(const Targets& t) noexcept {
+  for (int a = 0; a < n_; ++a)
+    result_.x[static_cast<std::size_t>(a)] = x_[static_cast<std::size_t>(a)];
+  for (int j = 0; j < robot_.jointCount(); ++j)
+    result_.q[static_cast<std::size_t>(j)] = data_.q[static_cast<std::size_t>(j)];
+  const Eigen::Isometry3d palm_inv = mapping_.palm.inverse();
+  for (int f = 0; f < kFingers; ++f) {
+    result_.finger_error[static_cast<std::size_t>(f)] = -1.0;
+    result_.pinch_error[static_cast<std::size_t>(f)] = -1.0;
+    result_.robot_pinch_distance[static_cast<std::size_t>(f)] = -1.0;
+    const FingerMap& fm = mapping_.fingers[static_cast<std::size_t>(f)];
+    if (!fm.present) continue;
+    const Eigen::Vector3d p =
+        data_.link_pose[static_cast<std::size_t>(tip_link_[static_cast<std::size_t>(f)])] *
+        fm.tip.offset;
+    result_.finger_error[static_cast<std::size_t>(f)] =
+        (p - t.tip[static_cast<std::size_t>(f)]).norm();
+    result_.tip[static_cast<std::size_t>(f)] = palm_inv * p;
+    result_.target[static_cast<std::size_t>(f)] = palm_inv * t.tip[static_cast<std::size_t>(f)];
+  }
+  if (mapping_.fingers[kThumb].present) {
+    const Eigen::Vector3d pt = data_.link_pose[static_cast<std::size_t>(tip_link_[kThumb])] *
+                               mapping_.fingers[kThumb].tip.offset;
+    for (int f = 1; f < kFingers; ++f) {
+      const FingerMap& fm = mapping_.fingers[static_cast<std::size_t>(f)];
+      if (!fm.present) continue;
+      const Eigen::Vector3d pf =
+          data_.link_pose[static_cast<std::size_t>(tip_link_[static_cast<std::size_t>(f)])] *
+          fm.tip.offset;
+      const double d = (pf - pt).norm();
+      result_.robot_pinch_distance[static_cast<std::size_t>(f)] = d;
+      if (t.pinch_weight[static_cast<std::size_t>(f)] > 0.0) {
+        result_.pinch_error[static_cast<std::size_t>(f)] =
+            d - t.pinch_length[static_cast<std::size_t>(f)];
+      }
+    }
+  }
+  result_.saturated = 0;
+  result_.saturated_count = 0;
+  for (int a = 0; a < n_; ++a) {
+    const double v = x_[static_cast<std::size_t>(a)];
+    if (v <= robot_.actuatedLower(a) || v >= robot_.actuatedUpper(a)) {
+      result_.saturated |= (1u << static_cast<unsigned>(a));
+      ++result_.saturated_count;
+    }
+  }
+}
+
+}  // namespace hand_ik::retarget

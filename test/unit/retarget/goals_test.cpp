@@ -1,0 +1,171 @@
+// The retargeting goals on simulated human hands (docs/retargeting.md "Goals"), per
+// shipped mapping: pinch, fidelity, correctness (limits, mimic/coupling, steps), no heap
+// per frame, and the NaN/invalid-input policy. Prints the figures it asserts.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <vector>
+
+#include "hands.hpp"
+#include "sim_hands.hpp"
+#include "support/alloc_counter.hpp"
+
+namespace hand_ik::retarget::test {
+namespace {
+
+constexpr double kPi = 3.141592653589793;
+
+double median(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  const std::size_t n = v.size();
+  return n % 2 == 1 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+class Goals : public ::testing::TestWithParam<HandCase> {
+ protected:
+  void SetUp() override {
+    const HandCase& c = GetParam();
+    if (!fileExists(c.urdf)) {
+      GTEST_SKIP() << c.name << ": robot URDF " << c.urdf
+                   << " is absent (set HAND_IK_ROBOT_HANDS to the robot_hands folder)";
+    }
+    mapping_ = std::make_unique<Mapping>(loadMapping(c.mapping));
+    robot_ = std::make_unique<RobotModel>(
+        RobotModel::fromUrdfFile(c.urdf, mapping_->root_link, mapping_->couplings));
+  }
+  std::unique_ptr<Mapping> mapping_;
+  std::unique_ptr<RobotModel> robot_;
+};
+
+TEST_P(Goals, PinchClosesRobotTips) {
+  if (!GetParam().opposes) GTEST_SKIP() << "this hand cannot oppose thumb and index";
+  // The simulator's pinch contact at 15 mm (its default) and at 8 mm tip-link distance.
+  std::vector<HumanHand> hands = simulatedHands(sourceDir(), "pinch", 12.0);
+  const std::vector<HumanHand> close = simulatedHands(sourceDir(), "pinch", 12.0, 100.0, 5, 0.008);
+  hands.insert(hands.end(), close.begin(), close.end());
+  Retargeter rt(*robot_, *mapping_);
+  int frames = 0, met = 0;
+  double worst = 0.0;
+  std::vector<double> robot_d;
+  for (const HumanHand& h : hands) {
+    const RetargetResult& r = rt.update(h);
+    ASSERT_EQ(r.status, RetargetStatus::kOk);
+    const double d = (h.keypoint[1][kKeypointTip] - h.keypoint[0][kKeypointTip]).norm();
+    if (d > 0.015) continue;
+    ++frames;
+    const double rd = r.robot_pinch_distance[1];
+    robot_d.push_back(rd);
+    worst = std::max(worst, rd);
+    if (rd <= 0.010) ++met;
+  }
+  std::printf(
+      "[%s] pinch: %d frames with the human thumb-index tips within 15 mm; robot's "
+      "within 10 mm in %d; robot distance median %.2f mm, max %.2f mm\n",
+      GetParam().name.c_str(), frames, met, 1e3 * median(robot_d), 1e3 * worst);
+  ASSERT_GT(frames, 20) << "the simulated pinch never brought the tips within 15 mm";
+  EXPECT_EQ(met, frames);
+  EXPECT_LE(worst, 0.010);
+}
+
+TEST_P(Goals, FingertipDirectionFollowsTheHuman) {
+  const auto hands = simulatedHands(sourceDir(), "fist,pinch", 16.0);
+  Retargeter rt(*robot_, *mapping_);
+  std::array<std::vector<double>, kFingers> angle;
+  for (const HumanHand& h : hands) {
+    const RetargetResult& r = rt.update(h);
+    ASSERT_EQ(r.status, RetargetStatus::kOk);
+    const Eigen::Matrix3d Rh = h.palm.linear().transpose();
+    for (int f = 0; f < kFingers; ++f) {
+      if (!mapping_->fingers[static_cast<std::size_t>(f)].present) continue;
+      const Eigen::Vector3d hv =
+          Rh * (h.keypoint[static_cast<std::size_t>(f)][kKeypointTip] - h.palm.translation());
+      const Eigen::Vector3d rv = r.tip[static_cast<std::size_t>(f)];  // robot palm frame
+      const double c = std::clamp(hv.normalized().dot(rv.normalized()), -1.0, 1.0);
+      angle[static_cast<std::size_t>(f)].push_back(std::acos(c) * 180.0 / kPi);
+    }
+  }
+  for (int f = 0; f < kFingers; ++f) {
+    if (angle[static_cast<std::size_t>(f)].empty()) continue;
+    const double med = median(angle[static_cast<std::size_t>(f)]);
+    const double mx = *std::max_element(angle[static_cast<std::size_t>(f)].begin(),
+                                        angle[static_cast<std::size_t>(f)].end());
+    std::printf(
+        "[%s] fidelity %s: tip direction from the palm, median %.2f deg, max %.2f deg "
+        "over %zu frames\n",
+        GetParam().name.c_str(), hand::fingerName(hand::fingerAt(f)), med, mx,
+        angle[static_cast<std::size_t>(f)].size());
+    EXPECT_LE(med, 10.0) << hand::fingerName(hand::fingerAt(f));
+  }
+}
+
+TEST_P(Goals, LimitsCouplingsAndStepsHoldEveryFrame) {
+  const auto hands = simulatedHands(sourceDir(), "fist,pinch,spread,piano,wrist", 30.0);
+  Retargeter rt(*robot_, *mapping_);
+  std::array<double, kMaxRobotJoints> last{};
+  bool have_last = false;
+  double max_step = 0.0, max_limit = 0.0, max_mimic = 0.0;
+  int coupled = 0;
+  for (int j = 0; j < robot_->jointCount(); ++j) coupled += robot_->joint(j).is_actuated ? 0 : 1;
+  for (const HumanHand& h : hands) {
+    const RetargetResult& r = rt.update(h);
+    ASSERT_EQ(r.status, RetargetStatus::kOk);
+    for (int j = 0; j < robot_->jointCount(); ++j) {
+      const RobotJoint& rj = robot_->joint(j);
+      const double q = r.q[static_cast<std::size_t>(j)];
+      ASSERT_TRUE(std::isfinite(q));
+      max_limit = std::max({max_limit, rj.lower - q, q - rj.upper});
+      const double master = r.x[static_cast<std::size_t>(rj.actuated)];
+      max_mimic = std::max(max_mimic, std::abs(q - (rj.multiplier * master + rj.offset)));
+      if (have_last) max_step = std::max(max_step, std::abs(q - last[static_cast<std::size_t>(j)]));
+    }
+    last = r.q;
+    have_last = true;
+  }
+  std::printf(
+      "[%s] correctness over %zu frames at 100 Hz: largest limit violation %.3g rad, "
+      "largest mimic/coupling residual %.3g (%d coupled joints), largest joint step "
+      "%.4f rad per frame\n",
+      GetParam().name.c_str(), hands.size(), std::max(0.0, max_limit), max_mimic, coupled,
+      max_step);
+  EXPECT_LE(max_limit, 1e-12);
+  EXPECT_LE(max_mimic, 1e-12);
+  EXPECT_LE(max_step, 0.2);
+}
+
+TEST_P(Goals, UpdateNeverAllocates) {
+  const auto hands = simulatedHands(sourceDir(), "fist,pinch", 4.0);
+  Retargeter rt(*robot_, *mapping_);
+  (void)rt.update(hands.front());
+  hand_ik::test::AllocationCounter counter;
+  for (const HumanHand& h : hands) (void)rt.update(h);
+  HumanHand bad = hands.back();
+  bad.keypoint[2][3].x() = std::nan("");
+  (void)rt.update(bad);
+  EXPECT_EQ(counter.count(), 0u);
+}
+
+TEST_P(Goals, InvalidInputHoldsAndNeverPublishesNaN) {
+  const auto hands = simulatedHands(sourceDir(), "fist", 1.0);
+  Retargeter rt(*robot_, *mapping_);
+  HumanHand bad = hands.front();
+  bad.valid = false;
+  EXPECT_EQ(rt.update(bad).status, RetargetStatus::kInvalid);
+  const RetargetResult first = rt.update(hands.front());
+  ASSERT_EQ(first.status, RetargetStatus::kOk);
+  HumanHand nan = hands[1];
+  nan.palm.translation().y() = std::numeric_limits<double>::infinity();
+  const RetargetResult& held = rt.update(nan);
+  EXPECT_EQ(held.status, RetargetStatus::kHold);
+  for (int j = 0; j < robot_->jointCount(); ++j) {
+    EXPECT_EQ(held.q[static_cast<std::size_t>(j)], first.q[static_cast<std::size_t>(j)]);
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(ShippedHands, Goals, ::testing::ValuesIn(shippedHands()),
+                         [](const ::testing::TestParamInfo<HandCase>& p) { return p.param.name; });
+
+}  // namespace
+}  // namespace hand_ik::retarget::test
