@@ -31,5 +31,5 @@ pinch:
   robot_distance: 0.0
   weight: 10.0
 solver:
-  continuity: 0.005
+  continuity: 0.1
   max_iterations: 20

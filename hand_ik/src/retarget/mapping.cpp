@@ -194,12 +194,16 @@ Mapping parseMapping(const std::string& yaml_text, const std::string& source) {
   if (root["solver"]) {
     const YAML::Node s = root["solver"];
     rd.onlyKeys(s, "solver",
-                {"continuity", "max_iterations", "step_tolerance", "damping", "use_fabrik",
-                 "fabrik_iterations"});
+                {"continuity", "max_iterations", "cold_start_iterations", "step_tolerance",
+                 "damping", "use_fabrik", "fabrik_iterations"});
     if (s["continuity"]) m.solver.continuity = rd.nonNegative(s["continuity"], "solver/continuity");
     if (s["max_iterations"]) {
       const double v = rd.positive(s["max_iterations"], "solver/max_iterations");
       m.solver.max_iterations = static_cast<int>(v);
+    }
+    if (s["cold_start_iterations"]) {
+      m.solver.cold_start_iterations =
+          static_cast<int>(rd.positive(s["cold_start_iterations"], "solver/cold_start_iterations"));
     }
     if (s["step_tolerance"]) {
       m.solver.step_tolerance = rd.positive(s["step_tolerance"], "solver/step_tolerance");

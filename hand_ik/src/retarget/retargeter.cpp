@@ -444,7 +444,10 @@ const RetargetResult& Retargeter::update(const HumanHand& human) noexcept {
   double mu = mapping_.solver.damping;
   int it = 0;
   Eigen::LDLT<Mat> ldlt(n_);
-  for (; it < mapping_.solver.max_iterations; ++it) {
+  const int max_it = previous != nullptr ? mapping_.solver.max_iterations
+                                         : std::max(mapping_.solver.max_iterations,
+                                                    mapping_.solver.cold_start_iterations);
+  for (; it < max_it; ++it) {
     Mat A = H;
     Vec b = -g;
     for (int a = 0; a < n_; ++a) {

@@ -107,7 +107,7 @@ TEST_P(Goals, LimitsCouplingsAndStepsHoldEveryFrame) {
   std::array<double, kMaxRobotJoints> last{};
   bool have_last = false;
   double max_step = 0.0, max_limit = 0.0, max_mimic = 0.0;
-  int coupled = 0;
+  int coupled = 0, step_joint = 0, step_frame = 0, frame = 0;
   for (int j = 0; j < robot_->jointCount(); ++j) coupled += robot_->joint(j).is_actuated ? 0 : 1;
   for (const HumanHand& h : hands) {
     const RetargetResult& r = rt.update(h);
@@ -119,17 +119,22 @@ TEST_P(Goals, LimitsCouplingsAndStepsHoldEveryFrame) {
       max_limit = std::max({max_limit, rj.lower - q, q - rj.upper});
       const double master = r.x[static_cast<std::size_t>(rj.actuated)];
       max_mimic = std::max(max_mimic, std::abs(q - (rj.multiplier * master + rj.offset)));
-      if (have_last) max_step = std::max(max_step, std::abs(q - last[static_cast<std::size_t>(j)]));
+      if (have_last && std::abs(q - last[static_cast<std::size_t>(j)]) > max_step) {
+        max_step = std::abs(q - last[static_cast<std::size_t>(j)]);
+        step_joint = j;
+        step_frame = frame;
+      }
     }
     last = r.q;
     have_last = true;
+    ++frame;
   }
   std::printf(
       "[%s] correctness over %zu frames at 100 Hz: largest limit violation %.3g rad, "
       "largest mimic/coupling residual %.3g (%d coupled joints), largest joint step "
-      "%.4f rad per frame\n",
-      GetParam().name.c_str(), hands.size(), std::max(0.0, max_limit), max_mimic, coupled,
-      max_step);
+      "%.4f rad per frame (%s, frame %d)\n",
+      GetParam().name.c_str(), hands.size(), std::max(0.0, max_limit), max_mimic, coupled, max_step,
+      robot_->joint(step_joint).name.c_str(), step_frame);
   EXPECT_LE(max_limit, 1e-12);
   EXPECT_LE(max_mimic, 1e-12);
   EXPECT_LE(max_step, 0.2);

@@ -96,9 +96,12 @@ struct PinchParams {
 struct SolverParams {
   /// Continuity: the tip error (m) that weighs as much as a 1 rad (or 1 m) change of an
   /// actuated variable from the last frame, m/rad.
-  double continuity{0.005};
+  double continuity{0.1};
   /// Gauss-Newton iterations per frame, at most.
   int max_iterations{20};
+  /// At most this many on a frame with no last frame (after a reset: a cold start, far
+  /// from the solution).
+  int cold_start_iterations{200};
   /// Stop when the largest variable change in an iteration is below this (rad or m).
   double step_tolerance{1e-6};
   /// Initial Levenberg-Marquardt damping (m²), multiplied by 10 on a rejected step.
