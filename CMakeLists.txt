@@ -16,7 +16,7 @@ endif()
 
 set(HAND_IK_ROS_COMPONENTS
   roscpp nodelet pluginlib tf2 tf2_ros tf2_msgs tf2_eigen urdf rosbag std_msgs geometry_msgs sensor_msgs
-  visualization_msgs diagnostic_msgs diagnostic_updater kdl_parser hand_ik_msgs)
+  visualization_msgs diagnostic_msgs diagnostic_updater kdl_parser trajectory_msgs hand_ik_msgs)
 find_package(catkin REQUIRED COMPONENTS ${HAND_IK_ROS_COMPONENTS})
 find_package(Eigen3 REQUIRED)
 find_package(orocos_kdl REQUIRED)
@@ -32,7 +32,7 @@ endif()
 
 catkin_package(
   INCLUDE_DIRS hand_ik/include
-  LIBRARIES hand_ik_core hand_ik_ros
+  LIBRARIES hand_ik_core hand_ik_ros hand_ik_retarget_ros
   CATKIN_DEPENDS ${HAND_IK_ROS_COMPONENTS}
   DEPENDS EIGEN3)
 

@@ -1,6 +1,6 @@
 # The node and nodelet: a thin ROS layer over hand_ik_core. One class (HandIkNode),
 # built into hand_ik_ros; the executable and the nodelet plugin both construct it.
-add_library(hand_ik_ros config.cpp conversions.cpp hand_ik_node.cpp inline_callback_queue.cpp
+add_library(hand_ik_ros config.cpp conversions.cpp hand_ik_node.cpp inline_callback_queue.cpp pose_channel.cpp
   nodelet.cpp)
 hand_ik_ros_target(hand_ik_ros)
 target_link_libraries(hand_ik_ros hand_ik_core)
@@ -13,3 +13,17 @@ install(TARGETS hand_ik_ros
   ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})
 install(TARGETS hand_ik_node RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
+
+# hand_ik_retarget: the robot-hand retargeting node and nodelet (RetargetNode).
+add_library(hand_ik_retarget_ros retarget_node.cpp retarget_nodelet.cpp)
+hand_ik_ros_target(hand_ik_retarget_ros)
+target_link_libraries(hand_ik_retarget_ros hand_ik_ros hand_ik_core)
+
+add_executable(hand_ik_retarget retarget_main.cpp)
+hand_ik_ros_target(hand_ik_retarget)
+target_link_libraries(hand_ik_retarget hand_ik_retarget_ros)
+
+install(TARGETS hand_ik_retarget_ros
+  ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
+  LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})
+install(TARGETS hand_ik_retarget RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})

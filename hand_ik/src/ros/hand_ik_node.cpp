@@ -122,6 +122,7 @@ HandIkNode::HandIkNode(ros::NodeHandle nh, ros::NodeHandle pnh, Host host)
   // Outgoing queues of 100 (0.1 s at 1 kHz, as tf2_ros's broadcaster): a burst after a
   // short stall of the machine is sent, not dropped.
   joint_pub_ = nh_.advertise<sensor_msgs::JointState>("joint_states", kOutputQueue);
+  channel_ = PoseChannel::forNode(pnh_.getNamespace());
   status_pub_ = pnh_.advertise<hand_ik_msgs::HandStatus>("status", kOutputQueue);
   if (config_.publish_skeleton)
     skeleton_pub_ = pnh_.advertise<visualization_msgs::MarkerArray>("skeleton", 2);
@@ -341,6 +342,7 @@ void HandIkNode::handleMarkers(const hand_ik_msgs::MarkerArray& msg) {
   }
 
   publishJointStates(msg.header, *pose);
+  if (channel_->hasSubscribers()) channel_->publish(msg.header, *pose);
   if (tf_pub_ && tf_pub_.getNumSubscribers() > 0) publishTf(msg.header, *pose);
   if (status_pub_.getNumSubscribers() > 0) publishStatus(msg, *pose, solve_time);
   if (config_.publish_skeleton && skeleton_pub_.getNumSubscribers() > 0) {

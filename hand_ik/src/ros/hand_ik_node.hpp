@@ -25,6 +25,7 @@
 #include "hand_ik/hand/model.hpp"
 #include "hand_ik/hand/tracker.hpp"
 #include "inline_callback_queue.hpp"
+#include "pose_channel.hpp"
 
 namespace hand_ik::node {
 
@@ -86,6 +87,8 @@ class HandIkNode {
   // tf_pub_ (on /tf, queue 100, as tf2_ros::TransformBroadcaster) is empty with
   // publish_tf none. The tf, status and skeleton messages are only filled while subscribed.
   ros::Publisher joint_pub_, status_pub_, skeleton_pub_, tf_pub_;
+  // The solved pose for consumers in this process (hand_ik_retarget's nodelet), by pointer.
+  std::shared_ptr<PoseChannel> channel_;
 
   // Per-frame scratch, sized once.
   hand::MarkerFrame frame_{};

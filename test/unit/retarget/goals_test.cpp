@@ -8,11 +8,12 @@
 #include <cstdio>
 #include <vector>
 
+#include "common/retarget_sim.hpp"
 #include "hands.hpp"
-#include "sim_hands.hpp"
 #include "support/alloc_counter.hpp"
 
 namespace hand_ik::retarget::test {
+using tools::simulatedHands;
 namespace {
 
 constexpr double kPi = 3.141592653589793;

@@ -1,5 +1,5 @@
 #pragma once
-// Simulated human hands for the retargeting tests and benchmark: the simulator's
+// Simulated human hands for the retargeting tests and benchmark (header only): the simulator's
 // minimum-jerk motions (hand_ik_sim's core, tools::Trajectory) of the shipped human URDF,
 // and the ground-truth joint centres of every frame (the simulator's own forward
 // kinematics, tools::UrdfTree), as the retargeter reads a tracked hand.
@@ -12,15 +12,15 @@
 #include "common/urdf_tree.hpp"
 #include "hand_ik/retarget/retargeter.hpp"
 
-namespace hand_ik::retarget::test {
+namespace hand_ik::tools {
 
 /// Frames of `motions` ("fist", "pinch", ...; tools::parseMotions) at `rate` Hz for
 /// `duration` s, wrist moving as the simulator moves it. `pinch_gap`: the simulator's
 /// tip-link distance at pinch contact, m.
-inline std::vector<HumanHand> simulatedHands(const std::string& source_dir,
-                                             const std::string& motions, double duration,
-                                             double rate = 100.0, std::uint64_t seed = 3,
-                                             double pinch_gap = 0.015) {
+inline std::vector<retarget::HumanHand> simulatedHands(const std::string& source_dir,
+                                                       const std::string& motions, double duration,
+                                                       double rate = 100.0, std::uint64_t seed = 3,
+                                                       double pinch_gap = 0.015) {
   tools::SimOptions opt;
   opt.urdf = source_dir + "/config/urdf/hand_right.urdf";
   opt.marker_map = source_dir + "/config/markers_seed.yaml";
@@ -34,7 +34,7 @@ inline std::vector<HumanHand> simulatedHands(const std::string& source_dir,
   const tools::HandLayout layout = tools::HandLayout::fromTree(tree);
   std::mt19937_64 rng(opt.seed);
   const tools::Trajectory trajectory(tree, opt, rng);
-  std::vector<HumanHand> out;
+  std::vector<retarget::HumanHand> out;
   std::vector<double> q;
   std::vector<Eigen::Isometry3d> poses;
   const int frames = static_cast<int>(duration * rate);
@@ -42,9 +42,9 @@ inline std::vector<HumanHand> simulatedHands(const std::string& source_dir,
     Eigen::Isometry3d wrist;
     trajectory.sample(i / rate, q, wrist);
     tree.forwardKinematics(q, wrist, poses);
-    HumanHand h;
+    retarget::HumanHand h;
     h.palm = poses[static_cast<std::size_t>(layout.root_link)];
-    for (int f = 0; f < kFingers; ++f) {
+    for (int f = 0; f < retarget::kFingers; ++f) {
       for (int k = 0; k < 4; ++k) {
         h.keypoint[static_cast<std::size_t>(f)][static_cast<std::size_t>(k)] =
             poses[static_cast<std::size_t>(layout.fingers[static_cast<std::size_t>(f)]
@@ -58,4 +58,4 @@ inline std::vector<HumanHand> simulatedHands(const std::string& source_dir,
   return out;
 }
 
-}  // namespace hand_ik::retarget::test
+}  // namespace hand_ik::tools
