@@ -18,6 +18,14 @@ if(NOT HAND_IK_SANITIZE)
   add_rostest(nodelet_affinity.test DEPENDENCIES test_node_input hand_ik_ros)
 endif()
 
+# hand_ik_retarget as a node (joint_states + tf) and as a nodelet beside hand_ik's.
+hand_ik_add_rostest(test_retarget_ros retarget_node.test retarget_test.cpp)
+target_link_libraries(test_retarget_ros hand_ik_core)
+add_dependencies(test_retarget_ros hand_ik_node hand_ik_retarget)
+if(NOT HAND_IK_SANITIZE)
+  add_rostest(retarget_nodelet.test DEPENDENCIES test_retarget_ros hand_ik_ros hand_ik_retarget_ros)
+endif()
+
 # Launch-file checks: every node's package and type exists, args resolve.
 find_package(roslaunch REQUIRED)
 roslaunch_add_file_check(${PROJECT_SOURCE_DIR}/launch/hand_ik.launch DEPENDENCIES hand_ik_node)
@@ -25,3 +33,7 @@ roslaunch_add_file_check(${PROJECT_SOURCE_DIR}/launch/hand_ik.launch side=left l
   DEPENDENCIES hand_ik_node)
 roslaunch_add_file_check(${PROJECT_SOURCE_DIR}/launch/replay.launch bag:=/tmp/none.bag rviz:=true
   DEPENDENCIES hand_ik_node)
+roslaunch_add_file_check(${PROJECT_SOURCE_DIR}/launch/retarget.launch robot_urdf:=/tmp/none.urdf
+  DEPENDENCIES hand_ik_node hand_ik_retarget)
+roslaunch_add_file_check(${PROJECT_SOURCE_DIR}/launch/retarget.launch robot_urdf:=/tmp/none.urdf nodelet:=false rviz:=true
+  DEPENDENCIES hand_ik_node hand_ik_retarget)

@@ -195,7 +195,7 @@ Mapping parseMapping(const std::string& yaml_text, const std::string& source) {
     const YAML::Node s = root["solver"];
     rd.onlyKeys(s, "solver",
                 {"continuity", "max_iterations", "cold_start_iterations", "step_tolerance",
-                 "damping", "use_fabrik", "fabrik_iterations"});
+                 "damping", "use_fabrik", "fabrik_iterations", "fabrik_distance"});
     if (s["continuity"]) m.solver.continuity = rd.nonNegative(s["continuity"], "solver/continuity");
     if (s["max_iterations"]) {
       const double v = rd.positive(s["max_iterations"], "solver/max_iterations");
@@ -215,6 +215,9 @@ Mapping parseMapping(const std::string& yaml_text, const std::string& source) {
       } catch (const YAML::Exception&) {
         rd.fail("solver/use_fabrik", "must be true or false");
       }
+    }
+    if (s["fabrik_distance"]) {
+      m.solver.fabrik_distance = rd.nonNegative(s["fabrik_distance"], "solver/fabrik_distance");
     }
     if (s["fabrik_iterations"]) {
       m.solver.fabrik_iterations =

@@ -92,6 +92,13 @@ Retargeter::Retargeter(const RobotModel& robot, const Mapping& mapping)
     }
   }
 
+  max_rows_ = n_;
+  for (int f = 0; f < kFingers; ++f) {
+    const FingerMap& fm = mapping_.fingers[static_cast<std::size_t>(f)];
+    if (fm.present) max_rows_ += fm.has_middle ? 6 : 3;
+    if (pinching_[static_cast<std::size_t>(f)]) max_rows_ += 3;
+  }
+
   // depends_[link][a]: actuated variable a moves link.
   for (int l = 0; l < robot_.linkCount(); ++l) {
     depends_[static_cast<std::size_t>(l)].fill(false);
@@ -269,7 +276,7 @@ double Retargeter::evaluate(const Targets& t, const double* x, const double* pre
       J_.block<3, 1>(r0, rj.actuated) += (w * rj.multiplier) * col;
     }
   };
-  if (jacobian) J_.leftCols(n_).setZero();
+  if (jacobian) J_.topLeftCorner(max_rows_, n_).setZero();
   for (int f = 0; f < kFingers; ++f) {
     const FingerMap& fm = mapping_.fingers[static_cast<std::size_t>(f)];
     if (!fm.present) continue;
@@ -372,6 +379,9 @@ void Retargeter::fabrikStage(const Targets& t) noexcept {
     }
     if (!(w > 0.0)) continue;
     target /= w;
+    // FABRIK for large moves only: near its target, the warm-started Gauss-Newton step
+    // converges faster than FABRIK's linear rate.
+    if ((target - tip).norm() <= mapping_.solver.fabrik_distance) continue;
 
     // The chain in the plane through the tip perpendicular to the (common) hinge axis.
     const int j0 = c.joint[0];
@@ -437,13 +447,15 @@ const RetargetResult& Retargeter::update(const HumanHand& human) noexcept {
   std::array<double, kMaxActuated> trial{};
   double e = evaluate(t, x_.data(), previous, true, nullptr);
   auto normal = [&]() {
-    H.noalias() = J_.topLeftCorner(m_, n_).transpose() * J_.topLeftCorner(m_, n_);
+    H.setZero();
+    H.selfadjointView<Eigen::Lower>().rankUpdate(J_.topLeftCorner(m_, n_).transpose());
+    H.triangularView<Eigen::StrictlyUpper>() = H.transpose();
     g.noalias() = J_.topLeftCorner(m_, n_).transpose() * r_.head(m_);
   };
   normal();
   double mu = mapping_.solver.damping;
   int it = 0;
-  Eigen::LDLT<Mat> ldlt(n_);
+  Eigen::LLT<Mat> llt(n_);
   const int max_it = previous != nullptr ? mapping_.solver.max_iterations
                                          : std::max(mapping_.solver.max_iterations,
                                                     mapping_.solver.cold_start_iterations);
@@ -463,8 +475,8 @@ const RetargetResult& Retargeter::update(const HumanHand& human) noexcept {
         A(a, a) += mu;
       }
     }
-    ldlt.compute(A);
-    dx = ldlt.solve(b);
+    llt.compute(A);  // J^T J + mu I (mu > 0), fixed variables on the identity: positive definite
+    dx = llt.solve(b);
     double step = 0.0;
     for (int a = 0; a < n_; ++a) {
       const double v = std::isfinite(dx[a]) ? dx[a] : 0.0;

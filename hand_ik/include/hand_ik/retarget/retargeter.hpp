@@ -110,6 +110,9 @@ struct SolverParams {
   bool use_fabrik{true};
   /// FABRIK iterations per finger and frame.
   int fabrik_iterations{10};
+  /// FABRIK runs on a finger whose tip is further than this from its target at the start of
+  /// the frame (m): large moves and cold starts; nearer, Gauss-Newton alone converges faster.
+  double fabrik_distance{0.005};
 };
 
 /// The mapping YAML (config/retarget/*.yaml), see docs/retargeting.md for the keys.
@@ -225,6 +228,7 @@ class Retargeter {
   Eigen::Matrix<double, kMaxResiduals, 1> r_;
   Eigen::Matrix<double, kMaxResiduals, kMaxActuated> J_;
   int m_{0};
+  int max_rows_{0};  ///< residual rows with every term on
 };
 
 }  // namespace hand_ik::retarget
