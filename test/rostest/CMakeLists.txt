@@ -33,7 +33,7 @@ roslaunch_add_file_check(${PROJECT_SOURCE_DIR}/launch/hand_ik.launch side=left l
   DEPENDENCIES hand_ik_node)
 roslaunch_add_file_check(${PROJECT_SOURCE_DIR}/launch/replay.launch bag:=/tmp/none.bag rviz:=true
   DEPENDENCIES hand_ik_node)
-roslaunch_add_file_check(${PROJECT_SOURCE_DIR}/launch/retarget.launch robot_urdf:=/tmp/none.urdf
+roslaunch_add_file_check(${PROJECT_SOURCE_DIR}/launch/retarget.launch robot:=shadow_hand robot_urdf:=${PROJECT_SOURCE_DIR}/test/data/retarget/shadow_hand_stand_in.urdf
   DEPENDENCIES hand_ik_node hand_ik_retarget)
-roslaunch_add_file_check(${PROJECT_SOURCE_DIR}/launch/retarget.launch robot_urdf:=/tmp/none.urdf nodelet:=false rviz:=true
+roslaunch_add_file_check(${PROJECT_SOURCE_DIR}/launch/retarget.launch robot:=shadow_hand robot_urdf:=${PROJECT_SOURCE_DIR}/test/data/retarget/shadow_hand_stand_in.urdf nodelet:=false rviz:=true
   DEPENDENCIES hand_ik_node hand_ik_retarget)

@@ -22,7 +22,7 @@ void printHelp() {
       "            root, for display), /diagnostics\n"
       "Parameters: ~mapping_file, robot_description (~robot_description_param), ~input,\n"
       "            ~hand_ik_node, ~human_tf_prefix, ~command_type, ~command_joints,\n"
-      "            ~trajectory_time_from_start, ~publish_tf, ~display_offset,\n"
+      "            ~trajectory_time_from_start, ~publish_tf, ~display_offset, ~tf_timeout,\n"
       "            ~diagnostics_period; see README.md.\n",
       hand_ik::version());
 }

@@ -146,6 +146,10 @@ RetargetNode::RetargetNode(ros::NodeHandle nh, ros::NodeHandle pnh, Host host)
   // hand_root -> robot root = (palm frame shifted by the offset) * palm^-1.
   display_ = Eigen::Translation3d(offset) * mapping_->palm.inverse();
   optional(pnh_, "human_tf_prefix", tf_prefix_);
+  tf_timeout_ = optionalNumber(pnh_, "tf_timeout", tf_timeout_);
+  if (!(tf_timeout_ >= 0.0)) {
+    throw ConfigError("parameter " + qualified(pnh_, "tf_timeout") + " must be >= 0 (s)");
+  }
   hand_root_frame_ = tf_prefix_ + "hand_root";
   for (int f = 0; f < retarget::kFingers; ++f) {
     const auto links = keypointLinks(f);
@@ -225,7 +229,7 @@ void RetargetNode::onHumanJointStates(const sensor_msgs::JointState& msg) {
         const geometry_msgs::TransformStamped t = tf_buffer_->lookupTransform(
             hand_root_frame_,
             keypoint_frames_[static_cast<std::size_t>(f)][static_cast<std::size_t>(k)],
-            msg.header.stamp);
+            msg.header.stamp, ros::Duration(tf_timeout_));
         human.keypoint[static_cast<std::size_t>(f)][static_cast<std::size_t>(k)] = Eigen::Vector3d(
             t.transform.translation.x, t.transform.translation.y, t.transform.translation.z);
       }

@@ -71,6 +71,7 @@ class RetargetNode {
   Eigen::Isometry3d display_{Eigen::Isometry3d::Identity()};  // hand_root -> robot root
   std::string hand_root_frame_{"hand_root"};
   std::string tf_prefix_;
+  double tf_timeout_{0.05};  // s: how long a joint_states message waits for its tf
   std::array<std::array<std::string, 4>, retarget::kFingers> keypoint_frames_;
 
   std::mutex mutex_;
