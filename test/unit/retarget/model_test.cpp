@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <string>
 
 #include "hand_ik/retarget/retargeter.hpp"
@@ -159,6 +160,65 @@ TEST(RetargetMapping, ShippedMappingsLoad) {
     EXPECT_TRUE(m.fingers[0].present);
     EXPECT_TRUE(m.fingers[1].present);
   }
+}
+
+}  // namespace
+}  // namespace hand_ik::retarget::test
+
+namespace hand_ik::retarget::test {
+namespace {
+
+// The toy's tip targets from a known pose: the solver, cold, puts both tips back on them,
+// with the FABRIK stage (finger a: a chain of its two parallel hinges; finger b: only jb2,
+// since jb1 is a <mimic> joint) and without it.
+TEST(RetargetSolver, ColdStartReachesReachableTargetsWithAndWithoutFabrik) {
+  const RobotModel m = RobotModel::fromUrdfString(kToy);
+  RobotData d(m);
+  double x[kMaxActuated] = {};
+  x[m.joint(m.jointIndex("ja1")).actuated] = 0.35;
+  x[m.joint(m.jointIndex("ja2")).actuated] = 0.9;
+  x[m.joint(m.jointIndex("jb2")).actuated] = -0.6;
+  forwardKinematics(m, x, d);
+  HumanHand h;
+  h.valid = true;
+  for (auto& f : h.keypoint) f.fill(Eigen::Vector3d::Zero());
+  h.keypoint[1][kKeypointTip] =
+      d.link_pose[static_cast<std::size_t>(m.linkIndex("a_tip"))].translation();
+  h.keypoint[2][kKeypointTip] =
+      d.link_pose[static_cast<std::size_t>(m.linkIndex("b_tip"))].translation();
+  for (const bool fabrik : {true, false}) {
+    SCOPED_TRACE(fabrik ? "with FABRIK" : "Gauss-Newton alone");
+    Mapping map = parseMapping("fingers: {index: {link: a_tip}, middle: {link: b_tip}}", "toy");
+    map.solver.use_fabrik = fabrik;
+    Retargeter r(m, map);
+    EXPECT_TRUE(r.fabrikFinger(1));
+    EXPECT_TRUE(r.fabrikFinger(2));
+    const RetargetResult& out = r.update(h);
+    ASSERT_EQ(out.status, RetargetStatus::kOk);
+    EXPECT_LT(out.finger_error[1], 1e-6);
+    EXPECT_LT(out.finger_error[2], 1e-6);
+    EXPECT_EQ(out.saturated_count, 0);
+  }
+  // Without the mimic (ja1 then moves finger a only, so FABRIK takes both of its hinges),
+  // one Gauss-Newton iteration after the cold start: FABRIK has already solved finger a's
+  // planar chain; Gauss-Newton alone has not.
+  std::string free_toy = kToy;
+  const std::size_t mimic = free_toy.find("<mimic");
+  free_toy.erase(mimic, free_toy.find("/>", mimic) + 2 - mimic);
+  const RobotModel free_model = RobotModel::fromUrdfString(free_toy);
+  std::array<double, 2> one_step{};
+  for (const bool fabrik : {true, false}) {
+    Mapping map = parseMapping("fingers: {index: {link: a_tip}}", "toy");
+    map.solver.use_fabrik = fabrik;
+    map.solver.max_iterations = 1;
+    map.solver.cold_start_iterations = 1;
+    Retargeter r(free_model, map);
+    one_step[fabrik ? 0 : 1] = r.update(h).finger_error[1];
+  }
+  std::printf("finger a after one iteration: %.3g m with FABRIK, %.3g m without\n", one_step[0],
+              one_step[1]);
+  EXPECT_LT(one_step[0], 1e-4);
+  EXPECT_GT(one_step[1], 10.0 * one_step[0]);
 }
 
 }  // namespace

@@ -112,7 +112,7 @@ struct SolverParams {
   int fabrik_iterations{10};
   /// FABRIK runs on a finger whose tip is further than this from its target at the start of
   /// the frame (m): large moves and cold starts; nearer, Gauss-Newton alone converges faster.
-  double fabrik_distance{0.005};
+  double fabrik_distance{0.02};
 };
 
 /// The mapping YAML (config/retarget/*.yaml), see docs/retargeting.md for the keys.
