@@ -48,7 +48,8 @@ class Retarget : public ::testing::Test {
     diag_sub_ = nh_.subscribe("/diagnostics", 100, &Retarget::onDiag, this);
     spinner_.start();
     const ros::WallTime deadline = ros::WallTime::now() + ros::WallDuration(30.0);
-    while ((pub_.getNumSubscribers() == 0 || robot_sub_.getNumPublishers() == 0) &&
+    while ((pub_.getNumSubscribers() == 0 || robot_sub_.getNumPublishers() == 0 ||
+            human_sub_.getNumPublishers() == 0 || tf_sub_.getNumPublishers() == 0) &&
            ros::WallTime::now() < deadline) {
       ros::WallDuration(0.05).sleep();
     }
@@ -78,7 +79,7 @@ class Retarget : public ::testing::Test {
   }
 
   /// Markers of the human model closing towards a pinch over `frames` frames.
-  MarkerArray frame(int i, int frames) {
+  MarkerArray frame(int i, int frames, double t0 = 100.0) {
     const double s = static_cast<double>(i) / frames;
     std::vector<double> q(static_cast<std::size_t>(human_->jointCount()), 0.0);
     for (int j = 0; j < human_->jointCount(); ++j) {
@@ -91,7 +92,7 @@ class Retarget : public ::testing::Test {
     EXPECT_EQ(hand_ik::hand::forwardKinematics(*human_, q.data(), root, data),
               hand_ik::hand::FkStatus::kOk);
     MarkerArray msg;
-    msg.header.stamp = ros::Time(100.0 + 0.05 * i);
+    msg.header.stamp = ros::Time(t0 + 0.05 * i);
     msg.header.frame_id = "mocap";
     msg.frame_number = static_cast<uint64_t>(i + 1);
     for (int m = 0; m < human_->markerCount(); ++m) {
@@ -154,7 +155,24 @@ class Retarget : public ::testing::Test {
 
 TEST_F(Retarget, RobotFollowsTheTrackedHandFrameByFrame) {
   constexpr int kFrames = 40;
-  for (int i = 0; i < kFrames; ++i) {
+  // Until the first answer: the retargeter's own connections (to hand_ik's joint_states
+  // and tf) may come up after this test's. Frames it never processed are in neither
+  // sequence below.
+  int first = 0;
+  for (; first < 40; ++first) {
+    const MarkerArray msg = frame(first, kFrames);
+    pub_.publish(msg);
+    const ros::WallTime deadline = ros::WallTime::now() + ros::WallDuration(1.0);
+    bool answered = false;
+    while (!answered && ros::WallTime::now() < deadline) {
+      ros::WallDuration(0.005).sleep();
+      std::lock_guard<std::mutex> lock(mutex_);
+      answered = robot_js_.count(msg.header.stamp.toNSec()) > 0;
+    }
+    if (answered) break;
+  }
+  ASSERT_LT(first, 40) << "the retargeter never answered";
+  for (int i = first + 1; i < first + 1 + kFrames; ++i) {
     const MarkerArray msg = frame(i, kFrames);
     pub_.publish(msg);
     const uint64_t key = msg.header.stamp.toNSec();
@@ -197,7 +215,7 @@ TEST_F(Retarget, RobotFollowsTheTrackedHandFrameByFrame) {
 
 TEST_F(Retarget, DiagnosticsReportTheFingers) {
   for (int i = 0; i < 30; ++i) {
-    pub_.publish(frame(i, 30));
+    pub_.publish(frame(i, 30, 200.0));
     ros::WallDuration(0.02).sleep();
   }
   const ros::WallTime deadline = ros::WallTime::now() + ros::WallDuration(5.0);

@@ -150,6 +150,9 @@ TEST_P(Goals, UpdateNeverAllocates) {
   HumanHand bad = hands.back();
   bad.keypoint[2][3].x() = std::nan("");
   (void)rt.update(bad);
+  // A cold start after a reset: the FABRIK stage runs on every chain far from its target.
+  rt.reset();
+  (void)rt.update(hands.back());
   EXPECT_EQ(counter.count(), 0u);
 }
 
