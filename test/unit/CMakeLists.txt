@@ -69,6 +69,15 @@ target_link_libraries(test_sim ${catkin_LIBRARIES} ${orocos_kdl_LIBRARIES})
 add_dependencies(test_sim hand_ik_msgs_generate_messages_cpp hand_ik_sim)
 target_compile_definitions(test_sim PRIVATE HAND_IK_SIM_EXE="$<TARGET_FILE:hand_ik_sim>")
 
+hand_ik_add_unit_test(test_sim_motions tools/sim_motions_test.cpp LIBS hand_ik_tools_common hand_ik_core)
+target_include_directories(test_sim_motions SYSTEM PRIVATE ${catkin_INCLUDE_DIRS})
+target_link_libraries(test_sim_motions ${catkin_LIBRARIES})
+add_dependencies(test_sim_motions hand_ik_msgs_generate_messages_cpp)
+hand_ik_add_unit_test(test_accuracy tools/accuracy_test.cpp LIBS hand_ik_tools_common hand_ik_core)
+target_include_directories(test_accuracy SYSTEM PRIVATE ${catkin_INCLUDE_DIRS})
+target_link_libraries(test_accuracy ${catkin_LIBRARIES})
+add_dependencies(test_accuracy hand_ik_msgs_generate_messages_cpp)
+
 # --- retarget ---
 # The robot model and mapping loader (configuration errors, mimic and couplings, FK).
 hand_ik_add_unit_test(test_retarget_model retarget/model_test.cpp LIBS hand_ik_core)
