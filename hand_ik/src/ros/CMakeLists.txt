@@ -8,7 +8,8 @@ set_target_properties(hand_ik_conversions PROPERTIES POSITION_INDEPENDENT_CODE O
 target_include_directories(hand_ik_conversions PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(hand_ik_conversions hand_ik_core)
 
-add_library(hand_ik_ros config.cpp hand_ik_node.cpp inline_callback_queue.cpp nodelet.cpp)
+add_library(hand_ik_ros config.cpp hand_ik_node.cpp inline_callback_queue.cpp nodelet.cpp
+  pose_channel.cpp)
 hand_ik_ros_target(hand_ik_ros)
 target_link_libraries(hand_ik_ros hand_ik_conversions hand_ik_core)
 
@@ -20,3 +21,17 @@ install(TARGETS hand_ik_ros
   ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})
 install(TARGETS hand_ik_node RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
+
+# hand_ik_retarget: the robot-hand retargeting node and nodelet (RetargetNode).
+add_library(hand_ik_retarget_ros retarget_node.cpp retarget_nodelet.cpp)
+hand_ik_ros_target(hand_ik_retarget_ros)
+target_link_libraries(hand_ik_retarget_ros hand_ik_ros hand_ik_core)
+
+add_executable(hand_ik_retarget retarget_main.cpp)
+hand_ik_ros_target(hand_ik_retarget)
+target_link_libraries(hand_ik_retarget hand_ik_retarget_ros)
+
+install(TARGETS hand_ik_retarget_ros
+  ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
+  LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})
+install(TARGETS hand_ik_retarget RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
