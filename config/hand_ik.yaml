@@ -31,6 +31,7 @@ solver:
   max_iterations: 30
   min_change: 1.0e-9      # m per iteration: less is a stall
   time_budget: 0.0        # s per finger solve; <= 0: off
+  converged_residual: 0.001 # m: CONVERGED only with the published tip this near its marker
   stall_restarts: 0       # FABRIK restarts from other poses on a stall: 0 keeps tracking continuous
   # false: the coupled closed form (DIP = ratio x PIP) first, FABRIK only when it has no
   # solution (about 2.5x faster, same answer: docs/benchmarks.md); true: FABRIK on every finger

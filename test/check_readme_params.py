@@ -1,13 +1,15 @@
 #!/usr/bin/env python3
 """README's parameter reference against the code and the shipped configuration.
 
-Every parameter the node reads (hand_ik/src/ros/*.cpp) has one line in README.md's
+Every parameter hand_ik_node reads (hand_ik/src/ros/*.cpp but retarget_*) has one line in README.md's
 "Parameters" section, of the form
 
     - `~name` (type, default): meaning, unit.
 
 and every default there equals config/hand_ik.yaml's value for the parameter; every
-parameter of config/hand_ik.yaml is read by the node. Prints what differs; exit 1 if any.
+parameter of config/hand_ik.yaml is read by the node; every parameter hand_ik_retarget
+reads (retarget_*.cpp) has such a line in README's retargeting section. Prints what
+differs; exit 1 if any.
 Usage: check_readme_params.py [REPO_ROOT]
 """
 import pathlib
@@ -19,46 +21,72 @@ import yaml
 root = pathlib.Path(sys.argv[1] if len(sys.argv) > 1 else pathlib.Path(__file__).parent.parent)
 problems = []
 
-# Parameters the node reads: the first string argument of the config helpers, and
+# Parameters a node reads: the first string argument of the config helpers, and
 # NodeHandle param/getParam/hasParam/searchParam calls on the private handle.
-read = set()
 call = re.compile(r'\b[A-Za-z_]+\(\s*pnh_?\s*,\s*"([A-Za-z0-9_/]+)"')
 member = re.compile(r'\bpnh_?\s*\.\s*(?:param|getParam|hasParam|searchParam)\s*(?:<[^>]*>)?\(\s*"([A-Za-z0-9_/]+)"')
-for src in sorted((root / "hand_ik/src/ros").glob("*.cpp")):
-    text = src.read_text()
-    for rx in (call, member):
-        for m in rx.finditer(text):
-            name = m.group(1).rstrip("/")
-            if name == "markers" or name.startswith("markers/"):
-                name = "markers"
-            read.add(name)
 
-# README's lines.
+
+def params_read(sources):
+    read = set()
+    for src in sources:
+        text = src.read_text()
+        for rx in (call, member):
+            for m in rx.finditer(text):
+                name = m.group(1).rstrip("/")
+                if name == "markers" or name.startswith("markers/"):
+                    name = "markers"
+                read.add(name)
+    return read
+
+
+line_rx = re.compile(r"^- `(~?)([A-Za-z0-9_/]+)` \(([^,()]+), ([^()]*?)\): \S")
+
+
+def documented_in(section_text, where):
+    documented = {}
+    for line in section_text.splitlines():
+        if not line.startswith("- `"):
+            continue
+        m = line_rx.match(line)
+        if not m:
+            problems.append(f"{where}: parameter line not in the form '- `~name` (type, default): meaning': {line[:80]}")
+            continue
+        private, name, typ, default = m.groups()
+        if name in documented:
+            problems.append(f"{where} lists `{name}` twice")
+        documented[name] = (private, typ.strip(), default.strip())
+    return documented
+
+
+def compare(read, documented, where):
+    for name in sorted(read):
+        if name not in documented:
+            problems.append(f"the node reads ~{name}, which {where} does not list")
+    for name in sorted(documented):
+        if documented[name][0] == "~" and name not in read:
+            problems.append(f"{where} lists ~{name}, which the node does not read")
+
+
 readme = (root / "README.md").read_text()
+ros_sources = sorted((root / "hand_ik/src/ros").glob("*.cpp"))
+# hand_ik_node: README's "Parameters" section.
 sec = re.search(r"^#{2,3} Parameters\n(.*?)(?=^#{2,3} )", readme, re.S | re.M)
 if not sec:
     print("README.md has no 'Parameters' section")
     sys.exit(1)
-line_rx = re.compile(r"^- `(~?)([A-Za-z0-9_/]+)` \(([^,()]+), ([^()]*?)\): \S")
-documented = {}
-for line in sec.group(1).splitlines():
-    if not line.startswith("- `"):
-        continue
-    m = line_rx.match(line)
-    if not m:
-        problems.append(f"README parameter line not in the form '- `~name` (type, default): meaning': {line[:80]}")
-        continue
-    private, name, typ, default = m.groups()
-    if name in documented:
-        problems.append(f"README lists `{name}` twice")
-    documented[name] = (private, typ.strip(), default.strip())
-
-for name in sorted(read):
-    if name not in documented:
-        problems.append(f"the node reads ~{name}, which README's Parameters section does not list")
-for name in sorted(documented):
-    if documented[name][0] == "~" and name not in read:
-        problems.append(f"README lists ~{name}, which the node does not read")
+read = params_read([f for f in ros_sources if not f.name.startswith("retarget")])
+documented = documented_in(sec.group(1), "README's Parameters section")
+compare(read, documented, "README's Parameters section")
+# hand_ik_retarget: its parameter lines in README's retargeting section.
+retarget_sources = [f for f in ros_sources if f.name.startswith("retarget")]
+if retarget_sources:
+    rsec = re.search(r"^## Retargeting[^\n]*\n(.*?)(?=^## )", readme, re.S | re.M)
+    if not rsec:
+        problems.append("README.md has no '## Retargeting' section for hand_ik_retarget's parameters")
+    else:
+        compare(params_read(retarget_sources), documented_in(rsec.group(1), "README's retargeting section"),
+                "README's retargeting section")
 
 # config/hand_ik.yaml, flattened to a/b/c keys.
 def flatten(d, prefix=""):

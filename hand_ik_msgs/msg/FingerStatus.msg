@@ -9,6 +9,10 @@ uint8 INVALID=5         # input unusable (e.g. palm lost): finger held
 uint8 TIME_BUDGET=6     # the solver's time budget ran out before tolerance
 uint8 BLENDING=7        # tip marker back after a prediction: the finger is still gliding
                         # from its predicted pose to the solution (residual: distance to go)
+uint8 CONSTRAINED=8     # solved, but a constraint (joint limits, limits between fingers,
+                        # self-collision) holds the published tip off its marker (residual)
+uint8 LAGGING=9         # solved, but the joint-speed limit holds the published finger back:
+                        # its tip is off its marker (residual) until it catches up
 
 # thumb, index, middle, ring or little
 string name

@@ -140,6 +140,7 @@ Tracker::Tracker(const HandModel& model, const TrackerParams& params)
     require(std::isfinite(v) && v > 0.0, std::string(name) + " must be finite and > 0");
   };
   positive(p.stop.tolerance, "~solver/tolerance");
+  positive(p.converged_residual, "~solver/converged_residual");
   require(p.stop.max_iterations > 0, "~solver/max_iterations must be > 0");
   nonNegative(p.dip_pip_ratio, "~constraints/dip_pip_ratio");
   nonNegative(p.thumb_ip_mcp_ratio, "~constraints/thumb_ip_mcp_ratio");
@@ -369,6 +370,8 @@ void Tracker::hold(FrameStatus status) noexcept {
     r.status = fabrik::Status::kInvalidInput;
     r.predicted = true;
     r.blending = false;
+    r.lagging = false;
+    r.constrained = false;
     r.iterations = 0;
     r.residual = -1.0;
   }
@@ -975,10 +978,17 @@ void Tracker::solveFinger(int f, const Eigen::Isometry3d& root, const Vec3& root
   }
   // Relative to the palm no joint centre moves faster than max_joint_speed (a catching-up
   // finger: after its blend, in reacquire).
-  if (before.valid && !catching_up_[static_cast<std::size_t>(f)])
+  bool limited = false;
+  if (before.valid && !catching_up_[static_cast<std::size_t>(f)]) {
+    const double unlimited[4] = {abduction, q[0], q[1], q[2]};
     limitSpeed(f, root, root_point, before.abduction, before.flexion.data(), abduction, q);
+    limited = abduction != unlimited[0] || q[0] != unlimited[1] || q[1] != unlimited[2] ||
+              q[2] != unlimited[3];
+  }
   writeFinger(f, root, root_point, abduction, q);
   result.residual = (s.chain[4] - target).norm();
+  result.lagging = limited;  // final in update(): only if the tip is then off its marker
+  result.constrained = false;
 }
 
 void Tracker::reacquire(int f, const Eigen::Isometry3d& root, const Vec3& root_point,
@@ -1380,6 +1390,15 @@ const HandPose& Tracker::update(const MarkerFrame& frame) noexcept {
   // Joints that are not finger joints stay at 0.
   for (int j = 4 * kFingers; j < model_.jointCount(); ++j)
     pose_.angles[static_cast<std::size_t>(j)] = 0.0;
+
+  // The claim of a converged finger: its published tip is on its marker. A solve that met
+  // the marker but whose output a limit then moved off it says which limit.
+  for (FingerResult& r : pose_.fingers) {
+    const bool off = !r.predicted && !r.blending && r.status == fabrik::Status::kConverged &&
+                     r.residual > params_.converged_residual;
+    r.lagging = off && r.lagging;
+    r.constrained = off && !r.lagging;
+  }
 
   bool any_predicted = false;
   for (const FingerResult& r : pose_.fingers) any_predicted = any_predicted || r.predicted;

@@ -238,6 +238,7 @@ NodeConfig loadConfig(const ros::NodeHandle& nh, const ros::NodeHandle& pnh) {
   optional(pnh, "solver/max_iterations", stop.max_iterations);
   optionalDouble(pnh, "solver/min_change", stop.min_change);
   optionalDouble(pnh, "solver/time_budget", stop.time_budget);
+  optionalDouble(pnh, "solver/converged_residual", c.tracker.converged_residual);
   optional(pnh, "solver/stall_restarts", stop.stall_restarts);
   optional(pnh, "solver/run_fabrik_when_coupled", c.tracker.run_fabrik_when_coupled);
   require(stop.tolerance > 0.0, pnh, "solver/tolerance", "must be > 0 (metres)");

@@ -32,6 +32,8 @@ std::uint8_t fingerStatusCode(const hand::FingerResult& r, hand::FrameStatus fra
   if (frame == hand::FrameStatus::kHold || frame == hand::FrameStatus::kInvalid) return F::INVALID;
   if (r.predicted) return F::PREDICTED;
   if (r.blending) return F::BLENDING;
+  if (r.lagging) return F::LAGGING;
+  if (r.constrained) return F::CONSTRAINED;
   switch (r.status) {
     case fabrik::Status::kConverged:
       return F::CONVERGED;
@@ -85,6 +87,10 @@ const char* fingerStatusName(std::uint8_t code) noexcept {
       return "TIME_BUDGET";
     case F::BLENDING:
       return "BLENDING";
+    case F::CONSTRAINED:
+      return "CONSTRAINED";
+    case F::LAGGING:
+      return "LAGGING";
     default:
       return "UNKNOWN";
   }

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 #include <string>
@@ -392,6 +393,71 @@ TEST_P(TrackerFk, HeldHandStaysHeldForLongerThanTheFrameGap) {
   fk(model, q, rootPose(t), data);
   const HandPose& back = tracker.update(frameFrom(model, data, t));
   EXPECT_EQ(back.status, FrameStatus::kOk);
+}
+
+/// The claim of CONVERGED: a solved finger whose published tip is further than
+/// converged_residual from its marker is flagged (lagging or constrained), never plain
+/// converged.
+void expectClaimsAreTrue(const HandPose& pose, const TrackerParams& params, const char* what) {
+  for (int f = 0; f < kFingers; ++f) {
+    const FingerResult& r = pose.fingers[f];
+    EXPECT_FALSE(r.lagging && r.constrained) << what << ", finger " << f;
+    if (r.predicted || r.blending || r.status != fabrik::Status::kConverged) continue;
+    if (r.residual > params.converged_residual) {
+      EXPECT_TRUE(r.lagging || r.constrained)
+          << what << ", finger " << f << ": converged with the tip " << r.residual * 1e3
+          << " mm off its marker";
+    } else {
+      EXPECT_FALSE(r.lagging || r.constrained) << what << ", finger " << f;
+    }
+  }
+}
+
+TEST_P(TrackerFk, ConvergedMeansThePublishedTipIsOnItsMarker) {
+  const HandModel model = loadModel(GetParam().side, GetParam().layout);
+  HandData data(model);
+  std::mt19937 rng(3);
+  const Angles q = randomPose(model, rng);
+  const FingerModel& index = model.finger(Finger::kIndex);
+  const int mcp = index.joint[1];
+  const int abduction = index.joint[0];
+  {
+    // Lagging: the index's MCP flexes by 0.4 rad in one frame, faster than a 0.05 m/s joint
+    // speed allows (0.5 mm per frame at 100 Hz): the output trails, flagged LAGGING, until
+    // it has caught up.
+    TrackerParams params;
+    params.max_joint_speed = 0.05;
+    params.max_marker_speed = 100.0;  // the tip's jump is not a label swap here
+    Tracker tracker(model, params);
+    double t = 0.0;
+    for (int i = 0; i < 5; ++i, t += 0.01) {
+      fk(model, q, rootPose(t), data);
+      expectClaimsAreTrue(tracker.update(frameFrom(model, data, t)), params, "steady");
+    }
+    Angles moved = q;
+    moved[mcp] = q[mcp] + 0.4 <= model.upper(mcp) ? q[mcp] + 0.4 : q[mcp] - 0.4;
+    fk(model, moved, rootPose(t), data);
+    const HandPose& pose = tracker.update(frameFrom(model, data, t));
+    expectClaimsAreTrue(pose, params, "fast MCP flexion");
+    EXPECT_GT(pose.fingers[1].residual, 0.01);
+    EXPECT_TRUE(pose.fingers[1].lagging);
+  }
+  {
+    // Constrained: the index abducted 0.35 rad beyond its URDF limit; with the limits on,
+    // the finger plane is clamped and the tip cannot be on its marker.
+    TrackerParams params;
+    Tracker tracker(model, params);
+    Angles beyond = q;
+    beyond[abduction] = model.upper(abduction) + 0.35;
+    beyond[mcp] = std::clamp(0.6, model.lower(mcp), model.upper(mcp));
+    fk(model, beyond, rootPose(0.0), data);
+    const HandPose& pose = tracker.update(frameFrom(model, data, 0.0));
+    expectClaimsAreTrue(pose, params, "abduction beyond its limit");
+    EXPECT_GT(pose.fingers[1].residual, params.converged_residual);
+    EXPECT_NE(pose.fingers[1].status == fabrik::Status::kConverged && !pose.fingers[1].lagging &&
+                  !pose.fingers[1].constrained,
+              true);
+  }
 }
 
 TEST_P(TrackerFk, JumpingMarkerIsRejectedAsOutlier) {

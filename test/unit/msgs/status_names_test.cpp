@@ -104,6 +104,12 @@ TEST(StatusNames, EverySolverStatusMapsToTheConstantOfItsName) {
     EXPECT_STREQ(fingerStatusName(fingerStatusCode(r, hand::FrameStatus::kOk)), name);
     // A predicted or blending finger says so whatever the solver's last status; a held or
     // invalid frame makes every finger INVALID.
+    // A solved finger whose published tip a limit holds off its marker says which limit.
+    r.constrained = true;
+    EXPECT_STREQ(fingerStatusName(fingerStatusCode(r, hand::FrameStatus::kOk)), "CONSTRAINED");
+    r.constrained = false;
+    r.lagging = true;
+    EXPECT_STREQ(fingerStatusName(fingerStatusCode(r, hand::FrameStatus::kOk)), "LAGGING");
     r.blending = true;
     EXPECT_STREQ(fingerStatusName(fingerStatusCode(r, hand::FrameStatus::kOk)), "BLENDING");
     r.predicted = true;

@@ -44,6 +44,11 @@ inline constexpr int kMaxPredictionWindow = 16;
 
 /// Tracker parameters. Angles in radians, lengths in metres, times in seconds.
 struct TrackerParams {
+  /// A finger is reported converged only when its published tip (the skin point) is at
+  /// most this far from its marker (m): the claim of CONVERGED. Above FABRIK's tolerance
+  /// and coupling_reach_slack, which a converged solve may leave.
+  double converged_residual{0.001};
+
   /// FABRIK stop rules (tolerance, iteration cap, stall rule) for every finger. Without
   /// FABRIK's restarts by default (stall_restarts = 0): the tracker warm-starts from the
   /// last frame, and a restart from another pose may land on another solution (a jump).
@@ -236,6 +241,12 @@ struct FingerResult {
   /// Tip marker seen, but the output is still moving from a prediction towards the solution
   /// (TrackerParams::reacquire_time_constant); `residual` is then the distance still to go.
   bool blending{false};
+  /// The solver met the marker, but the published tip is more than
+  /// TrackerParams::converged_residual from it: held back by the joint-speed limit
+  /// (`lagging`), or by a constraint, i.e. joint limits, transdigital limits or
+  /// self-collision (`constrained`). At most one is set; `status` keeps the solver's.
+  bool lagging{false};
+  bool constrained{false};
 };
 
 /// The tracker's output for one frame.
