@@ -182,7 +182,7 @@ struct TrackerParams {
   double reacquire_time_constant{0.02};
   double reacquire_done_distance{0.0002};
   /// While blending, the output's tip skin point stays within reacquire_max_residual (m) of
-  /// its marker (the 1 mm wherever the tip marker is seen): the offset is shortened
+  /// its marker (the 1 mm goal wherever the tip marker is seen): the offset is shortened
   /// until it does, so the first frame back takes most of the way from the prediction at
   /// once. Except that the glide moves the joint centres and the tip's skin point, relative
   /// to the solution (which the output follows as well), at most at reacquire_max_speed
