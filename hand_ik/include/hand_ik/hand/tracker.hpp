@@ -103,7 +103,7 @@ struct TrackerParams {
   /// time constant branch_filter_time (s), is nearer than the straight reach by more than
   /// coupling_reach_slack, or the finger has been off the coupled rising side for more than
   /// branch_hold_time (s); within branch_peak_margin (m) of the peak's reach (filtered) no
-  /// side is preferred. On the falling side continuity alone decides, as before.
+  /// side is preferred. On the falling side continuity alone decides.
   double branch_filter_time{0.03};
   double branch_hold_time{0.03};
   double branch_peak_margin{0.0002};
