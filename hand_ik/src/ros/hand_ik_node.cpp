@@ -142,6 +142,7 @@ HandIkNode::HandIkNode(ros::NodeHandle nh, ros::NodeHandle pnh, Host host)
   // Outgoing queues of 100 (0.1 s at 1 kHz, as tf2_ros's broadcaster): a burst after a
   // short stall of the machine is sent, not dropped.
   joint_pub_ = nh_.advertise<sensor_msgs::JointState>("joint_states", kOutputQueue);
+  channel_ = PoseChannel::forNode(pnh_.getNamespace());
   status_pub_ = pnh_.advertise<hand_ik_msgs::HandStatus>("status", kOutputQueue);
   if (config_.publish_skeleton)
     skeleton_pub_ = pnh_.advertise<visualization_msgs::MarkerArray>("skeleton", 2);
@@ -498,6 +499,7 @@ void HandIkNode::handleFrame(const std_msgs::Header& header, uint64_t frame_numb
   // says why.
   if (pose->status != hand::FrameStatus::kInvalid) {
     publishJointStates(header, *pose);
+    if (channel_->hasSubscribers()) channel_->publish(header, *pose);
     if (tf_pub_ && tf_pub_.getNumSubscribers() > 0) publishTf(header, *pose);
   }
   if (status_pub_.getNumSubscribers() > 0)
