@@ -108,7 +108,7 @@ struct TrackerParams {
   /// time constant branch_filter_time (s), is nearer than the straight reach by more than
   /// coupling_reach_slack, or the finger has been off the coupled rising side for more than
   /// branch_hold_time (s); within branch_peak_margin (m) of the peak's reach (filtered) no
-  /// side is preferred. On the falling side continuity alone decides, as before.
+  /// side is preferred. On the falling side continuity alone decides.
   double branch_filter_time{0.03};
   double branch_hold_time{0.03};
   double branch_peak_margin{0.0002};
@@ -187,7 +187,7 @@ struct TrackerParams {
   double reacquire_time_constant{0.02};
   double reacquire_done_distance{0.0002};
   /// While blending, the output's tip skin point stays within reacquire_max_residual (m) of
-  /// its marker (the 1 mm wherever the tip marker is seen): the offset is shortened
+  /// its marker (the 1 mm goal wherever the tip marker is seen): the offset is shortened
   /// until it does, so the first frame back takes most of the way from the prediction at
   /// once. Except that the glide moves the joint centres and the tip's skin point, relative
   /// to the solution (which the output follows as well), at most at reacquire_max_speed
