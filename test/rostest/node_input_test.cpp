@@ -937,6 +937,18 @@ TEST(NodeStartup, BadTrackerParameterIsNamedByItsRosPath) {
   EXPECT_EQ(out.find("TrackerParams"), std::string::npos) << out;
 }
 
+TEST(NodeStartup, BadLabellingParameterIsNamedByItsRosPath) {
+  // ~labelling/max_marker_speed, not ~input/max_marker_speed: the path says which.
+  std::string out;
+  const int rc = runNode("bad_label_speed",
+                         "_labelling/max_marker_speed:=0 "
+                         "_marker_map_file:=$(rospack find hand_ik)/config/markers_seed.yaml",
+                         out);
+  EXPECT_EQ(rc, 1) << out;
+  EXPECT_NE(out.find("/bad_label_speed/labelling/max_marker_speed must be > 0"), std::string::npos)
+      << out;
+}
+
 TEST(NodeStartup, BadRealtimePriorityIsNamed) {
   std::string out;
   const int rc = runNode(

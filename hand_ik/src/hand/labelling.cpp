@@ -102,25 +102,26 @@ double Assignment::solve(int rows, int cols, int* col_of_row) noexcept {
 
 Labeller::Labeller(const HandModel& model, const LabellerParams& params)
     : model_(model), params_(params), data_(model) {
+  // Parameters are named by their path in the node's private namespace (config/hand_ik.yaml).
   auto require = [](bool ok, const char* what) {
     if (!ok) throw std::invalid_argument(std::string("hand_ik::hand::Labeller: ") + what);
   };
   const LabellerParams& p = params_;
   require(std::isfinite(p.gate_distance) && p.gate_distance > 0.0,
-          "gate_distance must be finite and > 0 (m)");
+          "~labelling/gate_distance must be finite and > 0 (m)");
   require(std::isfinite(p.max_relative_speed) && p.max_relative_speed >= 0.0,
-          "max_relative_speed must be finite and >= 0 (m/s)");
+          "~labelling/max_relative_speed must be finite and >= 0 (m/s)");
   require(std::isfinite(p.reach_tolerance) && p.reach_tolerance > 0.0,
-          "reach_tolerance must be finite and > 0 (m)");
+          "~labelling/reach_tolerance must be finite and > 0 (m)");
   require(std::isfinite(p.palm_tolerance) && p.palm_tolerance > 0.0,
-          "palm_tolerance must be finite and > 0 (m)");
+          "~labelling/palm_tolerance must be finite and > 0 (m)");
   require(std::isfinite(p.min_acquired_fraction) && p.min_acquired_fraction >= 0.0 &&
               p.min_acquired_fraction <= 1.0,
-          "min_acquired_fraction must be in [0, 1]");
+          "~labelling/min_acquired_fraction must be in [0, 1]");
   require(std::isfinite(p.max_acquisition_cost) && p.max_acquisition_cost > 0.0,
-          "max_acquisition_cost must be finite and > 0");
+          "~labelling/max_acquisition_cost must be finite and > 0");
   require(std::isfinite(p.max_marker_speed) && p.max_marker_speed > 0.0,
-          "max_marker_speed must be finite and > 0 (m/s)");
+          "~labelling/max_marker_speed must be finite and > 0 (m/s)");
   require(model.markerCount() <= kMaxMarkers, "the model has more markers than kMaxMarkers");
 
   // Which finger moves each marker: the finger whose abduction link is an ancestor.

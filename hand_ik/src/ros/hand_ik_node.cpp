@@ -20,6 +20,17 @@ namespace {
 
 constexpr uint32_t kOutputQueue = 100;
 
+/// The core names its parameters by their path in the node's private namespace
+/// ("~continuity/max_joint_speed"); `ns` resolves it ("/hand_ik/continuity/...").
+std::string resolvePrivateIn(std::string what, const std::string& ns) {
+  const std::string prefix = ns + "/";
+  for (std::size_t at = what.find('~'); at != std::string::npos; at = what.find('~', at)) {
+    what.replace(at, 1, prefix);
+    at += prefix.size();
+  }
+  return what;
+}
+
 /// A coordinate beyond this (m) is no marker in any capture volume: the marker is occluded.
 constexpr double kMaxCoordinate = 1e4;
 
@@ -99,21 +110,13 @@ HandIkNode::HandIkNode(ros::NodeHandle nh, ros::NodeHandle pnh, Host host)
   try {
     tracker_ = std::make_unique<hand::Tracker>(*model_, config_.tracker);
   } catch (const std::exception& e) {
-    // The tracker names its parameters by their path in the node's private namespace
-    // ("~continuity/max_joint_speed"): resolve it.
-    std::string what = e.what();
-    const std::string private_ns = pnh_.getNamespace() + "/";
-    for (std::size_t at = what.find('~'); at != std::string::npos; at = what.find('~', at)) {
-      what.replace(at, 1, private_ns);
-      at += private_ns.size();
-    }
-    throw ConfigError("parameter error: " + what);
+    throw ConfigError("parameter error: " + resolvePrivateIn(e.what(), pnh_.getNamespace()));
   }
   data_ = std::make_unique<hand::HandData>(*model_);
   try {
     labeller_ = std::make_unique<hand::Labeller>(*model_, config_.labelling);
   } catch (const std::exception& e) {
-    throw ConfigError(std::string("labelling parameters: ") + e.what());
+    throw ConfigError("parameter error: " + resolvePrivateIn(e.what(), pnh_.getNamespace()));
   }
 
   pnh_.param("diagnostics/min_rate", min_freq_, min_freq_);

@@ -70,7 +70,8 @@ TEST(Labeller, RejectsBadParametersNamingThem) {
     Labeller l(model, p);
     FAIL() << "accepted gate_distance 0";
   } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("gate_distance"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("~labelling/gate_distance"), std::string::npos)
+        << e.what();
   }
   p = LabellerParams{};
   p.reach_tolerance = std::nan("");
