@@ -9,19 +9,9 @@
 #include <utility>
 
 namespace hand_ik::node {
-namespace {
 
 std::string qualified(const ros::NodeHandle& pnh, const std::string& name) {
   return pnh.resolveName(name);
-}
-
-/// Reads an optional parameter of type T; a present parameter of the wrong type is an error.
-template <typename T>
-void optional(const ros::NodeHandle& pnh, const std::string& name, T& value) {
-  if (!pnh.hasParam(name)) return;
-  if (!pnh.getParam(name, value)) {
-    throw ConfigError("parameter " + qualified(pnh, name) + " has the wrong type");
-  }
 }
 
 void optionalDouble(const ros::NodeHandle& pnh, const std::string& name, double& value) {
@@ -44,6 +34,8 @@ void require(bool ok, const ros::NodeHandle& pnh, const std::string& name,
              const std::string& what) {
   if (!ok) throw ConfigError("parameter " + qualified(pnh, name) + " " + what);
 }
+
+namespace {
 
 /// An optional string parameter that must be one of `options`; returns its value.
 template <typename E>

@@ -69,6 +69,22 @@ struct NodeConfig {
   hand::TrackerParams tracker{};
 };
 
+/// Parameter reading shared by the nodes. Each throws ConfigError naming the parameter by its
+/// resolved name (qualified).
+[[nodiscard]] std::string qualified(const ros::NodeHandle& pnh, const std::string& name);
+/// An optional parameter of type T; a present parameter of the wrong type is an error.
+template <typename T>
+void optional(const ros::NodeHandle& pnh, const std::string& name, T& value) {
+  if (!pnh.hasParam(name)) return;
+  if (!pnh.getParam(name, value)) {
+    throw ConfigError("parameter " + qualified(pnh, name) + " has the wrong type");
+  }
+}
+/// An optional number (an int is taken too), finite.
+void optionalDouble(const ros::NodeHandle& pnh, const std::string& name, double& value);
+/// Throws unless `ok`: "parameter NAME WHAT".
+void require(bool ok, const ros::NodeHandle& pnh, const std::string& name, const std::string& what);
+
 /// Reads the configuration: `robot_description` from `nh` (searched upward), the rest
 /// from the private handle `pnh`. Throws ConfigError naming the parameter.
 [[nodiscard]] NodeConfig loadConfig(const ros::NodeHandle& nh, const ros::NodeHandle& pnh);

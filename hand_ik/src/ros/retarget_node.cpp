@@ -11,34 +11,6 @@
 namespace hand_ik::node {
 namespace {
 
-std::string qualified(const ros::NodeHandle& pnh, const std::string& name) {
-  return pnh.resolveName(name);
-}
-
-template <typename T>
-void optional(const ros::NodeHandle& pnh, const std::string& name, T& value) {
-  if (!pnh.hasParam(name)) return;
-  if (!pnh.getParam(name, value)) {
-    throw ConfigError("parameter " + qualified(pnh, name) + " has the wrong type");
-  }
-}
-
-double optionalNumber(const ros::NodeHandle& pnh, const std::string& name, double value) {
-  if (!pnh.hasParam(name)) return value;
-  XmlRpc::XmlRpcValue v;
-  pnh.getParam(name, v);
-  if (v.getType() == XmlRpc::XmlRpcValue::TypeInt) {
-    value = static_cast<int>(v);
-  } else if (v.getType() == XmlRpc::XmlRpcValue::TypeDouble) {
-    value = static_cast<double>(v);
-  } else {
-    throw ConfigError("parameter " + qualified(pnh, name) + " must be a number");
-  }
-  if (!std::isfinite(value))
-    throw ConfigError("parameter " + qualified(pnh, name) + " must be finite");
-  return value;
-}
-
 Eigen::Vector3d optionalVector(const ros::NodeHandle& pnh, const std::string& name,
                                const Eigen::Vector3d& value) {
   if (!pnh.hasParam(name)) return value;
@@ -134,7 +106,7 @@ RetargetNode::RetargetNode(ros::NodeHandle nh, ros::NodeHandle pnh, Host host)
     }
     command_joints_.push_back(j);
   }
-  trajectory_time_ = optionalNumber(pnh_, "trajectory_time_from_start", trajectory_time_);
+  optionalDouble(pnh_, "trajectory_time_from_start", trajectory_time_);
   if (!(trajectory_time_ >= 0.0)) {
     throw ConfigError("parameter " + qualified(pnh_, "trajectory_time_from_start") +
                       " must be >= 0 (s)");
@@ -146,7 +118,7 @@ RetargetNode::RetargetNode(ros::NodeHandle nh, ros::NodeHandle pnh, Host host)
   // hand_root -> robot root = (palm frame shifted by the offset) * palm^-1.
   display_ = Eigen::Translation3d(offset) * mapping_->palm.inverse();
   optional(pnh_, "human_tf_prefix", tf_prefix_);
-  tf_timeout_ = optionalNumber(pnh_, "tf_timeout", tf_timeout_);
+  optionalDouble(pnh_, "tf_timeout", tf_timeout_);
   if (!(tf_timeout_ >= 0.0)) {
     throw ConfigError("parameter " + qualified(pnh_, "tf_timeout") + " must be >= 0 (s)");
   }
@@ -204,7 +176,8 @@ RetargetNode::RetargetNode(ros::NodeHandle nh, ros::NodeHandle pnh, Host host)
 
   updater_.setHardwareID(robot_->robotName());
   updater_.add("retarget", this, &RetargetNode::diagnose);
-  const double period = optionalNumber(pnh_, "diagnostics_period", 1.0);
+  double period = 1.0;
+  optionalDouble(pnh_, "diagnostics_period", period);
   if (!(period > 0.0))
     throw ConfigError("parameter " + qualified(pnh_, "diagnostics_period") + " must be > 0 (s)");
   diag_timer_ = nh_.createTimer(ros::Duration(period),
