@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <string>
 #include <vector>
 
 #include "common/retarget_sim.hpp"
@@ -71,6 +72,60 @@ TEST_P(Goals, PinchClosesRobotTips) {
   EXPECT_LE(worst, 0.010);
 }
 
+// The actuated variables that move finger f's tip point.
+std::vector<int> tipVariables(const RobotModel& robot, int tip_link) {
+  std::vector<int> vars;
+  for (int l = tip_link; l >= 0; l = robot.link(l).parent) {
+    const int j = robot.link(l).joint;
+    if (j < 0 || robot.joint(j).multiplier == 0.0) continue;
+    const int a = robot.joint(j).actuated;
+    if (std::find(vars.begin(), vars.end(), a) == vars.end()) vars.push_back(a);
+  }
+  return vars;
+}
+
+// The best median direction any pose could reach, for a finger whose tip moves with at most
+// two actuated variables (a dense sweep of their bounded ranges, 161 x 161 poses): per frame
+// the smallest angle between the human direction and a robot direction of the sweep. -1 for
+// a finger with more variables (not swept).
+double bestAchievableMedian(const RobotModel& robot, const Mapping& mapping, int f,
+                            const std::vector<HumanHand>& hands) {
+  const FingerMap& fm = mapping.fingers[static_cast<std::size_t>(f)];
+  const int tip_link = robot.linkIndex(fm.tip.link);
+  const std::vector<int> vars = tipVariables(robot, tip_link);
+  if (vars.empty() || vars.size() > 2) return -1.0;
+  constexpr int kSteps = 160;
+  RobotData data(robot);
+  std::array<double, kMaxActuated> x{};
+  const Eigen::Isometry3d palm_inv = mapping.palm.inverse();
+  std::vector<Eigen::Vector3d> dirs;
+  const int n2 = vars.size() == 2 ? kSteps : 0;
+  for (int i = 0; i <= kSteps; ++i) {
+    for (int k = 0; k <= n2; ++k) {
+      const int idx[2] = {i, k};
+      for (std::size_t v = 0; v < vars.size(); ++v) {
+        const double lo = robot.actuatedLower(vars[v]), hi = robot.actuatedUpper(vars[v]);
+        x[static_cast<std::size_t>(vars[v])] = lo + (hi - lo) * idx[v] / kSteps;
+      }
+      forwardKinematics(robot, x.data(), data);
+      dirs.push_back(
+          (palm_inv * (data.link_pose[static_cast<std::size_t>(tip_link)] * fm.tip.offset))
+              .normalized());
+    }
+  }
+  std::vector<double> best;
+  for (const HumanHand& h : hands) {
+    const Eigen::Vector3d hv =
+        (h.palm.linear().transpose() *
+         (h.keypoint[static_cast<std::size_t>(f)][kKeypointTip] - h.palm.translation()))
+            .normalized();
+    double c = -1.0;
+    for (const Eigen::Vector3d& d : dirs) c = std::max(c, hv.dot(d));
+    best.push_back(std::acos(std::clamp(c, -1.0, 1.0)) * 180.0 / kPi);
+  }
+  return median(best);
+}
+
 // On the simulator's natural grasps (the "grasp" motion: power, small cylinder, sphere,
 // hook, flat, lateral, tip pinch, tripod and key pinch at natural speed).
 TEST_P(Goals, FingertipDirectionFollowsTheHuman) {
@@ -95,21 +150,29 @@ TEST_P(Goals, FingertipDirectionFollowsTheHuman) {
     const double med = median(angle[static_cast<std::size_t>(f)]);
     const double mx = *std::max_element(angle[static_cast<std::size_t>(f)].begin(),
                                         angle[static_cast<std::size_t>(f)].end());
+    const double best = bestAchievableMedian(*robot_, *mapping_, f, hands);
+    char best_text[64] = "not swept (more than 2 variables)";
+    if (best >= 0.0) std::snprintf(best_text, sizeof best_text, "%.2f deg", best);
     std::printf(
         "[%s] fidelity %s: tip direction from the palm, median %.2f deg, max %.2f deg "
-        "over %zu frames\n",
+        "over %zu frames; best achievable median (sweep) %s\n",
         GetParam().name.c_str(), hand::fingerName(hand::fingerAt(f)), med, mx,
-        angle[static_cast<std::size_t>(f)].size());
-    // The goal is 10 deg for every finger. Known miss: the Mia hand's thumb (two joints,
-    // opposition and flexion, cannot follow every human thumb direction on the grasp set:
-    // 11.7 deg); held to its measured figure so that it cannot get worse unnoticed.
-    const bool mia_thumb = GetParam().name == "mia" && f == kThumb;
-    const double bound = mia_thumb ? 12.5 : 10.0;
-    if (mia_thumb && med > 10.0) {
-      std::printf("[%s] fidelity thumb: GOAL (10 deg) MISSED, %.2f deg\n", GetParam().name.c_str(),
-                  med);
+        angle[static_cast<std::size_t>(f)].size(), best_text);
+    // The goal is 10 deg for every finger. Where the sweep proves no pose of the robot gets
+    // the median below 10 deg (the Mia hand's thumb: its opposition joint ends at -0.63 rad
+    // with the tip still 30 deg palmar of the palm plane, where the human thumb lies in the
+    // flat, lateral and key-pinch grasps; best achievable 11.6 deg), the goal is missed by
+    // the robot's kinematics, and the test asserts that the solver reaches that bound
+    // within 0.25 deg: the objective loses nothing the robot could do.
+    if (best > 10.0) {
+      std::printf(
+          "[%s] fidelity %s: GOAL (10 deg) MISSED, %.2f deg; unreachable: best "
+          "achievable %.2f deg\n",
+          GetParam().name.c_str(), hand::fingerName(hand::fingerAt(f)), med, best);
+      EXPECT_LE(med, best + 0.25) << hand::fingerName(hand::fingerAt(f));
+    } else {
+      EXPECT_LE(med, 10.0) << hand::fingerName(hand::fingerAt(f));
     }
-    EXPECT_LE(med, bound) << hand::fingerName(hand::fingerAt(f));
   }
 }
 
