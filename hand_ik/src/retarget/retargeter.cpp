@@ -92,11 +92,62 @@ Retargeter::Retargeter(const RobotModel& robot, const Mapping& mapping)
     }
   }
 
-  max_rows_ = n_;
+  // The mapped points' terms: the variables on each point's path, ascending, and the slot
+  // of every path joint's variable (the Jacobian's compact columns).
+  auto setTerm = [&](PointTerm& term, int link, const PointMap& pm) {
+    term.used = true;
+    term.link = link;
+    term.offset = pm.offset;
+    term.weight = pm.weight;
+    std::array<bool, kMaxActuated> on{};
+    for (int l = link; l >= 0; l = robot_.link(l).parent) {
+      const int j = robot_.link(l).joint;
+      if (j >= 0 && robot_.joint(j).multiplier != 0.0)
+        on[static_cast<std::size_t>(robot_.joint(j).actuated)] = true;
+    }
+    term.nv = 0;
+    std::array<int, kMaxActuated> slot_of{};
+    for (int a = 0; a < n_; ++a) {
+      if (!on[static_cast<std::size_t>(a)]) continue;
+      slot_of[static_cast<std::size_t>(a)] = term.nv;
+      term.var[static_cast<std::size_t>(term.nv++)] = a;
+    }
+    term.nj = 0;
+    for (int l = link; l >= 0; l = robot_.link(l).parent) {
+      const int j = robot_.link(l).joint;
+      if (j < 0 || robot_.joint(j).multiplier == 0.0) continue;
+      term.joint[static_cast<std::size_t>(term.nj)] = j;
+      term.slot[static_cast<std::size_t>(term.nj)] =
+          slot_of[static_cast<std::size_t>(robot_.joint(j).actuated)];
+      ++term.nj;
+    }
+  };
   for (int f = 0; f < kFingers; ++f) {
     const FingerMap& fm = mapping_.fingers[static_cast<std::size_t>(f)];
-    if (fm.present) max_rows_ += fm.has_middle ? 6 : 3;
-    if (pinching_[static_cast<std::size_t>(f)]) max_rows_ += 3;
+    if (!fm.present) continue;
+    setTerm(term_[static_cast<std::size_t>(2 * f)], tip_link_[static_cast<std::size_t>(f)], fm.tip);
+    if (fm.has_middle) {
+      setTerm(term_[static_cast<std::size_t>(2 * f + 1)], middle_link_[static_cast<std::size_t>(f)],
+              fm.middle);
+    }
+  }
+  for (int f = 1; f < kFingers; ++f) {
+    if (!mapping_.fingers[static_cast<std::size_t>(f)].present)
+      pinching_[static_cast<std::size_t>(f)] = false;
+    if (!pinching_[static_cast<std::size_t>(f)]) continue;
+    const PointTerm& tf = term_[static_cast<std::size_t>(2 * f)];
+    const PointTerm& tt = term_[0];
+    PinchTerm& pt = pinch_term_[static_cast<std::size_t>(f)];
+    pt.nv = 0;
+    int i = 0, k = 0;  // merge the two ascending lists
+    while (i < tf.nv || k < tt.nv) {
+      const int vf = i < tf.nv ? tf.var[static_cast<std::size_t>(i)] : kMaxActuated;
+      const int vt = k < tt.nv ? tt.var[static_cast<std::size_t>(k)] : kMaxActuated;
+      const int v = std::min(vf, vt);
+      if (vf == v) pt.finger_slot[static_cast<std::size_t>(i++)] = pt.nv;
+      if (vt == v) pt.thumb_slot[static_cast<std::size_t>(k++)] = pt.nv;
+      pt.var[static_cast<std::size_t>(pt.nv++)] = v;
+    }
   }
 
   // depends_[link][a]: actuated variable a moves link.
@@ -255,93 +306,112 @@ void Retargeter::computeTargets(const HumanHand& human, Targets& t) const noexce
   }
 }
 
-double Retargeter::evaluate(const Targets& t, const double* x, const double* previous,
-                            bool jacobian, double* gradient) noexcept {
+double Retargeter::evaluate(const Targets& t, const double* x, const double* previous) noexcept {
   forwardKinematics(robot_, x, data_);
-  int row = 0;
-  auto point = [&](int link, const Eigen::Vector3d& offset) -> Eigen::Vector3d {
-    return data_.link_pose[static_cast<std::size_t>(link)] * offset;
+  double e = 0.0;
+  for (int i = 0; i < 2 * kFingers; ++i) {
+    const PointTerm& term = term_[static_cast<std::size_t>(i)];
+    if (!term.used) continue;
+    const Eigen::Vector3d p = data_.link_pose[static_cast<std::size_t>(term.link)] * term.offset;
+    point_[static_cast<std::size_t>(i)] = p;
+    const Eigen::Vector3d& target = i % 2 == 0 ? t.tip[static_cast<std::size_t>(i / 2)]
+                                               : t.middle[static_cast<std::size_t>(i / 2)];
+    e += term.weight * (p - target).squaredNorm();
+  }
+  for (int f = 1; f < kFingers; ++f) {
+    const double wp = t.pinch_weight[static_cast<std::size_t>(f)];
+    if (!(wp > 0.0)) continue;
+    e += wp * ((point_[static_cast<std::size_t>(2 * f)] - point_[0]) -
+               t.pinch[static_cast<std::size_t>(f)])
+                  .squaredNorm();
+  }
+  if (previous != nullptr && mapping_.solver.continuity > 0.0) {
+    double d2 = 0.0;
+    for (int a = 0; a < n_; ++a) d2 += (x[a] - previous[a]) * (x[a] - previous[a]);
+    e += mapping_.solver.continuity * mapping_.solver.continuity * d2;
+  }
+  return e;
+}
+
+void Retargeter::linearize(const Targets& t, const double* x, const double* previous) noexcept {
+  H_.topLeftCorner(n_, n_).setZero();
+  g_.head(n_).setZero();
+  // H += w JᵀJ, g += w Jᵀr for one 3-row block with compact columns on `var` (ascending, so
+  // H(var[a], var[b]) with b <= a is in the lower triangle).
+  auto accumulate = [&](const Eigen::Matrix<double, 3, kMaxActuated>& J, int nv, const int* var,
+                        const Eigen::Vector3d& r, double w) {
+    for (int a = 0; a < nv; ++a) {
+      const Eigen::Vector3d wj = w * J.col(a);
+      g_[var[a]] += wj.dot(r);
+      for (int b = 0; b <= a; ++b) H_(var[a], var[b]) += wj.dot(J.col(b));
+    }
   };
-  // Jacobian rows of point p on link, times `w`, added into rows [row, row+3).
-  auto jac = [&](int link, const Eigen::Vector3d& p, double w, int r0) {
-    for (int l = link; l >= 0; l = robot_.link(l).parent) {
-      const int j = robot_.link(l).joint;
-      if (j < 0) continue;
+  for (int i = 0; i < 2 * kFingers; ++i) {
+    const PointTerm& term = term_[static_cast<std::size_t>(i)];
+    if (!term.used) continue;
+    const Eigen::Vector3d& p = point_[static_cast<std::size_t>(i)];
+    Eigen::Matrix<double, 3, kMaxActuated>& J = point_jacobian_[static_cast<std::size_t>(i)];
+    J.leftCols(term.nv).setZero();
+    // ∂p/∂x_a = Σ_j m_j a_j × (p − o_j) over the path's joints j of variable a.
+    for (int k = 0; k < term.nj; ++k) {
+      const int j = term.joint[static_cast<std::size_t>(k)];
       const RobotJoint& rj = robot_.joint(j);
       const Eigen::Vector3d& axis = data_.joint_axis[static_cast<std::size_t>(j)];
       const Eigen::Vector3d col =
           rj.type == JointType::kPrismatic
               ? axis
               : Eigen::Vector3d(axis.cross(p - data_.joint_origin[static_cast<std::size_t>(j)]));
-      J_.block<3, 1>(r0, rj.actuated) += (w * rj.multiplier) * col;
+      J.col(term.slot[static_cast<std::size_t>(k)]) += rj.multiplier * col;
     }
-  };
-  if (jacobian) J_.topLeftCorner(max_rows_, n_).setZero();
-  for (int f = 0; f < kFingers; ++f) {
-    const FingerMap& fm = mapping_.fingers[static_cast<std::size_t>(f)];
-    if (!fm.present) continue;
-    const double w = std::sqrt(fm.tip.weight);
-    const Eigen::Vector3d p = point(tip_link_[static_cast<std::size_t>(f)], fm.tip.offset);
-    r_.segment<3>(row) = w * (p - t.tip[static_cast<std::size_t>(f)]);
-    if (jacobian) jac(tip_link_[static_cast<std::size_t>(f)], p, w, row);
-    row += 3;
-    if (fm.has_middle) {
-      const double wm = std::sqrt(fm.middle.weight);
-      const Eigen::Vector3d pm = point(middle_link_[static_cast<std::size_t>(f)], fm.middle.offset);
-      r_.segment<3>(row) = wm * (pm - t.middle[static_cast<std::size_t>(f)]);
-      if (jacobian) jac(middle_link_[static_cast<std::size_t>(f)], pm, wm, row);
-      row += 3;
-    }
+    const Eigen::Vector3d& target = i % 2 == 0 ? t.tip[static_cast<std::size_t>(i / 2)]
+                                               : t.middle[static_cast<std::size_t>(i / 2)];
+    accumulate(J, term.nv, term.var.data(), p - target, term.weight);
   }
-  if (mapping_.fingers[kThumb].present) {
-    const Eigen::Vector3d pt = point(tip_link_[kThumb], mapping_.fingers[kThumb].tip.offset);
-    for (int f = 1; f < kFingers; ++f) {
-      const double wp = t.pinch_weight[static_cast<std::size_t>(f)];
-      if (!(wp > 0.0)) continue;
-      const double w = std::sqrt(wp);
-      const Eigen::Vector3d pf = point(tip_link_[static_cast<std::size_t>(f)],
-                                       mapping_.fingers[static_cast<std::size_t>(f)].tip.offset);
-      r_.segment<3>(row) = w * ((pf - pt) - t.pinch[static_cast<std::size_t>(f)]);
-      if (jacobian) {
-        jac(tip_link_[static_cast<std::size_t>(f)], pf, w, row);
-        jac(tip_link_[kThumb], pt, -w, row);
-      }
-      row += 3;
-    }
+  for (int f = 1; f < kFingers; ++f) {
+    const double wp = t.pinch_weight[static_cast<std::size_t>(f)];
+    if (!(wp > 0.0)) continue;
+    const PinchTerm& pt = pinch_term_[static_cast<std::size_t>(f)];
+    const PointTerm& tf = term_[static_cast<std::size_t>(2 * f)];
+    const PointTerm& tt = term_[0];
+    Eigen::Matrix<double, 3, kMaxActuated> J;
+    J.leftCols(pt.nv).setZero();
+    for (int a = 0; a < tf.nv; ++a)
+      J.col(pt.finger_slot[static_cast<std::size_t>(a)]) +=
+          point_jacobian_[static_cast<std::size_t>(2 * f)].col(a);
+    for (int a = 0; a < tt.nv; ++a)
+      J.col(pt.thumb_slot[static_cast<std::size_t>(a)]) -= point_jacobian_[0].col(a);
+    const Eigen::Vector3d r = (point_[static_cast<std::size_t>(2 * f)] - point_[0]) -
+                              t.pinch[static_cast<std::size_t>(f)];
+    accumulate(J, pt.nv, pt.var.data(), r, wp);
   }
   if (previous != nullptr && mapping_.solver.continuity > 0.0) {
-    const double c = mapping_.solver.continuity;
+    const double c2 = mapping_.solver.continuity * mapping_.solver.continuity;
     for (int a = 0; a < n_; ++a) {
-      r_[row] = c * (x[a] - previous[a]);
-      if (jacobian) J_(row, a) = c;
-      ++row;
+      H_(a, a) += c2;
+      g_[a] += c2 * (x[a] - previous[a]);
     }
   }
-  m_ = row;
-  const double e = r_.head(row).squaredNorm();
-  if (gradient != nullptr) {
-    // dE/dx = 2 J^T r (needs the Jacobian).
-    for (int a = 0; a < n_; ++a) gradient[a] = 2.0 * J_.col(a).head(row).dot(r_.head(row));
-  }
-  return e;
 }
 
 double Retargeter::objective(const HumanHand& human, const double* x,
                              const double* previous) noexcept {
   Targets t;
   computeTargets(human, t);
-  return evaluate(t, x, previous, false, nullptr);
+  return evaluate(t, x, previous);
 }
 
 double Retargeter::objectiveAndGradient(const HumanHand& human, const double* x,
                                         const double* previous, double* gradient) noexcept {
   Targets t;
   computeTargets(human, t);
-  return evaluate(t, x, previous, true, gradient);
+  const double e = evaluate(t, x, previous);
+  linearize(t, x, previous);
+  for (int a = 0; a < n_; ++a) gradient[a] = 2.0 * g_[a];  // dE/dx = 2 Jᵀr
+  return e;
 }
 
-void Retargeter::fabrikStage(const Targets& t) noexcept {
-  forwardKinematics(robot_, x_.data(), data_);
+bool Retargeter::fabrikStage(const Targets& t) noexcept {
+  bool changed = false;
   const Eigen::Vector3d thumb_now =
       mapping_.fingers[kThumb].present
           ? Eigen::Vector3d(data_.link_pose[static_cast<std::size_t>(tip_link_[kThumb])] *
@@ -414,7 +484,9 @@ void Retargeter::fabrikStage(const Targets& t) noexcept {
       x_[static_cast<std::size_t>(rj.actuated)] =
           std::clamp(q, robot_.actuatedLower(rj.actuated), robot_.actuatedUpper(rj.actuated));
     }
+    changed = true;
   }
+  return changed;
 }
 
 const RetargetResult& Retargeter::update(const HumanHand& human) noexcept {
@@ -437,35 +509,31 @@ const RetargetResult& Retargeter::update(const HumanHand& human) noexcept {
     prev_ = x_;
   }
   const double* previous = have_prev_ ? prev_.data() : nullptr;
-  if (mapping_.solver.use_fabrik) fabrikStage(t);
+  double e = evaluate(t, x_.data(), previous);
+  if (mapping_.solver.use_fabrik && fabrikStage(t)) e = evaluate(t, x_.data(), previous);
+  bool data_at_x = true;  // data_ and point_ are at x_ (false after a rejected trial)
 
   // Projected Levenberg-Marquardt over the actuated variables.
   using Mat = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxActuated, kMaxActuated>;
   using Vec = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kMaxActuated, 1>;
-  Mat H(n_, n_);
-  Vec g(n_), dx(n_);
+  Mat A(n_, n_);
+  Vec b(n_), dx(n_);
   std::array<double, kMaxActuated> trial{};
-  double e = evaluate(t, x_.data(), previous, true, nullptr);
-  auto normal = [&]() {
-    H.setZero();
-    H.selfadjointView<Eigen::Lower>().rankUpdate(J_.topLeftCorner(m_, n_).transpose());
-    H.triangularView<Eigen::StrictlyUpper>() = H.transpose();
-    g.noalias() = J_.topLeftCorner(m_, n_).transpose() * r_.head(m_);
-  };
-  normal();
+  linearize(t, x_.data(), previous);
   double mu = mapping_.solver.damping;
   int it = 0;
-  Eigen::LLT<Mat> llt(n_);
+  Eigen::LLT<Mat, Eigen::Lower> llt(n_);
   const int max_it = previous != nullptr ? mapping_.solver.max_iterations
                                          : std::max(mapping_.solver.max_iterations,
                                                     mapping_.solver.cold_start_iterations);
   for (; it < max_it; ++it) {
-    Mat A = H;
-    Vec b = -g;
+    // H_ holds the lower triangle only; the LLT reads nothing else.
+    A = H_.topLeftCorner(n_, n_);
+    b = -g_.head(n_);
     for (int a = 0; a < n_; ++a) {
       const double v = x_[static_cast<std::size_t>(a)];
-      const bool at_lo = v <= robot_.actuatedLower(a) && g[a] > 0.0;
-      const bool at_hi = v >= robot_.actuatedUpper(a) && g[a] < 0.0;
+      const bool at_lo = v <= robot_.actuatedLower(a) && g_[a] > 0.0;
+      const bool at_hi = v >= robot_.actuatedUpper(a) && g_[a] < 0.0;
       if (at_lo || at_hi) {
         A.row(a).setZero();
         A.col(a).setZero();
@@ -485,17 +553,19 @@ const RetargetResult& Retargeter::update(const HumanHand& human) noexcept {
       step = std::max(
           step, std::abs(trial[static_cast<std::size_t>(a)] - x_[static_cast<std::size_t>(a)]));
     }
-    const double e_new = evaluate(t, trial.data(), previous, true, nullptr);
+    const double e_new = evaluate(t, trial.data(), previous);
     if (e_new <= e) {
       x_ = trial;
       e = e_new;
-      normal();
+      data_at_x = true;
       mu = std::max(mu * 0.1, 1e-12);
       if (step < mapping_.solver.step_tolerance) {
         ++it;
         break;
       }
+      if (it + 1 < max_it) linearize(t, x_.data(), previous);
     } else {
+      data_at_x = false;
       mu *= 10.0;
       if (mu > 1e6) {
         ++it;
@@ -507,8 +577,8 @@ const RetargetResult& Retargeter::update(const HumanHand& human) noexcept {
       }
     }
   }
-  // data_/r_ may hold the last rejected trial: re-evaluate at the solution for the output.
-  e = evaluate(t, x_.data(), previous, false, nullptr);
+  // After a rejected last trial data_ holds it: back to the solution for the output.
+  if (!data_at_x) e = evaluate(t, x_.data(), previous);
   if (!std::isfinite(e)) {
     // Cannot happen with finite input and bounds; never publish it: hold the last frame.
     x_ = have_prev_ ? prev_ : x_;

@@ -196,9 +196,14 @@ class Retargeter {
  private:
   struct Targets;
   void computeTargets(const HumanHand& human, Targets& t) const noexcept;
-  double evaluate(const Targets& t, const double* x, const double* previous, bool jacobian,
-                  double* gradient) noexcept;
-  void fabrikStage(const Targets& t) noexcept;
+  /// Forward kinematics at x, the mapped points and E(x) (continuity about `previous` if not
+  /// null); leaves data_ and point_ at x.
+  double evaluate(const Targets& t, const double* x, const double* previous) noexcept;
+  /// The Gauss-Newton normal equations at the x of the last evaluate(): H_ (lower triangle)
+  /// = Σ w JᵀJ (+ c² I) and g_ = Σ w Jᵀr (+ c² (x − x_prev)), so dE/dx = 2 g_.
+  void linearize(const Targets& t, const double* x, const double* previous) noexcept;
+  /// FABRIK on the chains far from their targets, from data_ at x_; true if x_ changed.
+  bool fabrikStage(const Targets& t) noexcept;
   void fillResult(const Targets& t) noexcept;
 
   const RobotModel& robot_;
@@ -223,12 +228,34 @@ class Retargeter {
   std::array<double, kMaxActuated> prev_{};
   bool have_prev_{false};
   RetargetResult result_{};
-  // Residuals and Jacobian workspace (fixed capacity, no heap).
-  static constexpr int kMaxResiduals = 3 * (2 * kFingers + kFingers) + kMaxActuated;
-  Eigen::Matrix<double, kMaxResiduals, 1> r_;
-  Eigen::Matrix<double, kMaxResiduals, kMaxActuated> J_;
-  int m_{0};
-  int max_rows_{0};  ///< residual rows with every term on
+  // Mapped points: per finger its tip (2f) and middle (2f + 1) point, each with the
+  // actuated variables on its link's path (ascending) and the path's joints with the slot
+  // of their variable; the pinch blocks' variables are the union of thumb and finger tip's.
+  struct PointTerm {
+    bool used{false};
+    int link{-1};
+    Eigen::Vector3d offset{Eigen::Vector3d::Zero()};
+    double weight{0.0};
+    int nv{0};
+    std::array<int, kMaxActuated> var{};
+    int nj{0};
+    std::array<int, kMaxRobotJoints> joint{};
+    std::array<int, kMaxRobotJoints> slot{};
+  };
+  struct PinchTerm {
+    int nv{0};
+    std::array<int, kMaxActuated> var{};
+    std::array<int, kMaxActuated> finger_slot{};  ///< finger tip slot -> union slot
+    std::array<int, kMaxActuated> thumb_slot{};   ///< thumb tip slot -> union slot
+  };
+  std::array<PointTerm, 2 * kFingers> term_{};
+  std::array<PinchTerm, kFingers> pinch_term_{};
+  // Per-frame workspace (fixed capacity, no heap): the points at the last evaluate(), the
+  // points' Jacobians (3 x nv, unweighted), the normal equations.
+  std::array<Eigen::Vector3d, 2 * kFingers> point_{};
+  std::array<Eigen::Matrix<double, 3, kMaxActuated>, 2 * kFingers> point_jacobian_{};
+  Eigen::Matrix<double, kMaxActuated, kMaxActuated> H_;
+  Eigen::Matrix<double, kMaxActuated, 1> g_;
 };
 
 }  // namespace hand_ik::retarget
