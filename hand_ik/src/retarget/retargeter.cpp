@@ -3,8 +3,6 @@
 #include <algorithm>
 #include <cmath>
 
-#include <Eigen/Cholesky>
-
 #include "hand_ik/fabrik/fabrik.hpp"
 
 namespace hand_ik::retarget {
@@ -92,28 +90,66 @@ Retargeter::Retargeter(const RobotModel& robot, const Mapping& mapping)
     }
   }
 
-  // The mapped points' terms: the variables on each point's path, ascending, and the slot
-  // of every path joint's variable (the Jacobian's compact columns).
-  auto setTerm = [&](PointTerm& term, int link, const PointMap& pm) {
+  for (int f = 1; f < kFingers; ++f) {
+    if (!mapping_.fingers[static_cast<std::size_t>(f)].present)
+      pinching_[static_cast<std::size_t>(f)] = false;
+  }
+  // The variables on each mapped point's path (point 2f: finger f's tip, 2f + 1: its middle).
+  std::array<std::array<bool, kMaxActuated>, 2 * kFingers> on{};
+  std::array<int, kMaxActuated> fingers_of{};  // bit f: a point of finger f moves with it
+  for (int i = 0; i < 2 * kFingers; ++i) {
+    const int f = i / 2;
+    const FingerMap& fm = mapping_.fingers[static_cast<std::size_t>(f)];
+    const int link = i % 2 == 0 ? tip_link_[static_cast<std::size_t>(f)]
+                                : (fm.has_middle ? middle_link_[static_cast<std::size_t>(f)] : -1);
+    if (!fm.present || link < 0) continue;
+    PointTerm& term = term_[static_cast<std::size_t>(i)];
     term.used = true;
     term.link = link;
-    term.offset = pm.offset;
-    term.weight = pm.weight;
-    std::array<bool, kMaxActuated> on{};
+    term.offset = i % 2 == 0 ? fm.tip.offset : fm.middle.offset;
+    term.weight = i % 2 == 0 ? fm.tip.weight : fm.middle.weight;
     for (int l = link; l >= 0; l = robot_.link(l).parent) {
       const int j = robot_.link(l).joint;
-      if (j >= 0 && robot_.joint(j).multiplier != 0.0)
-        on[static_cast<std::size_t>(robot_.joint(j).actuated)] = true;
+      if (j < 0 || robot_.joint(j).multiplier == 0.0) continue;
+      on[static_cast<std::size_t>(i)][static_cast<std::size_t>(robot_.joint(j).actuated)] = true;
+      fingers_of[static_cast<std::size_t>(robot_.joint(j).actuated)] |= 1 << f;
     }
-    term.nv = 0;
+  }
+  // Elimination order of the normal equations (docs/retargeting.md): variables of no point,
+  // then each finger's own variables, finger by finger, the thumb's after the fingers' (the
+  // pinch terms couple it to them), then variables several fingers share (a common motor,
+  // a wrist). Only the fingers' couplings to the thumb and the shared variables then fill
+  // the Cholesky factor: its profile (env_) stays the matrix's.
+  {
+    auto rank = [&](int v) {
+      const int m = fingers_of[static_cast<std::size_t>(v)];
+      if (m == 0) return 0;
+      if ((m & (m - 1)) != 0) return 2 * kFingers + 1;  // several fingers
+      const int f = __builtin_ctz(static_cast<unsigned>(m));
+      return f == kThumb ? kFingers + 1 : f + 1;
+    };
+    for (int v = 0; v < n_; ++v) order_[static_cast<std::size_t>(v)] = v;
+    std::stable_sort(order_.begin(), order_.begin() + n_,
+                     [&](int u, int v) { return rank(u) < rank(v); });
+    for (int p = 0; p < n_; ++p)
+      pos_[static_cast<std::size_t>(order_[static_cast<std::size_t>(p)])] = p;
+  }
+  // Each point's variables in elimination order, and the slot of every path joint's.
+  for (int i = 0; i < 2 * kFingers; ++i) {
+    PointTerm& term = term_[static_cast<std::size_t>(i)];
+    if (!term.used) continue;
     std::array<int, kMaxActuated> slot_of{};
-    for (int a = 0; a < n_; ++a) {
-      if (!on[static_cast<std::size_t>(a)]) continue;
-      slot_of[static_cast<std::size_t>(a)] = term.nv;
-      term.var[static_cast<std::size_t>(term.nv++)] = a;
+    term.nv = 0;
+    for (int p = 0; p < n_; ++p) {
+      const int v = order_[static_cast<std::size_t>(p)];
+      if (!on[static_cast<std::size_t>(i)][static_cast<std::size_t>(v)]) continue;
+      slot_of[static_cast<std::size_t>(v)] = term.nv;
+      term.var[static_cast<std::size_t>(term.nv)] = v;
+      term.pos[static_cast<std::size_t>(term.nv)] = p;
+      ++term.nv;
     }
     term.nj = 0;
-    for (int l = link; l >= 0; l = robot_.link(l).parent) {
+    for (int l = term.link; l >= 0; l = robot_.link(l).parent) {
       const int j = robot_.link(l).joint;
       if (j < 0 || robot_.joint(j).multiplier == 0.0) continue;
       term.joint[static_cast<std::size_t>(term.nj)] = j;
@@ -121,35 +157,42 @@ Retargeter::Retargeter(const RobotModel& robot, const Mapping& mapping)
           slot_of[static_cast<std::size_t>(robot_.joint(j).actuated)];
       ++term.nj;
     }
-  };
-  for (int f = 0; f < kFingers; ++f) {
-    const FingerMap& fm = mapping_.fingers[static_cast<std::size_t>(f)];
-    if (!fm.present) continue;
-    setTerm(term_[static_cast<std::size_t>(2 * f)], tip_link_[static_cast<std::size_t>(f)], fm.tip);
-    if (fm.has_middle) {
-      setTerm(term_[static_cast<std::size_t>(2 * f + 1)], middle_link_[static_cast<std::size_t>(f)],
-              fm.middle);
-    }
   }
+  // Pinch blocks: the union of the thumb tip's and the finger tip's variables.
   for (int f = 1; f < kFingers; ++f) {
-    if (!mapping_.fingers[static_cast<std::size_t>(f)].present)
-      pinching_[static_cast<std::size_t>(f)] = false;
     if (!pinching_[static_cast<std::size_t>(f)]) continue;
     const PointTerm& tf = term_[static_cast<std::size_t>(2 * f)];
     const PointTerm& tt = term_[0];
     PinchTerm& pt = pinch_term_[static_cast<std::size_t>(f)];
     pt.nv = 0;
-    int i = 0, k = 0;  // merge the two ascending lists
+    int i = 0, k = 0;  // merge the two lists (both in elimination order)
     while (i < tf.nv || k < tt.nv) {
-      const int vf = i < tf.nv ? tf.var[static_cast<std::size_t>(i)] : kMaxActuated;
-      const int vt = k < tt.nv ? tt.var[static_cast<std::size_t>(k)] : kMaxActuated;
-      const int v = std::min(vf, vt);
-      if (vf == v) pt.finger_slot[static_cast<std::size_t>(i++)] = pt.nv;
-      if (vt == v) pt.thumb_slot[static_cast<std::size_t>(k++)] = pt.nv;
-      pt.var[static_cast<std::size_t>(pt.nv++)] = v;
+      const int pf = i < tf.nv ? tf.pos[static_cast<std::size_t>(i)] : kMaxActuated;
+      const int pk = k < tt.nv ? tt.pos[static_cast<std::size_t>(k)] : kMaxActuated;
+      const int p = std::min(pf, pk);
+      if (pf == p) pt.finger_slot[static_cast<std::size_t>(i++)] = pt.nv;
+      if (pk == p) pt.thumb_slot[static_cast<std::size_t>(k++)] = pt.nv;
+      pt.var[static_cast<std::size_t>(pt.nv)] = order_[static_cast<std::size_t>(p)];
+      pt.pos[static_cast<std::size_t>(pt.nv)] = p;
+      ++pt.nv;
     }
   }
-
+  // The profile: env_[p] is the first column of row p that any term (every pinch on) fills.
+  for (int p = 0; p < n_; ++p) env_[static_cast<std::size_t>(p)] = p;
+  auto spread = [&](int nv, const std::array<int, kMaxActuated>& pos) {
+    for (int a = 0; a < nv; ++a) {
+      int& e = env_[static_cast<std::size_t>(pos[static_cast<std::size_t>(a)])];
+      e = std::min(e, pos[0]);
+    }
+  };
+  for (const PointTerm& term : term_) {
+    if (term.used) spread(term.nv, term.pos);
+  }
+  for (int f = 1; f < kFingers; ++f) {
+    if (pinching_[static_cast<std::size_t>(f)])
+      spread(pinch_term_[static_cast<std::size_t>(f)].nv,
+             pinch_term_[static_cast<std::size_t>(f)].pos);
+  }
   // depends_[link][a]: actuated variable a moves link.
   for (int l = 0; l < robot_.linkCount(); ++l) {
     depends_[static_cast<std::size_t>(l)].fill(false);
@@ -336,14 +379,14 @@ double Retargeter::evaluate(const Targets& t, const double* x, const double* pre
 void Retargeter::linearize(const Targets& t, const double* x, const double* previous) noexcept {
   H_.topLeftCorner(n_, n_).setZero();
   g_.head(n_).setZero();
-  // H += w JᵀJ, g += w Jᵀr for one 3-row block with compact columns on `var` (ascending, so
-  // H(var[a], var[b]) with b <= a is in the lower triangle).
+  // H += w JᵀJ, g += w Jᵀr for one 3-row block with compact columns on `var`; H in
+  // elimination order (pos ascending: H(pos[a], pos[b]) with b <= a is the lower triangle).
   auto accumulate = [&](const Eigen::Matrix<double, 3, kMaxActuated>& J, int nv, const int* var,
-                        const Eigen::Vector3d& r, double w) {
+                        const int* pos, const Eigen::Vector3d& r, double w) {
     for (int a = 0; a < nv; ++a) {
       const Eigen::Vector3d wj = w * J.col(a);
       g_[var[a]] += wj.dot(r);
-      for (int b = 0; b <= a; ++b) H_(var[a], var[b]) += wj.dot(J.col(b));
+      for (int b = 0; b <= a; ++b) H_(pos[a], pos[b]) += wj.dot(J.col(b));
     }
   };
   for (int i = 0; i < 2 * kFingers; ++i) {
@@ -365,7 +408,7 @@ void Retargeter::linearize(const Targets& t, const double* x, const double* prev
     }
     const Eigen::Vector3d& target = i % 2 == 0 ? t.tip[static_cast<std::size_t>(i / 2)]
                                                : t.middle[static_cast<std::size_t>(i / 2)];
-    accumulate(J, term.nv, term.var.data(), p - target, term.weight);
+    accumulate(J, term.nv, term.var.data(), term.pos.data(), p - target, term.weight);
   }
   for (int f = 1; f < kFingers; ++f) {
     const double wp = t.pinch_weight[static_cast<std::size_t>(f)];
@@ -382,12 +425,12 @@ void Retargeter::linearize(const Targets& t, const double* x, const double* prev
       J.col(pt.thumb_slot[static_cast<std::size_t>(a)]) -= point_jacobian_[0].col(a);
     const Eigen::Vector3d r = (point_[static_cast<std::size_t>(2 * f)] - point_[0]) -
                               t.pinch[static_cast<std::size_t>(f)];
-    accumulate(J, pt.nv, pt.var.data(), r, wp);
+    accumulate(J, pt.nv, pt.var.data(), pt.pos.data(), r, wp);
   }
   if (previous != nullptr && mapping_.solver.continuity > 0.0) {
     const double c2 = mapping_.solver.continuity * mapping_.solver.continuity;
     for (int a = 0; a < n_; ++a) {
-      H_(a, a) += c2;
+      H_(pos_[static_cast<std::size_t>(a)], pos_[static_cast<std::size_t>(a)]) += c2;
       g_[a] += c2 * (x[a] - previous[a]);
     }
   }
@@ -513,41 +556,74 @@ const RetargetResult& Retargeter::update(const HumanHand& human) noexcept {
   if (mapping_.solver.use_fabrik && fabrikStage(t)) e = evaluate(t, x_.data(), previous);
   bool data_at_x = true;  // data_ and point_ are at x_ (false after a rejected trial)
 
-  // Projected Levenberg-Marquardt over the actuated variables.
-  using Mat = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxActuated, kMaxActuated>;
-  using Vec = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kMaxActuated, 1>;
-  Mat A(n_, n_);
-  Vec b(n_), dx(n_);
-  std::array<double, kMaxActuated> trial{};
+  // Projected Levenberg-Marquardt over the actuated variables, the normal equations in
+  // elimination order (place p holds variable order_[p]).
+  std::array<double, kMaxActuated> trial{}, rhs{}, dx{}, inv_diag{};
   linearize(t, x_.data(), previous);
   double mu = mapping_.solver.damping;
   int it = 0;
-  Eigen::LLT<Mat, Eigen::Lower> llt(n_);
   const int max_it = previous != nullptr ? mapping_.solver.max_iterations
                                          : std::max(mapping_.solver.max_iterations,
                                                     mapping_.solver.cold_start_iterations);
   for (; it < max_it; ++it) {
-    // H_ holds the lower triangle only; the LLT reads nothing else.
-    A = H_.topLeftCorner(n_, n_);
-    b = -g_.head(n_);
-    for (int a = 0; a < n_; ++a) {
+    // (H + mu I) dx = -g with the variables at a bound whose gradient points outwards held
+    // (their row and column on the identity): positive definite for mu > 0.
+    for (int p = 0; p < n_; ++p) {
+      const int a = order_[static_cast<std::size_t>(p)];
       const double v = x_[static_cast<std::size_t>(a)];
-      const bool at_lo = v <= robot_.actuatedLower(a) && g_[a] > 0.0;
-      const bool at_hi = v >= robot_.actuatedUpper(a) && g_[a] < 0.0;
-      if (at_lo || at_hi) {
-        A.row(a).setZero();
-        A.col(a).setZero();
-        A(a, a) = 1.0;
-        b[a] = 0.0;
-      } else {
-        A(a, a) += mu;
+      const bool held = (v <= robot_.actuatedLower(a) && g_[a] > 0.0) ||
+                        (v >= robot_.actuatedUpper(a) && g_[a] < 0.0);
+      const int e0 = env_[static_cast<std::size_t>(p)];
+      for (int q = e0; q < p; ++q) L_(p, q) = H_(p, q);
+      L_(p, p) = held ? 1.0 : H_(p, p) + mu;
+      rhs[static_cast<std::size_t>(p)] = held ? 0.0 : -g_[a];
+      held_[static_cast<std::size_t>(p)] = held;
+    }
+    for (int p = 0; p < n_; ++p) {
+      const int e0 = env_[static_cast<std::size_t>(p)];
+      for (int q = e0; q < p; ++q) {
+        if (held_[static_cast<std::size_t>(p)] || held_[static_cast<std::size_t>(q)])
+          L_(p, q) = 0.0;
       }
     }
-    llt.compute(A);  // J^T J + mu I (mu > 0), fixed variables on the identity: positive definite
-    dx = llt.solve(b);
+    // Profile Cholesky L Lᵀ = A: row p of L starts at env_[p], as A's (no fill before it).
+    bool factored = true;
+    for (int p = 0; p < n_ && factored; ++p) {
+      const int ep = env_[static_cast<std::size_t>(p)];
+      for (int q = ep; q < p; ++q) {
+        const int k0 = std::max(ep, env_[static_cast<std::size_t>(q)]);
+        double sum = L_(p, q);
+        for (int k = k0; k < q; ++k) sum -= L_(p, k) * L_(q, k);
+        L_(p, q) = sum * inv_diag[static_cast<std::size_t>(q)];
+      }
+      double d = L_(p, p);
+      for (int k = ep; k < p; ++k) d -= L_(p, k) * L_(p, k);
+      factored = d > 0.0 && std::isfinite(d);
+      L_(p, p) = factored ? std::sqrt(d) : 1.0;
+      inv_diag[static_cast<std::size_t>(p)] = 1.0 / L_(p, p);
+    }
+    if (factored) {
+      for (int p = 0; p < n_; ++p) {  // L y = rhs
+        double sum = rhs[static_cast<std::size_t>(p)];
+        for (int k = env_[static_cast<std::size_t>(p)]; k < p; ++k)
+          sum -= L_(p, k) * rhs[static_cast<std::size_t>(k)];
+        rhs[static_cast<std::size_t>(p)] = sum * inv_diag[static_cast<std::size_t>(p)];
+      }
+      for (int p = n_ - 1; p >= 0; --p) {  // Lᵀ dx = y
+        const double v = rhs[static_cast<std::size_t>(p)] * inv_diag[static_cast<std::size_t>(p)];
+        rhs[static_cast<std::size_t>(p)] = v;
+        for (int k = env_[static_cast<std::size_t>(p)]; k < p; ++k)
+          rhs[static_cast<std::size_t>(k)] -= L_(p, k) * v;
+      }
+    }
+    for (int p = 0; p < n_; ++p) {
+      dx[static_cast<std::size_t>(order_[static_cast<std::size_t>(p)])] =
+          factored ? rhs[static_cast<std::size_t>(p)] : 0.0;
+    }
     double step = 0.0;
     for (int a = 0; a < n_; ++a) {
-      const double v = std::isfinite(dx[a]) ? dx[a] : 0.0;
+      const double v =
+          std::isfinite(dx[static_cast<std::size_t>(a)]) ? dx[static_cast<std::size_t>(a)] : 0.0;
       trial[static_cast<std::size_t>(a)] = std::clamp(
           x_[static_cast<std::size_t>(a)] + v, robot_.actuatedLower(a), robot_.actuatedUpper(a));
       step = std::max(

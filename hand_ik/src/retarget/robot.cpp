@@ -77,6 +77,12 @@ RobotModel RobotModel::fromUrdfString(const std::string& urdf_xml, const std::st
               axis = Eigen::Vector3d::UnitZ();
             }
             lm.axis = axis.normalized();
+            for (int k = 0; k < 3; ++k) {
+              if (std::abs(lm.axis[k]) == 1.0) {
+                lm.axis_index = k;
+                lm.axis_sign = lm.axis[k];
+              }
+            }
             RobotJoint rj;
             rj.name = j->name;
             rj.link = me;
@@ -267,6 +273,13 @@ void forwardKinematics(const RobotModel& model, const double* x, RobotData& data
       data.joint_axis[static_cast<std::size_t>(l.joint)] = frame.linear() * l.axis;
       if (rj.type == JointType::kPrismatic) {
         frame.translation() += frame.linear() * (l.axis * q);
+      } else if (l.axis_index >= 0) {
+        // About a coordinate axis k: only the other two columns turn.
+        const double s = std::sin(l.axis_sign * q), c = std::cos(l.axis_sign * q);
+        const int i1 = (l.axis_index + 1) % 3, i2 = (l.axis_index + 2) % 3;
+        const Eigen::Vector3d c1 = frame.linear().col(i1), c2 = frame.linear().col(i2);
+        frame.linear().col(i1) = c * c1 + s * c2;
+        frame.linear().col(i2) = c * c2 - s * c1;
       } else {
         frame.linear() = frame.linear() * Eigen::AngleAxisd(q, l.axis).toRotationMatrix();
       }

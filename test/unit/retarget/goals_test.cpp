@@ -215,6 +215,49 @@ TEST_P(Goals, LimitsCouplingsAndStepsHoldEveryFrame) {
   EXPECT_LE(max_step, 0.2);
 }
 
+// The gradient the solver's normal equations give (dE/dx = 2 Jᵀr, from the mapped points'
+// compact Jacobians, the pinch blocks and the continuity term) against central differences
+// of E, on pinch frames (pinch terms on) at poses spread over the bounds.
+TEST_P(Goals, GradientMatchesTheObjective) {
+  const auto hands = simulatedHands(sourceDir(), "pinch", 3.0);
+  Retargeter rt(*robot_, *mapping_);
+  const int n = robot_->actuatedCount();
+  std::array<double, kMaxActuated> x{}, prev{}, grad{};
+  int checked = 0, pinch_frames = 0;
+  double worst = 0.0;
+  for (std::size_t i = 0; i < hands.size(); i += 10) {
+    const HumanHand& h = hands[i];
+    const double d = (h.keypoint[1][kKeypointTip] - h.keypoint[0][kKeypointTip]).norm();
+    pinch_frames += d < mapping_->pinch.release_distance ? 1 : 0;
+    for (int a = 0; a < n; ++a) {
+      const double lo = robot_->actuatedLower(a), hi = robot_->actuatedUpper(a);
+      const double u = std::fmod(0.37 * static_cast<double>(i + 1) + 0.19 * a, 1.0);
+      x[static_cast<std::size_t>(a)] = lo + (hi - lo) * (0.1 + 0.8 * u);
+      prev[static_cast<std::size_t>(a)] = lo + (hi - lo) * 0.5;
+    }
+    (void)rt.objectiveAndGradient(h, x.data(), prev.data(), grad.data());
+    for (int a = 0; a < n; ++a) {
+      constexpr double kH = 1e-6;
+      std::array<double, kMaxActuated> xp = x, xm = x;
+      xp[static_cast<std::size_t>(a)] += kH;
+      xm[static_cast<std::size_t>(a)] -= kH;
+      const double fd =
+          (rt.objective(h, xp.data(), prev.data()) - rt.objective(h, xm.data(), prev.data())) /
+          (2.0 * kH);
+      const double g = grad[static_cast<std::size_t>(a)];
+      worst = std::max(worst, std::abs(g - fd) / std::max(1e-6, std::abs(fd)));
+      EXPECT_NEAR(g, fd, 1e-6 + 1e-5 * std::abs(fd))
+          << robot_->joint(robot_->actuatedJoint(a)).name << " at frame " << i;
+    }
+    ++checked;
+  }
+  std::printf(
+      "[%s] gradient vs central differences: %d poses, %d with the pinch term on, "
+      "largest relative difference %.2g\n",
+      GetParam().name.c_str(), checked, pinch_frames, worst);
+  EXPECT_GT(pinch_frames, 0);
+}
+
 TEST_P(Goals, UpdateNeverAllocates) {
   const auto hands = simulatedHands(sourceDir(), "fist,pinch", 4.0);
   Retargeter rt(*robot_, *mapping_);

@@ -199,7 +199,8 @@ class Retargeter {
   /// Forward kinematics at x, the mapped points and E(x) (continuity about `previous` if not
   /// null); leaves data_ and point_ at x.
   double evaluate(const Targets& t, const double* x, const double* previous) noexcept;
-  /// The Gauss-Newton normal equations at the x of the last evaluate(): H_ (lower triangle)
+  /// The Gauss-Newton normal equations at the x of the last evaluate(): H_ (lower triangle,
+  /// elimination order)
   /// = Σ w JᵀJ (+ c² I) and g_ = Σ w Jᵀr (+ c² (x − x_prev)), so dE/dx = 2 g_.
   void linearize(const Targets& t, const double* x, const double* previous) noexcept;
   /// FABRIK on the chains far from their targets, from data_ at x_; true if x_ changed.
@@ -238,6 +239,7 @@ class Retargeter {
     double weight{0.0};
     int nv{0};
     std::array<int, kMaxActuated> var{};
+    std::array<int, kMaxActuated> pos{};  ///< var's place in the elimination order
     int nj{0};
     std::array<int, kMaxRobotJoints> joint{};
     std::array<int, kMaxRobotJoints> slot{};
@@ -245,6 +247,7 @@ class Retargeter {
   struct PinchTerm {
     int nv{0};
     std::array<int, kMaxActuated> var{};
+    std::array<int, kMaxActuated> pos{};
     std::array<int, kMaxActuated> finger_slot{};  ///< finger tip slot -> union slot
     std::array<int, kMaxActuated> thumb_slot{};   ///< thumb tip slot -> union slot
   };
@@ -254,8 +257,17 @@ class Retargeter {
   // points' Jacobians (3 x nv, unweighted), the normal equations.
   std::array<Eigen::Vector3d, 2 * kFingers> point_{};
   std::array<Eigen::Matrix<double, 3, kMaxActuated>, 2 * kFingers> point_jacobian_{};
-  Eigen::Matrix<double, kMaxActuated, kMaxActuated> H_;
+  /// Elimination order of the normal equations: order_[p] is the variable at place p,
+  /// pos_[v] the place of variable v, env_[p] the first column row p has (its profile).
+  std::array<int, kMaxActuated> order_{};
+  std::array<int, kMaxActuated> pos_{};
+  std::array<int, kMaxActuated> env_{};
+  /// H_ in elimination order (lower triangle), g_ by variable.
+  Eigen::Matrix<double, kMaxActuated, kMaxActuated, Eigen::RowMajor> H_;
   Eigen::Matrix<double, kMaxActuated, 1> g_;
+  /// Cholesky factor workspace; row-major: the profile Cholesky reads rows.
+  Eigen::Matrix<double, kMaxActuated, kMaxActuated, Eigen::RowMajor> L_;
+  std::array<bool, kMaxActuated> held_{};  ///< active set, by place
 };
 
 }  // namespace hand_ik::retarget

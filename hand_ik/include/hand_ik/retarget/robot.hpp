@@ -74,6 +74,10 @@ struct RobotLink {
   int joint{-1};  ///< movable joint from the parent, -1 for fixed / root
   Eigen::Isometry3d origin{Eigen::Isometry3d::Identity()};  ///< parent -> joint frame
   Eigen::Vector3d axis{Eigen::Vector3d::UnitZ()};           ///< unit, joint frame
+  /// When the axis is ±a coordinate axis of the joint frame: its index (0, 1, 2) and sign,
+  /// for forward kinematics' two-column rotation; -1 otherwise.
+  int axis_index{-1};
+  double axis_sign{1.0};
 };
 
 /// Immutable robot model. Build once; share by const reference.
