@@ -453,7 +453,7 @@ double Retargeter::objectiveAndGradient(const HumanHand& human, const double* x,
   return e;
 }
 
-bool Retargeter::fabrikStage(const Targets& t) noexcept {
+bool Retargeter::fabrikStage(const Targets& t, bool cold) noexcept {
   bool changed = false;
   const Eigen::Vector3d thumb_now =
       mapping_.fingers[kThumb].present
@@ -492,9 +492,15 @@ bool Retargeter::fabrikStage(const Targets& t) noexcept {
     }
     if (!(w > 0.0)) continue;
     target /= w;
-    // FABRIK for large moves only: near its target, the warm-started Gauss-Newton step
-    // converges faster than FABRIK's linear rate.
-    if ((target - tip).norm() <= mapping_.solver.fabrik_distance) continue;
+    // FABRIK for large moves only: on a cold start with the tip far from its target, or
+    // when the target moved further than fabrik_distance since the last solve (a jump, a
+    // reacquisition after held frames). Otherwise the last solution is the warm start and
+    // the Gauss-Newton step converges faster than FABRIK's linear rate; a tip that stays
+    // far from a target it cannot reach gains nothing from FABRIK either.
+    Eigen::Vector3d& last = last_fabrik_target_[static_cast<std::size_t>(f)];
+    const double moved = cold ? (target - tip).norm() : (target - last).norm();
+    last = target;
+    if (moved <= mapping_.solver.fabrik_distance) continue;
 
     // The chain in the plane through the tip perpendicular to the (common) hinge axis.
     const int j0 = c.joint[0];
@@ -553,7 +559,8 @@ const RetargetResult& Retargeter::update(const HumanHand& human) noexcept {
   }
   const double* previous = have_prev_ ? prev_.data() : nullptr;
   double e = evaluate(t, x_.data(), previous);
-  if (mapping_.solver.use_fabrik && fabrikStage(t)) e = evaluate(t, x_.data(), previous);
+  if (mapping_.solver.use_fabrik && fabrikStage(t, previous == nullptr))
+    e = evaluate(t, x_.data(), previous);
   bool data_at_x = true;  // data_ and point_ are at x_ (false after a rejected trial)
 
   // Projected Levenberg-Marquardt over the actuated variables, the normal equations in

@@ -161,7 +161,6 @@ TEST(RetargetMapping, ShippedMappingsLoad) {
     EXPECT_TRUE(m.fingers[1].present);
   }
 }
-
 }  // namespace
 }  // namespace hand_ik::retarget::test
 
@@ -219,6 +218,44 @@ TEST(RetargetSolver, ColdStartReachesReachableTargetsWithAndWithoutFabrik) {
               one_step[1]);
   EXPECT_LT(one_step[0], 1e-4);
   EXPECT_GT(one_step[1], 10.0 * one_step[0]);
+}
+
+// FABRIK on a warm frame whose target jumped (here 6 cm, as after a reacquisition): with one
+// Gauss-Newton iteration allowed, finger a lands on the new target only with the FABRIK stage.
+TEST(RetargetSolver, TargetJumpOnAWarmFrameRunsFabrik) {
+  std::string free_toy = kToy;
+  const std::size_t mimic = free_toy.find("<mimic");
+  free_toy.erase(mimic, free_toy.find("/>", mimic) + 2 - mimic);
+  const RobotModel m = RobotModel::fromUrdfString(free_toy);
+  RobotData d(m);
+  auto handAt = [&](double q1, double q2) {
+    double x[kMaxActuated] = {};
+    x[m.joint(m.jointIndex("ja1")).actuated] = q1;
+    x[m.joint(m.jointIndex("ja2")).actuated] = q2;
+    forwardKinematics(m, x, d);
+    HumanHand h;
+    h.valid = true;
+    for (auto& f : h.keypoint) f.fill(Eigen::Vector3d::Zero());
+    h.keypoint[1][kKeypointTip] =
+        d.link_pose[static_cast<std::size_t>(m.linkIndex("a_tip"))].translation();
+    return h;
+  };
+  const HumanHand before = handAt(-0.3, 0.2), after = handAt(0.5, 1.2);
+  ASSERT_GT((after.keypoint[1][kKeypointTip] - before.keypoint[1][kKeypointTip]).norm(), 0.05);
+  std::array<double, 2> error{};
+  for (const bool fabrik : {true, false}) {
+    Mapping map = parseMapping("fingers: {index: {link: a_tip}}", "toy");
+    map.solver.use_fabrik = fabrik;
+    map.solver.continuity = 0.0;
+    map.solver.max_iterations = 1;
+    Retargeter r(m, map);
+    ASSERT_LT(r.update(before).finger_error[1], 1e-6);  // cold: up to 200 iterations
+    error[fabrik ? 0 : 1] = r.update(after).finger_error[1];
+  }
+  std::printf("finger a one iteration after a 6 cm jump: %.3g m with FABRIK, %.3g m without\n",
+              error[0], error[1]);
+  EXPECT_LT(error[0], 1e-4);
+  EXPECT_GT(error[1], 10.0 * error[0]);
 }
 
 }  // namespace

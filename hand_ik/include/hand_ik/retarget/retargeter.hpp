@@ -110,8 +110,9 @@ struct SolverParams {
   bool use_fabrik{true};
   /// FABRIK iterations per finger and frame.
   int fabrik_iterations{10};
-  /// FABRIK runs on a finger whose tip is further than this from its target at the start of
-  /// the frame (m): large moves and cold starts; nearer, Gauss-Newton alone converges faster.
+  /// FABRIK runs on a finger whose target moved further than this since the last solve, or
+  /// on a cold start whose tip is further than this from its target (m): large moves and
+  /// cold starts; otherwise Gauss-Newton alone converges faster.
   double fabrik_distance{0.02};
 };
 
@@ -203,8 +204,9 @@ class Retargeter {
   /// elimination order)
   /// = Σ w JᵀJ (+ c² I) and g_ = Σ w Jᵀr (+ c² (x − x_prev)), so dE/dx = 2 g_.
   void linearize(const Targets& t, const double* x, const double* previous) noexcept;
-  /// FABRIK on the chains far from their targets, from data_ at x_; true if x_ changed.
-  bool fabrikStage(const Targets& t) noexcept;
+  /// FABRIK on the chains whose target jumped (or, cold, is far), from data_ at x_; true if
+  /// x_ changed.
+  bool fabrikStage(const Targets& t, bool cold) noexcept;
   void fillResult(const Targets& t) noexcept;
 
   const RobotModel& robot_;
@@ -225,6 +227,8 @@ class Retargeter {
     fabrik::Chain chain;  ///< hinge limits set once; pose, axes, reference per frame
   };
   std::array<ChainData, kFingers> chain_{};
+  /// Per chain: its FABRIK target at the last solve (the jump test of fabrikStage).
+  std::array<Eigen::Vector3d, kFingers> last_fabrik_target_{};
   std::array<double, kMaxActuated> x_{};
   std::array<double, kMaxActuated> prev_{};
   bool have_prev_{false};
