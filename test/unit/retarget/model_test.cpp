@@ -161,6 +161,7 @@ TEST(RetargetMapping, ShippedMappingsLoad) {
     EXPECT_TRUE(m.fingers[1].present);
   }
 }
+
 }  // namespace
 }  // namespace hand_ik::retarget::test
 
