@@ -95,3 +95,6 @@ target_compile_definitions(test_retarget_model PRIVATE HAND_IK_SOURCE_DIR="${PRO
 hand_ik_add_ros_unit_test(test_retarget_goals retarget/goals_test.cpp
   LIBS hand_ik_tools_common hand_ik_core hand_ik_test_support)
 target_compile_definitions(test_retarget_goals PRIVATE HAND_IK_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+# The in-process pose channel between the hand_ik and retarget nodelets (no master).
+hand_ik_add_ros_unit_test(test_retarget_pose_channel retarget/pose_channel_test.cpp
+  LIBS hand_ik_ros hand_ik_test_support)

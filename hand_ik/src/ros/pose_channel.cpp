@@ -25,36 +25,58 @@ PoseChannel::Subscription::~Subscription() {
 std::unique_ptr<PoseChannel::Subscription> PoseChannel::subscribe(Callback callback) {
   std::lock_guard<std::mutex> lock(mutex_);
   const std::uint64_t id = next_id_++;
-  subscribers_.emplace_back(id, std::move(callback));
+  auto list = std::make_shared<List>(*subscribers_);
+  list->push_back(std::make_shared<Entry>(id, std::move(callback)));
+  subscribers_ = std::move(list);
   return std::make_unique<Subscription>(shared_from_this(), id);
 }
 
 void PoseChannel::unsubscribe(std::uint64_t id) {
-  std::lock_guard<std::mutex> lock(mutex_);
-  subscribers_.erase(std::remove_if(subscribers_.begin(), subscribers_.end(),
-                                    [id](const auto& s) { return s.first == id; }),
-                     subscribers_.end());
+  std::shared_ptr<Entry> entry;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    auto list = std::make_shared<List>();
+    for (const auto& e : *subscribers_) {
+      if (e->id == id) {
+        entry = e;
+      } else {
+        list->push_back(e);
+      }
+    }
+    subscribers_ = std::move(list);
+  }
+  if (entry) {
+    // A publish() that took the old list may be in this callback or about to call it:
+    // wait for the call in progress; none starts after.
+    std::lock_guard<std::mutex> call(entry->call);
+    entry->active = false;
+  }
 }
 
 void PoseChannel::publish(const std_msgs::Header& header, const hand::HandPose& pose) noexcept {
-  std::lock_guard<std::mutex> lock(mutex_);
-  for (const auto& s : subscribers_) {
+  std::shared_ptr<const List> list;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    list = subscribers_;  // a reference count, no copy of the list
+  }
+  for (const auto& e : *list) {
+    std::lock_guard<std::mutex> call(e->call);
+    if (!e->active) continue;
     try {
-      s.second(header, pose);
+      e->callback(header, pose);
     } catch (...) {
-      ++errors_;
+      errors_.fetch_add(1, std::memory_order_relaxed);
     }
   }
 }
 
 bool PoseChannel::hasSubscribers() const {
   std::lock_guard<std::mutex> lock(mutex_);
-  return !subscribers_.empty();
+  return !subscribers_->empty();
 }
 
 std::uint64_t PoseChannel::errors() const {
-  std::lock_guard<std::mutex> lock(mutex_);
-  return errors_;
+  return errors_.load(std::memory_order_relaxed);
 }
 
 }  // namespace hand_ik::node
