@@ -25,6 +25,9 @@ add_dependencies(test_retarget_ros hand_ik_node hand_ik_retarget)
 if(NOT HAND_IK_SANITIZE)
   add_rostest(retarget_nodelet.test DEPENDENCIES test_retarget_ros hand_ik_ros hand_ik_retarget_ros)
 endif()
+# launch/retarget.launch with frame_prefix:=right/ (one argument for hand_ik's ~frame_prefix
+# and hand_ik_retarget's ~human_tf_prefix).
+add_rostest(retarget_launch.test DEPENDENCIES test_retarget_ros hand_ik_node hand_ik_retarget)
 
 # Launch-file checks: every node's package and type exists, args resolve.
 find_package(roslaunch REQUIRED)

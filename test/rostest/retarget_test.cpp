@@ -16,6 +16,8 @@
 #include <map>
 #include <memory>
 #include <mutex>
+#include <set>
+#include <string>
 #include <vector>
 
 #include "hand_ik/hand/model.hpp"
@@ -34,6 +36,7 @@ class Retarget : public ::testing::Test {
     ASSERT_TRUE(pnh.getParam("marker_map_path", map));
     ASSERT_TRUE(pnh.getParam("robot_urdf_path", robot_urdf));
     ASSERT_TRUE(pnh.getParam("mapping_path", mapping));
+    pnh.param<std::string>("frame_prefix", frame_prefix_, "");
     human_ = std::make_unique<hand_ik::hand::HandModel>(
         hand_ik::hand::HandModel::fromUrdfFile(urdf, hand_ik::hand::loadMarkerMap(map)));
     mapping_ =
@@ -68,7 +71,8 @@ class Retarget : public ::testing::Test {
   void onTf(const tf2_msgs::TFMessage::ConstPtr& m) {
     std::lock_guard<std::mutex> lock(mutex_);
     for (const auto& t : m->transforms) {
-      if (t.child_frame_id == "hand_root") root_[t.header.stamp.toNSec()] = t;
+      if (t.child_frame_id == frame_prefix_ + "hand_root") root_[t.header.stamp.toNSec()] = t;
+      if (t.child_frame_id == robot_->link(0).name) display_parent_.insert(t.header.frame_id);
     }
   }
   void onDiag(const diagnostic_msgs::DiagnosticArray::ConstPtr& m) {
@@ -151,6 +155,10 @@ class Retarget : public ::testing::Test {
   std::map<uint64_t, sensor_msgs::JointState> human_js_, robot_js_;
   std::map<uint64_t, geometry_msgs::TransformStamped> root_;
   std::vector<diagnostic_msgs::DiagnosticStatus> retarget_diag_;
+  /// hand_ik's ~frame_prefix (the launch file's frame_prefix) and the parents the robot's
+  /// root link was drawn in (hand_ik_retarget's ~human_tf_prefix + hand_root).
+  std::string frame_prefix_;
+  std::set<std::string> display_parent_;
 };
 
 TEST_F(Retarget, RobotFollowsTheTrackedHandFrameByFrame) {
@@ -211,6 +219,8 @@ TEST_F(Retarget, RobotFollowsTheTrackedHandFrameByFrame) {
   // hand_ik's joint_states and tf carry its pose in doubles; the human model's forward
   // kinematics reproduces the joint centres to rounding.
   EXPECT_LT(worst, 1e-6);
+  // The robot is drawn beside the human hand_root that hand_ik published (its prefix).
+  EXPECT_EQ(display_parent_, std::set<std::string>{frame_prefix_ + "hand_root"});
 }
 
 TEST_F(Retarget, DiagnosticsReportTheFingers) {
