@@ -98,3 +98,8 @@ target_compile_definitions(test_retarget_goals PRIVATE HAND_IK_SOURCE_DIR="${PRO
 # The in-process pose channel between the hand_ik and retarget nodelets (no master).
 hand_ik_add_ros_unit_test(test_retarget_pose_channel retarget/pose_channel_test.cpp
   LIBS hand_ik_ros hand_ik_test_support)
+# hand_ik_display_urdf: a black material lifted to 0.35 grey, a visual without material given
+# grey, the kinematics untouched (the joint's origin as written).
+add_test(NAME retarget_display_urdf_lifts_colours
+  COMMAND sh -c "printf '%s' '<robot name=\"r\"><material name=\"k\"><color rgba=\"0 0 0 1\"/></material><link name=\"a\"><visual><geometry><box size=\"1 1 1\"/></geometry></visual></link><link name=\"b\"/><joint name=\"j\" type=\"fixed\"><parent link=\"a\"/><child link=\"b\"/><origin xyz=\"0.1 0.2 0.3\"/></joint></robot>' > display_in.urdf && $<TARGET_FILE:hand_ik_display_urdf> display_in.urdf > display_out.urdf && grep -q 'rgba=\"0.3500 0.3500 0.3500 1.0000\"' display_out.urdf && grep -q 'hand_ik_display_grey' display_out.urdf && grep -q 'xyz=\"0.1 0.2 0.3\"' display_out.urdf && ! $<TARGET_FILE:hand_ik_display_urdf> display_in.urdf --lift 2 2>/dev/null"
+  WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
