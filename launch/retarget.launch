@@ -34,7 +34,7 @@
   <!-- For rviz only: the same URDF with its colours lifted (the Mia's near-black materials
        vanish on rviz's dark background); kinematics read robot/robot_description. -->
   <param name="robot/robot_description_display"
-         command="rosrun hand_ik hand_ik_display_urdf $(arg robot_urdf)"/>
+         command="$(find hand_ik)/hand_ik_display_urdf $(arg robot_urdf)"/>
 
   <group if="$(arg nodelet)">
     <node pkg="nodelet" type="nodelet" name="hand_ik_manager" args="manager" output="screen" required="true"/>
