@@ -1120,12 +1120,22 @@ void Tracker::applyAbductionConstraints(std::array<double, kFingers>& abduction,
   }
 }
 
+ResetReason Tracker::resetReason(double stamp) const noexcept {
+  // A frame with a non-finite stamp leaves no usable last stamp: the next starts afresh.
+  if (!has_previous_ || !std::isfinite(previous_stamp_)) return ResetReason::kFirstFrame;
+  if (!std::isfinite(stamp)) return ResetReason::kBadStamp;
+  if (stamp < previous_stamp_) return ResetReason::kTimeBackwards;
+  if (stamp - previous_stamp_ > params_.max_frame_gap) return ResetReason::kFrameGap;
+  return ResetReason::kNone;
+}
+
 const HandPose& Tracker::update(const MarkerFrame& frame) noexcept {
   backup_ = pose_;
   const double stamp = frame.stamp;
-  const bool reset_now = !has_previous_ || !std::isfinite(stamp) || stamp < previous_stamp_ ||
-                         stamp - previous_stamp_ > params_.max_frame_gap;
+  const ResetReason why = resetReason(stamp);
+  const bool reset_now = why != ResetReason::kNone;
   if (reset_now) reset();
+  pose_.reset_reason = why;
   frame_dt_ = has_previous_ ? stamp - previous_stamp_ : 0.0;
   if (frame_dt_ > 0.0) {
     limit_dt_ = frame_dt_;
@@ -1415,6 +1425,7 @@ const HandPose& Tracker::update(const MarkerFrame& frame) noexcept {
     const std::uint32_t missing = pose_.missing_markers;
     const std::uint32_t rejected = pose_.rejected_markers;
     pose_ = backup_;
+    pose_.reset_reason = why;
     pose_.missing_markers = missing;
     pose_.rejected_markers = rejected;
     hold(has_previous_ ? FrameStatus::kHold : FrameStatus::kInvalid);

@@ -276,37 +276,49 @@ void HandIkNode::addPoint(const Eigen::Vector3d& p, int given) noexcept {
 }
 
 bool HandIkNode::checkContinuity(const std_msgs::Header& msg) {
+  // The tracker owns the reset policy (hand::Tracker::resetReason); the node adds what only
+  // it knows, the input's frame_id, and keeps the labeller in step with the tracker.
   bool reset = false;
   if (last_frame_id_ && msg.frame_id != *last_frame_id_) {
     ROS_WARN("hand_ik: input frame_id changed from '%s' to '%s': tracker reset",
              last_frame_id_->c_str(), msg.frame_id.c_str());
+    tracker_->reset();
     reset = true;
   }
-  if (last_stamp_) {
-    const double dt = (msg.stamp - *last_stamp_).toSec();
-    if (dt < 0.0) {
+  if (!last_frame_id_ || *last_frame_id_ != msg.frame_id) last_frame_id_ = msg.frame_id;
+  const double stamp = msg.stamp.toSec();
+  const double dt = stamp - tracker_->lastStamp();
+  switch (tracker_->resetReason(stamp)) {
+    case hand::ResetReason::kNone:
+      if (dt == 0.0) {
+        ROS_WARN_THROTTLE(10.0,
+                          "hand_ik: input frame with the same stamp as the last one (a driver "
+                          "or bag repeating stamps?): tracked, the rate limits using the last "
+                          "frame period");
+      }
+      break;
+    case hand::ResetReason::kFirstFrame:
+      break;
+    case hand::ResetReason::kTimeBackwards:
       ROS_WARN(
           "hand_ik: input time went backwards by %.3f s (bag loop or driver restart?): "
           "tracker reset",
           -dt);
       reset = true;
-    } else if (dt == 0.0) {
-      ROS_WARN_THROTTLE(10.0,
-                        "hand_ik: input frame with the same stamp as the last one (a driver "
-                        "or bag repeating stamps?): tracked, the rate limits using the last "
-                        "frame period");
-    } else if (dt > config_.tracker.max_frame_gap) {
+      break;
+    case hand::ResetReason::kFrameGap:
       ROS_WARN(
           "hand_ik: input time jumped %.3f s (more than input/max_frame_gap = %.3f s): "
           "tracker reset",
           dt, config_.tracker.max_frame_gap);
       reset = true;
-    }
+      break;
+    case hand::ResetReason::kBadStamp:
+      ROS_WARN_THROTTLE(10.0, "hand_ik: input stamp is not a finite time: tracker reset");
+      reset = true;
+      break;
   }
-  if (!last_frame_id_ || *last_frame_id_ != msg.frame_id) last_frame_id_ = msg.frame_id;
-  last_stamp_ = msg.stamp;
   if (reset) {
-    tracker_->reset();
     labeller_->reset();
     std::lock_guard<std::mutex> lock(window_mutex_);
     ++total_resets_;
@@ -384,16 +396,6 @@ bool HandIkNode::fillFrame(const hand_ik_msgs::MarkerArray& msg) {
   return unlabelled || config_.relabel;
 }
 
-bool HandIkNode::poseIsFinite(const hand::HandPose& pose) const noexcept {
-  if (!pose.root.matrix().allFinite()) return false;
-  for (const auto& finger : pose.joints)
-    for (const auto& p : finger)
-      if (!p.allFinite()) return false;
-  for (int i = 0; i < model_->jointCount(); ++i)
-    if (!std::isfinite(pose.angles[i])) return false;
-  return true;
-}
-
 void HandIkNode::applyThreadSettings() {
   // Once per thread and node: a nodelet manager's worker threads take turns running the
   // callbacks of its nodelets, so each thread remembers the nodes it has applied settings
@@ -460,32 +462,19 @@ void HandIkNode::handleFrame(const std_msgs::Header& header, uint64_t frame_numb
   const double solve_time =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 
-  // The tracker promises finite output; this guard makes "never a NaN published" hold
-  // even if that promise were broken: the last good pose is published instead.
-  const hand::HandPose* pose = &solved;
-  if (!poseIsFinite(solved)) {
-    {
-      std::lock_guard<std::mutex> lock(window_mutex_);
-      ++window_.non_finite;
-    }
-    ROS_ERROR_THROTTLE(5.0, "hand_ik: solver produced a non-finite pose; holding the last one");
-    if (!have_last_good_) return;
-    pose = &last_good_;
-  } else {
-    last_good_ = solved;
-    have_last_good_ = true;
-  }
-
+  // The tracker's output is finite by its contract (hand::Tracker::update falls back to its
+  // last pose, as HOLD, rather than write a NaN); tested in its unit tests.
+  const hand::HandPose& pose = solved;
   {
     std::lock_guard<std::mutex> lock(window_mutex_);
     ++total_frames_;
     ++window_.frames;
     window_.solve_sum += solve_time;
     window_.solve_max = std::max(window_.solve_max, solve_time);
-    window_.missing += __builtin_popcount(pose->missing_markers);
-    window_.rejected += __builtin_popcount(pose->rejected_markers);
-    for (const auto& f : pose->fingers) window_.predicted_fingers += f.predicted ? 1 : 0;
-    if (pose->status == hand::FrameStatus::kHold) ++window_.holds;
+    window_.missing += __builtin_popcount(pose.missing_markers);
+    window_.rejected += __builtin_popcount(pose.rejected_markers);
+    for (const auto& f : pose.fingers) window_.predicted_fingers += f.predicted ? 1 : 0;
+    if (pose.status == hand::FrameStatus::kHold) ++window_.holds;
     window_.outside += outside_;
     if (label) {
       const hand::LabelReport& r = labeller_->report();
@@ -500,15 +489,15 @@ void HandIkNode::handleFrame(const std_msgs::Header& header, uint64_t frame_numb
 
   // INVALID: no pose exists (nothing seen yet to hold), so none is published; the status
   // says why.
-  if (pose->status != hand::FrameStatus::kInvalid) {
-    publishJointStates(header, *pose);
-    if (channel_->hasSubscribers()) channel_->publish(header, *pose);
-    if (tf_pub_ && tf_pub_.getNumSubscribers() > 0) publishTf(header, *pose);
+  if (pose.status != hand::FrameStatus::kInvalid) {
+    publishJointStates(header, pose);
+    if (channel_->hasSubscribers()) channel_->publish(header, pose);
+    if (tf_pub_ && tf_pub_.getNumSubscribers() > 0) publishTf(header, pose);
   }
   if (status_pub_.getNumSubscribers() > 0)
-    publishStatus(header, frame_number, *pose, solve_time, label);
+    publishStatus(header, frame_number, pose, solve_time, label);
   if (config_.publish_skeleton && skeleton_pub_.getNumSubscribers() > 0) {
-    publishSkeleton(header, *pose);
+    publishSkeleton(header, pose);
   }
 }
 
@@ -599,7 +588,7 @@ void HandIkNode::diagnose(diagnostic_updater::DiagnosticStatusWrapper& stat) {
   using S = diagnostic_msgs::DiagnosticStatus;
   if (w.frames == 0) {
     stat.summary(S::WARN, "no input frames");
-  } else if (w.holds > 0 || w.non_finite > 0) {
+  } else if (w.holds > 0) {
     stat.summary(S::WARN, "hand held: fewer than two palm markers in some frames");
   } else if (w.predicted_fingers > 0) {
     stat.summary(S::OK, "tracking; some fingers predicted (tip marker missing)");
@@ -614,7 +603,6 @@ void HandIkNode::diagnose(diagnostic_updater::DiagnosticStatusWrapper& stat) {
   stat.add("rejected markers (window)", w.rejected);
   stat.add("fingers predicted (window, finger-frames)", w.predicted_fingers);
   stat.add("frames held (window)", w.holds);
-  stat.add("non-finite solver outputs (window)", w.non_finite);
   stat.add("tracker resets (total)", total_resets);
   stat.add("unknown-label markers (window)", w.unknown);
   stat.add("unknown-label markers (total)", total_unknown);

@@ -77,7 +77,6 @@ class HandIkNode {
   /// Tracks frame_ (labelled by the labeller from points_ when `label`), publishes.
   void handleFrame(const std_msgs::Header& header, uint64_t frame_number, bool label);
   bool checkContinuity(const std_msgs::Header& header);
-  [[nodiscard]] bool poseIsFinite(const hand::HandPose& pose) const noexcept;
   void publishJointStates(const std_msgs::Header& header, const hand::HandPose& pose);
   void publishTf(const std_msgs::Header& header, const hand::HandPose& pose);
   void publishStatus(const std_msgs::Header& header, uint64_t frame_number,
@@ -115,12 +114,9 @@ class HandIkNode {
   hand_ik_msgs::HandStatus status_msg_;
   visualization_msgs::MarkerArray skeleton_msg_;
   hand_ik_msgs::MarkerArray converted_;  // visualization_msgs input, converted
-  hand::HandPose last_good_{};
-  bool have_last_good_{false};
 
   // Input continuity: the last frame's stamp and frame_id (none before the first frame; an
   // empty frame_id is a frame_id like any other).
-  std::optional<ros::Time> last_stamp_;
   std::optional<std::string> last_frame_id_;
   long outside_{0};  // this frame: markers outside ~input/workspace or the sanity bound
   // Labels not in the marker map: each of the first kMaxWarnedLabels distinct ones is warned
@@ -150,7 +146,7 @@ class HandIkNode {
   ros::Timer diag_timer_;
   struct Window {
     long frames = 0, missing = 0, predicted_fingers = 0, holds = 0, resets = 0, rejected = 0,
-         non_finite = 0, unknown = 0;
+         unknown = 0;
     long labelled = 0, acquired = 0, lost = 0, left_out = 0, reacquired = 0, repaired = 0,
          outside = 0;
     double solve_sum = 0.0, solve_max = 0.0;

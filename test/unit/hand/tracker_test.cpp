@@ -365,6 +365,38 @@ TEST_P(TrackerFk, NothingSeenYetIsInvalidAndFinite) {
   for (int i = 0; i < model.jointCount(); ++i) EXPECT_TRUE(std::isfinite(pose.angles[i]));
 }
 
+TEST_P(TrackerFk, ResetReasonIsThePolicyUpdateApplies) {
+  // The one copy of the reset policy: resetReason(stamp) before a frame says what update()
+  // then does (the node keeps its labeller in step with it and logs it).
+  const HandModel model = loadModel(GetParam().side, GetParam().layout);
+  TrackerParams params;
+  params.max_frame_gap = 0.5;
+  Tracker tracker(model, params);
+  HandData data(model);
+  Angles q{};
+  fk(model, q, rootPose(0), data);
+  struct Step {
+    double stamp;
+    ResetReason why;
+  };
+  const Step steps[] = {{1.0, ResetReason::kFirstFrame},
+                        {1.01, ResetReason::kNone},
+                        {1.01, ResetReason::kNone},
+                        {0.9, ResetReason::kTimeBackwards},
+                        {0.91, ResetReason::kNone},
+                        {1.5, ResetReason::kFrameGap},
+                        {std::nan(""), ResetReason::kBadStamp},
+                        {2.0, ResetReason::kFirstFrame}};
+  for (const Step& step : steps) {
+    const ResetReason predicted = tracker.resetReason(step.stamp);
+    EXPECT_EQ(predicted, step.why) << "stamp " << step.stamp;
+    const HandPose& pose = tracker.update(frameFrom(model, data, step.stamp));
+    EXPECT_EQ(pose.reset_reason, predicted) << "stamp " << step.stamp;
+    EXPECT_EQ(pose.status == FrameStatus::kReset, predicted != ResetReason::kNone)
+        << "stamp " << step.stamp;
+  }
+}
+
 TEST_P(TrackerFk, HeldHandStaysHeldForLongerThanTheFrameGap) {
   // Palm markers lost for 2 s at 100 Hz (four times max_frame_gap): every frame is HOLD
   // with the last pose, none RESET or INVALID; when the palm comes back it is tracked on

@@ -227,6 +227,16 @@ enum class FrameStatus : std::uint8_t {
   kInvalid = 4,    ///< nothing solvable and no previous pose to hold
 };
 
+/// Why a frame starts the tracker afresh (HandPose::reset_reason, Tracker::resetReason):
+/// the one copy of the reset policy, which the node reports.
+enum class ResetReason : std::uint8_t {
+  kNone = 0,           ///< the frame continues from the last one
+  kFirstFrame = 1,     ///< no previous frame: the first, or after reset()
+  kTimeBackwards = 2,  ///< the stamp is before the last frame's
+  kFrameGap = 3,       ///< more than TrackerParams::max_frame_gap after the last frame
+  kBadStamp = 4,       ///< the stamp is not finite
+};
+
 /// What happened to one finger this frame.
 struct FingerResult {
   /// FABRIK's status for the finger (meaningful when !predicted).
@@ -264,6 +274,8 @@ struct HandPose {
   std::array<double, kMaxJoints> angles{};
   std::array<FingerResult, kFingers> fingers{};
   FrameStatus status{FrameStatus::kInvalid};
+  /// Why this frame started afresh (kNone: it continued from the last one).
+  ResetReason reset_reason{ResetReason::kFirstFrame};
   /// Bit m set: marker index m was needed and absent, occluded or non-finite.
   std::uint32_t missing_markers{0};
   /// Bit m set: marker index m was rejected as an outlier this frame.
@@ -279,6 +291,12 @@ class Tracker {
 
   /// Forget the previous frame: the next update starts from the model's handedness.
   void reset() noexcept;
+
+  /// Whether a frame at `stamp` (s) would start afresh, and why (the policy `update`
+  /// applies): for a caller that keeps state of its own in step (the node's labeller).
+  [[nodiscard]] ResetReason resetReason(double stamp) const noexcept;
+  /// The last frame's stamp (s); meaningful when resetReason() is not kFirstFrame.
+  [[nodiscard]] double lastStamp() const noexcept { return previous_stamp_; }
 
   /// Solve one frame. The reference stays valid until the next update/reset.
   [[nodiscard]] const HandPose& update(const MarkerFrame& frame) noexcept;
