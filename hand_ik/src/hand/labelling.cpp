@@ -6,7 +6,7 @@
 #include <stdexcept>
 #include <string>
 
-#include "hand_ik/hand/calibration.hpp"
+#include "hand_ik/hand/rigid_fit.hpp"
 
 namespace hand_ik::hand {
 namespace {

@@ -1,4 +1,4 @@
-// The per-frame hand tracker (issue 5). The method is in docs/method.md; the step
+// The per-frame hand tracker. The method is in docs/method.md; the step
 // numbers in the comments below are the ones used there.
 
 #include "hand_ik/hand/tracker.hpp"
@@ -12,9 +12,8 @@
 #include <string>
 #include <vector>
 
-#include <Eigen/SVD>
-
 #include "hand_ik/cga/cga.hpp"
+#include "hand_ik/hand/rigid_fit.hpp"
 
 namespace hand_ik::hand {
 namespace {
@@ -90,30 +89,6 @@ double segmentDistance(const Vec3& p1, const Vec3& q1, const Vec3& p2, const Vec
 [[nodiscard]] std::string jointName(const HandModel& model, int joint) {
   return joint >= 0 && joint < model.jointCount() ? model.jointName(joint)
                                                   : std::string("<missing joint>");
-}
-
-/// Rigid fit (Kabsch) of points `from` onto `to`, n >= 3, fixed size: no allocation.
-bool kabsch(const Vec3* from, const Vec3* to, int n, Eigen::Isometry3d& out) noexcept {
-  if (n < 3) return false;
-  Vec3 cf = Vec3::Zero();
-  Vec3 ct = Vec3::Zero();
-  for (int i = 0; i < n; ++i) {
-    cf += from[i];
-    ct += to[i];
-  }
-  cf /= n;
-  ct /= n;
-  Eigen::Matrix3d h = Eigen::Matrix3d::Zero();
-  for (int i = 0; i < n; ++i) h += (from[i] - cf) * (to[i] - ct).transpose();
-  const Eigen::JacobiSVD<Eigen::Matrix3d> svd(h, Eigen::ComputeFullU | Eigen::ComputeFullV);
-  if (!(svd.singularValues()(1) > kTiny)) return false;
-  Eigen::Matrix3d d = Eigen::Matrix3d::Identity();
-  d(2, 2) = (svd.matrixV() * svd.matrixU().transpose()).determinant() < 0.0 ? -1.0 : 1.0;
-  const Eigen::Matrix3d r = svd.matrixV() * d * svd.matrixU().transpose();
-  out.linear() = r;
-  out.translation() = ct - r * cf;
-  out.makeAffine();
-  return out.matrix().allFinite();
 }
 
 }  // namespace
@@ -385,31 +360,10 @@ bool Tracker::fitPalm(Eigen::Isometry3d& root) const noexcept {
     if (usable_[static_cast<std::size_t>(palm.marker[k])]) slots[count++] = k;
   }
   if (count == 3) {
-    Vec3 cm = Vec3::Zero();
-    Vec3 cp = Vec3::Zero();
-    for (int k = 0; k < 3; ++k) {
-      cm += palm.marker_position[k];
-      cp += measured_[static_cast<std::size_t>(palm.marker[k])];
-    }
-    cm /= 3.0;
-    cp /= 3.0;
-    Eigen::Matrix3d h = Eigen::Matrix3d::Zero();
-    for (int k = 0; k < 3; ++k) {
-      h += (palm.marker_position[k] - cm) *
-           (measured_[static_cast<std::size_t>(palm.marker[k])] - cp).transpose();
-    }
-    const Eigen::JacobiSVD<Eigen::Matrix3d> svd(h, Eigen::ComputeFullU | Eigen::ComputeFullV);
-    if (svd.singularValues()(1) > kTiny) {
-      const Eigen::Matrix3d u = svd.matrixU();
-      const Eigen::Matrix3d v = svd.matrixV();
-      Eigen::Matrix3d d = Eigen::Matrix3d::Identity();
-      d(2, 2) = (v * u.transpose()).determinant() < 0.0 ? -1.0 : 1.0;
-      const Eigen::Matrix3d r = v * d * u.transpose();
-      root.linear() = r;
-      root.translation() = cp - r * cm;
-      root.makeAffine();
-      return root.matrix().allFinite();
-    }
+    std::array<Vec3, kPalmMarkers> seen;
+    for (int k = 0; k < kPalmMarkers; ++k)
+      seen[static_cast<std::size_t>(k)] = measured_[static_cast<std::size_t>(palm.marker[k])];
+    if (fitRigid(palm.marker_position.data(), seen.data(), kPalmMarkers, root)) return true;
     // Measured markers collinear: treat as two (the outermost pair).
     count = 2;
     slots[0] = 0;
@@ -1201,7 +1155,7 @@ const HandPose& Tracker::update(const MarkerFrame& frame) noexcept {
       ++n;
     }
     Eigen::Isometry3d refined = root;
-    if (kabsch(from.data(), to.data(), n, refined)) root = refined;
+    if (fitRigid(from.data(), to.data(), n, refined)) root = refined;
     for (int f = 0; f < kFingers; ++f)
       root_point[static_cast<std::size_t>(f)] = root * geometry_[f].root;
     pose_.root = root;

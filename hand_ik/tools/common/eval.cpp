@@ -20,9 +20,9 @@
 #include <tf2/exceptions.h>
 #include <tf2_msgs/TFMessage.h>
 #include <Eigen/Geometry>
-#include <Eigen/SVD>
 
 #include "conversions.hpp"
+#include "hand_ik/hand/rigid_fit.hpp"
 
 namespace hand_ik::tools {
 
@@ -143,31 +143,6 @@ double segmentSegmentDistance(const Eigen::Vector3d& p1, const Eigen::Vector3d& 
   return ((p1 + s * d1) - (p2 + t * d2)).norm();
 }
 
-/// The rigid motion taking `from` onto `to` in the least-squares sense (Kabsch, SVD):
-/// false for fewer than 3 points or a degenerate (collinear) set.
-bool rigidFit(const std::vector<Eigen::Vector3d>& from, const std::vector<Eigen::Vector3d>& to,
-              Eigen::Isometry3d& motion) {
-  if (from.size() < 3 || from.size() != to.size()) return false;
-  Eigen::Vector3d cf = Eigen::Vector3d::Zero();
-  Eigen::Vector3d ct = Eigen::Vector3d::Zero();
-  for (std::size_t i = 0; i < from.size(); ++i) {
-    cf += from[i];
-    ct += to[i];
-  }
-  cf /= static_cast<double>(from.size());
-  ct /= static_cast<double>(to.size());
-  Eigen::Matrix3d h = Eigen::Matrix3d::Zero();
-  for (std::size_t i = 0; i < from.size(); ++i) h += (from[i] - cf) * (to[i] - ct).transpose();
-  const Eigen::JacobiSVD<Eigen::Matrix3d> svd(h, Eigen::ComputeFullU | Eigen::ComputeFullV);
-  if (!(svd.singularValues()(1) > 1e-12)) return false;
-  Eigen::Matrix3d d = Eigen::Matrix3d::Identity();
-  d(2, 2) = (svd.matrixV() * svd.matrixU().transpose()).determinant() < 0.0 ? -1.0 : 1.0;
-  motion = Eigen::Isometry3d::Identity();
-  motion.linear() = svd.matrixV() * d * svd.matrixU().transpose();
-  motion.translation() = ct - motion.linear() * cf;
-  return true;
-}
-
 using MarkerPositions = std::vector<Eigen::Vector3d>;
 
 /// Spurious jumps (EvalOptions::spurious_reference_step) over consecutive output frames.
@@ -202,7 +177,9 @@ void scoreSpuriousJumps(const std::vector<OutFrame>& out,
         to.push_back(now[m]);
       }
       Eigen::Isometry3d palm;
-      if (!rigidFit(from, to, palm)) continue;
+      if (from.size() != to.size() ||
+          !hand::fitRigid(from.data(), to.data(), static_cast<int>(from.size()), palm))
+        continue;
       for (int f = 0; f < kToolFingers; ++f) {
         double reference = -1.0;
         for (std::size_t m = 0; m < hand.markers.size(); ++m) {

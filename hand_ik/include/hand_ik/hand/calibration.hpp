@@ -50,6 +50,7 @@
 #include <Eigen/Core>
 
 #include "hand_ik/hand/model.hpp"
+#include "hand_ik/hand/rigid_fit.hpp"
 #include "hand_ik/hand/urdf_generator.hpp"
 
 namespace hand_ik::hand {
@@ -176,11 +177,5 @@ struct CalibrationResult {
 
 /// The marker map as YAML text (loadable by parseMarkerMap), with a comment header.
 [[nodiscard]] std::string markerMapYaml(const HandModel& model, const std::string& comment);
-
-/// Rigid transform (rotation + translation, no scale) minimising sum |T a_i - b_i|^2 over
-/// the n point pairs (Kabsch / Horn). Needs >= 3 non-collinear points; returns false
-/// otherwise. Exposed for tests and tools.
-[[nodiscard]] bool fitRigid(const Eigen::Vector3d* a, const Eigen::Vector3d* b, int n,
-                            Eigen::Isometry3d& a_to_b) noexcept;
 
 }  // namespace hand_ik::hand
