@@ -945,7 +945,8 @@ TEST(NodeStartup, BadLabellingParameterIsNamedByItsRosPath) {
                          "_marker_map_file:=$(rospack find hand_ik)/config/markers_seed.yaml",
                          out);
   EXPECT_EQ(rc, 1) << out;
-  EXPECT_NE(out.find("/bad_label_speed/labelling/max_marker_speed must be > 0"), std::string::npos)
+  EXPECT_NE(out.find("/bad_label_speed/labelling/max_marker_speed must be finite and > 0"),
+            std::string::npos)
       << out;
 }
 

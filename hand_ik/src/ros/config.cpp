@@ -206,14 +206,7 @@ NodeConfig loadConfig(const ros::NodeHandle& nh, const ros::NodeHandle& pnh) {
   optionalDouble(pnh, "labelling/min_acquired_fraction", l.min_acquired_fraction);
   optionalDouble(pnh, "labelling/max_acquisition_cost", l.max_acquisition_cost);
   optionalDouble(pnh, "labelling/max_marker_speed", l.max_marker_speed);
-  require(l.gate_distance > 0.0, pnh, "labelling/gate_distance", "must be > 0 (metres)");
-  require(l.max_relative_speed >= 0.0, pnh, "labelling/max_relative_speed", "must be >= 0 (m/s)");
-  require(l.reach_tolerance > 0.0, pnh, "labelling/reach_tolerance", "must be > 0 (metres)");
-  require(l.palm_tolerance > 0.0, pnh, "labelling/palm_tolerance", "must be > 0 (metres)");
-  require(l.min_acquired_fraction >= 0.0 && l.min_acquired_fraction <= 1.0, pnh,
-          "labelling/min_acquired_fraction", "must be in [0, 1]");
-  require(l.max_acquisition_cost > 0.0, pnh, "labelling/max_acquisition_cost", "must be > 0");
-  require(l.max_marker_speed > 0.0, pnh, "labelling/max_marker_speed", "must be > 0 (m/s)");
+  // Validated once, by hand::Labeller, whose errors name these ROS paths.
 
   optional(pnh, "queue_size", c.queue_size);
   require(c.queue_size >= 1 && c.queue_size <= 1000, pnh, "queue_size", "must be in 1..1000");
