@@ -165,8 +165,10 @@ Tracker::Tracker(const HandModel& model, const TrackerParams& params)
   require(
       p.prediction_window >= 0 && p.prediction_window <= kMaxPredictionWindow,
       "~continuity/prediction_window must be in [0, " + std::to_string(kMaxPredictionWindow) + "]");
-  nonNegative(p.prediction_horizon, "~continuity/prediction_horizon");
   nonNegative(p.prediction_max_scatter, "~continuity/prediction_max_scatter");
+  nonNegative(p.prediction_time_constant, "~continuity/prediction_time_constant");
+  nonNegative(p.prediction_coupling, "~continuity/prediction_coupling");
+  nonNegative(p.prediction_thumb_coupling, "~continuity/prediction_thumb_coupling");
   positive(p.max_marker_speed, "~input/max_marker_speed");
   nonNegative(p.marker_jump_slack, "~input/marker_jump_slack");
   positive(p.max_frame_gap, "~input/max_frame_gap");
@@ -991,6 +993,117 @@ void Tracker::solveFinger(int f, const Eigen::Isometry3d& root, const Vec3& root
   result.constrained = false;
 }
 
+void Tracker::predictFinger(int f, const Eigen::Isometry3d& root, const Vec3& root_point,
+                            double abduction, const std::array<bool, kFingers>& free) noexcept {
+  FingerState& s = state_[f];
+  const FingerGeometry& g = geometry_[f];
+  const FingerStart& before = start_[static_cast<std::size_t>(f)];
+  double q[3] = {0.0, 0.0, 0.0};
+  if (s.valid) {
+    // The finger's own rate on its first predicted frame: the least-squares slope of its
+    // last solved frames.
+    if (s.tracked) {
+      s.rate = {0.0, 0.0, 0.0};
+      const int n = std::min(s.history_count, params_.prediction_window);
+      if (n >= 2) {
+        double t_mean = 0.0;
+        std::array<double, 3> q_mean{};
+        auto at = [&](int back) {
+          return static_cast<std::size_t>((s.history_next - 1 - back + 2 * kMaxPredictionWindow) %
+                                          kMaxPredictionWindow);
+        };
+        for (int j = 0; j < n; ++j) {
+          t_mean += s.history_stamp[at(j)] - previous_stamp_;
+          for (int k = 0; k < 3; ++k) q_mean[k] += s.history[at(j)][k];
+        }
+        t_mean /= n;
+        for (int k = 0; k < 3; ++k) q_mean[k] /= n;
+        double stt = 0.0;
+        std::array<double, 3> stq{};
+        for (int j = 0; j < n; ++j) {
+          const double dt = s.history_stamp[at(j)] - previous_stamp_ - t_mean;
+          stt += dt * dt;
+          for (int k = 0; k < 3; ++k) stq[k] += dt * (s.history[at(j)][k] - q_mean[k]);
+        }
+        if (stt > kTiny) {
+          for (int k = 0; k < 3; ++k) s.rate[k] = stq[k] / stt;
+        }
+        // Frames that do not lie on a line (a switch between coupled solutions, FABRIK
+        // taking over) give no own rate.
+        double sq = 0.0;
+        for (int j = 0; j < n; ++j) {
+          const double dt = s.history_stamp[at(j)] - previous_stamp_ - t_mean;
+          for (int k = 0; k < 3; ++k) {
+            const double e = s.history[at(j)][k] - q_mean[k] - s.rate[k] * dt;
+            sq += e * e;
+          }
+        }
+        if (!(std::sqrt(sq / (3 * n)) <= params_.prediction_max_scatter)) s.rate = {0.0, 0.0, 0.0};
+      }
+    }
+    // The rate relaxes towards the coupled rate of the seen neighbours (index..little: the
+    // adjacent fingers; the thumb: the index) with time constant prediction_time_constant:
+    // each joint through the fraction of its URDF range that the same joint of those
+    // neighbours moved through this frame, times the coupling; with none seen, towards 0.
+    // Neighbours count when solved from their markers in this frame and the last (not
+    // gliding back from a prediction: their step is then no motion of the hand).
+    const double dt = frame_dt_ > 0.0 ? frame_dt_ : 0.0;
+    std::array<double, 3> coupled{};
+    if (dt > 0.0) {
+      const int neighbour[2] = {f == 0 ? 1 : f - 1, f == 0 ? -1 : f + 1};
+      std::array<double, 3> sum{};
+      int n = 0;
+      for (const int h : neighbour) {
+        if (h < 1 || h >= kFingers || h == f) continue;
+        const std::size_t j = static_cast<std::size_t>(h);
+        const FingerStart& other = start_[j];
+        if (!free[j] || catching_up_[j] || !other.valid || !other.tracked) continue;
+        const FingerGeometry& gh = geometry_[h];
+        for (int k = 0; k < 3; ++k) {
+          const auto kk = static_cast<std::size_t>(k);
+          const double range = gh.upper[k + 1] - gh.lower[k + 1];
+          if (range > kTiny) sum[kk] += (state_[h].flexion[kk] - other.flexion[kk]) / range;
+        }
+        ++n;
+      }
+      const double coupling =
+          f == 0 ? params_.prediction_thumb_coupling : params_.prediction_coupling;
+      if (n > 0) {
+        for (int k = 0; k < 3; ++k) {
+          const auto kk = static_cast<std::size_t>(k);
+          coupled[kk] = coupling * sum[kk] / n * (g.upper[k + 1] - g.lower[k + 1]) / dt;
+        }
+      }
+    }
+    const double tau = params_.prediction_time_constant;
+    const double alpha = !(dt > 0.0) ? 0.0 : tau > 0.0 ? 1.0 - std::exp(-dt / tau) : 1.0;
+    for (int k = 0; k < 3; ++k) {
+      const auto kk = static_cast<std::size_t>(k);
+      s.rate[kk] += alpha * (coupled[kk] - s.rate[kk]);
+      // Not beyond the limits (nor further beyond them, for a pose already outside); a
+      // joint stopped by its limit has rate 0.
+      const double lo = std::min(g.lower[k + 1], before.flexion[kk]);
+      const double hi = std::max(g.upper[k + 1], before.flexion[kk]);
+      q[k] = clampTo(before.flexion[kk] + s.rate[kk] * dt, lo, hi);
+      if ((q[k] <= lo && s.rate[kk] < 0.0) || (q[k] >= hi && s.rate[kk] > 0.0)) s.rate[kk] = 0.0;
+    }
+  } else {
+    for (int k = 0; k < 3; ++k) {
+      q[k] = params_.joint_limits ? clampTo(params_.initial_flexion, g.lower[k + 1], g.upper[k + 1])
+                                  : params_.initial_flexion;
+    }
+  }
+  writeFinger(f, root, root_point, abduction, q);
+  FingerResult& r = pose_.fingers[static_cast<std::size_t>(f)];
+  r.status = fabrik::Status::kInvalidInput;
+  r.predicted = true;
+  r.iterations = 0;
+  r.residual = -1.0;
+  r.lagging = false;
+  r.constrained = false;
+  s.tracked = false;
+}
+
 void Tracker::reacquire(int f, const Eigen::Isometry3d& root, const Vec3& root_point,
                         const Vec3& target, double decay) noexcept {
   FingerState& s = state_[f];
@@ -1242,83 +1355,17 @@ const HandPose& Tracker::update(const MarkerFrame& frame) noexcept {
     pose_.fingers[i].blending = false;
   }
 
-  // Steps 4-6 per finger; predicted fingers keep their pose relative to the palm.
+  // Steps 4-6 per finger; then the occluded fingers' prediction, which follows the seen
+  // neighbours' motion this frame.
   for (int f = 0; f < kFingers; ++f) {
     const std::size_t i = static_cast<std::size_t>(f);
-    FingerState& s = state_[f];
-    if (free[i]) {
-      solveFinger(f, root, root_point[i], abduction[i], target[i]);
-      s.tracked = true;
-    } else {
-      double q[3] = {0.0, 0.0, 0.0};
-      if (s.valid) {
-        if (s.tracked) {
-          // First predicted frame: the rate of the last solved frames (least squares).
-          s.base = s.flexion;
-          s.base_stamp = previous_stamp_;
-          s.rate = {0.0, 0.0, 0.0};
-          const int n = std::min(s.history_count, params_.prediction_window);
-          if (n >= 2) {
-            double t_mean = 0.0;
-            std::array<double, 3> q_mean{};
-            auto at = [&](int back) {
-              return static_cast<std::size_t>(
-                  (s.history_next - 1 - back + 2 * kMaxPredictionWindow) % kMaxPredictionWindow);
-            };
-            for (int j = 0; j < n; ++j) {
-              t_mean += s.history_stamp[at(j)] - s.base_stamp;
-              for (int k = 0; k < 3; ++k) q_mean[k] += s.history[at(j)][k];
-            }
-            t_mean /= n;
-            for (int k = 0; k < 3; ++k) q_mean[k] /= n;
-            double stt = 0.0;
-            std::array<double, 3> stq{};
-            for (int j = 0; j < n; ++j) {
-              const double dt = s.history_stamp[at(j)] - s.base_stamp - t_mean;
-              stt += dt * dt;
-              for (int k = 0; k < 3; ++k) stq[k] += dt * (s.history[at(j)][k] - q_mean[k]);
-            }
-            if (stt > kTiny) {
-              for (int k = 0; k < 3; ++k) s.rate[k] = stq[k] / stt;
-            }
-            // Frames that do not lie on a line (a switch between coupled solutions, FABRIK
-            // taking over) give no rate: the angles hold.
-            double sq = 0.0;
-            for (int j = 0; j < n; ++j) {
-              const double dt = s.history_stamp[at(j)] - s.base_stamp - t_mean;
-              for (int k = 0; k < 3; ++k) {
-                const double e = s.history[at(j)][k] - q_mean[k] - s.rate[k] * dt;
-                sq += e * e;
-              }
-            }
-            if (!(std::sqrt(sq / (3 * n)) <= params_.prediction_max_scatter))
-              s.rate = {0.0, 0.0, 0.0};
-          }
-        }
-        const double ahead = clampTo(stamp - s.base_stamp, 0.0, params_.prediction_horizon);
-        const FingerGeometry& g = geometry_[f];
-        for (int k = 0; k < 3; ++k) {
-          const auto kk = static_cast<std::size_t>(k);
-          // Not beyond the limits (nor further beyond them, for a pose already outside).
-          q[k] = clampTo(s.base[kk] + s.rate[kk] * ahead, std::min(g.lower[k + 1], s.base[kk]),
-                         std::max(g.upper[k + 1], s.base[kk]));
-        }
-      } else {
-        for (int k = 0; k < 3; ++k) {
-          const FingerGeometry& g = geometry_[f];
-          q[k] = params_.joint_limits
-                     ? clampTo(params_.initial_flexion, g.lower[k + 1], g.upper[k + 1])
-                     : params_.initial_flexion;
-        }
-      }
-      writeFinger(f, root, root_point[i], abduction[i], q);
-      FingerResult& r = pose_.fingers[i];
-      r.status = fabrik::Status::kInvalidInput;
-      r.predicted = true;
-      r.iterations = 0;
-      r.residual = -1.0;
-      s.tracked = false;
-    }
+    if (!free[i]) continue;
+    solveFinger(f, root, root_point[i], abduction[i], target[i]);
+    state_[f].tracked = true;
+  }
+  for (int f = 0; f < kFingers; ++f) {
+    const std::size_t i = static_cast<std::size_t>(f);
+    if (!free[i]) predictFinger(f, root, root_point[i], abduction[i], free);
   }
 
   // No interpenetration of neighbouring fingers' capsules: spread and re-solve.

@@ -673,8 +673,12 @@ TEST(Tracker, RejectsBadParametersNamingThem) {
                  [](TrackerParams& p) { p.max_joint_speed = std::nan(""); });
   expectRejected("~continuity/prediction_window",
                  [](TrackerParams& p) { p.prediction_window = kMaxPredictionWindow + 1; });
-  expectRejected("~continuity/prediction_horizon",
-                 [](TrackerParams& p) { p.prediction_horizon = -0.1; });
+  expectRejected("~continuity/prediction_time_constant",
+                 [](TrackerParams& p) { p.prediction_time_constant = -0.1; });
+  expectRejected("~continuity/prediction_coupling",
+                 [](TrackerParams& p) { p.prediction_coupling = -1.0; });
+  expectRejected("~continuity/prediction_thumb_coupling",
+                 [](TrackerParams& p) { p.prediction_thumb_coupling = std::nan(""); });
   expectRejected("~continuity/prediction_max_scatter",
                  [](TrackerParams& p) { p.prediction_max_scatter = -1.0; });
   expectRejected("~input/max_marker_speed", [](TrackerParams& p) { p.max_marker_speed = 0.0; });

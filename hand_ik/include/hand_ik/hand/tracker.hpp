@@ -158,15 +158,21 @@ struct TrackerParams {
   /// Extra clearance (m) added when spreading a penetrating pair.
   double collision_margin{1e-4};
 
-  /// An occluded finger's flexion angles continue at their rate over the last
-  /// prediction_window solved frames (least-squares slope), for at most
-  /// prediction_horizon (s) after its last solved frame, not past the URDF flexion limits;
-  /// then they hold. prediction_window < 2: the angles hold from the start. Frames
-  /// scattered about their line by more than prediction_max_scatter (rad RMS: a switch
-  /// between coupled solutions in the window) give no rate: the angles hold.
+  /// Prediction of an occluded finger (docs/method.md "Missing and bad markers"): its
+  /// flexion rates (rad/s) start at their least-squares rate over the last
+  /// prediction_window solved frames (frames scattered about their line by more than
+  /// prediction_max_scatter, rad RMS, give rate 0: a switch between coupled solutions in
+  /// the window), then relax with time constant prediction_time_constant (s) towards the
+  /// coupled rate of its seen neighbours: each joint moves through prediction_coupling
+  /// times the fraction of its URDF range that the same joint of the seen adjacent fingers
+  /// moves through (mean over them; the thumb follows the index with
+  /// prediction_thumb_coupling); with no neighbour seen, towards 0 (its own rates decay).
+  /// Not past the URDF flexion limits. prediction_window < 2: no own rate.
   int prediction_window{8};
-  double prediction_horizon{0.05};
   double prediction_max_scatter{0.05};
+  double prediction_time_constant{0.05};
+  double prediction_coupling{1.0};
+  double prediction_thumb_coupling{0.5};
 
   /// Outlier rejection: a marker that moved further than
   /// max_marker_speed * dt + marker_jump_slack since it was last accepted is rejected
@@ -351,10 +357,8 @@ class Tracker {
     int branch{0};
     double filtered_reach{0.0};
     double off_side{0.0};  ///< s the coupled solve has been off its rising side
-    /// Prediction: from `base` at `base_stamp` at `rate` (rad/s), for prediction_horizon.
-    std::array<double, 3> base{};
+    /// While predicted: the flexion rates (rad/s) the prediction integrates.
     std::array<double, 3> rate{};
-    double base_stamp{0.0};
   };
 
   /// A finger's output at the start of the frame: what this frame's continuity limits and
@@ -399,6 +403,10 @@ class Tracker {
                   double* q) const noexcept;
   void solveFinger(int f, const Eigen::Isometry3d& root, const Eigen::Vector3d& root_point,
                    double abduction, const Eigen::Vector3d& target) noexcept;
+  /// The prediction of occluded finger f (TrackerParams::prediction_time_constant), after
+  /// the seen fingers are solved: `free` says which are.
+  void predictFinger(int f, const Eigen::Isometry3d& root, const Eigen::Vector3d& root_point,
+                     double abduction, const std::array<bool, kFingers>& free) noexcept;
   void reacquire(int f, const Eigen::Isometry3d& root, const Eigen::Vector3d& root_point,
                  const Eigen::Vector3d& target, double decay) noexcept;
   void applyAbductionConstraints(std::array<double, kFingers>& abduction,
