@@ -7,11 +7,12 @@ uint8 STALLED=3         # tip stopped moving between iterations before tolerance
 uint8 PREDICTED=4       # tip marker missing or rejected: pose carried over from the last frame
 uint8 INVALID=5         # input unusable (e.g. palm lost): finger held
 uint8 TIME_BUDGET=6     # the solver's time budget ran out before tolerance
-uint8 BLENDING=7        # tip marker back after a prediction: the finger is still gliding
-                        # from its predicted pose to the solution (residual: distance to go)
+uint8 BLENDING=7        # not published: a finger gliding back from a prediction is
+                        # CONVERGED with its tip on its marker, else LAGGING
 uint8 CONSTRAINED=8     # solved, but a constraint (joint limits, limits between fingers,
                         # self-collision) holds the published tip off its marker (residual)
-uint8 LAGGING=9         # solved, but the joint-speed limit holds the published finger back:
+uint8 LAGGING=9         # solved, but the joint-speed limit (or the glide back from a
+                        # prediction) holds the published finger back:
                         # its tip is off its marker (residual) until it catches up
 
 # thumb, index, middle, ring or little

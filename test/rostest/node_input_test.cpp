@@ -216,10 +216,10 @@ TEST_F(NodeInput, NonFiniteIsOccluded) {
   EXPECT_EQ(out.status.status, HandStatus::PREDICTED);
 }
 
-TEST_F(NodeInput, ReappearingTipIsReportedBlending) {
+TEST_F(NodeInput, ReappearingTipIsReportedLagging) {
   // The index flexes by 0.3 rad at the MCP while its tip marker is hidden: when the marker
-  // is back, the finger glides to its solution, reported BLENDING with the distance to go,
-  // then CONVERGED again.
+  // is back, the finger glides to its solution, reported LAGGING with the distance to go
+  // while that is more than ~solver/converged_residual, then CONVERGED again.
   for (int i = 0; i < 5; ++i) ASSERT_TRUE(send(validFrame(nextT(), nextN())));
   Output out;
   for (int i = 0; i < 5; ++i) {
@@ -231,7 +231,7 @@ TEST_F(NodeInput, ReappearingTipIsReportedBlending) {
   }
   ASSERT_TRUE(send(validFrame(nextT(), nextN(), "mocap", 0.3), &out));
   expectFinite(out);
-  EXPECT_EQ(out.status.fingers[1].status, hand_ik_msgs::FingerStatus::BLENDING);
+  EXPECT_EQ(out.status.fingers[1].status, hand_ik_msgs::FingerStatus::LAGGING);
   EXPECT_GT(out.status.fingers[1].residual, 0.001f);
   bool converged = false;
   for (int i = 0; i < 50 && !converged; ++i) {

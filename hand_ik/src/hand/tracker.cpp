@@ -294,6 +294,18 @@ Tracker::Tracker(const HandModel& model, const TrackerParams& params)
         }
         g.peak_flexion = 0.5 * (a + b);
         g.peak_reach = reachAt(g.peak_flexion);
+        // The prediction's scales: the coupled chain's tip from the most extended to the
+        // most flexed pose within the limits (MCP, and PIP with DIP = ratio PIP).
+        const std::complex<double> open_tip =
+            std::polar(1.0, g.rest_angle[1] + g.sign[1] * lo) *
+            (g.length[1] + std::polar(1.0, g.rest_angle[3] + g.sign[2] * ratio * lo) * g.length[3]);
+        const std::complex<double> closed_tip =
+            std::polar(1.0, g.rest_angle[1] + g.sign[1] * hi) *
+            (g.length[1] + std::polar(1.0, g.rest_angle[3] + g.sign[2] * ratio * hi) * g.length[3]);
+        const double open_direction = g.lower[1] + std::arg(g.length[0] + open_tip);
+        const double closed_direction = g.upper[1] + std::arg(g.length[0] + closed_tip);
+        g.reach_span = std::max(g.peak_reach - std::abs(g.length[0] + closed_tip), 1e-3);
+        g.direction_span = std::max(std::abs(closed_direction - open_direction), 1e-2);
       }
     }
 
@@ -993,6 +1005,16 @@ void Tracker::solveFinger(int f, const Eigen::Isometry3d& root, const Vec3& root
   result.constrained = false;
 }
 
+void Tracker::tipPolar(int f, const double* flexion, double& reach,
+                       double& direction) const noexcept {
+  const FingerGeometry& g = geometry_[f];
+  const std::complex<double> e1 = std::polar(1.0, g.rest_angle[1] + g.sign[1] * flexion[1]);
+  const std::complex<double> e2 = std::polar(1.0, g.rest_angle[3] + g.sign[2] * flexion[2]);
+  const std::complex<double> v = g.length[0] + e1 * (g.length[1] + e2 * g.length[3]);
+  reach = std::abs(v);
+  direction = flexion[0] + std::arg(v);
+}
+
 void Tracker::predictFinger(int f, const Eigen::Isometry3d& root, const Vec3& root_point,
                             double abduction, const std::array<bool, kFingers>& free) noexcept {
   FingerState& s = state_[f];
@@ -1000,92 +1022,117 @@ void Tracker::predictFinger(int f, const Eigen::Isometry3d& root, const Vec3& ro
   const FingerStart& before = start_[static_cast<std::size_t>(f)];
   double q[3] = {0.0, 0.0, 0.0};
   if (s.valid) {
-    // The finger's own rate on its first predicted frame: the least-squares slope of its
-    // last solved frames.
+    // The prediction's state is the tip's skin point in the finger plane, in polar
+    // coordinates about the palm joint (reach, m; direction from bone 0 at rest, rad), and
+    // their rates: the tip is what the marker fixes, whichever coupled solution the angles
+    // took. On the first predicted frame: the last output, and the least-squares rate of
+    // the last solved frames.
     if (s.tracked) {
-      s.rate = {0.0, 0.0, 0.0};
+      tipPolar(f, before.flexion.data(), s.tip[0], s.tip[1]);
+      s.tip_rate = {0.0, 0.0};
       const int n = std::min(s.history_count, params_.prediction_window);
       if (n >= 2) {
-        double t_mean = 0.0;
-        std::array<double, 3> q_mean{};
         auto at = [&](int back) {
           return static_cast<std::size_t>((s.history_next - 1 - back + 2 * kMaxPredictionWindow) %
                                           kMaxPredictionWindow);
         };
+        std::array<std::array<double, 2>, kMaxPredictionWindow> y{};
+        double t_mean = 0.0;
+        std::array<double, 2> y_mean{};
         for (int j = 0; j < n; ++j) {
+          auto& yj = y[static_cast<std::size_t>(j)];
+          tipPolar(f, s.history[at(j)].data(), yj[0], yj[1]);
+          yj[1] = s.tip[1] + wrapAngle(yj[1] - s.tip[1]);
           t_mean += s.history_stamp[at(j)] - previous_stamp_;
-          for (int k = 0; k < 3; ++k) q_mean[k] += s.history[at(j)][k];
+          for (std::size_t k = 0; k < 2; ++k) y_mean[k] += yj[k];
         }
         t_mean /= n;
-        for (int k = 0; k < 3; ++k) q_mean[k] /= n;
+        for (std::size_t k = 0; k < 2; ++k) y_mean[k] /= n;
         double stt = 0.0;
-        std::array<double, 3> stq{};
+        std::array<double, 2> sty{};
         for (int j = 0; j < n; ++j) {
           const double dt = s.history_stamp[at(j)] - previous_stamp_ - t_mean;
           stt += dt * dt;
-          for (int k = 0; k < 3; ++k) stq[k] += dt * (s.history[at(j)][k] - q_mean[k]);
+          for (std::size_t k = 0; k < 2; ++k)
+            sty[k] += dt * (y[static_cast<std::size_t>(j)][k] - y_mean[k]);
         }
         if (stt > kTiny) {
-          for (int k = 0; k < 3; ++k) s.rate[k] = stq[k] / stt;
+          for (std::size_t k = 0; k < 2; ++k) s.tip_rate[k] = sty[k] / stt;
         }
-        // Frames that do not lie on a line (a switch between coupled solutions, FABRIK
-        // taking over) give no own rate.
+        // Frames that do not lie on a line (a label swap, FABRIK taking over) give no own
+        // rate: the scatter of the tip (m; the direction times the reach) about the line.
         double sq = 0.0;
         for (int j = 0; j < n; ++j) {
           const double dt = s.history_stamp[at(j)] - previous_stamp_ - t_mean;
-          for (int k = 0; k < 3; ++k) {
-            const double e = s.history[at(j)][k] - q_mean[k] - s.rate[k] * dt;
-            sq += e * e;
-          }
+          const auto& yj = y[static_cast<std::size_t>(j)];
+          const double e0 = yj[0] - y_mean[0] - s.tip_rate[0] * dt;
+          const double e1 = (yj[1] - y_mean[1] - s.tip_rate[1] * dt) * yj[0];
+          sq += e0 * e0 + e1 * e1;
         }
-        if (!(std::sqrt(sq / (3 * n)) <= params_.prediction_max_scatter)) s.rate = {0.0, 0.0, 0.0};
+        if (!(std::sqrt(sq / n) <= params_.prediction_max_scatter)) s.tip_rate = {0.0, 0.0};
       }
     }
-    // The rate relaxes towards the coupled rate of the seen neighbours (index..little: the
+    // The rates relax towards the coupled rates of the seen neighbours (index..little: the
     // adjacent fingers; the thumb: the index) with time constant prediction_time_constant:
-    // each joint through the fraction of its URDF range that the same joint of those
-    // neighbours moved through this frame, times the coupling; with none seen, towards 0.
-    // Neighbours count when solved from their markers in this frame and the last (not
-    // gliding back from a prediction: their step is then no motion of the hand).
+    // the reach and the direction through the fraction of their spans (FingerGeometry) that
+    // those neighbours' tips moved through this frame, times the coupling; with
+    // none seen, towards 0. Neighbours count when solved from their markers in this frame
+    // and the last (not gliding back from a prediction: their step is no motion then).
     const double dt = frame_dt_ > 0.0 ? frame_dt_ : 0.0;
-    std::array<double, 3> coupled{};
+    std::array<double, 2> coupled{};
     if (dt > 0.0) {
       const int neighbour[2] = {f == 0 ? 1 : f - 1, f == 0 ? -1 : f + 1};
-      std::array<double, 3> sum{};
+      std::array<double, 2> sum{};
       int n = 0;
       for (const int h : neighbour) {
         if (h < 1 || h >= kFingers || h == f) continue;
         const std::size_t j = static_cast<std::size_t>(h);
         const FingerStart& other = start_[j];
         if (!free[j] || catching_up_[j] || !other.valid || !other.tracked) continue;
-        const FingerGeometry& gh = geometry_[h];
-        for (int k = 0; k < 3; ++k) {
-          const auto kk = static_cast<std::size_t>(k);
-          const double range = gh.upper[k + 1] - gh.lower[k + 1];
-          if (range > kTiny) sum[kk] += (state_[h].flexion[kk] - other.flexion[kk]) / range;
-        }
+        double r0 = 0.0;
+        double d0 = 0.0;
+        double r1 = 0.0;
+        double d1 = 0.0;
+        tipPolar(h, other.flexion.data(), r0, d0);
+        tipPolar(h, state_[h].flexion.data(), r1, d1);
+        sum[0] += (r1 - r0) / geometry_[h].reach_span;
+        sum[1] += wrapAngle(d1 - d0) / geometry_[h].direction_span;
         ++n;
       }
       const double coupling =
           f == 0 ? params_.prediction_thumb_coupling : params_.prediction_coupling;
       if (n > 0) {
-        for (int k = 0; k < 3; ++k) {
-          const auto kk = static_cast<std::size_t>(k);
-          coupled[kk] = coupling * sum[kk] / n * (g.upper[k + 1] - g.lower[k + 1]) / dt;
-        }
+        coupled[0] = coupling * sum[0] / n * g.reach_span / dt;
+        coupled[1] = coupling * sum[1] / n * g.direction_span / dt;
       }
     }
     const double tau = params_.prediction_time_constant;
     const double alpha = !(dt > 0.0) ? 0.0 : tau > 0.0 ? 1.0 - std::exp(-dt / tau) : 1.0;
-    for (int k = 0; k < 3; ++k) {
-      const auto kk = static_cast<std::size_t>(k);
-      s.rate[kk] += alpha * (coupled[kk] - s.rate[kk]);
-      // Not beyond the limits (nor further beyond them, for a pose already outside); a
-      // joint stopped by its limit has rate 0.
-      const double lo = std::min(g.lower[k + 1], before.flexion[kk]);
-      const double hi = std::max(g.upper[k + 1], before.flexion[kk]);
-      q[k] = clampTo(before.flexion[kk] + s.rate[kk] * dt, lo, hi);
-      if ((q[k] <= lo && s.rate[kk] < 0.0) || (q[k] >= hi && s.rate[kk] > 0.0)) s.rate[kk] = 0.0;
+    for (std::size_t k = 0; k < 2; ++k) {
+      s.tip_rate[k] += alpha * (coupled[k] - s.tip_rate[k]);
+      s.tip[k] += s.tip_rate[k] * dt;
+    }
+    // No further than the coupled chain reaches (a reach stopped there has rate 0).
+    if (s.tip[0] > g.peak_reach) {
+      s.tip[0] = g.peak_reach;
+      s.tip_rate[0] = std::min(s.tip_rate[0], 0.0);
+    }
+    // The angles: the coupled solve for that tip, the solution nearest the last PIP (not
+    // beyond the URDF flexion limits); none (a tip the coupled finger cannot reach, or only
+    // beyond the MCP's limits): the last angles, and the tip and its rates from them.
+    int branch = s.branch;
+    double off_side = 0.0;
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    if (!coupledSolve(f, s.tip[0] * std::cos(s.tip[1]), s.tip[0] * std::sin(s.tip[1]),
+                      before.flexion[1], nan, nan, branch, off_side, q)) {
+      for (int k = 0; k < 3; ++k) q[k] = before.flexion[static_cast<std::size_t>(k)];
+      tipPolar(f, q, s.tip[0], s.tip[1]);
+      s.tip_rate = {0.0, 0.0};
+    } else {
+      s.branch = branch;
+    }
+    if (params_.joint_limits) {
+      for (int k = 0; k < 3; ++k) q[k] = clampTo(q[k], g.lower[k + 1], g.upper[k + 1]);
     }
   } else {
     for (int k = 0; k < 3; ++k) {
@@ -1440,8 +1487,15 @@ const HandPose& Tracker::update(const MarkerFrame& frame) noexcept {
 
   // The claim of a converged finger: its published tip is on its marker. A solve that met
   // the marker but whose output a limit then moved off it says which limit.
+  // A finger gliding back from a prediction is converged when its published tip is on its
+  // marker, else lagging (the glide's speed bound holds it back).
   for (FingerResult& r : pose_.fingers) {
-    const bool off = !r.predicted && !r.blending && r.status == fabrik::Status::kConverged &&
+    if (r.blending) {
+      r.lagging = r.residual > params_.converged_residual;
+      r.constrained = false;
+      continue;
+    }
+    const bool off = !r.predicted && r.status == fabrik::Status::kConverged &&
                      r.residual > params_.converged_residual;
     r.lagging = off && r.lagging;
     r.constrained = off && !r.lagging;

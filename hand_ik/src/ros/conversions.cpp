@@ -31,7 +31,6 @@ std::uint8_t fingerStatusCode(const hand::FingerResult& r, hand::FrameStatus fra
   using F = hand_ik_msgs::FingerStatus;
   if (frame == hand::FrameStatus::kHold || frame == hand::FrameStatus::kInvalid) return F::INVALID;
   if (r.predicted) return F::PREDICTED;
-  if (r.blending) return F::BLENDING;
   if (r.lagging) return F::LAGGING;
   if (r.constrained) return F::CONSTRAINED;
   switch (r.status) {

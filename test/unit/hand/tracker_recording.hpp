@@ -81,6 +81,10 @@ struct RecordingRun {
   double thumb_exit_jump{0.0};
   double thumb_solved_step_p99{0.0};
   double thumb_solved_step_max{0.0};
+  /// Per thumb burst: how far the prediction's tip marker point (forward kinematics of the
+  /// last predicted frame's output) is from the marker where it reappears, both in the
+  /// palm frame (m).
+  std::vector<double> thumb_gap_end_miss;
   int hold_frames{0};
   int rejected{0};
 };
@@ -121,6 +125,9 @@ inline RecordingRun runRecording(const io::Recording& rec, std::size_t count,
   bool previous_thumb_valid = false;
   bool previous_thumb_predicted = false;
   bool previous_thumb_blending = false;
+  Eigen::Vector3d predicted_thumb_marker = Eigen::Vector3d::Zero();
+  auto fk_data = std::make_unique<HandData>(m);
+  const int thumb_marker = m.finger(Finger::kThumb).tip_marker;
   const char* trace_path = std::getenv("HAND_IK_RECORDING_TRACE");
   FILE* trace = trace_path != nullptr ? std::fopen(trace_path, "w") : nullptr;
   for (std::size_t i = 0; i < frames.size(); ++i) {
@@ -193,6 +200,17 @@ inline RecordingRun runRecording(const io::Recording& rec, std::size_t count,
     }
     if (predicted && !previous_thumb_predicted && pose.status != FrameStatus::kHold)
       ++run.thumb_bursts;
+    if (predicted && pose.status != FrameStatus::kHold) {
+      (void)forwardKinematics(m, pose.angles.data(), pose.root, *fk_data);
+      predicted_thumb_marker =
+          pose.root.inverse() * fk_data->marker_position[static_cast<std::size_t>(thumb_marker)];
+    } else if (previous_thumb_predicted && !predicted &&
+               frames[i][static_cast<std::size_t>(thumb_marker)].allFinite()) {
+      run.thumb_gap_end_miss.push_back(
+          (pose.root.inverse() * frames[i][static_cast<std::size_t>(thumb_marker)] -
+           predicted_thumb_marker)
+              .norm());
+    }
     if (predicted) ++run.thumb_predicted_frames;
     previous_thumb = thumb;
     previous_thumb_valid = pose.status != FrameStatus::kHold;

@@ -86,6 +86,28 @@ TEST(TrackerRecording, RealGloveRecordingTracksAfterCalibration) {
             << " mm); largest step leaving a burst " << run.thumb_exit_jump * 1e3
             << " mm; steps while tracked: p99 " << run.thumb_solved_step_p99 * 1e3 << " mm, max "
             << run.thumb_solved_step_max * 1e3 << " mm\n";
+  // How far the prediction is where the marker reappears, per burst (palm frame), beside
+  // holding the last solved pose (no own rate, no neighbours). This thumb moves on its own
+  // while hidden, so holding it is nearer here (docs/method.md "Missing and bad markers");
+  // each burst's end stays within the 10 mm the issue sets for a simulated occluded closure.
+  TrackerParams held_params;
+  held_params.prediction_window = 0;
+  held_params.prediction_coupling = 0.0;
+  held_params.prediction_thumb_coupling = 0.0;
+  std::unique_ptr<HandModel> held_subject;
+  const RecordingRun held = runRecording(rec, 3000, held_subject, held_params);
+  ASSERT_EQ(run.thumb_gap_end_miss.size(), 6u);
+  ASSERT_EQ(held.thumb_gap_end_miss.size(), 6u);
+  double mean = 0.0;
+  double held_mean = 0.0;
+  std::cout << "thumb prediction at each burst's end, mm (predicted / held):";
+  for (std::size_t b = 0; b < 6; ++b) {
+    std::cout << " " << run.thumb_gap_end_miss[b] * 1e3 << "/" << held.thumb_gap_end_miss[b] * 1e3;
+    mean += run.thumb_gap_end_miss[b] / 6.0;
+    held_mean += held.thumb_gap_end_miss[b] / 6.0;
+    EXPECT_LE(run.thumb_gap_end_miss[b], 0.010) << "burst " << b;
+  }
+  std::cout << "; mean " << mean * 1e3 << " / " << held_mean * 1e3 << "\n";
 }
 
 TEST(TrackerRecording, NoFingerSwitchesSolutionsThereAndBack) {

@@ -110,8 +110,12 @@ TEST(StatusNames, EverySolverStatusMapsToTheConstantOfItsName) {
     r.constrained = false;
     r.lagging = true;
     EXPECT_STREQ(fingerStatusName(fingerStatusCode(r, hand::FrameStatus::kOk)), "LAGGING");
+    // A finger gliding back from a prediction: LAGGING off its marker, else its solver's.
     r.blending = true;
-    EXPECT_STREQ(fingerStatusName(fingerStatusCode(r, hand::FrameStatus::kOk)), "BLENDING");
+    EXPECT_STREQ(fingerStatusName(fingerStatusCode(r, hand::FrameStatus::kOk)), "LAGGING");
+    r.lagging = false;
+    EXPECT_STREQ(fingerStatusName(fingerStatusCode(r, hand::FrameStatus::kOk)), name);
+    r.lagging = true;
     r.predicted = true;
     EXPECT_STREQ(fingerStatusName(fingerStatusCode(r, hand::FrameStatus::kPredicted)), "PREDICTED");
     EXPECT_STREQ(fingerStatusName(fingerStatusCode(r, hand::FrameStatus::kHold)), "INVALID");

@@ -245,7 +245,9 @@ struct FingerResult {
   /// the marker was not available this frame.
   double residual{-1.0};
   /// Tip marker seen, but the output is still moving from a prediction towards the solution
-  /// (TrackerParams::reacquire_time_constant); `residual` is then the distance still to go.
+  /// (TrackerParams::reacquire_time_constant); `residual` is then the distance still to go,
+  /// and `lagging` is set when it is more than TrackerParams::converged_residual (else the
+  /// finger reports `status`, converged: its tip is on its marker).
   bool blending{false};
   /// The solver met the marker, but the published tip is more than
   /// TrackerParams::converged_residual from it: held back by the joint-speed limit
@@ -329,6 +331,10 @@ class Tracker {
     /// coupled PIP range, and the PIP angle of it (the coupled solve's reach peak).
     double peak_flexion{0.0};
     double peak_reach{0.0};
+    /// The prediction's scales: the spans of the tip's reach (m) and direction (rad) over
+    /// the URDF flexion ranges of the coupled chain (Tracker::tipPolar).
+    double reach_span{1.0};
+    double direction_span{1.0};
   };
 
   /// What one finger carries between frames (world frame).
@@ -357,8 +363,10 @@ class Tracker {
     int branch{0};
     double filtered_reach{0.0};
     double off_side{0.0};  ///< s the coupled solve has been off its rising side
-    /// While predicted: the flexion rates (rad/s) the prediction integrates.
-    std::array<double, 3> rate{};
+    /// While predicted: the tip's skin point in the finger plane about the palm joint
+    /// (reach, m; direction from bone 0 at rest, rad) and its rates (m/s, rad/s).
+    std::array<double, 2> tip{};
+    std::array<double, 2> tip_rate{};
   };
 
   /// A finger's output at the start of the frame: what this frame's continuity limits and
@@ -403,6 +411,9 @@ class Tracker {
                   double* q) const noexcept;
   void solveFinger(int f, const Eigen::Isometry3d& root, const Eigen::Vector3d& root_point,
                    double abduction, const Eigen::Vector3d& target) noexcept;
+  /// The tip's skin point of finger f with these flexion angles, in the finger plane about
+  /// its palm joint: distance (m) and direction from bone 0 at rest (rad).
+  void tipPolar(int f, const double* flexion, double& reach, double& direction) const noexcept;
   /// The prediction of occluded finger f (TrackerParams::prediction_time_constant), after
   /// the seen fingers are solved: `free` says which are.
   void predictFinger(int f, const Eigen::Isometry3d& root, const Eigen::Vector3d& root_point,
