@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <iostream>
 #include <random>
 #include <string>
 
@@ -527,41 +528,120 @@ INSTANTIATE_TEST_SUITE_P(Hands, TrackerFk,
                            return p.param.side + "_" + p.param.layout;
                          });
 
-// An occluded finger's angles continue at the rate of its last solved frames (for
-// prediction_horizon), instead of holding: closer to the truth after a few frames.
-TEST(Tracker, OccludedFingerContinuesAtItsRecentRate) {
+// An occluded finger whose neighbours are still: its tip continues at the rate of its last
+// solved frames, that rate decaying with prediction_time_constant (then it stops), instead
+// of holding from the first hidden frame.
+TEST(Tracker, OccludedFingerContinuesAtItsDecayingRate) {
   const HandModel model = loadModel("right", "seed");
   const int index_tip = model.finger(Finger::kIndex).tip_marker;
   const double dt = 0.01;
   auto pose = [](double t) {
     std::array<std::array<double, 3>, kFingers> a{};
     a[0] = {0.2, 0.3, 0.6};
-    for (int f = 1; f < kFingers; ++f) a[f] = {0.0, 0.3 + 0.3 * t, 0.8 + 0.5 * t};
+    for (int f = 2; f < kFingers; ++f) a[f] = {0.0, 0.3, 0.8};
+    a[1] = {0.0, 0.3 + 0.3 * t, 0.8 + 0.5 * t};  // only the index moves
     return coupledPose(a);
   };
   double error_predicted = 0.0;
   double error_held = 0.0;
+  double late_step = 1.0;
   for (const int window : {8, 0}) {
     TrackerParams params;
     params.prediction_window = window;
     Tracker tracker(model, params);
     HandData data(model);
     Angles q{};
-    for (int i = 0; i < 24; ++i) {
-      q = pose(i * dt);
+    Eigen::Vector3d last_tip = Eigen::Vector3d::Zero();
+    for (int i = 0; i < 60; ++i) {
+      q = pose(std::min(i, 23) * dt);  // the finger stops 4 frames into the gap
       fk(model, q, rootPose(i * dt), data);
       MarkerFrame frame = frameFrom(model, data, i * dt);
-      if (i >= 20) frame.visible[index_tip] = false;  // 4 frames, 40 ms < the horizon
+      if (i >= 20) frame.visible[index_tip] = false;
       const HandPose& out = tracker.update(frame);
-      if (i == 23) {
+      if (i >= 20) {
         EXPECT_TRUE(out.fingers[1].predicted);
-        (window > 0 ? error_predicted : error_held) = std::abs(out.angles[4 + 2] - q[4 + 2]);
       }
+      if (i == 23) {
+        (window > 0 ? error_predicted : error_held) =
+            (out.joints[1][4] - truthJoint(model, data, 1, 4)).norm();
+      }
+      const Eigen::Vector3d tip = out.root.inverse() * out.joints[1][4];
+      if (window > 0 && i == 59) late_step = (tip - last_tip).norm();
+      last_tip = tip;
     }
   }
-  // Held: 40 ms of 0.5 rad/s behind (0.02 rad); continued: on the line.
-  EXPECT_GT(error_held, 0.012);
-  EXPECT_LT(error_predicted, 0.002);
+  // Held: 40 ms behind (~1.6 mm at the tip); continued: near the truth.
+  EXPECT_GT(error_held, 1.2e-3);
+  EXPECT_LT(error_predicted, 0.5 * error_held);
+  // 0.4 s into the gap the rate has decayed (e^-8 of it left): the finger has stopped.
+  EXPECT_LT(late_step, 1e-5);
+}
+
+// The occluded closure in the tracker: the four fingers close together (0.6 s,
+// smooth), the index tip hidden for the middle 40 frames. The hidden finger follows its
+// seen neighbour (middle) instead of staying open: at the gap's end its tip is within
+// 10 mm of the truth; holding it leaves it far off. Then it rejoins: every frame either on
+// its marker (within converged_residual, not lagging) or flagged lagging, predicted (never
+// converged) throughout the gap, and no joint centre steps more than 10 mm.
+TEST(Tracker, OccludedFingerFollowsItsNeighboursThroughAClosure) {
+  const HandModel model = loadModel("right", "seed");
+  const int index_tip = model.finger(Finger::kIndex).tip_marker;
+  constexpr double kDt = 0.01;
+  constexpr int kOpen = 20;
+  constexpr int kClosure = 60;
+  constexpr int kGapStart = kOpen + 10;
+  constexpr int kGapEnd = kGapStart + 40;  // first frame seen again
+  auto pose = [&](int i) {
+    const double x = std::clamp(static_cast<double>(i - kOpen) / kClosure, 0.0, 1.0);
+    const double s = x * x * x * (10.0 - 15.0 * x + 6.0 * x * x);  // minimum jerk
+    std::array<std::array<double, 3>, kFingers> a{};
+    a[0] = {0.2, 0.3, 0.6};
+    for (int f = 1; f < kFingers; ++f) a[f] = {0.0, 0.05 + 1.2 * s, 0.1 + 1.4 * s};
+    return coupledPose(a);
+  };
+  double end_error[2] = {0.0, 0.0};
+  for (const bool follow : {true, false}) {
+    TrackerParams params;
+    if (!follow) {
+      params.prediction_window = 0;
+      params.prediction_coupling = 0.0;
+    }
+    Tracker tracker(model, params);
+    HandData data(model);
+    std::array<Eigen::Vector3d, kPointsPerFinger> last{};
+    for (int i = 0; i < kGapEnd + 30; ++i) {
+      fk(model, pose(i), rootPose(0.0), data);
+      MarkerFrame frame = frameFrom(model, data, i * kDt);
+      const bool hidden = i >= kGapStart && i < kGapEnd;
+      if (hidden) frame.visible[index_tip] = false;
+      const HandPose& out = tracker.update(frame);
+      const FingerResult& r = out.fingers[1];
+      if (hidden) {
+        EXPECT_TRUE(r.predicted) << i;
+        EXPECT_EQ(out.status, FrameStatus::kPredicted) << i;
+      }
+      if (i == kGapEnd - 1) {
+        (void)forwardKinematics(model, out.angles.data(), out.root, data);
+        const Eigen::Vector3d predicted = data.marker_position[index_tip];
+        fk(model, pose(i), rootPose(0.0), data);
+        end_error[follow ? 0 : 1] = (predicted - data.marker_position[index_tip]).norm();
+      }
+      if (follow && i >= kGapEnd) {
+        EXPECT_FALSE(r.predicted) << i;
+        EXPECT_TRUE(r.lagging || r.residual <= params.converged_residual)
+            << "frame " << i << ": residual " << r.residual;
+      }
+      if (follow && i > 0) {
+        for (int k = 1; k < kPointsPerFinger; ++k)
+          EXPECT_LE((out.joints[1][k] - last[k]).norm(), 0.010) << "frame " << i << " centre " << k;
+      }
+      last = out.joints[1];
+    }
+  }
+  std::cout << "tip marker point at the gap's end, mm: followed " << end_error[0] * 1e3 << ", held "
+            << end_error[1] * 1e3 << "\n";
+  EXPECT_LE(end_error[0], 0.010);
+  EXPECT_GT(end_error[1], 0.040);
 }
 
 TEST(Tracker, ReappearingFastFingerCatchesUp) {

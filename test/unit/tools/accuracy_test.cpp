@@ -48,4 +48,22 @@ TEST(Accuracy, ShortScenarioIsTrackedAndScored) {
   fs::remove_all(work);
 }
 
+// The occluded closure (hand_ik_bench_accuracy's seed_occluded and glove_occluded:
+// a fist closing with each tip in turn hidden for 40 frames): at every gap's end the
+// fingertip is within 10 mm of the truth, the hidden finger having closed with the others.
+TEST(Accuracy, OccludedClosureEndsNearTheTruth) {
+  const fs::path work = fs::path(::testing::TempDir()) / "hand_ik_accuracy_occluded";
+  for (const auto& s : hand_ik::tools::standardScenarios("")) {
+    if (s.name != "seed_occluded" && s.name != "glove_occluded") continue;
+    const auto r = hand_ik::tools::runScenario(s, hand_ik::hand::TrackerParams{}, work.string());
+    const auto& overall = r.report.rows[hand_ik::tools::kToolFingers + 1];
+    EXPECT_EQ(overall.gaps, 5u) << s.name;
+    EXPECT_LE(overall.gap_end_error.maxOrNaN(), 0.010) << s.name;
+    for (int f = 0; f < hand_ik::tools::kToolFingers; ++f) {
+      EXPECT_EQ(r.report.rows[static_cast<std::size_t>(f)].gaps, 1u) << s.name << " finger " << f;
+    }
+  }
+  fs::remove_all(work);
+}
+
 }  // namespace
