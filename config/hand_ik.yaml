@@ -72,7 +72,6 @@ continuity:
   max_abduction_speed: 10.0    # rad/s: a curled finger's plane turning faster is noise
   max_joint_speed: 2.0         # m/s relative to the palm: a faster step is spread over frames
   prediction_window: 8         # solved frames whose least-squares rate an occluded finger starts from
-  prediction_max_scatter: 0.05 # rad RMS about the line: more, and it starts from rate 0
   prediction_time_constant: 0.05 # s: its rates relax with this time constant towards its seen neighbours' coupled rate (none seen: 0)
   prediction_coupling: 1.0     # fraction of the seen adjacent fingers' flexion (in fractions of each joint's range) it follows
   prediction_thumb_coupling: 0.5 # the same for the thumb following the index

@@ -165,7 +165,6 @@ Tracker::Tracker(const HandModel& model, const TrackerParams& params)
   require(
       p.prediction_window >= 0 && p.prediction_window <= kMaxPredictionWindow,
       "~continuity/prediction_window must be in [0, " + std::to_string(kMaxPredictionWindow) + "]");
-  nonNegative(p.prediction_max_scatter, "~continuity/prediction_max_scatter");
   nonNegative(p.prediction_time_constant, "~continuity/prediction_time_constant");
   nonNegative(p.prediction_coupling, "~continuity/prediction_coupling");
   nonNegative(p.prediction_thumb_coupling, "~continuity/prediction_thumb_coupling");
@@ -1059,17 +1058,6 @@ void Tracker::predictFinger(int f, const Eigen::Isometry3d& root, const Vec3& ro
         if (stt > kTiny) {
           for (std::size_t k = 0; k < 2; ++k) s.tip_rate[k] = sty[k] / stt;
         }
-        // Frames that do not lie on a line (a label swap, FABRIK taking over) give no own
-        // rate: the scatter of the tip (m; the direction times the reach) about the line.
-        double sq = 0.0;
-        for (int j = 0; j < n; ++j) {
-          const double dt = s.history_stamp[at(j)] - previous_stamp_ - t_mean;
-          const auto& yj = y[static_cast<std::size_t>(j)];
-          const double e0 = yj[0] - y_mean[0] - s.tip_rate[0] * dt;
-          const double e1 = (yj[1] - y_mean[1] - s.tip_rate[1] * dt) * yj[0];
-          sq += e0 * e0 + e1 * e1;
-        }
-        if (!(std::sqrt(sq / n) <= params_.prediction_max_scatter)) s.tip_rate = {0.0, 0.0};
       }
     }
     // The rates relax towards the coupled rates of the seen neighbours (index..little: the

@@ -262,7 +262,6 @@ NodeConfig loadConfig(const ros::NodeHandle& nh, const ros::NodeHandle& pnh) {
   optionalDouble(pnh, "continuity/max_abduction_speed", t.max_abduction_speed);
   optionalDouble(pnh, "continuity/max_joint_speed", t.max_joint_speed);
   optional(pnh, "continuity/prediction_window", t.prediction_window);
-  optionalDouble(pnh, "continuity/prediction_max_scatter", t.prediction_max_scatter);
   optionalDouble(pnh, "continuity/prediction_time_constant", t.prediction_time_constant);
   optionalDouble(pnh, "continuity/prediction_coupling", t.prediction_coupling);
   optionalDouble(pnh, "continuity/prediction_thumb_coupling", t.prediction_thumb_coupling);

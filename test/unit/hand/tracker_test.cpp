@@ -759,8 +759,6 @@ TEST(Tracker, RejectsBadParametersNamingThem) {
                  [](TrackerParams& p) { p.prediction_coupling = -1.0; });
   expectRejected("~continuity/prediction_thumb_coupling",
                  [](TrackerParams& p) { p.prediction_thumb_coupling = std::nan(""); });
-  expectRejected("~continuity/prediction_max_scatter",
-                 [](TrackerParams& p) { p.prediction_max_scatter = -1.0; });
   expectRejected("~input/max_marker_speed", [](TrackerParams& p) { p.max_marker_speed = 0.0; });
   expectRejected("~input/max_frame_gap", [](TrackerParams& p) { p.max_frame_gap = -1.0; });
   expectRejected("~solver/tolerance", [](TrackerParams& p) { p.stop.tolerance = 0.0; });

@@ -158,18 +158,17 @@ struct TrackerParams {
   /// Extra clearance (m) added when spreading a penetrating pair.
   double collision_margin{1e-4};
 
-  /// Prediction of an occluded finger (docs/method.md "Missing and bad markers"): its
-  /// flexion rates (rad/s) start at their least-squares rate over the last
-  /// prediction_window solved frames (frames scattered about their line by more than
-  /// prediction_max_scatter, rad RMS, give rate 0: a switch between coupled solutions in
-  /// the window), then relax with time constant prediction_time_constant (s) towards the
-  /// coupled rate of its seen neighbours: each joint moves through prediction_coupling
-  /// times the fraction of its URDF range that the same joint of the seen adjacent fingers
-  /// moves through (mean over them; the thumb follows the index with
-  /// prediction_thumb_coupling); with no neighbour seen, towards 0 (its own rates decay).
-  /// Not past the URDF flexion limits. prediction_window < 2: no own rate.
+  /// Prediction of an occluded finger (docs/method.md "Missing and bad markers"). Its state
+  /// is its tip's skin point in the finger plane about the palm joint, reach (m) and
+  /// direction (rad), with their rates: these start at the least-squares rate of the last
+  /// prediction_window solved frames (< 2: rate 0), then relax with time constant
+  /// prediction_time_constant (s) towards the coupled rate of its seen adjacent fingers
+  /// (the thumb: the index): prediction_coupling (thumb: prediction_thumb_coupling) times
+  /// the fraction of each span (FingerGeometry::reach_span, direction_span) that their tips
+  /// move through, mean over them; with none seen, towards 0 (its own rate decays). Its
+  /// angles are the coupled solve's for that tip, nearest its last PIP, within the URDF
+  /// flexion limits.
   int prediction_window{8};
-  double prediction_max_scatter{0.05};
   double prediction_time_constant{0.05};
   double prediction_coupling{1.0};
   double prediction_thumb_coupling{0.5};
