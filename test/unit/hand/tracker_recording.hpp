@@ -81,10 +81,10 @@ struct RecordingRun {
   double thumb_exit_jump{0.0};
   double thumb_solved_step_p99{0.0};
   double thumb_solved_step_max{0.0};
-  /// Per thumb burst: how far the prediction's tip marker point (forward kinematics of the
-  /// last predicted frame's output) is from the marker where it reappears, both in the
-  /// palm frame (m).
-  std::vector<double> thumb_gap_end_miss;
+  /// Per finger and occlusion of its tip: how far the prediction's tip marker point
+  /// (forward kinematics of the last predicted frame's output) is from the marker where it
+  /// reappears, both in the palm frame (m).
+  std::array<std::vector<double>, kFingers> gap_end_miss{};
   int hold_frames{0};
   int rejected{0};
 };
@@ -101,7 +101,8 @@ inline RecordingRun runRecording(const io::Recording& rec, std::size_t count,
                                  const TrackerParams& params = TrackerParams{},
                                  std::string* subject_urdf = nullptr,
                                  const std::function<void(const HandPose&)>& on_frame = nullptr,
-                                 const CalibrationParams& calibration = CalibrationParams{}) {
+                                 const CalibrationParams& calibration = CalibrationParams{},
+                                 const std::function<bool(std::size_t, int)>& hide = nullptr) {
   const HandDimensions nominal = anthropometricDimensions();
   const MarkerMap map = loadMarkerMap("config/markers_glove.yaml");
   const HandModel model = HandModel::fromUrdfString(makeHandUrdf(nominal, Side::kRight), map);
@@ -125,9 +126,9 @@ inline RecordingRun runRecording(const io::Recording& rec, std::size_t count,
   bool previous_thumb_valid = false;
   bool previous_thumb_predicted = false;
   bool previous_thumb_blending = false;
-  Eigen::Vector3d predicted_thumb_marker = Eigen::Vector3d::Zero();
+  std::array<Eigen::Vector3d, kFingers> predicted_marker{};
+  std::array<bool, kFingers> was_predicted{};
   auto fk_data = std::make_unique<HandData>(m);
-  const int thumb_marker = m.finger(Finger::kThumb).tip_marker;
   const char* trace_path = std::getenv("HAND_IK_RECORDING_TRACE");
   FILE* trace = trace_path != nullptr ? std::fopen(trace_path, "w") : nullptr;
   for (std::size_t i = 0; i < frames.size(); ++i) {
@@ -135,7 +136,7 @@ inline RecordingRun runRecording(const io::Recording& rec, std::size_t count,
     frame.stamp = rec.frames[i].time;
     for (int k = 0; k < m.markerCount(); ++k) {
       frame.position[k] = frames[i][static_cast<std::size_t>(k)];
-      frame.visible[k] = frame.position[k].allFinite();
+      frame.visible[k] = frame.position[k].allFinite() && !(hide && hide(i, k));
     }
     const HandPose& pose = tracker.update(frame);
     if (on_frame) on_frame(pose);
@@ -200,16 +201,19 @@ inline RecordingRun runRecording(const io::Recording& rec, std::size_t count,
     }
     if (predicted && !previous_thumb_predicted && pose.status != FrameStatus::kHold)
       ++run.thumb_bursts;
-    if (predicted && pose.status != FrameStatus::kHold) {
+    if (pose.status != FrameStatus::kHold) {
       (void)forwardKinematics(m, pose.angles.data(), pose.root, *fk_data);
-      predicted_thumb_marker =
-          pose.root.inverse() * fk_data->marker_position[static_cast<std::size_t>(thumb_marker)];
-    } else if (previous_thumb_predicted && !predicted &&
-               frames[i][static_cast<std::size_t>(thumb_marker)].allFinite()) {
-      run.thumb_gap_end_miss.push_back(
-          (pose.root.inverse() * frames[i][static_cast<std::size_t>(thumb_marker)] -
-           predicted_thumb_marker)
-              .norm());
+      for (int f = 0; f < kFingers; ++f) {
+        const auto tip = static_cast<std::size_t>(m.finger(fingerAt(f)).tip_marker);
+        const bool p = pose.fingers[f].predicted;
+        if (p) {
+          predicted_marker[f] = pose.root.inverse() * fk_data->marker_position[tip];
+        } else if (was_predicted[f] && frames[i][tip].allFinite()) {
+          run.gap_end_miss[f].push_back(
+              (pose.root.inverse() * frames[i][tip] - predicted_marker[f]).norm());
+        }
+        was_predicted[f] = p;
+      }
     }
     if (predicted) ++run.thumb_predicted_frames;
     previous_thumb = thumb;

@@ -96,18 +96,73 @@ TEST(TrackerRecording, RealGloveRecordingTracksAfterCalibration) {
   held_params.prediction_thumb_coupling = 0.0;
   std::unique_ptr<HandModel> held_subject;
   const RecordingRun held = runRecording(rec, 3000, held_subject, held_params);
-  ASSERT_EQ(run.thumb_gap_end_miss.size(), 6u);
-  ASSERT_EQ(held.thumb_gap_end_miss.size(), 6u);
+  ASSERT_EQ(run.gap_end_miss[0].size(), 6u);
+  ASSERT_EQ(held.gap_end_miss[0].size(), 6u);
   double mean = 0.0;
   double held_mean = 0.0;
   std::cout << "thumb prediction at each burst's end, mm (predicted / held):";
   for (std::size_t b = 0; b < 6; ++b) {
-    std::cout << " " << run.thumb_gap_end_miss[b] * 1e3 << "/" << held.thumb_gap_end_miss[b] * 1e3;
-    mean += run.thumb_gap_end_miss[b] / 6.0;
-    held_mean += held.thumb_gap_end_miss[b] / 6.0;
-    EXPECT_LE(run.thumb_gap_end_miss[b], 0.010) << "burst " << b;
+    std::cout << " " << run.gap_end_miss[0][b] * 1e3 << "/" << held.gap_end_miss[0][b] * 1e3;
+    mean += run.gap_end_miss[0][b] / 6.0;
+    held_mean += held.gap_end_miss[0][b] / 6.0;
+    EXPECT_LE(run.gap_end_miss[0][b], 0.010) << "burst " << b;
   }
   std::cout << "; mean " << mean * 1e3 << " / " << held_mean * 1e3 << "\n";
+}
+
+TEST(TrackerRecording, MiddleAndRingHiddenTogetherArePredictedFromTheirNeighbours) {
+  // The middle and ring tips hidden together for 47 frames, 11 times (frames 150 + 280 k):
+  // each is predicted from its seen neighbour (index, little). How far the prediction is
+  // from the marker where it reappears (palm frame), against holding the last solved pose.
+  const std::string path = hand_ik::test::realRecordingPath();
+  if (path.empty()) GTEST_SKIP() << hand_ik::test::kRealRecordingMissing;
+  const io::Recording rec = io::readMocapFile(path);
+  constexpr std::size_t kGap = 47;
+  auto hide = [](const HandModel& model) {
+    const int middle = model.finger(Finger::kMiddle).tip_marker;
+    const int ring = model.finger(Finger::kRing).tip_marker;
+    return [middle, ring](std::size_t i, int marker) {
+      return (marker == middle || marker == ring) && i >= 150 && (i - 150) % 280 < kGap;
+    };
+  };
+  // The marker map is the calibrated model's; its tip markers keep their indices.
+  const MarkerMap map = loadMarkerMap("config/markers_glove.yaml");
+  const HandModel nominal =
+      HandModel::fromUrdfString(makeHandUrdf(anthropometricDimensions(), Side::kRight), map);
+  TrackerParams held_params;
+  held_params.prediction_window = 0;
+  held_params.prediction_coupling = 0.0;
+  held_params.prediction_thumb_coupling = 0.0;
+  std::unique_ptr<HandModel> subject;
+  const RecordingRun run = runRecording(rec, 3000, subject, TrackerParams{}, nullptr, nullptr,
+                                        CalibrationParams{}, hide(nominal));
+  const RecordingRun held = runRecording(rec, 3000, subject, held_params, nullptr, nullptr,
+                                         CalibrationParams{}, hide(nominal));
+  for (const int f : {2, 3}) {
+    const auto& miss = run.gap_end_miss[static_cast<std::size_t>(f)];
+    const auto& held_miss = held.gap_end_miss[static_cast<std::size_t>(f)];
+    ASSERT_EQ(miss.size(), 11u);
+    ASSERT_EQ(held_miss.size(), 11u);
+    double mean = 0.0;
+    double held_mean = 0.0;
+    double max = 0.0;
+    double held_max = 0.0;
+    std::cout << fingerName(fingerAt(f)) << " at each gap's end, mm (predicted / held):";
+    for (std::size_t b = 0; b < miss.size(); ++b) {
+      std::cout << " " << miss[b] * 1e3 << "/" << held_miss[b] * 1e3;
+      mean += miss[b] / 11.0;
+      held_mean += held_miss[b] / 11.0;
+      max = std::max(max, miss[b]);
+      held_max = std::max(held_max, held_miss[b]);
+    }
+    std::cout << "; mean " << mean * 1e3 << " / " << held_mean * 1e3 << ", max " << max * 1e3
+              << " / " << held_max * 1e3 << "\n";
+    // Measured (docs/method.md): mean 4.7 / 6.0 mm predicted against 15.9 / 16.6 held, max
+    // 15.0 / 16.9 against 53 / 47.
+    EXPECT_LT(mean, 0.5 * held_mean) << fingerName(fingerAt(f));
+    EXPECT_LT(max, 0.5 * held_max) << fingerName(fingerAt(f));
+    EXPECT_LE(max, 0.020) << fingerName(fingerAt(f));
+  }
 }
 
 TEST(TrackerRecording, NoFingerSwitchesSolutionsThereAndBack) {
