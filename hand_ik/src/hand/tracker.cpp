@@ -1123,10 +1123,13 @@ void Tracker::predictFinger(int f, const Eigen::Isometry3d& root, const Vec3& ro
       for (int k = 0; k < 3; ++k) q[k] = clampTo(q[k], g.lower[k + 1], g.upper[k + 1]);
     }
   } else {
+    // Never solved since a reset: the starting pose, at rest.
     for (int k = 0; k < 3; ++k) {
       q[k] = params_.joint_limits ? clampTo(params_.initial_flexion, g.lower[k + 1], g.upper[k + 1])
                                   : params_.initial_flexion;
     }
+    tipPolar(f, q, s.tip[0], s.tip[1]);
+    s.tip_rate = {0.0, 0.0};
   }
   writeFinger(f, root, root_point, abduction, q);
   FingerResult& r = pose_.fingers[static_cast<std::size_t>(f)];

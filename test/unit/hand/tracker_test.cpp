@@ -577,6 +577,35 @@ TEST(Tracker, OccludedFingerContinuesAtItsDecayingRate) {
   EXPECT_LT(late_step, 1e-5);
 }
 
+// A finger hidden through a reset starts again from the starting pose: its prediction keeps
+// nothing from before the reset (here a flexed index, hidden, then a 1 s gap).
+TEST(Tracker, FingerHiddenThroughAResetStartsFromRest) {
+  const HandModel model = loadModel("right", "seed");
+  const int index_tip = model.finger(Finger::kIndex).tip_marker;
+  const TrackerParams params;
+  Tracker tracker(model, params);
+  HandData data(model);
+  std::array<std::array<double, 3>, kFingers> a{};
+  for (int f = 0; f < kFingers; ++f) a[f] = {f == 0 ? 0.2 : 0.0, 0.2, 0.2};
+  a[1] = {0.0, 0.9, 1.2};
+  fk(model, coupledPose(a), rootPose(0.0), data);
+  for (int i = 0; i < 10; ++i) {
+    MarkerFrame f = frameFrom(model, data, 0.01 * i);
+    if (i >= 5) f.visible[index_tip] = false;
+    (void)tracker.update(f);
+  }
+  for (int i = 0; i < 5; ++i) {
+    MarkerFrame f = frameFrom(model, data, 1.5 + 0.01 * i);
+    f.visible[index_tip] = false;
+    const HandPose& out = tracker.update(f);
+    EXPECT_EQ(out.status, i == 0 ? FrameStatus::kReset : FrameStatus::kPredicted);
+    for (int k = 1; k < 4; ++k)
+      EXPECT_NEAR(out.angles[static_cast<std::size_t>(model.finger(Finger::kIndex).joint[k])],
+                  params.initial_flexion, 1e-6)
+          << "frame " << i << " joint " << k;
+  }
+}
+
 // The occluded closure in the tracker: the four fingers close together (0.6 s,
 // smooth), the index tip hidden for the middle 40 frames. The hidden finger follows its
 // seen neighbour (middle) instead of staying open: at the gap's end its tip is within
