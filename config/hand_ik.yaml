@@ -71,9 +71,9 @@ constraints:
 continuity:
   max_abduction_speed: 10.0    # rad/s: a curled finger's plane turning faster is noise
   max_joint_speed: 2.0         # m/s relative to the palm: a faster step is spread over frames
-  prediction_window: 8         # solved frames whose least-squares rate an occluded finger starts from
-  prediction_time_constant: 0.05 # s: its rates relax with this time constant towards its seen neighbours' coupled rate (none seen: 0)
-  prediction_coupling: 1.0     # fraction of the seen adjacent fingers' flexion (in fractions of each joint's range) it follows
+  prediction_window: 8         # solved frames whose least-squares tip rate an occluded finger starts from
+  prediction_time_constant: 0.05 # s: its tip rates relax with this time constant towards its seen neighbours' coupled rate (none seen: 0)
+  prediction_coupling: 1.0     # fraction of the seen adjacent fingers' tip motion (relative to each finger's reach and direction spans) it follows
   prediction_thumb_coupling: 0.5 # the same for the thumb following the index
 
 # Bad input.
