@@ -1181,6 +1181,149 @@ void Tracker::reacquire(int f, const Eigen::Isometry3d& root, const Vec3& root_p
   result.blending = true;
 }
 
+double Tracker::boneDistance(const std::array<Vec3, 5>& pa,
+                             const std::array<Vec3, 5>& pb) noexcept {
+  double best = std::numeric_limits<double>::infinity();
+  for (std::size_t s = 1; s < 4; ++s) {
+    for (std::size_t t = 1; t < 4; ++t) {
+      Vec3 ca = Vec3::Zero();
+      Vec3 cb = Vec3::Zero();
+      best = std::min(best, segmentDistance(pa[s], pa[s + 1], pb[t], pb[t + 1], ca, cb));
+    }
+  }
+  return best;
+}
+
+bool Tracker::ratioPose(int f, double target_x, double target_y, double ratio, double pip_near,
+                        double* q_out) const noexcept {
+  using C = std::complex<double>;
+  const FingerGeometry& g = geometry_[f];
+  const C tail = g.length[3];
+  auto end = [&](double q, C& dv) {
+    const C e1 = std::polar(1.0, g.rest_angle[1] + g.sign[1] * q);
+    const C e2 = std::polar(1.0, g.rest_angle[3] + g.sign[2] * ratio * q);
+    const C w = g.length[1] + e2 * tail;
+    dv = C(0.0, g.sign[1]) * e1 * w + e1 * (C(0.0, g.sign[2] * ratio) * e2 * tail);
+    return C(g.length[0]) + e1 * w;
+  };
+  const double reach = std::hypot(target_x, target_y);
+  double q = pip_near;
+  C v;
+  C dv;
+  bool converged = false;
+  for (int it = 0; it < 30; ++it) {
+    v = end(q, dv);
+    const double len = std::abs(v);
+    const double hq = len - reach;
+    if (std::abs(hq) <= 1e-7) {
+      converged = true;
+      break;
+    }
+    const double slope = len > kTiny ? (std::conj(v) * dv).real() / len : 0.0;
+    if (std::abs(slope) <= kTiny) break;
+    q -= hq / slope;
+    if (!(q >= g.lower[2] && q <= g.upper[2])) return false;
+  }
+  if (!converged) return false;
+  const double distal = ratio * q;
+  const double mcp = wrapAngle(std::atan2(target_y, target_x) - std::arg(v));
+  if (!(distal >= g.lower[3] && distal <= g.upper[3]) || !std::isfinite(mcp)) return false;
+  if (params_.joint_limits && !(mcp >= g.lower[1] && mcp <= g.upper[1])) return false;
+  q_out[0] = mcp;
+  q_out[1] = q;
+  q_out[2] = distal;
+  return true;
+}
+
+void Tracker::resolveCollisions(const Eigen::Isometry3d& root,
+                                const std::array<Vec3, kFingers>& root_point,
+                                const std::array<double, kFingers>& abduction,
+                                const std::array<bool, kFingers>& free,
+                                const std::array<Vec3, kFingers>& target) noexcept {
+  // A penetrating pair of neighbours (capsules of phalanx_radius) is separated along
+  // flexion: one finger's DIP/PIP ratio moves from its own in steps (kRatioStep, at most
+  // kRatioSteps each way) with its tip kept on its marker (the coupled pose of that ratio
+  // on the branch of its PIP); of both fingers' first clearing poses, the one whose joint
+  // centres move least is taken. No clearing pose: the pair stays as solved.
+  constexpr double kRatioStep = 0.05;
+  constexpr int kRatioSteps = 16;
+  const double min_distance = 2.0 * params_.phalanx_radius;
+  auto pointsOf = [&](int f) {
+    std::array<Vec3, 5> p;
+    for (std::size_t k = 0; k < 5; ++k) p[k] = pose_.joints[static_cast<std::size_t>(f)][k];
+    return p;
+  };
+  for (int it = 0; it < params_.collision_max_iterations; ++it) {
+    bool moved = false;
+    for (int i = 1; i + 1 < kFingers; ++i) {
+      const int pair[2] = {i, i + 1};
+      if (!(boneDistance(pointsOf(i), pointsOf(i + 1)) < min_distance)) continue;
+      int best_finger = -1;
+      double best_move = std::numeric_limits<double>::infinity();
+      double best_q[3] = {0.0, 0.0, 0.0};
+      for (int side = 0; side < 2; ++side) {
+        const int f = pair[side];
+        const int other = pair[1 - side];
+        const std::size_t fi = static_cast<std::size_t>(f);
+        if (!free[fi]) continue;
+        const FingerState& st = state_[f];
+        Vec3 b;
+        Vec3 d;
+        fingerFrame(f, root, abduction[fi], b, d);
+        const Vec3 v = target[fi] - root_point[fi];
+        const double x = v.dot(d);
+        const double y = v.dot(b.cross(d));
+        const double pip = st.flexion[1];
+        const double own = pip > 0.05 ? st.flexion[2] / pip : geometry_[f].coupling_ratio;
+        const std::array<Vec3, 5> now = pointsOf(f);
+        const std::array<Vec3, 5> them = pointsOf(other);
+        bool found = false;
+        for (int k = 1; k <= kRatioSteps && !found; ++k) {
+          for (const double sign : {-1.0, 1.0}) {
+            double q[3];
+            if (!ratioPose(f, x, y, own + sign * kRatioStep * k, pip, q)) continue;
+            std::array<Vec3, 5> cand;
+            buildPoints(f, root, root_point[fi], abduction[fi], q, cand);
+            // cand: root, mid, distal, tip, skin; the bones are joints 1..4 of the pose.
+            const std::array<Vec3, 5> bones = {root.translation(), cand[0], cand[1], cand[2],
+                                               cand[3]};
+            if (!(boneDistance(bones, them) >= min_distance)) continue;
+            // Nor closer than min_distance (or than now) to its other neighbour.
+            const int beyond = f + (f - other);
+            if (beyond >= 1 && beyond < kFingers) {
+              const std::array<Vec3, 5> next = pointsOf(beyond);
+              if (boneDistance(bones, next) < std::min(min_distance, boneDistance(now, next)))
+                continue;
+            }
+            double move = 0.0;
+            for (std::size_t j = 1; j < 5; ++j) move = std::max(move, (bones[j] - now[j]).norm());
+            if (move < best_move) {
+              best_move = move;
+              best_finger = f;
+              for (int j = 0; j < 3; ++j) best_q[j] = q[j];
+            }
+            found = true;
+          }
+        }
+      }
+      if (best_finger < 0) continue;
+      const std::size_t fi = static_cast<std::size_t>(best_finger);
+      // Relative to the palm no joint centre moves faster than max_joint_speed this frame
+      // (a catching-up finger's glide does its own), however often the pair is resolved.
+      double abd = abduction[fi];
+      const FingerStart& before = start_[fi];
+      if (before.valid && !catching_up_[fi])
+        limitSpeed(best_finger, root, root_point[fi], before.abduction, before.flexion.data(), abd,
+                   best_q);
+      writeFinger(best_finger, root, root_point[fi], abd, best_q);
+      FingerResult& r = pose_.fingers[fi];
+      r.residual = (state_[best_finger].chain[4] - target[fi]).norm();
+      moved = true;
+    }
+    if (!moved) break;
+  }
+}
+
 void Tracker::applyAbductionConstraints(std::array<double, kFingers>& abduction,
                                         const std::array<bool, kFingers>& free,
                                         const std::array<double, kFingers>& lever) const noexcept {
@@ -1370,54 +1513,8 @@ const HandPose& Tracker::update(const MarkerFrame& frame) noexcept {
     if (!free[i]) predictFinger(f, root, root_point[i], abduction[i], free);
   }
 
-  // No interpenetration of neighbouring fingers' capsules: spread and re-solve.
-  if (params_.self_collision) {
-    const double min_distance = 2.0 * params_.phalanx_radius;
-    for (int it = 0; it < params_.collision_max_iterations; ++it) {
-      bool any = false;
-      for (int i = 1; i + 1 < kFingers; ++i) {
-        const std::size_t a = static_cast<std::size_t>(i);
-        const std::size_t b = static_cast<std::size_t>(i + 1);
-        if (!free[a] && !free[b]) continue;
-        double best = std::numeric_limits<double>::infinity();
-        Vec3 ca = Vec3::Zero();
-        Vec3 cb = Vec3::Zero();
-        for (int s = 1; s < 4; ++s) {
-          for (int t = 1; t < 4; ++t) {
-            Vec3 pa = Vec3::Zero();
-            Vec3 pb = Vec3::Zero();
-            const double dist =
-                segmentDistance(pose_.joints[a][static_cast<std::size_t>(s)],
-                                pose_.joints[a][static_cast<std::size_t>(s + 1)],
-                                pose_.joints[b][static_cast<std::size_t>(t)],
-                                pose_.joints[b][static_cast<std::size_t>(t + 1)], pa, pb);
-            if (dist < best) {
-              best = dist;
-              ca = pa;
-              cb = pb;
-            }
-          }
-        }
-        if (!(best < min_distance)) continue;
-        const double depth = min_distance - best + params_.collision_margin;
-        const double lever_a = free[a] ? (ca - root_point[a]).norm() : 0.0;
-        const double lever_b = free[b] ? (cb - root_point[b]).norm() : 0.0;
-        if (lever_a + lever_b < kTiny) continue;
-        const double delta = depth / (lever_a + lever_b);
-        if (free[a]) abduction[a] += delta;  // index side towards the thumb
-        if (free[b]) abduction[b] -= delta;
-        if (params_.joint_limits) {
-          abduction[a] = clampTo(abduction[a], geometry_[i].lower[0], geometry_[i].upper[0]);
-          abduction[b] =
-              clampTo(abduction[b], geometry_[i + 1].lower[0], geometry_[i + 1].upper[0]);
-        }
-        if (free[a]) solveFinger(i, root, root_point[a], abduction[a], target[a]);
-        if (free[b]) solveFinger(i + 1, root, root_point[b], abduction[b], target[b]);
-        any = true;
-      }
-      if (!any) break;
-    }
-  }
+  // No interpenetration of neighbouring fingers' capsules: resolved along flexion.
+  if (params_.self_collision) resolveCollisions(root, root_point, abduction, free, target);
 
   // The solved frames an occluded finger's prediction extrapolates: after the collision
   // step's re-solves, before the reacquisition blend (the solution, not the glide).

@@ -66,4 +66,30 @@ TEST(Accuracy, OccludedClosureEndsNearTheTruth) {
   fs::remove_all(work);
 }
 
+// Constraints never create what they forbid: on the simulated fist closures (whose truth
+// violates no constraint), self-collision resolved along flexion adds no violated frame to
+// those of the tracker without it, clears some of its capsule overlaps, and moves no tip
+// off its marker nor a joint centre further from the truth.
+TEST(Accuracy, SelfCollisionNeverAddsViolations) {
+  const fs::path work = fs::path(::testing::TempDir()) / "hand_ik_accuracy_collision";
+  for (const auto& s : hand_ik::tools::standardScenarios("")) {
+    if (s.name != "seed_occluded" && s.name != "glove_occluded") continue;
+    hand_ik::hand::TrackerParams off_params;
+    off_params.self_collision = false;
+    const auto on = hand_ik::tools::runScenario(s, hand_ik::hand::TrackerParams{}, work.string());
+    const auto off = hand_ik::tools::runScenario(s, off_params, work.string());
+    const auto& von = on.report.violations;
+    const auto& voff = off.report.violations;
+    EXPECT_EQ(von.any.truth, 0u) << s.name;
+    EXPECT_LE(von.any.output_only, voff.any.output_only) << s.name;
+    EXPECT_LE(von.transdigital.output_only, voff.transdigital.output_only) << s.name;
+    EXPECT_LT(von.self_collision.output_only, voff.self_collision.output_only) << s.name;
+    const auto& ron = on.report.rows[hand_ik::tools::kToolFingers + 1];
+    const auto& roff = off.report.rows[hand_ik::tools::kToolFingers + 1];
+    EXPECT_LE(ron.joint_centre_error.rms(), roff.joint_centre_error.rms() + 1e-4) << s.name;
+    EXPECT_GE(ron.tipFractionWithin(1e-3), roff.tipFractionWithin(1e-3) - 1e-3) << s.name;
+  }
+  fs::remove_all(work);
+}
+
 }  // namespace

@@ -149,14 +149,15 @@ struct TrackerParams {
 
   /// No interpenetration of adjacent fingers' phalanx capsules (index-middle,
   /// middle-ring, ring-little): capsules of radius `phalanx_radius` (m) around the
-  /// bones; a penetrating pair is spread apart and re-solved, at most
-  /// `collision_max_iterations` times per frame.
+  /// bones. A penetrating pair is resolved along flexion (docs/method.md, "Self-collision"):
+  /// one finger's flexion is redistributed between its PIP and DIP (the DIP/PIP ratio moved
+  /// in steps of 0.05 from the finger's own, within the URDF ranges) with its tip kept on
+  /// its marker, the finger and the smallest change that clear the pair; when none does,
+  /// the pair stays as solved. At most `collision_max_iterations` passes per frame.
   /// Default on.
   bool self_collision{true};
   double phalanx_radius{0.0075};
   int collision_max_iterations{4};
-  /// Extra clearance (m) added when spreading a penetrating pair.
-  double collision_margin{1e-4};
 
   /// Prediction of an occluded finger (docs/method.md "Missing and bad markers"). Its state
   /// is its tip's skin point in the finger plane about the palm joint, reach (m) and
@@ -437,6 +438,19 @@ class Tracker {
                      double abduction, const std::array<bool, kFingers>& free) noexcept;
   void reacquire(int f, const Eigen::Isometry3d& root, const Eigen::Vector3d& root_point,
                  const Eigen::Vector3d& target, double decay) noexcept;
+  /// Finger f's pose with DIP = ratio * PIP reaching the target (x, y) in its plane, on the
+  /// branch of `pip_near` (Newton from it): false when it leaves the URDF ranges.
+  [[nodiscard]] bool ratioPose(int f, double target_x, double target_y, double ratio,
+                               double pip_near, double* q_out) const noexcept;
+  /// The least distance between the bones of fingers a and b (joint centres `pa`, `pb`).
+  [[nodiscard]] static double boneDistance(const std::array<Eigen::Vector3d, 5>& pa,
+                                           const std::array<Eigen::Vector3d, 5>& pb) noexcept;
+  /// Self-collision along flexion (TrackerParams::self_collision) for the seen fingers.
+  void resolveCollisions(const Eigen::Isometry3d& root,
+                         const std::array<Eigen::Vector3d, kFingers>& root_point,
+                         const std::array<double, kFingers>& abduction,
+                         const std::array<bool, kFingers>& free,
+                         const std::array<Eigen::Vector3d, kFingers>& target) noexcept;
   void applyAbductionConstraints(std::array<double, kFingers>& abduction,
                                  const std::array<bool, kFingers>& free,
                                  const std::array<double, kFingers>& lever) const noexcept;
