@@ -37,6 +37,9 @@ solver:
   # solution (about 2.5x faster, same answer: docs/benchmarks.md); true: FABRIK on every finger
   # first, as in the seed.
   run_fabrik_when_coupled: false
+  # true: every marker the map fixes to a finger bone besides the tip (the glove's *_middle)
+  # is fitted with the tip (docs/method.md, "Bone markers"); false: they are ignored.
+  bone_markers: true
 
 # Constraints beyond the seed (each can be switched on and off). All on: on the real
 # Qualisys recording they cost no tip accuracy once the subject is calibrated with the

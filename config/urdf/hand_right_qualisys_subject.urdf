@@ -207,7 +207,7 @@
   <joint name="marker_thumb_middle_fixed" type="fixed">
     <parent link="thumb_proximal"/>
     <child link="marker_thumb_middle"/>
-    <origin xyz="0.027953 0.000000 0.012000" rpy="0.000000 0.000000 0.000000"/>
+    <origin xyz="0.029411 0.002787 0.007808" rpy="0.000000 0.000000 0.000000"/>
   </joint>
   <link name="index_base">
   </link>
@@ -319,7 +319,7 @@
   <joint name="marker_index_middle_fixed" type="fixed">
     <parent link="index_proximal"/>
     <child link="marker_index_middle"/>
-    <origin xyz="0.040014 0.000000 0.012000" rpy="0.000000 0.000000 0.000000"/>
+    <origin xyz="0.043118 0.004158 0.007503" rpy="0.000000 0.000000 0.000000"/>
   </joint>
   <link name="middle_base">
   </link>
@@ -431,7 +431,7 @@
   <joint name="marker_middle_middle_fixed" type="fixed">
     <parent link="middle_proximal"/>
     <child link="marker_middle_middle"/>
-    <origin xyz="0.040349 0.000000 0.012000" rpy="0.000000 0.000000 0.000000"/>
+    <origin xyz="0.040525 0.008914 0.012687" rpy="0.000000 0.000000 0.000000"/>
   </joint>
   <link name="ring_base">
   </link>
@@ -543,7 +543,7 @@
   <joint name="marker_ring_middle_fixed" type="fixed">
     <parent link="ring_proximal"/>
     <child link="marker_ring_middle"/>
-    <origin xyz="0.039215 0.000000 0.012000" rpy="0.000000 0.000000 0.000000"/>
+    <origin xyz="0.045851 -0.007002 -0.000101" rpy="0.000000 0.000000 0.000000"/>
   </joint>
   <link name="little_base">
   </link>
@@ -655,7 +655,7 @@
   <joint name="marker_little_middle_fixed" type="fixed">
     <parent link="little_proximal"/>
     <child link="marker_little_middle"/>
-    <origin xyz="0.036780 0.000000 0.012000" rpy="0.000000 0.000000 0.000000"/>
+    <origin xyz="0.043468 -0.010825 -0.016072" rpy="0.000000 0.000000 0.000000"/>
   </joint>
   <link name="marker_hand_root">
     <visual>

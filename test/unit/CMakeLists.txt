@@ -33,6 +33,8 @@ hand_ik_add_unit_test(test_hand_calibration hand/calibration_test.cpp LIBS hand_
 
 # Tracker (issue 5): synthetic FK frames, constraints, allocation.
 hand_ik_add_unit_test(test_hand_tracker hand/tracker_test.cpp LIBS hand_ik_core hand_ik_test_support)
+hand_ik_add_unit_test(test_hand_tracker_bone_markers hand/tracker_bone_markers_test.cpp
+                      LIBS hand_ik_core hand_ik_test_support)
 hand_ik_add_unit_test(test_hand_tracker_constraints hand/tracker_constraints_test.cpp LIBS hand_ik_core)
 hand_ik_add_unit_test(test_hand_tracker_recording hand/tracker_recording_test.cpp LIBS hand_ik_core)
 hand_ik_add_unit_test(test_hand_tracker_noise hand/tracker_noise_test.cpp LIBS hand_ik_core)

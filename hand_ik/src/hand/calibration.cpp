@@ -6,6 +6,7 @@
 #include <limits>
 #include <map>
 #include <sstream>
+#include <tuple>
 #include <utility>
 
 #include <Eigen/Eigenvalues>
@@ -371,6 +372,156 @@ std::string markerMapYaml(const HandModel& model, const std::string& comment) {
   return o.str();
 }
 
+namespace {
+
+/// Mean and standard error of `v` from the means of consecutive blocks of `block` samples
+/// (frames of a recording are correlated; the blocks' means much less so). Fewer than two
+/// blocks: the error is infinite.
+std::pair<double, double> blockMean(const std::vector<double>& v, int block) {
+  double sum = 0.0;
+  for (double x : v) sum += x;
+  const double mean = v.empty() ? 0.0 : sum / static_cast<double>(v.size());
+  const std::size_t b = static_cast<std::size_t>(std::max(1, block));
+  const std::size_t blocks = v.size() / b;
+  if (blocks < 2) return {mean, std::numeric_limits<double>::infinity()};
+  double sq = 0.0;
+  for (std::size_t k = 0; k < blocks; ++k) {
+    double m = 0.0;
+    for (std::size_t i = 0; i < b; ++i) m += v[k * b + i];
+    m /= static_cast<double>(b);
+    sq += (m - mean) * (m - mean);
+  }
+  const double sd = std::sqrt(sq / static_cast<double>(blocks - 1));
+  return {mean, sd / std::sqrt(static_cast<double>(blocks))};
+}
+
+/// Step 6 (calibration.hpp): the <f>_middle markers' offsets, into `dims` and `result`.
+void fitBoneMarkers(const HandModel& model, const CalibrationInput& input,
+                    const CalibrationParams& params, HandDimensions& dims,
+                    CalibrationResult& result) {
+  // Track the recording with the fitted hand from its tip markers alone (constraints off, as
+  // step 5), and express each <f>_middle marker in the frame of its bone (x along the bone,
+  // y the flexion axis of the joint that moves it, z dorsal; right-hand geometry). About
+  // that joint's axis, in cylindrical coordinates (radius ρ from the axis, angle φ from the
+  // bone, lateral y along it):
+  //   - ρ and y do not depend on the joint's angle: every tracked frame measures them;
+  //   - φ is equivalent to a shift of that joint's angle, which the marker alone cannot
+  //     tell from the pose: it is measured in the frames where the tip solve fixes the
+  //     bone's direction without the intradigital coupling, the finger near straight (its
+  //     joints distal of the marker's bone within open_flexion of 0); with fewer than
+  //     min_frames such frames, from every frame's coupled tip solve (DIP = r PIP), with a
+  //     warning that only the coupling determines it.
+  // Each value is the mean over its frames; its standard error from the means of blocks of
+  // block_frames frames.
+  const Side side = model.side();
+  const MarkerMap map = parseMarkerMap(markerMapYaml(model, ""));
+  const HandModel fitted = HandModel::fromUrdfString(makeHandUrdf(dims, side), map);
+  TrackerParams tp;
+  tp.joint_limits = false;
+  tp.transdigital_limits = false;
+  tp.self_collision = false;
+  tp.bone_markers = false;
+  Tracker tracker(fitted, tp);
+  HandData data(fitted);
+  struct Samples {
+    std::vector<double> radius, lateral, angle, coupled_angle;
+  };
+  std::array<Samples, kFingers> samples;
+  const int n_markers = model.markerCount();
+  std::vector<int> index(static_cast<std::size_t>(n_markers), -1);
+  for (int m = 0; m < n_markers; ++m)
+    index[static_cast<std::size_t>(m)] = fitted.markerIndex(model.markerLabel(m));
+  for (std::size_t i = 0; i < input.frames.size(); ++i) {
+    MarkerFrame mf;
+    mf.stamp = static_cast<double>(i) * input.frame_period;
+    for (int m = 0; m < n_markers; ++m) {
+      const int k = index[static_cast<std::size_t>(m)];
+      if (k < 0) continue;
+      mf.position[static_cast<std::size_t>(k)] = input.frames[i][static_cast<std::size_t>(m)];
+      mf.visible[static_cast<std::size_t>(k)] =
+          finite(input.frames[i][static_cast<std::size_t>(m)]);
+    }
+    const HandPose& pose = tracker.update(mf);
+    if (pose.status == FrameStatus::kHold || pose.status == FrameStatus::kInvalid) continue;
+    (void)forwardKinematics(fitted, pose.angles.data(), pose.root, data);
+    for (int fi = 0; fi < kFingers; ++fi) {
+      const FingerModel& fm = fitted.finger(fingerAt(fi));
+      if (fm.middle_marker < 0 || pose.fingers[static_cast<std::size_t>(fi)].predicted) continue;
+      const auto mm = static_cast<std::size_t>(fm.middle_marker);
+      if (!mf.visible[mm]) continue;
+      const int bone = fitted.marker(fm.middle_marker).bone_link;
+      const Eigen::Vector3d local = mirrored(
+          data.link_pose[static_cast<std::size_t>(bone)].inverse() * mf.position[mm], side);
+      Samples& s = samples[static_cast<std::size_t>(fi)];
+      s.radius.push_back(std::hypot(local.x(), local.z()));
+      s.lateral.push_back(local.y());
+      // Open: every flexion joint distal of the marker's bone near 0.
+      bool open = true;
+      const int first = fi == 0 ? 3 : 2;
+      for (int j = first; j < kFingerJoints; ++j)
+        open = open &&
+               std::abs(pose.angles[static_cast<std::size_t>(fm.joint[j])]) <= params.open_flexion;
+      const double angle = std::atan2(local.z(), local.x());
+      s.coupled_angle.push_back(angle);
+      if (open) s.angle.push_back(angle);
+    }
+  }
+  for (int fi = 0; fi < kFingers; ++fi) {
+    const FingerModel& fm = model.finger(fingerAt(fi));
+    if (fm.middle_marker < 0) continue;
+    FingerDimensions& fd = dims.finger[static_cast<std::size_t>(fi)];
+    const Samples& s = samples[static_cast<std::size_t>(fi)];
+    BoneMarkerFit fit;
+    fit.label = model.markerLabel(fm.middle_marker);
+    fit.finger = fingerAt(fi);
+    fit.nominal = fd.middle_marker;
+    fit.frames = static_cast<int>(s.radius.size());
+    fit.open_frames = static_cast<int>(s.angle.size());
+    const double nominal_radius = std::hypot(fd.middle_marker.x(), fd.middle_marker.z());
+    const double nominal_angle = std::atan2(fd.middle_marker.z(), fd.middle_marker.x());
+    fit.radius = nominal_radius;
+    fit.lateral = fd.middle_marker.y();
+    fit.angle = nominal_angle;
+    fit.radius_error = fit.lateral_error = fit.angle_error =
+        std::numeric_limits<double>::infinity();
+    if (fit.frames < params.min_frames) {
+      result.warnings.push_back("marker '" + fit.label + "': seen with its finger tracked in " +
+                                std::to_string(fit.frames) + " frames (need " +
+                                std::to_string(params.min_frames) + "): its offset stays nominal");
+    } else {
+      std::tie(fit.radius, fit.radius_error) = blockMean(s.radius, params.block_frames);
+      std::tie(fit.lateral, fit.lateral_error) = blockMean(s.lateral, params.block_frames);
+      fit.radius_identified = fit.lateral_identified = true;
+      if (fit.open_frames >= params.min_frames) {
+        std::tie(fit.angle, fit.angle_error) = blockMean(s.angle, params.block_frames);
+        fit.angle_identified = true;
+      } else {
+        // Not determined by the recording itself: from every frame's coupled tip solve
+        // (DIP = r PIP), whose error it inherits.
+        std::tie(fit.angle, fit.angle_error) = blockMean(s.coupled_angle, params.block_frames);
+        fit.angle_from_coupling = true;
+        result.warnings.push_back(
+            "marker '" + fit.label +
+            "': the finger is near straight (joints distal of the "
+            "marker's bone within " +
+            fmt(params.open_flexion) + " rad) in only " + std::to_string(fit.open_frames) +
+            " frames (need " + std::to_string(params.min_frames) +
+            "): the marker's angle about its joint's axis (equivalent to a shift of that "
+            "joint's angle) is not determined by the recording; it is taken from the "
+            "tracker's coupled poses (DIP = r PIP), " +
+            fmt(fit.angle) + " rad against " + fmt(nominal_angle) +
+            " nominal, and is only as good as that coupling");
+      }
+    }
+    fit.offset = Eigen::Vector3d(fit.radius * std::cos(fit.angle), fit.lateral,
+                                 fit.radius * std::sin(fit.angle));
+    fd.middle_marker = fit.offset;
+    result.bone_markers.push_back(fit);
+  }
+}
+
+}  // namespace
+
 CalibrationResult calibrate(const HandModel& model, const HandDimensions& nominal,
                             const CalibrationInput& input, const CalibrationParams& params) {
   validate(nominal);
@@ -390,6 +541,8 @@ CalibrationResult calibrate(const HandModel& model, const HandDimensions& nomina
   requireParam(params.palm_offset_max_error > 0.0,
                "palm_offset_max_error must be > 0 (m; --palm-offset-max-error)");
   requireParam(params.max_palm_offset >= 0.0, "max_palm_offset must be >= 0 (m)");
+  requireParam(params.open_flexion >= 0.0, "open_flexion must be >= 0 (rad)");
+  requireParam(params.block_frames >= 1, "block_frames must be >= 1");
   if (!(params.rest_offset_tolerance > 0.0) || params.rest_offset_passes < 0) {
     throw CalibrationError(
         "calibration: CalibrationParams.rest_offset_tolerance must be > 0 and rest_offset_passes "
@@ -625,6 +778,7 @@ CalibrationResult calibrate(const HandModel& model, const HandDimensions& nomina
     tp.joint_limits = false;
     tp.transdigital_limits = false;
     tp.self_collision = false;
+    tp.bone_markers = false;  // their offsets are fitted after (step 6)
     const double period = input.frame_period;
     for (int pass = 0; pass < params.rest_offset_passes; ++pass) {
       const HandModel fitted = HandModel::fromUrdfString(makeHandUrdf(dims, side), map);
@@ -684,6 +838,10 @@ CalibrationResult calibrate(const HandModel& model, const HandDimensions& nomina
       if (!changed) break;
     }
   }
+
+  // 6. Bone markers (the glove's <f>_middle): their offsets in their bones' frames.
+  if (params.fit_bone_markers && input.frame_period > 0.0)
+    fitBoneMarkers(model, input, params, dims, result);
 
   result.dimensions = dims;
   result.urdf = makeHandUrdf(dims, side, "hand_ik_calibrate (hand_ik::hand::calibrate)");

@@ -3,6 +3,7 @@
 
 #include "hand_ik/hand/tracker.hpp"
 
+#include <Eigen/Cholesky>
 #include <algorithm>
 #include <cmath>
 #include <complex>
@@ -23,6 +24,22 @@ using Vec3 = Eigen::Vector3d;
 constexpr double kPi = 3.141592653589793;
 /// Below this a length or a sine is degenerate (construction of directions).
 constexpr double kTiny = 1e-12;
+/// Bone markers (docs/method.md, "Bone markers"), in units of a bone marker's squared
+/// misfit (m²): the tip's weight, as for a marker with a tenth of a bone marker's noise (it
+/// is the chain's end effector and must stay on its marker; the bone markers sit on skin
+/// that slides over the joints), in the finger plane's fit and the flexion fit; and the
+/// intradigital coupling prior per rad² of (DIP - r PIP), a 1 rad departure costing as
+/// much as a 5.5 mm bone-marker misfit.
+constexpr double kTipWeight = 100.0;
+constexpr double kCouplingPrior = 3e-5;
+/// Gauss-Newton iterations, damping increases per iteration, and the step (rad, summed over
+/// the three angles) below which the fit has converged.
+constexpr int kBoneFitIterations = 12;
+constexpr int kBoneFitDampings = 8;
+constexpr double kBoneFitStep = 1e-9;
+/// The finger plane's fit to the bone markers: Gauss-Newton iterations, largest step (rad).
+constexpr int kPlaneFitIterations = 4;
+constexpr double kPlaneFitMaxStep = 0.2;
 
 [[nodiscard]] bool finite(const Vec3& v) noexcept {
   return v.allFinite();
@@ -320,6 +337,32 @@ Tracker::Tracker(const HandModel& model, const TrackerParams& params)
     }
     g.plane_offset = (g.root - marker_centroid).dot(palm_normal_model_);
 
+    g.tip_lateral =
+        (data->marker_position[static_cast<std::size_t>(fm.tip_marker)] - g.root).dot(b0);
+    // Bone markers: every marker the map fixes to the finger's flexing bones (links moved by
+    // the flexion, middle and distal joints) besides the tip marker, at rest in the finger
+    // plane relative to its bone's proximal joint (pts[bone]).
+    const Vec3 u0 = b0.cross(dir0);
+    for (int m = 0; m < model.markerCount(); ++m) {
+      const MarkerModel& mm = model.marker(m);
+      if (m == fm.tip_marker || mm.role == MarkerRole::kPalm) continue;
+      int bone = -1;
+      for (int k = 0; k < 3; ++k)
+        if (fm.joint_child_link[static_cast<std::size_t>(k + 1)] == mm.bone_link) bone = k;
+      if (bone < 0) continue;
+      require(g.bone_marker_count < kMaxBoneMarkers,
+              "finger " + fname + " has more than " + std::to_string(kMaxBoneMarkers) +
+                  " markers on its bones besides the tip marker (marker '" + mm.label + "')");
+      const Vec3 rel = inPlane(data->marker_position[static_cast<std::size_t>(m)]) - pts[bone];
+      const int slot = g.bone_marker_count++;
+      g.bone_marker[slot] = m;
+      g.bone_marker_bone[slot] = bone;
+      g.bone_marker_rest[slot][0] = rel.dot(dir0);
+      g.bone_marker_rest[slot][1] = rel.dot(u0);
+      g.bone_marker_lateral[slot] =
+          (data->marker_position[static_cast<std::size_t>(m)] - g.root).dot(b0);
+    }
+
     // FABRIK chain: root, mid, distal, tip, (skin). Hinge limits in hinge-angle terms.
     fabrik::Chain chain(std::vector<Vec3>{pts[0], pts[1], pts[2], pts[4]});
     for (int k = 0; k < 3; ++k) {
@@ -495,9 +538,47 @@ double Tracker::planeAbduction(int f, const Eigen::Isometry3d& root, const Vec3&
   auto outside = [&](double a) { return std::max(0.0, std::max(g.lower[0] - a, a - g.upper[0])); };
   const double d_theta = outside(theta);
   const double d_other = outside(other);
-  if (d_theta != d_other) return d_theta < d_other ? theta : other;
-  return std::abs(wrapAngle(theta - fallback)) <= std::abs(wrapAngle(other - fallback)) ? theta
-                                                                                        : other;
+  const double chosen =
+      d_theta != d_other ? (d_theta < d_other ? theta : other)
+      : std::abs(wrapAngle(theta - fallback)) <= std::abs(wrapAngle(other - fallback)) ? theta
+                                                                                       : other;
+  // With bone markers (TrackerParams::bone_markers; docs/method.md, "Bone markers") on a
+  // finger whose plane turns about its abduction axis a: the abduction θ that puts the tip
+  // and the usable bone markers at their lateral offsets e from the plane, by least squares
+  //   min_θ  w_tip ((t - r)·b(θ) - e_tip)² + Σ ((m - r)·b(θ) - e)²,   ∂b/∂θ = a × b,
+  // by Gauss-Newton from the tip's plane (a curled finger's tip, near the axis, then no
+  // longer decides the plane alone).
+  const bool about_axis = !(f == 0 && thumb_plane_through_index_mcp_);
+  if (!params_.bone_markers || g.bone_marker_count == 0 || !about_axis) return chosen;
+  double fitted = chosen;
+  for (int it = 0; it < kPlaneFitIterations; ++it) {
+    Vec3 b;
+    Vec3 d;
+    fingerFrame(f, root, fitted, b, d);
+    const Vec3 db = axis.cross(b);
+    double num = 0.0;
+    double den = 0.0;
+    int used = 0;
+    auto add = [&](const Vec3& point, double lateral, double w) {
+      const Vec3 v = point - root_point;
+      const double misfit = v.dot(b) - lateral;
+      const double slope = v.dot(db);
+      num += w * slope * misfit;
+      den += w * slope * slope;
+    };
+    add(target, g.tip_lateral, kTipWeight);
+    for (int k = 0; k < g.bone_marker_count; ++k) {
+      const auto m = static_cast<std::size_t>(g.bone_marker[k]);
+      if (!usable_[m]) continue;
+      add(measured_[m], g.bone_marker_lateral[k], 1.0);
+      ++used;
+    }
+    if (used == 0 || !(den > kTiny)) return chosen;
+    const double step = clampTo(-num / den, -kPlaneFitMaxStep, kPlaneFitMaxStep);
+    fitted = wrapAngle(fitted + step);
+    if (std::abs(step) < kBoneFitStep) break;
+  }
+  return std::isfinite(fitted) ? fitted : chosen;
 }
 
 void Tracker::fingerFrame(int f, const Eigen::Isometry3d& root, double abduction, Vec3& b,
@@ -976,6 +1057,16 @@ void Tracker::solveFinger(int f, const Eigen::Isometry3d& root, const Vec3& root
   if (params_.joint_limits) {
     for (int k = 0; k < 3; ++k) q[k] = clampTo(q[k], g.lower[k + 1], g.upper[k + 1]);
   }
+  // Step 5b: the markers on the finger's bones (docs/method.md, "Bone markers").
+  if (params_.bone_markers && g.bone_marker_count > 0 &&
+      fitBoneMarkers(f, root_point, b, d, target, q) &&
+      result.status != fabrik::Status::kConverged) {
+    // The fit may reach a target the tip solve stalled on.
+    std::array<Vec3, 5> fitted;
+    buildPoints(f, root, root_point, abduction, q, fitted);
+    if ((fitted[4] - target).norm() <= params_.stop.tolerance)
+      result.status = fabrik::Status::kConverged;
+  }
   // Relative to the palm no joint centre moves faster than max_joint_speed (a catching-up
   // finger: after its blend, in reacquire).
   bool limited = false;
@@ -989,6 +1080,180 @@ void Tracker::solveFinger(int f, const Eigen::Isometry3d& root, const Vec3& root
   result.residual = (s.chain[4] - target).norm();
   result.lagging = limited;  // final in update(): only if the tip is then off its marker
   result.constrained = false;
+}
+
+bool Tracker::fitBoneMarkers(int f, const Vec3& root_point, const Vec3& b, const Vec3& d,
+                             const Vec3& target, double* q) const noexcept {
+  // In the finger plane (complex numbers x + i y on d, u = b x d, origin at the root), with
+  // bone directions θ0 = q0, θ1 = θ0 + rest1 + s1 q1, θ2 = θ1 + rest3 + s2 q2:
+  //   P1 = L0 e^{iθ0}, P2 = P1 + L1 e^{iθ1}, tip T = P2 + L3 e^{iθ2},
+  //   a marker on bone k: B_k + e^{iα_k} m (B = 0, P1, P2; α = q0, q0 + s1 q1, α1 + s2 q2).
+  // The MAP estimate of the three flexion angles (docs/method.md, "Bone markers"):
+  //   J(q) = w_tip |T - t|² + Σ |M - m|² + w_c (q2 - r q1)²
+  // (measured markers projected into the plane; lengths in m, angles in rad), within the
+  // joint limits. w_tip > 1 keeps the tip on its marker; the weak coupling prior w_c
+  // decides what the markers leave open: the two mirror branches of the middle and distal
+  // joints (a marker on the proximal phalanx sees neither), and near full reach, where the
+  // reach hardly changes with the distal joint.
+  // Starts: per branch (+1 / -1 in the law of cosines), the two-link solution that puts T
+  // on t for the best of three MCP (thumb CMC) angles q0: the tip solve's, the last
+  // output's, and the one that turns a bone-0 marker onto its measured direction. From
+  // each, damped Gauss-Newton on the three angles; the lowest J (or the tip solve) is kept.
+  using C = std::complex<double>;
+  const FingerGeometry& g = geometry_[f];
+  const Vec3 u = b.cross(d);
+  auto planar = [&](const Vec3& x) {
+    const Vec3 v = x - root_point;
+    return C(v.dot(d), v.dot(u));
+  };
+  const C tip_target = planar(target);
+  std::array<C, kMaxBoneMarkers> seen{};
+  std::array<int, kMaxBoneMarkers> slot{};
+  int n = 0;
+  for (int k = 0; k < g.bone_marker_count; ++k) {
+    const auto m = static_cast<std::size_t>(g.bone_marker[k]);
+    if (!usable_[m]) continue;
+    seen[static_cast<std::size_t>(n)] = planar(measured_[m]);
+    slot[static_cast<std::size_t>(n)] = k;
+    ++n;
+  }
+  if (n == 0) return false;
+  const double s1 = g.sign[1];
+  const double s2 = g.sign[2];
+  const double l1 = g.length[1];
+  const double l3 = g.length[3];
+  const double ratio = g.coupling_ratio;
+  const bool limits = params_.joint_limits;
+  const double w_tip = kTipWeight;
+  const double w_c = kCouplingPrior;
+  auto project = [&](double* x) {
+    if (!limits) return;
+    for (int k = 0; k < 3; ++k) x[k] = clampTo(x[k], g.lower[k + 1], g.upper[k + 1]);
+  };
+  // J at x; with h and grad, also the Gauss-Newton matrix and the gradient of J / 2.
+  auto cost = [&](const double* x, Eigen::Matrix3d* h, Eigen::Vector3d* grad) {
+    const double a0 = x[0];
+    const double a1 = a0 + s1 * x[1];
+    const double a2 = a1 + s2 * x[2];
+    const C p1 = g.length[0] * std::polar(1.0, a0);
+    const C p2 = p1 + l1 * std::polar(1.0, a1 + g.rest_angle[1]);
+    const C base[3] = {C(0.0), p1, p2};
+    const double turn[3] = {a0, a1, a2};
+    const C i_unit(0.0, 1.0);
+    double j = 0.0;
+    if (h) {
+      h->setZero();
+      grad->setZero();
+    }
+    auto term = [&](const C& pos, const C& measured, int bone, double w) {
+      const C r = pos - measured;
+      j += w * std::norm(r);
+      if (!h) return;
+      const C dq[3] = {i_unit * pos, bone >= 1 ? s1 * i_unit * (pos - p1) : C(0.0),
+                       bone >= 2 ? s2 * i_unit * (pos - p2) : C(0.0)};
+      for (int k = 0; k < 3; ++k) {
+        (*grad)(k) += w * (std::conj(dq[k]) * r).real();
+        for (int l = 0; l < 3; ++l) (*h)(k, l) += w * (std::conj(dq[k]) * dq[l]).real();
+      }
+    };
+    term(p2 + l3 * std::polar(1.0, a2 + g.rest_angle[1] + g.rest_angle[3]), tip_target, 2, w_tip);
+    for (int i = 0; i < n; ++i) {
+      const int k = slot[static_cast<std::size_t>(i)];
+      const int bone = g.bone_marker_bone[k];
+      const C pos = base[bone] + std::polar(1.0, turn[bone]) *
+                                     C(g.bone_marker_rest[k][0], g.bone_marker_rest[k][1]);
+      term(pos, seen[static_cast<std::size_t>(i)], bone, 1.0);
+    }
+    const double coupling = x[2] - ratio * x[1];
+    j += w_c * coupling * coupling;
+    if (h) {
+      const double dc[3] = {0.0, -ratio, 1.0};
+      for (int k = 0; k < 3; ++k) {
+        (*grad)(k) += w_c * dc[k] * coupling;
+        for (int l = 0; l < 3; ++l) (*h)(k, l) += w_c * dc[k] * dc[l];
+      }
+    }
+    return j;
+  };
+  // The two-link solution for q0 on `branch` (+1 / -1), projected onto the limits; J there.
+  auto twoLink = [&](double q0, double branch, double* x) {
+    x[0] = q0;
+    const C v = tip_target - g.length[0] * std::polar(1.0, q0);
+    const double cos_beta =
+        clampTo((std::norm(v) - l1 * l1 - l3 * l3) / (2.0 * l1 * l3), -1.0, 1.0);
+    const double beta = branch * std::acos(cos_beta);
+    const C w = l1 + l3 * std::polar(1.0, beta);
+    x[1] = s1 * wrapAngle(std::arg(v) - std::arg(w) - q0 - g.rest_angle[1]);
+    x[2] = s2 * wrapAngle(beta - g.rest_angle[3]);
+    project(x);
+    return cost(x, nullptr, nullptr);
+  };
+  const double lo = limits ? g.lower[1] : -kPi;
+  const double hi = limits ? g.upper[1] : kPi;
+  std::array<double, 3> starts{};
+  int n_starts = 0;
+  starts[static_cast<std::size_t>(n_starts++)] = q[0];
+  const FingerStart& before = start_[static_cast<std::size_t>(f)];
+  if (before.valid) starts[static_cast<std::size_t>(n_starts++)] = before.flexion[0];
+  for (int i = 0; i < n; ++i) {
+    const int k = slot[static_cast<std::size_t>(i)];
+    if (g.bone_marker_bone[k] != 0) continue;
+    const C rest(g.bone_marker_rest[k][0], g.bone_marker_rest[k][1]);
+    starts[static_cast<std::size_t>(n_starts++)] =
+        wrapAngle(std::arg(seen[static_cast<std::size_t>(i)]) - std::arg(rest));
+    break;
+  }
+  double best[3] = {q[0], q[1], q[2]};
+  double best_cost = cost(best, nullptr, nullptr);
+  double x[3];
+  for (const double branch : {1.0, -1.0}) {
+    double q0 = q[0];
+    double j = std::numeric_limits<double>::infinity();
+    for (int k = 0; k < n_starts; ++k) {
+      const double c0 = clampTo(starts[static_cast<std::size_t>(k)], lo, hi);
+      const double c = twoLink(c0, branch, x);
+      if (c < j) {
+        j = c;
+        q0 = c0;
+      }
+    }
+    j = twoLink(q0, branch, x);
+    // Damped Gauss-Newton on the three angles (Levenberg-Marquardt), limits by projection.
+    Eigen::Matrix3d h;
+    Eigen::Vector3d grad;
+    double lambda = 1e-3;
+    (void)cost(x, &h, &grad);
+    for (int it = 0; it < kBoneFitIterations; ++it) {
+      bool improved = false;
+      for (int tries = 0; tries < kBoneFitDampings && !improved; ++tries) {
+        Eigen::Matrix3d damped = h;
+        for (int k = 0; k < 3; ++k) damped(k, k) += lambda * h(k, k) + kTiny;
+        const Eigen::Vector3d step = damped.ldlt().solve(-grad);
+        double trial[3] = {x[0] + step(0), x[1] + step(1), x[2] + step(2)};
+        project(trial);
+        const double c = cost(trial, nullptr, nullptr);
+        if (std::isfinite(c) && c < j) {
+          const double moved =
+              std::abs(trial[0] - x[0]) + std::abs(trial[1] - x[1]) + std::abs(trial[2] - x[2]);
+          for (int k = 0; k < 3; ++k) x[k] = trial[k];
+          j = cost(x, &h, &grad);
+          lambda = std::max(0.1 * lambda, 1e-9);
+          improved = moved > kBoneFitStep;
+          if (!improved) break;
+        } else {
+          lambda *= 10.0;
+        }
+      }
+      if (!improved) break;
+    }
+    if (j < best_cost) {
+      best_cost = j;
+      for (int k = 0; k < 3; ++k) best[k] = x[k];
+    }
+  }
+  if (!(std::isfinite(best[0]) && std::isfinite(best[1]) && std::isfinite(best[2]))) return false;
+  for (int k = 0; k < 3; ++k) q[k] = best[k];
+  return true;
 }
 
 void Tracker::reacquire(int f, const Eigen::Isometry3d& root, const Vec3& root_point,

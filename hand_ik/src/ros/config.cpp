@@ -233,6 +233,7 @@ NodeConfig loadConfig(const ros::NodeHandle& nh, const ros::NodeHandle& pnh) {
   optionalDouble(pnh, "solver/converged_residual", c.tracker.converged_residual);
   optional(pnh, "solver/stall_restarts", stop.stall_restarts);
   optional(pnh, "solver/run_fabrik_when_coupled", c.tracker.run_fabrik_when_coupled);
+  optional(pnh, "solver/bone_markers", c.tracker.bone_markers);
   require(stop.tolerance > 0.0, pnh, "solver/tolerance", "must be > 0 (metres)");
   require(stop.max_iterations >= 1, pnh, "solver/max_iterations", "must be >= 1");
   require(stop.min_change >= 0.0, pnh, "solver/min_change", "must be >= 0 (metres)");

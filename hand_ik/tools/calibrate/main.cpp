@@ -5,6 +5,7 @@
 #include <fstream>
 #include <iostream>
 #include <limits>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -30,7 +31,8 @@ constexpr const char* kUsage =
     "palm markers' distances, palm-marker placement (shape; translation relative to the\n"
     "finger roots where the tips' reach envelope shows it), each finger's bone lengths from\n"
     "the largest root-to-tip-marker distances seen, each finger's roll relative to the palm\n"
-    "markers and the rest posture (see docs/hand_model.md). The recording\n"
+    "markers, the rest posture and each *_middle marker's offset from its bone, each with\n"
+    "its standard error (see docs/hand_model.md). The recording\n"
     "should show every finger fully extended at least a few times.\n"
     "\n"
     "  INPUT             Qualisys TSV (.tsv), plain CSV (.csv) or a bag (.bag) with\n"
@@ -253,6 +255,30 @@ int main(int argc, char** argv) {
                 << " rad, rest offsets abduction " << r.abduction_offset[f] << " flexion "
                 << r.flexion_offset[f] << " rad\n";
     }
+    // Step 6: the *_middle markers, each parameter with its standard error.
+    for (const hh::BoneMarkerFit& b : r.bone_markers) {
+      auto part = [](double v, double e, bool fitted, double unit) {
+        std::ostringstream o;
+        o << v * unit;
+        if (fitted) {
+          o << " +- " << e * unit;
+        } else {
+          o << " (nominal, not determined)";
+        }
+        return o.str();
+      };
+      std::cout << b.label << " (" << b.frames << " frames, " << b.open_frames
+                << " near straight): radius from the joint axis "
+                << part(b.radius, b.radius_error, b.radius_identified, 1e3) << " mm, angle "
+                << part(b.angle, b.angle_error, b.angle_identified || b.angle_from_coupling, 1.0)
+                << (b.angle_from_coupling ? " (from the coupled tip solve)" : "")
+                << " rad, lateral " << part(b.lateral, b.lateral_error, b.lateral_identified, 1e3)
+                << " mm; offset in its bone " << b.offset.x() * 1e3 << " " << b.offset.y() * 1e3
+                << " " << b.offset.z() * 1e3 << " mm (nominal " << b.nominal.x() * 1e3 << " "
+                << b.nominal.y() * 1e3 << " " << b.nominal.z() * 1e3 << ")\n";
+    }
+    for (const std::string& w : r.warnings)
+      std::cerr << "hand_ik_calibrate: warning: " << w << "\n";
     std::cout << "wrote " << output << " and " << map_out << "\n";
   } catch (const std::exception& e) {
     fail(e.what());

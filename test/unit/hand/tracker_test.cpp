@@ -255,6 +255,9 @@ TEST_P(TrackerFk, StraightFingerStaysStraightAgainstANoisyFrame) {
   for (const Mode mode : {Mode::kDefaults, Mode::kHoldTimeBinds, Mode::kNoHold}) {
     const bool hold = mode != Mode::kNoHold;
     TrackerParams params;
+    // The tip-only branch rules (with the glove's *_middle markers the proximal phalanx is
+    // seen, and the flexed solution does not fit it: tracker_bone_markers_test).
+    params.bone_markers = false;
     ASSERT_GT(kShorter, params.coupling_reach_slack);
     if (!hold) {
       params.straight_distal_hyperextension = false;

@@ -35,6 +35,13 @@
 ///      by the least angle that fixes it (the literature ranges are kept; the subject's
 ///      posture as the tracker reads it is fitted). A few passes. Only for a recording
 ///      (CalibrationInput::frame_period > 0): tracking needs consecutive frames.
+///   6. Bone markers (the glove's <f>_middle; fit_bone_markers): the fitted hand is tracked
+///      from its tip markers alone; each middle marker in its bone's frame, in cylindrical
+///      coordinates about the axis of the joint moving that bone: its radius and lateral
+///      position from every frame, its angle about the axis (equivalent to a shift of that
+///      joint's angle, so not determined by the marker itself) from the frames where the
+///      finger is near straight, else from the coupled tip solve with a warning
+///      (BoneMarkerFit).
 /// Requirement on the recording: each finger fully extended at least a few times (the
 /// quantile sees the extended pose). Fingers never extended come out short.
 ///
@@ -111,6 +118,37 @@ struct CalibrationParams {
   bool fit_rest_offsets{true};
   double rest_offset_tolerance{0.0003};
   int rest_offset_passes{5};
+  /// Step 6: fit each <f>_middle marker's offset in its bone's frame (only for a recording,
+  /// CalibrationInput::frame_period > 0). Its angle about its joint's axis is measured only
+  /// in frames with every joint distal of the marker's bone within open_flexion (rad) of 0
+  /// (at least min_frames; else from every frame's coupled tip solve, with a warning). Standard
+  /// errors from the means of blocks of block_frames consecutive frames.
+  bool fit_bone_markers{true};
+  double open_flexion{0.2};
+  int block_frames{50};
+};
+
+/// Step 6's result for one <f>_middle marker: its offset in its bone's frame (right-hand
+/// geometry: x along the bone, y along the axis of the joint that moves the bone, z
+/// dorsal), as radius from that axis, angle about it (from the bone, towards dorsal) and
+/// lateral position along it, each with its standard error (m, rad; infinite where not
+/// fitted) and whether the recording determined it (else the nominal value is kept).
+struct BoneMarkerFit {
+  std::string label;
+  Finger finger{Finger::kThumb};
+  int frames{0};       ///< frames with the marker seen and its finger tracked
+  int open_frames{0};  ///< of those, with the finger near straight (the angle's frames)
+  Eigen::Vector3d nominal{Eigen::Vector3d::Zero()};
+  Eigen::Vector3d offset{Eigen::Vector3d::Zero()};  ///< fitted (nominal where not determined)
+  double radius{0.0}, radius_error{0.0};
+  double angle{0.0}, angle_error{0.0};
+  double lateral{0.0}, lateral_error{0.0};
+  bool radius_identified{false};
+  bool angle_identified{false};  ///< from near-straight frames
+  /// Not identified by the recording: the angle from the tracker's coupled tip solve
+  /// (DIP = r PIP) over all frames (angle_error is then that average's, not the coupling's).
+  bool angle_from_coupling{false};
+  bool lateral_identified{false};
 };
 
 /// The recording, one entry per frame: positions indexed by the nominal HandModel's marker
@@ -160,6 +198,10 @@ struct CalibrationResult {
   int palm_frames{0};
   /// Median palm-marker fit residual (RMS over the three markers) of those frames (m).
   double palm_fit_rms{0.0};
+  /// Step 6: the <f>_middle markers, in Finger order of those the map has.
+  std::vector<BoneMarkerFit> bone_markers;
+  /// Parameters the recording did not determine (kept nominal), one sentence each.
+  std::vector<std::string> warnings;
   /// Subject URDF (makeHandUrdf of `dimensions`) and marker map YAML (same labels).
   std::string urdf;
   std::string marker_map_yaml;

@@ -42,6 +42,10 @@ inline constexpr int kPointsPerFinger = 5;
 /// Largest TrackerParams::prediction_window (solved frames kept per finger).
 inline constexpr int kMaxPredictionWindow = 16;
 
+/// Most markers per finger on its flexing bones besides the tip marker (the glove's
+/// `<f>_middle`, any number per bone). A map with more is rejected at construction.
+inline constexpr int kMaxBoneMarkers = 6;
+
 /// Tracker parameters. Angles in radians, lengths in metres, times in seconds.
 struct TrackerParams {
   /// A finger is reported converged only when its published tip (the skin point) is at
@@ -60,6 +64,13 @@ struct TrackerParams {
     rules.stall_restarts = 0;
     return rules;
   }();
+
+  /// Use every marker the map attaches to a finger's flexing bones besides its tip marker
+  /// (the glove's `<f>_middle`): after the tip solve, the finger's three flexion angles are
+  /// fitted to the tip (the chain's end-effector constraint) and those markers by
+  /// least squares (docs/method.md, "Bone markers"). false: they are ignored (the 8-marker
+  /// problem); an evaluator can still use them as an independent check.
+  bool bone_markers{true};
 
   /// URDF limits on every joint: abduction (by clamping the finger plane), flexion
   /// (planar hinge limits inside FABRIK, and a final clamp).
@@ -323,6 +334,18 @@ class Tracker {
     /// coupled PIP range, and the PIP angle of it (the coupled solve's reach peak).
     double peak_flexion{0.0};
     double peak_reach{0.0};
+    /// Markers on the flexing bones besides the tip marker (TrackerParams::bone_markers):
+    /// model marker index, chain bone (0 root-mid, 1 mid-distal, 2 distal), and the marker
+    /// at rest relative to that bone's proximal joint in the rest finger plane, as
+    /// (d0, b0 x d0) components (m).
+    int bone_marker_count{0};
+    int bone_marker[kMaxBoneMarkers]{};
+    int bone_marker_bone[kMaxBoneMarkers]{};
+    double bone_marker_rest[kMaxBoneMarkers][2]{};
+    /// Lateral offsets from the finger plane (m, along b0) of the bone markers and of the
+    /// tip marker, which flexion does not change.
+    double bone_marker_lateral[kMaxBoneMarkers]{};
+    double tip_lateral{0.0};
   };
 
   /// What one finger carries between frames (world frame).
@@ -399,6 +422,13 @@ class Tracker {
                   double* q) const noexcept;
   void solveFinger(int f, const Eigen::Isometry3d& root, const Eigen::Vector3d& root_point,
                    double abduction, const Eigen::Vector3d& target) noexcept;
+  /// The bone-marker fit (TrackerParams::bone_markers): refines the flexion angles q (from
+  /// the tip solve) in the finger plane (b: flexion axis, d: bone 0 at zero flexion) by
+  /// damped Gauss-Newton over the tip and the usable bone markers. False (q unchanged) when
+  /// the finger has no usable bone marker.
+  [[nodiscard]] bool fitBoneMarkers(int f, const Eigen::Vector3d& root_point,
+                                    const Eigen::Vector3d& b, const Eigen::Vector3d& d,
+                                    const Eigen::Vector3d& target, double* q) const noexcept;
   void reacquire(int f, const Eigen::Isometry3d& root, const Eigen::Vector3d& root_point,
                  const Eigen::Vector3d& target, double decay) noexcept;
   void applyAbductionConstraints(std::array<double, kFingers>& abduction,

@@ -1,0 +1,219 @@
+// hand_ik::hand::Tracker with the glove's <f>_middle markers (TrackerParams::bone_markers):
+// frames made by the URDF forward kinematics at uncoupled poses, which one tip marker per
+// finger cannot determine and the tip plus the bone marker do.
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <random>
+#include <string>
+
+#include "hand_ik/hand/tracker.hpp"
+#include "support/alloc_counter.hpp"
+#include "tracker_test_util.hpp"
+
+namespace hand_ik::hand::test {
+namespace {
+
+/// A pose with each finger's distal joint not coupled to its middle joint by a fixed ratio,
+/// inside the limits by `margin`, the middle joints flexed past the reach peak.
+Angles uncoupledPose(const HandModel& model, std::mt19937& rng, double margin = 0.1) {
+  auto uni = [&](double lo, double hi) {
+    return std::uniform_real_distribution<double>(lo + margin, hi - margin)(rng);
+  };
+  Angles q{};
+  const double spread = uni(-0.05, 0.25);
+  for (int f = 0; f < kFingers; ++f) {
+    const FingerModel& fm = model.finger(fingerAt(f));
+    q[4 * f + 0] = f == 0 ? uni(fm.lower[0], fm.upper[0]) : spread * (2.5 - f) * 0.5;
+    q[4 * f + 1] = uni(std::max(fm.lower[1], -0.2), std::min(fm.upper[1], 1.2));
+    q[4 * f + 2] = uni(std::max(fm.lower[2], kUnambiguousFlexion - margin), fm.upper[2]);
+    // The distal joint anywhere within [0.3, 1] x the middle joint (natural motion: one
+    // tip marker cannot tell the ratio, the tip and the bone marker can).
+    const double ratio = std::uniform_real_distribution<double>(0.3, 1.0)(rng);
+    q[4 * f + 3] = std::clamp(ratio * q[4 * f + 2], fm.lower[3], fm.upper[3]);
+  }
+  return q;
+}
+
+/// A smooth uncoupled motion: the pose at time t (s).
+Angles motionAt(const HandModel& model, double t) {
+  Angles q{};
+  for (int f = 0; f < kFingers; ++f) {
+    const FingerModel& fm = model.finger(fingerAt(f));
+    const double phase = 0.9 * f;
+    auto wave = [&](int j, double w, double lo_clip, double hi_clip) {
+      const double lo = std::max(fm.lower[j], lo_clip) + 0.05;
+      const double hi = std::min(fm.upper[j], hi_clip) - 0.05;
+      return lo + (hi - lo) * (0.5 + 0.45 * std::sin(w * t + phase + j));
+    };
+    q[4 * f + 0] = f == 0 ? wave(0, 1.1, -10.0, 10.0) : 0.06 * (2.5 - f);
+    q[4 * f + 1] = wave(1, 2.3, -0.2, 1.2);
+    q[4 * f + 2] = wave(2, 1.7, 0.0, 1.5);
+    // DIP / PIP between 0.3 and 1 (thumb IP / MCP likewise), varying.
+    q[4 * f + 3] = std::clamp((0.65 + 0.35 * std::sin(0.9 * t + phase)) * q[4 * f + 2], fm.lower[3],
+                              fm.upper[3]);
+  }
+  return q;
+}
+
+TEST(TrackerBoneMarkers, TheModelFindsTheGloveMiddleMarkers) {
+  for (const std::string side : {"right", "left"}) {
+    const HandModel model = loadModel(side, "glove");
+    for (int f = 0; f < kFingers; ++f) {
+      const FingerModel& fm = model.finger(fingerAt(f));
+      ASSERT_GE(fm.middle_marker, 0) << side << " " << fingerName(fingerAt(f));
+      // Index..little: on the proximal phalanx (moved by the MCP flexion); thumb: on its
+      // proximal phalanx (moved by the thumb MCP).
+      EXPECT_EQ(model.marker(fm.middle_marker).bone_link, fm.joint_child_link[f == 0 ? 2 : 1]);
+    }
+  }
+}
+
+/// Joint-centre RMSE (m) and tip residuals over 1 mm of a tracker on `frames` poses.
+struct Score {
+  double rmse{0.0};
+  double worst_flexion{0.0};  ///< largest MCP flexion error, index..little (rad)
+  double worst_thumb{0.0};    ///< largest thumb flexion-joint error (rad)
+  double worst_tip{0.0};      ///< largest tip residual (m)
+  int tips_off{0};            ///< tip residuals over 1 mm
+};
+
+TEST(TrackerBoneMarkers, NoiseFreePosesTheTipAloneCannotTellAreFitted) {
+  // Poses with DIP/PIP (thumb IP/MCP) anywhere in [0.3, 1]: the tip marker alone leaves
+  // each finger a one-parameter family; the bone marker fixes the MCP flexion (index..
+  // little; the two mirror branches of PIP/DIP, which a proximal-phalanx marker cannot
+  // see, are decided by the coupling prior) and over-determines the thumb.
+  for (const std::string side : {"right", "left"}) {
+    const HandModel model = loadModel(side, "glove");
+    TrackerParams off;
+    off.bone_markers = false;
+    Tracker with(model, TrackerParams{});
+    Tracker without(model, off);
+    HandData data(model);
+    std::mt19937 rng(11);
+    Score a;
+    Score b;
+    int count = 0;
+    for (int trial = 0; trial < 60; ++trial) {
+      const Angles q = uncoupledPose(model, rng);
+      fk(model, q, rootPose(trial), data);
+      with.reset();
+      without.reset();
+      for (auto [tracker, score] : {std::pair{&with, &a}, std::pair{&without, &b}}) {
+        const HandPose& pose = tracker->update(frameFrom(model, data, 0.0));
+        for (int f = 0; f < kFingers; ++f) {
+          for (int k = 1; k < kPointsPerFinger; ++k)
+            score->rmse += (pose.joints[f][k] - truthJoint(model, data, f, k)).squaredNorm();
+          if (f > 0) {
+            score->worst_flexion =
+                std::max(score->worst_flexion, std::abs(pose.angles[4 * f + 1] - q[4 * f + 1]));
+          } else {
+            for (int j = 1; j < 4; ++j)
+              score->worst_thumb = std::max(score->worst_thumb, std::abs(pose.angles[j] - q[j]));
+          }
+          score->worst_tip = std::max(score->worst_tip, pose.fingers[f].residual);
+        }
+      }
+      count += kFingers * (kPointsPerFinger - 1);
+    }
+    a.rmse = std::sqrt(a.rmse / count);
+    b.rmse = std::sqrt(b.rmse / count);
+    std::printf(
+        "%s: joint-centre RMSE %.2f mm with the bone markers, %.2f mm without; worst MCP "
+        "flexion %.2f / %.2f deg, thumb %.2f / %.2f deg, tip %.3f / %.3f mm\n",
+        side.c_str(), a.rmse * 1e3, b.rmse * 1e3, a.worst_flexion / kDeg, b.worst_flexion / kDeg,
+        a.worst_thumb / kDeg, b.worst_thumb / kDeg, a.worst_tip * 1e3, b.worst_tip * 1e3);
+    // The coupling prior pulls a little where the truth is far from r (1-2 degrees at the
+    // MCP, a few at the thumb); without the bone marker the thumb is off by tens of degrees.
+    EXPECT_LT(a.worst_flexion, 2.5 * kDeg) << side;
+    EXPECT_LT(a.worst_thumb, 8.0 * kDeg) << side;
+    EXPECT_GT(b.worst_thumb, 20.0 * kDeg) << side;
+    EXPECT_LT(a.worst_tip, 1e-4) << side;
+    EXPECT_LT(a.rmse, 0.85 * b.rmse) << side;
+  }
+}
+
+TEST(TrackerBoneMarkers, NoisyMotionIsTrackedCloserWithTheTipStillOnItsMarker) {
+  const HandModel model = loadModel("right", "glove");
+  TrackerParams off;
+  off.bone_markers = false;
+  Score score[2];
+  for (int use = 0; use < 2; ++use) {
+    Tracker tracker(model, use ? TrackerParams{} : off);
+    HandData data(model);
+    std::mt19937 rng(5);
+    std::normal_distribution<double> noise(0.0, 0.0005);
+    int count = 0;
+    for (int i = 0; i < 600; ++i) {
+      const double t = 0.01 * i;
+      const Angles q = motionAt(model, t);
+      fk(model, q, rootPose(0.2 * t), data);
+      MarkerFrame frame = frameFrom(model, data, t);
+      for (int m = 0; m < model.markerCount(); ++m)
+        frame.position[m] += Eigen::Vector3d(noise(rng), noise(rng), noise(rng));
+      const HandPose& pose = tracker.update(frame);
+      if (i < 10) continue;
+      for (int f = 0; f < kFingers; ++f) {
+        for (int k = 1; k < kPointsPerFinger; ++k) {
+          score[use].rmse += (pose.joints[f][k] - truthJoint(model, data, f, k)).squaredNorm();
+          ++count;
+        }
+        score[use].tips_off += pose.fingers[f].residual > 1e-3 ? 1 : 0;
+      }
+    }
+    score[use].rmse = std::sqrt(score[use].rmse / count);
+  }
+  std::printf(
+      "joint-centre RMSE %.2f mm with the bone markers, %.2f mm without; tips over 1 mm "
+      "%d / %d of 2950\n",
+      score[1].rmse * 1e3, score[0].rmse * 1e3, score[1].tips_off, score[0].tips_off);
+  EXPECT_LT(score[1].rmse, 0.75 * score[0].rmse);
+  // The bone markers do not take the tip off its marker (the abduction limits, which hold
+  // some curled fingers' tips off, act alike in both).
+  EXPECT_LE(score[1].tips_off, score[0].tips_off + 30);
+}
+
+TEST(TrackerBoneMarkers, AMissingMiddleMarkerGivesTheTipOnlySolve) {
+  const HandModel model = loadModel("right", "glove");
+  Tracker with(model, TrackerParams{});
+  TrackerParams off;
+  off.bone_markers = false;
+  Tracker without(model, off);
+  HandData data(model);
+  std::mt19937 rng(3);
+  for (int trial = 0; trial < 20; ++trial) {
+    const Angles q = randomPose(model, rng);
+    fk(model, q, rootPose(trial), data);
+    MarkerFrame frame = frameFrom(model, data, 0.0);
+    for (int f = 0; f < kFingers; ++f)
+      frame.visible[model.finger(fingerAt(f)).middle_marker] = false;
+    with.reset();
+    without.reset();
+    const HandPose& a = with.update(frame);
+    const HandPose& b = without.update(frame);
+    for (int j = 0; j < 4 * kFingers; ++j) EXPECT_EQ(a.angles[j], b.angles[j]) << trial;
+  }
+}
+
+TEST(TrackerBoneMarkers, UpdateDoesNotAllocate) {
+  const HandModel model = loadModel("right", "glove");
+  Tracker tracker(model, TrackerParams{});
+  HandData data(model);
+  fk(model, motionAt(model, 0.0), rootPose(0.0), data);
+  (void)tracker.update(frameFrom(model, data, 0.0));
+  std::size_t allocations = 0;
+  for (int i = 1; i < 50; ++i) {
+    fk(model, motionAt(model, 0.01 * i), rootPose(0.0), data);
+    const MarkerFrame frame = frameFrom(model, data, 0.01 * i);
+    hand_ik::test::AllocationCounter counter;
+    (void)tracker.update(frame);
+    allocations += counter.count();
+  }
+  EXPECT_EQ(allocations, 0u);
+}
+
+}  // namespace
+}  // namespace hand_ik::hand::test
