@@ -259,6 +259,11 @@ AccuracyResult runScenario(const AccuracyScenario& s, const hand::TrackerParams&
   const hand::HandModel model =
       hand::HandModel::fromUrdfString(slurp(urdf), hand::loadMarkerMap(markers));
   const EvalHand eval_hand = loadEvalHand(urdf, markers);
+  result.bone_markers_used = false;
+  for (int m = 0; m < model.markerCount(); ++m)
+    result.bone_markers_used =
+        result.bone_markers_used ||
+        (params.bone_markers && model.marker(m).role == hand::MarkerRole::kMiddle);
   result.frames = track(input, scored, model, eval_hand.tree, params, result.track_seconds);
   result.report = evaluateBag(scored, eval_hand, EvalOptions{});
   result.report.frames.clear();  // per-frame records are not needed here
@@ -297,7 +302,9 @@ void printAccuracyTable(std::ostream& out, const std::vector<AccuracyResult>& re
          "                   finger's markers relative to the palm)\n"
          "  tip<=1mm         % of visible tip-marker samples with residual <= 1 mm\n"
          "  mid_res          largest RMS residual of a finger's non-tip (*_middle) marker\n"
+         "                   (the goal where the tracker fits them: ~solver/bone_markers)\n"
          "  mid_std          largest std of such a marker's distance to its output bone\n"
+         "                   (the goal where it does not: an independent check)\n"
          "  viol             frames with a constraint violated by the output where the truth\n"
          "                   satisfies it (real data: violated by the output); lim/td/col:\n"
          "                   URDF limits / transdigital spread / phalanx capsules\n"
@@ -334,8 +341,11 @@ void printAccuracyTable(std::ostream& out, const std::vector<AccuracyResult>& re
     } else if (n == "real_glove") {
       goal(n, "spurious jumps", static_cast<double>(f.spurious), 0.0, true);
       goal(n, "tip residual <= 1 mm (% of visible)", f.tip_fraction * 100.0, 99.5, false);
-      goal(n, "*_middle residual RMS, if used (mm)", f.middle_residual, 2.0, true);
-      goal(n, "*_middle distance std, if not (mm)", f.middle_std, 2.0, true);
+      if (a.bone_markers_used) {
+        goal(n, "*_middle residual RMS, used (mm)", f.middle_residual, 2.0, true);
+      } else {
+        goal(n, "*_middle distance std, not used (mm)", f.middle_std, 2.0, true);
+      }
     }
     if (a.report.has_ground_truth) {
       goal(n, "violations where the truth has none", static_cast<double>(f.violations), 0.0, true);
@@ -363,6 +373,7 @@ void writeAccuracyJson(std::ostream& out, const std::vector<AccuracyResult>& res
         << ", \"joint_centre_max_mm\": " << json(f.max) << ", \"jumps\": " << f.jumps
         << ", \"spurious_jumps\": " << f.spurious
         << ", \"tip_residual_le_1mm_fraction\": " << json(f.tip_fraction)
+        << ", \"middle_markers_used\": " << (a.bone_markers_used ? "true" : "false")
         << ", \"middle_residual_rmse_mm\": " << json(f.middle_residual)
         << ", \"middle_distance_std_mm\": " << json(f.middle_std)
         << ", \"violations\": " << f.violations << ", \"joint_limits\": " << counts(v.joint_limits)

@@ -46,6 +46,9 @@ struct AccuracyResult {
   AccuracyScenario scenario;
   EvalReport report;
   std::size_t frames{0};
+  /// The tracker fitted the finger-bone markers (TrackerParams::bone_markers and the map
+  /// has some): the *_middle goal is then their residual, else their distance's std.
+  bool bone_markers_used{false};
   double track_seconds{0.0};  ///< wall time of the tracker's updates
   double total_seconds{0.0};  ///< simulate + track + write + score
 };

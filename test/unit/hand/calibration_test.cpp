@@ -386,6 +386,97 @@ TEST(Calibration, RestPostureFromASimulatedRecording) {
             0.2);
 }
 
+/// A simulated glove recording (100 Hz) of the nominal hand whose *_middle markers are moved
+/// by `shift[f]` (bone frame, m): fingers curling and opening (DIP = 2/3 PIP, from PIP
+/// `pip_min`), the thumb flexing (IP = 0.5 MCP, from MCP `pip_min`), the palm moving.
+CalibrationInput simulateMiddleShift(const HandModel& subject, const HandModel& nominal,
+                                     double pip_min, std::mt19937& rng) {
+  constexpr double kTwoPi = 6.283185307179586;
+  std::normal_distribution<double> noise(0.0, kNoise);
+  CalibrationInput in;
+  in.frame_period = 0.01;
+  HandData data(subject);
+  std::vector<double> q(subject.jointCount(), 0.0);
+  for (int i = 0; i < 1500; ++i) {
+    const double t = i * in.frame_period;
+    for (int f = 0; f < kFingers; ++f) {
+      const FingerModel& fm = subject.finger(fingerAt(f));
+      const double c = 0.5 + 0.5 * std::cos(kTwoPi * t / 3.0 + 0.4 * f);
+      const double mid = pip_min + (0.9 - pip_min) * c;
+      q[fm.joint[1]] = f == 0 ? 0.5 * (fm.lower[1] + fm.upper[1]) : 0.3 * c;
+      q[fm.joint[2]] = mid;
+      q[fm.joint[3]] = (f == 0 ? 0.5 : 2.0 / 3.0) * mid;
+    }
+    Eigen::Isometry3d root = Eigen::Isometry3d::Identity();
+    root.translate(Eigen::Vector3d(0.2 + 0.05 * std::sin(t), 0.1, 1.0));
+    root.rotate(Eigen::AngleAxisd(0.3 * std::sin(0.4 * t), Eigen::Vector3d::UnitZ()));
+    EXPECT_EQ(forwardKinematics(subject, q.data(), root, data), FkStatus::kOk);
+    std::vector<Eigen::Vector3d> frame(nominal.markerCount());
+    for (int m = 0; m < nominal.markerCount(); ++m) {
+      const int sm = subject.markerIndex(nominal.markerLabel(m));
+      frame[m] = data.marker_position[sm] + Eigen::Vector3d(noise(rng), noise(rng), noise(rng));
+    }
+    in.frames.push_back(frame);
+  }
+  return in;
+}
+
+// Step 6: the glove's *_middle markers, each moved up to 3 mm per axis from the nominal
+// layout, on a simulated recording whose fingers open to near straight: every marker's
+// radius from its joint's axis and lateral position along it are recovered within 1 mm,
+// its angle about the axis within 0.1 rad (the tip solve's bias near full reach), each
+// with a finite standard error.
+TEST(Calibration, RecoversPerturbedMiddleMarkerOffsets) {
+  constexpr double kOffsetTolerance = 0.001;  // m, radius from the joint axis and lateral
+  constexpr double kAngleTolerance = 0.1;     // rad, about the joint axis
+  const MarkerMap map = loadMarkerMap("config/markers_glove.yaml");
+  const HandDimensions nominal_dims = anthropometricDimensions();
+  HandDimensions truth = nominal_dims;
+  const Eigen::Vector3d shift[kFingers] = {{0.003, -0.002, -0.003},
+                                           {-0.002, 0.003, 0.002},
+                                           {0.003, 0.003, -0.002},
+                                           {-0.003, -0.003, 0.003},
+                                           {0.002, -0.002, -0.003}};
+  for (int f = 0; f < kFingers; ++f) truth.finger[f].middle_marker += shift[f];
+  const HandModel subject = HandModel::fromUrdfString(makeHandUrdf(truth, Side::kRight), map);
+  const HandModel nominal =
+      HandModel::fromUrdfString(makeHandUrdf(nominal_dims, Side::kRight), map);
+  std::mt19937 rng(4);
+  const CalibrationResult r =
+      calibrate(nominal, nominal_dims, simulateMiddleShift(subject, nominal, 0.05, rng));
+  ASSERT_EQ(r.bone_markers.size(), static_cast<std::size_t>(kFingers));
+  EXPECT_TRUE(r.warnings.empty()) << r.warnings.front();
+  for (const BoneMarkerFit& b : r.bone_markers) {
+    const int f = index(b.finger);
+    const Eigen::Vector3d want = truth.finger[f].middle_marker;
+    std::cout << b.label << ": fitted " << b.offset.transpose() * 1e3 << " mm, truth "
+              << want.transpose() * 1e3 << " mm, nominal " << b.nominal.transpose() * 1e3
+              << " mm; radius " << b.radius * 1e3 << " +- " << b.radius_error * 1e3 << " mm, angle "
+              << b.angle << " +- " << b.angle_error << " rad, lateral " << b.lateral * 1e3 << " +- "
+              << b.lateral_error * 1e3 << " mm (" << b.open_frames << " of " << b.frames
+              << " frames near straight)\n";
+    EXPECT_TRUE(b.radius_identified && b.angle_identified && b.lateral_identified) << b.label;
+    const double radius = std::hypot(want.x(), want.z());
+    const double angle = std::atan2(want.z(), want.x());
+    EXPECT_NEAR(b.radius, radius, kOffsetTolerance) << b.label;
+    EXPECT_NEAR(b.lateral, want.y(), kOffsetTolerance) << b.label;
+    // The angle about the joint axis is read from near-straight frames of the tip solve,
+    // which near full reach reads index..little's MCP flexion about 0.08 rad low (the
+    // flexed solution of the reach peak, docs/method.md): a bias its standard error does not
+    // include. Asserted within kAngleTolerance; the thumb's within a tenth of it.
+    EXPECT_NEAR(b.angle, angle,
+                b.finger == Finger::kThumb ? 0.1 * kAngleTolerance : kAngleTolerance)
+        << b.label;
+    // The nominal offset is off by the shift (the test can fail).
+    EXPECT_GT((b.nominal - want).norm(), 2.0 * kOffsetTolerance) << b.label;
+    // Each standard error is reported, finite and small.
+    for (double e : {b.radius_error, b.lateral_error})
+      EXPECT_TRUE(std::isfinite(e) && e > 0.0 && e < 5e-4) << b.label;
+    EXPECT_TRUE(std::isfinite(b.angle_error) && b.angle_error > 0.0 && b.angle_error < 0.05)
+        << b.label;
+  }
+}
+
 // The real Qualisys recording (glove layout, right hand), all 3000 frames: the calibration
 // runs, the palm is rigid, and the fitted hand is within broad human bounds. (Whether it
 // tracks well is the tracker's test.)

@@ -73,6 +73,9 @@ struct RecordingRun {
   std::array<double, kFingers> middle_std{};
   std::array<double, kFingers> middle_mean{};
   std::array<int, kFingers> middle_samples{};
+  /// RMS (m) of each *_middle marker's residual: measured against the model's marker on the
+  /// output pose (URDF forward kinematics).
+  std::array<double, kFingers> middle_residual_rms{};
   /// Thumb occlusion bursts: count, frames predicted, and the largest frame-to-frame move
   /// of any thumb joint centre in the palm frame at a burst's end and while blending back,
   /// vs the moves seen while the thumb was solved (neither side predicted nor blending).
@@ -115,6 +118,8 @@ inline RecordingRun runRecording(const io::Recording& rec, std::size_t count,
   RecordingRun run;
   std::array<std::vector<double>, kFingers> residuals;
   std::array<std::vector<double>, kFingers> middle;
+  std::array<double, kFingers> middle_sq{};
+  HandData fk_data(m);
   std::vector<double> thumb_steps;
   std::array<Eigen::Vector3d, kPointsPerFinger> previous_thumb;
   previous_thumb.fill(Eigen::Vector3d::Zero());
@@ -141,6 +146,7 @@ inline RecordingRun runRecording(const io::Recording& rec, std::size_t count,
     if (pose.status == FrameStatus::kHold || pose.status == FrameStatus::kInvalid)
       ++run.hold_frames;
     for (std::uint32_t bits = pose.rejected_markers; bits != 0; bits &= bits - 1) ++run.rejected;
+    (void)forwardKinematics(m, pose.angles.data(), pose.root, fk_data);
     for (int f = 0; f < kFingers; ++f) {
       const FingerResult& r = pose.fingers[f];
       if (r.blending) {
@@ -162,6 +168,7 @@ inline RecordingRun runRecording(const io::Recording& rec, std::size_t count,
         if (k > 0) {
           middle[f].push_back(
               pointSegmentDistance(frame.position[mm], pose.joints[f][k], pose.joints[f][k + 1]));
+          middle_sq[f] += (fk_data.marker_position[mm] - frame.position[mm]).squaredNorm();
         }
       }
       if (trace != nullptr) {
@@ -209,6 +216,8 @@ inline RecordingRun runRecording(const io::Recording& rec, std::size_t count,
     }
     const auto& v = middle[f];
     run.middle_samples[f] = static_cast<int>(v.size());
+    if (!v.empty())
+      run.middle_residual_rms[f] = std::sqrt(middle_sq[f] / static_cast<double>(v.size()));
     if (v.size() > 1) {
       double mean = 0.0;
       for (double x : v) mean += x;

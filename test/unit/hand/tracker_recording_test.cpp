@@ -187,6 +187,42 @@ TEST(TrackerRecording, PhysiologicalConstraintsHoldOnTheRealRecording) {
             << " finger-pair frames (worst " << worst_overlap * 1e3 << " mm)\n";
 }
 
+// The glove's *_middle markers fitted (default ~solver/bone_markers) with the subject hand
+// calibration writes (config/urdf/hand_right_qualisys_subject.urdf; step 6 fits the
+// markers' offsets): every visible tip stays within 1 mm (goal: >= 99.5 % of frames), and
+// each *_middle marker's residual against the published pose. Goal: <= 2 mm RMS. Met by
+// index and middle; missed by thumb, ring and little (measured 4.05 / 4.05 / 7.25 mm): their
+// markers' distance to the output bone ranges over 10-14 mm in the recording (hand_ik_eval;
+// glove markers over the PIP / IP that move with the next phalanx or slide), which a marker
+// rigid on one bone cannot fit; little's angle about the MCP axis is not determined by the
+// recording either (calibration step 6 warns). Asserted: the goal where met, the measured
+// figure (+0.3 mm) where not, so that a regression shows.
+TEST(TrackerRecording, MiddleMarkersFittedWithTheCalibratedOffsets) {
+  const std::string path = hand_ik::test::realRecordingPath();
+  if (path.empty()) GTEST_SKIP() << hand_ik::test::kRealRecordingMissing;
+  const io::Recording rec = io::readMocapFile(path);
+  const TrackerParams defaults;
+  ASSERT_TRUE(defaults.bone_markers);
+  std::unique_ptr<HandModel> subject;
+  const RecordingRun run = runRecording(rec, 3000, subject, defaults);
+  constexpr double kGoal = 2e-3;
+  constexpr double kBound[kFingers] = {4.35e-3, kGoal, kGoal, 4.35e-3, 7.55e-3};
+  int visible = 0;
+  int over = 0;
+  for (int f = 0; f < kFingers; ++f) {
+    const char* name = fingerName(fingerAt(f));
+    visible += run.solved_frames[f];
+    over += run.over_1mm[f];
+    std::cout << name << "_middle residual " << run.middle_residual_rms[f] * 1e3 << " mm RMS over "
+              << run.middle_samples[f] << " frames; tip over 1 mm in " << run.over_1mm[f] << " of "
+              << run.solved_frames[f] << " frames\n";
+    EXPECT_GT(run.middle_samples[f], 2500) << name;
+    EXPECT_LE(run.middle_residual_rms[f], kBound[f]) << name;
+  }
+  EXPECT_GE(1.0 - static_cast<double>(over) / visible, 0.995);
+  EXPECT_EQ(over, 0);
+}
+
 TEST(TrackerRecording, FreeSolutionAgainstTheUrdfLimits) {
   // Why the constraints cost accuracy without calibration steps 4-5, and that the steps fix
   // it: the tracker with every constraint off, and per finger the range of its root joints
@@ -202,6 +238,9 @@ TEST(TrackerRecording, FreeSolutionAgainstTheUrdfLimits) {
   free_params.joint_limits = false;
   free_params.transdigital_limits = false;
   free_params.self_collision = false;
+  // Step 5 fits the rest posture as the tip solve reads it (the *_middle offsets are fitted
+  // after it, step 6); with them in use one frame of 3000 is beyond the clamp.
+  free_params.bone_markers = false;
   for (const bool steps : {false, true}) {
     CalibrationParams calibration;
     calibration.fit_finger_roll = steps;
