@@ -169,15 +169,20 @@ struct TrackerParams {
   /// Extra clearance (m) added when spreading a penetrating pair.
   double collision_margin{1e-4};
 
-  /// An occluded finger's flexion angles continue at their rate over the last
-  /// prediction_window solved frames (least-squares slope), for at most
-  /// prediction_horizon (s) after its last solved frame, not past the URDF flexion limits;
-  /// then they hold. prediction_window < 2: the angles hold from the start. Frames
-  /// scattered about their line by more than prediction_max_scatter (rad RMS: a switch
-  /// between coupled solutions in the window) give no rate: the angles hold.
+  /// Prediction of an occluded finger (docs/method.md "Missing and bad markers"). Its state
+  /// is its tip's skin point in the finger plane about the palm joint, reach (m) and
+  /// direction (rad), with their rates: these start at the least-squares rate of the last
+  /// prediction_window solved frames (< 2: rate 0), then relax with time constant
+  /// prediction_time_constant (s) towards the coupled rate of its seen adjacent fingers
+  /// (the thumb: the index): prediction_coupling (thumb: prediction_thumb_coupling) times
+  /// the fraction of each span (FingerGeometry::reach_span, direction_span) that their tips
+  /// move through, mean over them; with none seen, towards 0 (its own rate decays). Its
+  /// angles are the coupled solve's for that tip, nearest its last PIP, within the URDF
+  /// flexion limits.
   int prediction_window{8};
-  double prediction_horizon{0.05};
-  double prediction_max_scatter{0.05};
+  double prediction_time_constant{0.05};
+  double prediction_coupling{1.0};
+  double prediction_thumb_coupling{0.5};
 
   /// Outlier rejection: a marker that moved further than
   /// max_marker_speed * dt + marker_jump_slack since it was last accepted is rejected
@@ -260,7 +265,9 @@ struct FingerResult {
   /// the marker was not available this frame.
   double residual{-1.0};
   /// Tip marker seen, but the output is still moving from a prediction towards the solution
-  /// (TrackerParams::reacquire_time_constant); `residual` is then the distance still to go.
+  /// (TrackerParams::reacquire_time_constant); `residual` is then the distance still to go,
+  /// and `lagging` is set when it is more than TrackerParams::converged_residual (else the
+  /// finger reports `status`, converged: its tip is on its marker).
   bool blending{false};
   /// The solver met the marker, but the published tip is more than
   /// TrackerParams::converged_residual from it: held back by the joint-speed limit
@@ -364,6 +371,10 @@ class Tracker {
     /// tip marker, which flexion does not change.
     double bone_marker_lateral[kMaxBoneMarkers]{};
     double tip_lateral{0.0};
+    /// The prediction's scales: the spans of the tip's reach (m) and direction (rad) over
+    /// the URDF flexion ranges of the coupled chain (Tracker::tipPolar).
+    double reach_span{1.0};
+    double direction_span{1.0};
   };
 
   /// What one finger carries between frames (world frame).
@@ -392,10 +403,10 @@ class Tracker {
     int branch{0};
     double filtered_reach{0.0};
     double off_side{0.0};  ///< s the coupled solve has been off its rising side
-    /// Prediction: from `base` at `base_stamp` at `rate` (rad/s), for prediction_horizon.
-    std::array<double, 3> base{};
-    std::array<double, 3> rate{};
-    double base_stamp{0.0};
+    /// While predicted: the tip's skin point in the finger plane about the palm joint
+    /// (reach, m; direction from bone 0 at rest, rad) and its rates (m/s, rad/s).
+    std::array<double, 2> tip{};
+    std::array<double, 2> tip_rate{};
   };
 
   /// A finger's output at the start of the frame: what this frame's continuity limits and
@@ -447,6 +458,13 @@ class Tracker {
   [[nodiscard]] bool fitBoneMarkers(int f, const Eigen::Vector3d& root_point,
                                     const Eigen::Vector3d& b, const Eigen::Vector3d& d,
                                     const Eigen::Vector3d& target, double* q) const noexcept;
+  /// The tip's skin point of finger f with these flexion angles, in the finger plane about
+  /// its palm joint: distance (m) and direction from bone 0 at rest (rad).
+  void tipPolar(int f, const double* flexion, double& reach, double& direction) const noexcept;
+  /// The prediction of occluded finger f (TrackerParams::prediction_time_constant), after
+  /// the seen fingers are solved: `free` says which are.
+  void predictFinger(int f, const Eigen::Isometry3d& root, const Eigen::Vector3d& root_point,
+                     double abduction, const std::array<bool, kFingers>& free) noexcept;
   void reacquire(int f, const Eigen::Isometry3d& root, const Eigen::Vector3d& root_point,
                  const Eigen::Vector3d& target, double decay) noexcept;
   void applyAbductionConstraints(std::array<double, kFingers>& abduction,

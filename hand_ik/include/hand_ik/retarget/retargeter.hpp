@@ -110,8 +110,9 @@ struct SolverParams {
   bool use_fabrik{true};
   /// FABRIK iterations per finger and frame.
   int fabrik_iterations{10};
-  /// FABRIK runs on a finger whose tip is further than this from its target at the start of
-  /// the frame (m): large moves and cold starts; nearer, Gauss-Newton alone converges faster.
+  /// FABRIK runs on a finger whose target moved further than this since the last solve, or
+  /// on a cold start whose tip is further than this from its target (m): large moves and
+  /// cold starts; otherwise Gauss-Newton alone converges faster.
   double fabrik_distance{0.02};
 };
 
@@ -196,9 +197,16 @@ class Retargeter {
  private:
   struct Targets;
   void computeTargets(const HumanHand& human, Targets& t) const noexcept;
-  double evaluate(const Targets& t, const double* x, const double* previous, bool jacobian,
-                  double* gradient) noexcept;
-  void fabrikStage(const Targets& t) noexcept;
+  /// Forward kinematics at x, the mapped points and E(x) (continuity about `previous` if not
+  /// null); leaves data_ and point_ at x.
+  double evaluate(const Targets& t, const double* x, const double* previous) noexcept;
+  /// The Gauss-Newton normal equations at the x of the last evaluate(): H_ (lower triangle,
+  /// elimination order)
+  /// = Σ w JᵀJ (+ c² I) and g_ = Σ w Jᵀr (+ c² (x − x_prev)), so dE/dx = 2 g_.
+  void linearize(const Targets& t, const double* x, const double* previous) noexcept;
+  /// FABRIK on the chains whose target jumped (or, cold, is far), from data_ at x_; true if
+  /// x_ changed.
+  bool fabrikStage(const Targets& t, bool cold) noexcept;
   void fillResult(const Targets& t) noexcept;
 
   const RobotModel& robot_;
@@ -219,16 +227,51 @@ class Retargeter {
     fabrik::Chain chain;  ///< hinge limits set once; pose, axes, reference per frame
   };
   std::array<ChainData, kFingers> chain_{};
+  /// Per chain: its FABRIK target at the last solve (the jump test of fabrikStage).
+  std::array<Eigen::Vector3d, kFingers> last_fabrik_target_{};
   std::array<double, kMaxActuated> x_{};
   std::array<double, kMaxActuated> prev_{};
   bool have_prev_{false};
   RetargetResult result_{};
-  // Residuals and Jacobian workspace (fixed capacity, no heap).
-  static constexpr int kMaxResiduals = 3 * (2 * kFingers + kFingers) + kMaxActuated;
-  Eigen::Matrix<double, kMaxResiduals, 1> r_;
-  Eigen::Matrix<double, kMaxResiduals, kMaxActuated> J_;
-  int m_{0};
-  int max_rows_{0};  ///< residual rows with every term on
+  // Mapped points: per finger its tip (2f) and middle (2f + 1) point, each with the
+  // actuated variables on its link's path (ascending) and the path's joints with the slot
+  // of their variable; the pinch blocks' variables are the union of thumb and finger tip's.
+  struct PointTerm {
+    bool used{false};
+    int link{-1};
+    Eigen::Vector3d offset{Eigen::Vector3d::Zero()};
+    double weight{0.0};
+    int nv{0};
+    std::array<int, kMaxActuated> var{};
+    std::array<int, kMaxActuated> pos{};  ///< var's place in the elimination order
+    int nj{0};
+    std::array<int, kMaxRobotJoints> joint{};
+    std::array<int, kMaxRobotJoints> slot{};
+  };
+  struct PinchTerm {
+    int nv{0};
+    std::array<int, kMaxActuated> var{};
+    std::array<int, kMaxActuated> pos{};
+    std::array<int, kMaxActuated> finger_slot{};  ///< finger tip slot -> union slot
+    std::array<int, kMaxActuated> thumb_slot{};   ///< thumb tip slot -> union slot
+  };
+  std::array<PointTerm, 2 * kFingers> term_{};
+  std::array<PinchTerm, kFingers> pinch_term_{};
+  // Per-frame workspace (fixed capacity, no heap): the points at the last evaluate(), the
+  // points' Jacobians (3 x nv, unweighted), the normal equations.
+  std::array<Eigen::Vector3d, 2 * kFingers> point_{};
+  std::array<Eigen::Matrix<double, 3, kMaxActuated>, 2 * kFingers> point_jacobian_{};
+  /// Elimination order of the normal equations: order_[p] is the variable at place p,
+  /// pos_[v] the place of variable v, env_[p] the first column row p has (its profile).
+  std::array<int, kMaxActuated> order_{};
+  std::array<int, kMaxActuated> pos_{};
+  std::array<int, kMaxActuated> env_{};
+  /// H_ in elimination order (lower triangle), g_ by variable.
+  Eigen::Matrix<double, kMaxActuated, kMaxActuated, Eigen::RowMajor> H_;
+  Eigen::Matrix<double, kMaxActuated, 1> g_;
+  /// Cholesky factor workspace; row-major: the profile Cholesky reads rows.
+  Eigen::Matrix<double, kMaxActuated, kMaxActuated, Eigen::RowMajor> L_;
+  std::array<bool, kMaxActuated> held_{};  ///< active set, by place
 };
 
 }  // namespace hand_ik::retarget
