@@ -124,7 +124,6 @@ inline RecordingRun runRecording(const io::Recording& rec, std::size_t count,
   std::array<std::vector<double>, kFingers> residuals;
   std::array<std::vector<double>, kFingers> middle;
   std::array<double, kFingers> middle_sq{};
-  HandData fk_data(m);
   std::vector<double> thumb_steps;
   std::array<Eigen::Vector3d, kPointsPerFinger> previous_thumb;
   previous_thumb.fill(Eigen::Vector3d::Zero());
@@ -154,7 +153,7 @@ inline RecordingRun runRecording(const io::Recording& rec, std::size_t count,
     if (pose.status == FrameStatus::kHold || pose.status == FrameStatus::kInvalid)
       ++run.hold_frames;
     for (std::uint32_t bits = pose.rejected_markers; bits != 0; bits &= bits - 1) ++run.rejected;
-    (void)forwardKinematics(m, pose.angles.data(), pose.root, fk_data);
+    (void)forwardKinematics(m, pose.angles.data(), pose.root, *fk_data);
     for (int f = 0; f < kFingers; ++f) {
       const FingerResult& r = pose.fingers[f];
       if (r.blending) {
@@ -176,7 +175,7 @@ inline RecordingRun runRecording(const io::Recording& rec, std::size_t count,
         if (k > 0) {
           middle[f].push_back(
               pointSegmentDistance(frame.position[mm], pose.joints[f][k], pose.joints[f][k + 1]));
-          middle_sq[f] += (fk_data.marker_position[mm] - frame.position[mm]).squaredNorm();
+          middle_sq[f] += (fk_data->marker_position[mm] - frame.position[mm]).squaredNorm();
         }
       }
       if (trace != nullptr) {
