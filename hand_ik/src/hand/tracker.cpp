@@ -144,15 +144,8 @@ Tracker::Tracker(const HandModel& model, const TrackerParams& params)
   require(p.stop.max_iterations > 0, "~solver/max_iterations must be > 0");
   nonNegative(p.dip_pip_ratio, "~constraints/dip_pip_ratio");
   nonNegative(p.thumb_ip_mcp_ratio, "~constraints/thumb_ip_mcp_ratio");
-  require(p.coupling_samples > 0, "TrackerParams.coupling_samples must be > 0");
-  require(p.coupling_max_iterations > 0, "TrackerParams.coupling_max_iterations must be > 0");
-  positive(p.coupling_tolerance, "TrackerParams.coupling_tolerance");
-  nonNegative(p.coupling_reach_slack, "~constraints/coupling_reach_slack");
-  nonNegative(p.claw_mcp_extension, "~constraints/claw_mcp_extension");
-  nonNegative(p.branch_filter_time, "~constraints/branch_filter_time");
-  nonNegative(p.branch_hold_time, "~constraints/branch_hold_time");
-  nonNegative(p.branch_peak_margin, "~constraints/branch_peak_margin");
-  nonNegative(p.straight_rest_band, "~constraints/straight_rest_band");
+  positive(p.marker_noise, "~solver/marker_noise");
+  nonNegative(p.flexion_acceleration_noise, "~solver/flexion_acceleration_noise");
   nonNegative(p.max_joint_speed, "~continuity/max_joint_speed");
   nonNegative(p.max_abduction_speed, "~continuity/max_abduction_speed");
   require(
@@ -257,9 +250,10 @@ Tracker::Tracker(const HandModel& model, const TrackerParams& params)
     }
     g.coupling_ratio = f == 0 ? p.thumb_ip_mcp_ratio : p.dip_pip_ratio;
     {
-      // The coupled chain's largest reach over the coupled PIP range (the coupled solve's
-      // reach peak; it depends on the finger only): the best of a fine grid, refined by
-      // golden-section search.
+      // The coupled family (docs/method.md, "The synergy estimator"): PIP = s and
+      // DIP = ratio s within both URDF ranges (coupling is itself a physiological model,
+      // with or without joint_limits), continued below the straightest coupled pose by the
+      // DIP alone down to its lower limit. Its reach on a grid, for the global search.
       const double ratio = g.coupling_ratio;
       double lo = g.lower[2];
       double hi = g.upper[2];
@@ -267,31 +261,16 @@ Tracker::Tracker(const HandModel& model, const TrackerParams& params)
         lo = std::max(lo, g.lower[3] / ratio);
         hi = std::min(hi, g.upper[3] / ratio);
       }
-      auto reachAt = [&](double q) {
-        const std::complex<double> e1 = std::polar(1.0, g.rest_angle[1] + g.sign[1] * q);
-        const std::complex<double> e2 = std::polar(1.0, g.rest_angle[3] + g.sign[2] * ratio * q);
-        return std::abs(g.length[0] + e1 * (g.length[1] + e2 * g.length[3]));
-      };
-      if (lo <= hi) {
-        constexpr int kPeakSamples = 256;
-        const double step = (hi - lo) / kPeakSamples;
-        int best = 0;
-        for (int i = 1; i <= kPeakSamples; ++i)
-          if (reachAt(lo + step * i) > reachAt(lo + step * best)) best = i;
-        double a = std::max(lo, lo + step * (best - 1));
-        double b = std::min(hi, lo + step * (best + 1));
-        const double golden = 0.5 * (std::sqrt(5.0) - 1.0);
-        for (int it = 0; it < 100; ++it) {
-          const double c = b - golden * (b - a);
-          const double d = a + golden * (b - a);
-          if (reachAt(c) >= reachAt(d)) {
-            b = d;
-          } else {
-            a = c;
-          }
+      g.coupled_range = lo <= hi && (ratio > 0.0 || (g.lower[3] <= 0.0 && g.upper[3] >= 0.0));
+      if (g.coupled_range) {
+        g.s_straight = lo;
+        g.s_min = lo + std::min(0.0, g.lower[3] - ratio * lo);
+        g.s_max = hi;
+        std::complex<double> dv;
+        for (int k = 0; k < kSynergySamples; ++k) {
+          const double sk = g.s_min + (g.s_max - g.s_min) * k / (kSynergySamples - 1);
+          g.reach[static_cast<std::size_t>(k)] = std::abs(familyEnd(f, sk, dv));
         }
-        g.peak_flexion = 0.5 * (a + b);
-        g.peak_reach = reachAt(g.peak_flexion);
       }
     }
 
@@ -356,7 +335,7 @@ void Tracker::reset() noexcept {
     s.valid = false;
     s.tracked = false;
     s.history_count = 0;
-    s.branch = 0;
+    s.synergy = Synergy{};
   }
 }
 
@@ -535,8 +514,6 @@ void Tracker::writeFinger(int f, const Eigen::Isometry3d& root, const Vec3& root
   buildPoints(f, root, root_point, abduction, flexion, s.chain);
   Vec3 d;
   fingerFrame(f, root, abduction, s.plane_normal, d);
-  const FingerStart& start = start_[static_cast<std::size_t>(f)];
-  s.previous_middle = start.valid ? start.flexion[1] : std::numeric_limits<double>::quiet_NaN();
   s.root = root_point;
   s.abduction = abduction;
   for (int k = 0; k < 3; ++k) s.flexion[static_cast<std::size_t>(k)] = flexion[k];
@@ -548,297 +525,289 @@ void Tracker::writeFinger(int f, const Eigen::Isometry3d& root, const Vec3& root
   for (int k = 0; k < 3; ++k) pose_.angles[static_cast<std::size_t>(g.joint[k + 1])] = flexion[k];
 }
 
-bool Tracker::coupledSolve(int f, double target_x, double target_y, double q_predicted,
-                           double filtered_reach, double rest_reach, int& branch, double& off_side,
-                           double* q_out) const noexcept {
+std::complex<double> Tracker::familyEnd(int f, double s, std::complex<double>& dv) const noexcept {
+  using C = std::complex<double>;
   const FingerGeometry& g = geometry_[f];
   const double ratio = g.coupling_ratio;
-  using C = std::complex<double>;
+  // Above the straightest coupled pose: PIP = s, DIP = ratio s; below it the DIP alone.
+  const bool coupled = s >= g.s_straight;
+  const double pip = coupled ? s : g.s_straight;
+  const double dip = coupled ? ratio * s : ratio * g.s_straight + (s - g.s_straight);
+  const double dpip = coupled ? 1.0 : 0.0;
+  const double ddip = coupled ? ratio : 1.0;
+  const C e1 = std::polar(1.0, g.rest_angle[1] + g.sign[1] * pip);
+  const C e2 = std::polar(1.0, g.rest_angle[3] + g.sign[2] * dip);
   const C tail = g.length[3];
-  // V(q): the chain's end relative to the root in the frame of bone 0, for PIP = q and
-  // DIP = ratio q. |V| does not depend on the MCP flexion.
-  auto chainEnd = [&](double q, C& dv) {
-    const double a1 = g.rest_angle[1] + g.sign[1] * q;
-    const double a2 = g.rest_angle[3] + g.sign[2] * ratio * q;
-    const C e1 = std::polar(1.0, a1);
-    const C e2 = std::polar(1.0, a2);
-    const C w = g.length[1] + e2 * tail;
-    const C dw = C(0.0, g.sign[2] * ratio) * e2 * tail;
-    dv = C(0.0, g.sign[1]) * e1 * w + e1 * dw;
-    return C(g.length[0]) + e1 * w;
-  };
-  // The coupled solution is searched within the URDF flexion ranges (coupling is itself a
-  // physiological model), with or without joint_limits.
-  double lo = g.lower[2];
-  double hi = g.upper[2];
-  if (ratio > 0.0) {
-    lo = std::max(lo, g.lower[3] / ratio);
-    hi = std::min(hi, g.upper[3] / ratio);
-  } else if (g.lower[3] > 0.0 || g.upper[3] < 0.0) {
-    return false;
+  const C w = g.length[1] + e2 * tail;
+  const C dw = C(0.0, g.sign[2] * ddip) * e2 * tail;
+  dv = C(0.0, g.sign[1] * dpip) * e1 * w + e1 * dw;
+  return C(g.length[0]) + e1 * w;
+}
+
+double Tracker::synergyOf(int f, const double* flexion) const noexcept {
+  const FingerGeometry& g = geometry_[f];
+  const double ratio = g.coupling_ratio;
+  const double s = flexion[1] > g.s_straight
+                       ? flexion[1]
+                       : g.s_straight + std::min(0.0, flexion[2] - ratio * g.s_straight);
+  return clampTo(s, g.s_min, g.s_max);
+}
+
+Tracker::Synergy Tracker::synergyPrior(int f, const FingerState& st) const noexcept {
+  // Without an estimate carried from a solved frame: the output's pose (the prediction of
+  // an occluded finger, the last output after a hold) with an uncertainty of a large
+  // flexion step and rate; after a reset, the initial flexion, barely informative.
+  constexpr double kLooseStd = 0.5;      // rad
+  constexpr double kLooseRateStd = 5.0;  // rad/s
+  constexpr double kFirstStd = 1.0;      // rad
+  Synergy p;
+  p.valid = true;
+  if (st.synergy.valid && st.tracked) {
+    // Constant velocity, white-noise acceleration q over dt.
+    const double dt = limit_dt_ > 0.0 ? frame_dt_ : 0.0;
+    const double q = params_.flexion_acceleration_noise * params_.flexion_acceleration_noise;
+    const Synergy& e = st.synergy;
+    p.s = e.s + dt * e.rate;
+    p.rate = e.rate;
+    p.ss = e.ss + 2.0 * dt * e.sv + dt * dt * e.vv + q * dt * dt * dt * dt / 4.0;
+    p.sv = e.sv + dt * e.vv + q * dt * dt * dt / 2.0;
+    p.vv = e.vv + q * dt * dt;
+  } else if (st.valid) {
+    p.s = synergyOf(f, st.flexion.data());
+    p.ss = kLooseStd * kLooseStd;
+    p.vv = kLooseRateStd * kLooseRateStd;
+  } else {
+    const FingerGeometry& g = geometry_[f];
+    p.s = clampTo(params_.initial_flexion, g.s_min, g.s_max);
+    p.ss = kFirstStd * kFirstStd;
+    p.vv = kLooseRateStd * kLooseRateStd;
   }
-  if (!(lo <= hi)) return false;
-  const double reach = std::hypot(target_x, target_y);
-  C dv;
-  auto h = [&](double q) { return std::abs(chainEnd(q, dv)) - reach; };
-  auto rising = [&](double q) {
-    const C v = chainEnd(q, dv);
-    return (std::conj(v) * dv).real() > 0.0;
-  };
-  // The reach is not monotone in PIP (the tip marker sits dorsal of the bone): it rises to
-  // a peak, then falls, and changes by only ~1 mm from the straight finger to PIP ~0.6 rad,
-  // so there can be two coupled solutions, one on each side of the peak (the rising side,
-  // towards the straight finger; the falling side, flexed with the MCP more extended), and
-  // marker noise decides which exist. Candidates: every solution; on a finger whose coupled
-  // range starts straight (PIP >= 0, not the thumb), for a target nearer than the straight
-  // finger's reach, the straight finger (within coupling_reach_slack; beyond it, for a
-  // finger resting straight, with the DIP hyperextended so that the tip is on the target);
-  // the pose of the largest reach when the target is up to the slack beyond it.
-  // Kept: on index..little, a candidate on the finger's side of the peak first (`branch`,
-  // the branch hysteresis below), then the one nearest `q_predicted` (the previous PIP
-  // extrapolated by its last step, so that a finger passing through the peak carries on);
-  // on a first frame the most flexed.
-  // Candidates whose MCP flexion is out of range (with joint_limits) are refused.
-  // A claw (MCP hyperextended by more than claw_mcp_extension with the PIP flexed past
-  // the reach peak) is ranked below every other candidate of its rank; with claw_prior on
-  // and no other candidate there is no coupled solution (FABRIK then solves the finger).
-  const double slack = params_.coupling_reach_slack;
-  const bool straight_at_limit = lo >= 0.0;
-  const bool first = !std::isfinite(q_predicted) || (straight_at_limit && branch == 0);
-  const double h_lo = h(lo);
-  // Branch hysteresis (index..little; docs/method.md): a finger on the rising side stays
-  // there against marker noise (its candidates first) until the filtered target is nearer
-  // than the straight reach by more than the slack, or the finger has been taken off the
-  // coupled rising side (a falling candidate, or the DIP hold beyond the slack) for longer
-  // than branch_hold_time; near the peak's reach (branch_peak_margin) no side is preferred.
-  // On the falling side, or without a side, continuity alone decides. The thumb's coupled
-  // range starts at its MCP's hyperextension limit, not at a straight finger: continuity.
-  const bool hysteresis = straight_at_limit;
-  int side = hysteresis ? branch : 0;
-  if (hysteresis && !first && std::isfinite(filtered_reach) && side > 0) {
-    if (std::abs(chainEnd(lo, dv)) - filtered_reach > slack || off_side > params_.branch_hold_time)
-      side = -1;
-    if (filtered_reach >= g.peak_reach - params_.branch_peak_margin) side = 0;
+  return p;
+}
+
+bool Tracker::coupledSolve(int f, double target_x, double target_y, const Synergy& prior,
+                           double* q_out, Synergy& out, bool& at_limit) const noexcept {
+  using C = std::complex<double>;
+  const FingerGeometry& g = geometry_[f];
+  if (!g.coupled_range) return false;
+  const double ratio = g.coupling_ratio;
+  const C target(target_x, target_y);
+  const double reach = std::abs(target);
+  // The estimate: among the poses whose tip is within the marker noise of the target
+  // (|r(s)| <= sigma_m; radial without the MCP limit: | |V(s)| - |t| |), the most probable
+  // under the prior, i.e. the nearest to its mean; none such: the pose of the smallest
+  // residual (docs/method.md). Grid of reaches, then bisection of the band's edges.
+  const double eps = params_.marker_noise;
+  const double span = g.s_max - g.s_min;
+  const double h = span / (kSynergySamples - 1);
+  // Extended Kalman update of (s, rate) by the target's distance from the root, about the
+  // prior's mean: z = |t|, h(s) = |V(s)|, H = (dh/ds, 0), noise sigma_m^2. Its mean is where
+  // the band search starts.
+  const double sigma2 = params_.marker_noise * params_.marker_noise;
+  double ekf_s = prior.s;
+  double k_s = 0.0;
+  double k_v = 0.0;
+  double jac = 0.0;
+  {
+    C d;
+    const C e = familyEnd(f, clampTo(prior.s, g.s_min, g.s_max), d);
+    const double len = std::abs(e);
+    jac = len > kTiny ? (std::conj(e) * d).real() / len : 0.0;
+    const double innovation = reach - len;
+    const double sy = jac * jac * prior.ss + sigma2;
+    k_s = prior.ss * jac / sy;
+    k_v = prior.sv * jac / sy;
+    ekf_s = prior.s + k_s * innovation;
+    out.rate = prior.rate + k_v * innovation;
   }
-  // Warm start: Newton from the prediction converges to the nearest solution on the
-  // prediction's side of the peak (the derivative keeps its sign). On the finger's side (or
-  // with no side preferred) it is the answer, as nearest the prediction, unless it is a
-  // claw with claw_prior on; otherwise it stands for the grid's root on its side.
-  bool warm_ok = false;
-  double warm_q = 0.0;
-  int warm_side = 0;
-  if (!first) {
-    double q = clampTo(q_predicted, lo, hi);
-    C v = chainEnd(q, dv);
-    const double slope0 = (std::conj(v) * dv).real();
-    for (int it = 0; it < params_.coupling_max_iterations; ++it) {
-      const double hq = std::abs(v) - reach;
-      const double dh = std::abs(v) > kTiny ? (std::conj(v) * dv).real() / std::abs(v) : 0.0;
-      if (std::abs(hq) <= params_.coupling_tolerance) {
-        warm_ok = (dh < 0.0) == (slope0 < 0.0);
-        warm_q = q;
-        warm_side = slope0 < 0.0 ? -1 : 1;
-        break;
-      }
-      if (std::abs(dh) <= kTiny || (dh < 0.0) != (slope0 < 0.0)) break;
-      q -= hq / dh;
-      if (!(q >= lo && q <= hi)) break;
-      v = chainEnd(q, dv);
-    }
-  }
-  if (warm_ok && (side <= 0 || warm_side == side)) {
-    const C v = chainEnd(warm_q, dv);
-    const double q1 = wrapAngle(std::atan2(target_y, target_x) - std::arg(v));
-    const bool ok =
-        std::isfinite(q1) && (!params_.joint_limits || (q1 >= g.lower[1] && q1 <= g.upper[1]));
-    const bool claw = params_.claw_prior && q1 < -params_.claw_mcp_extension && warm_side < 0;
-    if (ok && !claw) {
-      q_out[0] = q1;
-      q_out[1] = warm_q;
-      q_out[2] = ratio * warm_q;
-      // Back on the rising side, coupled: the hold time starts again.
-      if (side > 0 || warm_side > 0) off_side = 0.0;
-      if (side <= 0) branch = warm_side;
-      return true;
-    }
-  }
-  // Grid search: bracket every sign change, refine by safeguarded Newton.
-  struct Candidate {
-    double q;
-    double tolerance;
-    int side;       // +1 rising, -1 falling, 0 the peak (either)
-    double distal;  // the DIP angle (NaN: coupled, ratio * q)
+  const double mean = clampTo(ekf_s, g.s_min, g.s_max);
+  auto at = [&](int k) { return g.s_min + h * k; };
+  auto residual = [&](double x) {
+    C d;
+    return std::abs(std::abs(familyEnd(f, x, d)) - reach);
   };
-  constexpr double kCoupled = std::numeric_limits<double>::quiet_NaN();
-  // Roots of a unimodal reach (2, each possibly also from the warm start), straight, peak.
-  constexpr int kMaxCandidates = 8;
-  std::array<Candidate, kMaxCandidates> candidates{};
-  int n = 0;
-  auto add = [&](double q, double tolerance, int on, double distal) {
-    if (n < kMaxCandidates) candidates[static_cast<std::size_t>(n++)] = {q, tolerance, on, distal};
-  };
-  // The root of h in [a, b] (h(a), h(b) of opposite signs) by safeguarded Newton.
-  auto refine = [&](double a, double ha_, double b, double hb_) {
-    double fa = ha_;
-    double q = std::abs(ha_) <= std::abs(hb_) ? a : b;
-    for (int it = 0; it < params_.coupling_max_iterations; ++it) {
-      const double hq = h(q);
-      if (std::abs(hq) <= params_.coupling_tolerance) break;
-      if ((hq < 0.0) == (fa < 0.0)) {
-        a = q;
-        fa = hq;
+  // The edge of the band |r| <= band between x_in (inside) and x_out (outside).
+  auto edge = [&](double x_in, double x_out, double band) {
+    for (int it = 0; it < 40; ++it) {
+      const double m = 0.5 * (x_in + x_out);
+      if (residual(m) <= band) {
+        x_in = m;
       } else {
-        b = q;
+        x_out = m;
       }
-      const C v = chainEnd(q, dv);
-      const double dh = std::abs(v) > kTiny ? (std::conj(v) * dv).real() / std::abs(v) : 0.0;
-      const double newton = std::abs(dh) > kTiny ? q - hq / dh : 0.5 * (a + b);
-      q = (newton > std::min(a, b) && newton < std::max(a, b)) ? newton : 0.5 * (a + b);
     }
-    return q;
+    return x_in;
   };
-  const int samples = params_.coupling_samples;
-  double qa = lo;
-  double ha = h_lo;
-  for (int i = 1; i <= samples; ++i) {
-    const double qb = lo + (hi - lo) * static_cast<double>(i) / samples;
-    const double hb = h(qb);
-    if ((ha <= 0.0 && hb >= 0.0) || (ha >= 0.0 && hb <= 0.0)) {
-      const double q = refine(qa, ha, qb, hb);
-      add(q, params_.stop.tolerance, rising(q) ? 1 : -1, kCoupled);
-    }
-    qa = qb;
-    ha = hb;
-  }
-  // The peak (found at construction: it depends on the finger only). Both roots can lie in
-  // the grid cells next to it (a target just below the peak's reach): bracketed by the peak.
-  const double step = (hi - lo) / samples;
-  const double q_peak = g.peak_flexion;
-  const double cell_lo = std::max(lo, q_peak - step);
-  const double cell_hi = std::min(hi, q_peak + step);
-  const double h_top = h(q_peak);
-  if (h_top > 0.0) {
-    auto have = [&](double a, double b) {
-      for (int k = 0; k < n; ++k) {
-        const double q = candidates[static_cast<std::size_t>(k)].q;
-        if (q >= a && q <= b) return true;
-      }
-      return false;
-    };
-    const double h_cell_lo = h(cell_lo);
-    const double h_cell_hi = h(cell_hi);
-    if (h_cell_lo < 0.0 && !have(cell_lo, q_peak))
-      add(refine(cell_lo, h_cell_lo, q_peak, h_top), params_.stop.tolerance, 1, kCoupled);
-    if (h_cell_hi < 0.0 && !have(q_peak, cell_hi))
-      add(refine(q_peak, h_top, cell_hi, h_cell_hi), params_.stop.tolerance, -1, kCoupled);
-  }
-  if (warm_ok) {
-    bool replaced = false;
-    for (int k = 0; k < n; ++k) {
-      Candidate& cand = candidates[static_cast<std::size_t>(k)];
-      if (cand.side == warm_side && std::abs(cand.q - warm_q) < step) {
-        cand.q = warm_q;
-        replaced = true;
-      }
-    }
-    if (!replaced) add(warm_q, params_.stop.tolerance, warm_side, kCoupled);
-  }
-  const bool any_root = n > 0;
-  // The target nearer than the straight finger's reach (no rising-side solution): the
-  // straight finger (PIP at its limit) with the DIP hyperextended within its range, so that
-  // the tip is on the target (straight_distal_hyperextension); else, within the slack, the
-  // straight finger.
-  auto endWithDistal = [&](double distal) {
-    const C e1 = std::polar(1.0, g.rest_angle[1] + g.sign[1] * lo);
-    const C e2 = std::polar(1.0, g.rest_angle[3] + g.sign[2] * distal);
-    return C(g.length[0]) + e1 * (g.length[1] + e2 * tail);
+  auto inside = [&](int k, double band) {
+    return std::abs(g.reach[static_cast<std::size_t>(k)] - reach) <= band;
   };
-  bool straight_found = false;
-  const FingerStart& before = start_[static_cast<std::size_t>(f)];
-  const double q_previous =
-      before.valid ? before.flexion[1] : std::numeric_limits<double>::quiet_NaN();
-  if (straight_at_limit && h_lo > slack && params_.straight_distal_hyperextension &&
-      g.lower[3] < 0.0 && std::isfinite(rest_reach) &&
-      std::abs(std::abs(chainEnd(lo, dv)) - rest_reach) <= params_.straight_rest_band &&
-      std::isfinite(q_previous) && q_previous <= g.peak_flexion) {
-    double a = g.lower[3];
-    double b = 0.0;
-    if (std::abs(endWithDistal(a)) - reach <= 0.0) {
-      for (int it = 0; it < params_.coupling_max_iterations; ++it) {
-        const double m = 0.5 * (a + b);
-        if (std::abs(endWithDistal(m)) - reach > 0.0) {
-          b = m;
+  // Visits every interval of the band |r| <= band within grid points [k0, k1] (runs of
+  // grid points inside it, edges refined, not beyond from..to).
+  auto intervals = [&](double band, int k0, int k1, double from, double to, auto&& visit) {
+    int k = k0;
+    while (k <= k1) {
+      if (!inside(k, band)) {
+        ++k;
+        continue;
+      }
+      int e = k;
+      while (e + 1 <= k1 && inside(e + 1, band)) ++e;
+      const double lo = std::max(from, k > 0 ? edge(at(k), at(k - 1), band) : at(k));
+      const double hi =
+          std::min(to, e + 1 < kSynergySamples ? edge(at(e), at(e + 1), band) : at(e));
+      visit(lo, hi);
+      k = e + 1;
+    }
+  };
+  const double w_data = 1.0 / sigma2;
+  const double w_motion = prior.ss > 0.0 ? 1.0 / prior.ss : 1.0 / kTiny;
+  const double w_posture = 1.0 / (params_.posture_std * params_.posture_std);
+  auto energy = [&](double x) {
+    C d;
+    const C e = familyEnd(f, x, d);
+    const double r = std::abs(e) - reach;
+    const double mcp = wrapAngle(std::arg(target) - std::arg(e));
+    const bool c = x >= g.s_straight;
+    const double pip = c ? x : g.s_straight;
+    const double dip = c ? ratio * x : ratio * g.s_straight + (x - g.s_straight);
+    return w_data * r * r + w_motion * (x - mean) * (x - mean) +
+           w_posture * (mcp * mcp + pip * pip + dip * dip);
+  };
+  // The poses compatible with the marker (the wide band, kBranchBand sigma_m): one candidate
+  // per interval, its point nearest the mean among those within sigma_m of the marker (else
+  // its point of smallest residual); the candidate of least energy (data, motion prior,
+  // posture prior) is the estimate.
+  constexpr double kBranchBand = 3.0;
+  double sv = std::numeric_limits<double>::quiet_NaN();
+  double best = std::numeric_limits<double>::infinity();
+  intervals(kBranchBand * eps, 0, kSynergySamples - 1, g.s_min, g.s_max, [&](double a, double b) {
+    const int ka = std::clamp(static_cast<int>(std::ceil((a - g.s_min) / h - 1e-9)), 0,
+                              kSynergySamples - 1);
+    const int kb = std::clamp(static_cast<int>(std::floor((b - g.s_min) / h + 1e-9)), 0,
+                              kSynergySamples - 1);
+    double x = std::numeric_limits<double>::quiet_NaN();
+    double dist = std::numeric_limits<double>::infinity();
+    if (residual(clampTo(mean, a, b)) <= eps) {
+      x = clampTo(mean, a, b);
+      dist = 0.0;
+    }
+    intervals(eps, ka, kb, a, b, [&](double lo, double hi) {
+      const double y = clampTo(mean, lo, hi);
+      if (std::abs(y - mean) < dist) {
+        dist = std::abs(y - mean);
+        x = y;
+      }
+    });
+    if (!std::isfinite(x)) {
+      // No point within sigma_m: the smallest residual in [a, b] (golden-section search).
+      double lo = a;
+      double hi = b;
+      const double golden = 0.5 * (std::sqrt(5.0) - 1.0);
+      for (int it = 0; it < 40; ++it) {
+        const double c = hi - golden * (hi - lo);
+        const double d = lo + golden * (hi - lo);
+        if (residual(c) <= residual(d)) {
+          hi = d;
         } else {
-          a = m;
+          lo = c;
         }
       }
-      add(lo, params_.stop.tolerance, 1, 0.5 * (a + b));
-      straight_found = true;
+      x = 0.5 * (lo + hi);
     }
-  }
-  if (straight_at_limit && h_lo > 0.0 && h_lo <= slack && !straight_found)
-    add(lo, slack, 1, kCoupled);
-  // No solution, the target up to the slack beyond the chain's largest reach (marker noise
-  // on a finger near its reach peak): the pose of the largest reach, on either side.
-  if (!any_root && h_top < 0.0 && h_top >= -slack) add(q_peak, slack, 0, kCoupled);
-
-  auto score = [&](double q) { return first ? -q : std::abs(q - q_predicted); };
-  double best = std::numeric_limits<double>::infinity();
-  bool best_claw = false;
-  bool best_on_side = false;
-  bool best_distal = false;
-  int best_side = 0;
-  for (int k = 0; k < n; ++k) {
-    const Candidate& cand = candidates[static_cast<std::size_t>(k)];
-    const double q = cand.q;
-    const bool coupled = std::isnan(cand.distal);
-    const C v = coupled ? chainEnd(q, dv) : endWithDistal(cand.distal);
-    const double q1 = wrapAngle(std::atan2(target_y, target_x) - std::arg(v));
-    const bool ok = std::abs(std::abs(v) - reach) <= cand.tolerance && std::isfinite(q1) &&
-                    std::isfinite(q) && q >= lo && q <= hi &&
-                    (!params_.joint_limits || (q1 >= g.lower[1] && q1 <= g.upper[1]));
-    if (!ok) continue;
-    // The hyperextended DIP only holds a finger on the rising side against noise.
-    if (!coupled && !first && side <= 0) continue;
-    // Ranking: on the finger's side first, then not a claw, then nearest the prediction.
-    const bool on_side = first || side <= 0 || cand.side == 0 || cand.side == side;
-    const bool claw = params_.claw_prior && q1 < -params_.claw_mcp_extension && cand.side < 0;
-    const bool empty = best == std::numeric_limits<double>::infinity();
-    bool better = false;
-    if (on_side != best_on_side) {
-      better = on_side;
-    } else if (claw != best_claw) {
-      better = !claw;
-    } else {
-      better = score(q) < best;
+    const double en = energy(x);
+    if (en < best) {
+      best = en;
+      sv = x;
     }
-    if (empty || better) {
-      best = score(q);
-      best_claw = claw;
-      best_on_side = on_side;
-      best_side = cand.side;
-      best_distal = !coupled;
-      q_out[0] = q1;
-      q_out[1] = q;
-      q_out[2] = coupled ? ratio * q : cand.distal;
+  });
+  if (!std::isfinite(sv) || residual(sv) > eps) {
+    // No coupled pose within sigma_m of the marker (a target beyond the coupled reach: the
+    // finger's own DIP/PIP ratio differs): FABRIK reaches it, starting from the candidate
+    // (q_out; false returned), or without one from the pose of the smallest residual.
+    if (!std::isfinite(sv)) {
+      int nearest = 0;
+      for (int j = 1; j < kSynergySamples; ++j) {
+        if (std::abs(g.reach[static_cast<std::size_t>(j)] - reach) <
+            std::abs(g.reach[static_cast<std::size_t>(nearest)] - reach))
+          nearest = j;
+      }
+      double lo = at(std::max(0, nearest - 1));
+      double hi = at(std::min(kSynergySamples - 1, nearest + 1));
+      const double golden = 0.5 * (std::sqrt(5.0) - 1.0);
+      for (int it = 0; it < 40; ++it) {
+        const double c = hi - golden * (hi - lo);
+        const double d = lo + golden * (hi - lo);
+        if (residual(c) <= residual(d)) {
+          hi = d;
+        } else {
+          lo = c;
+        }
+      }
+      sv = 0.5 * (lo + hi);
     }
+    C dv;
+    const C e = familyEnd(f, sv, dv);
+    double m = wrapAngle(std::arg(target) - std::arg(e));
+    if (params_.joint_limits) m = clampTo(m, g.lower[1], g.upper[1]);
+    const bool c = sv >= g.s_straight;
+    q_out[0] = m;
+    q_out[1] = c ? sv : g.s_straight;
+    q_out[2] = c ? ratio * sv : ratio * g.s_straight + (sv - g.s_straight);
+    at_limit = false;
+    return false;
   }
-  const bool found = best < std::numeric_limits<double>::infinity();
-  if (first) {
-    if (found) branch = best_side != 0 ? best_side : -1;
-  } else if (side > 0) {
-    branch = 1;
-    // Taken off the rising side this frame (no coupled candidate there, the target nearer
-    // than the straight reach by more than the slack): for how long.
-    off_side =
-        found && (best_side < 0 || (best_distal && h_lo > slack)) ? off_side + limit_dt_ : 0.0;
-  } else if (found && best_side != 0) {
-    branch = best_side;
-    if (best_side > 0 && !best_distal) off_side = 0.0;  // back on the rising side, coupled
-  } else {
-    branch = -1;
+  C dv;
+  C v = familyEnd(f, sv, dv);
+  double q1 = wrapAngle(std::arg(target) - std::arg(v));
+  at_limit = params_.joint_limits && !(q1 >= g.lower[1] && q1 <= g.upper[1]);
+  if (at_limit) {
+    // The MCP at its limit: the residual is no longer radial. Exact energy on the grid,
+    // then golden-section search in the best cell (rare: a finger pressed to a limit).
+    auto exact = [&](double x) {
+      C d;
+      const C e = familyEnd(f, x, d);
+      const double m = clampTo(wrapAngle(std::arg(target) - std::arg(e)), g.lower[1], g.upper[1]);
+      const double r2 = std::norm(std::polar(1.0, m) * e - target);
+      return w_data * r2 + w_motion * (x - prior.s) * (x - prior.s);
+    };
+    double xb = g.s_min;
+    double eb = exact(xb);
+    for (int k = 1; k < kSynergySamples; ++k) {
+      const double x = g.s_min + h * k;
+      const double e = exact(x);
+      if (e < eb) {
+        eb = e;
+        xb = x;
+      }
+    }
+    double lo = std::max(g.s_min, xb - h);
+    double hi = std::min(g.s_max, xb + h);
+    const double golden = 0.5 * (std::sqrt(5.0) - 1.0);
+    for (int it = 0; it < 40; ++it) {
+      const double c = hi - golden * (hi - lo);
+      const double d = lo + golden * (hi - lo);
+      if (exact(c) <= exact(d)) {
+        hi = d;
+      } else {
+        lo = c;
+      }
+    }
+    sv = 0.5 * (lo + hi);
+    v = familyEnd(f, sv, dv);
+    q1 = clampTo(wrapAngle(std::arg(target) - std::arg(v)), g.lower[1], g.upper[1]);
   }
-  return found && !(params_.claw_prior && best_claw);
+  if (!(std::isfinite(sv) && std::isfinite(q1))) return false;
+  const bool coupled = sv >= g.s_straight;
+  q_out[0] = q1;
+  q_out[1] = coupled ? sv : g.s_straight;
+  q_out[2] = coupled ? ratio * sv : ratio * g.s_straight + (sv - g.s_straight);
+  // Posterior: the published s (on the marker), the EKF's rate and covariance.
+  out.valid = true;
+  out.s = sv;
+  out.ss = prior.ss - k_s * jac * prior.ss;
+  out.sv = prior.sv - k_s * jac * prior.sv;
+  out.vv = prior.vv - k_v * jac * prior.sv;
+  return true;
 }
 
 void Tracker::limitSpeed(int f, const Eigen::Isometry3d& root, const Vec3& root_point,
@@ -920,35 +889,23 @@ void Tracker::solveFinger(int f, const Eigen::Isometry3d& root, const Vec3& root
   double q[3];
   result.predicted = false;
   result.iterations = 0;
+  bool held_by_prior = false;  // a coupled estimate off its marker: the prior held it back
   auto tryCoupled = [&]() {
     const Vec3 u = b.cross(d);
     const Vec3 v = target - root_point;
     double coupled[3];
-    // The previous PIP, extrapolated by its last step (see coupledSolve).
-    const double predicted = !before.valid ? std::numeric_limits<double>::quiet_NaN()
-                             : std::isfinite(before.previous_middle)
-                                 ? 2.0 * before.flexion[1] - before.previous_middle
-                                 : before.flexion[1];
-    const double x = v.dot(d);
-    const double y = v.dot(u);
-    // The target's distance from the root, low-passed for the branch choice. Every solve
-    // of the frame (self-collision re-solves) starts from the frame's start state, so the
-    // filter, the branch and its hold time advance once a frame.
-    const double reach = std::hypot(x, y);
-    const bool carried = before.valid && before.tracked && std::isfinite(before.filtered_reach);
-    // The filtered distance before this frame: whether the finger was resting straight.
-    const double rest_reach =
-        carried ? before.filtered_reach : std::numeric_limits<double>::quiet_NaN();
-    const double tau = params_.branch_filter_time;
-    const double alpha = tau > 0.0 && limit_dt_ > 0.0 ? 1.0 - std::exp(-limit_dt_ / tau) : 1.0;
-    s.filtered_reach =
-        carried ? before.filtered_reach + alpha * (reach - before.filtered_reach) : reach;
-    int branch = before.valid ? before.branch : 0;
-    double off_side = before.valid && branch > 0 ? before.off_side : 0.0;
-    const bool ok =
-        coupledSolve(f, x, y, predicted, s.filtered_reach, rest_reach, branch, off_side, coupled);
-    s.branch = branch;
-    s.off_side = off_side;
+    // Every solve of the frame (self-collision re-solves) starts from the frame's prior.
+    bool at_limit = false;
+    coupled[0] = std::numeric_limits<double>::quiet_NaN();
+    const bool ok = coupledSolve(f, v.dot(d), v.dot(u), before.synergy, coupled, s.synergy, at_limit);
+    held_by_prior = !at_limit;
+    if (!ok && std::isfinite(coupled[0])) {
+      // FABRIK starts from the coupled pose nearest the target.
+      std::array<Vec3, 5> near;
+      buildPoints(f, root, root_point, abduction, coupled, near);
+      const Vec3 from[4] = {near[0], near[1], near[2], near[4]};
+      (void)chain.setPose(from, 4);
+    }
     if (!ok) return false;
     for (int k = 0; k < 3; ++k) q[k] = coupled[k];
     result.status = fabrik::Status::kConverged;
@@ -972,6 +929,11 @@ void Tracker::solveFinger(int f, const Eigen::Isometry3d& root, const Vec3& root
       for (int k = 0; k < 3; ++k) q[k] = s.valid ? s.flexion[static_cast<std::size_t>(k)] : 0.0;
     }
     if (params_.intradigital_coupling && params_.run_fabrik_when_coupled) (void)tryCoupled();
+    if (params_.intradigital_coupling && !solved) {
+      // The synergy estimate goes on from FABRIK's pose, with the prior's uncertainty.
+      s.synergy = before.synergy;
+      s.synergy.s = synergyOf(f, q);
+    }
   }
   if (params_.joint_limits) {
     for (int k = 0; k < 3; ++k) q[k] = clampTo(q[k], g.lower[k + 1], g.upper[k + 1]);
@@ -987,7 +949,8 @@ void Tracker::solveFinger(int f, const Eigen::Isometry3d& root, const Vec3& root
   }
   writeFinger(f, root, root_point, abduction, q);
   result.residual = (s.chain[4] - target).norm();
-  result.lagging = limited;  // final in update(): only if the tip is then off its marker
+  // Final in update(): only if the tip is then off its marker.
+  result.lagging = limited || held_by_prior;
   result.constrained = false;
 }
 
@@ -1069,8 +1032,6 @@ void Tracker::reacquire(int f, const Eigen::Isometry3d& root, const Vec3& root_p
   for (int k = 1; k < 4; ++k) offset[static_cast<std::size_t>(k)] = q[k] - solved[k];
   if (!((pts[4] - s.chain[4]).norm() > params_.reacquire_done_distance)) return;  // caught up
   writeFinger(f, root, root_point, q[0], q + 1);
-  // The coupled solve's branch choice extrapolates the middle joint: none while blending.
-  s.previous_middle = q[2];
   s.blend_offset = offset;
   result.residual = (s.chain[4] - target).norm();
   result.blending = true;
@@ -1237,8 +1198,12 @@ const HandPose& Tracker::update(const MarkerFrame& frame) noexcept {
     const FingerState& s = state_[f];
     catching_up_[i] = free[i] && !reset_now && params_.reacquire_time_constant > 0.0 && s.valid &&
                       (s.predicted || s.blending);
-    start_[i] = FingerStart{s.valid,   s.abduction,      s.flexion, s.previous_middle,
-                            s.tracked, s.filtered_reach, s.branch,  s.off_side};
+    FingerStart& st = start_[i];
+    st.valid = s.valid;
+    st.abduction = s.abduction;
+    st.flexion = s.flexion;
+    st.tracked = s.tracked;
+    st.synergy = synergyPrior(f, s);
     pose_.fingers[i].blending = false;
   }
 

@@ -233,6 +233,8 @@ NodeConfig loadConfig(const ros::NodeHandle& nh, const ros::NodeHandle& pnh) {
   optionalDouble(pnh, "solver/converged_residual", c.tracker.converged_residual);
   optional(pnh, "solver/stall_restarts", stop.stall_restarts);
   optional(pnh, "solver/run_fabrik_when_coupled", c.tracker.run_fabrik_when_coupled);
+  optionalDouble(pnh, "solver/marker_noise", c.tracker.marker_noise);
+  optionalDouble(pnh, "solver/flexion_acceleration_noise", c.tracker.flexion_acceleration_noise);
   require(stop.tolerance > 0.0, pnh, "solver/tolerance", "must be > 0 (metres)");
   require(stop.max_iterations >= 1, pnh, "solver/max_iterations", "must be >= 1");
   require(stop.min_change >= 0.0, pnh, "solver/min_change", "must be >= 0 (metres)");
@@ -242,7 +244,6 @@ NodeConfig loadConfig(const ros::NodeHandle& nh, const ros::NodeHandle& pnh) {
   auto& t = c.tracker;
   optional(pnh, "constraints/joint_limits", t.joint_limits);
   optional(pnh, "constraints/intradigital_coupling", t.intradigital_coupling);
-  optionalDouble(pnh, "constraints/coupling_reach_slack", t.coupling_reach_slack);
   optionalDouble(pnh, "constraints/dip_pip_ratio", t.dip_pip_ratio);
   optionalDouble(pnh, "constraints/thumb_ip_mcp_ratio", t.thumb_ip_mcp_ratio);
   optional(pnh, "constraints/transdigital_limits", t.transdigital_limits);
@@ -250,13 +251,6 @@ NodeConfig loadConfig(const ros::NodeHandle& nh, const ros::NodeHandle& pnh) {
   optionalDouble(pnh, "constraints/max_adjacent_spread", t.max_adjacent_spread);
   optional(pnh, "constraints/self_collision", t.self_collision);
   optionalDouble(pnh, "constraints/phalanx_radius", t.phalanx_radius);
-  optional(pnh, "constraints/claw_prior", t.claw_prior);
-  optionalDouble(pnh, "constraints/claw_mcp_extension", t.claw_mcp_extension);
-  optionalDouble(pnh, "constraints/branch_filter_time", t.branch_filter_time);
-  optionalDouble(pnh, "constraints/branch_hold_time", t.branch_hold_time);
-  optionalDouble(pnh, "constraints/branch_peak_margin", t.branch_peak_margin);
-  optional(pnh, "constraints/straight_distal_hyperextension", t.straight_distal_hyperextension);
-  optionalDouble(pnh, "constraints/straight_rest_band", t.straight_rest_band);
 
   // Continuity: rate limits and the prediction of occluded fingers.
   optionalDouble(pnh, "continuity/max_abduction_speed", t.max_abduction_speed);

@@ -23,6 +23,7 @@
 ///   const hand_ik::hand::HandPose& pose = tracker.update(frame);
 
 #include <array>
+#include <complex>
 #include <cstdint>
 
 #include <Eigen/Core>
@@ -38,6 +39,9 @@ namespace hand_ik::hand {
 /// 2 = PIP (thumb MCP), 3 = DIP (thumb IP), 4 = fingertip (the `<f>_tip` link, not the
 /// marker on the skin).
 inline constexpr int kPointsPerFinger = 5;
+
+/// Grid of the synergy estimate's global search (coupled poses per finger).
+inline constexpr int kSynergySamples = 64;
 
 /// Largest TrackerParams::prediction_window (solved frames kept per finger).
 inline constexpr int kMaxPredictionWindow = 16;
@@ -69,60 +73,29 @@ struct TrackerParams {
 
   /// Intradigital coupling, used because a finger with one tip marker is
   /// under-determined (three planar hinges, a 2-D target): DIP = dip_pip_ratio * PIP
-  /// (thumb: IP = thumb_ip_mcp_ratio * MCP). The coupled solution nearest FABRIK's
-  /// is taken when it exists within the limits; otherwise FABRIK's stands.
+  /// (thumb: IP = thumb_ip_mcp_ratio * MCP), extended below a straight PIP by the DIP
+  /// alone (hyperextension). The coupled poses form a one-parameter family (the synergy
+  /// coordinate s); the finger's s is estimated per frame by MAP against its tip marker
+  /// and a constant-velocity prior (docs/method.md, "The synergy estimator"); the MCP
+  /// flexion then points the chain at the marker. Off: FABRIK alone (the seed's step 5).
   bool intradigital_coupling{true};
   double dip_pip_ratio{2.0 / 3.0};
-  /// With coupling on: true runs FABRIK every frame and then the coupled solve, whose
-  /// solution replaces FABRIK's whenever it exists (so FABRIK's work is then discarded);
-  /// false (default) tries the coupled solve first and runs FABRIK only when it has no
-  /// solution. Same output either way on our tests; false is ~2.5x faster
-  /// (docs/benchmarks.md). With coupling off, FABRIK always runs (the seed's step 5).
-  bool run_fabrik_when_coupled{false};
   double thumb_ip_mcp_ratio{0.5};
-  /// The coupled solve brackets the solutions on a grid of this many PIP intervals, then
-  /// refines each by safeguarded Newton (iterations, tolerance in m on the reach).
-  int coupling_samples{16};
-  int coupling_max_iterations{30};
-  double coupling_tolerance{1e-7};
-  /// index..little: a target up to this much (m) nearer than the straight finger's reach
-  /// is a candidate for the straight finger on the rising side of the reach peak (marker
-  /// noise on an open hand, whose other coupled solution is flexed; docs/method.md). It is
-  /// the largest tip residual this allows; the branch hysteresis below uses it as the
-  /// distance beyond which a target leaves the rising side.
-  double coupling_reach_slack{0.0009};
-  /// Claw prior (index..little, and the thumb's CMC/MCP): near full reach one tip marker
-  /// fits two coupled poses, the straight finger and a flexed one whose MCP (thumb CMC) is
-  /// hyperextended, the intrinsic-minus "claw" posture (MCP hyperextended, PIP and DIP
-  /// flexed), which healthy active motion avoids. With claw_prior on, a coupled candidate
-  /// whose MCP flexion is below -claw_mcp_extension (rad) while its PIP is past the reach
-  /// peak is never taken: another candidate is, or else FABRIK solves the finger from its
-  /// carried-over pose. docs/method.md "Accuracy on a simulated recording".
-  bool claw_prior{false};
-  double claw_mcp_extension{0.15};
-  /// Branch hysteresis (index..little; docs/method.md "Branch hysteresis"). Near full reach
-  /// one tip marker fits a straight finger (the rising side of the reach peak) and a flexed
-  /// one (the falling side); 0.5 mm marker noise moves the target across the straight
-  /// finger's reach every few frames. A finger on the rising side stays there (its
-  /// candidates are preferred) until the target's distance from the root, low-passed with
-  /// time constant branch_filter_time (s), is nearer than the straight reach by more than
-  /// coupling_reach_slack, or the finger has been off the coupled rising side for more than
-  /// branch_hold_time (s); within branch_peak_margin (m) of the peak's reach (filtered) no
-  /// side is preferred. On the falling side continuity alone decides.
-  double branch_filter_time{0.03};
-  double branch_hold_time{0.03};
-  double branch_peak_margin{0.0002};
-  /// A finger resting straight (filtered target within straight_rest_band, m, of the
-  /// straight reach, and its PIP on the rising side of the reach peak in the last frame)
-  /// whose target comes nearer than the slack is held straight with the DIP hyperextended
-  /// within its URDF range (tip on the target) instead of jumping to the flexed solution,
-  /// for at most branch_hold_time; with the defaults the filtered distance leaves the rest
-  /// band first (a target more than the slack short ends the hold in about 25 ms at
-  /// 100 Hz). (Without the PIP condition a flexed finger whose tip
-  /// happened to be at the straight reach was pulled straight for 2-4 frames: 14-20 mm
-  /// steps there and back on the real recording.)
-  bool straight_distal_hyperextension{true};
-  double straight_rest_band{0.0005};
+  /// With coupling on: true runs FABRIK every frame before the coupled estimate (whose
+  /// pose replaces FABRIK's), as the seed; false (default) runs FABRIK only for a finger
+  /// whose coupled range is empty.
+  bool run_fabrik_when_coupled{false};
+  /// Standard deviation of a tip marker about its skin point (m): the weight of the
+  /// marker in the synergy estimate.
+  double marker_noise{0.0005};
+  /// Standard deviation of the synergy coordinate's acceleration (rad/s^2), the
+  /// constant-velocity prior's white-noise acceleration: how fast a finger may change
+  /// its flexion without the marker's say.
+  double flexion_acceleration_noise{100.0};
+  /// Standard deviation of each flexion angle about the straight finger (rad) in the
+  /// prior over postures; it decides between coupled poses the marker cannot tell apart
+  /// (a straight finger and a claw) where the motion prior is uncertain.
+  double posture_std{0.5};
 
   /// A curled finger's tip near its abduction axis fixes the finger plane poorly (the
   /// abduction's noise is the marker noise over the tip's distance from the axis): per
@@ -319,10 +292,25 @@ class Tracker {
     double plane_offset{0.0};      ///< signed distance of the joint below the marker plane
     double handedness[3]{};        ///< sign of ((j − p) × (q − p)) · n in the model, per pair
     double coupling_ratio{2.0 / 3.0};
-    /// The coupled chain's (DIP = ratio PIP) largest root-to-skin-point distance over the
-    /// coupled PIP range, and the PIP angle of it (the coupled solve's reach peak).
-    double peak_flexion{0.0};
-    double peak_reach{0.0};
+    /// The coupled family (synergy coordinate s in [s_min, s_max]: PIP = s, DIP = ratio s
+    /// above the straight PIP `s_straight`; below it the DIP alone) and the distance of its
+    /// skin point from the root on a grid of kSynergySamples values of s.
+    double s_min{0.0};
+    double s_max{0.0};
+    double s_straight{0.0};
+    bool coupled_range{false};
+    std::array<double, kSynergySamples> reach{};
+  };
+
+  /// The synergy coordinate's estimate (or prior): s (rad), its rate (rad/s), and their
+  /// covariance.
+  struct Synergy {
+    bool valid{false};
+    double s{0.0};
+    double rate{0.0};
+    double ss{0.0};
+    double sv{0.0};
+    double vv{0.0};
   };
 
   /// What one finger carries between frames (world frame).
@@ -330,7 +318,6 @@ class Tracker {
     bool valid{false};
     double abduction{0.0};
     std::array<double, 3> flexion{};         ///< joint angles of flexion, middle, distal joints
-    double previous_middle{0.0};             ///< the middle joint one frame earlier (NaN: none)
     std::array<Eigen::Vector3d, 5> chain{};  ///< root, mid, distal, tip, skin
     Eigen::Vector3d plane_normal{Eigen::Vector3d::UnitY()};
     Eigen::Vector3d root{Eigen::Vector3d::Zero()};
@@ -345,12 +332,9 @@ class Tracker {
     int history_count{0};
     int history_next{0};
     bool tracked{false};  ///< solved from its marker in the last frame
-    /// The side of the coupled solve's reach peak the finger is on (+1 rising, towards the
-    /// straight finger; -1 falling; 0 unknown), and the low-passed distance of its target
-    /// from the root (m) that moves it (TrackerParams::branch_filter_time).
-    int branch{0};
-    double filtered_reach{0.0};
-    double off_side{0.0};  ///< s the coupled solve has been off its rising side
+    /// The synergy estimate after the last solved frame (coupledSolve): s (rad) and its
+    /// rate (rad/s), their covariance (ss, sv, vv); valid once solved coupled.
+    Synergy synergy{};
     /// Prediction: from `base` at `base_stamp` at `rate` (rad/s), for prediction_horizon.
     std::array<double, 3> base{};
     std::array<double, 3> rate{};
@@ -364,11 +348,10 @@ class Tracker {
     bool valid{false};
     double abduction{0.0};
     std::array<double, 3> flexion{};
-    double previous_middle{0.0};  ///< the middle joint one frame before that (NaN: none)
-    bool tracked{false};          ///< solved from its marker in the last frame
-    double filtered_reach{0.0};   ///< FingerState::filtered_reach
-    int branch{0};                ///< FingerState::branch
-    double off_side{0.0};         ///< FingerState::off_side
+    bool tracked{false};  ///< solved from its marker in the last frame
+    /// The synergy coordinate's prior for this frame: the last estimate moved on by the
+    /// constant-velocity model (or, without one, the output's pose, loosely).
+    Synergy synergy{};
   };
 
   void hold(FrameStatus status) noexcept;
@@ -386,12 +369,19 @@ class Tracker {
                    std::array<Eigen::Vector3d, 5>& out) const noexcept;
   void writeFinger(int f, const Eigen::Isometry3d& root, const Eigen::Vector3d& root_point,
                    double abduction, const double* flexion) noexcept;
-  /// The coupled closed-form solve of finger f for a target in its plane (docs/method.md,
-  /// step 5). `filtered_reach` / `rest_reach`: the low-passed target distance this frame and
-  /// before it (NaN: none); `branch` and `off_side` (s): the branch hysteresis' state, updated.
-  [[nodiscard]] bool coupledSolve(int f, double target_x, double target_y, double q_predicted,
-                                  double filtered_reach, double rest_reach, int& branch,
-                                  double& off_side, double* q_out) const noexcept;
+  /// The synergy estimate of finger f (docs/method.md, "The synergy estimator"): the
+  /// coupled pose of the MAP s for a target (x, y) in the finger plane under `prior`, and
+  /// the posterior `out`; `at_limit`: the MCP flexion at its limit. False when the finger's
+  /// coupled range is empty.
+  [[nodiscard]] bool coupledSolve(int f, double target_x, double target_y, const Synergy& prior,
+                                  double* q_out, Synergy& out, bool& at_limit) const noexcept;
+  /// The synergy coordinate of a pose (3 flexion angles), the prior for the frame.
+  [[nodiscard]] double synergyOf(int f, const double* flexion) const noexcept;
+  /// The coupled family's chain end (skin point) relative to the root in the frame of
+  /// bone 0 (x along it, y towards the flexion side), at s; its derivative in `dv`.
+  [[nodiscard]] std::complex<double> familyEnd(int f, double s,
+                                               std::complex<double>& dv) const noexcept;
+  [[nodiscard]] Synergy synergyPrior(int f, const FingerState& s) const noexcept;
   /// The joint-speed limit (TrackerParams::max_joint_speed): moves (abduction, q) back
   /// towards the pose `from` until no joint centre steps further than the limit allows.
   void limitSpeed(int f, const Eigen::Isometry3d& root, const Eigen::Vector3d& root_point,

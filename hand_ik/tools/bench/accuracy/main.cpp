@@ -73,7 +73,14 @@ int main(int argc, char** argv) {
     std::vector<tools::AccuracyResult> results;
     for (const auto& s : scenarios) {
       std::cerr << "hand_ik_bench_accuracy: " << s.name << " ..." << std::flush;
-      results.push_back(tools::runScenario(s, hand::TrackerParams{}, work, args.flag("keep")));
+      hand::TrackerParams tp{};
+      if (const char* e = std::getenv("XP_SA")) tp.flexion_acceleration_noise = std::atof(e);
+      if (const char* e = std::getenv("XP_SM")) tp.marker_noise = std::atof(e);
+      if (const char* e = std::getenv("XP_PS")) tp.posture_std = std::atof(e);
+      if (const char* e = std::getenv("XP_JS")) tp.max_joint_speed = std::atof(e);
+      if (const char* e = std::getenv("XP_SC")) tp.self_collision = std::atoi(e) != 0;
+      if (const char* e = std::getenv("XP_TD")) tp.transdigital_limits = std::atoi(e) != 0;
+      results.push_back(tools::runScenario(s, tp, work, args.flag("keep")));
       std::cerr << " " << results.back().frames << " frames, " << results.back().total_seconds
                 << " s\n";
     }
