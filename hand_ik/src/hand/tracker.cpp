@@ -4,6 +4,7 @@
 #include "hand_ik/hand/tracker.hpp"
 
 #include <algorithm>
+#include <cstdlib>
 #include <cmath>
 #include <complex>
 #include <limits>
@@ -269,7 +270,9 @@ Tracker::Tracker(const HandModel& model, const TrackerParams& params)
         std::complex<double> dv;
         for (int k = 0; k < kSynergySamples; ++k) {
           const double sk = g.s_min + (g.s_max - g.s_min) * k / (kSynergySamples - 1);
-          g.reach[static_cast<std::size_t>(k)] = std::abs(familyEnd(f, sk, dv));
+          const std::complex<double> e = familyEnd(f, sk, dv);
+          g.reach[static_cast<std::size_t>(k)] = std::abs(e);
+          g.direction[static_cast<std::size_t>(k)] = std::arg(e);
         }
       }
     }
@@ -659,49 +662,68 @@ bool Tracker::coupledSolve(int f, double target_x, double target_y, const Synerg
       k = e + 1;
     }
   };
-  const double w_data = 1.0 / sigma2;
-  const double w_motion = prior.ss > 0.0 ? 1.0 / prior.ss : 1.0 / kTiny;
-  const double w_posture = 1.0 / (params_.posture_std * params_.posture_std);
-  auto energy = [&](double x) {
-    C d;
-    const C e = familyEnd(f, x, d);
-    const double r = std::abs(e) - reach;
-    const double mcp = wrapAngle(std::arg(target) - std::arg(e));
-    const bool c = x >= g.s_straight;
-    const double pip = c ? x : g.s_straight;
-    const double dip = c ? ratio * x : ratio * g.s_straight + (x - g.s_straight);
-    return w_data * r * r + w_motion * (x - mean) * (x - mean) +
-           w_posture * (mcp * mcp + pip * pip + dip * dip);
-  };
-  // The poses compatible with the marker (the wide band, kBranchBand sigma_m): one candidate
-  // per interval, its point nearest the mean among those within sigma_m of the marker (else
-  // its point of smallest residual); the candidate of least energy (data, motion prior,
-  // posture prior) is the estimate.
+  // The motion prior N(mean, P_ss) against the marker's band, whose likelihood is taken flat
+  // within it: each interval of the wide band (kBranchBand sigma_m, robust to a noisy
+  // frame) is a branch of the family; the branch of most prior mass wins; within it, the
+  // estimate is the prior's mean truncated to its sub-interval (of most mass) within
+  // sigma_m of the marker, i.e. the posterior mean there: near the mean when the prior is
+  // sure, the middle of the poses the marker cannot tell apart when it is not.
   constexpr double kBranchBand = 3.0;
+  const double sd = std::sqrt(std::max(prior.ss, kTiny));
+  auto cdf = [&](double x) { return 0.5 * std::erfc(-(x - mean) / (sd * std::sqrt(2.0))); };
+  auto mass = [&](double a, double b) { return std::max(0.0, cdf(b) - cdf(a)); };
+  auto distance = [&](double a, double b) { return mean < a ? a - mean : (mean > b ? mean - b : 0.0); };
+  // Better: more mass; with no mass left in double precision, nearer the mean.
+  auto better = [&](double m1, double d1, double m2, double d2) {
+    return (m1 > 0.0 || m2 > 0.0) ? m1 > m2 : d1 < d2;
+  };
+  auto truncatedMean = [&](double a, double b) {
+    const double m = mass(a, b);
+    if (!(m > 1e-300) || b - a <= 0.0) return clampTo(mean, a, b);
+    auto pdf = [&](double x) {
+      const double z = (x - mean) / sd;
+      return std::exp(-0.5 * z * z) / std::sqrt(2.0 * kPi);
+    };
+    return clampTo(mean + sd * (pdf(a) - pdf(b)) / m, a, b);
+  };
   double sv = std::numeric_limits<double>::quiet_NaN();
-  double best = std::numeric_limits<double>::infinity();
+  double best_wide_mass = -1.0;
+  double best_wide_dist = std::numeric_limits<double>::infinity();
+  double wide_a = 0.0;
+  double wide_b = 0.0;
   intervals(kBranchBand * eps, 0, kSynergySamples - 1, g.s_min, g.s_max, [&](double a, double b) {
-    const int ka = std::clamp(static_cast<int>(std::ceil((a - g.s_min) / h - 1e-9)), 0,
-                              kSynergySamples - 1);
-    const int kb = std::clamp(static_cast<int>(std::floor((b - g.s_min) / h + 1e-9)), 0,
-                              kSynergySamples - 1);
-    double x = std::numeric_limits<double>::quiet_NaN();
-    double dist = std::numeric_limits<double>::infinity();
-    if (residual(clampTo(mean, a, b)) <= eps) {
-      x = clampTo(mean, a, b);
-      dist = 0.0;
+    const double m = mass(a, b);
+    const double d = distance(a, b);
+    if (best_wide_mass < 0.0 || better(m, d, best_wide_mass, best_wide_dist)) {
+      best_wide_mass = m;
+      best_wide_dist = d;
+      wide_a = a;
+      wide_b = b;
     }
-    intervals(eps, ka, kb, a, b, [&](double lo, double hi) {
-      const double y = clampTo(mean, lo, hi);
-      if (std::abs(y - mean) < dist) {
-        dist = std::abs(y - mean);
-        x = y;
+  });
+  if (best_wide_mass >= 0.0) {
+    const int ka = std::clamp(static_cast<int>(std::floor((wide_a - g.s_min) / h)), 0,
+                              kSynergySamples - 1);
+    const int kb = std::clamp(static_cast<int>(std::ceil((wide_b - g.s_min) / h)), 0,
+                              kSynergySamples - 1);
+    double nm = -1.0;
+    double nd = std::numeric_limits<double>::infinity();
+    intervals(eps, ka, kb, wide_a, wide_b, [&](double a, double b) {
+      if (!(b >= a)) return;
+      const double m = mass(a, b);
+      const double d = distance(a, b);
+      if (nm < 0.0 || better(m, d, nm, nd)) {
+        nm = m;
+        nd = d;
+        sv = truncatedMean(a, b);
       }
     });
-    if (!std::isfinite(x)) {
-      // No point within sigma_m: the smallest residual in [a, b] (golden-section search).
-      double lo = a;
-      double hi = b;
+    if (!std::isfinite(sv) && residual(clampTo(mean, wide_a, wide_b)) <= eps)
+      sv = clampTo(mean, wide_a, wide_b);
+    if (!std::isfinite(sv)) {
+      // No point within sigma_m: the smallest residual in the branch (golden section).
+      double lo = wide_a;
+      double hi = wide_b;
       const double golden = 0.5 * (std::sqrt(5.0) - 1.0);
       for (int it = 0; it < 40; ++it) {
         const double c = hi - golden * (hi - lo);
@@ -712,15 +734,10 @@ bool Tracker::coupledSolve(int f, double target_x, double target_y, const Synerg
           lo = c;
         }
       }
-      x = 0.5 * (lo + hi);
+      sv = 0.5 * (lo + hi);
     }
-    const double en = energy(x);
-    if (en < best) {
-      best = en;
-      sv = x;
-    }
-  });
-  if (!std::isfinite(sv) || residual(sv) > eps) {
+  }
+  if (!std::isfinite(sv) || (std::getenv("XP_FAB") && residual(sv) > eps)) {
     // No coupled pose within sigma_m of the marker (a target beyond the coupled reach: the
     // finger's own DIP/PIP ratio differs): FABRIK reaches it, starting from the candidate
     // (q_out; false returned), or without one from the pose of the smallest residual.
@@ -768,7 +785,7 @@ bool Tracker::coupledSolve(int f, double target_x, double target_y, const Synerg
       const C e = familyEnd(f, x, d);
       const double m = clampTo(wrapAngle(std::arg(target) - std::arg(e)), g.lower[1], g.upper[1]);
       const double r2 = std::norm(std::polar(1.0, m) * e - target);
-      return w_data * r2 + w_motion * (x - prior.s) * (x - prior.s);
+      return r2 / sigma2 + (x - mean) * (x - mean) / std::max(prior.ss, kTiny);
     };
     double xb = g.s_min;
     double eb = exact(xb);

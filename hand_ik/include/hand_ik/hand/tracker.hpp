@@ -300,6 +300,7 @@ class Tracker {
     double s_straight{0.0};
     bool coupled_range{false};
     std::array<double, kSynergySamples> reach{};
+    std::array<double, kSynergySamples> direction{};  ///< arg V(s) (rad)
   };
 
   /// The synergy coordinate's estimate (or prior): s (rad), its rate (rad/s), and their
