@@ -9,7 +9,8 @@
 // turning, every finger flexing, DIP = 2/3 PIP), markers from the marker links. KDL is given
 // the true hand_root pose (the palm step is free for it); the tracker fits the palm itself.
 //
-// Usage: rosrun hand_ik hand_ik_bench_hand [--frames N] [--urdf PATH] [--lma-eps E]
+// Usage: rosrun hand_ik hand_ik_bench_hand [--frames N] [--urdf PATH] [--markers PATH]
+//        [--lma-eps E]
 
 #include <algorithm>
 #include <chrono>
@@ -81,11 +82,12 @@ void anglesAt(const hh::HandModel& model, double t, double* q) {
 
 [[noreturn]] void usage(int code) {
   std::printf(
-      "Usage: hand_ik_bench_hand [--frames N] [--urdf PATH] [--lma-eps E]\n"
+      "Usage: hand_ik_bench_hand [--frames N] [--urdf PATH] [--markers PATH] [--lma-eps E]\n"
       "  Full-hand tracker update vs KDL ChainIkSolverPos_LMA on the five finger chains\n"
       "  (warm-started), same frames, same run. Prints median / p99 per frame and the ratio.\n"
-      "  Defaults: --frames 3000 --urdf config/urdf/hand_right.urdf (seed marker map\n"
-      "  config/markers_seed.yaml) --lma-eps 1e-7 (KDL then reaches the tracker's tip "
+      "  Defaults: --frames 3000 --urdf config/urdf/hand_right.urdf --markers\n"
+      "  config/markers_seed.yaml (config/markers_glove.yaml: the glove layout, its *_middle\n"
+      "  markers fitted by the tracker) --lma-eps 1e-7 (KDL then reaches the tracker's tip "
       "accuracy).\n");
   std::exit(code);
 }
@@ -105,6 +107,8 @@ int main(int argc, char** argv) {
       frames = std::atoi(argv[++i]);
     } else if (a == "--urdf") {
       urdf_path = argv[++i];
+    } else if (a == "--markers") {
+      map_path = argv[++i];
     } else if (a == "--lma-eps") {
       lma_eps = std::atof(argv[++i]);
     } else {
@@ -220,8 +224,8 @@ int main(int argc, char** argv) {
   const Stats sk = stats(t_kdl);
   const Stats rt = stats(r_tracker);
   const Stats rk = stats(r_kdl);
-  std::printf("hand_ik_bench_hand: %d frames, %s, 8 markers (seed layout)\n", frames,
-              urdf_path.c_str());
+  std::printf("hand_ik_bench_hand: %d frames, %s, %d markers (%s)\n", frames, urdf_path.c_str(),
+              model.markerCount(), map_path.c_str());
   std::printf("%-34s %10s %10s %10s | %12s %12s\n", "per frame (5 fingers)", "median us", "p99 us",
               "max us", "tip res med", "tip res max");
   std::printf("%-34s %10.2f %10.2f %10.2f | %9.4f mm %9.4f mm\n",
