@@ -261,9 +261,8 @@ Tracker::Tracker(const HandModel& model, const TrackerParams& params)
         hi = std::min(hi, g.upper[3] / ratio);
       }
       auto reachAt = [&](double q) {
-        const std::complex<double> e1 = std::polar(1.0, g.rest_angle[1] + g.sign[1] * q);
-        const std::complex<double> e2 = std::polar(1.0, g.rest_angle[3] + g.sign[2] * ratio * q);
-        return std::abs(g.length[0] + e1 * (g.length[1] + e2 * g.length[3]));
+        std::complex<double> dv;
+        return std::abs(coupledEnd(f, ratio, q, dv));
       };
       if (lo <= hi) {
         constexpr int kPeakSamples = 256;
@@ -602,19 +601,9 @@ bool Tracker::coupledSolve(int f, double target_x, double target_y, double q_pre
   const FingerGeometry& g = geometry_[f];
   const double ratio = g.coupling_ratio;
   using C = std::complex<double>;
-  const C tail = g.length[3];
   // V(q): the chain's end relative to the root in the frame of bone 0, for PIP = q and
   // DIP = ratio q. |V| does not depend on the MCP flexion.
-  auto chainEnd = [&](double q, C& dv) {
-    const double a1 = g.rest_angle[1] + g.sign[1] * q;
-    const double a2 = g.rest_angle[3] + g.sign[2] * ratio * q;
-    const C e1 = std::polar(1.0, a1);
-    const C e2 = std::polar(1.0, a2);
-    const C w = g.length[1] + e2 * tail;
-    const C dw = C(0.0, g.sign[2] * ratio) * e2 * tail;
-    dv = C(0.0, g.sign[1]) * e1 * w + e1 * dw;
-    return C(g.length[0]) + e1 * w;
-  };
+  auto chainEnd = [&](double q, C& dv) { return coupledEnd(f, ratio, q, dv); };
   // The coupled solution is searched within the URDF flexion ranges (coupling is itself a
   // physiological model), with or without joint_limits.
   double lo = g.lower[2];
@@ -799,7 +788,7 @@ bool Tracker::coupledSolve(int f, double target_x, double target_y, double q_pre
   auto endWithDistal = [&](double distal) {
     const C e1 = std::polar(1.0, g.rest_angle[1] + g.sign[1] * lo);
     const C e2 = std::polar(1.0, g.rest_angle[3] + g.sign[2] * distal);
-    return C(g.length[0]) + e1 * (g.length[1] + e2 * tail);
+    return C(g.length[0]) + e1 * (g.length[1] + e2 * C(g.length[3]));
   };
   bool straight_found = false;
   const FingerStart& before = start_[static_cast<std::size_t>(f)];
@@ -1459,18 +1448,24 @@ double Tracker::boneDistance(const std::array<Vec3, 5>& pa,
   return best;
 }
 
+std::complex<double> Tracker::coupledEnd(int f, double ratio, double q,
+                                         std::complex<double>& dv) const noexcept {
+  using C = std::complex<double>;
+  const FingerGeometry& g = geometry_[f];
+  const C tail = g.length[3];
+  const C e1 = std::polar(1.0, g.rest_angle[1] + g.sign[1] * q);
+  const C e2 = std::polar(1.0, g.rest_angle[3] + g.sign[2] * ratio * q);
+  const C w = g.length[1] + e2 * tail;
+  const C dw = C(0.0, g.sign[2] * ratio) * e2 * tail;
+  dv = C(0.0, g.sign[1]) * e1 * w + e1 * dw;
+  return C(g.length[0]) + e1 * w;
+}
+
 bool Tracker::ratioPose(int f, double target_x, double target_y, double ratio, double pip_near,
                         double* q_out) const noexcept {
   using C = std::complex<double>;
   const FingerGeometry& g = geometry_[f];
-  const C tail = g.length[3];
-  auto end = [&](double q, C& dv) {
-    const C e1 = std::polar(1.0, g.rest_angle[1] + g.sign[1] * q);
-    const C e2 = std::polar(1.0, g.rest_angle[3] + g.sign[2] * ratio * q);
-    const C w = g.length[1] + e2 * tail;
-    dv = C(0.0, g.sign[1]) * e1 * w + e1 * (C(0.0, g.sign[2] * ratio) * e2 * tail);
-    return C(g.length[0]) + e1 * w;
-  };
+  auto end = [&](double q, C& dv) { return coupledEnd(f, ratio, q, dv); };
   const double reach = std::hypot(target_x, target_y);
   double q = pip_near;
   C v;
@@ -1513,10 +1508,8 @@ void Tracker::resolveCollisions(const Eigen::Isometry3d& root,
   constexpr double kRatioStep = 0.05;
   constexpr int kRatioSteps = 16;
   const double min_distance = 2.0 * params_.phalanx_radius;
-  auto pointsOf = [&](int f) {
-    std::array<Vec3, 5> p;
-    for (std::size_t k = 0; k < 5; ++k) p[k] = pose_.joints[static_cast<std::size_t>(f)][k];
-    return p;
+  auto pointsOf = [&](int f) -> const std::array<Vec3, kPointsPerFinger>& {
+    return pose_.joints[static_cast<std::size_t>(f)];
   };
   for (int it = 0; it < params_.collision_max_iterations; ++it) {
     bool moved = false;
@@ -1540,8 +1533,9 @@ void Tracker::resolveCollisions(const Eigen::Isometry3d& root,
         const double y = v.dot(b.cross(d));
         const double pip = st.flexion[1];
         const double own = pip > 0.05 ? st.flexion[2] / pip : geometry_[f].coupling_ratio;
+        const std::array<Vec3, 5>& them = pointsOf(other);
+        // The finger's pose before this pair's candidates (copied: writeFinger changes it).
         const std::array<Vec3, 5> now = pointsOf(f);
-        const std::array<Vec3, 5> them = pointsOf(other);
         bool found = false;
         for (int k = 1; k <= kRatioSteps && !found; ++k) {
           for (const double sign : {-1.0, 1.0}) {
@@ -1556,7 +1550,7 @@ void Tracker::resolveCollisions(const Eigen::Isometry3d& root,
             // Nor closer than min_distance (or than now) to its other neighbour.
             const int beyond = f + (f - other);
             if (beyond >= 1 && beyond < kFingers) {
-              const std::array<Vec3, 5> next = pointsOf(beyond);
+              const std::array<Vec3, 5>& next = pointsOf(beyond);
               if (boneDistance(bones, next) < std::min(min_distance, boneDistance(now, next)))
                 continue;
             }

@@ -23,6 +23,7 @@
 ///   const hand_ik::hand::HandPose& pose = tracker.update(frame);
 
 #include <array>
+#include <complex>
 #include <cstdint>
 
 #include <Eigen/Core>
@@ -468,6 +469,10 @@ class Tracker {
                      double abduction, const std::array<bool, kFingers>& free) noexcept;
   void reacquire(int f, const Eigen::Isometry3d& root, const Eigen::Vector3d& root_point,
                  const Eigen::Vector3d& target, double decay) noexcept;
+  /// The coupled chain's end (skin point) relative to the root in the frame of bone 0 for
+  /// PIP = q and DIP = ratio q, and its derivative in q (`dv`).
+  [[nodiscard]] std::complex<double> coupledEnd(int f, double ratio, double q,
+                                                std::complex<double>& dv) const noexcept;
   /// Finger f's pose with DIP = ratio * PIP reaching the target (x, y) in its plane, on the
   /// branch of `pip_near` (Newton from it): false when it leaves the URDF ranges.
   [[nodiscard]] bool ratioPose(int f, double target_x, double target_y, double ratio,
