@@ -25,10 +25,15 @@ publish_tf: all
 # visualization_msgs/MarkerArray of the solved joints, bones and input markers on ~skeleton.
 publish_skeleton: true
 
-# FABRIK stop rules, per finger per frame.
+# The tracker's parameters: the groups solver, constraints, continuity and input below are
+# hand_ik::hand::TrackerParams' groups of the same names (docs/method.md, "Parameters"),
+# checked once by TrackerParams::validate() at start-up; an error names the parameter as
+# ~group/name with its rule, unit and value.
+
+# FABRIK stop rules, per finger per frame, and what a converged finger claims.
 solver:
   tolerance: 1.0e-5       # m, fingertip to its target
-  max_iterations: 30
+  max_iterations: 30      # FABRIK iterations per finger solve
   min_change: 1.0e-9      # m per iteration: less is a stall
   time_budget: 0.0        # s per finger solve; <= 0: off
   converged_residual: 0.001 # m: CONVERGED only with the published tip this near its marker

@@ -931,10 +931,24 @@ TEST(NodeStartup, BadTrackerParameterIsNamedByItsRosPath) {
                          "_marker_map_file:=$(rospack find hand_ik)/config/markers_seed.yaml",
                          out);
   EXPECT_EQ(rc, 1) << out;
-  EXPECT_NE(out.find("/bad_joint_speed/continuity/max_joint_speed must be finite and >= 0"),
+  EXPECT_NE(out.find("/bad_joint_speed/continuity/max_joint_speed must be finite and >= 0 (m/s; "
+                     "0: off), got -1"),
             std::string::npos)
       << out;
   EXPECT_EQ(out.find("TrackerParams"), std::string::npos) << out;
+}
+
+TEST(NodeStartup, SolverParameterIsCheckedOnceByTheCore) {
+  // The node reads ~solver/max_iterations and leaves its check to TrackerParams::validate().
+  std::string out;
+  const int rc = runNode("bad_iterations",
+                         "_solver/max_iterations:=0 "
+                         "_marker_map_file:=$(rospack find hand_ik)/config/markers_seed.yaml",
+                         out);
+  EXPECT_EQ(rc, 1) << out;
+  EXPECT_NE(out.find("/bad_iterations/solver/max_iterations must be >= 1, got 0"),
+            std::string::npos)
+      << out;
 }
 
 TEST(NodeStartup, BadLabellingParameterIsNamedByItsRosPath) {

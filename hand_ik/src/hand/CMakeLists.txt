@@ -4,6 +4,7 @@ set(HAND_IK_CORE_SOURCES ${HAND_IK_CORE_SOURCES}
   ${CMAKE_CURRENT_SOURCE_DIR}/urdf_generator.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/calibration.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/tracker.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/tracker_params.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/labelling.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/rigid_fit.cpp
   PARENT_SCOPE)

@@ -391,10 +391,10 @@ void fitBoneMarkers(const HandModel& model, const CalibrationInput& input,
   const MarkerMap map = parseMarkerMap(markerMapYaml(model, ""));
   const HandModel fitted = HandModel::fromUrdfString(makeHandUrdf(dims, side), map);
   TrackerParams tp;
-  tp.joint_limits = false;
-  tp.transdigital_limits = false;
-  tp.self_collision = false;
-  tp.bone_markers = false;
+  tp.constraints.joint_limits = false;
+  tp.constraints.transdigital_limits = false;
+  tp.constraints.self_collision = false;
+  tp.solver.bone_markers = false;
   Tracker tracker(fitted, tp);
   HandData data(fitted);
   struct Samples {
@@ -749,10 +749,10 @@ CalibrationResult calibrate(const HandModel& model, const HandDimensions& nomina
   if (params.fit_rest_offsets && input.frame_period > 0.0) {
     const MarkerMap map = parseMarkerMap(markerMapYaml(model, ""));
     TrackerParams tp;
-    tp.joint_limits = false;
-    tp.transdigital_limits = false;
-    tp.self_collision = false;
-    tp.bone_markers = false;  // their offsets are fitted after (step 6)
+    tp.constraints.joint_limits = false;
+    tp.constraints.transdigital_limits = false;
+    tp.constraints.self_collision = false;
+    tp.solver.bone_markers = false;  // their offsets are fitted after (step 6)
     const double period = input.frame_period;
     for (int pass = 0; pass < params.rest_offset_passes; ++pass) {
       const HandModel fitted = HandModel::fromUrdfString(makeHandUrdf(dims, side), map);

@@ -120,55 +120,7 @@ Tracker::Tracker(const HandModel& model, const TrackerParams& params)
     if (!ok) throw std::invalid_argument("hand_ik::hand::Tracker: " + what);
   };
   const TrackerParams& p = params_;
-  // "NAME must be finite[ and >= 0 | and > 0]". NAME is the node's ROS parameter
-  // (config/hand_ik.yaml) where there is one, else the TrackerParams field.
-  const auto finite = [&](double v, const char* name) {
-    require(std::isfinite(v), std::string(name) + " must be finite");
-  };
-  const auto nonNegative = [&](double v, const char* name) {
-    require(std::isfinite(v) && v >= 0.0, std::string(name) + " must be finite and >= 0");
-  };
-  const auto positive = [&](double v, const char* name) {
-    require(std::isfinite(v) && v > 0.0, std::string(name) + " must be finite and > 0");
-  };
-  positive(p.stop.tolerance, "~solver/tolerance");
-  positive(p.converged_residual, "~solver/converged_residual");
-  require(p.stop.max_iterations > 0, "~solver/max_iterations must be > 0");
-  nonNegative(p.dip_pip_ratio, "~constraints/dip_pip_ratio");
-  nonNegative(p.thumb_ip_mcp_ratio, "~constraints/thumb_ip_mcp_ratio");
-  require(p.coupling_samples > 0, "TrackerParams.coupling_samples must be > 0");
-  require(p.coupling_max_iterations > 0, "TrackerParams.coupling_max_iterations must be > 0");
-  positive(p.coupling_tolerance, "TrackerParams.coupling_tolerance");
-  nonNegative(p.coupling_reach_slack, "~constraints/coupling_reach_slack");
-  nonNegative(p.claw_mcp_extension, "~constraints/claw_mcp_extension");
-  nonNegative(p.branch_filter_time, "~constraints/branch_filter_time");
-  nonNegative(p.branch_hold_time, "~constraints/branch_hold_time");
-  nonNegative(p.branch_peak_margin, "~constraints/branch_peak_margin");
-  nonNegative(p.straight_rest_band, "~constraints/straight_rest_band");
-  nonNegative(p.max_joint_speed, "~continuity/max_joint_speed");
-  nonNegative(p.max_abduction_speed, "~continuity/max_abduction_speed");
-  require(
-      std::isfinite(p.min_adjacent_spread) && std::isfinite(p.max_adjacent_spread) &&
-          p.min_adjacent_spread <= p.max_adjacent_spread,
-      "~constraints/min_adjacent_spread must be <= ~constraints/max_adjacent_spread (both finite)");
-  require(p.constraint_sweeps > 0, "TrackerParams.constraint_sweeps must be > 0");
-  nonNegative(p.phalanx_radius, "~constraints/phalanx_radius");
-  require(p.collision_max_iterations >= 0, "TrackerParams.collision_max_iterations must be >= 0");
-  require(
-      p.prediction_window >= 0 && p.prediction_window <= kMaxPredictionWindow,
-      "~continuity/prediction_window must be in [0, " + std::to_string(kMaxPredictionWindow) + "]");
-  nonNegative(p.prediction_time_constant, "~continuity/prediction_time_constant");
-  nonNegative(p.prediction_coupling, "~continuity/prediction_coupling");
-  nonNegative(p.prediction_thumb_coupling, "~continuity/prediction_thumb_coupling");
-  positive(p.max_marker_speed, "~input/max_marker_speed");
-  nonNegative(p.marker_jump_slack, "~input/marker_jump_slack");
-  positive(p.max_frame_gap, "~input/max_frame_gap");
-  finite(p.reacquire_time_constant, "~input/reacquire_time_constant");
-  positive(p.reacquire_done_distance, "~input/reacquire_done_distance");
-  finite(p.reacquire_max_residual, "~input/reacquire_max_residual");
-  finite(p.reacquire_max_speed, "~input/reacquire_max_speed");
-  positive(p.palm_joint_tolerance, "TrackerParams.palm_joint_tolerance");
-  finite(p.initial_flexion, "TrackerParams.initial_flexion");
+  p.validate();  // the one check of the parameters, naming their ROS paths
   require(model.markerCount() <= kMaxMarkers && model.jointCount() <= kMaxJoints,
           "the hand model has more markers or joints than the tracker's capacity");
 
@@ -248,7 +200,7 @@ Tracker::Tracker(const HandModel& model, const TrackerParams& params)
       g.lower[j] = fm.lower[j];
       g.upper[j] = fm.upper[j];
     }
-    g.coupling_ratio = f == 0 ? p.thumb_ip_mcp_ratio : p.dip_pip_ratio;
+    g.coupling_ratio = f == 0 ? p.constraints.thumb_ip_mcp_ratio : p.constraints.dip_pip_ratio;
     {
       // The coupled chain's largest reach over the coupled PIP range (the coupled solve's
       // reach peak; it depends on the finger only): the best of a fine grid, refined by
@@ -355,7 +307,7 @@ Tracker::Tracker(const HandModel& model, const TrackerParams& params)
     for (int k = 0; k < 3; ++k) {
       double lo = -kPi;
       double hi = kPi;
-      if (p.joint_limits) {
+      if (p.constraints.joint_limits) {
         const double rest = k == 2 ? g.rest_angle[3] : g.rest_angle[k];
         const double a = rest + g.sign[k] * g.lower[k + 1];
         const double b = rest + g.sign[k] * g.upper[k + 1];
@@ -371,8 +323,8 @@ Tracker::Tracker(const HandModel& model, const TrackerParams& params)
   // Thumb plane (step 3): the seed's plane through the index MCP is the plane containing
   // the thumb abduction axis only when that axis runs from the CMC to the index MCP.
   const Vec3 to_index = (geometry_[1].root - geometry_[0].root).normalized();
-  thumb_plane_through_index_mcp_ =
-      std::abs(to_index.dot(geometry_[0].abduction_axis)) > std::cos(p.thumb_axis_tolerance);
+  thumb_plane_through_index_mcp_ = std::abs(to_index.dot(geometry_[0].abduction_axis)) >
+                                   std::cos(p.numerics.thumb_axis_tolerance);
 
   reset();
 }
@@ -472,7 +424,7 @@ Eigen::Vector3d Tracker::palmJoint(int f, const Eigen::Isometry3d& root) const n
     const double side_first = (b.first - p).cross(q - p).dot(n) >= 0.0 ? 1.0 : -1.0;
     chosen = side_first == g.handedness[k] ? b.first : b.second;
   }
-  if (!finite(chosen) || (chosen - predicted).norm() > params_.palm_joint_tolerance)
+  if (!finite(chosen) || (chosen - predicted).norm() > params_.numerics.palm_joint_tolerance)
     return predicted;
   return chosen;
 }
@@ -515,7 +467,7 @@ double Tracker::planeAbduction(int f, const Eigen::Isometry3d& root, const Vec3&
   // by Gauss-Newton from the tip's plane (a curled finger's tip, near the axis, then no
   // longer decides the plane alone).
   const bool about_axis = !(f == 0 && thumb_plane_through_index_mcp_);
-  if (!params_.bone_markers || g.bone_marker_count == 0 || !about_axis) return chosen;
+  if (!params_.solver.bone_markers || g.bone_marker_count == 0 || !about_axis) return chosen;
   double fitted = chosen;
   for (int it = 0; it < kPlaneFitIterations; ++it) {
     Vec3 b;
@@ -639,7 +591,7 @@ bool Tracker::coupledSolve(int f, double target_x, double target_y, double q_pre
   // A claw (MCP hyperextended by more than claw_mcp_extension with the PIP flexed past
   // the reach peak) is ranked below every other candidate of its rank; with claw_prior on
   // and no other candidate there is no coupled solution (FABRIK then solves the finger).
-  const double slack = params_.coupling_reach_slack;
+  const double slack = params_.constraints.coupling_reach_slack;
   const bool straight_at_limit = lo >= 0.0;
   const bool first = !std::isfinite(q_predicted) || (straight_at_limit && branch == 0);
   const double h_lo = h(lo);
@@ -653,9 +605,10 @@ bool Tracker::coupledSolve(int f, double target_x, double target_y, double q_pre
   const bool hysteresis = straight_at_limit;
   int side = hysteresis ? branch : 0;
   if (hysteresis && !first && std::isfinite(filtered_reach) && side > 0) {
-    if (std::abs(chainEnd(lo, dv)) - filtered_reach > slack || off_side > params_.branch_hold_time)
+    if (std::abs(chainEnd(lo, dv)) - filtered_reach > slack ||
+        off_side > params_.constraints.branch_hold_time)
       side = -1;
-    if (filtered_reach >= g.peak_reach - params_.branch_peak_margin) side = 0;
+    if (filtered_reach >= g.peak_reach - params_.constraints.branch_peak_margin) side = 0;
   }
   // Warm start: Newton from the prediction converges to the nearest solution on the
   // prediction's side of the peak (the derivative keeps its sign). On the finger's side (or
@@ -668,10 +621,10 @@ bool Tracker::coupledSolve(int f, double target_x, double target_y, double q_pre
     double q = clampTo(q_predicted, lo, hi);
     C v = chainEnd(q, dv);
     const double slope0 = (std::conj(v) * dv).real();
-    for (int it = 0; it < params_.coupling_max_iterations; ++it) {
+    for (int it = 0; it < params_.numerics.coupling_max_iterations; ++it) {
       const double hq = std::abs(v) - reach;
       const double dh = std::abs(v) > kTiny ? (std::conj(v) * dv).real() / std::abs(v) : 0.0;
-      if (std::abs(hq) <= params_.coupling_tolerance) {
+      if (std::abs(hq) <= params_.numerics.coupling_tolerance) {
         warm_ok = (dh < 0.0) == (slope0 < 0.0);
         warm_q = q;
         warm_side = slope0 < 0.0 ? -1 : 1;
@@ -686,9 +639,10 @@ bool Tracker::coupledSolve(int f, double target_x, double target_y, double q_pre
   if (warm_ok && (side <= 0 || warm_side == side)) {
     const C v = chainEnd(warm_q, dv);
     const double q1 = wrapAngle(std::atan2(target_y, target_x) - std::arg(v));
-    const bool ok =
-        std::isfinite(q1) && (!params_.joint_limits || (q1 >= g.lower[1] && q1 <= g.upper[1]));
-    const bool claw = params_.claw_prior && q1 < -params_.claw_mcp_extension && warm_side < 0;
+    const bool ok = std::isfinite(q1) &&
+                    (!params_.constraints.joint_limits || (q1 >= g.lower[1] && q1 <= g.upper[1]));
+    const bool claw = params_.constraints.claw_prior &&
+                      q1 < -params_.constraints.claw_mcp_extension && warm_side < 0;
     if (ok && !claw) {
       q_out[0] = q1;
       q_out[1] = warm_q;
@@ -718,9 +672,9 @@ bool Tracker::coupledSolve(int f, double target_x, double target_y, double q_pre
   auto refine = [&](double a, double ha_, double b, double hb_) {
     double fa = ha_;
     double q = std::abs(ha_) <= std::abs(hb_) ? a : b;
-    for (int it = 0; it < params_.coupling_max_iterations; ++it) {
+    for (int it = 0; it < params_.numerics.coupling_max_iterations; ++it) {
       const double hq = h(q);
-      if (std::abs(hq) <= params_.coupling_tolerance) break;
+      if (std::abs(hq) <= params_.numerics.coupling_tolerance) break;
       if ((hq < 0.0) == (fa < 0.0)) {
         a = q;
         fa = hq;
@@ -734,7 +688,7 @@ bool Tracker::coupledSolve(int f, double target_x, double target_y, double q_pre
     }
     return q;
   };
-  const int samples = params_.coupling_samples;
+  const int samples = params_.numerics.coupling_samples;
   double qa = lo;
   double ha = h_lo;
   for (int i = 1; i <= samples; ++i) {
@@ -742,7 +696,7 @@ bool Tracker::coupledSolve(int f, double target_x, double target_y, double q_pre
     const double hb = h(qb);
     if ((ha <= 0.0 && hb >= 0.0) || (ha >= 0.0 && hb <= 0.0)) {
       const double q = refine(qa, ha, qb, hb);
-      add(q, params_.stop.tolerance, rising(q) ? 1 : -1, kCoupled);
+      add(q, params_.solver.stop.tolerance, rising(q) ? 1 : -1, kCoupled);
     }
     qa = qb;
     ha = hb;
@@ -765,9 +719,9 @@ bool Tracker::coupledSolve(int f, double target_x, double target_y, double q_pre
     const double h_cell_lo = h(cell_lo);
     const double h_cell_hi = h(cell_hi);
     if (h_cell_lo < 0.0 && !have(cell_lo, q_peak))
-      add(refine(cell_lo, h_cell_lo, q_peak, h_top), params_.stop.tolerance, 1, kCoupled);
+      add(refine(cell_lo, h_cell_lo, q_peak, h_top), params_.solver.stop.tolerance, 1, kCoupled);
     if (h_cell_hi < 0.0 && !have(q_peak, cell_hi))
-      add(refine(q_peak, h_top, cell_hi, h_cell_hi), params_.stop.tolerance, -1, kCoupled);
+      add(refine(q_peak, h_top, cell_hi, h_cell_hi), params_.solver.stop.tolerance, -1, kCoupled);
   }
   if (warm_ok) {
     bool replaced = false;
@@ -778,7 +732,7 @@ bool Tracker::coupledSolve(int f, double target_x, double target_y, double q_pre
         replaced = true;
       }
     }
-    if (!replaced) add(warm_q, params_.stop.tolerance, warm_side, kCoupled);
+    if (!replaced) add(warm_q, params_.solver.stop.tolerance, warm_side, kCoupled);
   }
   const bool any_root = n > 0;
   // The target nearer than the straight finger's reach (no rising-side solution): the
@@ -794,14 +748,14 @@ bool Tracker::coupledSolve(int f, double target_x, double target_y, double q_pre
   const FingerStart& before = start_[static_cast<std::size_t>(f)];
   const double q_previous =
       before.valid ? before.flexion[1] : std::numeric_limits<double>::quiet_NaN();
-  if (straight_at_limit && h_lo > slack && params_.straight_distal_hyperextension &&
+  if (straight_at_limit && h_lo > slack && params_.constraints.straight_distal_hyperextension &&
       g.lower[3] < 0.0 && std::isfinite(rest_reach) &&
-      std::abs(std::abs(chainEnd(lo, dv)) - rest_reach) <= params_.straight_rest_band &&
+      std::abs(std::abs(chainEnd(lo, dv)) - rest_reach) <= params_.constraints.straight_rest_band &&
       std::isfinite(q_previous) && q_previous <= g.peak_flexion) {
     double a = g.lower[3];
     double b = 0.0;
     if (std::abs(endWithDistal(a)) - reach <= 0.0) {
-      for (int it = 0; it < params_.coupling_max_iterations; ++it) {
+      for (int it = 0; it < params_.numerics.coupling_max_iterations; ++it) {
         const double m = 0.5 * (a + b);
         if (std::abs(endWithDistal(m)) - reach > 0.0) {
           b = m;
@@ -809,7 +763,7 @@ bool Tracker::coupledSolve(int f, double target_x, double target_y, double q_pre
           a = m;
         }
       }
-      add(lo, params_.stop.tolerance, 1, 0.5 * (a + b));
+      add(lo, params_.solver.stop.tolerance, 1, 0.5 * (a + b));
       straight_found = true;
     }
   }
@@ -833,13 +787,14 @@ bool Tracker::coupledSolve(int f, double target_x, double target_y, double q_pre
     const double q1 = wrapAngle(std::atan2(target_y, target_x) - std::arg(v));
     const bool ok = std::abs(std::abs(v) - reach) <= cand.tolerance && std::isfinite(q1) &&
                     std::isfinite(q) && q >= lo && q <= hi &&
-                    (!params_.joint_limits || (q1 >= g.lower[1] && q1 <= g.upper[1]));
+                    (!params_.constraints.joint_limits || (q1 >= g.lower[1] && q1 <= g.upper[1]));
     if (!ok) continue;
     // The hyperextended DIP only holds a finger on the rising side against noise.
     if (!coupled && !first && side <= 0) continue;
     // Ranking: on the finger's side first, then not a claw, then nearest the prediction.
     const bool on_side = first || side <= 0 || cand.side == 0 || cand.side == side;
-    const bool claw = params_.claw_prior && q1 < -params_.claw_mcp_extension && cand.side < 0;
+    const bool claw = params_.constraints.claw_prior &&
+                      q1 < -params_.constraints.claw_mcp_extension && cand.side < 0;
     const bool empty = best == std::numeric_limits<double>::infinity();
     bool better = false;
     if (on_side != best_on_side) {
@@ -875,7 +830,7 @@ bool Tracker::coupledSolve(int f, double target_x, double target_y, double q_pre
   } else {
     branch = -1;
   }
-  return found && !(params_.claw_prior && best_claw);
+  return found && !(params_.constraints.claw_prior && best_claw);
 }
 
 void Tracker::limitSpeed(int f, const Eigen::Isometry3d& root, const Vec3& root_point,
@@ -886,8 +841,8 @@ void Tracker::limitSpeed(int f, const Eigen::Isometry3d& root, const Vec3& root_
   // next frame. Cheap bound first (a point r from a rotation's centre moves at most r x the
   // angle): most frames move far less than allowed and skip the forward kinematics.
   const FingerGeometry& g = geometry_[f];
-  const double allowed = params_.max_joint_speed * limit_dt_;
-  if (!(params_.max_joint_speed > 0.0 && limit_dt_ > 0.0)) return;
+  const double allowed = params_.continuity.max_joint_speed * limit_dt_;
+  if (!(params_.continuity.max_joint_speed > 0.0 && limit_dt_ > 0.0)) return;
   const double reach0 = g.length[0] + g.length[1] + g.length[2];
   const double bound = reach0 * (std::abs(wrapAngle(abduction - from_abduction)) +
                                  std::abs(q[0] - from_flexion[0])) +
@@ -941,9 +896,9 @@ void Tracker::solveFinger(int f, const Eigen::Isometry3d& root, const Vec3& root
   } else {
     double flex[3];
     for (int k = 0; k < 3; ++k) {
-      flex[k] = params_.joint_limits
-                    ? clampTo(params_.initial_flexion, g.lower[k + 1], g.upper[k + 1])
-                    : params_.initial_flexion;
+      flex[k] = params_.constraints.joint_limits
+                    ? clampTo(params_.numerics.initial_flexion, g.lower[k + 1], g.upper[k + 1])
+                    : params_.numerics.initial_flexion;
     }
     buildPoints(f, root, root_point, abduction, flex, start);
   }
@@ -976,7 +931,7 @@ void Tracker::solveFinger(int f, const Eigen::Isometry3d& root, const Vec3& root
     // The filtered distance before this frame: whether the finger was resting straight.
     const double rest_reach =
         carried ? before.filtered_reach : std::numeric_limits<double>::quiet_NaN();
-    const double tau = params_.branch_filter_time;
+    const double tau = params_.constraints.branch_filter_time;
     const double alpha = tau > 0.0 && limit_dt_ > 0.0 ? 1.0 - std::exp(-limit_dt_ / tau) : 1.0;
     s.filtered_reach =
         carried ? before.filtered_reach + alpha * (reach - before.filtered_reach) : reach;
@@ -992,9 +947,10 @@ void Tracker::solveFinger(int f, const Eigen::Isometry3d& root, const Vec3& root
     return true;
   };
   bool solved = false;
-  if (params_.intradigital_coupling && !params_.run_fabrik_when_coupled) solved = tryCoupled();
+  if (params_.constraints.intradigital_coupling && !params_.solver.run_fabrik_when_coupled)
+    solved = tryCoupled();
   if (!solved) {
-    const fabrik::Result r = fabrik::solve(chain, target, params_.stop);
+    const fabrik::Result r = fabrik::solve(chain, target, params_.solver.stop);
     result.status = r.status;
     result.iterations = r.iterations;
     // Step 6: joint angles from the solved positions.
@@ -1008,19 +964,20 @@ void Tracker::solveFinger(int f, const Eigen::Isometry3d& root, const Vec3& root
     if (!have) {
       for (int k = 0; k < 3; ++k) q[k] = s.valid ? s.flexion[static_cast<std::size_t>(k)] : 0.0;
     }
-    if (params_.intradigital_coupling && params_.run_fabrik_when_coupled) (void)tryCoupled();
+    if (params_.constraints.intradigital_coupling && params_.solver.run_fabrik_when_coupled)
+      (void)tryCoupled();
   }
-  if (params_.joint_limits) {
+  if (params_.constraints.joint_limits) {
     for (int k = 0; k < 3; ++k) q[k] = clampTo(q[k], g.lower[k + 1], g.upper[k + 1]);
   }
   // Step 5b: the markers on the finger's bones (docs/method.md, "Bone markers").
-  if (params_.bone_markers && g.bone_marker_count > 0 &&
+  if (params_.solver.bone_markers && g.bone_marker_count > 0 &&
       fitBoneMarkers(f, root_point, b, d, target, q) &&
       result.status != fabrik::Status::kConverged) {
     // The fit may reach a target the tip solve stalled on.
     std::array<Vec3, 5> fitted;
     buildPoints(f, root, root_point, abduction, q, fitted);
-    if ((fitted[4] - target).norm() <= params_.stop.tolerance)
+    if ((fitted[4] - target).norm() <= params_.solver.stop.tolerance)
       result.status = fabrik::Status::kConverged;
   }
   // Relative to the palm no joint centre moves faster than max_joint_speed (a catching-up
@@ -1079,7 +1036,7 @@ bool Tracker::fitBoneMarkers(int f, const Vec3& root_point, const Vec3& b, const
   const double l1 = g.length[1];
   const double l3 = g.length[3];
   const double ratio = g.coupling_ratio;
-  const bool limits = params_.joint_limits;
+  const bool limits = params_.constraints.joint_limits;
   const double w_tip = kTipWeight;
   const double w_c = kCouplingPrior;
   auto project = [&](double* x) {
@@ -1237,7 +1194,7 @@ void Tracker::predictFinger(int f, const Eigen::Isometry3d& root, const Vec3& ro
     if (s.tracked) {
       tipPolar(f, before.flexion.data(), s.tip[0], s.tip[1]);
       s.tip_rate = {0.0, 0.0};
-      const int n = std::min(s.history_count, params_.prediction_window);
+      const int n = std::min(s.history_count, params_.continuity.prediction_window);
       if (n >= 2) {
         auto at = [&](int back) {
           return static_cast<std::size_t>((s.history_next - 1 - back + 2 * kMaxPredictionWindow) %
@@ -1295,14 +1252,14 @@ void Tracker::predictFinger(int f, const Eigen::Isometry3d& root, const Vec3& ro
         sum[1] += wrapAngle(d1 - d0) / geometry_[h].direction_span;
         ++n;
       }
-      const double coupling =
-          f == 0 ? params_.prediction_thumb_coupling : params_.prediction_coupling;
+      const double coupling = f == 0 ? params_.continuity.prediction_thumb_coupling
+                                     : params_.continuity.prediction_coupling;
       if (n > 0) {
         coupled[0] = coupling * sum[0] / n * g.reach_span / dt;
         coupled[1] = coupling * sum[1] / n * g.direction_span / dt;
       }
     }
-    const double tau = params_.prediction_time_constant;
+    const double tau = params_.continuity.prediction_time_constant;
     const double alpha = !(dt > 0.0) ? 0.0 : tau > 0.0 ? 1.0 - std::exp(-dt / tau) : 1.0;
     for (std::size_t k = 0; k < 2; ++k) {
       s.tip_rate[k] += alpha * (coupled[k] - s.tip_rate[k]);
@@ -1327,14 +1284,15 @@ void Tracker::predictFinger(int f, const Eigen::Isometry3d& root, const Vec3& ro
     } else {
       s.branch = branch;
     }
-    if (params_.joint_limits) {
+    if (params_.constraints.joint_limits) {
       for (int k = 0; k < 3; ++k) q[k] = clampTo(q[k], g.lower[k + 1], g.upper[k + 1]);
     }
   } else {
     // Never solved since a reset: the starting pose, at rest.
     for (int k = 0; k < 3; ++k) {
-      q[k] = params_.joint_limits ? clampTo(params_.initial_flexion, g.lower[k + 1], g.upper[k + 1])
-                                  : params_.initial_flexion;
+      q[k] = params_.constraints.joint_limits
+                 ? clampTo(params_.numerics.initial_flexion, g.lower[k + 1], g.upper[k + 1])
+                 : params_.numerics.initial_flexion;
     }
     tipPolar(f, q, s.tip[0], s.tip[1]);
     s.tip_rate = {0.0, 0.0};
@@ -1374,7 +1332,7 @@ void Tracker::reacquire(int f, const Eigen::Isometry3d& root, const Vec3& root_p
   auto blendAt = [&](double w) {
     for (int k = 0; k < 4; ++k) {
       q[k] = solved[k] + w * offset[static_cast<std::size_t>(k)];
-      if (params_.joint_limits) q[k] = clampTo(q[k], g.lower[k], g.upper[k]);
+      if (params_.constraints.joint_limits) q[k] = clampTo(q[k], g.lower[k], g.upper[k]);
     }
     buildPoints(f, root, root_point, q[0], q + 1, pts);
   };
@@ -1406,13 +1364,13 @@ void Tracker::reacquire(int f, const Eigen::Isometry3d& root, const Vec3& root_p
   // No time known to have passed (a repeated stamp before any frame period is known): the
   // offset stays.
   double w = limit_dt_ > 0.0 ? decay : 1.0;
-  const double cap = params_.reacquire_max_residual;
+  const double cap = params_.input.reacquire_max_residual;
   if (limit_dt_ > 0.0 && cap > 0.0 && residualAt(w) > cap) {
     w = residualAt(0.0) > cap ? 0.0
                               : boundary(0.0, w, [&](double x) { return residualAt(x) <= cap; });
   }
-  if (limit_dt_ > 0.0 && params_.reacquire_max_speed > 0.0) {
-    const double allowed = params_.reacquire_max_speed * limit_dt_;
+  if (limit_dt_ > 0.0 && params_.input.reacquire_max_speed > 0.0) {
+    const double allowed = params_.input.reacquire_max_speed * limit_dt_;
     if (closingAt(w) > allowed)
       w = boundary(1.0, w, [&](double x) { return closingAt(x) <= allowed; });
   }
@@ -1420,13 +1378,13 @@ void Tracker::reacquire(int f, const Eigen::Isometry3d& root, const Vec3& root_p
   // The output, like any finger's, moves no joint centre faster than max_joint_speed
   // relative to the palm (the solution may have switched branches this frame).
   limitSpeed(f, root, root_point, from_abduction, from_flexion, q[0], q + 1);
-  if (params_.joint_limits) {
+  if (params_.constraints.joint_limits) {
     for (int k = 0; k < 4; ++k) q[k] = clampTo(q[k], g.lower[k], g.upper[k]);
   }
   buildPoints(f, root, root_point, q[0], q + 1, pts);
   offset[0] = wrapAngle(q[0] - solved[0]);
   for (int k = 1; k < 4; ++k) offset[static_cast<std::size_t>(k)] = q[k] - solved[k];
-  if (!((pts[4] - s.chain[4]).norm() > params_.reacquire_done_distance)) return;  // caught up
+  if (!((pts[4] - s.chain[4]).norm() > params_.input.reacquire_done_distance)) return;  // caught up
   writeFinger(f, root, root_point, q[0], q + 1);
   // The coupled solve's branch choice extrapolates the middle joint: none while blending.
   s.previous_middle = q[2];
@@ -1488,7 +1446,7 @@ bool Tracker::ratioPose(int f, double target_x, double target_y, double ratio, d
   const double distal = ratio * q;
   const double mcp = wrapAngle(std::atan2(target_y, target_x) - std::arg(v));
   if (!(distal >= g.lower[3] && distal <= g.upper[3]) || !std::isfinite(mcp)) return false;
-  if (params_.joint_limits && !(mcp >= g.lower[1] && mcp <= g.upper[1])) return false;
+  if (params_.constraints.joint_limits && !(mcp >= g.lower[1] && mcp <= g.upper[1])) return false;
   q_out[0] = mcp;
   q_out[1] = q;
   q_out[2] = distal;
@@ -1507,11 +1465,11 @@ void Tracker::resolveCollisions(const Eigen::Isometry3d& root,
   // centres move least is taken. No clearing pose: the pair stays as solved.
   constexpr double kRatioStep = 0.05;
   constexpr int kRatioSteps = 16;
-  const double min_distance = 2.0 * params_.phalanx_radius;
+  const double min_distance = 2.0 * params_.constraints.phalanx_radius;
   auto pointsOf = [&](int f) -> const std::array<Vec3, kPointsPerFinger>& {
     return pose_.joints[static_cast<std::size_t>(f)];
   };
-  for (int it = 0; it < params_.collision_max_iterations; ++it) {
+  for (int it = 0; it < params_.numerics.collision_max_iterations; ++it) {
     bool moved = false;
     for (int i = 1; i + 1 < kFingers; ++i) {
       const int pair[2] = {i, i + 1};
@@ -1586,15 +1544,17 @@ void Tracker::resolveCollisions(const Eigen::Isometry3d& root,
 void Tracker::applyAbductionConstraints(std::array<double, kFingers>& abduction,
                                         const std::array<bool, kFingers>& free,
                                         const std::array<double, kFingers>& lever) const noexcept {
-  for (int sweep = 0; sweep < params_.constraint_sweeps; ++sweep) {
-    if (params_.transdigital_limits) {
+  for (int sweep = 0; sweep < params_.numerics.constraint_sweeps; ++sweep) {
+    if (params_.constraints.transdigital_limits) {
       // Neighbouring fingers index-middle, middle-ring, ring-little.
       for (int i = 1; i + 1 < kFingers; ++i) {
         const double spread =
             abduction[static_cast<std::size_t>(i)] - abduction[static_cast<std::size_t>(i + 1)];
         double excess = 0.0;
-        if (spread < params_.min_adjacent_spread) excess = spread - params_.min_adjacent_spread;
-        if (spread > params_.max_adjacent_spread) excess = spread - params_.max_adjacent_spread;
+        if (spread < params_.constraints.min_adjacent_spread)
+          excess = spread - params_.constraints.min_adjacent_spread;
+        if (spread > params_.constraints.max_adjacent_spread)
+          excess = spread - params_.constraints.max_adjacent_spread;
         if (excess == 0.0) continue;
         const bool fi = free[static_cast<std::size_t>(i)];
         const bool fj = free[static_cast<std::size_t>(i + 1)];
@@ -1616,7 +1576,7 @@ void Tracker::applyAbductionConstraints(std::array<double, kFingers>& abduction,
         }
       }
     }
-    if (params_.joint_limits) {
+    if (params_.constraints.joint_limits) {
       for (int f = 0; f < kFingers; ++f) {
         if (!free[static_cast<std::size_t>(f)]) continue;
         const FingerGeometry& g = geometry_[f];
@@ -1632,7 +1592,7 @@ ResetReason Tracker::resetReason(double stamp) const noexcept {
   if (!has_previous_ || !std::isfinite(previous_stamp_)) return ResetReason::kFirstFrame;
   if (!std::isfinite(stamp)) return ResetReason::kBadStamp;
   if (stamp < previous_stamp_) return ResetReason::kTimeBackwards;
-  if (stamp - previous_stamp_ > params_.max_frame_gap) return ResetReason::kFrameGap;
+  if (stamp - previous_stamp_ > params_.input.max_frame_gap) return ResetReason::kFrameGap;
   return ResetReason::kNone;
 }
 
@@ -1665,7 +1625,8 @@ const HandPose& Tracker::update(const MarkerFrame& frame) noexcept {
       if (needed) pose_.missing_markers |= (1u << m);
     } else if (has_accepted_[i] && std::isfinite(stamp)) {
       const double dt = std::max(0.0, stamp - accepted_stamp_[i]);
-      if ((x - accepted_[i]).norm() > params_.max_marker_speed * dt + params_.marker_jump_slack) {
+      if ((x - accepted_[i]).norm() >
+          params_.input.max_marker_speed * dt + params_.input.marker_jump_slack) {
         ok = false;
         pose_.rejected_markers |= (1u << m);
       }
@@ -1735,8 +1696,9 @@ const HandPose& Tracker::update(const MarkerFrame& frame) noexcept {
     // A curled finger's tip near its abduction axis fixes the plane poorly (angle noise ~
     // marker noise / the tip's distance from the axis): a plane turning faster than a
     // finger abducts is noise, and the abduction follows it at max_abduction_speed.
-    if (free[i] && state_[f].valid && has_previous_ && params_.max_abduction_speed > 0.0) {
-      const double max_step = params_.max_abduction_speed * limit_dt_;
+    if (free[i] && state_[f].valid && has_previous_ &&
+        params_.continuity.max_abduction_speed > 0.0) {
+      const double max_step = params_.continuity.max_abduction_speed * limit_dt_;
       abduction[i] =
           wrapAngle(previous + clampTo(wrapAngle(abduction[i] - previous), -max_step, max_step));
     }
@@ -1746,14 +1708,14 @@ const HandPose& Tracker::update(const MarkerFrame& frame) noexcept {
   // Each finger's output at the start of the frame (start_): what the continuity limits
   // compare against and, for fingers whose tip marker is back after a prediction (or that
   // are still catching up), the pose the reacquisition blends from after solving.
-  const double decay = reset_now || !(params_.reacquire_time_constant > 0.0)
+  const double decay = reset_now || !(params_.input.reacquire_time_constant > 0.0)
                            ? 0.0
-                           : std::exp(-limit_dt_ / params_.reacquire_time_constant);
+                           : std::exp(-limit_dt_ / params_.input.reacquire_time_constant);
   for (int f = 0; f < kFingers; ++f) {
     const std::size_t i = static_cast<std::size_t>(f);
     const FingerState& s = state_[f];
-    catching_up_[i] = free[i] && !reset_now && params_.reacquire_time_constant > 0.0 && s.valid &&
-                      (s.predicted || s.blending);
+    catching_up_[i] = free[i] && !reset_now && params_.input.reacquire_time_constant > 0.0 &&
+                      s.valid && (s.predicted || s.blending);
     start_[i] = FingerStart{s.valid,   s.abduction,      s.flexion, s.previous_middle,
                             s.tracked, s.filtered_reach, s.branch,  s.off_side};
     pose_.fingers[i].blending = false;
@@ -1773,7 +1735,8 @@ const HandPose& Tracker::update(const MarkerFrame& frame) noexcept {
   }
 
   // No interpenetration of neighbouring fingers' capsules: resolved along flexion.
-  if (params_.self_collision) resolveCollisions(root, root_point, abduction, free, target);
+  if (params_.constraints.self_collision)
+    resolveCollisions(root, root_point, abduction, free, target);
 
   // The solved frames an occluded finger's prediction extrapolates: after the collision
   // step's re-solves, before the reacquisition blend (the solution, not the glide).
@@ -1802,12 +1765,12 @@ const HandPose& Tracker::update(const MarkerFrame& frame) noexcept {
   // marker, else lagging (the glide's speed bound holds it back).
   for (FingerResult& r : pose_.fingers) {
     if (r.blending) {
-      r.lagging = r.residual > params_.converged_residual;
+      r.lagging = r.residual > params_.solver.converged_residual;
       r.constrained = false;
       continue;
     }
     const bool off = !r.predicted && r.status == fabrik::Status::kConverged &&
-                     r.residual > params_.converged_residual;
+                     r.residual > params_.solver.converged_residual;
     r.lagging = off && r.lagging;
     r.constrained = off && !r.lagging;
   }

@@ -217,60 +217,55 @@ NodeConfig loadConfig(const ros::NodeHandle& nh, const ros::NodeHandle& pnh) {
           "must be in 0..99 (0: normal scheduling, 1..99: SCHED_FIFO priority)");
   c.cpu_affinity = cpuAffinity(pnh, "cpu_affinity");
 
-  // Solver stop rules.
-  auto& stop = c.tracker.stop;
-  optionalDouble(pnh, "solver/tolerance", stop.tolerance);
-  optional(pnh, "solver/max_iterations", stop.max_iterations);
-  optionalDouble(pnh, "solver/min_change", stop.min_change);
-  optionalDouble(pnh, "solver/time_budget", stop.time_budget);
-  optionalDouble(pnh, "solver/converged_residual", c.tracker.converged_residual);
-  optional(pnh, "solver/stall_restarts", stop.stall_restarts);
-  optional(pnh, "solver/run_fabrik_when_coupled", c.tracker.run_fabrik_when_coupled);
-  optional(pnh, "solver/bone_markers", c.tracker.bone_markers);
-  require(stop.tolerance > 0.0, pnh, "solver/tolerance", "must be > 0 (metres)");
-  require(stop.max_iterations >= 1, pnh, "solver/max_iterations", "must be >= 1");
-  require(stop.min_change >= 0.0, pnh, "solver/min_change", "must be >= 0 (metres)");
-  require(stop.stall_restarts >= 0, pnh, "solver/stall_restarts", "must be >= 0");
+  // The tracker's parameters, grouped as config/hand_ik.yaml is (hand::TrackerParams). Their
+  // values are checked once, by TrackerParams::validate() when the node builds the Tracker,
+  // whose errors name these ROS paths; here only their types.
+  auto& solver = c.tracker.solver;
+  optionalDouble(pnh, "solver/tolerance", solver.stop.tolerance);
+  optional(pnh, "solver/max_iterations", solver.stop.max_iterations);
+  optionalDouble(pnh, "solver/min_change", solver.stop.min_change);
+  optionalDouble(pnh, "solver/time_budget", solver.stop.time_budget);
+  optionalDouble(pnh, "solver/converged_residual", solver.converged_residual);
+  optional(pnh, "solver/stall_restarts", solver.stop.stall_restarts);
+  optional(pnh, "solver/run_fabrik_when_coupled", solver.run_fabrik_when_coupled);
+  optional(pnh, "solver/bone_markers", solver.bone_markers);
 
-  // Constraint switches and their values.
-  auto& t = c.tracker;
-  optional(pnh, "constraints/joint_limits", t.joint_limits);
-  optional(pnh, "constraints/intradigital_coupling", t.intradigital_coupling);
-  optionalDouble(pnh, "constraints/coupling_reach_slack", t.coupling_reach_slack);
-  optionalDouble(pnh, "constraints/dip_pip_ratio", t.dip_pip_ratio);
-  optionalDouble(pnh, "constraints/thumb_ip_mcp_ratio", t.thumb_ip_mcp_ratio);
-  optional(pnh, "constraints/transdigital_limits", t.transdigital_limits);
-  optionalDouble(pnh, "constraints/min_adjacent_spread", t.min_adjacent_spread);
-  optionalDouble(pnh, "constraints/max_adjacent_spread", t.max_adjacent_spread);
-  optional(pnh, "constraints/self_collision", t.self_collision);
-  optionalDouble(pnh, "constraints/phalanx_radius", t.phalanx_radius);
-  optional(pnh, "constraints/claw_prior", t.claw_prior);
-  optionalDouble(pnh, "constraints/claw_mcp_extension", t.claw_mcp_extension);
-  optionalDouble(pnh, "constraints/branch_filter_time", t.branch_filter_time);
-  optionalDouble(pnh, "constraints/branch_hold_time", t.branch_hold_time);
-  optionalDouble(pnh, "constraints/branch_peak_margin", t.branch_peak_margin);
-  optional(pnh, "constraints/straight_distal_hyperextension", t.straight_distal_hyperextension);
-  optionalDouble(pnh, "constraints/straight_rest_band", t.straight_rest_band);
+  auto& constraints = c.tracker.constraints;
+  optional(pnh, "constraints/joint_limits", constraints.joint_limits);
+  optional(pnh, "constraints/intradigital_coupling", constraints.intradigital_coupling);
+  optionalDouble(pnh, "constraints/coupling_reach_slack", constraints.coupling_reach_slack);
+  optionalDouble(pnh, "constraints/dip_pip_ratio", constraints.dip_pip_ratio);
+  optionalDouble(pnh, "constraints/thumb_ip_mcp_ratio", constraints.thumb_ip_mcp_ratio);
+  optional(pnh, "constraints/transdigital_limits", constraints.transdigital_limits);
+  optionalDouble(pnh, "constraints/min_adjacent_spread", constraints.min_adjacent_spread);
+  optionalDouble(pnh, "constraints/max_adjacent_spread", constraints.max_adjacent_spread);
+  optional(pnh, "constraints/self_collision", constraints.self_collision);
+  optionalDouble(pnh, "constraints/phalanx_radius", constraints.phalanx_radius);
+  optional(pnh, "constraints/claw_prior", constraints.claw_prior);
+  optionalDouble(pnh, "constraints/claw_mcp_extension", constraints.claw_mcp_extension);
+  optionalDouble(pnh, "constraints/branch_filter_time", constraints.branch_filter_time);
+  optionalDouble(pnh, "constraints/branch_hold_time", constraints.branch_hold_time);
+  optionalDouble(pnh, "constraints/branch_peak_margin", constraints.branch_peak_margin);
+  optional(pnh, "constraints/straight_distal_hyperextension",
+           constraints.straight_distal_hyperextension);
+  optionalDouble(pnh, "constraints/straight_rest_band", constraints.straight_rest_band);
 
-  // Continuity: rate limits and the prediction of occluded fingers.
-  optionalDouble(pnh, "continuity/max_abduction_speed", t.max_abduction_speed);
-  optionalDouble(pnh, "continuity/max_joint_speed", t.max_joint_speed);
-  optional(pnh, "continuity/prediction_window", t.prediction_window);
-  optionalDouble(pnh, "continuity/prediction_time_constant", t.prediction_time_constant);
-  optionalDouble(pnh, "continuity/prediction_coupling", t.prediction_coupling);
-  optionalDouble(pnh, "continuity/prediction_thumb_coupling", t.prediction_thumb_coupling);
+  auto& continuity = c.tracker.continuity;
+  optionalDouble(pnh, "continuity/max_abduction_speed", continuity.max_abduction_speed);
+  optionalDouble(pnh, "continuity/max_joint_speed", continuity.max_joint_speed);
+  optional(pnh, "continuity/prediction_window", continuity.prediction_window);
+  optionalDouble(pnh, "continuity/prediction_time_constant", continuity.prediction_time_constant);
+  optionalDouble(pnh, "continuity/prediction_coupling", continuity.prediction_coupling);
+  optionalDouble(pnh, "continuity/prediction_thumb_coupling", continuity.prediction_thumb_coupling);
 
-  // Input checks.
-  optionalDouble(pnh, "input/max_marker_speed", t.max_marker_speed);
-  optionalDouble(pnh, "input/marker_jump_slack", t.marker_jump_slack);
-  optionalDouble(pnh, "input/max_frame_gap", t.max_frame_gap);
-  require(t.max_frame_gap > 0.0, pnh, "input/max_frame_gap", "must be > 0 (seconds)");
-  optionalDouble(pnh, "input/reacquire_time_constant", t.reacquire_time_constant);
-  optionalDouble(pnh, "input/reacquire_done_distance", t.reacquire_done_distance);
-  optionalDouble(pnh, "input/reacquire_max_residual", t.reacquire_max_residual);
-  optionalDouble(pnh, "input/reacquire_max_speed", t.reacquire_max_speed);
-  require(t.reacquire_done_distance > 0.0, pnh, "input/reacquire_done_distance",
-          "must be > 0 (metres)");
+  auto& input = c.tracker.input;
+  optionalDouble(pnh, "input/max_marker_speed", input.max_marker_speed);
+  optionalDouble(pnh, "input/marker_jump_slack", input.marker_jump_slack);
+  optionalDouble(pnh, "input/max_frame_gap", input.max_frame_gap);
+  optionalDouble(pnh, "input/reacquire_time_constant", input.reacquire_time_constant);
+  optionalDouble(pnh, "input/reacquire_done_distance", input.reacquire_done_distance);
+  optionalDouble(pnh, "input/reacquire_max_residual", input.reacquire_max_residual);
+  optionalDouble(pnh, "input/reacquire_max_speed", input.reacquire_max_speed);
   return c;
 }
 

@@ -310,7 +310,7 @@ bool HandIkNode::checkContinuity(const std_msgs::Header& msg) {
       ROS_WARN(
           "hand_ik: input time jumped %.3f s (more than input/max_frame_gap = %.3f s): "
           "tracker reset",
-          dt, config_.tracker.max_frame_gap);
+          dt, config_.tracker.input.max_frame_gap);
       reset = true;
       break;
     case hand::ResetReason::kBadStamp:

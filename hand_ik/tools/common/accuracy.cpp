@@ -263,7 +263,7 @@ AccuracyResult runScenario(const AccuracyScenario& s, const hand::TrackerParams&
   for (int m = 0; m < model.markerCount(); ++m)
     result.bone_markers_used =
         result.bone_markers_used ||
-        (params.bone_markers && model.marker(m).role == hand::MarkerRole::kMiddle);
+        (params.solver.bone_markers && model.marker(m).role == hand::MarkerRole::kMiddle);
   result.frames = track(input, scored, model, eval_hand.tree, params, result.track_seconds);
   result.report = evaluateBag(scored, eval_hand, EvalOptions{});
   result.report.frames.clear();  // per-frame records are not needed here

@@ -89,7 +89,7 @@ TEST(TrackerBoneMarkers, NoiseFreePosesTheTipAloneCannotTellAreFitted) {
   for (const std::string side : {"right", "left"}) {
     const HandModel model = loadModel(side, "glove");
     TrackerParams off;
-    off.bone_markers = false;
+    off.solver.bone_markers = false;
     Tracker with(model, TrackerParams{});
     Tracker without(model, off);
     HandData data(model);
@@ -139,7 +139,7 @@ TEST(TrackerBoneMarkers, NoiseFreePosesTheTipAloneCannotTellAreFitted) {
 TEST(TrackerBoneMarkers, NoisyMotionIsTrackedCloserWithTheTipStillOnItsMarker) {
   const HandModel model = loadModel("right", "glove");
   TrackerParams off;
-  off.bone_markers = false;
+  off.solver.bone_markers = false;
   Score score[2];
   for (int use = 0; use < 2; ++use) {
     Tracker tracker(model, use ? TrackerParams{} : off);
@@ -180,7 +180,7 @@ TEST(TrackerBoneMarkers, AMissingMiddleMarkerGivesTheTipOnlySolve) {
   const HandModel model = loadModel("right", "glove");
   Tracker with(model, TrackerParams{});
   TrackerParams off;
-  off.bone_markers = false;
+  off.solver.bone_markers = false;
   Tracker without(model, off);
   HandData data(model);
   std::mt19937 rng(3);

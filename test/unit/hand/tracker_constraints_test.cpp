@@ -40,10 +40,10 @@ double capsuleGap(const HandPose& pose, int fa, int fb) {
 
 TrackerParams only(bool limits, bool coupling, bool transdigital, bool collision) {
   TrackerParams p;
-  p.joint_limits = limits;
-  p.intradigital_coupling = coupling;
-  p.transdigital_limits = transdigital;
-  p.self_collision = collision;
+  p.constraints.joint_limits = limits;
+  p.constraints.intradigital_coupling = coupling;
+  p.constraints.transdigital_limits = transdigital;
+  p.constraints.self_collision = collision;
   return p;
 }
 
@@ -135,10 +135,10 @@ TEST(TrackerConstraints, TransdigitalLimitsBoundTheSpreadOfNeighbours) {
   TrackerParams p = only(true, true, true, false);
   Tracker with(model, p);
   const HandPose& on = with.update(frame);
-  EXPECT_GE(on.angles[4] - on.angles[8], p.min_adjacent_spread - 1e-9);
+  EXPECT_GE(on.angles[4] - on.angles[8], p.constraints.min_adjacent_spread - 1e-9);
   for (int i = 2; i < 4; ++i) {
-    EXPECT_GE(on.angles[4 * i] - on.angles[4 * (i + 1)], p.min_adjacent_spread - 1e-9);
-    EXPECT_LE(on.angles[4 * i] - on.angles[4 * (i + 1)], p.max_adjacent_spread + 1e-9);
+    EXPECT_GE(on.angles[4 * i] - on.angles[4 * (i + 1)], p.constraints.min_adjacent_spread - 1e-9);
+    EXPECT_LE(on.angles[4 * i] - on.angles[4 * (i + 1)], p.constraints.max_adjacent_spread + 1e-9);
   }
   Tracker without(model, only(true, true, false, false));
   const HandPose& off = without.update(frame);
@@ -153,8 +153,8 @@ TEST(TrackerConstraints, SelfCollisionResolvesAlongFlexionNeverBySpreading) {
   const HandModel model = loadModel("right", "seed");
   HandData data(model);
   TrackerParams on_params = only(true, true, false, true);
-  on_params.collision_max_iterations = 20;
-  const double min_gap = 2.0 * on_params.phalanx_radius;
+  on_params.numerics.collision_max_iterations = 20;
+  const double min_gap = 2.0 * on_params.constraints.phalanx_radius;
   int overlapping = 0;
   int cleared = 0;
   for (double index_abd : {-0.3, -0.2, -0.1}) {
@@ -215,8 +215,8 @@ TEST(TrackerConstraints, JointSpeedLimitHoldsThroughCollisionResolves) {
   flexed[5] += 0.6;
   flexed[9] += 0.6;
   TrackerParams p = only(true, true, false, true);
-  p.collision_max_iterations = 20;
-  p.max_joint_speed = 0.5;  // m/s: 5 mm in the frame
+  p.numerics.collision_max_iterations = 20;
+  p.continuity.max_joint_speed = 0.5;  // m/s: 5 mm in the frame
   constexpr double kDt = 0.01;
   Tracker tracker(model, p);
   fk(model, converged, rootPose(0.0), data);
@@ -228,10 +228,11 @@ TEST(TrackerConstraints, JointSpeedLimitHoldsThroughCollisionResolves) {
     double step = 0.0;
     for (int k = 2; k < kPointsPerFinger; ++k)
       step = std::max(step, (after.joints[f][k] - before.joints[f][k]).norm());
-    EXPECT_LE(step, p.max_joint_speed * kDt + 1e-6) << fingerName(fingerAt(f));
+    EXPECT_LE(step, p.continuity.max_joint_speed * kDt + 1e-6) << fingerName(fingerAt(f));
     largest = std::max(largest, step);
   }
-  EXPECT_GT(largest, 0.9 * p.max_joint_speed * kDt);  // the limit was what held them back
+  EXPECT_GT(largest,
+            0.9 * p.continuity.max_joint_speed * kDt);  // the limit was what held them back
 }
 
 }  // namespace

@@ -40,7 +40,8 @@ TEST(TrackerRecording, RealGloveRecordingTracksAfterCalibration) {
   // Default calibration (largest root-to-tip distance seen, finger roll, rest posture) and
   // default tracker: every physiological constraint on.
   const TrackerParams defaults;
-  ASSERT_TRUE(defaults.joint_limits && defaults.transdigital_limits && defaults.self_collision);
+  ASSERT_TRUE(defaults.constraints.joint_limits && defaults.constraints.transdigital_limits &&
+              defaults.constraints.self_collision);
   std::unique_ptr<HandModel> subject;
   const RecordingRun run = runRecording(rec, 3000, subject, defaults);
   EXPECT_EQ(run.frames, 3000);
@@ -91,9 +92,9 @@ TEST(TrackerRecording, RealGloveRecordingTracksAfterCalibration) {
   // while hidden, so holding it is nearer here (docs/method.md "Missing and bad markers");
   // each burst's end stays within the 10 mm the issue sets for a simulated occluded closure.
   TrackerParams held_params;
-  held_params.prediction_window = 0;
-  held_params.prediction_coupling = 0.0;
-  held_params.prediction_thumb_coupling = 0.0;
+  held_params.continuity.prediction_window = 0;
+  held_params.continuity.prediction_coupling = 0.0;
+  held_params.continuity.prediction_thumb_coupling = 0.0;
   std::unique_ptr<HandModel> held_subject;
   const RecordingRun held = runRecording(rec, 3000, held_subject, held_params);
   ASSERT_EQ(run.gap_end_miss[0].size(), 6u);
@@ -130,9 +131,9 @@ TEST(TrackerRecording, MiddleAndRingHiddenTogetherArePredictedFromTheirNeighbour
   const HandModel nominal =
       HandModel::fromUrdfString(makeHandUrdf(anthropometricDimensions(), Side::kRight), map);
   TrackerParams held_params;
-  held_params.prediction_window = 0;
-  held_params.prediction_coupling = 0.0;
-  held_params.prediction_thumb_coupling = 0.0;
+  held_params.continuity.prediction_window = 0;
+  held_params.continuity.prediction_coupling = 0.0;
+  held_params.continuity.prediction_thumb_coupling = 0.0;
   std::unique_ptr<HandModel> subject;
   const RecordingRun run = runRecording(rec, 3000, subject, TrackerParams{}, nullptr, nullptr,
                                         CalibrationParams{}, hide(nominal));
@@ -242,16 +243,17 @@ TEST(TrackerRecording, PhysiologicalConstraintsHoldOnTheRealRecording) {
     }
     for (int i = 1; i + 1 < kFingers; ++i) {
       const double spread = pose.angles[4 * i] - pose.angles[4 * (i + 1)];
-      if (spread < params.min_adjacent_spread - 1e-9 || spread > params.max_adjacent_spread + 1e-9)
+      if (spread < params.constraints.min_adjacent_spread - 1e-9 ||
+          spread > params.constraints.max_adjacent_spread + 1e-9)
         ++spread_violations;
       double gap = std::numeric_limits<double>::infinity();
       for (int s = 1; s < 4; ++s)
         for (int t = 1; t < 4; ++t)
           gap = std::min(gap, segmentGap(pose.joints[i][s], pose.joints[i][s + 1],
                                          pose.joints[i + 1][t], pose.joints[i + 1][t + 1]));
-      if (gap < 2.0 * params.phalanx_radius - 1e-4) {
+      if (gap < 2.0 * params.constraints.phalanx_radius - 1e-4) {
         ++overlaps;
-        worst_overlap = std::max(worst_overlap, 2.0 * params.phalanx_radius - gap);
+        worst_overlap = std::max(worst_overlap, 2.0 * params.constraints.phalanx_radius - gap);
       }
     }
   }
@@ -279,7 +281,7 @@ TEST(TrackerRecording, MiddleMarkersFittedWithTheCalibratedOffsets) {
   if (path.empty()) GTEST_SKIP() << hand_ik::test::kRealRecordingMissing;
   const io::Recording rec = io::readMocapFile(path);
   const TrackerParams defaults;
-  ASSERT_TRUE(defaults.bone_markers);
+  ASSERT_TRUE(defaults.solver.bone_markers);
   std::unique_ptr<HandModel> subject;
   const RecordingRun run = runRecording(rec, 3000, subject, defaults);
   constexpr double kGoal = 2e-3;
@@ -312,12 +314,12 @@ TEST(TrackerRecording, FreeSolutionAgainstTheUrdfLimits) {
   if (path.empty()) GTEST_SKIP() << hand_ik::test::kRealRecordingMissing;
   const io::Recording rec = io::readMocapFile(path);
   TrackerParams free_params;
-  free_params.joint_limits = false;
-  free_params.transdigital_limits = false;
-  free_params.self_collision = false;
+  free_params.constraints.joint_limits = false;
+  free_params.constraints.transdigital_limits = false;
+  free_params.constraints.self_collision = false;
   // Step 5 fits the rest posture as the tip solve reads it (the *_middle offsets are fitted
   // after it, step 6); with them in use one frame of 3000 is beyond the clamp.
-  free_params.bone_markers = false;
+  free_params.solver.bone_markers = false;
   for (const bool steps : {false, true}) {
     CalibrationParams calibration;
     calibration.fit_finger_roll = steps;

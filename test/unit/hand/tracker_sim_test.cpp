@@ -231,7 +231,7 @@ TEST(TrackerSim, DefaultsMeetTheNodeIssueThresholds) {
 // With the claw prior (the simulator's open hand is flat): the node issue's thresholds.
 TEST(TrackerSim, ClawPriorMeetsTheNodeIssueThresholds) {
   TrackerParams params;
-  params.claw_prior = true;
+  params.constraints.claw_prior = true;
   for (const std::string side : {"right", "left"}) {
     const Score s = run(replayOptions(side), params);
     print(side + " hand, claw prior", s);

@@ -6,7 +6,9 @@
 #include <cmath>
 #include <iostream>
 #include <random>
+#include <stdexcept>
 #include <string>
+#include <utility>
 
 #include "hand_ik/hand/tracker.hpp"
 #include "support/alloc_counter.hpp"
@@ -151,11 +153,11 @@ TEST_P(TrackerFk, ReappearingTipGlidesToItsSolution) {
   for (const Mode mode : {Mode::kDefaults, Mode::kUnbounded, Mode::kOff}) {
     TrackerParams params;
     if (mode != Mode::kDefaults) {
-      params.reacquire_max_residual = 0.0;
-      params.reacquire_max_speed = 0.0;
+      params.input.reacquire_max_residual = 0.0;
+      params.input.reacquire_max_speed = 0.0;
     }
-    if (mode == Mode::kOff) params.reacquire_time_constant = 0.0;
-    const double allowed = params.reacquire_max_speed * kDt;
+    if (mode == Mode::kOff) params.input.reacquire_time_constant = 0.0;
+    const double allowed = params.input.reacquire_max_speed * kDt;
     Tracker tracker(model, params);
     HandData data(model);
     fk(model, q0, rootPose(0.0), data);
@@ -181,11 +183,11 @@ TEST_P(TrackerFk, ReappearingTipGlidesToItsSolution) {
       previous_tip = pose.joints[1][4];
       if (!pose.fingers[1].blending) break;
       ++blending;
-      EXPECT_GT(pose.fingers[1].residual, params.reacquire_done_distance / 2.0);
+      EXPECT_GT(pose.fingers[1].residual, params.input.reacquire_done_distance / 2.0);
       if (mode == Mode::kDefaults) {
         // The tip point is one of the joint centres the speed bound covers.
         EXPECT_LE(step, allowed + 1e-6) << "frame " << frame;
-        if (pose.fingers[1].residual > params.reacquire_max_residual + 1e-9) {
+        if (pose.fingers[1].residual > params.input.reacquire_max_residual + 1e-9) {
           // Beyond the residual bound only because the speed bound holds it back: at speed.
           EXPECT_GT(step, 0.9 * allowed) << "frame " << frame;
           ++at_speed;
@@ -258,15 +260,15 @@ TEST_P(TrackerFk, StraightFingerStaysStraightAgainstANoisyFrame) {
     TrackerParams params;
     // The tip-only branch rules (with the glove's *_middle markers the proximal phalanx is
     // seen, and the flexed solution does not fit it: tracker_bone_markers_test).
-    params.bone_markers = false;
-    ASSERT_GT(kShorter, params.coupling_reach_slack);
+    params.solver.bone_markers = false;
+    ASSERT_GT(kShorter, params.constraints.coupling_reach_slack);
     if (!hold) {
-      params.straight_distal_hyperextension = false;
-      params.branch_hold_time = 0.0;
+      params.constraints.straight_distal_hyperextension = false;
+      params.constraints.branch_hold_time = 0.0;
     }
     if (mode == Mode::kHoldTimeBinds) {
-      params.straight_rest_band = 0.01;
-      params.branch_hold_time = 0.02;
+      params.constraints.straight_rest_band = 0.01;
+      params.constraints.branch_hold_time = 0.02;
     }
     Tracker tracker(model, params);
     int frame = 0;
@@ -294,7 +296,7 @@ TEST_P(TrackerFk, StraightFingerStaysStraightAgainstANoisyFrame) {
     EXPECT_LT(tracker.pose().angles[pip], 0.02) << "after the noisy frame";
     EXPECT_NEAR(tracker.pose().angles[dip], 0.0, 0.02);
     // Sustained: after branch_hold_time the flexed solution, the tip on the marker.
-    const int held = static_cast<int>(std::ceil(params.branch_hold_time / kDt));
+    const int held = static_cast<int>(std::ceil(params.constraints.branch_hold_time / kDt));
     int k = 0;
     if (mode == Mode::kHoldTimeBinds) {
       for (; k < held; ++k, ++frame) {
@@ -374,7 +376,7 @@ TEST_P(TrackerFk, ResetReasonIsThePolicyUpdateApplies) {
   // then does (the node keeps its labeller in step with it and logs it).
   const HandModel model = loadModel(GetParam().side, GetParam().layout);
   TrackerParams params;
-  params.max_frame_gap = 0.5;
+  params.input.max_frame_gap = 0.5;
   Tracker tracker(model, params);
   HandData data(model);
   Angles q{};
@@ -407,7 +409,7 @@ TEST_P(TrackerFk, HeldHandStaysHeldForLongerThanTheFrameGap) {
   // without a reset.
   const HandModel model = loadModel(GetParam().side, GetParam().layout);
   TrackerParams params;
-  params.max_frame_gap = 0.5;
+  params.input.max_frame_gap = 0.5;
   Tracker tracker(model, params);
   HandData data(model);
   std::mt19937 rng(5);
@@ -439,7 +441,7 @@ void expectClaimsAreTrue(const HandPose& pose, const TrackerParams& params, cons
     const FingerResult& r = pose.fingers[f];
     EXPECT_FALSE(r.lagging && r.constrained) << what << ", finger " << f;
     if (r.predicted || r.blending || r.status != fabrik::Status::kConverged) continue;
-    if (r.residual > params.converged_residual) {
+    if (r.residual > params.solver.converged_residual) {
       EXPECT_TRUE(r.lagging || r.constrained)
           << what << ", finger " << f << ": converged with the tip " << r.residual * 1e3
           << " mm off its marker";
@@ -462,8 +464,8 @@ TEST_P(TrackerFk, ConvergedMeansThePublishedTipIsOnItsMarker) {
     // speed allows (0.5 mm per frame at 100 Hz): the output trails, flagged LAGGING, until
     // it has caught up.
     TrackerParams params;
-    params.max_joint_speed = 0.05;
-    params.max_marker_speed = 100.0;  // the tip's jump is not a label swap here
+    params.continuity.max_joint_speed = 0.05;
+    params.input.max_marker_speed = 100.0;  // the tip's jump is not a label swap here
     Tracker tracker(model, params);
     double t = 0.0;
     for (int i = 0; i < 5; ++i, t += 0.01) {
@@ -489,7 +491,7 @@ TEST_P(TrackerFk, ConvergedMeansThePublishedTipIsOnItsMarker) {
     fk(model, beyond, rootPose(0.0), data);
     const HandPose& pose = tracker.update(frameFrom(model, data, 0.0));
     expectClaimsAreTrue(pose, params, "abduction beyond its limit");
-    EXPECT_GT(pose.fingers[1].residual, params.converged_residual);
+    EXPECT_GT(pose.fingers[1].residual, params.solver.converged_residual);
     EXPECT_NE(pose.fingers[1].status == fabrik::Status::kConverged && !pose.fingers[1].lagging &&
                   !pose.fingers[1].constrained,
               true);
@@ -499,8 +501,8 @@ TEST_P(TrackerFk, ConvergedMeansThePublishedTipIsOnItsMarker) {
 TEST_P(TrackerFk, JumpingMarkerIsRejectedAsOutlier) {
   const HandModel model = loadModel(GetParam().side, GetParam().layout);
   TrackerParams params;
-  params.max_marker_speed = 3.0;
-  params.marker_jump_slack = 0.005;
+  params.input.max_marker_speed = 3.0;
+  params.input.marker_jump_slack = 0.005;
   Tracker tracker(model, params);
   HandData data(model);
   std::mt19937 rng(11);
@@ -539,11 +541,11 @@ TEST_P(TrackerFk, UpdateDoesNotAllocate) {
   frames[9].position[model.finger(Finger::kRing).tip_marker].x() += 0.2;  // an outlier
   // Defaults, and every constraint on with FABRIK on every finger (all code paths).
   TrackerParams all;
-  all.joint_limits = true;
-  all.transdigital_limits = true;
-  all.self_collision = true;
-  all.run_fabrik_when_coupled = true;
-  all.claw_prior = true;
+  all.constraints.joint_limits = true;
+  all.constraints.transdigital_limits = true;
+  all.constraints.self_collision = true;
+  all.solver.run_fabrik_when_coupled = true;
+  all.constraints.claw_prior = true;
   for (const TrackerParams& params : {TrackerParams{}, all}) {
     Tracker tracker(model, params);
     std::size_t count = 0;
@@ -582,7 +584,7 @@ TEST(Tracker, OccludedFingerContinuesAtItsDecayingRate) {
   double late_step = 1.0;
   for (const int window : {8, 0}) {
     TrackerParams params;
-    params.prediction_window = window;
+    params.continuity.prediction_window = window;
     Tracker tracker(model, params);
     HandData data(model);
     Angles q{};
@@ -636,7 +638,7 @@ TEST(Tracker, FingerHiddenThroughAResetStartsFromRest) {
     EXPECT_EQ(out.status, i == 0 ? FrameStatus::kReset : FrameStatus::kPredicted);
     for (int k = 1; k < 4; ++k)
       EXPECT_NEAR(out.angles[static_cast<std::size_t>(model.finger(Finger::kIndex).joint[k])],
-                  params.initial_flexion, 1e-6)
+                  params.numerics.initial_flexion, 1e-6)
           << "frame " << i << " joint " << k;
   }
 }
@@ -667,8 +669,8 @@ TEST(Tracker, OccludedFingerFollowsItsNeighboursThroughAClosure) {
   for (const bool follow : {true, false}) {
     TrackerParams params;
     if (!follow) {
-      params.prediction_window = 0;
-      params.prediction_coupling = 0.0;
+      params.continuity.prediction_window = 0;
+      params.continuity.prediction_coupling = 0.0;
     }
     Tracker tracker(model, params);
     HandData data(model);
@@ -692,7 +694,7 @@ TEST(Tracker, OccludedFingerFollowsItsNeighboursThroughAClosure) {
       }
       if (follow && i >= kGapEnd) {
         EXPECT_FALSE(r.predicted) << i;
-        EXPECT_TRUE(r.lagging || r.residual <= params.converged_residual)
+        EXPECT_TRUE(r.lagging || r.residual <= params.solver.converged_residual)
             << "frame " << i << ": residual " << r.residual;
       }
       if (follow && i > 0) {
@@ -719,8 +721,8 @@ TEST(Tracker, ReappearingFastFingerCatchesUp) {
   constexpr double kDt = 0.005;
   constexpr double kRate = 5.0;  // rad/s
   TrackerParams params;
-  params.prediction_window = 0;
-  params.reacquire_max_speed = 0.3;
+  params.continuity.prediction_window = 0;
+  params.input.reacquire_max_speed = 0.3;
   Tracker tracker(model, params);
   HandData data(model);
   auto at = [&](int i) {
@@ -748,7 +750,7 @@ TEST(Tracker, ReappearingFastFingerCatchesUp) {
   }
   EXPECT_GT(first_residual, 0.01);  // it did come back far behind
   EXPECT_FALSE(tracker.pose().fingers[1].blending) << "still blending after " << blending;
-  EXPECT_LE(tracker.pose().fingers[1].residual, params.coupling_reach_slack + 1e-6);
+  EXPECT_LE(tracker.pose().fingers[1].residual, params.constraints.coupling_reach_slack + 1e-6);
 }
 
 TEST(Tracker, RepeatedStampLimitsStepsByTheLastFramePeriod) {
@@ -776,13 +778,13 @@ TEST(Tracker, RepeatedStampLimitsStepsByTheLastFramePeriod) {
   ASSERT_GT((truthJoint(model, data, 1, 4) - held).norm(), 0.02);
   const HandPose& back = tracker.update(frameFrom(model, data, kDt * 10));  // same stamp
   EXPECT_TRUE(back.fingers[1].blending);
-  EXPECT_LE((back.joints[1][4] - held).norm(), params.reacquire_max_speed * kDt + 1e-6);
+  EXPECT_LE((back.joints[1][4] - held).norm(), params.input.reacquire_max_speed * kDt + 1e-6);
 }
 
 TEST(Tracker, RejectsBadParametersNamingThem) {
   const HandModel model = loadModel("right", "seed");
   TrackerParams params;
-  params.dip_pip_ratio = -1.0;
+  params.constraints.dip_pip_ratio = -1.0;
   try {
     Tracker tracker(model, params);
     FAIL() << "no exception";
@@ -802,30 +804,86 @@ TEST(Tracker, RejectsBadParametersNamingThem) {
     }
   };
   expectRejected("~constraints/claw_mcp_extension",
-                 [](TrackerParams& p) { p.claw_mcp_extension = -0.1; });
+                 [](TrackerParams& p) { p.constraints.claw_mcp_extension = -0.1; });
   expectRejected("~constraints/branch_filter_time",
-                 [](TrackerParams& p) { p.branch_filter_time = -0.1; });
+                 [](TrackerParams& p) { p.constraints.branch_filter_time = -0.1; });
   expectRejected("~constraints/branch_hold_time",
-                 [](TrackerParams& p) { p.branch_hold_time = std::nan(""); });
+                 [](TrackerParams& p) { p.constraints.branch_hold_time = std::nan(""); });
   expectRejected("~constraints/branch_peak_margin",
-                 [](TrackerParams& p) { p.branch_peak_margin = -1e-3; });
+                 [](TrackerParams& p) { p.constraints.branch_peak_margin = -1e-3; });
   expectRejected("~constraints/straight_rest_band",
-                 [](TrackerParams& p) { p.straight_rest_band = -1e-3; });
+                 [](TrackerParams& p) { p.constraints.straight_rest_band = -1e-3; });
   expectRejected("~continuity/max_abduction_speed",
-                 [](TrackerParams& p) { p.max_abduction_speed = -1.0; });
+                 [](TrackerParams& p) { p.continuity.max_abduction_speed = -1.0; });
   expectRejected("~continuity/max_joint_speed",
-                 [](TrackerParams& p) { p.max_joint_speed = std::nan(""); });
-  expectRejected("~continuity/prediction_window",
-                 [](TrackerParams& p) { p.prediction_window = kMaxPredictionWindow + 1; });
+                 [](TrackerParams& p) { p.continuity.max_joint_speed = std::nan(""); });
+  expectRejected("~continuity/prediction_window", [](TrackerParams& p) {
+    p.continuity.prediction_window = kMaxPredictionWindow + 1;
+  });
   expectRejected("~continuity/prediction_time_constant",
-                 [](TrackerParams& p) { p.prediction_time_constant = -0.1; });
+                 [](TrackerParams& p) { p.continuity.prediction_time_constant = -0.1; });
   expectRejected("~continuity/prediction_coupling",
-                 [](TrackerParams& p) { p.prediction_coupling = -1.0; });
+                 [](TrackerParams& p) { p.continuity.prediction_coupling = -1.0; });
   expectRejected("~continuity/prediction_thumb_coupling",
-                 [](TrackerParams& p) { p.prediction_thumb_coupling = std::nan(""); });
-  expectRejected("~input/max_marker_speed", [](TrackerParams& p) { p.max_marker_speed = 0.0; });
-  expectRejected("~input/max_frame_gap", [](TrackerParams& p) { p.max_frame_gap = -1.0; });
-  expectRejected("~solver/tolerance", [](TrackerParams& p) { p.stop.tolerance = 0.0; });
+                 [](TrackerParams& p) { p.continuity.prediction_thumb_coupling = std::nan(""); });
+  expectRejected("~input/max_marker_speed",
+                 [](TrackerParams& p) { p.input.max_marker_speed = 0.0; });
+  expectRejected("~input/max_frame_gap", [](TrackerParams& p) { p.input.max_frame_gap = -1.0; });
+  expectRejected("~solver/tolerance", [](TrackerParams& p) { p.solver.stop.tolerance = 0.0; });
+}
+
+// TrackerParams::validate(), the one check of the parameters: the error names the ROS path
+// (not the C++ field), the rule with its unit, and the value; every user-facing group.
+TEST(TrackerParams, ValidateNamesTheRosPathTheRuleAndTheValue) {
+  EXPECT_NO_THROW(TrackerParams{}.validate());
+  auto message = [](auto set) {
+    TrackerParams p;
+    set(p);
+    try {
+      p.validate();
+    } catch (const std::invalid_argument& e) {
+      return std::string(e.what());
+    }
+    return std::string("no exception");
+  };
+  EXPECT_EQ(message([](TrackerParams& p) { p.continuity.max_joint_speed = -1.0; }),
+            "hand_ik::hand::Tracker: ~continuity/max_joint_speed must be finite and >= 0 (m/s; "
+            "0: off), got -1");
+  EXPECT_EQ(message([](TrackerParams& p) { p.solver.stop.max_iterations = 0; }),
+            "hand_ik::hand::Tracker: ~solver/max_iterations must be >= 1, got 0");
+  EXPECT_EQ(message([](TrackerParams& p) { p.input.reacquire_done_distance = 0.0; }),
+            "hand_ik::hand::Tracker: ~input/reacquire_done_distance must be finite and > 0 (m), "
+            "got 0");
+  // One per group, and the checks the node used to repeat (min_change, stall_restarts).
+  const std::pair<std::string, void (*)(TrackerParams&)> cases[] = {
+      {"~solver/min_change", [](TrackerParams& p) { p.solver.stop.min_change = -1e-9; }},
+      {"~solver/stall_restarts", [](TrackerParams& p) { p.solver.stop.stall_restarts = -1; }},
+      {"~solver/time_budget", [](TrackerParams& p) { p.solver.stop.time_budget = std::nan(""); }},
+      {"~solver/converged_residual", [](TrackerParams& p) { p.solver.converged_residual = 0.0; }},
+      {"~constraints/phalanx_radius",
+       [](TrackerParams& p) { p.constraints.phalanx_radius = -1e-3; }},
+      {"~constraints/min_adjacent_spread",
+       [](TrackerParams& p) { p.constraints.min_adjacent_spread = 1.0; }},
+      {"~constraints/coupling_reach_slack",
+       [](TrackerParams& p) { p.constraints.coupling_reach_slack = -1e-3; }},
+      {"~continuity/prediction_window",
+       [](TrackerParams& p) { p.continuity.prediction_window = -1; }},
+      {"~input/marker_jump_slack", [](TrackerParams& p) { p.input.marker_jump_slack = -0.1; }},
+      {"~input/reacquire_max_speed",
+       [](TrackerParams& p) { p.input.reacquire_max_speed = std::nan(""); }},
+      // Not a ROS parameter: named as the C++ field.
+      {"TrackerParams::numerics.constraint_sweeps",
+       [](TrackerParams& p) { p.numerics.constraint_sweeps = 0; }},
+  };
+  for (const auto& [name, set] : cases) {
+    const std::string what = message(set);
+    EXPECT_EQ(what.rfind("hand_ik::hand::Tracker: " + name + " must be ", 0), 0u) << what;
+    EXPECT_NE(what.find(", got "), std::string::npos) << what;
+  }
+  // The values that switch a rule off are accepted.
+  EXPECT_EQ(message([](TrackerParams& p) { p.continuity.max_joint_speed = 0.0; }), "no exception");
+  EXPECT_EQ(message([](TrackerParams& p) { p.input.reacquire_time_constant = -1.0; }),
+            "no exception");
 }
 
 }  // namespace

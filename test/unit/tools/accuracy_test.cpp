@@ -75,7 +75,7 @@ TEST(Accuracy, SelfCollisionNeverAddsViolations) {
   for (const auto& s : hand_ik::tools::standardScenarios("")) {
     if (s.name != "seed_occluded" && s.name != "glove_occluded") continue;
     hand_ik::hand::TrackerParams off_params;
-    off_params.self_collision = false;
+    off_params.constraints.self_collision = false;
     const auto on = hand_ik::tools::runScenario(s, hand_ik::hand::TrackerParams{}, work.string());
     const auto off = hand_ik::tools::runScenario(s, off_params, work.string());
     const auto& von = on.report.violations;

@@ -31,6 +31,7 @@
 
 #include "hand_ik/fabrik/fabrik.hpp"
 #include "hand_ik/hand/model.hpp"
+#include "hand_ik/hand/tracker_params.hpp"
 
 namespace hand_ik::hand {
 
@@ -40,193 +41,9 @@ namespace hand_ik::hand {
 /// marker on the skin).
 inline constexpr int kPointsPerFinger = 5;
 
-/// Largest TrackerParams::prediction_window (solved frames kept per finger).
-inline constexpr int kMaxPredictionWindow = 16;
-
 /// Most markers per finger on its flexing bones besides the tip marker (the glove's
 /// `<f>_middle`, any number per bone). A map with more is rejected at construction.
 inline constexpr int kMaxBoneMarkers = 6;
-
-/// Tracker parameters. Angles in radians, lengths in metres, times in seconds.
-struct TrackerParams {
-  /// A finger is reported converged only when its published tip (the skin point) is at
-  /// most this far from its marker (m): the claim of CONVERGED. Above FABRIK's tolerance
-  /// and coupling_reach_slack, which a converged solve may leave.
-  double converged_residual{0.001};
-
-  /// FABRIK stop rules (tolerance, iteration cap, stall rule) for every finger. Without
-  /// FABRIK's restarts by default (stall_restarts = 0): the tracker warm-starts from the
-  /// last frame, and a restart from another pose may land on another solution (a jump).
-  /// (The 20 mm-off thumb frames that first led to this default were FABRIK's bug fixed in
-  /// f3420fc, the cap falling on a restart iteration; since then 16 restarts give the same
-  /// figures on the real and the simulated recordings as 0.)
-  fabrik::StopRules stop = [] {
-    fabrik::StopRules rules;
-    rules.stall_restarts = 0;
-    return rules;
-  }();
-
-  /// Use every marker the map attaches to a finger's flexing bones besides its tip marker
-  /// (the glove's `<f>_middle`): after the tip solve, the finger's three flexion angles are
-  /// fitted to the tip (the chain's end-effector constraint) and those markers by
-  /// least squares (docs/method.md, "Bone markers"). false: they are ignored (the 8-marker
-  /// problem); an evaluator can still use them as an independent check.
-  bool bone_markers{true};
-
-  /// URDF limits on every joint: abduction (by clamping the finger plane), flexion
-  /// (planar hinge limits inside FABRIK, and a final clamp).
-  /// Default on. On the real glove recording this needs the subject calibration's finger
-  /// roll and rest-posture fit (calibration.hpp, steps 4-5; docs/method.md).
-  bool joint_limits{true};
-
-  /// Intradigital coupling, used because a finger with one tip marker is
-  /// under-determined (three planar hinges, a 2-D target): DIP = dip_pip_ratio * PIP
-  /// (thumb: IP = thumb_ip_mcp_ratio * MCP). The coupled solution nearest FABRIK's
-  /// is taken when it exists within the limits; otherwise FABRIK's stands.
-  bool intradigital_coupling{true};
-  double dip_pip_ratio{2.0 / 3.0};
-  /// With coupling on: true runs FABRIK every frame and then the coupled solve, whose
-  /// solution replaces FABRIK's whenever it exists (so FABRIK's work is then discarded);
-  /// false (default) tries the coupled solve first and runs FABRIK only when it has no
-  /// solution. Same output either way on our tests; false is ~2.5x faster
-  /// (docs/benchmarks.md). With coupling off, FABRIK always runs (the seed's step 5).
-  bool run_fabrik_when_coupled{false};
-  double thumb_ip_mcp_ratio{0.5};
-  /// The coupled solve brackets the solutions on a grid of this many PIP intervals, then
-  /// refines each by safeguarded Newton (iterations, tolerance in m on the reach).
-  int coupling_samples{16};
-  int coupling_max_iterations{30};
-  double coupling_tolerance{1e-7};
-  /// index..little: a target up to this much (m) nearer than the straight finger's reach
-  /// is a candidate for the straight finger on the rising side of the reach peak (marker
-  /// noise on an open hand, whose other coupled solution is flexed; docs/method.md). It is
-  /// the largest tip residual this allows; the branch hysteresis below uses it as the
-  /// distance beyond which a target leaves the rising side.
-  double coupling_reach_slack{0.0009};
-  /// Claw prior (index..little, and the thumb's CMC/MCP): near full reach one tip marker
-  /// fits two coupled poses, the straight finger and a flexed one whose MCP (thumb CMC) is
-  /// hyperextended, the intrinsic-minus "claw" posture (MCP hyperextended, PIP and DIP
-  /// flexed), which healthy active motion avoids. With claw_prior on, a coupled candidate
-  /// whose MCP flexion is below -claw_mcp_extension (rad) while its PIP is past the reach
-  /// peak is never taken: another candidate is, or else FABRIK solves the finger from its
-  /// carried-over pose. docs/method.md "Accuracy on a simulated recording".
-  bool claw_prior{false};
-  double claw_mcp_extension{0.15};
-  /// Branch hysteresis (index..little; docs/method.md "Branch hysteresis"). Near full reach
-  /// one tip marker fits a straight finger (the rising side of the reach peak) and a flexed
-  /// one (the falling side); 0.5 mm marker noise moves the target across the straight
-  /// finger's reach every few frames. A finger on the rising side stays there (its
-  /// candidates are preferred) until the target's distance from the root, low-passed with
-  /// time constant branch_filter_time (s), is nearer than the straight reach by more than
-  /// coupling_reach_slack, or the finger has been off the coupled rising side for more than
-  /// branch_hold_time (s); within branch_peak_margin (m) of the peak's reach (filtered) no
-  /// side is preferred. On the falling side continuity alone decides.
-  double branch_filter_time{0.03};
-  double branch_hold_time{0.03};
-  double branch_peak_margin{0.0002};
-  /// A finger resting straight (filtered target within straight_rest_band, m, of the
-  /// straight reach, and its PIP on the rising side of the reach peak in the last frame)
-  /// whose target comes nearer than the slack is held straight with the DIP hyperextended
-  /// within its URDF range (tip on the target) instead of jumping to the flexed solution,
-  /// for at most branch_hold_time; with the defaults the filtered distance leaves the rest
-  /// band first (a target more than the slack short ends the hold in about 25 ms at
-  /// 100 Hz). (Without the PIP condition a flexed finger whose tip
-  /// happened to be at the straight reach was pulled straight for 2-4 frames: 14-20 mm
-  /// steps there and back on the real recording.)
-  bool straight_distal_hyperextension{true};
-  double straight_rest_band{0.0005};
-
-  /// A curled finger's tip near its abduction axis fixes the finger plane poorly (the
-  /// abduction's noise is the marker noise over the tip's distance from the axis): per
-  /// frame the abduction moves towards the plane's by at most max_abduction_speed * dt
-  /// (rad/s; faster is noise, not a finger). 0: off. docs/method.md "Accuracy on a
-  /// simulated recording".
-  double max_abduction_speed{10.0};
-  /// Relative to the palm, a solved finger's joint centres move at most
-  /// max_joint_speed * dt per frame (m/s): a larger step (a switch between the coupled
-  /// solutions, catching up after an occlusion) is spread over frames, the tip residual
-  /// showing the lag. Fingertips of fast flicks reach a few m/s: raise it for such data.
-  /// 0: off.
-  double max_joint_speed{2.0};
-
-  /// Transdigital limits: the difference of the abduction angles of neighbouring
-  /// fingers (index-middle, middle-ring, ring-little; positive = spreading apart)
-  /// stays within [min_adjacent_spread, max_adjacent_spread], rad.
-  /// Default on (docs/method.md has the figures on the real recording).
-  bool transdigital_limits{true};
-  double min_adjacent_spread{-0.10};
-  double max_adjacent_spread{0.70};
-  /// Passes of (transdigital limits, then URDF abduction clamp) per frame.
-  int constraint_sweeps{2};
-
-  /// No interpenetration of adjacent fingers' phalanx capsules (index-middle,
-  /// middle-ring, ring-little): capsules of radius `phalanx_radius` (m) around the
-  /// bones. A penetrating pair is resolved along flexion (docs/method.md, "Self-collision"):
-  /// one finger's flexion is redistributed between its PIP and DIP (the DIP/PIP ratio moved
-  /// in steps of 0.05 from the finger's own, within the URDF ranges) with its tip kept on
-  /// its marker, the finger and the smallest change that clear the pair; when none does,
-  /// the pair stays as solved. At most `collision_max_iterations` passes per frame.
-  /// Default on.
-  bool self_collision{true};
-  double phalanx_radius{0.0075};
-  int collision_max_iterations{4};
-
-  /// Prediction of an occluded finger (docs/method.md "Missing and bad markers"). Its state
-  /// is its tip's skin point in the finger plane about the palm joint, reach (m) and
-  /// direction (rad), with their rates: these start at the least-squares rate of the last
-  /// prediction_window solved frames (< 2: rate 0), then relax with time constant
-  /// prediction_time_constant (s) towards the coupled rate of its seen adjacent fingers
-  /// (the thumb: the index): prediction_coupling (thumb: prediction_thumb_coupling) times
-  /// the fraction of each span (FingerGeometry::reach_span, direction_span) that their tips
-  /// move through, mean over them; with none seen, towards 0 (its own rate decays). Its
-  /// angles are the coupled solve's for that tip, nearest its last PIP, within the URDF
-  /// flexion limits.
-  int prediction_window{8};
-  double prediction_time_constant{0.05};
-  double prediction_coupling{1.0};
-  double prediction_thumb_coupling{0.5};
-
-  /// Outlier rejection: a marker that moved further than
-  /// max_marker_speed * dt + marker_jump_slack since it was last accepted is rejected
-  /// (a label swap). m/s and m.
-  double max_marker_speed{5.0};
-  double marker_jump_slack{0.01};
-  /// A stamp gap larger than this (s), or a stamp going backwards, resets the tracker.
-  double max_frame_gap{0.5};
-  /// Reacquisition: when a predicted finger's tip marker comes back, its output is the
-  /// solved pose plus the offset (joint angles) from the solution to the predicted pose,
-  /// and that offset decays by exp(-dt / reacquire_time_constant) per frame, so that a
-  /// finger that moved while hidden glides to its new place instead of jumping, while
-  /// following the motion. Until the offset moves the skin tip point by no more than
-  /// reacquire_done_distance (m) the finger is flagged `blending`, and its residual is the
-  /// distance still to go. reacquire_time_constant <= 0: off (jump to the solution).
-  /// Default 0.02 s (at 100 Hz the offset keeps 61 % per frame), bounded by the two
-  /// parameters below.
-  double reacquire_time_constant{0.02};
-  double reacquire_done_distance{0.0002};
-  /// While blending, the output's tip skin point stays within reacquire_max_residual (m) of
-  /// its marker (the 1 mm goal wherever the tip marker is seen): the offset is shortened
-  /// until it does, so the first frame back takes most of the way from the prediction at
-  /// once. Except that the glide moves the joint centres and the tip's skin point, relative
-  /// to the solution (which the output follows as well), at most at reacquire_max_speed
-  /// (m/s): then the residual shows what is left (a long occlusion of a moving finger,
-  /// where one big step would be a jump). 1 m/s is about the thumb's fastest tracked step
-  /// on the real recording (10.3 mm at 100 Hz); its exit gaps are smaller. A catching-up
-  /// finger's solution is not cut by max_joint_speed; its output (the solution plus the
-  /// glide's offset) is.
-  /// On a repeated stamp (dt = 0) the last frame period is used. <= 0: either bound off.
-  double reacquire_max_residual{0.001};
-  double reacquire_max_speed{1.0};
-
-  /// Palm: spheres that do not meet the joint plane (no real point pair) fall back to
-  /// the rigid-fit joint position; so does a CGA point further than this from it (m).
-  double palm_joint_tolerance{0.005};
-  /// The thumb uses the seed's plane through the index MCP when its abduction axis is
-  /// within this angle (rad) of the CMC -> index MCP direction.
-  double thumb_axis_tolerance{0.02};
-  /// Flexion (rad) of every flexion joint in the chain's starting pose after a reset.
-  double initial_flexion{0.2};
-};
 
 /// One mocap frame, indexed by the HandModel's marker index (metres, mocap frame).
 /// Non-finite positions count as not visible.
@@ -251,7 +68,7 @@ enum class ResetReason : std::uint8_t {
   kNone = 0,           ///< the frame continues from the last one
   kFirstFrame = 1,     ///< no previous frame: the first, or after reset()
   kTimeBackwards = 2,  ///< the stamp is before the last frame's
-  kFrameGap = 3,       ///< more than TrackerParams::max_frame_gap after the last frame
+  kFrameGap = 3,       ///< more than ~input/max_frame_gap after the last frame
   kBadStamp = 4,       ///< the stamp is not finite
 };
 
@@ -267,12 +84,12 @@ struct FingerResult {
   /// the marker was not available this frame.
   double residual{-1.0};
   /// Tip marker seen, but the output is still moving from a prediction towards the solution
-  /// (TrackerParams::reacquire_time_constant); `residual` is then the distance still to go,
-  /// and `lagging` is set when it is more than TrackerParams::converged_residual (else the
+  /// (TrackerParams::Input::reacquire_time_constant); `residual` is then the distance still to go,
+  /// and `lagging` is set when it is more than TrackerParams::Solver::converged_residual (else the
   /// finger reports `status`, converged: its tip is on its marker).
   bool blending{false};
   /// The solver met the marker, but the published tip is more than
-  /// TrackerParams::converged_residual from it: held back by the joint-speed limit
+  /// TrackerParams::Solver::converged_residual from it: held back by the joint-speed limit
   /// (`lagging`), or by a constraint, i.e. joint limits, transdigital limits or
   /// self-collision (`constrained`). At most one is set; `status` keeps the solver's.
   bool lagging{false};
@@ -361,7 +178,7 @@ class Tracker {
     /// coupled PIP range, and the PIP angle of it (the coupled solve's reach peak).
     double peak_flexion{0.0};
     double peak_reach{0.0};
-    /// Markers on the flexing bones besides the tip marker (TrackerParams::bone_markers):
+    /// Markers on the flexing bones besides the tip marker (TrackerParams::Solver::bone_markers):
     /// model marker index, chain bone (0 root-mid, 1 mid-distal, 2 distal), and the marker
     /// at rest relative to that bone's proximal joint in the rest finger plane, as
     /// (d0, b0 x d0) components (m).
@@ -401,7 +218,7 @@ class Tracker {
     bool tracked{false};  ///< solved from its marker in the last frame
     /// The side of the coupled solve's reach peak the finger is on (+1 rising, towards the
     /// straight finger; -1 falling; 0 unknown), and the low-passed distance of its target
-    /// from the root (m) that moves it (TrackerParams::branch_filter_time).
+    /// from the root (m) that moves it (TrackerParams::Constraints::branch_filter_time).
     int branch{0};
     double filtered_reach{0.0};
     double off_side{0.0};  ///< s the coupled solve has been off its rising side
@@ -446,14 +263,14 @@ class Tracker {
   [[nodiscard]] bool coupledSolve(int f, double target_x, double target_y, double q_predicted,
                                   double filtered_reach, double rest_reach, int& branch,
                                   double& off_side, double* q_out) const noexcept;
-  /// The joint-speed limit (TrackerParams::max_joint_speed): moves (abduction, q) back
+  /// The joint-speed limit (TrackerParams::Continuity::max_joint_speed): moves (abduction, q) back
   /// towards the pose `from` until no joint centre steps further than the limit allows.
   void limitSpeed(int f, const Eigen::Isometry3d& root, const Eigen::Vector3d& root_point,
                   double from_abduction, const double* from_flexion, double& abduction,
                   double* q) const noexcept;
   void solveFinger(int f, const Eigen::Isometry3d& root, const Eigen::Vector3d& root_point,
                    double abduction, const Eigen::Vector3d& target) noexcept;
-  /// The bone-marker fit (TrackerParams::bone_markers): refines the flexion angles q (from
+  /// The bone-marker fit (TrackerParams::Solver::bone_markers): refines the flexion angles q (from
   /// the tip solve) in the finger plane (b: flexion axis, d: bone 0 at zero flexion) by
   /// damped Gauss-Newton over the tip and the usable bone markers. False (q unchanged) when
   /// the finger has no usable bone marker.
@@ -463,8 +280,8 @@ class Tracker {
   /// The tip's skin point of finger f with these flexion angles, in the finger plane about
   /// its palm joint: distance (m) and direction from bone 0 at rest (rad).
   void tipPolar(int f, const double* flexion, double& reach, double& direction) const noexcept;
-  /// The prediction of occluded finger f (TrackerParams::prediction_time_constant), after
-  /// the seen fingers are solved: `free` says which are.
+  /// The prediction of occluded finger f (TrackerParams::Continuity::prediction_time_constant),
+  /// after the seen fingers are solved: `free` says which are.
   void predictFinger(int f, const Eigen::Isometry3d& root, const Eigen::Vector3d& root_point,
                      double abduction, const std::array<bool, kFingers>& free) noexcept;
   void reacquire(int f, const Eigen::Isometry3d& root, const Eigen::Vector3d& root_point,
@@ -480,7 +297,8 @@ class Tracker {
   /// The least distance between the bones of fingers a and b (joint centres `pa`, `pb`).
   [[nodiscard]] static double boneDistance(const std::array<Eigen::Vector3d, 5>& pa,
                                            const std::array<Eigen::Vector3d, 5>& pb) noexcept;
-  /// Self-collision along flexion (TrackerParams::self_collision) for the seen fingers.
+  /// Self-collision along flexion (TrackerParams::Constraints::self_collision) for the seen
+  /// fingers.
   void resolveCollisions(const Eigen::Isometry3d& root,
                          const std::array<Eigen::Vector3d, kFingers>& root_point,
                          const std::array<double, kFingers>& abduction,

@@ -160,7 +160,7 @@ int main(int argc, char** argv) {
   std::vector<double> t_tracker;
   std::vector<double> r_tracker;
   hh::TrackerParams fabrik_first;
-  fabrik_first.run_fabrik_when_coupled = true;
+  fabrik_first.solver.run_fabrik_when_coupled = true;
   runTracker(fabrik_first, t_tracker, r_tracker);
   hh::TrackerParams coupled_first;  // the default
   std::vector<double> t_fast;

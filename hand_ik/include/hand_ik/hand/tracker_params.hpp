@@ -1,0 +1,188 @@
+#pragma once
+/// The tracker's parameters, grouped as config/hand_ik.yaml is: each user-facing field is the
+/// node's ROS parameter `~<group>/<field>` (FABRIK's stop rules: `~solver/<rule>`). Angles in
+/// radians, lengths in metres, times in seconds (REP-103). `numerics` holds the internal
+/// numerical settings, which are not physical parameters and are not loaded from ROS.
+///
+/// `TrackerParams::validate()` is the one check of every value (the Tracker's constructor
+/// calls it); its std::invalid_argument names the ROS parameter path, e.g.
+/// "~continuity/max_joint_speed must be finite and >= 0 (m/s; 0: off), got -1".
+
+#include "hand_ik/fabrik/fabrik.hpp"
+
+namespace hand_ik::hand {
+
+/// Largest TrackerParams::Continuity::prediction_window (solved frames kept per finger).
+inline constexpr int kMaxPredictionWindow = 16;
+
+struct TrackerParams {
+  /// `~solver/...`: the per-finger solve and what a converged finger claims.
+  struct Solver {
+    /// FABRIK's stop rules per finger per frame: `~solver/tolerance` (m, fingertip to its
+    /// target), `~solver/max_iterations`, `~solver/min_change` (m per iteration: less is a
+    /// stall), `~solver/time_budget` (s per finger solve; <= 0: off), `~solver/stall_restarts`
+    /// (restarts from other poses on a stall). No restarts by default: the tracker
+    /// warm-starts from the last frame, and a restart from another pose may land on another
+    /// solution (a jump); 16 restarts give the same figures on the real and the simulated
+    /// recordings as 0. The creep and tree rules keep fabrik::StopRules' defaults.
+    fabrik::StopRules stop = [] {
+      fabrik::StopRules rules;
+      rules.stall_restarts = 0;
+      return rules;
+    }();
+    /// A finger is reported converged only when its published tip (the skin point) is at
+    /// most this far from its marker (m): the claim of CONVERGED. Above the solver's
+    /// tolerance and coupling_reach_slack, which a converged solve may leave.
+    double converged_residual{0.001};
+    /// With intradigital coupling: true runs FABRIK on every finger first and then the coupled
+    /// solve, whose solution replaces FABRIK's whenever it exists; false (default) tries the
+    /// coupled solve first and runs FABRIK only when it has no solution (same output on our
+    /// tests, about 2.5x faster: docs/benchmarks.md). Without coupling FABRIK always runs.
+    bool run_fabrik_when_coupled{false};
+    /// Fit every marker the map attaches to a finger's flexing bones besides its tip marker
+    /// (the glove's `<f>_middle`) with the tip, by least squares (docs/method.md, "Bone
+    /// markers"). false: they are ignored (the 8-marker problem).
+    bool bone_markers{true};
+  };
+
+  /// `~constraints/...`: constraints beyond the seed, each switchable, and the branch choice.
+  struct Constraints {
+    /// URDF limits on every joint: abduction (clamping the finger plane), flexion (FABRIK's
+    /// planar hinge limits, and a final clamp). On the real glove recording this needs the
+    /// subject calibration's finger roll and rest-posture fit (calibration.hpp, steps 4-5).
+    bool joint_limits{true};
+    /// Intradigital coupling for a finger with one tip marker (three planar hinges, a 2-D
+    /// target): DIP = dip_pip_ratio * PIP (thumb: IP = thumb_ip_mcp_ratio * MCP). The coupled
+    /// solution nearest the prediction is taken when it exists within the limits; otherwise
+    /// FABRIK's stands.
+    bool intradigital_coupling{true};
+    /// DIP/PIP flexion ratio of index..little (rad/rad).
+    double dip_pip_ratio{2.0 / 3.0};
+    /// IP/MCP flexion ratio of the thumb (rad/rad).
+    double thumb_ip_mcp_ratio{0.5};
+    /// index..little: a target up to this much (m) nearer than the straight finger's reach
+    /// is a candidate for the straight finger (marker noise on an open hand); the largest tip
+    /// residual this allows, and the distance beyond which the branch hysteresis lets a
+    /// target leave the rising side of the reach peak (docs/method.md).
+    double coupling_reach_slack{0.0009};
+    /// The difference of the abduction angles of neighbouring fingers (index-middle,
+    /// middle-ring, ring-little; positive = spreading apart) stays within
+    /// [min_adjacent_spread, max_adjacent_spread] (rad).
+    bool transdigital_limits{true};
+    double min_adjacent_spread{-0.10};  ///< rad
+    double max_adjacent_spread{0.70};   ///< rad
+    /// No interpenetration of adjacent fingers' phalanx capsules (index-middle, middle-ring,
+    /// ring-little), resolved along flexion (docs/method.md, "Self-collision"): one finger's
+    /// flexion is redistributed between its PIP and DIP (the DIP/PIP ratio moved in steps of
+    /// 0.05 from its own, within the URDF ranges) with its tip kept on its marker; the finger
+    /// and the smallest change that clear the pair; when none does, the pair stays as solved.
+    bool self_collision{true};
+    double phalanx_radius{0.0075};  ///< the capsules' radius (m)
+    /// Claw prior (index..little, and the thumb's CMC/MCP): a coupled candidate whose MCP
+    /// flexion is below -claw_mcp_extension (rad) while its PIP is past the reach peak (the
+    /// intrinsic-minus "claw") is never taken: another candidate is, or else FABRIK solves the
+    /// finger from its carried-over pose. docs/method.md "Accuracy on a simulated recording".
+    bool claw_prior{false};
+    double claw_mcp_extension{0.15};  ///< rad
+    /// Branch hysteresis (index..little; docs/method.md "Branch hysteresis"): a finger on the
+    /// rising side of the reach peak stays there until the target's distance from the root,
+    /// low-passed with time constant branch_filter_time (s), is nearer than the straight
+    /// reach by more than coupling_reach_slack, or the finger has been off the coupled rising
+    /// side for more than branch_hold_time (s); within branch_peak_margin (m) of the peak's
+    /// reach no side is preferred. On the falling side continuity alone decides.
+    double branch_filter_time{0.03};    ///< s
+    double branch_hold_time{0.03};      ///< s
+    double branch_peak_margin{0.0002};  ///< m
+    /// A finger resting straight (filtered target within straight_rest_band, m, of the
+    /// straight reach, and its PIP on the rising side of the reach peak in the last frame)
+    /// whose target comes nearer than the slack is held straight with the DIP hyperextended
+    /// within its URDF range (tip on the target) instead of jumping to the flexed solution,
+    /// for at most branch_hold_time. (Without the PIP condition a flexed finger whose tip
+    /// happened to be at the straight reach was pulled straight for 2-4 frames.)
+    bool straight_distal_hyperextension{true};
+    double straight_rest_band{0.0005};  ///< m
+  };
+
+  /// `~continuity/...`: rate limits of the output and the prediction of occluded fingers.
+  struct Continuity {
+    /// Per frame a finger's abduction moves towards its plane's by at most
+    /// max_abduction_speed * dt (rad/s): a curled finger's tip near its abduction axis fixes
+    /// the plane poorly, and faster is noise, not a finger. 0: off.
+    double max_abduction_speed{10.0};
+    /// Relative to the palm, a solved finger's joint centres move at most
+    /// max_joint_speed * dt per frame (m/s): a larger step is spread over frames, the tip
+    /// residual showing the lag. Fingertips of fast flicks reach a few m/s. 0: off.
+    double max_joint_speed{2.0};
+    /// Prediction of an occluded finger (docs/method.md "Missing and bad markers"): its tip's
+    /// skin point in the finger plane (reach, m; direction, rad) with their rates, which
+    /// start at the least-squares rate of the last prediction_window solved frames (< 2: 0;
+    /// at most kMaxPredictionWindow), then relax with time constant prediction_time_constant
+    /// (s) towards prediction_coupling (thumb: prediction_thumb_coupling) times the fraction
+    /// of each span that its seen adjacent fingers' tips (the thumb: the index's) move
+    /// through; with none seen, towards 0.
+    int prediction_window{8};
+    double prediction_time_constant{0.05};  ///< s
+    double prediction_coupling{1.0};        ///< fraction of the neighbours' motion
+    double prediction_thumb_coupling{0.5};  ///< fraction of the index's motion
+  };
+
+  /// `~input/...`: bad input and a finger's return from a prediction.
+  struct Input {
+    /// A marker that moved further than max_marker_speed * dt + marker_jump_slack since it
+    /// was last accepted is rejected (a label swap). m/s and m.
+    double max_marker_speed{5.0};
+    double marker_jump_slack{0.01};
+    /// A stamp gap larger than this (s), or a stamp going backwards, resets the tracker.
+    double max_frame_gap{0.5};
+    /// Reacquisition: when a predicted finger's tip marker comes back, its output is the
+    /// solved pose plus the offset (joint angles) from the solution to the predicted pose,
+    /// and that offset decays by exp(-dt / reacquire_time_constant) per frame (s; <= 0: off,
+    /// jump to the solution). Until the offset moves the tip's skin point by no more than
+    /// reacquire_done_distance (m) the finger is flagged `blending`.
+    double reacquire_time_constant{0.02};
+    double reacquire_done_distance{0.0002};
+    /// While blending, the output's tip skin point stays within reacquire_max_residual (m)
+    /// of its marker (the offset is shortened until it does), except that the glide moves
+    /// the joint centres and the tip's skin point, relative to the solution, at most at
+    /// reacquire_max_speed (m/s); then the residual shows what is left. A catching-up
+    /// finger's output is still cut by max_joint_speed. On a repeated stamp (dt = 0) the last
+    /// frame period is used. <= 0: either bound off.
+    double reacquire_max_residual{0.001};
+    double reacquire_max_speed{1.0};
+  };
+
+  /// Internal numerical settings: not physical parameters of the hand, not loaded from ROS
+  /// (docs/method.md, "Code shape"). Kept settable for tests and tools.
+  struct Numerics {
+    /// The coupled solve brackets its solutions on a grid of this many PIP intervals, then
+    /// refines each by safeguarded Newton (iterations; tolerance in m on the reach).
+    int coupling_samples{16};
+    int coupling_max_iterations{30};
+    double coupling_tolerance{1e-7};
+    /// Passes of (transdigital limits, then URDF abduction clamp) per frame.
+    int constraint_sweeps{2};
+    /// Passes of the self-collision step per frame.
+    int collision_max_iterations{4};
+    /// Palm: a CGA palm joint further than this from the rigid fit's (m), or none (spheres
+    /// that do not meet the joint plane), falls back to the rigid fit's.
+    double palm_joint_tolerance{0.005};
+    /// The thumb uses the seed's plane through the index MCP when its abduction axis is
+    /// within this angle (rad) of the CMC -> index MCP direction.
+    double thumb_axis_tolerance{0.02};
+    /// Flexion (rad) of every flexion joint in the chain's starting pose after a reset.
+    double initial_flexion{0.2};
+  };
+
+  Solver solver{};
+  Constraints constraints{};
+  Continuity continuity{};
+  Input input{};
+  Numerics numerics{};
+
+  /// Throws std::invalid_argument naming the first unusable value by its ROS parameter
+  /// path (`~group/name`; a numerics field as `TrackerParams::numerics.<name>`), with the
+  /// rule, the unit and the value.
+  void validate() const;
+};
+
+}  // namespace hand_ik::hand
