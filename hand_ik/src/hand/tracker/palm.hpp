@@ -1,0 +1,20 @@
+#pragma once
+// Private to the tracker. Steps 1-2 (docs/method.md): the palm's rigid fit and the palm
+// joints (finger MCPs, thumb CMC) by CGA, which refine hand_root.
+
+#include "data.hpp"
+
+namespace hand_ik::hand::tracker {
+
+/// Step 1: hand_root from the usable palm markers (three: rigid fit; two: the smallest
+/// rotation from the last frame's pose). False when it cannot be found.
+[[nodiscard]] bool fitPalm(const Model& model, const Data& data, Eigen::Isometry3d& root) noexcept;
+/// Step 2 for finger f: C = Σp ∨ Σq, B = C ∨ Φj, the point of B nearer the joint's last
+/// position; the rigid fit's position when B is imaginary or too far from it.
+[[nodiscard]] Vec3 palmJoint(const Model& model, const Data& data, int f,
+                             const Eigen::Isometry3d& root) noexcept;
+/// Steps 1-2: data.frame.root and root_point, and the output's root. False: no palm (the
+/// frame is held).
+[[nodiscard]] bool solvePalm(const Model& model, Data& data) noexcept;
+
+}  // namespace hand_ik::hand::tracker
