@@ -1,5 +1,7 @@
 #include "hand_ik/hand/model.hpp"
 
+#include "hand_ik/io/urdf_pose.hpp"
+
 #include <cmath>
 #include <fstream>
 #include <functional>
@@ -106,15 +108,6 @@ MarkerMap loadMarkerMap(const std::string& yaml_path) {
 
 namespace {
 
-Eigen::Isometry3d toEigen(const urdf::Pose& p) {
-  Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
-  t.translation() = Eigen::Vector3d(p.position.x, p.position.y, p.position.z);
-  t.linear() = Eigen::Quaterniond(p.rotation.w, p.rotation.x, p.rotation.y, p.rotation.z)
-                   .normalized()
-                   .toRotationMatrix();
-  return t;
-}
-
 const char* jointTypeName(int type) {
   switch (type) {
     case urdf::Joint::REVOLUTE:
@@ -186,7 +179,7 @@ HandModel HandModel::fromUrdfString(const std::string& urdf_xml, const MarkerMap
         if (parent >= 0) {
           const urdf::JointConstSharedPtr& j = l->parent_joint;
           lm.joint_name = j->name;
-          lm.origin = toEigen(j->parent_to_joint_origin_transform);
+          lm.origin = io::toIsometry(j->parent_to_joint_origin_transform);
           const int type = j->type;
           if (type == urdf::Joint::REVOLUTE || type == urdf::Joint::CONTINUOUS) {
             Eigen::Vector3d axis(j->axis.x, j->axis.y, j->axis.z);

@@ -1,5 +1,7 @@
 #include "hand_ik/retarget/robot.hpp"
 
+#include "hand_ik/io/urdf_pose.hpp"
+
 #include <cmath>
 #include <fstream>
 #include <functional>
@@ -12,15 +14,6 @@
 namespace hand_ik::retarget {
 
 namespace {
-
-Eigen::Isometry3d toEigen(const urdf::Pose& p) {
-  Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
-  t.translation() = Eigen::Vector3d(p.position.x, p.position.y, p.position.z);
-  t.linear() = Eigen::Quaterniond(p.rotation.w, p.rotation.x, p.rotation.y, p.rotation.z)
-                   .normalized()
-                   .toRotationMatrix();
-  return t;
-}
 
 std::string joinProblems(const std::vector<std::string>& problems) {
   std::string out;
@@ -67,7 +60,7 @@ RobotModel RobotModel::fromUrdfString(const std::string& urdf_xml, const std::st
         lm.parent = parent;
         if (parent >= 0) {
           const urdf::JointConstSharedPtr& j = l->parent_joint;
-          lm.origin = toEigen(j->parent_to_joint_origin_transform);
+          lm.origin = io::toIsometry(j->parent_to_joint_origin_transform);
           const int type = j->type;
           if (type == urdf::Joint::REVOLUTE || type == urdf::Joint::CONTINUOUS ||
               type == urdf::Joint::PRISMATIC) {

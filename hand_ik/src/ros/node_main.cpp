@@ -1,11 +1,9 @@
 // rosrun hand_ik hand_ik_node: the HandIkNode class in its own process.
-#include <ros/ros.h>
-
 #include <cstdio>
-#include <cstring>
 
 #include "hand_ik/version.hpp"
 #include "hand_ik_node.hpp"
+#include "run_node.hpp"
 
 namespace {
 
@@ -30,25 +28,5 @@ void printHelp() {
 }  // namespace
 
 int main(int argc, char** argv) {
-  for (int i = 1; i < argc; ++i) {
-    if (std::strcmp(argv[i], "--help") == 0 || std::strcmp(argv[i], "-h") == 0) {
-      printHelp();
-      return 0;
-    }
-  }
-  ros::init(argc, argv, "hand_ik");
-  // Held here so that a failed start-up does not shut ROS (and its logging) down with the
-  // node's last handle before the error is printed.
-  ros::NodeHandle nh, pnh("~");
-  try {
-    hand_ik::node::HandIkNode node(nh, pnh);
-    ros::spin();
-  } catch (const hand_ik::node::ConfigError& e) {
-    ROS_FATAL("hand_ik: cannot start: %s", e.what());
-    return 1;
-  } catch (const std::exception& e) {
-    ROS_FATAL("hand_ik: cannot start: unexpected error: %s", e.what());
-    return 1;
-  }
-  return 0;
+  return hand_ik::node::runNode<hand_ik::node::HandIkNode>(argc, argv, "hand_ik", printHelp);
 }

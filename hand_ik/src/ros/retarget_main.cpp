@@ -1,11 +1,9 @@
 // rosrun hand_ik hand_ik_retarget: the RetargetNode class in its own process.
-#include <ros/ros.h>
-
 #include <cstdio>
-#include <cstring>
 
 #include "hand_ik/version.hpp"
 #include "retarget_node.hpp"
+#include "run_node.hpp"
 
 namespace {
 
@@ -30,20 +28,6 @@ void printHelp() {
 }  // namespace
 
 int main(int argc, char** argv) {
-  for (int i = 1; i < argc; ++i) {
-    if (std::strcmp(argv[i], "--help") == 0 || std::strcmp(argv[i], "-h") == 0) {
-      printHelp();
-      return 0;
-    }
-  }
-  ros::init(argc, argv, "hand_ik_retarget");
-  ros::NodeHandle nh, pnh("~");
-  try {
-    hand_ik::node::RetargetNode node(nh, pnh);
-    ros::spin();
-  } catch (const std::exception& e) {
-    ROS_FATAL("hand_ik_retarget: cannot start: %s", e.what());
-    return 1;
-  }
-  return 0;
+  return hand_ik::node::runNode<hand_ik::node::RetargetNode>(argc, argv, "hand_ik_retarget",
+                                                             printHelp);
 }

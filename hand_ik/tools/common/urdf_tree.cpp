@@ -1,5 +1,7 @@
 #include "common/urdf_tree.hpp"
 
+#include "hand_ik/io/urdf_pose.hpp"
+
 #include <yaml-cpp/yaml.h>
 
 #include <urdf_model/model.h>
@@ -16,15 +18,6 @@ const std::array<const char*, kToolFingers> kFingerNames = {"thumb", "index", "m
                                                             "little"};
 
 namespace {
-
-Eigen::Isometry3d toIsometry(const urdf::Pose& p) {
-  Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
-  t.translation() = Eigen::Vector3d(p.position.x, p.position.y, p.position.z);
-  t.linear() = Eigen::Quaterniond(p.rotation.w, p.rotation.x, p.rotation.y, p.rotation.z)
-                   .normalized()
-                   .toRotationMatrix();
-  return t;
-}
 
 std::string readFile(const std::string& path, const char* what) {
   std::ifstream in(path);
@@ -50,7 +43,7 @@ UrdfTree UrdfTree::fromString(const std::string& xml, const std::string& root) {
         if (parent >= 0) {
           const urdf::JointConstSharedPtr& j = link->parent_joint;
           l.joint_name = j->name;
-          l.origin = toIsometry(j->parent_to_joint_origin_transform);
+          l.origin = io::toIsometry(j->parent_to_joint_origin_transform);
           if (j->type == urdf::Joint::REVOLUTE || j->type == urdf::Joint::CONTINUOUS) {
             l.axis = Eigen::Vector3d(j->axis.x, j->axis.y, j->axis.z);
             if (l.axis.norm() < 1e-12) throw ToolConfigError("joint '" + j->name + "' has no axis");
