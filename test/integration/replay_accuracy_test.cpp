@@ -7,6 +7,8 @@
 // see docs/method.md "Accuracy on a simulated recording").
 #include <gtest/gtest.h>
 
+#include "run_command.hpp"
+
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -19,22 +21,8 @@ namespace fs = std::filesystem;
 
 namespace {
 
-/// The workspace root, from this binary's path (<ws>/devel/lib/hand_ik/<binary>).
-fs::path workspace() {
-  return fs::canonical("/proc/self/exe").parent_path() / "../../..";
-}
-
-int run(const std::string& cmd, std::string* out = nullptr) {
-  FILE* p = popen((cmd + " 2>&1").c_str(), "r");
-  if (!p) return -1;
-  char buf[4096];
-  std::string text;
-  while (fgets(buf, sizeof buf, p)) text += buf;
-  const int status = pclose(p);
-  if (out) *out = text;
-  std::fputs(text.c_str(), stdout);
-  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-}
+using hand_ik::test::run;
+using hand_ik::test::workspace;
 
 /// Reads the evaluator's JSON into "key path -> number" with Debian's python3.
 std::map<std::string, double> readScores(const fs::path& json) {

@@ -17,26 +17,14 @@
 #include <string>
 
 #include "../unit/tools/real_recording.hpp"
+#include "run_command.hpp"
 
 namespace fs = std::filesystem;
 
 namespace {
 
-fs::path workspace() {
-  return fs::canonical("/proc/self/exe").parent_path() / "../../..";
-}
-
-int run(const std::string& cmd, std::string* out = nullptr) {
-  FILE* p = popen((cmd + " 2>&1").c_str(), "r");
-  if (!p) return -1;
-  char buf[4096];
-  std::string text;
-  while (fgets(buf, sizeof buf, p)) text += buf;
-  const int status = pclose(p);
-  if (out) *out = text;
-  std::fputs(text.c_str(), stdout);
-  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-}
+using hand_ik::test::run;
+using hand_ik::test::workspace;
 
 struct Comparison {
   long frames_a{0}, frames_b{0}, common{0}, equal{0}, longest_run{0};
