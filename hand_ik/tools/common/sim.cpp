@@ -415,6 +415,11 @@ class KeyBuilder {
   void grasp() {
     std::array<int, kGraspCount> order{};
     for (int g = 0; g < kGraspCount; ++g) order[static_cast<std::size_t>(g)] = g;
+    grasps(order);
+  }
+  /// The grasps of `order` in an order drawn from the seed (grasp()'s sequence).
+  template <std::size_t N>
+  void grasps(std::array<int, N> order) {
     shuffle(order);
     for (const int g : order) {
       drawRatios();
@@ -473,6 +478,55 @@ class KeyBuilder {
     next_gap_finger_ = (next_gap_finger_ + 1) % kToolFingers;
     push(k, closure);
     push(k, 0.3 * opt_.move_time);
+    push(opened(), opt_.move_time);
+  }
+  /// The calibration protocol (README, "A new subject"; kCalibration): open and close three
+  /// times (every finger straight, then index..little flexed kProtocolReach of the way to
+  /// their flexion limits, the thumb as in fist()), the thumb flexed kProtocolReach of the
+  /// way across the palm with the fingers straight, the abduction sweep (spread apart, all fingers
+  /// to the thumb's side, all to the little finger's side, each abduction to kProtocolReach of the
+  /// way to both its limits, neighbours within the transdigital range), the thumb to each fingertip
+  /// (pinch()) and four natural grasps (power, sphere, tripod, key pinch; order drawn, grasp()'s
+  /// keyframes). Each pose is held kProtocolHold move times.
+  static constexpr double kProtocolReach = 0.9;
+  static constexpr double kProtocolHold = 0.3;
+  void calibration() {
+    const double hold = kProtocolHold * opt_.move_time;
+    for (int rep = 0; rep < 3; ++rep) {
+      push(opened(), opt_.move_time);
+      push(opened(), hold);
+      Keyframe fist = opened();
+      for (int f = 1; f < kToolFingers; ++f) {
+        for (const int w : {kFlexion, kMiddle, kDistal}) toward(fist, f, w, kProtocolReach);
+      }
+      curl(fist, 0, 0.6, 0.6, 0.5);  // fist()'s thumb, wrapped over the fingers
+      push(fist, opt_.move_time);
+      push(fist, hold);
+    }
+    // The thumb flexed across the palm, the fingers straight (with the fingers curled its
+    // tip would pass through theirs).
+    push(opened(), opt_.move_time);
+    Keyframe thumb = opened();
+    for (const int w : {kFlexion, kMiddle, kDistal}) toward(thumb, 0, w, kProtocolReach);
+    push(thumb, opt_.move_time);
+    push(thumb, hold);
+    // Abduction: +1 toward the upper limit (the thumb's side), -1 toward the lower, 0 open;
+    // thumb, index, middle, ring, little.
+    const std::array<std::array<int, kToolFingers>, 3> sweep = {{
+        {1, 1, 0, -1, -1},   // spread apart
+        {-1, 1, 1, 1, 1},    // every finger to the thumb's side, the thumb to the palm
+        {0, -1, -1, -1, -1}  // every finger to the little finger's side
+    }};
+    for (const auto& dirs : sweep) {
+      Keyframe k = opened();
+      for (int f = 0; f < kToolFingers; ++f) {
+        toward(k, f, kAbduction, kProtocolReach * dirs[static_cast<std::size_t>(f)]);
+      }
+      push(k, opt_.move_time);
+      push(k, hold);
+    }
+    pinch();
+    grasps(std::array<int, 4>{kPower, kSphere, kTripodGrasp, kKeyPinchGrasp});
     push(opened(), opt_.move_time);
   }
   void spread() {
@@ -596,6 +650,8 @@ const char* motionName(Motion m) {
       return "key_pinch";
     case Motion::kOccludedFist:
       return "occluded_fist";
+    case Motion::kCalibration:
+      return "calibration";
   }
   return "?";
 }
@@ -604,10 +660,10 @@ std::vector<Motion> parseMotions(const std::string& list) {
   std::vector<Motion> out;
   std::stringstream s(list);
   std::string item;
-  const std::array<Motion, 11> every = {Motion::kFist,     Motion::kPinch,       Motion::kSpread,
-                                        Motion::kPiano,    Motion::kFlick,       Motion::kWrist,
-                                        Motion::kRandom,   Motion::kGrasp,       Motion::kTripod,
-                                        Motion::kKeyPinch, Motion::kOccludedFist};
+  const std::array<Motion, 12> every = {
+      Motion::kFist,   Motion::kPinch,    Motion::kSpread,       Motion::kPiano,
+      Motion::kFlick,  Motion::kWrist,    Motion::kRandom,       Motion::kGrasp,
+      Motion::kTripod, Motion::kKeyPinch, Motion::kOccludedFist, Motion::kCalibration};
   while (std::getline(s, item, ',')) {
     if (item == "all") {
       out.insert(out.end(), every.begin(), every.begin() + 6);  // fist .. wrist
@@ -623,7 +679,7 @@ std::vector<Motion> parseMotions(const std::string& list) {
     if (!found) {
       throw ToolConfigError("unknown motion '" + item +
                             "' (fist, pinch, spread, piano, flick, wrist, random, grasp, tripod, "
-                            "key_pinch, occluded_fist, all)");
+                            "key_pinch, occluded_fist, calibration, all)");
     }
   }
   if (out.empty()) throw ToolConfigError("no motion given");
@@ -707,6 +763,16 @@ double restHandLength(const UrdfTree& tree) {
   return (poses[tip].translation() - poses[root].translation()).norm();
 }
 
+double calibrationPassDuration(const SimOptions& options) {
+  UrdfTree tree = UrdfTree::fromFile(options.urdf);
+  tree.scale(effectiveScale(options, tree));
+  SimOptions once = options;
+  once.motions = {Motion::kCalibration};
+  once.duration = 0.0;                // one pass: the builder plays the list at least once
+  std::mt19937_64 rng(options.seed);  // the draws simulate() makes
+  return Trajectory(tree, once, rng).keyframes().back().time;
+}
+
 double effectiveScale(const SimOptions& options, const UrdfTree& unscaled) {
   if (!options.hand_length) return options.scale;
   const double length = restHandLength(unscaled);
@@ -746,7 +812,7 @@ double standardNormal(std::mt19937_64& rng) {
 Trajectory::Trajectory(const UrdfTree& tree, const SimOptions& options, std::mt19937_64& rng) {
   const HandLayout layout = HandLayout::fromTree(tree);
   KeyBuilder b(tree, layout, options, rng);
-  while (b.lastTime() < options.duration) {
+  do {  // at least one motion (calibrationPassDuration asks for one pass with duration 0)
     for (const Motion m : options.motions) {
       switch (m) {
         case Motion::kFist:
@@ -783,10 +849,13 @@ Trajectory::Trajectory(const UrdfTree& tree, const SimOptions& options, std::mt1
         case Motion::kOccludedFist:
           b.occludedFist();
           break;
+        case Motion::kCalibration:
+          b.calibration();
+          break;
       }
       if (b.lastTime() >= options.duration) break;
     }
-  }
+  } while (b.lastTime() < options.duration);
   keys_ = b.take();
   gaps_ = b.takeGaps();
   lower_.resize(static_cast<std::size_t>(tree.jointCount()));

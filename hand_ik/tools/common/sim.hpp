@@ -39,9 +39,12 @@ enum class Motion {
   kTripod,        ///< thumb, index and middle pads together (ratios drawn as kGrasp)
   kKeyPinch,      ///< thumb pad on the radial side of the index middle phalanx (drawn)
   kOccludedFist,  ///< a fist closing with one tip marker hidden (SimOptions::gap_frames)
+  /// The calibration protocol (README): open and close, the abduction sweep, the thumb to
+  /// each fingertip, four natural grasps; one pass is calibrationPassDuration() (about 25 s).
+  kCalibration,
 };
 /// "fist", "pinch", "spread", "piano", "flick", "wrist", "random", "grasp", "tripod",
-/// "key_pinch", "occluded_fist".
+/// "key_pinch", "occluded_fist", "calibration".
 [[nodiscard]] const char* motionName(Motion m);
 /// Parses a comma-separated list; "all" = fist, pinch, spread, piano, flick, wrist (the
 /// motions with the configured coupling; not random nor the grasp set). Throws
@@ -132,6 +135,10 @@ void validate(const SimOptions& options);
 /// zero vectors when marker_offset_noise is 0.
 [[nodiscard]] std::vector<Eigen::Vector3d> markerOffsetPerturbations(const SimOptions& options,
                                                                      std::size_t markers);
+
+/// Length (s) of one pass of Motion::kCalibration with `options`' move time and seed (the
+/// grasps' segment times are drawn): the last keyframe's time. Reads options.urdf.
+[[nodiscard]] double calibrationPassDuration(const SimOptions& options);
 
 /// A joint-space + wrist keyframe.
 struct Keyframe {

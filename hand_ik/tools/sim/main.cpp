@@ -1,6 +1,7 @@
 // hand_ik_sim: simulated mocap recordings of a URDF hand with ground truth. See docs/tools.md.
 #include <filesystem>
 #include <iostream>
+#include <vector>
 
 #include "common/cli.hpp"
 #include "common/progress.hpp"
@@ -23,9 +24,13 @@ int main(int argc, char** argv) {
                  "comma-separated motions, played in order and repeated: fist, pinch, spread, "
                  "piano, flick, wrist, random (a long random mix), grasp (everyday grasps, "
                  "coupling ratios drawn per keyframe), tripod, key_pinch (both drawn too), "
-                 "occluded_fist (a tip hidden during each closure), all (fist .. wrist)",
+                 "occluded_fist (a tip hidden during each closure), calibration (the "
+                 "calibration protocol of README: open/close, spread, thumb to each fingertip, "
+                 "grasps), all (fist .. wrist)",
                  "all");
-  args.addOption("duration", "SECONDS", "length of the recording", "10");
+  args.addOption("duration", "SECONDS",
+                 "length of the recording [default: 10; one pass of the protocol, about 25 s, "
+                 "for --motion calibration alone]");
   args.addOption("rate", "HZ", "capture rate, 60..1000", "120");
   args.addOption("noise", "MM", "marker noise sigma per axis, millimetres", "0");
   args.addOption("occlusion-probability", "P",
@@ -83,7 +88,7 @@ int main(int argc, char** argv) {
                                 : tools::defaultConfigPath("config/urdf/hand_" + side + ".urdf");
     opt.marker_map = args.value("markers");
     opt.motions = tools::parseMotions(args.value("motion"));
-    opt.duration = args.number("duration");
+    opt.duration = 10.0;  // set below, once the URDF and the scale are known
     opt.rate = args.number("rate");
     opt.noise_sigma = args.number("noise") * 1e-3;
     opt.occlusion_probability = args.number("occlusion-probability");
@@ -130,6 +135,12 @@ int main(int argc, char** argv) {
     opt.seed = static_cast<std::uint64_t>(seed);
     opt.frame_id = args.value("frame-id");
     opt.start_time = args.number("start-time");
+    if (args.has("duration")) {
+      opt.duration = args.number("duration");
+    } else if (opt.motions == std::vector<tools::Motion>{tools::Motion::kCalibration}) {
+      tools::validate(opt);  // the options the pass is built with
+      opt.duration = tools::calibrationPassDuration(opt);
+    }
     tools::validate(opt);
     const std::string output = args.value("output");
     if (std::filesystem::exists(output) && !args.flag("overwrite")) {

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -312,6 +313,175 @@ TEST(SimMotions, TheNewMotionsAreBitReproduciblePerSeed) {
   EXPECT_EQ(bytes(a), bytes(b));
   EXPECT_NE(bytes(a), bytes(c));
   for (const auto& p : {a, b, c}) fs::remove(p);
+}
+
+/// Samples of a trajectory at 100 Hz over [0, duration].
+std::vector<std::vector<double>> samples(const UrdfTree& tree, const SimOptions& o) {
+  std::mt19937_64 rng(o.seed);
+  const Trajectory t(tree, o, rng);
+  std::vector<std::vector<double>> out;
+  Eigen::Isometry3d wrist;
+  for (int i = 0; i <= static_cast<int>(std::floor(o.duration * 100.0)); ++i) {
+    out.emplace_back();
+    t.sample(i / 100.0, out.back(), wrist);
+  }
+  return out;
+}
+
+/// Per finger (thumb .. little), the least distance (m) between the thumb's and the finger's
+/// tip links over `qs`, and the samples within `within` of the pinch gap.
+void thumbToTips(const UrdfTree& tree, const std::vector<std::vector<double>>& qs, double gap,
+                 double within, std::array<double, 5>& least, std::array<int, 5>& near) {
+  const HandLayout layout = HandLayout::fromTree(tree);
+  least.fill(1.0);
+  near.fill(0);
+  std::vector<Eigen::Isometry3d> poses;
+  for (const auto& q : qs) {
+    tree.forwardKinematics(q, Eigen::Isometry3d::Identity(), poses);
+    const Eigen::Vector3d thumb =
+        poses[static_cast<std::size_t>(layout.fingers[0].centre[3])].translation();
+    for (int f = 1; f < hand_ik::tools::kToolFingers; ++f) {
+      const double d =
+          (poses[static_cast<std::size_t>(layout.fingers[f].centre[3])].translation() - thumb)
+              .norm();
+      least[static_cast<std::size_t>(f)] = std::min(least[static_cast<std::size_t>(f)], d);
+      if (std::abs(d - gap) <= within) ++near[static_cast<std::size_t>(f)];
+    }
+  }
+}
+
+// The calibration protocol shows what README promises: every finger straight (within
+// 0.05 rad) and then flexed past a stated angle, three times (the thumb once); each abduction
+// within 15 % of both its limits (from 0) with the neighbours in the transdigital range; the thumb
+// tip link 15 +- 2 mm from each fingertip link (pads touching) for at least 0.15 s; grasps with
+// drawn coupling ratios; one pass of 20-30 s; within the URDF limits; reproducible per seed.
+TEST(SimMotions, CalibrationProtocolShowsWhatItPromises) {
+  SimOptions o = options(Motion::kCalibration, 1.0);
+  o.duration = hand_ik::tools::calibrationPassDuration(o);
+  EXPECT_GE(o.duration, 20.0);
+  EXPECT_LE(o.duration, 30.0);
+  const UrdfTree tree = UrdfTree::fromFile(o.urdf);
+  const HandLayout layout = HandLayout::fromTree(tree);
+  const auto qs = samples(tree, o);
+  auto q = [&](const std::vector<double>& v, int f, int w) {
+    return v[static_cast<std::size_t>(layout.fingers[f].joint[w])];
+  };
+  for (const auto& v : qs) {
+    for (int j = 0; j < tree.jointCount(); ++j) {
+      ASSERT_GE(v[static_cast<std::size_t>(j)], tree.lower(j) - 1e-12);
+      ASSERT_LE(v[static_cast<std::size_t>(j)], tree.upper(j) + 1e-12);
+    }
+    for (int f = 1; f + 1 < hand_ik::tools::kToolFingers; ++f) {
+      const double spread = q(v, f, 0) - q(v, f + 1, 0);
+      EXPECT_GE(spread, o.pinch.min_adjacent_spread);
+      EXPECT_LE(spread, o.pinch.max_adjacent_spread);
+    }
+  }
+  // Open and close: count closures from straight to flexed. Flexed: MCP >= 1.35 rad and PIP
+  // >= 1.6 rad (index..little; 86 % and 87 % of their ranges above 0), thumb CMC flexion
+  // >= 0.75 rad and MCP >= 0.8 rad.
+  for (int f = 0; f < hand_ik::tools::kToolFingers; ++f) {
+    int closures = 0;
+    int openings = 0;
+    int state = 0;  // 1 straight, 2 flexed since
+    bool was_straight = false;
+    for (const auto& v : qs) {
+      const bool straight = std::abs(q(v, f, 1)) <= 0.05 && std::abs(q(v, f, 2)) <= 0.05 &&
+                            std::abs(q(v, f, 3)) <= 0.05;
+      const bool flexed = f == 0 ? q(v, f, 1) >= 0.75 && q(v, f, 2) >= 0.8
+                                 : q(v, f, 1) >= 1.35 && q(v, f, 2) >= 1.6;
+      if (straight && !was_straight) ++openings;  // a new extension
+      was_straight = straight;
+      if (straight) state = 1;
+      if (flexed && state == 1) {
+        ++closures;
+        state = 2;
+      }
+    }
+    // The thumb flexes fully once, across the palm with the fingers straight (in the fist
+    // it wraps over the fingers, less flexed).
+    EXPECT_GE(closures, f == 0 ? 1 : 3) << hand_ik::tools::kFingerNames[f];
+    EXPECT_GE(openings, 4) << hand_ik::tools::kFingerNames[f];
+  }
+  // Spread: each abduction reaches 85 % of the way from 0 to each limit.
+  for (int f = 0; f < hand_ik::tools::kToolFingers; ++f) {
+    const int j = layout.fingers[f].joint[0];
+    double lo = 1.0;
+    double hi = -1.0;
+    for (const auto& v : qs) {
+      lo = std::min(lo, v[static_cast<std::size_t>(j)]);
+      hi = std::max(hi, v[static_cast<std::size_t>(j)]);
+    }
+    EXPECT_LE(lo, 0.85 * tree.lower(j)) << hand_ik::tools::kFingerNames[f];
+    EXPECT_GE(hi, 0.85 * tree.upper(j)) << hand_ik::tools::kFingerNames[f];
+  }
+  // Opposition: the thumb's tip link 15 +- 2 mm from each fingertip link for >= 15 samples.
+  std::array<double, 5> least{};
+  std::array<int, 5> near{};
+  thumbToTips(tree, qs, o.pinch.gap, 0.002, least, near);
+  for (int f = 1; f < hand_ik::tools::kToolFingers; ++f) {
+    EXPECT_GE(near[static_cast<std::size_t>(f)], 15) << hand_ik::tools::kFingerNames[f];
+    EXPECT_GE(least[static_cast<std::size_t>(f)], o.pinch.gap - 0.004)
+        << hand_ik::tools::kFingerNames[f];
+  }
+  // Grasps: keyframes whose DIP/PIP ratio is drawn (not the fixed 2/3).
+  const auto keys = keyframes(o);
+  int drawn = 0;
+  for (const auto& k : keys) {
+    const double pip = k.q[static_cast<std::size_t>(layout.fingers[1].joint[2])];
+    const double dip = k.q[static_cast<std::size_t>(layout.fingers[1].joint[3])];
+    if (pip > 0.1 && std::abs(dip / pip - 2.0 / 3.0) > 0.02) ++drawn;
+  }
+  EXPECT_GE(drawn, 4);
+  // Deterministic per seed; another seed draws other grasps.
+  const auto again = keyframes(o);
+  ASSERT_EQ(again.size(), keys.size());
+  for (std::size_t i = 0; i < keys.size(); ++i) {
+    EXPECT_EQ(again[i].time, keys[i].time);
+    EXPECT_EQ(again[i].q, keys[i].q);
+  }
+  SimOptions other = o;
+  other.seed = 12;
+  const auto other_keys = keyframes(other);
+  bool differs = other_keys.size() != keys.size();
+  for (std::size_t i = 0; !differs && i < keys.size(); ++i) differs = other_keys[i].q != keys[i].q;
+  EXPECT_TRUE(differs);
+}
+
+// The protocol with a subject's options: other hand lengths keep the opposition gaps (the
+// pinch search runs on the scaled hand), the seed layout and perturbed marker offsets give a
+// full bag of that layout, bit-reproducible per seed.
+TEST(SimMotions, CalibrationProtocolWithSubjectOptions) {
+  for (const double length : {0.165, 0.205}) {
+    SimOptions o = options(Motion::kCalibration, 1.0);
+    o.hand_length = length;
+    o.duration = hand_ik::tools::calibrationPassDuration(o);
+    UrdfTree tree = UrdfTree::fromFile(o.urdf);
+    tree.scale(hand_ik::tools::effectiveScale(o, tree));
+    std::array<double, 5> least{};
+    std::array<int, 5> near{};
+    thumbToTips(tree, samples(tree, o), o.pinch.gap, 0.002, least, near);
+    for (int f = 1; f < hand_ik::tools::kToolFingers; ++f) {
+      EXPECT_GE(near[static_cast<std::size_t>(f)], 15) << length << " " << f;
+    }
+  }
+  SimOptions o = options(Motion::kCalibration, 1.0);
+  o.marker_map = "config/markers_seed.yaml";
+  o.hand_length = 0.185;
+  o.marker_offset_noise = 0.003;
+  o.noise_sigma = 0.0005;
+  o.duration = hand_ik::tools::calibrationPassDuration(o);
+  const std::string a = tempBag("calibration_a");
+  const std::string b = tempBag("calibration_b");
+  const auto summary = hand_ik::tools::simulateToBag(o, a);
+  (void)hand_ik::tools::simulateToBag(o, b);
+  EXPECT_EQ(summary.frames, static_cast<std::size_t>(std::floor(o.duration * 100.0)) + 1);
+  const Bag c = readBag(a);
+  ASSERT_EQ(c.markers.size(), summary.frames);
+  EXPECT_EQ(c.markers.front().markers.size(), 8u);  // the seed's eight markers
+  EXPECT_EQ(bytes(a), bytes(b));
+  fs::remove(a);
+  fs::remove(b);
 }
 
 }  // namespace

@@ -443,6 +443,14 @@ TEST(Sim, Executable) {
   EXPECT_EQ(run(std::string(HAND_IK_SIM_EXE) + " --quiet --overwrite -o '" + p +
                 "' --motion fist --duration 1 --coupling none --thumb-coupling 0.4"),
             0);
+  // --motion calibration alone without --duration: one pass of the protocol.
+  EXPECT_EQ(run(std::string(HAND_IK_SIM_EXE) + " --quiet --overwrite -o '" + p +
+                "' --motion calibration --rate 60 --seed 5"),
+            0);
+  hand_ik::tools::SimOptions pass = baseOptions();
+  pass.seed = 5;
+  const double length = hand_ik::tools::calibrationPassDuration(pass);
+  EXPECT_EQ(readBag(p).markers.size(), static_cast<std::size_t>(std::floor(length * 60.0)) + 1);
   fs::remove(p);
 }
 
