@@ -75,6 +75,12 @@ hand_ik_add_unit_test(test_sim_motions tools/sim_motions_test.cpp LIBS hand_ik_t
 target_include_directories(test_sim_motions SYSTEM PRIVATE ${catkin_INCLUDE_DIRS})
 target_link_libraries(test_sim_motions ${catkin_LIBRARIES})
 add_dependencies(test_sim_motions hand_ik_msgs_generate_messages_cpp)
+# hand_ik_calibrate end to end: calibrate on one simulated run, --check another.
+hand_ik_add_ros_unit_test(test_calibrate_tool tools/calibrate_tool_test.cpp
+  LIBS hand_ik_tools_common hand_ik_core)
+add_dependencies(test_calibrate_tool hand_ik_msgs_generate_messages_cpp hand_ik_calibrate)
+target_compile_definitions(test_calibrate_tool PRIVATE
+  HAND_IK_CALIBRATE_EXE="$<TARGET_FILE:hand_ik_calibrate>")
 hand_ik_add_unit_test(test_accuracy tools/accuracy_test.cpp LIBS hand_ik_tools_common hand_ik_core)
 target_include_directories(test_accuracy SYSTEM PRIVATE ${catkin_INCLUDE_DIRS})
 target_link_libraries(test_accuracy ${catkin_LIBRARIES})

@@ -7,12 +7,14 @@
 #include <limits>
 #include <sstream>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <hand_ik_msgs/MarkerArray.h>
 #include <rosbag/bag.h>
 #include <rosbag/view.h>
 
+#include "common/calibration_check.hpp"
 #include "hand_ik/hand/calibration.hpp"
 #include "hand_ik/hand/model.hpp"
 #include "hand_ik/hand/urdf_generator.hpp"
@@ -26,6 +28,7 @@ constexpr const char* kUsage =
     "                         [--hand-length M] [--hand-breadth M] [--first N] [--last N]\n"
     "                         [--topic /markers] [--quantile Q] [--palm-offset]\n"
     "                         [--palm-offset-min-spread RAD] [--palm-offset-max-error MM]\n"
+    "                         [--check OTHER [--check-first N] [--check-last N]]\n"
     "\n"
     "Fits the anthropometric hand (hand_ik_make_urdf) to one subject: hand scale from the\n"
     "palm markers' distances, palm-marker placement (shape; translation relative to the\n"
@@ -51,7 +54,18 @@ constexpr const char* kUsage =
     "                    for a component of the root offset to be fitted (default 0.12)\n"
     "  --palm-offset-max-error MM  largest standard error of a fitted component\n"
     "                    (default 0.5 mm); the others keep the nominal layout\n"
-    "  -h, --help        this text\n";
+    "  --check OTHER     then track OTHER (TSV, CSV or bag, as INPUT) with the written\n"
+    "                    URDF and map (hand::Tracker, default TrackerParams) and print its\n"
+    "                    figures: tip residual (% of visible frames <= 1 mm, RMS, max) and\n"
+    "                    spurious jumps per finger, each *_middle marker's distance to its\n"
+    "                    bone (mean, std) and residual, the joint-centre RMSE where OTHER\n"
+    "                    is a hand_ik_sim bag, and the frames with a joint at a limit\n"
+    "  --check-first N --check-last N  frames of OTHER to track (0-based, inclusive;\n"
+    "                    default: all); OTHER may be INPUT itself (its other half)\n"
+    "  -h, --help        this text\n"
+    "\n"
+    "Exit status: 0 calibrated (and checked, whatever the figures), 1 error (unreadable\n"
+    "input, empty frame range, a fit that fails), 2 bad command line.\n";
 
 [[noreturn]] void fail(const std::string& msg) {
   std::cerr << "hand_ik_calibrate: " << msg << "\n";
@@ -150,6 +164,7 @@ int main(int argc, char** argv) {
   hh::Side side = hh::Side::kRight;
   double length = hh::kDefaultHandLength, breadth = hh::kDefaultHandBreadth;
   long first = 0, last = -1;
+  hand_ik::tools::CheckOptions check;
   hh::CalibrationParams params;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -188,6 +203,12 @@ int main(int argc, char** argv) {
       params.palm_offset_min_spread = number(a, value());
     } else if (a == "--palm-offset-max-error") {
       params.palm_offset_max_error = number(a, value()) * 1e-3;
+    } else if (a == "--check") {
+      check.recording = value();
+    } else if (a == "--check-first") {
+      check.first = static_cast<long>(number(a, value()));
+    } else if (a == "--check-last") {
+      check.last = static_cast<long>(number(a, value()));
     } else if (!a.empty() && a[0] == '-') {
       std::cerr << "hand_ik_calibrate: unknown option '" << a << "'\n" << kUsage;
       return 2;
@@ -219,8 +240,12 @@ int main(int argc, char** argv) {
     in.frames = std::vector<std::vector<Eigen::Vector3d>>(in.frames.begin() + first,
                                                           in.frames.begin() + end + 1);
     const hh::CalibrationResult r = hh::calibrate(model, nominal, in, params);
-    std::ofstream(output) << r.urdf;
-    std::ofstream(map_out) << r.marker_map_yaml;
+    for (const auto& [path, text] :
+         {std::pair{output, r.urdf}, std::pair{map_out, r.marker_map_yaml}}) {
+      std::ofstream file(path);
+      file << text;
+      if (!file.flush()) fail("cannot write '" + path + "'");
+    }
     std::cout << "frames " << first << ".." << end << ", palm frames used " << r.palm_frames
               << ", median palm fit rms " << r.palm_fit_rms * 1e3 << " mm\n"
               << "scale " << r.scale << " (hand length " << r.dimensions.hand_length
@@ -280,6 +305,13 @@ int main(int argc, char** argv) {
     for (const std::string& w : r.warnings)
       std::cerr << "hand_ik_calibrate: warning: " << w << "\n";
     std::cout << "wrote " << output << " and " << map_out << "\n";
+    if (!check.recording.empty()) {
+      check.urdf = output;
+      check.marker_map = map_out;
+      check.topic = topic;
+      hand_ik::tools::printCheck(std::cout,
+                                 hand_ik::tools::checkCalibration(check, hh::TrackerParams{}));
+    }
   } catch (const std::exception& e) {
     fail(e.what());
   }

@@ -3,6 +3,7 @@
 add_library(hand_ik_tools_common STATIC
   accuracy.cpp
   bag_util.cpp
+  calibration_check.cpp
   cli.cpp
   eval.cpp
   import.cpp

@@ -224,14 +224,18 @@ AccuracyResult runScenario(const AccuracyScenario& s, const hand::TrackerParams&
   result.scenario = s;
   const fs::path dir = fs::path(work_dir) / s.name;
   fs::create_directories(dir);
-  const std::string input = (dir / "input.bag").string();
+  std::string input = (dir / "input.bag").string();
   const std::string scored = (dir / "scored.bag").string();
   std::string urdf;
   std::string markers;
-  if (!s.recording.empty()) {
+  if (!s.recording.empty() || !s.input_bag.empty()) {
     urdf = s.recording_urdf;
     markers = s.recording_markers;
-    recordingToBag(s.recording, input);
+    if (s.input_bag.empty()) {
+      recordingToBag(s.recording, input);
+    } else {
+      input = s.input_bag;
+    }
   } else {
     markers = defaultConfigPath("config/markers_" + s.layout + ".yaml");
     urdf = defaultConfigPath("config/urdf/hand_right.urdf");

@@ -37,6 +37,9 @@ struct AccuracyScenario {
   std::string recording;
   std::string recording_urdf;
   std::string recording_markers;
+  /// Instead of `recording`: a bag already holding the input (/markers, and optionally the
+  /// /ground_truth topics), tracked as it is with recording_urdf and recording_markers.
+  std::string input_bag;
 };
 
 /// The scenarios of the goal table (docs/benchmarks.md lists them).

@@ -1,0 +1,73 @@
+#pragma once
+/// hand_ik_calibrate --check: tracks another recording (or a frame range of one) with a
+/// calibrated model and scores it with hand_ik_eval's metrics (common/eval.hpp: tip
+/// residual, spurious jumps, *_middle distances; the joint-centre error where the bag has
+/// ground truth), plus the frames in which a finger joint sits at a limit of the model.
+/// The tracking and scoring are hand_ik_bench_accuracy's (common/accuracy.hpp, runScenario):
+/// hand::Tracker, frame by frame, with the given TrackerParams.
+///
+///   hand_ik::tools::CheckOptions o;
+///   o.urdf = "subject.urdf";
+///   o.marker_map = "subject_markers.yaml";
+///   o.recording = "take.tsv";
+///   o.first = 1500;
+///   const auto r = hand_ik::tools::checkCalibration(o, hand_ik::hand::TrackerParams{});
+///   hand_ik::tools::printCheck(std::cout, r);
+
+#include <cstddef>
+#include <ostream>
+#include <string>
+#include <vector>
+
+#include "common/eval.hpp"
+#include "hand_ik/hand/tracker.hpp"
+
+namespace hand_ik::tools {
+
+struct CheckOptions {
+  std::string urdf;        ///< the model to track with (a subject URDF)
+  std::string marker_map;  ///< its marker map
+  /// Qualisys TSV (.tsv), plain CSV (.csv) or a bag (.bag) with hand_ik_msgs/MarkerArray on
+  /// `topic`; a bag's /ground_truth/joint_states and /ground_truth/tf (hand_ik_sim's) are
+  /// kept, so the joint-centre error is scored too.
+  std::string recording;
+  std::string topic{"/markers"};
+  long first{0};  ///< first frame used (0-based)
+  long last{-1};  ///< last frame used (inclusive); < 0: the last frame
+  /// A finger joint within this of a limit (rad) is at the limit (the tracker clamps there).
+  double limit_tolerance{1e-4};
+  std::string work_dir;  ///< for the input and scored bags; empty: the system's temp dir
+  bool keep{false};      ///< keep the bags (work_dir/check/{input,scored}.bag)
+};
+
+/// Frames a finger joint of the tracked output spent at each limit of the model.
+struct JointAtLimit {
+  std::string joint;
+  double lower{0.0};
+  double upper{0.0};
+  std::size_t at_lower{0};
+  std::size_t at_upper{0};
+};
+
+struct CheckResult {
+  std::string recording;
+  long first{0};
+  long last{0};
+  std::size_t frames{0};             ///< tracked
+  EvalReport report;                 ///< hand_ik_eval's figures of the tracked frames
+  std::vector<JointAtLimit> joints;  ///< every finger joint (thumb .. little, joint order)
+  std::size_t frames_at_limit{0};    ///< frames with any finger joint at a limit
+  double limit_tolerance{0.0};
+};
+
+/// Throws ToolConfigError on unreadable input, an empty frame range or a bad model.
+[[nodiscard]] CheckResult checkCalibration(const CheckOptions& options,
+                                           const hand::TrackerParams& params);
+
+/// The figures as a table (docs/tools.md, "hand_ik_calibrate --check"): per finger and all,
+/// tip residual (% <= 1 mm, RMS, max, samples), spurious jumps, joint-centre RMSE with
+/// ground truth; per *_middle marker its distance to its bone (mean, std) and residual
+/// (RMS); the joints at a limit.
+void printCheck(std::ostream& out, const CheckResult& result);
+
+}  // namespace hand_ik::tools

@@ -1,0 +1,229 @@
+// hand_ik_calibrate end to end: calibrate on one simulated run of the protocol
+// (--motion calibration), then --check another run of the same subject, and of a subject
+// of another hand length; the printed figures are parsed and compared with what the bags
+// hold (frames, visible tips) and with each other (the wrong subject tracks worse).
+#include <gtest/gtest.h>
+
+#include <sys/wait.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <hand_ik_msgs/MarkerArray.h>
+#include <rosbag/bag.h>
+#include <rosbag/view.h>
+
+#include "common/sim.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+
+std::string temp(const std::string& name) {
+  return (fs::path(::testing::TempDir()) / ("hand_ik_calibrate_tool_" + name)).string();
+}
+
+/// Runs `args` through hand_ik_calibrate; stdout into `out`; returns the exit status.
+int calibrate(const std::string& args, std::string& out) {
+  const std::string log = temp("stdout.txt");
+  const int status = std::system(
+      (std::string(HAND_IK_CALIBRATE_EXE) + " " + args + " > '" + log + "' 2>/dev/null").c_str());
+  std::ifstream in(log);
+  std::stringstream s;
+  s << in.rdbuf();
+  out = s.str();
+  fs::remove(log);
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+struct Row {
+  double tip_percent{NAN}, tip_rms{NAN}, tip_max{NAN}, jc_rmse{NAN};
+  long tips{-1}, spurious{-1}, judged{-1};
+};
+struct Middle {
+  double mean{NAN}, std{NAN}, residual{NAN};
+  long samples{-1};
+};
+struct Check {
+  long first{-1}, last{-1}, tracked{-1}, at_limit{-1};
+  std::map<std::string, Row> rows;  // thumb .. little, all
+  std::map<std::string, Middle> middle;
+};
+
+double num(const std::string& s) {
+  return s == "-" ? NAN : std::stod(s);
+}
+
+/// The figures printCheck writes (docs/tools.md, "hand_ik_calibrate --check").
+Check parse(const std::string& out) {
+  Check c;
+  std::istringstream lines(out);
+  std::string line;
+  bool in_check = false;
+  while (std::getline(lines, line)) {
+    std::istringstream w(line);
+    std::string first;
+    w >> first;
+    if (first == "check:") {
+      in_check = true;
+      std::string path, frames, range, tracked;
+      w >> path >> frames >> range >> tracked;
+      const auto dots = range.find("..");
+      c.first = std::stol(range.substr(0, dots));
+      c.last = std::stol(range.substr(dots + 2));
+      c.tracked = std::stol(tracked);
+      continue;
+    }
+    if (!in_check) continue;
+    static const std::vector<std::string> rows = {"thumb", "index",  "middle",
+                                                  "ring",  "little", "all"};
+    if (std::find(rows.begin(), rows.end(), first) != rows.end()) {
+      std::string a, b, d, e;
+      Row r;
+      w >> a >> b >> d >> r.tips >> r.spurious >> r.judged >> e;
+      r.tip_percent = num(a);
+      r.tip_rms = num(b);
+      r.tip_max = num(d);
+      r.jc_rmse = num(e);
+      c.rows[first] = r;
+    } else if (first.size() > 7 && first.substr(first.size() - 7) == "_middle") {
+      std::string a, b, d;
+      Middle m;
+      w >> a >> b >> d >> m.samples;
+      m.mean = num(a);
+      m.std = num(b);
+      m.residual = num(d);
+      c.middle[first] = m;
+    } else if (first == "at") {
+      std::string a, limit;
+      w >> a >> limit >> c.at_limit;
+    }
+  }
+  return c;
+}
+
+/// Per finger (thumb .. little), frames in which the bag's tip marker is visible.
+std::array<long, 5> visibleTips(const std::string& bag_path) {
+  static const std::array<std::string, 5> labels = {"thumb_tip", "index_tip", "middle_tip",
+                                                    "ring_tip", "little_tip"};
+  std::array<long, 5> n{};
+  rosbag::Bag bag(bag_path, rosbag::bagmode::Read);
+  for (const rosbag::MessageInstance& m : rosbag::View(bag, rosbag::TopicQuery("/markers"))) {
+    const auto ma = m.instantiate<hand_ik_msgs::MarkerArray>();
+    for (const auto& mk : ma->markers) {
+      for (std::size_t f = 0; f < labels.size(); ++f) n[f] += mk.label == labels[f] && !mk.occluded;
+    }
+  }
+  return n;
+}
+
+class CalibrateTool : public ::testing::Test {
+ protected:
+  static hand_ik::tools::SimOptions subject(double hand_length, std::uint64_t seed) {
+    hand_ik::tools::SimOptions o;
+    o.urdf = "config/urdf/hand_right.urdf";
+    o.marker_map = "config/markers_glove.yaml";
+    o.rate = 100.0;
+    o.noise_sigma = 0.0005;
+    o.hand_length = hand_length;
+    o.seed = seed;
+    return o;
+  }
+  static void SetUpTestSuite() {
+    hand_ik::tools::SimOptions calib = subject(0.2, 1);
+    calib.motions = {hand_ik::tools::Motion::kCalibration};
+    calib.duration = hand_ik::tools::calibrationPassDuration(calib);
+    (void)hand_ik::tools::simulateToBag(calib, temp("calib.bag"));
+    // Another take of the same subject (grasps and contacts it was not calibrated on, with
+    // occlusion bursts), and the same take of a subject 0.02 m shorter.
+    for (const auto& [name, length] : {std::pair{"other", 0.2}, std::pair{"wrong", 0.18}}) {
+      hand_ik::tools::SimOptions o = subject(length, 2);
+      o.motions = hand_ik::tools::parseMotions("grasp,pinch");
+      o.duration = 12.0;
+      o.occlusion_probability = 0.002;
+      (void)hand_ik::tools::simulateToBag(o, temp(std::string(name) + ".bag"));
+    }
+  }
+  static void TearDownTestSuite() {
+    for (const char* f : {"calib.bag", "other.bag", "wrong.bag", "s.urdf", "s_markers.yaml"}) {
+      fs::remove(temp(f));
+    }
+  }
+  static std::string args(const std::string& check) {
+    return "'" + temp("calib.bag") + "' -o '" + temp("s.urdf") + "' --check '" + temp(check) + "'";
+  }
+};
+
+TEST_F(CalibrateTool, ChecksAnotherTakeOfTheSameSubject) {
+  std::string out;
+  ASSERT_EQ(calibrate(args("other.bag"), out), 0) << out;
+  const Check c = parse(out);
+  ASSERT_EQ(c.tracked, 1201) << out;  // 12 s at 100 Hz
+  EXPECT_EQ(c.first, 0);
+  EXPECT_EQ(c.last, 1200);
+  ASSERT_EQ(c.rows.size(), 6u) << out;
+  // Every visible tip is scored: the tip samples are the bag's visible tip markers.
+  const std::array<long, 5> visible = visibleTips(temp("other.bag"));
+  long all = 0;
+  const std::array<std::string, 5> fingers = {"thumb", "index", "middle", "ring", "little"};
+  for (std::size_t f = 0; f < fingers.size(); ++f) {
+    EXPECT_EQ(c.rows.at(fingers[f]).tips, visible[f]) << fingers[f];
+    all += visible[f];
+  }
+  EXPECT_EQ(c.rows.at("all").tips, all);
+  EXPECT_LT(all, 5 * 1201) << "the take has occlusions";
+  const Row& r = c.rows.at("all");
+  EXPECT_GE(r.tip_percent, 80.0) << out;
+  EXPECT_LT(r.tip_rms, 2.0) << out;
+  EXPECT_GE(r.tip_max, r.tip_rms);
+  EXPECT_GT(r.judged, 1000);
+  EXPECT_TRUE(std::isfinite(r.jc_rmse)) << "the sim bag's ground truth is scored";
+  EXPECT_LT(r.jc_rmse, 8.0) << out;
+  // The glove's five *_middle markers, each with its distance to its bone.
+  ASSERT_EQ(c.middle.size(), 5u) << out;
+  for (const auto& [label, m] : c.middle) {
+    EXPECT_GT(m.samples, 1000) << label;
+    EXPECT_GT(m.mean, 3.0) << label;  // on the back of the phalanx, not inside it
+    EXPECT_LT(m.mean, 25.0) << label;
+    EXPECT_GE(m.std, 0.0) << label;
+    EXPECT_TRUE(std::isfinite(m.residual)) << label;
+  }
+  EXPECT_GE(c.at_limit, 0);
+  EXPECT_LE(c.at_limit, c.tracked);
+}
+
+TEST_F(CalibrateTool, AWrongSubjectChecksWorse) {
+  std::string good_out;
+  std::string bad_out;
+  ASSERT_EQ(calibrate(args("other.bag"), good_out), 0);
+  ASSERT_EQ(calibrate(args("wrong.bag"), bad_out), 0);
+  const Row good = parse(good_out).rows.at("all");
+  const Row bad = parse(bad_out).rows.at("all");
+  EXPECT_LT(bad.tip_percent, good.tip_percent - 10.0) << good_out << bad_out;
+  EXPECT_GT(bad.tip_rms, 1.5 * good.tip_rms) << good_out << bad_out;
+  EXPECT_GT(bad.jc_rmse, good.jc_rmse) << good_out << bad_out;
+}
+
+TEST_F(CalibrateTool, ChecksAFrameRangeAndFailsClearly) {
+  std::string out;
+  ASSERT_EQ(calibrate(args("other.bag") + " --check-first 100 --check-last 599", out), 0) << out;
+  const Check c = parse(out);
+  EXPECT_EQ(c.first, 100);
+  EXPECT_EQ(c.last, 599);
+  EXPECT_EQ(c.tracked, 500);
+  EXPECT_LE(c.rows.at("index").tips, 500);
+  EXPECT_EQ(calibrate(args("other.bag") + " --check-first 2000", out), 1);  // empty range
+  EXPECT_EQ(calibrate(args("no_such.bag"), out), 1);
+  EXPECT_EQ(calibrate(args("other.bag") + " --check-last x", out), 1);
+  EXPECT_EQ(calibrate(args("other.bag") + " --check-middle 3", out), 2);
+}
+
+}  // namespace
