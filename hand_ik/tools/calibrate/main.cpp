@@ -1,7 +1,10 @@
 // hand_ik_calibrate: fits the hand model to a subject from a recording (Qualisys TSV, plain
 // CSV, or a bag of hand_ik_msgs/MarkerArray) and writes a subject URDF and marker map.
+#include <unistd.h>
+
 #include <cmath>
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <limits>
@@ -155,6 +158,24 @@ std::vector<std::vector<Eigen::Vector3d>> readBagFrames(const std::string& path,
   return frames;
 }
 
+/// The frames [first, last] of `path` (last < 0: to the end) by `model`'s marker index;
+/// `end` receives the last frame used.
+hand_ik::hand::CalibrationInput readInput(const std::string& path, const std::string& topic,
+                                          const hand_ik::hand::HandModel& model, long first,
+                                          long last, long& end) {
+  hand_ik::hand::CalibrationInput in;
+  in.frames = endsWith(path, ".bag") ? readBagFrames(path, topic, model, in.frame_period)
+                                     : readFileFrames(path, model, in.frame_period);
+  const long n = static_cast<long>(in.frames.size());
+  end = last < 0 ? n - 1 : std::min(last, n - 1);
+  if (first < 0 || first > end)
+    fail(path + ": frame range " + std::to_string(first) + ".." + std::to_string(end) +
+         " is empty");
+  in.frames = std::vector<std::vector<Eigen::Vector3d>>(in.frames.begin() + first,
+                                                        in.frames.begin() + end + 1);
+  return in;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -230,15 +251,8 @@ int main(int argc, char** argv) {
     const hh::HandDimensions nominal = hh::anthropometricDimensions(length, breadth);
     const hh::HandModel model =
         hh::HandModel::fromUrdfString(hh::makeHandUrdf(nominal, side), hh::loadMarkerMap(markers));
-    hh::CalibrationInput in;
-    in.frames = endsWith(input, ".bag") ? readBagFrames(input, topic, model, in.frame_period)
-                                        : readFileFrames(input, model, in.frame_period);
-    const long n = static_cast<long>(in.frames.size());
-    const long end = last < 0 ? n - 1 : std::min(last, n - 1);
-    if (first < 0 || first > end)
-      fail("frame range " + std::to_string(first) + ".." + std::to_string(end) + " is empty");
-    in.frames = std::vector<std::vector<Eigen::Vector3d>>(in.frames.begin() + first,
-                                                          in.frames.begin() + end + 1);
+    long end = 0;
+    const hh::CalibrationInput in = readInput(input, topic, model, first, last, end);
     const hh::CalibrationResult r = hh::calibrate(model, nominal, in, params);
     for (const auto& [path, text] :
          {std::pair{output, r.urdf}, std::pair{map_out, r.marker_map_yaml}}) {
@@ -309,8 +323,31 @@ int main(int argc, char** argv) {
       check.urdf = output;
       check.marker_map = map_out;
       check.topic = topic;
-      hand_ik::tools::printCheck(std::cout,
-                                 hand_ik::tools::checkCalibration(check, hh::TrackerParams{}));
+      // OTHER's own calibration (the same fit on the checked frames) is the reference: do
+      // the two fits agree, and which limits would it have allowed?
+      long check_end = 0;
+      const hh::CalibrationInput other =
+          readInput(check.recording, topic, model, check.first, check.last, check_end);
+      const std::string own = (std::filesystem::temp_directory_path() /
+                               ("hand_ik_calibrate_own_" + std::to_string(getpid()) + ".urdf"))
+                                  .string();
+      try {
+        std::ofstream(own) << hh::calibrate(model, nominal, other, params).urdf;
+        check.reference_urdf = own;
+        check.reference_label = "(" + check.recording + "'s own calibration)";
+      } catch (const hh::CalibrationError& e) {
+        std::cerr << "hand_ik_calibrate: warning: " << check.recording
+                  << " cannot be calibrated on its own (" << e.what()
+                  << "): no reference for the check\n";
+      }
+      try {
+        hand_ik::tools::printCheck(std::cout,
+                                   hand_ik::tools::checkCalibration(check, hh::TrackerParams{}));
+      } catch (...) {
+        std::filesystem::remove(own);
+        throw;
+      }
+      std::filesystem::remove(own);
     }
   } catch (const std::exception& e) {
     fail(e.what());

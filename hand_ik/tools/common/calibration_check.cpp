@@ -2,11 +2,13 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <iomanip>
 #include <limits>
+#include <optional>
 #include <sstream>
 
 #include <hand_ik_msgs/MarkerArray.h>
@@ -106,6 +108,24 @@ std::string makeWorkDir(const std::string& base) {
   return pattern;
 }
 
+/// Per finger, the three bone lengths (m): distances between its joint-centre links with
+/// every joint at 0.
+std::array<std::array<double, 3>, kToolFingers> boneLengths(const EvalHand& hand) {
+  std::vector<double> q(static_cast<std::size_t>(hand.tree.jointCount()), 0.0);
+  std::vector<Eigen::Isometry3d> poses;
+  hand.tree.forwardKinematics(q, Eigen::Isometry3d::Identity(), poses);
+  std::array<std::array<double, 3>, kToolFingers> out{};
+  for (std::size_t f = 0; f < out.size(); ++f) {
+    const auto& c = hand.layout.fingers[f].centre;
+    for (std::size_t b = 0; b < 3; ++b) {
+      out[f][b] = (poses[static_cast<std::size_t>(c[b + 1])].translation() -
+                   poses[static_cast<std::size_t>(c[b])].translation())
+                      .norm();
+    }
+  }
+  return out;
+}
+
 std::string fixed(double v, int precision) {
   if (!std::isfinite(v)) return "-";
   std::ostringstream s;
@@ -120,6 +140,15 @@ CheckResult checkCalibration(const CheckOptions& o, const hand::TrackerParams& p
   r.recording = o.recording;
   r.limit_tolerance = o.limit_tolerance;
   const EvalHand hand = loadEvalHand(o.urdf, o.marker_map);  // validates the model first
+  r.bones = boneLengths(hand);
+  std::optional<EvalHand> reference;
+  if (!o.reference_urdf.empty()) {
+    reference = loadEvalHand(o.reference_urdf, o.marker_map);
+    r.has_reference = true;
+    r.reference_label = o.reference_label.empty() ? o.reference_urdf : o.reference_label;
+    r.reference_limit_margin = o.reference_limit_margin;
+    r.reference_bones = boneLengths(*reference);
+  }
   const std::string work = makeWorkDir(o.work_dir);
   const fs::path dir = fs::path(work) / "check";
   fs::create_directories(dir);
@@ -142,8 +171,21 @@ CheckResult checkCalibration(const CheckOptions& o, const hand::TrackerParams& p
     // Joints at a limit: the tracked /joint_states against the model's limits.
     for (int f = 0; f < kToolFingers; ++f) {
       for (const int j : hand.layout.fingers[static_cast<std::size_t>(f)].joint) {
-        r.joints.push_back({hand.tree.jointNames()[static_cast<std::size_t>(j)], hand.tree.lower(j),
-                            hand.tree.upper(j), 0, 0});
+        JointAtLimit jl;
+        jl.joint = hand.tree.jointNames()[static_cast<std::size_t>(j)];
+        jl.lower = hand.tree.lower(j);
+        jl.upper = hand.tree.upper(j);
+        if (reference) {
+          const auto& names = reference->tree.jointNames();
+          const auto it = std::find(names.begin(), names.end(), jl.joint);
+          if (it == names.end()) {
+            throw ToolConfigError(o.reference_urdf + " has no joint " + jl.joint);
+          }
+          const int k = static_cast<int>(it - names.begin());
+          jl.reference_lower = reference->tree.lower(k);
+          jl.reference_upper = reference->tree.upper(k);
+        }
+        r.joints.push_back(jl);
       }
     }
     rosbag::Bag scored((dir / "scored.bag").string(), rosbag::bagmode::Read);
@@ -163,18 +205,22 @@ CheckResult checkCalibration(const CheckOptions& o, const hand::TrackerParams& p
         }
       }
       bool any = false;
+      bool allowed = false;  // by the reference
       for (std::size_t k = 0; k < r.joints.size(); ++k) {
         JointAtLimit& jl = r.joints[k];
         const double q = js->position[static_cast<std::size_t>(column[k])];
         if (q <= jl.lower + o.limit_tolerance) {
           ++jl.at_lower;
           any = true;
+          allowed = allowed || jl.reference_lower < jl.lower - o.reference_limit_margin;
         } else if (q >= jl.upper - o.limit_tolerance) {
           ++jl.at_upper;
           any = true;
+          allowed = allowed || jl.reference_upper > jl.upper + o.reference_limit_margin;
         }
       }
       if (any) ++r.frames_at_limit;
+      if (allowed) ++r.frames_at_limit_reference_allows;
     }
   } catch (...) {
     if (!o.keep) fs::remove_all(o.work_dir.empty() ? fs::path(work) : dir);
@@ -216,14 +262,44 @@ void printCheck(std::ostream& out, const CheckResult& r) {
   }
   out << "at a limit: " << r.frames_at_limit << " of " << r.frames
       << " frames with a finger joint within " << r.limit_tolerance << " rad of a limit\n";
+  auto reference = [&](double limit) {
+    if (!r.has_reference) return std::string();
+    std::ostringstream s;
+    s << " (reference " << limit << ")";
+    return s.str();
+  };
   for (const JointAtLimit& j : r.joints) {
     if (j.at_lower > 0) {
-      out << "  " << j.joint << " lower " << j.lower << " rad: " << j.at_lower << " frames\n";
+      out << "  " << j.joint << " lower " << j.lower << " rad" << reference(j.reference_lower)
+          << ": " << j.at_lower << " frames\n";
     }
     if (j.at_upper > 0) {
-      out << "  " << j.joint << " upper " << j.upper << " rad: " << j.at_upper << " frames\n";
+      out << "  " << j.joint << " upper " << j.upper << " rad" << reference(j.reference_upper)
+          << ": " << j.at_upper << " frames\n";
     }
   }
+  if (!r.has_reference) return;
+  out << "reference " << r.reference_label << ": " << r.frames_at_limit_reference_allows
+      << " frames with a finger joint at a limit the reference allows (wider by > "
+      << r.reference_limit_margin << " rad)\n";
+  out << std::left << std::setw(9) << "bones_mm" << std::right << std::setw(24) << "checked"
+      << std::setw(24) << "reference" << std::setw(10) << "max_diff"
+      << "\n";
+  double worst = 0.0;
+  for (std::size_t f = 0; f < r.bones.size(); ++f) {
+    std::ostringstream a;
+    std::ostringstream b;
+    double d = 0.0;
+    for (std::size_t k = 0; k < 3; ++k) {
+      a << (k ? " " : "") << fixed(r.bones[f][k] * kMm, 2);
+      b << (k ? " " : "") << fixed(r.reference_bones[f][k] * kMm, 2);
+      d = std::max(d, std::abs(r.bones[f][k] - r.reference_bones[f][k]));
+    }
+    worst = std::max(worst, d);
+    out << std::left << std::setw(9) << e.rows[f].name << std::right << std::setw(24) << a.str()
+        << std::setw(24) << b.str() << std::setw(10) << fixed(d * kMm, 2) << "\n";
+  }
+  out << "largest bone-length difference: " << fixed(worst * kMm, 2) << " mm\n";
 }
 
 }  // namespace hand_ik::tools

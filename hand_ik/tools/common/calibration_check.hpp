@@ -14,7 +14,9 @@
 ///   const auto r = hand_ik::tools::checkCalibration(o, hand_ik::hand::TrackerParams{});
 ///   hand_ik::tools::printCheck(std::cout, r);
 
+#include <array>
 #include <cstddef>
+#include <limits>
 #include <ostream>
 #include <string>
 #include <vector>
@@ -36,6 +38,12 @@ struct CheckOptions {
   long last{-1};  ///< last frame used (inclusive); < 0: the last frame
   /// A finger joint within this of a limit (rad) is at the limit (the tracker clamps there).
   double limit_tolerance{1e-4};
+  /// Optional second model (e.g. OTHER's own calibration) compared with `urdf`: its bone
+  /// lengths, and which joints at a limit of `urdf` it would have allowed further (its
+  /// limit wider by more than reference_limit_margin, rad).
+  std::string reference_urdf;
+  std::string reference_label;  ///< how printCheck names it (default: the path)
+  double reference_limit_margin{1e-3};
   std::string work_dir;  ///< for the input and scored bags; empty: the system's temp dir
   bool keep{false};      ///< keep the bags (work_dir/check/{input,scored}.bag)
 };
@@ -47,6 +55,9 @@ struct JointAtLimit {
   double upper{0.0};
   std::size_t at_lower{0};
   std::size_t at_upper{0};
+  /// The reference model's limits (NaN without one).
+  double reference_lower{std::numeric_limits<double>::quiet_NaN()};
+  double reference_upper{std::numeric_limits<double>::quiet_NaN()};
 };
 
 struct CheckResult {
@@ -58,6 +69,16 @@ struct CheckResult {
   std::vector<JointAtLimit> joints;  ///< every finger joint (thumb .. little, joint order)
   std::size_t frames_at_limit{0};    ///< frames with any finger joint at a limit
   double limit_tolerance{0.0};
+  /// With a reference model: frames with a finger joint at a limit of the checked model
+  /// that the reference's limit would have allowed further.
+  bool has_reference{false};
+  std::string reference_label;
+  std::size_t frames_at_limit_reference_allows{0};
+  double reference_limit_margin{0.0};
+  /// Bone lengths (m; MCP-PIP, PIP-DIP, DIP-tip, thumb CMC-MCP, MCP-IP, IP-tip) per finger
+  /// (thumb .. little) of the checked model and of the reference (zeros without one).
+  std::array<std::array<double, 3>, kToolFingers> bones{};
+  std::array<std::array<double, 3>, kToolFingers> reference_bones{};
 };
 
 /// Throws ToolConfigError on unreadable input, an empty frame range or a bad model.
@@ -67,7 +88,8 @@ struct CheckResult {
 /// The figures as a table (docs/tools.md, "hand_ik_calibrate --check"): per finger and all,
 /// tip residual (% <= 1 mm, RMS, max, samples), spurious jumps, joint-centre RMSE with
 /// ground truth; per *_middle marker its distance to its bone (mean, std) and residual
-/// (RMS); the joints at a limit.
+/// (RMS); the joints at a limit; with a reference model, the bone lengths of both and the
+/// frames at a limit the reference allows.
 void printCheck(std::ostream& out, const CheckResult& result);
 
 }  // namespace hand_ik::tools

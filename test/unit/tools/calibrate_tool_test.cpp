@@ -21,6 +21,7 @@
 #include <rosbag/bag.h>
 #include <rosbag/view.h>
 
+#include "common/calibration_check.hpp"
 #include "common/sim.hpp"
 
 namespace {
@@ -52,8 +53,14 @@ struct Middle {
   double mean{NAN}, std{NAN}, residual{NAN};
   long samples{-1};
 };
+struct Bones {
+  std::array<double, 3> checked{}, reference{};
+  double max_diff{NAN};
+};
 struct Check {
-  long first{-1}, last{-1}, tracked{-1}, at_limit{-1};
+  long first{-1}, last{-1}, tracked{-1}, at_limit{-1}, reference_allows{-1};
+  std::map<std::string, Bones> bones;  // thumb .. little
+  double largest_bone_difference{NAN};
   std::map<std::string, Row> rows;  // thumb .. little, all
   std::map<std::string, Middle> middle;
 };
@@ -68,6 +75,7 @@ Check parse(const std::string& out) {
   std::istringstream lines(out);
   std::string line;
   bool in_check = false;
+  bool in_bones = false;
   while (std::getline(lines, line)) {
     std::istringstream w(line);
     std::string first;
@@ -83,6 +91,30 @@ Check parse(const std::string& out) {
       continue;
     }
     if (!in_check) continue;
+    if (first == "bones_mm") {
+      in_bones = true;
+      continue;
+    }
+    if (in_bones && first != "largest") {
+      Bones b;
+      for (double& v : b.checked) w >> v;
+      for (double& v : b.reference) w >> v;
+      w >> b.max_diff;
+      c.bones[first] = b;
+      continue;
+    }
+    if (first == "largest") {
+      std::string skip;
+      w >> skip >> skip >> c.largest_bone_difference;
+      continue;
+    }
+    if (first == "reference") {  // reference (NAME's own calibration): N frames ...
+      std::string word;
+      while (w >> word && word.back() != ':') {
+      }
+      w >> c.reference_allows;
+      continue;
+    }
     static const std::vector<std::string> rows = {"thumb", "index",  "middle",
                                                   "ring",  "little", "all"};
     if (std::find(rows.begin(), rows.end(), first) != rows.end()) {
@@ -198,6 +230,78 @@ TEST_F(CalibrateTool, ChecksAnotherTakeOfTheSameSubject) {
   }
   EXPECT_GE(c.at_limit, 0);
   EXPECT_LE(c.at_limit, c.tracked);
+  // Against the take's own calibration: both fits' bones, their largest difference.
+  ASSERT_EQ(c.bones.size(), 5u) << out;
+  double largest = 0.0;
+  for (const auto& [finger, b] : c.bones) {
+    double d = 0.0;
+    for (std::size_t k = 0; k < 3; ++k) {
+      EXPECT_GT(b.checked[k], 15.0) << finger;  // mm: a phalanx of a 0.2 m hand
+      EXPECT_LT(b.checked[k], 65.0) << finger;
+      d = std::max(d, std::abs(b.checked[k] - b.reference[k]));
+    }
+    EXPECT_NEAR(b.max_diff, d, 0.011) << finger;  // printed to 0.01 mm
+    largest = std::max(largest, b.max_diff);
+  }
+  EXPECT_NEAR(c.largest_bone_difference, largest, 0.011);
+  EXPECT_GE(c.reference_allows, 0);
+  EXPECT_LE(c.reference_allows, c.at_limit);
+}
+
+/// A copy of `urdf` with every joint limit moved outwards by `widen` (rad).
+std::string widened(const std::string& urdf, double widen) {
+  std::ifstream in(urdf);
+  std::stringstream s;
+  s << in.rdbuf();
+  std::string text = s.str();
+  for (const auto& [key, sign] :
+       {std::pair{std::string("lower=\""), -1.0}, std::pair{std::string("upper=\""), 1.0}}) {
+    for (std::size_t p = text.find(key); p != std::string::npos; p = text.find(key, p + 1)) {
+      const std::size_t a = p + key.size();
+      const std::size_t b = text.find('"', a);
+      const double v = std::stod(text.substr(a, b - a)) + sign * widen;
+      std::ostringstream o;
+      o.precision(17);
+      o << v;
+      text.replace(a, b - a, o.str());
+    }
+  }
+  const std::string path = temp("widened.urdf");
+  std::ofstream(path) << text;
+  return path;
+}
+
+// The reference comparison: the same model as reference allows nothing further; a model
+// whose every limit is 0.1 rad wider allows every frame at a limit; bones compared.
+TEST_F(CalibrateTool, ReferenceLimitsAreCompared) {
+  hand_ik::tools::CheckOptions o;
+  o.urdf = "config/urdf/hand_right.urdf";
+  o.marker_map = "config/markers_glove.yaml";
+  o.recording = temp("wrong.bag");
+  o.reference_urdf = o.urdf;
+  const hand_ik::tools::CheckResult same =
+      hand_ik::tools::checkCalibration(o, hand_ik::hand::TrackerParams{});
+  ASSERT_GT(same.frames_at_limit, 0u);
+  EXPECT_EQ(same.frames_at_limit_reference_allows, 0u);
+  for (std::size_t f = 0; f < same.bones.size(); ++f) {
+    for (std::size_t k = 0; k < 3; ++k) {
+      EXPECT_EQ(same.bones[f][k], same.reference_bones[f][k]);
+      EXPECT_GT(same.bones[f][k], 0.015);
+    }
+  }
+  o.reference_urdf = widened(o.urdf, 0.1);
+  const hand_ik::tools::CheckResult wide =
+      hand_ik::tools::checkCalibration(o, hand_ik::hand::TrackerParams{});
+  fs::remove(o.reference_urdf);
+  EXPECT_EQ(wide.frames_at_limit, same.frames_at_limit);  // the same tracking
+  EXPECT_EQ(wide.frames_at_limit_reference_allows, wide.frames_at_limit);
+  std::size_t at_limit = 0;
+  for (const auto& j : wide.joints) {
+    EXPECT_NEAR(j.reference_lower, j.lower - 0.1, 1e-12) << j.joint;
+    EXPECT_NEAR(j.reference_upper, j.upper + 0.1, 1e-12) << j.joint;
+    at_limit += j.at_lower + j.at_upper;
+  }
+  EXPECT_GE(at_limit, wide.frames_at_limit);  // a frame may have several joints at a limit
 }
 
 TEST_F(CalibrateTool, AWrongSubjectChecksWorse) {
