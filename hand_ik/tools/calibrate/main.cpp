@@ -62,13 +62,16 @@ constexpr const char* kUsage =
     "                    figures: tip residual (% of visible frames <= 1 mm, RMS, max) and\n"
     "                    spurious jumps per finger, each *_middle marker's distance to its\n"
     "                    bone (mean, std) and residual, the joint-centre RMSE where OTHER\n"
-    "                    is a hand_ik_sim bag, and the frames with a joint at a limit\n"
+    "                    is a hand_ik_sim bag, and the frames with a joint at a limit;\n"
+    "                    OTHER's frames are also calibrated on their own, and the two fits'\n"
+    "                    bone lengths and limits compared (docs/tools.md)\n"
     "  --check-first N --check-last N  frames of OTHER to track (0-based, inclusive;\n"
     "                    default: all); OTHER may be INPUT itself (its other half)\n"
     "  -h, --help        this text\n"
     "\n"
     "Exit status: 0 calibrated (and checked, whatever the figures), 1 error (unreadable\n"
-    "input, empty frame range, a fit that fails), 2 bad command line.\n";
+    "input, empty frame range, a value that is not a number, a fit that fails), 2 unknown\n"
+    "option or no INPUT / -o.\n";
 
 [[noreturn]] void fail(const std::string& msg) {
   std::cerr << "hand_ik_calibrate: " << msg << "\n";
