@@ -31,7 +31,8 @@ constexpr const char* kUsage =
     "                         [--hand-length M] [--hand-breadth M] [--first N] [--last N]\n"
     "                         [--topic /markers] [--quantile Q] [--palm-offset]\n"
     "                         [--palm-offset-min-spread RAD] [--palm-offset-max-error MM]\n"
-    "                         [--check OTHER [--check-first N] [--check-last N]]\n"
+    "                         [--check OTHER [--check-first N] [--check-last N]\n"
+    "                          [--check-baseline URDF [--check-baseline-markers MAP]]]\n"
     "\n"
     "Fits the anthropometric hand (hand_ik_make_urdf) to one subject: hand scale from the\n"
     "palm markers' distances, palm-marker placement (shape; translation relative to the\n"
@@ -65,6 +66,9 @@ constexpr const char* kUsage =
     "                    is a hand_ik_sim bag, and the frames with a joint at a limit;\n"
     "                    OTHER's frames are also calibrated on their own, and the two fits'\n"
     "                    bone lengths and limits compared (docs/tools.md)\n"
+    "  --check-baseline URDF  then track OTHER with URDF too (e.g. the nominal hand, or a\n"
+    "                    simulated subject's true URDF) and print the same figures\n"
+    "  --check-baseline-markers MAP  its marker map (default: --markers)\n"
     "  --check-first N --check-last N  frames of OTHER to track (0-based, inclusive;\n"
     "                    default: all); OTHER may be INPUT itself (its other half)\n"
     "  -h, --help        this text\n"
@@ -189,6 +193,7 @@ int main(int argc, char** argv) {
   double length = hh::kDefaultHandLength, breadth = hh::kDefaultHandBreadth;
   long first = 0, last = -1;
   hand_ik::tools::CheckOptions check;
+  std::string baseline, baseline_markers;
   hh::CalibrationParams params;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -229,6 +234,10 @@ int main(int argc, char** argv) {
       params.palm_offset_max_error = number(a, value()) * 1e-3;
     } else if (a == "--check") {
       check.recording = value();
+    } else if (a == "--check-baseline") {
+      baseline = value();
+    } else if (a == "--check-baseline-markers") {
+      baseline_markers = value();
     } else if (a == "--check-first") {
       check.first = static_cast<long>(number(a, value()));
     } else if (a == "--check-last") {
@@ -346,6 +355,14 @@ int main(int argc, char** argv) {
       try {
         hand_ik::tools::printCheck(std::cout,
                                    hand_ik::tools::checkCalibration(check, hh::TrackerParams{}));
+        if (!baseline.empty()) {
+          hand_ik::tools::CheckOptions b = check;
+          b.urdf = baseline;
+          b.marker_map = baseline_markers.empty() ? markers : baseline_markers;
+          b.reference_urdf.clear();
+          hand_ik::tools::printCheck(
+              std::cout, hand_ik::tools::checkCalibration(b, hh::TrackerParams{}), "baseline");
+        }
       } catch (...) {
         std::filesystem::remove(own);
         throw;

@@ -138,6 +138,7 @@ std::string fixed(double v, int precision) {
 CheckResult checkCalibration(const CheckOptions& o, const hand::TrackerParams& params) {
   CheckResult r;
   r.recording = o.recording;
+  r.urdf = o.urdf;
   r.limit_tolerance = o.limit_tolerance;
   const EvalHand hand = loadEvalHand(o.urdf, o.marker_map);  // validates the model first
   r.bones = boneLengths(hand);
@@ -230,10 +231,10 @@ CheckResult checkCalibration(const CheckOptions& o, const hand::TrackerParams& p
   return r;
 }
 
-void printCheck(std::ostream& out, const CheckResult& r) {
+void printCheck(std::ostream& out, const CheckResult& r, const std::string& heading) {
   const EvalReport& e = r.report;
-  out << "check: " << r.recording << " frames " << r.first << ".." << r.last << ", " << r.frames
-      << " tracked\n";
+  out << heading << ": " << r.urdf << " on " << r.recording << " frames " << r.first << ".."
+      << r.last << ", " << r.frames << " tracked\n";
   out << std::left << std::setw(9) << "finger" << std::right << std::setw(11) << "tip<=1mm_%"
       << std::setw(12) << "tip_rms_mm" << std::setw(12) << "tip_max_mm" << std::setw(9) << "tips"
       << std::setw(10) << "spurious" << std::setw(8) << "judged" << std::setw(12) << "jc_rmse_mm"

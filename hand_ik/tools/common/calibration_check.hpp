@@ -61,6 +61,7 @@ struct JointAtLimit {
 };
 
 struct CheckResult {
+  std::string urdf;  ///< the model tracked with
   std::string recording;
   long first{0};
   long last{0};
@@ -90,6 +91,8 @@ struct CheckResult {
 /// ground truth; per *_middle marker its distance to its bone (mean, std) and residual
 /// (RMS); the joints at a limit; with a reference model, the bone lengths of both and the
 /// frames at a limit the reference allows.
-void printCheck(std::ostream& out, const CheckResult& result);
+/// `heading` starts the first line ("check", or "baseline" for the same take tracked with
+/// another model).
+void printCheck(std::ostream& out, const CheckResult& result, const std::string& heading = "check");
 
 }  // namespace hand_ik::tools

@@ -23,6 +23,7 @@
 
 #include "common/calibration_check.hpp"
 #include "common/sim.hpp"
+#include "hand_ik/hand/urdf_generator.hpp"
 
 namespace {
 
@@ -70,7 +71,8 @@ double num(const std::string& s) {
 }
 
 /// The figures printCheck writes (docs/tools.md, "hand_ik_calibrate --check").
-Check parse(const std::string& out) {
+/// `heading`: "check", or "baseline" (--check-baseline's table).
+Check parse(const std::string& out, const std::string& heading = "check") {
   Check c;
   std::istringstream lines(out);
   std::string line;
@@ -80,10 +82,15 @@ Check parse(const std::string& out) {
     std::istringstream w(line);
     std::string first;
     w >> first;
-    if (first == "check:") {
-      in_check = true;
-      std::string path, frames, range, tracked;
-      w >> path >> frames >> range >> tracked;
+    if (first == "check:" || first == "baseline:") {
+      in_check = first == heading + ":";
+      in_bones = false;
+      if (!in_check) continue;
+      // HEADING: URDF on OTHER frames N..M, K tracked
+      std::string word, range, tracked;
+      while (w >> word && word != "frames") {
+      }
+      w >> range >> tracked;
       const auto dots = range.find("..");
       c.first = std::stol(range.substr(0, dots));
       c.last = std::stol(range.substr(dots + 2));
@@ -175,9 +182,21 @@ class CalibrateTool : public ::testing::Test {
     calib.duration = hand_ik::tools::calibrationPassDuration(calib);
     (void)hand_ik::tools::simulateToBag(calib, temp("calib.bag"));
     // Another take of the same subject (grasps and contacts it was not calibrated on, with
-    // occlusion bursts), and the same take of a subject 0.02 m shorter.
+    // occlusion bursts), and the same take of a subject 0.02 m shorter, simulated from its
+    // own URDF (the anthropometric hand of that length, as hand_ik_bench_accuracy's
+    // subjects) so that --check-baseline can track it with the truth.
+    {
+      std::ofstream(temp("true_wrong.urdf")) << hand_ik::hand::makeHandUrdf(
+          hand_ik::hand::anthropometricDimensions(
+              0.18, hand_ik::hand::kDefaultHandBreadth * 0.18 / hand_ik::hand::kDefaultHandLength),
+          hand_ik::hand::Side::kRight, "test_calibrate_tool");
+    }
     for (const auto& [name, length] : {std::pair{"other", 0.2}, std::pair{"wrong", 0.18}}) {
       hand_ik::tools::SimOptions o = subject(length, 2);
+      if (std::string(name) == "wrong") {
+        o.urdf = temp("true_wrong.urdf");
+        o.hand_length.reset();
+      }
       o.motions = hand_ik::tools::parseMotions("grasp,pinch");
       o.duration = 12.0;
       o.occlusion_probability = 0.002;
@@ -185,7 +204,8 @@ class CalibrateTool : public ::testing::Test {
     }
   }
   static void TearDownTestSuite() {
-    for (const char* f : {"calib.bag", "other.bag", "wrong.bag", "s.urdf", "s_markers.yaml"}) {
+    for (const char* f :
+         {"calib.bag", "other.bag", "wrong.bag", "true_wrong.urdf", "s.urdf", "s_markers.yaml"}) {
       fs::remove(temp(f));
     }
   }
@@ -314,6 +334,28 @@ TEST_F(CalibrateTool, AWrongSubjectChecksWorse) {
   EXPECT_LT(bad.tip_percent, good.tip_percent - 10.0) << good_out << bad_out;
   EXPECT_GT(bad.tip_rms, 1.5 * good.tip_rms) << good_out << bad_out;
   EXPECT_GT(bad.jc_rmse, good.jc_rmse) << good_out << bad_out;
+}
+
+// --check-baseline: the same take tracked with the subject's true URDF (the one simulated)
+// too; its figures are printed as a second table, and the true model tracks the wrong
+// subject's take better than the calibration of another subject does.
+TEST_F(CalibrateTool, PrintsABaseline) {
+  std::string out;
+  ASSERT_EQ(
+      calibrate(args("wrong.bag") + " --check-baseline '" + temp("true_wrong.urdf") + "'", out), 0)
+      << out;
+  const Check checked = parse(out);
+  const Check baseline = parse(out, "baseline");
+  ASSERT_EQ(baseline.tracked, checked.tracked) << out;
+  ASSERT_EQ(baseline.rows.size(), 6u) << out;
+  EXPECT_EQ(baseline.rows.at("all").tips, checked.rows.at("all").tips);
+  EXPECT_LT(baseline.rows.at("all").jc_rmse, checked.rows.at("all").jc_rmse) << out;
+  EXPECT_GT(baseline.rows.at("all").tip_percent, checked.rows.at("all").tip_percent) << out;
+  EXPECT_EQ(baseline.bones.size(), 0u) << "no reference for the baseline";
+  // The checked table is the same as without the baseline.
+  std::string plain;
+  ASSERT_EQ(calibrate(args("wrong.bag"), plain), 0);
+  EXPECT_EQ(parse(plain).rows.at("all").tip_rms, checked.rows.at("all").tip_rms);
 }
 
 TEST_F(CalibrateTool, ChecksAFrameRangeAndFailsClearly) {
