@@ -20,22 +20,45 @@
 namespace hand_ik::hand {
 namespace {
 
-/// The claim of a converged finger: its published tip is on its marker. A solve that met
+/// The claim of a converged finger: its published tip is on its marker (with bone markers:
+/// within their noise, the fit's MISFIT flags a marker beyond it). A solve that met
 /// the marker but whose output a limit then moved off it says which limit. A finger
 /// gliding back from a prediction is converged when its published tip is on its marker,
 /// else lagging (the glide's speed bound holds it back). Then the frame's status.
 void claimStatuses(const tracker::Model& model, tracker::Data& data) noexcept {
-  const double converged = model.params.solver.converged_residual;
-  for (FingerResult& r : data.pose.fingers) {
+  const TrackerParams& p = model.params;
+  const double converged = p.solver.converged_residual;
+  bool any_bone = false;
+  for (const FingerResult& r : data.pose.fingers) any_bone = any_bone || r.bone_markers > 0;
+  // With bone markers every marker the finger was fitted to counts: their published
+  // positions from the output's forward kinematics.
+  if (any_bone)
+    (void)forwardKinematics(model.hand, data.pose.angles.data(), data.pose.root, data.fk);
+  for (int f = 0; f < kFingers; ++f) {
+    FingerResult& r = data.pose.fingers[static_cast<std::size_t>(f)];
     if (r.blending) {
       r.lagging = r.residual > converged;
       r.constrained = false;
       continue;
     }
-    const bool off =
-        !r.predicted && r.status == fabrik::Status::kConverged && r.residual > converged;
+    bool bone_off = false;
+    if (r.bone_markers > 0 && !r.predicted) {
+      const tracker::FingerGeometry& g = model.finger[static_cast<std::size_t>(f)];
+      for (int k = 0; k < g.bone_marker_count; ++k) {
+        const auto m = static_cast<std::size_t>(g.bone_marker[k]);
+        if (!data.usable[m]) continue;
+        bone_off = bone_off || (data.fk.marker_position[m] - data.measured[m]).norm() >
+                                   converged + 3.0 * p.solver.bone_marker_noise;
+      }
+    }
+    // Fitted with bone markers, the tip's claim allows its noise (the fit is a compromise).
+    const double allowed = converged + (r.bone_markers > 0 ? 3.0 * p.solver.marker_noise : 0.0);
+    const bool off = !r.predicted && r.status == fabrik::Status::kConverged &&
+                     (r.residual > allowed || bone_off);
+    // Off after a fit that met its markers: the speed limit (LAGGING), else what came after
+    // the fit (the constraints, or the finger plane across which the fit does not move).
     r.lagging = off && r.lagging;
-    r.constrained = off && !r.lagging;
+    r.constrained = off && !r.lagging && !r.misfit;
   }
   bool any_predicted = false;
   for (const FingerResult& r : data.pose.fingers) any_predicted = any_predicted || r.predicted;

@@ -44,11 +44,14 @@ void TrackerParams::validate() const {
   finite(s.stop.time_budget, "~solver/time_budget", "s; <= 0: off");
   atLeast(s.stop.stall_restarts, 0, "~solver/stall_restarts");
   positive(s.converged_residual, "~solver/converged_residual", "m");
+  positive(s.marker_noise, "~solver/marker_noise", "m");
+  positive(s.bone_marker_noise, "~solver/bone_marker_noise", "m");
 
   const Constraints& c = constraints;
   nonNegative(c.dip_pip_ratio, "~constraints/dip_pip_ratio", "rad/rad");
   nonNegative(c.thumb_ip_mcp_ratio, "~constraints/thumb_ip_mcp_ratio", "rad/rad");
   nonNegative(c.coupling_reach_slack, "~constraints/coupling_reach_slack", "m");
+  positive(c.coupling_spread, "~constraints/coupling_spread", "rad");
   finite(c.min_adjacent_spread, "~constraints/min_adjacent_spread", "rad");
   finite(c.max_adjacent_spread, "~constraints/max_adjacent_spread", "rad");
   if (!(c.min_adjacent_spread <= c.max_adjacent_spread))
@@ -66,6 +69,7 @@ void TrackerParams::validate() const {
   const Continuity& k = continuity;
   nonNegative(k.max_abduction_speed, "~continuity/max_abduction_speed", "rad/s; 0: off");
   nonNegative(k.max_joint_speed, "~continuity/max_joint_speed", "m/s; 0: off");
+  nonNegative(k.coupling_time_constant, "~continuity/coupling_time_constant", "s; 0: no memory");
   if (k.prediction_window < 0 || k.prediction_window > kMaxPredictionWindow)
     reject("~continuity/prediction_window",
            "in [0, " + std::to_string(kMaxPredictionWindow) + "] (frames)", k.prediction_window);

@@ -229,12 +229,15 @@ NodeConfig loadConfig(const ros::NodeHandle& nh, const ros::NodeHandle& pnh) {
   optional(pnh, "solver/stall_restarts", solver.stop.stall_restarts);
   optional(pnh, "solver/run_fabrik_when_coupled", solver.run_fabrik_when_coupled);
   optional(pnh, "solver/bone_markers", solver.bone_markers);
+  optionalDouble(pnh, "solver/marker_noise", solver.marker_noise);
+  optionalDouble(pnh, "solver/bone_marker_noise", solver.bone_marker_noise);
 
   auto& constraints = c.tracker.constraints;
   optional(pnh, "constraints/joint_limits", constraints.joint_limits);
   optional(pnh, "constraints/intradigital_coupling", constraints.intradigital_coupling);
   optionalDouble(pnh, "constraints/coupling_reach_slack", constraints.coupling_reach_slack);
   optionalDouble(pnh, "constraints/dip_pip_ratio", constraints.dip_pip_ratio);
+  optionalDouble(pnh, "constraints/coupling_spread", constraints.coupling_spread);
   optionalDouble(pnh, "constraints/thumb_ip_mcp_ratio", constraints.thumb_ip_mcp_ratio);
   optional(pnh, "constraints/transdigital_limits", constraints.transdigital_limits);
   optionalDouble(pnh, "constraints/min_adjacent_spread", constraints.min_adjacent_spread);
@@ -253,6 +256,7 @@ NodeConfig loadConfig(const ros::NodeHandle& nh, const ros::NodeHandle& pnh) {
   auto& continuity = c.tracker.continuity;
   optionalDouble(pnh, "continuity/max_abduction_speed", continuity.max_abduction_speed);
   optionalDouble(pnh, "continuity/max_joint_speed", continuity.max_joint_speed);
+  optionalDouble(pnh, "continuity/coupling_time_constant", continuity.coupling_time_constant);
   optional(pnh, "continuity/prediction_window", continuity.prediction_window);
   optionalDouble(pnh, "continuity/prediction_time_constant", continuity.prediction_time_constant);
   optionalDouble(pnh, "continuity/prediction_coupling", continuity.prediction_coupling);

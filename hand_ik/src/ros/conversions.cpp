@@ -31,6 +31,7 @@ std::uint8_t fingerStatusCode(const hand::FingerResult& r, hand::FrameStatus fra
   using F = hand_ik_msgs::FingerStatus;
   if (frame == hand::FrameStatus::kHold || frame == hand::FrameStatus::kInvalid) return F::INVALID;
   if (r.predicted) return F::PREDICTED;
+  if (r.misfit) return F::MISFIT;
   if (r.lagging) return F::LAGGING;
   if (r.constrained) return F::CONSTRAINED;
   switch (r.status) {
@@ -90,6 +91,8 @@ const char* fingerStatusName(std::uint8_t code) noexcept {
       return "CONSTRAINED";
     case F::LAGGING:
       return "LAGGING";
+    case F::MISFIT:
+      return "MISFIT";
     default:
       return "UNKNOWN";
   }

@@ -228,6 +228,15 @@ AccuracyResult runScenario(const AccuracyScenario& s, const hand::TrackerParams&
   const std::string scored = (dir / "scored.bag").string();
   std::string urdf;
   std::string markers;
+  // A simulated scenario tells the tracker its sensor model: the simulator's markers sit
+  // rigidly on their bones with kNoise per axis, misplaced by up to marker_offset_noise
+  // (uniform: sigma = that / sqrt(3)); a real recording runs with the shipped noise model.
+  hand::TrackerParams tracker_params = params;
+  if (s.recording.empty() && s.input_bag.empty()) {
+    const double misplaced = s.marker_offset_noise / std::sqrt(3.0);
+    tracker_params.solver.marker_noise = std::hypot(kNoise, misplaced);
+    tracker_params.solver.bone_marker_noise = std::hypot(kNoise, misplaced);
+  }
   if (!s.recording.empty() || !s.input_bag.empty()) {
     urdf = s.recording_urdf;
     markers = s.recording_markers;
@@ -268,7 +277,7 @@ AccuracyResult runScenario(const AccuracyScenario& s, const hand::TrackerParams&
     result.bone_markers_used =
         result.bone_markers_used ||
         (params.solver.bone_markers && model.marker(m).role == hand::MarkerRole::kMiddle);
-  result.frames = track(input, scored, model, eval_hand.tree, params, result.track_seconds);
+  result.frames = track(input, scored, model, eval_hand.tree, tracker_params, result.track_seconds);
   result.report = evaluateBag(scored, eval_hand, EvalOptions{});
   result.report.frames.clear();  // per-frame records are not needed here
   if (!keep) fs::remove_all(dir);

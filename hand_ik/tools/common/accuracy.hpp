@@ -56,7 +56,9 @@ struct AccuracyResult {
   double total_seconds{0.0};  ///< simulate + track + write + score
 };
 
-/// Simulates (or reads) the scenario, tracks it with `params`, scores it. Bags go in
+/// Simulates (or reads) the scenario, tracks it with `params`, scores it. A simulated
+/// scenario replaces params.solver.marker_noise and bone_marker_noise by the simulator's
+/// (0.5 mm per axis, with the markers' misplacement where the scenario has one). Bags go in
 /// `work_dir` (input.bag, scored.bag per scenario name) and are removed unless `keep`.
 /// Throws ToolConfigError / std::runtime_error on unusable input.
 [[nodiscard]] AccuracyResult runScenario(const AccuracyScenario& scenario,

@@ -73,6 +73,15 @@ TEST(TrackerBoneMarkers, TheModelFindsTheGloveMiddleMarkers) {
 }
 
 /// Joint-centre RMSE (m) and tip residuals over 1 mm of a tracker on `frames` poses.
+/// The noise model of markers rigid on their bones (the simulator's, and these tests'): the
+/// bone markers as precise as the tip marker, 0.5 mm.
+TrackerParams rigidMarkers() {
+  TrackerParams p;
+  p.solver.marker_noise = 0.0005;
+  p.solver.bone_marker_noise = 0.0005;
+  return p;
+}
+
 struct Score {
   double rmse{0.0};
   double worst_flexion{0.0};  ///< largest MCP flexion error, index..little (rad)
@@ -90,7 +99,7 @@ TEST(TrackerBoneMarkers, NoiseFreePosesTheTipAloneCannotTellAreFitted) {
     const HandModel model = loadModel(side, "glove");
     TrackerParams off;
     off.solver.bone_markers = false;
-    Tracker with(model, TrackerParams{});
+    Tracker with(model, rigidMarkers());
     Tracker without(model, off);
     HandData data(model);
     std::mt19937 rng(11);
@@ -131,7 +140,9 @@ TEST(TrackerBoneMarkers, NoiseFreePosesTheTipAloneCannotTellAreFitted) {
     EXPECT_LT(a.worst_flexion, 2.5 * kDeg) << side;
     EXPECT_LT(a.worst_thumb, 8.0 * kDeg) << side;
     EXPECT_GT(b.worst_thumb, 20.0 * kDeg) << side;
-    EXPECT_LT(a.worst_tip, 1e-4) << side;
+    // The fit weighs the tip like any marker of its noise: noise-free, only the coupling
+    // prior's pull takes it off its marker, by well under that noise (0.5 mm).
+    EXPECT_LT(a.worst_tip, 0.5e-3) << side;
     EXPECT_LT(a.rmse, 0.85 * b.rmse) << side;
   }
 }
@@ -195,6 +206,89 @@ TEST(TrackerBoneMarkers, AMissingMiddleMarkerGivesTheTipOnlySolve) {
     const HandPose& a = with.update(frame);
     const HandPose& b = without.update(frame);
     for (int j = 0; j < 4 * kFingers; ++j) EXPECT_EQ(a.angles[j], b.angles[j]) << trial;
+  }
+}
+
+TEST(TrackerBoneMarkers, StatusesAreTrueOfThePublishedPose) {
+  // Noisy motion, markers rigid on their bones: a finger claiming CONVERGED has every marker
+  // it was fitted to within ~solver/converged_residual + 3 sigma of the published pose (its
+  // forward kinematics), and most fingers claim it.
+  const HandModel model = loadModel("right", "glove");
+  const TrackerParams params = rigidMarkers();
+  Tracker tracker(model, params);
+  HandData data(model);
+  HandData published(model);
+  std::mt19937 rng(7);
+  std::normal_distribution<double> noise(0.0, params.solver.marker_noise);
+  int claims = 0;
+  int solved = 0;
+  int misfits = 0;
+  double worst_tip = 0.0;
+  double worst_middle = 0.0;
+  for (int i = 0; i < 600; ++i) {
+    const double t = 0.01 * i;
+    fk(model, motionAt(model, t), rootPose(0.2 * t), data);
+    MarkerFrame frame = frameFrom(model, data, t);
+    for (int m = 0; m < model.markerCount(); ++m)
+      frame.position[m] += Eigen::Vector3d(noise(rng), noise(rng), noise(rng));
+    const HandPose& pose = tracker.update(frame);
+    Angles q{};
+    for (int j = 0; j < model.jointCount(); ++j) q[j] = pose.angles[j];
+    fk(model, q, pose.root, published);
+    for (int f = 0; f < kFingers; ++f) {
+      const FingerResult& r = pose.fingers[f];
+      if (r.predicted) continue;
+      ++solved;
+      misfits += r.misfit ? 1 : 0;
+      const bool converged = r.status == fabrik::Status::kConverged && !r.misfit && !r.lagging &&
+                             !r.constrained && !r.blending;
+      if (!converged) continue;
+      ++claims;
+      EXPECT_GT(r.bone_markers, 0);
+      const FingerModel& fm = model.finger(fingerAt(f));
+      worst_tip = std::max(
+          worst_tip,
+          (published.marker_position[fm.tip_marker] - frame.position[fm.tip_marker]).norm());
+      worst_middle = std::max(
+          worst_middle,
+          (published.marker_position[fm.middle_marker] - frame.position[fm.middle_marker]).norm());
+    }
+  }
+  std::printf("CONVERGED %d of %d solved fingers (MISFIT %d); worst tip %.2f mm, middle %.2f mm\n",
+              claims, solved, misfits, worst_tip * 1e3, worst_middle * 1e3);
+  const double slack = params.solver.converged_residual;
+  EXPECT_LE(worst_tip, slack + 3.0 * params.solver.marker_noise);
+  EXPECT_LE(worst_middle, slack + 3.0 * params.solver.bone_marker_noise);
+  // 89 % measured: the rest are held off by the abduction (plane) noise of curled fingers,
+  // and say so (CONSTRAINED, MISFIT).
+  EXPECT_GT(claims, 0.8 * solved);
+}
+
+TEST(TrackerBoneMarkers, AMisplacedMiddleMarkerIsReportedAsMisfit) {
+  // The same pose, noise-free, with the index's middle marker where it belongs and 20 mm
+  // away: only the second makes the index MISFIT, and no other finger.
+  const HandModel model = loadModel("right", "glove");
+  Tracker tracker(model, rigidMarkers());
+  HandData data(model);
+  std::mt19937 rng(9);
+  for (int trial = 0; trial < 10; ++trial) {
+    fk(model, uncoupledPose(model, rng), rootPose(trial), data);
+    MarkerFrame frame = frameFrom(model, data, 0.0);
+    tracker.reset();
+    const HandPose& good = tracker.update(frame);
+    for (int f = 0; f < kFingers; ++f) EXPECT_FALSE(good.fingers[f].misfit) << trial << " " << f;
+    const int moved = model.finger(Finger::kIndex).middle_marker;
+    frame.position[moved] += 0.02 * (data.marker_position[moved] - data.link_pose[0].translation())
+                                        .cross(Eigen::Vector3d::UnitZ())
+                                        .normalized();
+    tracker.reset();
+    const HandPose& bad = tracker.update(frame);
+    EXPECT_TRUE(bad.fingers[1].misfit) << trial;
+    for (int f = 0; f < kFingers; ++f) {
+      if (f != 1) {
+        EXPECT_FALSE(bad.fingers[f].misfit) << trial << " " << f;
+      }
+    }
   }
 }
 

@@ -107,6 +107,10 @@ TEST(StatusNames, EverySolverStatusMapsToTheConstantOfItsName) {
     // A solved finger whose published tip a limit holds off its marker says which limit.
     r.constrained = true;
     EXPECT_STREQ(fingerStatusName(fingerStatusCode(r, hand::FrameStatus::kOk)), "CONSTRAINED");
+    // Markers that the bone-marker fit cannot reconcile with the model say so first.
+    r.misfit = true;
+    EXPECT_STREQ(fingerStatusName(fingerStatusCode(r, hand::FrameStatus::kOk)), "MISFIT");
+    r.misfit = false;
     r.constrained = false;
     r.lagging = true;
     EXPECT_STREQ(fingerStatusName(fingerStatusCode(r, hand::FrameStatus::kOk)), "LAGGING");

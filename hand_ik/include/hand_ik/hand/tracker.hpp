@@ -94,6 +94,17 @@ struct FingerResult {
   /// self-collision (`constrained`). At most one is set; `status` keeps the solver's.
   bool lagging{false};
   bool constrained{false};
+  /// Bone markers (the glove's `<f>_middle`) fitted with the tip this frame
+  /// (TrackerParams::Solver::bone_markers). The finger then claims CONVERGED with its tip
+  /// within converged_residual plus 3 sigma of its noise (TrackerParams::Solver::marker_noise):
+  /// the fit is a compromise between the markers.
+  int bone_markers{0};
+  /// The bone-marker fit left a marker (tip or bone) further from the model, in the finger
+  /// plane, than converged_residual plus 3 sigma of its noise: the markers disagree with the
+  /// model (a misplaced marker, a wrong subject model). Published as MISFIT. A marker that
+  /// the fit met but the published pose does not (a constraint, the finger plane) makes
+  /// the finger `constrained`.
+  bool misfit{false};
 };
 
 /// The tracker's output for one frame.

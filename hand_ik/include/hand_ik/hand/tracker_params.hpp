@@ -43,6 +43,12 @@ struct TrackerParams {
     /// (the glove's `<f>_middle`) with the tip, by least squares (docs/method.md, "Bone
     /// markers"). false: they are ignored (the 8-marker problem).
     bool bone_markers{true};
+    /// The bone-marker fit's noise model (docs/method.md, "Bone markers"): the standard
+    /// deviation of a tip marker's position about its model point (mocap noise and skin,
+    /// m) and of a bone marker's about its bone (noise, skin sliding over the joints and
+    /// placement, m). Each residual is weighted by 1 / sigma^2.
+    double marker_noise{0.0005};
+    double bone_marker_noise{0.005};
   };
 
   /// `~constraints/...`: constraints beyond the seed, each switchable, and the branch choice.
@@ -56,6 +62,11 @@ struct TrackerParams {
     /// solution nearest the prediction is taken when it exists within the limits; otherwise
     /// FABRIK's stands.
     bool intradigital_coupling{true};
+    /// With bone markers the coupling is a prior, not a rule: the coupling residual
+    /// c = DIP - dip_pip_ratio PIP (thumb: IP - ratio MCP) is a stationary Gauss-Markov
+    /// process about 0 with this standard deviation (rad) and correlation time
+    /// ~continuity/coupling_time_constant, fused with each frame's fit (docs/method.md).
+    double coupling_spread{0.25};
     /// DIP/PIP flexion ratio of index..little (rad/rad).
     double dip_pip_ratio{2.0 / 3.0};
     /// IP/MCP flexion ratio of the thumb (rad/rad).
@@ -113,6 +124,10 @@ struct TrackerParams {
     /// max_joint_speed * dt per frame (m/s): a larger step is spread over frames, the tip
     /// residual showing the lag. Fingertips of fast flicks reach a few m/s. 0: off.
     double max_joint_speed{2.0};
+    /// Correlation time (s) of the coupling residual's prior (constraints.coupling_spread):
+    /// how long a finger keeps its DIP/PIP ratio; 0: no memory (each frame's prior is the
+    /// stationary one).
+    double coupling_time_constant{0.5};
     /// Prediction of an occluded finger (docs/method.md "Missing and bad markers"): its tip's
     /// skin point in the finger plane (reach, m; direction, rad) with their rates, which
     /// start at the least-squares rate of the last prediction_window solved frames (< 2: 0;

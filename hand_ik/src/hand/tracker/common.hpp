@@ -7,20 +7,20 @@
 
 #include <Eigen/Core>
 
+#include "hand_ik/hand/tracker_params.hpp"
+
 namespace hand_ik::hand::tracker {
 
 using Vec3 = Eigen::Vector3d;
 inline constexpr double kPi = 3.141592653589793;
 /// Below this a length or a sine is degenerate (construction of directions).
 inline constexpr double kTiny = 1e-12;
-/// Bone markers (docs/method.md, "Bone markers"), in units of a bone marker's squared
-/// misfit (m²): the tip's weight, as for a marker with a tenth of a bone marker's noise (it
-/// is the chain's end effector and must stay on its marker; the bone markers sit on skin
-/// that slides over the joints), in the finger plane's fit and the flexion fit; and the
-/// intradigital coupling prior per rad² of (DIP - r PIP), a 1 rad departure costing as
-/// much as a 5.5 mm bone-marker misfit.
-inline constexpr double kTipWeight = 100.0;
-inline constexpr double kCouplingPrior = 3e-5;
+/// The tip marker's weight in the bone-marker fits (docs/method.md, "Bone markers"), in
+/// units of a bone marker's: (σ_bone / σ_tip)² (~solver/bone_marker_noise, marker_noise).
+[[nodiscard]] inline double tipWeight(const TrackerParams& params) noexcept {
+  const double r = params.solver.bone_marker_noise / params.solver.marker_noise;
+  return r * r;
+}
 /// Gauss-Newton iterations, damping increases per iteration, and the step (rad, summed over
 /// the three angles) below which the fit has converged.
 inline constexpr int kBoneFitIterations = 12;

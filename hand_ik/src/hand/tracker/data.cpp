@@ -6,7 +6,7 @@
 
 namespace hand_ik::hand::tracker {
 
-Data::Data(const Model& model) : chain(model.chain) {
+Data::Data(const Model& model) : chain(model.chain), fk(model.hand) {
   reset(*this);
 }
 
@@ -20,6 +20,7 @@ void reset(Data& data) noexcept {
     s.tracked = false;
     s.history_count = 0;
     s.branch = 0;
+    s.coupling.valid = false;
   }
 }
 
@@ -31,6 +32,8 @@ void hold(Data& data, FrameStatus status) noexcept {
     r.blending = false;
     r.lagging = false;
     r.constrained = false;
+    r.misfit = false;
+    r.bone_markers = 0;
     r.iterations = 0;
     r.residual = -1.0;
   }

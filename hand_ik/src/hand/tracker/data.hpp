@@ -42,6 +42,15 @@ struct FingerState {
   /// (reach, m; direction from bone 0 at rest, rad) and its rates (m/s, rad/s).
   std::array<double, 2> tip{};
   std::array<double, 2> tip_rate{};
+  /// The bone-marker fit's estimate of the coupling residual c = distal - r middle (rad,
+  /// r = ~constraints/dip_pip_ratio, thumb_ip_mcp_ratio): posterior mean and variance
+  /// (rad²) at `stamp` (s). Not valid: the stationary prior.
+  struct Coupling {
+    bool valid{false};
+    double mean{0.0};
+    double var{0.0};
+    double stamp{0.0};
+  } coupling;
 };
 
 /// A finger's output at the start of the frame: what this frame's continuity limits and
@@ -82,6 +91,8 @@ struct Data {
   HandPose backup;  ///< the previous output, restored if a frame goes wrong
   std::array<FingerState, kFingers> state{};
   std::array<FingerStart, kFingers> start{};
+  /// FingerState::coupling at the start of the frame (the prior of every re-solve).
+  std::array<FingerState::Coupling, kFingers> coupling_start{};
   std::array<fabrik::Chain, kFingers> chain{};
   Frame frame{};
 
@@ -100,6 +111,8 @@ struct Data {
   std::array<bool, kMaxMarkers> has_accepted{};
   std::array<bool, kMaxMarkers> usable{};  ///< this frame
   std::array<Vec3, kMaxMarkers> measured{};
+  /// The published pose's forward kinematics (its markers), for the statuses' claims.
+  HandData fk;
 };
 
 /// Forget the previous frame.

@@ -404,14 +404,16 @@ void solveFinger(const Model& model, Data& data, int f, const Eigen::Isometry3d&
     for (int k = 0; k < 3; ++k) q[k] = clampTo(q[k], g.lower[k + 1], g.upper[k + 1]);
   }
   // Step 5b: the markers on the finger's bones (docs/method.md, "Bone markers").
+  result.bone_markers = 0;
+  result.misfit = false;
+  bool misfit = false;
   if (model.params.solver.bone_markers && g.bone_marker_count > 0 &&
-      fitBoneMarkers(model, data, f, root_point, b, d, target, q) &&
-      result.status != fabrik::Status::kConverged) {
-    // The fit may reach a target the tip solve stalled on.
-    std::array<Vec3, 5> fitted;
-    buildPoints(model, f, root, root_point, abduction, q, fitted);
-    if ((fitted[4] - target).norm() <= model.params.solver.stop.tolerance)
-      result.status = fabrik::Status::kConverged;
+      fitBoneMarkers(model, data, f, root_point, b, d, target, q, &s.coupling, &misfit)) {
+    // The fit's solution stands for the finger; MISFIT says when its markers disagree.
+    for (int k = 0; k < g.bone_marker_count; ++k)
+      result.bone_markers += data.usable[static_cast<std::size_t>(g.bone_marker[k])] ? 1 : 0;
+    result.misfit = misfit;
+    result.status = fabrik::Status::kConverged;
   }
   // Relative to the palm no joint centre moves faster than max_joint_speed (a catching-up
   // finger: after its blend, in reacquire).
@@ -430,18 +432,25 @@ void solveFinger(const Model& model, Data& data, int f, const Eigen::Isometry3d&
 }
 
 bool fitBoneMarkers(const Model& model, const Data& data, int f, const Vec3& root_point,
-                    const Vec3& b, const Vec3& d, const Vec3& target, double* q) noexcept {
+                    const Vec3& b, const Vec3& d, const Vec3& target, double* q,
+                    FingerState::Coupling* posterior, bool* misfit) noexcept {
   // In the finger plane (complex numbers x + i y on d, u = b x d, origin at the root), with
   // bone directions θ0 = q0, θ1 = θ0 + rest1 + s1 q1, θ2 = θ1 + rest3 + s2 q2:
   //   P1 = L0 e^{iθ0}, P2 = P1 + L1 e^{iθ1}, tip T = P2 + L3 e^{iθ2},
   //   a marker on bone k: B_k + e^{iα_k} m (B = 0, P1, P2; α = q0, q0 + s1 q1, α1 + s2 q2).
   // The MAP estimate of the three flexion angles (docs/method.md, "Bone markers"):
-  //   J(q) = w_tip |T - t|² + Σ |M - m|² + w_c (q2 - r q1)²
+  //   J(q) = w_tip |T - t|² + Σ |M - m|² + w_c (q2 - r q1 - c̄)²
   // (measured markers projected into the plane; lengths in m, angles in rad), within the
-  // joint limits. w_tip > 1 keeps the tip on its marker; the weak coupling prior w_c
-  // decides what the markers leave open: the two mirror branches of the middle and distal
-  // joints (a marker on the proximal phalanx sees neither), and near full reach, where the
-  // reach hardly changes with the distal joint.
+  // joint limits, in units of a bone marker's variance σ_b²: w_tip = σ_b² / σ_t² (the
+  // markers' noise, ~solver/bone_marker_noise and marker_noise) and w_c = σ_b² / P for the
+  // coupling residual c = q2 - r q1, whose prior N(c̄, P) is a stationary Gauss-Markov
+  // process (spread σ_c = ~constraints/coupling_spread, correlation time τ =
+  // ~continuity/coupling_time_constant) predicted from the last fit's posterior N(c, P'):
+  //   a = exp(-Δt / τ),  c̄ = a c,  P = a² P' + (1 - a²) σ_c².
+  // The prior decides what the markers leave open: the two mirror branches of the middle
+  // and distal joints (a marker on the proximal phalanx sees neither), near full reach,
+  // where the reach hardly changes with the distal joint, and the noise of the distal
+  // angle, which the markers fix only to about σ_t / (dreach / dq2).
   // Starts: per branch (+1 / -1 in the law of cosines), the two-link solution that puts T
   // on t for the best of three MCP (thumb CMC) angles q0: the tip solve's, the last
   // output's, and the one that turns a bone-0 marker onto its measured direction. From
@@ -471,8 +480,21 @@ bool fitBoneMarkers(const Model& model, const Data& data, int f, const Vec3& roo
   const double l3 = g.length[3];
   const double ratio = g.coupling_ratio;
   const bool limits = model.params.constraints.joint_limits;
-  const double w_tip = kTipWeight;
-  const double w_c = kCouplingPrior;
+  const TrackerParams& p = model.params;
+  const double w_tip = tipWeight(p);
+  const double spread2 = p.constraints.coupling_spread * p.constraints.coupling_spread;
+  const double tau = p.continuity.coupling_time_constant;
+  const double now = data.frame.stamp;
+  double prior_mean = 0.0;
+  double prior_var = spread2;
+  const FingerState::Coupling& last = data.coupling_start[static_cast<std::size_t>(f)];
+  if (last.valid && tau > 0.0 && now >= last.stamp) {
+    const double a = std::exp(-(now - last.stamp) / tau);
+    prior_mean = a * last.mean;
+    prior_var = a * a * last.var + (1.0 - a * a) * spread2;
+  }
+  const double noise2 = p.solver.bone_marker_noise * p.solver.bone_marker_noise;
+  const double w_c = noise2 / prior_var;
   auto project = [&](double* x) {
     if (!limits) return;
     for (int k = 0; k < 3; ++k) x[k] = clampTo(x[k], g.lower[k + 1], g.upper[k + 1]);
@@ -511,7 +533,7 @@ bool fitBoneMarkers(const Model& model, const Data& data, int f, const Vec3& roo
                                      C(g.bone_marker_rest[k][0], g.bone_marker_rest[k][1]);
       term(pos, seen[static_cast<std::size_t>(i)], bone, 1.0);
     }
-    const double coupling = x[2] - ratio * x[1];
+    const double coupling = x[2] - ratio * x[1] - prior_mean;
     j += w_c * coupling * coupling;
     if (h) {
       const double dc[3] = {0.0, -ratio, 1.0};
@@ -600,6 +622,43 @@ bool fitBoneMarkers(const Model& model, const Data& data, int f, const Vec3& roo
   }
   if (!(std::isfinite(best[0]) && std::isfinite(best[1]) && std::isfinite(best[2]))) return false;
   for (int k = 0; k < 3; ++k) q[k] = best[k];
+  // The posterior of c: its value at the fit, variance σ_b² gᵀ H⁻¹ g (H: the Gauss-Newton
+  // matrix of J / 2 at the fit, g = dc/dq), at most the stationary one.
+  {
+    Eigen::Matrix3d h;
+    Eigen::Vector3d grad;
+    (void)cost(best, &h, &grad);
+    const Eigen::Vector3d gc(0.0, -ratio, 1.0);
+    const double var = noise2 * gc.dot(h.ldlt().solve(gc));
+    posterior->valid = std::isfinite(var) && var > 0.0;
+    posterior->mean = best[2] - ratio * best[1];
+    posterior->var = posterior->valid ? std::min(var, spread2) : spread2;
+    posterior->stamp = now;
+  }
+  // Each marker's misfit in the finger plane at the fit (what the flexion could fix; across
+  // the plane is the plane's, whose abduction the constraints may hold) against its claim:
+  // converged_residual + 3 sigma of its noise.
+  {
+    const double a0 = best[0];
+    const double a1 = a0 + s1 * best[1];
+    const double a2 = a1 + s2 * best[2];
+    const C p1 = g.length[0] * std::polar(1.0, a0);
+    const C p2 = p1 + l1 * std::polar(1.0, a1 + g.rest_angle[1]);
+    const C base[3] = {C(0.0), p1, p2};
+    const double turn[3] = {a0, a1, a2};
+    const double slack = p.solver.converged_residual;
+    const C tip = p2 + l3 * std::polar(1.0, a2 + g.rest_angle[1] + g.rest_angle[3]);
+    bool off = std::abs(tip - tip_target) > slack + 3.0 * p.solver.marker_noise;
+    for (int i = 0; i < n && !off; ++i) {
+      const int k = slot[static_cast<std::size_t>(i)];
+      const int bone = g.bone_marker_bone[k];
+      const C pos = base[bone] + std::polar(1.0, turn[bone]) *
+                                     C(g.bone_marker_rest[k][0], g.bone_marker_rest[k][1]);
+      off = std::abs(pos - seen[static_cast<std::size_t>(i)]) >
+            slack + 3.0 * p.solver.bone_marker_noise;
+    }
+    *misfit = off;
+  }
   return true;
 }
 

@@ -16,11 +16,14 @@ namespace hand_ik::hand::tracker {
                                 double* q_out) noexcept;
 /// The bone-marker fit (~solver/bone_markers): refines the flexion angles q (from the tip
 /// solve) in the finger plane (b: flexion axis, d: bone 0 at zero flexion) by damped
-/// Gauss-Newton over the tip and the usable bone markers. False (q unchanged) when the
-/// finger has no usable bone marker.
+/// Gauss-Newton over the tip and the usable bone markers, with the coupling residual's
+/// prior from data.coupling_start[f]. False (q and the outputs unchanged) when the finger has
+/// no usable bone marker. Else `posterior`: the coupling residual's estimate; `misfit`: a
+/// marker further from the fitted model than ~solver/converged_residual + 3 sigma.
 [[nodiscard]] bool fitBoneMarkers(const Model& model, const Data& data, int f,
                                   const Vec3& root_point, const Vec3& b, const Vec3& d,
-                                  const Vec3& target, double* q) noexcept;
+                                  const Vec3& target, double* q, FingerState::Coupling* posterior,
+                                  bool* misfit) noexcept;
 /// Steps 4-6 for seen finger f at this abduction, within ~continuity/max_joint_speed.
 void solveFinger(const Model& model, Data& data, int f, const Eigen::Isometry3d& root,
                  const Vec3& root_point, double abduction, const Vec3& target) noexcept;

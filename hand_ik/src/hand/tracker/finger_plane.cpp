@@ -61,7 +61,7 @@ double planeAbduction(const Model& model, const Data& data, int f, const Eigen::
       num += w * slope * misfit;
       den += w * slope * slope;
     };
-    add(target, g.tip_lateral, kTipWeight);
+    add(target, g.tip_lateral, tipWeight(model.params));
     for (int k = 0; k < g.bone_marker_count; ++k) {
       const auto m = static_cast<std::size_t>(g.bone_marker[k]);
       if (!data.usable[m]) continue;

@@ -25,6 +25,7 @@ void startFingers(const Model& model, Data& data) noexcept {
         fr.free[i] && !fr.reset && tau > 0.0 && s.valid && (s.predicted || s.blending);
     data.start[i] = FingerStart{s.valid,   s.abduction,      s.flexion, s.previous_middle,
                                 s.tracked, s.filtered_reach, s.branch,  s.off_side};
+    data.coupling_start[i] = s.coupling;
     data.pose.fingers[i].blending = false;
   }
 }
@@ -156,6 +157,8 @@ void predictFinger(const Model& model, Data& data, int f, const Eigen::Isometry3
   r.residual = -1.0;
   r.lagging = false;
   r.constrained = false;
+  r.misfit = false;
+  r.bone_markers = 0;
   s.tracked = false;
 }
 
