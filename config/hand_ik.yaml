@@ -56,7 +56,7 @@ constraints:
   joint_limits: true           # URDF limits on every joint
   intradigital_coupling: true  # DIP = dip_pip_ratio * PIP when a finger is under-determined
   dip_pip_ratio: 0.6667
-  coupling_spread: 0.25        # rad: with bone markers, the prior's spread of DIP - ratio * PIP
+  coupling_spread: 0.9         # rad: with bone markers, the prior's spread of DIP - ratio * PIP
   thumb_ip_mcp_ratio: 0.5
   coupling_reach_slack: 0.0009 # m: an open finger stays straight while the tip is this much short of full reach
   transdigital_limits: true    # abduction difference between neighbouring fingers
@@ -81,8 +81,8 @@ constraints:
 # Continuity of the output.
 continuity:
   max_abduction_speed: 10.0    # rad/s: a curled finger's plane turning faster is noise
-  max_joint_speed: 2.0         # m/s relative to the palm: a faster step is spread over frames
-  coupling_time_constant: 0.5  # s: how long a finger keeps its DIP/PIP ratio (the coupling prior's memory)
+  max_joint_speed: 5.0         # m/s relative to the palm: a faster step is spread over frames
+  coupling_time_constant: 0.0  # s: how long a finger keeps its DIP/PIP ratio (the coupling prior's memory)
   prediction_window: 8         # solved frames whose least-squares tip rate an occluded finger starts from
   prediction_time_constant: 0.05 # s: its tip rates relax with this time constant towards its seen neighbours' coupled rate (none seen: 0)
   prediction_coupling: 1.0     # fraction of the seen adjacent fingers' tip motion (relative to each finger's reach and direction spans) it follows

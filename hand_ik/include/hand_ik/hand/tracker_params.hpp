@@ -28,6 +28,7 @@ struct TrackerParams {
     fabrik::StopRules stop = [] {
       fabrik::StopRules rules;
       rules.stall_restarts = 0;
+      rules.max_iterations = 30;  // config/hand_ik.yaml's
       return rules;
     }();
     /// A finger is reported converged only when its published tip (the skin point) is at
@@ -66,7 +67,7 @@ struct TrackerParams {
     /// c = DIP - dip_pip_ratio PIP (thumb: IP - ratio MCP) is a stationary Gauss-Markov
     /// process about 0 with this standard deviation (rad) and correlation time
     /// ~continuity/coupling_time_constant, fused with each frame's fit (docs/method.md).
-    double coupling_spread{0.25};
+    double coupling_spread{0.9};
     /// DIP/PIP flexion ratio of index..little (rad/rad).
     double dip_pip_ratio{2.0 / 3.0};
     /// IP/MCP flexion ratio of the thumb (rad/rad).
@@ -123,11 +124,11 @@ struct TrackerParams {
     /// Relative to the palm, a solved finger's joint centres move at most
     /// max_joint_speed * dt per frame (m/s): a larger step is spread over frames, the tip
     /// residual showing the lag. Fingertips of fast flicks reach a few m/s. 0: off.
-    double max_joint_speed{2.0};
+    double max_joint_speed{5.0};
     /// Correlation time (s) of the coupling residual's prior (constraints.coupling_spread):
     /// how long a finger keeps its DIP/PIP ratio; 0: no memory (each frame's prior is the
     /// stationary one).
-    double coupling_time_constant{0.5};
+    double coupling_time_constant{0.0};
     /// Prediction of an occluded finger (docs/method.md "Missing and bad markers"): its tip's
     /// skin point in the finger plane (reach, m; direction, rad) with their rates, which
     /// start at the least-squares rate of the last prediction_window solved frames (< 2: 0;
