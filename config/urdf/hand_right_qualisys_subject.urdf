@@ -102,7 +102,7 @@
   <joint name="thumb_cmc_abduction" type="revolute">
     <parent link="hand_root"/>
     <child link="thumb_base"/>
-    <origin xyz="0.022862 0.018751 -0.011932" rpy="-0.840379 0.130789 0.784853"/>
+    <origin xyz="0.022862 0.018751 -0.011932" rpy="-0.994838 0.261799 0.610865"/>
     <axis xyz="0.000000 0.000000 1.000000"/>
     <limit lower="-0.349066" upper="0.785398" effort="1.0" velocity="10.0"/>
   </joint>
@@ -128,7 +128,7 @@
     <child link="thumb_metacarpal"/>
     <origin xyz="0.000000 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
-    <limit lower="-0.349066" upper="0.872665" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.517355" upper="0.872665" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="thumb_proximal">
     <visual>
@@ -152,7 +152,7 @@
     <child link="thumb_proximal"/>
     <origin xyz="0.047730 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
-    <limit lower="-0.174533" upper="0.959931" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.174533" upper="1.194013" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="thumb_distal">
     <visual>
@@ -176,7 +176,7 @@
     <child link="thumb_distal"/>
     <origin xyz="0.037271 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
-    <limit lower="-0.261799" upper="1.396263" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.646418" upper="1.396263" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="thumb_tip">
   </link>
@@ -207,7 +207,7 @@
   <joint name="marker_thumb_middle_fixed" type="fixed">
     <parent link="thumb_proximal"/>
     <child link="marker_thumb_middle"/>
-    <origin xyz="0.029411 0.002787 0.007808" rpy="0.000000 0.000000 0.000000"/>
+    <origin xyz="0.029325 0.002764 0.008120" rpy="0.000000 0.000000 0.000000"/>
   </joint>
   <link name="index_base">
   </link>
@@ -326,9 +326,9 @@
   <joint name="middle_mcp_abduction" type="revolute">
     <parent link="hand_root"/>
     <child link="middle_base"/>
-    <origin xyz="0.086874 0.000000 0.000000" rpy="0.461786 0.032066 -0.064331"/>
+    <origin xyz="0.086874 0.000000 0.000000" rpy="0.462817 0.000000 0.000000"/>
     <axis xyz="0.000000 0.000000 1.000000"/>
-    <limit lower="-0.261799" upper="0.261799" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.437267" upper="0.261799" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="middle_proximal">
     <visual>
@@ -376,7 +376,7 @@
     <child link="middle_intermediate"/>
     <origin xyz="0.053799 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
-    <limit lower="0.000000" upper="1.832596" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.284789" upper="1.832596" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="middle_distal">
     <visual>
@@ -400,7 +400,7 @@
     <child link="middle_distal"/>
     <origin xyz="0.034383 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
-    <limit lower="-0.174533" upper="1.483530" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.339472" upper="1.483530" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="middle_tip">
   </link>
@@ -438,9 +438,9 @@
   <joint name="ring_mcp_abduction" type="revolute">
     <parent link="hand_root"/>
     <child link="ring_base"/>
-    <origin xyz="0.083064 -0.018751 0.000000" rpy="0.562347 0.002862 -0.091808"/>
+    <origin xyz="0.083064 -0.018751 0.000000" rpy="0.562353 0.000000 -0.087266"/>
     <axis xyz="0.000000 0.000000 1.000000"/>
-    <limit lower="-0.349066" upper="0.261799" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.458104" upper="0.261799" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="ring_proximal">
     <visual>
@@ -512,7 +512,7 @@
     <child link="ring_distal"/>
     <origin xyz="0.035358 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
-    <limit lower="-0.174533" upper="1.483530" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.319887" upper="1.483530" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="ring_tip">
   </link>
@@ -550,9 +550,9 @@
   <joint name="little_mcp_abduction" type="revolute">
     <parent link="hand_root"/>
     <child link="little_base"/>
-    <origin xyz="0.075253 -0.035796 0.000000" rpy="0.634737 -0.000036 -0.285062"/>
+    <origin xyz="0.075253 -0.035796 0.000000" rpy="0.655766 0.000000 -0.191986"/>
     <axis xyz="0.000000 0.000000 1.000000"/>
-    <limit lower="-0.523599" upper="0.261799" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.691641" upper="0.261799" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="little_proximal">
     <visual>
@@ -576,7 +576,7 @@
     <child link="little_proximal"/>
     <origin xyz="0.000000 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
-    <limit lower="-0.523599" upper="1.570796" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.659671" upper="1.570796" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="little_intermediate">
     <visual>
@@ -655,7 +655,7 @@
   <joint name="marker_little_middle_fixed" type="fixed">
     <parent link="little_proximal"/>
     <child link="marker_little_middle"/>
-    <origin xyz="0.043468 -0.010825 -0.016072" rpy="0.000000 0.000000 0.000000"/>
+    <origin xyz="0.043467 -0.010832 -0.016074" rpy="0.000000 0.000000 0.000000"/>
   </joint>
   <link name="marker_hand_root">
     <visual>

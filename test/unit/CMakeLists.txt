@@ -45,6 +45,12 @@ hand_ik_add_unit_test(test_hand_tracker_sim hand/tracker_sim_test.cpp
 target_include_directories(test_hand_tracker_sim SYSTEM PRIVATE ${catkin_INCLUDE_DIRS})
 target_link_libraries(test_hand_tracker_sim ${catkin_LIBRARIES})
 add_dependencies(test_hand_tracker_sim hand_ik_msgs_generate_messages_cpp)
+# The calibration's goals: simulated subjects (the simulator's core) and the real halves.
+hand_ik_add_unit_test(test_calibration_goals hand/calibration_goals_test.cpp
+  LIBS hand_ik_tools_common hand_ik_core)
+target_include_directories(test_calibration_goals SYSTEM PRIVATE ${catkin_INCLUDE_DIRS})
+target_link_libraries(test_calibration_goals ${catkin_LIBRARIES})
+add_dependencies(test_calibration_goals hand_ik_msgs_generate_messages_cpp)
 # KDL (test-only) as an independent FK oracle for the tracker's angles.
 hand_ik_add_ros_unit_test(test_hand_tracker_kdl hand/tracker_kdl_test.cpp LIBS hand_ik_core)
 # The shipped URDFs are the hand_ik_make_urdf binary's output, byte for byte.

@@ -494,6 +494,544 @@ void fitBoneMarkers(const HandModel& model, const CalibrationInput& input,
   }
 }
 
+/// Step 7 (calibration.hpp): the joint limits widened to the angles the subject shows.
+void widenLimits(const HandModel& model, const CalibrationInput& input,
+                 const CalibrationParams& params, HandDimensions& dims, CalibrationResult& result) {
+  // The fitted hand tracked with every constraint off (the tracker as it will run, its
+  // bone markers included, but free of the limits): each joint's angles over the frames whose
+  // markers the finger explains (tip residual <= limit_residual).
+  const Side side = model.side();
+  const MarkerMap map = parseMarkerMap(markerMapYaml(model, ""));
+  const HandModel fitted = HandModel::fromUrdfString(makeHandUrdf(dims, side), map);
+  TrackerParams tp;
+  tp.joint_limits = false;
+  tp.transdigital_limits = false;
+  tp.self_collision = false;
+  Tracker tracker(fitted, tp);
+  std::array<std::array<std::vector<double>, kFingerJoints>, kFingers> seen;
+  const int n_markers = model.markerCount();
+  std::vector<int> index(static_cast<std::size_t>(n_markers), -1);
+  for (int m = 0; m < n_markers; ++m)
+    index[static_cast<std::size_t>(m)] = fitted.markerIndex(model.markerLabel(m));
+  for (std::size_t i = 0; i < input.frames.size(); ++i) {
+    MarkerFrame mf;
+    mf.stamp = static_cast<double>(i) * input.frame_period;
+    for (int m = 0; m < n_markers; ++m) {
+      const int k = index[static_cast<std::size_t>(m)];
+      if (k < 0) continue;
+      mf.position[static_cast<std::size_t>(k)] = input.frames[i][static_cast<std::size_t>(m)];
+      mf.visible[static_cast<std::size_t>(k)] =
+          finite(input.frames[i][static_cast<std::size_t>(m)]);
+    }
+    const HandPose& pose = tracker.update(mf);
+    if (pose.status == FrameStatus::kHold || pose.status == FrameStatus::kInvalid) continue;
+    for (int fi = 0; fi < kFingers; ++fi) {
+      const FingerResult& fr = pose.fingers[static_cast<std::size_t>(fi)];
+      if (fr.predicted || !(fr.residual >= 0.0 && fr.residual <= params.limit_residual)) continue;
+      const FingerModel& fm = fitted.finger(fingerAt(fi));
+      for (int j = 0; j < kFingerJoints; ++j)
+        seen[static_cast<std::size_t>(fi)][static_cast<std::size_t>(j)].push_back(
+            pose.angles[static_cast<std::size_t>(fm.joint[j])]);
+    }
+  }
+  // A joint seen beyond a limit by more than kBeyond (a straight PIP at its limit 0 is not
+  // beyond it) has that limit moved to the seen angle plus limit_margin.
+  constexpr double kBeyond = 1e-3;  // rad
+  for (int fi = 0; fi < kFingers; ++fi) {
+    FingerDimensions& fd = dims.finger[static_cast<std::size_t>(fi)];
+    for (int j = 0; j < kFingerJoints; ++j) {
+      const auto& v = seen[static_cast<std::size_t>(fi)][static_cast<std::size_t>(j)];
+      if (static_cast<int>(v.size()) < params.min_frames) continue;
+      const double lo = quantile(v, params.limit_quantile);
+      const double hi = quantile(v, 1.0 - params.limit_quantile);
+      const std::string jn = fingerJointName(fingerAt(fi), static_cast<FingerJoint>(j));
+      const auto sj = static_cast<std::size_t>(j);
+      if (lo < fd.lower[sj] - kBeyond) {
+        result.widened_limits.push_back(jn + " lower " + fmt(fd.lower[sj]) + " -> " +
+                                        fmt(lo - params.limit_margin) + " rad (seen " + fmt(lo) +
+                                        ")");
+        fd.lower[sj] = lo - params.limit_margin;
+      }
+      if (hi > fd.upper[sj] + kBeyond) {
+        result.widened_limits.push_back(jn + " upper " + fmt(fd.upper[sj]) + " -> " +
+                                        fmt(hi + params.limit_margin) + " rad (seen " + fmt(hi) +
+                                        ")");
+        fd.upper[sj] = hi + params.limit_margin;
+      }
+    }
+  }
+}
+
+/// Parameter vector of one finger (right-hand geometry): root (hand_root), roll about the
+/// rest direction, l1, l2, tip marker (distal frame), middle marker (its bone's frame).
+constexpr double kPiRad = 3.14159265358979323846;
+constexpr int kFitParams = 13;
+enum FitParam : int {
+  kRootX = 0,
+  kRootY,
+  kRootZ,
+  kRoll,
+  kScale,
+  kDL1,
+  kTipX,
+  kTipY,
+  kTipZ,
+  kMidX,
+  kMidY,
+  kMidZ,
+  kRatio
+};
+constexpr const char* kFitParamName[kFitParams] = {"root.x",          "root.y",
+                                                   "root.z",          "roll",
+                                                   "bone_scale",      "proximal_bone_change",
+                                                   "tip_marker.x",    "tip_marker.y",
+                                                   "tip_marker.z",    "middle_marker.x",
+                                                   "middle_marker.y", "middle_marker.z",
+                                                   "coupling_ratio"};
+using FitVector = Eigen::Matrix<double, kFitParams, 1>;
+using Angles = Eigen::Vector4d;
+constexpr int kMaxResiduals = 7;  // tip and middle marker, coupling prior
+
+struct FingerFit {
+  Eigen::Matrix3d rest0;  ///< rest frame before the fitted roll
+  Eigen::Vector3d root0{Eigen::Vector3d::Zero()};
+  std::array<double, 3> bone0{{0.0, 0.0, 0.0}};   ///< steps 1-4 bone lengths (m)
+  Eigen::Vector3d tip0{Eigen::Vector3d::Zero()};  ///< steps 1-4 tip marker (distal frame)
+  Eigen::Vector3d mid0{Eigen::Vector3d::Zero()};  ///< steps 1-4 middle marker (its bone)
+  bool thumb{false};
+  bool has_middle{false};
+  /// Metres per radian of the coupling prior's residual: marker_sigma / coupling_sigma.
+  double coupling_weight{0.0};
+  int residuals() const { return has_middle ? 7 : 4; }
+};
+
+Eigen::Matrix3d rotX(double a) {
+  return Eigen::AngleAxisd(a, Eigen::Vector3d::UnitX()).toRotationMatrix();
+}
+Eigen::Matrix3d rotY(double a) {
+  return Eigen::AngleAxisd(a, Eigen::Vector3d::UnitY()).toRotationMatrix();
+}
+Eigen::Matrix3d rotZ(double a) {
+  return Eigen::AngleAxisd(a, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+}
+
+/// The finger's markers in hand_root (right-hand geometry), as makeHandUrdf builds the
+/// chain: abduction (z) and flexion (y) at the root, PIP (MCP) at l1, DIP (IP) at l2, tip
+/// marker in the distal frame; the middle marker on the proximal phalanx (thumb: on the
+/// bone after the MCP).
+Eigen::Matrix<double, kMaxResiduals, 1> fingerMarkers(const FingerFit& f, const FitVector& p,
+                                                      const Angles& q) {
+  const double k = p[kScale];
+  const double l1 = k * f.bone0[0] + p[kDL1];
+  const double l2 = k * f.bone0[1];
+  // The tip marker keeps its set-back from the fingertip as the distal bone scales; the
+  // middle marker its fraction along its bone.
+  const Eigen::Vector3d tip_marker(f.tip0.x() + (k - 1.0) * f.bone0[2] + p[kTipX],
+                                   f.tip0.y() + p[kTipY], f.tip0.z() + p[kTipZ]);
+  const double mid_bone = f.thumb ? f.bone0[1] : f.bone0[0];
+  const double mid_scale = mid_bone > 0.0 ? (f.thumb ? l2 : l1) / mid_bone : 1.0;
+  const Eigen::Vector3d mid_marker(f.mid0.x() * mid_scale + p[kMidX], f.mid0.y() + p[kMidY],
+                                   f.mid0.z() + p[kMidZ]);
+  const Eigen::Matrix3d r1 = f.rest0 * rotX(p[kRoll]) * rotZ(q[0]) * rotY(q[1]);
+  const Eigen::Vector3d root = f.root0 + p.segment<3>(kRootX);
+  const Eigen::Vector3d pip = root + r1 * Eigen::Vector3d(l1, 0.0, 0.0);
+  const Eigen::Matrix3d r2 = r1 * rotY(q[2]);
+  const Eigen::Vector3d tip = pip + r2 * (Eigen::Vector3d(l2, 0.0, 0.0) + rotY(q[3]) * tip_marker);
+  Eigen::Matrix<double, kMaxResiduals, 1> out;
+  out.head<3>() = tip;
+  out.segment<3>(3) =
+      f.thumb ? Eigen::Vector3d(pip + r2 * mid_marker) : Eigen::Vector3d(root + r1 * mid_marker);
+  // The coupling prior (observed 0): the distal joint follows the middle one, DIP = r PIP
+  // (thumb IP = r MCP), within coupling_sigma.
+  out[6] = f.coupling_weight * (q[3] - p[kRatio] * q[2]);
+  return out;
+}
+
+struct FitFrame {
+  Eigen::Matrix<double, kMaxResiduals, 1> observed;  ///< markers in hand_root (right)
+  Angles q;
+  std::size_t index{0};          ///< frame index in the recording
+  double tracker_residual{0.0};  ///< the initial tracking's tip residual (m)
+};
+
+/// Huber weight of a marker residual of norm e (threshold k): 1 within k, k / e beyond.
+double huber(double e, double k) {
+  return e <= k ? 1.0 : k / e;
+}
+/// Huber cost of a marker residual of norm e: e² within k, 2 k e - k² beyond.
+double huberCost(double e, double k) {
+  return e <= k ? e * e : 2.0 * k * e - k * k;
+}
+
+double frameCost(const FingerFit& f, const FitVector& p, const FitFrame& fr, double k) {
+  const auto m = fingerMarkers(f, p, fr.q);
+  double c = huberCost((m.head<3>() - fr.observed.head<3>()).norm(), k);
+  if (f.has_middle) c += huberCost((m.segment<3>(3) - fr.observed.segment<3>(3)).norm(), k);
+  return c + m[6] * m[6];
+}
+
+struct FitOutcome {
+  FitVector p;
+  FitVector standard_error;
+  double rms{0.0};
+  int frames{0};
+};
+
+/// Levenberg-Marquardt on the Huber cost over every frame's angles and the active
+/// parameters, the angles eliminated per frame (Schur complement). Central-difference
+/// Jacobians. Returns the parameters and their standard errors (infinite where the reduced
+/// normal matrix has no information; 0 for inactive parameters).
+FitOutcome fitFinger(const FingerFit& f, FitVector p, std::vector<FitFrame>& frames,
+                     const std::array<bool, kFitParams>& active, const FitVector& prior_weight,
+                     const CalibrationParams& params) {
+  const FitVector p_prior = p;
+  const double k = params.robust_threshold;
+  const int nr = f.residuals();
+  const std::size_t n = frames.size();
+  using Res = Eigen::Matrix<double, kMaxResiduals, 1>;
+  using JQ = Eigen::Matrix<double, kMaxResiduals, 4>;
+  using JP = Eigen::Matrix<double, kMaxResiduals, kFitParams>;
+  std::vector<Eigen::Matrix4d> a(n);
+  std::vector<Eigen::Matrix<double, 4, kFitParams>> b(n);
+  std::vector<Angles> gq(n);
+  Eigen::Matrix<double, kFitParams, kFitParams> c;
+  FitVector gp;
+  auto total = [&](const FitVector& pp, const std::vector<FitFrame>& fs) {
+    double s = (prior_weight.cwiseProduct(pp - p_prior)).squaredNorm();
+    for (const FitFrame& fr : fs) s += frameCost(f, pp, fr, k);
+    return s;
+  };
+  auto linearise = [&]() {
+    c.setZero();
+    gp.setZero();
+    constexpr double h = 1e-6;
+    for (std::size_t t = 0; t < n; ++t) {
+      const FitFrame& fr = frames[t];
+      const Res m = fingerMarkers(f, p, fr.q);
+      Res e = m - fr.observed;
+      JQ jq = JQ::Zero();
+      JP jp = JP::Zero();
+      for (int i = 0; i < 4; ++i) {
+        Angles qa = fr.q, qb = fr.q;
+        qa[i] += h;
+        qb[i] -= h;
+        jq.col(i) = (fingerMarkers(f, p, qa) - fingerMarkers(f, p, qb)) / (2.0 * h);
+      }
+      for (int i = 0; i < kFitParams; ++i) {
+        if (!active[static_cast<std::size_t>(i)]) continue;
+        FitVector pa = p, pb = p;
+        pa[i] += h;
+        pb[i] -= h;
+        jp.col(i) = (fingerMarkers(f, pa, fr.q) - fingerMarkers(f, pb, fr.q)) / (2.0 * h);
+      }
+      // Huber as iteratively reweighted least squares, per marker.
+      Res w = Res::Ones();
+      w.head<3>().setConstant(huber(e.head<3>().norm(), k));
+      w.segment<3>(3).setConstant(f.has_middle ? huber(e.segment<3>(3).norm(), k) : 0.0);
+      if (!f.has_middle) e.segment<3>(3).setZero();
+      const JQ wjq = w.asDiagonal() * jq;
+      const JP wjp = w.asDiagonal() * jp;
+      a[t] = jq.transpose() * wjq;
+      b[t] = jq.transpose() * wjp;
+      gq[t] = wjq.transpose() * e;
+      c += jp.transpose() * wjp;
+      gp += wjp.transpose() * e;
+    }
+    // The prior on the parameters (their step 1-4 values, weight marker_sigma / sigma).
+    for (int i = 0; i < kFitParams; ++i) {
+      if (!active[static_cast<std::size_t>(i)]) continue;
+      const double w2 = prior_weight[i] * prior_weight[i];
+      c(i, i) += w2;
+      gp[i] += w2 * (p[i] - p_prior[i]);
+    }
+  };
+  double cost = total(p, frames);
+  double lambda = 1e-3;
+  std::vector<FitFrame> trial = frames;
+  for (int it = 0; it < params.fit_iterations; ++it) {
+    linearise();
+    bool accepted = false;
+    while (lambda < 1e10) {
+      Eigen::Matrix<double, kFitParams, kFitParams> s = c;
+      FitVector h = gp;
+      std::vector<Eigen::Matrix4d> ainv(n);
+      for (std::size_t t = 0; t < n; ++t) {
+        Eigen::Matrix4d ad = a[t];
+        ad.diagonal() += lambda * a[t].diagonal() + Eigen::Vector4d::Constant(1e-12);
+        ainv[t] = ad.inverse();
+        s -= b[t].transpose() * ainv[t] * b[t];
+        h -= b[t].transpose() * ainv[t] * gq[t];
+      }
+      for (int i = 0; i < kFitParams; ++i) {
+        if (!active[static_cast<std::size_t>(i)]) {
+          s.row(i).setZero();
+          s.col(i).setZero();
+          s(i, i) = 1.0;
+          h[i] = 0.0;
+        } else {
+          s(i, i) += lambda * c(i, i) + 1e-15;
+        }
+      }
+      const FitVector dp = -s.ldlt().solve(h);
+      if (!dp.allFinite()) {
+        lambda *= 10.0;
+        continue;
+      }
+      const FitVector p_new = p + dp;
+      for (std::size_t t = 0; t < n; ++t) {
+        trial[t].q = frames[t].q - ainv[t] * (gq[t] + b[t] * dp);
+      }
+      const double cost_new = total(p_new, trial);
+      if (cost_new < cost) {
+        const double gain = cost - cost_new;
+        p = p_new;
+        frames.swap(trial);
+        for (FitFrame& fr : frames)
+          for (int j = 0; j < 4; ++j) fr.q[j] = std::remainder(fr.q[j], 2.0 * kPiRad);
+        trial = frames;
+        lambda = std::max(lambda / 3.0, 1e-9);
+        accepted = gain > 1e-12 * cost;
+        cost = cost_new;
+        break;
+      }
+      lambda *= 4.0;
+    }
+    if (!accepted) break;
+  }
+  // Standard errors: residual scale over the degrees of freedom, times the square roots of
+  // the diagonal of the inverse reduced normal matrix (undamped).
+  linearise();
+  Eigen::Matrix<double, kFitParams, kFitParams> s = c;
+  for (std::size_t t = 0; t < n; ++t) {
+    const Eigen::Matrix4d ai = (a[t] + Eigen::Matrix4d::Identity() * 1e-12).inverse();
+    s -= b[t].transpose() * ai * b[t];
+  }
+  int n_active = 0;
+  for (bool x : active) n_active += x ? 1 : 0;
+  std::vector<int> idx;
+  for (int i = 0; i < kFitParams; ++i)
+    if (active[static_cast<std::size_t>(i)]) idx.push_back(i);
+  FitOutcome out;
+  out.p = p;
+  out.frames = static_cast<int>(n);
+  out.standard_error.setZero();
+  double sq = 0.0;
+  for (const FitFrame& fr : frames) {
+    const Res e = fingerMarkers(f, p, fr.q) - fr.observed;
+    sq += e.head<3>().squaredNorm() + (f.has_middle ? e.segment<3>(3).squaredNorm() : 0.0);
+  }
+  const double n_res = static_cast<double>(n) * nr;
+  out.rms = n > 0 ? std::sqrt(sq / (static_cast<double>(n) * (f.has_middle ? 2 : 1))) : 0.0;
+  const double dof = n_res - 4.0 * static_cast<double>(n) - n_active;
+  // The residual variance: the a-posteriori one where the frames over-determine the angles
+  // (the glove's two markers per finger), never below the marker noise (marker_sigma) that
+  // the priors are weighed in; one tip marker per finger leaves no degrees of freedom for an
+  // a-posteriori estimate (3 coordinates and the coupling prior for 4 angles).
+  const double sigma2 =
+      std::max(params.marker_sigma * params.marker_sigma, dof > 0.0 ? cost / dof : 0.0);
+  if (!idx.empty()) {
+    const int m = static_cast<int>(idx.size());
+    Eigen::MatrixXd sa(m, m);
+    for (int i = 0; i < m; ++i)
+      for (int j = 0; j < m; ++j)
+        sa(i, j) = s(idx[static_cast<std::size_t>(i)], idx[static_cast<std::size_t>(j)]);
+    const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(sa);
+    const double top = std::max(eig.eigenvalues().maxCoeff(), 0.0);
+    for (int i = 0; i < m; ++i) {
+      double var = 0.0;
+      for (int e = 0; e < m; ++e) {
+        const double lam = eig.eigenvalues()(e);
+        const double v2 = eig.eigenvectors()(i, e) * eig.eigenvectors()(i, e);
+        if (lam > 1e-12 * top && lam > 0.0) {
+          var += v2 / lam;
+        } else if (v2 > 1e-9) {
+          var = std::numeric_limits<double>::infinity();
+        }
+      }
+      out.standard_error[idx[static_cast<std::size_t>(i)]] = std::sqrt(sigma2 * var);
+    }
+  }
+  return out;
+}
+
+/// Step 5 (calibration.hpp): the least-squares fit of every finger, into `dims` and `result`.
+/// `palm_in_root`: the palm markers in hand_root (steps 1-2).
+void fitModel(const HandModel& model, const CalibrationInput& input,
+              const CalibrationParams& params, const Eigen::Vector3d (&palm_in_root)[3],
+              HandDimensions& dims, CalibrationResult& result) {
+  const Side side = model.side();
+  const PalmModel& palm = model.palm();
+  const int n_markers = model.markerCount();
+  const auto& frames = input.frames;
+  const MarkerMap map = parseMarkerMap(markerMapYaml(model, ""));
+  TrackerParams tp;
+  tp.joint_limits = false;
+  tp.transdigital_limits = false;
+  tp.self_collision = false;
+  tp.bone_markers = false;  // the start: the tip solve alone, as step 6
+  const HandModel initial = HandModel::fromUrdfString(makeHandUrdf(dims, side), map);
+  std::vector<int> index(static_cast<std::size_t>(n_markers), -1);
+  for (int m = 0; m < n_markers; ++m)
+    index[static_cast<std::size_t>(m)] = initial.markerIndex(model.markerLabel(m));
+  Tracker tracker(initial, tp);
+  std::array<std::vector<FitFrame>, kFingers> fit_frames;
+  for (std::size_t i = 0; i < frames.size(); ++i) {
+    const auto& f = frames[i];
+    MarkerFrame mf;
+    mf.stamp = static_cast<double>(i) * input.frame_period;
+    for (int m = 0; m < n_markers; ++m) {
+      const int k = index[static_cast<std::size_t>(m)];
+      if (k < 0) continue;
+      mf.position[static_cast<std::size_t>(k)] = f[static_cast<std::size_t>(m)];
+      mf.visible[static_cast<std::size_t>(k)] = finite(f[static_cast<std::size_t>(m)]);
+    }
+    const HandPose& pose = tracker.update(mf);
+    if (pose.status == FrameStatus::kHold || pose.status == FrameStatus::kInvalid) continue;
+    if (i % static_cast<std::size_t>(params.fit_frame_step) != 0) continue;
+    Eigen::Vector3d seen[3];
+    bool all = true;
+    for (int k = 0; k < 3; ++k) {
+      seen[k] = f[static_cast<std::size_t>(palm.marker[k])];
+      all = all && finite(seen[k]);
+    }
+    Eigen::Isometry3d root_in_world;
+    if (!all || !fitRigid(palm_in_root, seen, 3, root_in_world)) continue;
+    double sq = 0.0;
+    for (int k = 0; k < 3; ++k) sq += (root_in_world * palm_in_root[k] - seen[k]).squaredNorm();
+    if (std::sqrt(sq / 3.0) > params.max_palm_fit_rms) continue;
+    const Eigen::Isometry3d world_to_root = root_in_world.inverse();
+    for (int fi = 0; fi < kFingers; ++fi) {
+      if (pose.fingers[static_cast<std::size_t>(fi)].predicted) continue;
+      const FingerModel& nm = model.finger(fingerAt(fi));
+      const FingerModel& im = initial.finger(fingerAt(fi));
+      if (nm.tip_marker < 0 || !finite(f[static_cast<std::size_t>(nm.tip_marker)])) continue;
+      if (nm.middle_marker >= 0 && !finite(f[static_cast<std::size_t>(nm.middle_marker)])) continue;
+      FitFrame fr;
+      fr.index = i;
+      fr.tracker_residual = pose.fingers[static_cast<std::size_t>(fi)].residual;
+      fr.observed.setZero();
+      fr.observed.head<3>() =
+          mirrored(world_to_root * f[static_cast<std::size_t>(nm.tip_marker)], side);
+      if (nm.middle_marker >= 0)
+        fr.observed.segment<3>(3) =
+            mirrored(world_to_root * f[static_cast<std::size_t>(nm.middle_marker)], side);
+      for (int j = 0; j < kFingerJoints; ++j)
+        fr.q[j] = pose.angles[static_cast<std::size_t>(im.joint[j])];
+      fit_frames[static_cast<std::size_t>(fi)].push_back(fr);
+    }
+  }
+  Eigen::Vector3d shift_sum = Eigen::Vector3d::Zero();
+  int roots_fitted = 0;
+  for (int fi = 0; fi < kFingers; ++fi) {
+    const std::string name = fingerName(fingerAt(fi));
+    std::vector<FitFrame>& ff = fit_frames[static_cast<std::size_t>(fi)];
+    if (static_cast<int>(ff.size()) < params.min_frames) {
+      result.warnings.push_back("finger '" + name + "': only " + std::to_string(ff.size()) +
+                                " frames with every marker of the finger seen: the least-squares "
+                                "fit is skipped (steps 1-4 kept)");
+      continue;
+    }
+    FingerDimensions& fd = dims.finger[static_cast<std::size_t>(fi)];
+    FingerFit fit;
+    fit.rest0 = rpyMatrix(fd.rpy);
+    fit.root0 = fd.root;
+    fit.bone0 = fd.bone_length;
+    fit.tip0 = fd.tip_marker;
+    fit.mid0 = fd.middle_marker;
+    fit.thumb = fi == 0;
+    fit.has_middle = model.finger(fingerAt(fi)).middle_marker >= 0;
+    fit.coupling_weight = params.marker_sigma / params.coupling_sigma;
+    FitVector p0 = FitVector::Zero();
+    p0[kScale] = 1.0;
+    p0[kRatio] = fi == 0 ? tp.thumb_ip_mcp_ratio : tp.dip_pip_ratio;
+    std::array<bool, kFitParams> active{};
+    active.fill(true);
+    if (!fit.has_middle) active[kMidX] = active[kMidY] = active[kMidZ] = active[kDL1] = false;
+    if (!params.fit_roots) active[kRootX] = active[kRootY] = active[kRootZ] = false;
+    FitVector prior_weight;
+    for (int i = 0; i < kFitParams; ++i) {
+      const double sigma = i == kRoll    ? params.prior_roll_sigma
+                           : i == kRatio ? params.prior_ratio_sigma
+                           : i == kScale ? params.prior_scale_sigma
+                                         : params.prior_offset_sigma;
+      prior_weight[i] = params.marker_sigma / sigma;
+    }
+    // Fit everything (with the prior), then keep at their steps 1-4 values the parameters the
+    // recording does not determine (standard error above the max_*_error), and fit the others
+    // again without them.
+    const std::vector<FitFrame> start = ff;
+    FitOutcome out = fitFinger(fit, p0, ff, active, prior_weight, params);
+    FitVector dropped_error = FitVector::Zero();
+    bool dropped = false;
+    auto limitOf = [&](int i) {
+      return i == kRoll    ? params.max_roll_error
+             : i == kRatio ? params.max_ratio_error
+             : i == kScale ? params.max_scale_error
+                           : params.max_length_error;
+    };
+    for (int i = 0; i < kFitParams; ++i) {
+      if (!active[static_cast<std::size_t>(i)]) continue;
+      if (!(out.standard_error[i] <= limitOf(i))) {
+        active[static_cast<std::size_t>(i)] = false;
+        dropped_error[i] = out.standard_error[i];
+        dropped = true;
+      }
+    }
+    if (dropped) {
+      ff = start;
+      out = fitFinger(fit, p0, ff, active, prior_weight, params);
+    }
+    for (int i = 0; i < kFitParams; ++i) {
+      if (!fit.has_middle && ((i >= kMidX && i <= kMidZ) || i == kDL1)) continue;
+      if (!params.fit_roots && i >= kRootX && i <= kRootZ) continue;
+      FittedParameter fp;
+      fp.name = name + "." + kFitParamName[i];
+      fp.unit = i == kRoll ? "rad" : (i == kRatio || i == kScale) ? "1" : "m";
+      fp.fitted = active[static_cast<std::size_t>(i)];
+      fp.value = fp.fitted ? out.p[i] : p0[i];
+      fp.standard_error = fp.fitted ? out.standard_error[i] : dropped_error[i];
+      if (!fp.fitted) {
+        result.warnings.push_back(fp.name + " is not determined by the recording (standard error " +
+                                  fmt(fp.standard_error) + " " + fp.unit + " > " + fmt(limitOf(i)) +
+                                  "): kept at " + fmt(fp.value));
+      }
+      result.parameters.push_back(fp);
+    }
+    const FitVector& p = out.p;
+    if (params.fit_roots) {
+      shift_sum += p.segment<3>(kRootX);
+      ++roots_fitted;
+    }
+    const double k = p[kScale];
+    const double setback = fd.bone_length[2] - fd.tip_marker.x();
+    const double mid_bone = fit.thumb ? fd.bone_length[1] : fd.bone_length[0];
+    fd.root = fit.root0 + p.segment<3>(kRootX);
+    fd.rpy = matrixRpy(fit.rest0 * rotX(p[kRoll]));
+    result.finger_roll[static_cast<std::size_t>(fi)] += p[kRoll];
+    fd.bone_length[0] = k * fit.bone0[0] + p[kDL1];
+    fd.bone_length[1] = k * fit.bone0[1];
+    fd.bone_length[2] = k * fit.bone0[2];
+    fd.tip_marker = Eigen::Vector3d(fd.bone_length[2] - setback + p[kTipX], fit.tip0.y() + p[kTipY],
+                                    fit.tip0.z() + p[kTipZ]);
+    const double new_mid_bone = fit.thumb ? fd.bone_length[1] : fd.bone_length[0];
+    fd.middle_marker =
+        Eigen::Vector3d(fit.mid0.x() * (mid_bone > 0.0 ? new_mid_bone / mid_bone : 1.0) + p[kMidX],
+                        fit.mid0.y() + p[kMidY], fit.mid0.z() + p[kMidZ]);
+    result.finger_scale[static_cast<std::size_t>(fi)] *= k;
+    result.fit_frames[static_cast<std::size_t>(fi)] = out.frames;
+    result.fit_rms[static_cast<std::size_t>(fi)] = out.rms;
+  }
+  // The palm-marker placement: hand_root (the wrist centre, which no marker sees) keeps its
+  // place relative to the fitted finger roots on average.
+  if (roots_fitted > 0) {
+    const Eigen::Vector3d delta = shift_sum / static_cast<double>(roots_fitted);
+    for (auto& fd : dims.finger) fd.root -= delta;
+    for (auto* set : {&dims.seed_palm_marker, &dims.glove_palm_marker})
+      for (Eigen::Vector3d& m : *set) m -= delta;
+    result.hand_root_shift = delta;
+  }
+}
+
 }  // namespace
 
 CalibrationResult calibrate(const HandModel& model, const HandDimensions& nominal,
@@ -517,6 +1055,18 @@ CalibrationResult calibrate(const HandModel& model, const HandDimensions& nomina
   requireParam(params.max_palm_offset >= 0.0, "max_palm_offset must be >= 0 (m)");
   requireParam(params.open_flexion >= 0.0, "open_flexion must be >= 0 (rad)");
   requireParam(params.block_frames >= 1, "block_frames must be >= 1");
+  requireParam(params.limit_margin >= 0.0, "limit_margin must be >= 0 (rad)");
+  requireParam(params.limit_quantile >= 0.0 && params.limit_quantile < 0.5,
+               "limit_quantile must be in [0, 0.5)");
+  requireParam(params.limit_residual > 0.0, "limit_residual must be > 0 (m)");
+  requireParam(params.fit_frame_step >= 1, "fit_frame_step must be >= 1");
+  requireParam(params.fit_iterations >= 0, "fit_iterations must be >= 0");
+  requireParam(
+      params.robust_threshold > 0.0 && params.marker_sigma > 0.0 && params.coupling_sigma > 0.0,
+      "robust_threshold, marker_sigma and coupling_sigma must be > 0");
+  requireParam(params.prior_offset_sigma > 0.0 && params.prior_scale_sigma > 0.0 &&
+                   params.prior_roll_sigma > 0.0 && params.prior_ratio_sigma > 0.0,
+               "prior_*_sigma must be > 0");
   if (!(params.rest_offset_tolerance > 0.0) || params.rest_offset_passes < 0) {
     throw CalibrationError(
         "calibration: CalibrationParams.rest_offset_tolerance must be > 0 and rest_offset_passes "
@@ -813,9 +1363,28 @@ CalibrationResult calibrate(const HandModel& model, const HandDimensions& nomina
     }
   }
 
+  // 5. The least-squares fit of every finger to all its markers over the recording.
+  if (params.fit_model && input.frame_period > 0.0)
+    fitModel(model, input, params, palm_in_root, dims, result);
+
+  if (!params.fit_rest_offsets) {
+    std::string names;
+    for (int fi = 0; fi < kFingers; ++fi)
+      names += std::string(names.empty() ? "" : ", ") + fingerName(fingerAt(fi));
+    result.warnings.push_back(
+        "rest offsets (" + names +
+        ": abduction and flexion) are not determined by marker positions (a rest frame turned "
+        "about a joint's axis is the same hand with that joint's angle shifted): the nominal "
+        "rest posture is kept");
+  }
+
   // 6. Bone markers (the glove's <f>_middle): their offsets in their bones' frames.
   if (params.fit_bone_markers && input.frame_period > 0.0)
     fitBoneMarkers(model, input, params, dims, result);
+
+  // 7. Joint limits: the anthropometric ranges, widened where the subject is seen beyond them.
+  if (params.widen_limits && input.frame_period > 0.0)
+    widenLimits(model, input, params, dims, result);
 
   result.dimensions = dims;
   result.urdf = makeHandUrdf(dims, side, "hand_ik_calibrate (hand_ik::hand::calibrate)");
@@ -839,6 +1408,138 @@ CalibrationResult calibrate(const HandModel& model, const HandDimensions& nomina
   comment += " rad (thumb..little).";
   result.marker_map_yaml = markerMapYaml(model, comment);
   return result;
+}
+
+double CalibrationCheck::tipFraction() const {
+  int v = 0, w = 0;
+  for (int f = 0; f < kFingers; ++f) {
+    v += tip_visible[f];
+    w += tip_within[f];
+  }
+  return v > 0 ? static_cast<double>(w) / v : 0.0;
+}
+
+int CalibrationCheck::spuriousJumps() const {
+  int n = 0;
+  for (int j : spurious_jumps) n += j;
+  return n;
+}
+
+CalibrationCheck checkCalibration(const HandModel& fitted, const HandModel& nominal,
+                                  const CalibrationInput& input,
+                                  const TrackerParams& tracker_params, const CheckParams& params) {
+  if (!(input.frame_period > 0.0))
+    throw CalibrationError("calibration check: the recording has no frame period");
+  const int n_markers = nominal.markerCount();
+  std::vector<int> index(static_cast<std::size_t>(n_markers), -1);
+  for (int m = 0; m < n_markers; ++m) {
+    index[static_cast<std::size_t>(m)] = fitted.markerIndex(nominal.markerLabel(m));
+    if (index[static_cast<std::size_t>(m)] < 0)
+      throw CalibrationError("calibration check: the calibrated model has no marker '" +
+                             nominal.markerLabel(m) + "'");
+  }
+  Tracker tracker(fitted, tracker_params);
+  HandData data(fitted);
+  CalibrationCheck out;
+  std::array<std::vector<double>, kFingers> bone_distance;
+  std::array<double, kFingers> middle_sq{};
+  bool have_previous = false;
+  std::array<std::array<Eigen::Vector3d, kPointsPerFinger>, kFingers> prev_centre{};
+  std::array<std::array<Eigen::Vector3d, 2>, kFingers> prev_marker{};
+  std::array<std::array<bool, 2>, kFingers> prev_seen{};
+  for (std::size_t i = 0; i < input.frames.size(); ++i) {
+    const auto& f = input.frames[i];
+    MarkerFrame mf;
+    mf.stamp = static_cast<double>(i) * input.frame_period;
+    for (int m = 0; m < n_markers; ++m) {
+      const auto k = static_cast<std::size_t>(index[static_cast<std::size_t>(m)]);
+      mf.position[k] = f[static_cast<std::size_t>(m)];
+      mf.visible[k] = finite(f[static_cast<std::size_t>(m)]);
+    }
+    const HandPose& pose = tracker.update(mf);
+    ++out.frames;
+    const bool solved = pose.status != FrameStatus::kHold && pose.status != FrameStatus::kInvalid;
+    if (!solved) {
+      have_previous = false;
+      continue;
+    }
+    if (forwardKinematics(fitted, pose.angles.data(), pose.root, data) != FkStatus::kOk) continue;
+    const Eigen::Isometry3d to_root = pose.root.inverse();
+    for (int fi = 0; fi < kFingers; ++fi) {
+      const FingerModel& fm = fitted.finger(fingerAt(fi));
+      const int markers[2] = {fm.tip_marker, fm.middle_marker};
+      std::array<bool, 2> seen{{false, false}};
+      std::array<Eigen::Vector3d, 2> rel{zeroVectors<2>()};
+      for (int k = 0; k < 2; ++k) {
+        if (markers[k] < 0) continue;
+        const auto mk = static_cast<std::size_t>(markers[k]);
+        seen[static_cast<std::size_t>(k)] = mf.visible[mk];
+        if (seen[static_cast<std::size_t>(k)])
+          rel[static_cast<std::size_t>(k)] = to_root * mf.position[mk];
+      }
+      if (seen[0]) {
+        const double d = (data.marker_position[static_cast<std::size_t>(fm.tip_marker)] -
+                          mf.position[static_cast<std::size_t>(fm.tip_marker)])
+                             .norm();
+        ++out.tip_visible[fi];
+        if (d <= params.tip_tolerance) ++out.tip_within[fi];
+        out.tip_max[fi] = std::max(out.tip_max[fi], d);
+      }
+      if (fm.middle_marker >= 0 && seen[1]) {
+        const auto mk = static_cast<std::size_t>(fm.middle_marker);
+        ++out.middle_seen[fi];
+        middle_sq[fi] += (data.marker_position[mk] - mf.position[mk]).squaredNorm();
+        // The bone the marker sits on: proximal phalanx (thumb: the bone after the MCP).
+        const int a = fi == 0 ? 2 : 1;
+        const Eigen::Vector3d p0 = pose.joints[fi][a], p1 = pose.joints[fi][a + 1];
+        const Eigen::Vector3d axis = p1 - p0;
+        const double s = std::clamp(
+            (mf.position[mk] - p0).dot(axis) / std::max(axis.squaredNorm(), 1e-12), 0.0, 1.0);
+        bone_distance[fi].push_back((mf.position[mk] - (p0 + s * axis)).norm());
+      }
+      for (int j = 0; j < kFingerJoints; ++j) {
+        const double q = pose.angles[static_cast<std::size_t>(fm.joint[j])];
+        if (q <= fm.lower[j] + 1e-6) ++out.at_lower[fi][j];
+        if (q >= fm.upper[j] - 1e-6) ++out.at_upper[fi][j];
+      }
+      std::array<Eigen::Vector3d, kPointsPerFinger> centre{zeroVectors<kPointsPerFinger>()};
+      for (int c = 0; c < kPointsPerFinger; ++c) centre[c] = to_root * pose.joints[fi][c];
+      if (have_previous) {
+        double step = 0.0;
+        for (int c = 0; c < kPointsPerFinger; ++c)
+          step = std::max(step, (centre[c] - prev_centre[fi][c]).norm());
+        bool quiet = seen[0] && prev_seen[fi][0];
+        double marker_step = 0.0;
+        for (int k = 0; k < 2; ++k) {
+          if (markers[k] < 0) continue;
+          if (!(seen[k] && prev_seen[fi][k])) {
+            quiet = false;
+            continue;
+          }
+          marker_step = std::max(marker_step, (rel[k] - prev_marker[fi][k]).norm());
+        }
+        if (quiet && step > params.jump_step && marker_step < params.jump_marker_step)
+          ++out.spurious_jumps[fi];
+      }
+      prev_centre[fi] = centre;
+      prev_marker[fi] = rel;
+      prev_seen[fi] = seen;
+    }
+    have_previous = true;
+  }
+  for (int fi = 0; fi < kFingers; ++fi) {
+    const auto& d = bone_distance[fi];
+    if (d.empty()) continue;
+    out.middle_rms[fi] = std::sqrt(middle_sq[fi] / static_cast<double>(d.size()));
+    double mean = 0.0;
+    for (double x : d) mean += x;
+    mean /= static_cast<double>(d.size());
+    double var = 0.0;
+    for (double x : d) var += (x - mean) * (x - mean);
+    out.middle_bone_mean[fi] = mean;
+    out.middle_bone_std[fi] = std::sqrt(var / static_cast<double>(d.size()));
+  }
+  return out;
 }
 
 }  // namespace hand_ik::hand

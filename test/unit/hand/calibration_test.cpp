@@ -354,7 +354,11 @@ TEST(Calibration, RestPostureFromASimulatedRecording) {
     }
     in.frames.push_back(frame);
   }
-  const CalibrationResult r = calibrate(nominal, nominal_dims, in);
+  // Step 5 is opt-in (a rest offset is an angle shift the markers cannot tell apart; it is
+  // inferred from the literature ranges): here the subject's thumb is seen beyond them.
+  CalibrationParams step5;
+  step5.fit_rest_offsets = true;
+  const CalibrationResult r = calibrate(nominal, nominal_dims, in, step5);
   const HandModel fitted = HandModel::fromUrdfString(r.urdf, parseMarkerMap(r.marker_map_yaml));
   auto restDirection = [](const HandModel& m, Finger f) {
     const FingerModel& fm = m.finger(f);
@@ -379,7 +383,6 @@ TEST(Calibration, RestPostureFromASimulatedRecording) {
   // Without step 5 the same recording leaves the thumb off by the rest offset (the test can
   // fail).
   CalibrationParams no_step5;
-  no_step5.fit_rest_offsets = false;
   const CalibrationResult r0 = calibrate(nominal, nominal_dims, in, no_step5);
   const HandModel fitted0 = HandModel::fromUrdfString(r0.urdf, parseMarkerMap(r0.marker_map_yaml));
   EXPECT_GT(angle(restDirection(fitted0, Finger::kThumb), restDirection(subject, Finger::kThumb)),
@@ -445,7 +448,9 @@ TEST(Calibration, RecoversPerturbedMiddleMarkerOffsets) {
   const CalibrationResult r =
       calibrate(nominal, nominal_dims, simulateMiddleShift(subject, nominal, 0.05, rng));
   ASSERT_EQ(r.bone_markers.size(), static_cast<std::size_t>(kFingers));
-  EXPECT_TRUE(r.warnings.empty()) << r.warnings.front();
+  // The one warning: the rest posture is kept nominal (not determined by markers).
+  ASSERT_EQ(r.warnings.size(), 1u) << r.warnings.back();
+  EXPECT_NE(r.warnings.front().find("rest offsets"), std::string::npos) << r.warnings.front();
   for (const BoneMarkerFit& b : r.bone_markers) {
     const int f = index(b.finger);
     const Eigen::Vector3d want = truth.finger[f].middle_marker;

@@ -322,6 +322,7 @@ TEST(TrackerRecording, FreeSolutionAgainstTheUrdfLimits) {
     CalibrationParams calibration;
     calibration.fit_finger_roll = steps;
     calibration.fit_rest_offsets = steps;
+    calibration.widen_limits = false;  // against the literature ranges themselves
     std::unique_ptr<HandModel> subject;
     std::vector<HandPose> poses;
     (void)runRecording(

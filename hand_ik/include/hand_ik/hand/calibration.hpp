@@ -28,13 +28,23 @@
 ///      from the abduction axis; the plane a finger flexes in holds its abduction, and a
 ///      roll error makes a curling finger appear to abduct). This is the
 ///      glove's tilt on the back of the hand plus the transverse metacarpal arch.
-///   5. Rest posture: the fitted hand is tracked over the frames (Tracker, constraints
-///      off); where a finger's root joint (abduction, or flexion: MCP / thumb CMC) leaves
-///      its URDF range by more than clamping can absorb (the tip moves by lever × excess,
-///      at most rest_offset_tolerance), the rest frame is turned about that joint's axis
-///      by the least angle that fixes it (the literature ranges are kept; the subject's
-///      posture as the tracker reads it is fitted). A few passes. Only for a recording
-///      (CalibrationInput::frame_period > 0): tracking needs consecutive frames.
+///   5. Optional (fit_rest_offsets, off by default): rest posture. A rest frame turned about
+///      a joint's axis is the same hand with that joint's angle shifted, so the markers never
+///      determine it; by default the nominal rest posture is kept and a warning says so. When
+///      on: the fitted hand is tracked over the frames (Tracker, constraints off); where a
+///      finger's root joint (abduction, or flexion: MCP / thumb CMC) leaves its URDF range by
+///      more than clamping can absorb (the tip moves by lever × excess, at most
+///      rest_offset_tolerance), the rest frame is turned about that joint's axis by the least
+///      angle that fixes it. A few passes. Only for a recording (frame_period > 0).
+///   5a. Optional (fit_model, off by default): the least-squares fit of every finger to all
+///      its markers over the recording: Levenberg-Marquardt over the per-frame joint angles
+///      (nuisance variables, from the tracker's estimate, eliminated per frame by the Schur
+///      complement) and the finger's parameters (bone scale, proximal-bone change, roll,
+///      tip- and middle-marker offsets, coupling ratio; optionally the root), each with a
+///      Gaussian prior at its steps 1-4 value and the coupling DIP = r PIP as a soft prior.
+///      Standard errors from the inverse reduced normal matrix scaled by the residual
+///      variance; a parameter whose error exceeds max_*_error keeps its steps 1-4 value (a
+///      warning names it) and the others are fitted again (FittedParameter).
 ///   6. Bone markers (the glove's <f>_middle; fit_bone_markers): the fitted hand is tracked
 ///      from its tip markers alone; each middle marker in its bone's frame, in cylindrical
 ///      coordinates about the axis of the joint moving that bone: its radius and lateral
@@ -42,6 +52,9 @@
 ///      joint's angle, so not determined by the marker itself) from the frames where the
 ///      finger is near straight, else from the coupled tip solve with a warning
 ///      (BoneMarkerFit).
+///   7. Joint limits: the model's anthropometric ranges, widened where the fitted hand,
+///      tracked with every constraint off, is seen beyond them (to the extreme seen plus
+///      limit_margin), never narrowed (CalibrationResult::widened_limits).
 /// Requirement on the recording: each finger fully extended at least a few times (the
 /// quantile sees the extended pose). Fingers never extended come out short.
 ///
@@ -58,6 +71,7 @@
 
 #include "hand_ik/hand/model.hpp"
 #include "hand_ik/hand/rigid_fit.hpp"
+#include "hand_ik/hand/tracker.hpp"
 #include "hand_ik/hand/urdf_generator.hpp"
 
 namespace hand_ik::hand {
@@ -65,6 +79,17 @@ namespace hand_ik::hand {
 class CalibrationError : public std::runtime_error {
  public:
   explicit CalibrationError(const std::string& message) : std::runtime_error(message) {}
+};
+
+/// One parameter of step 5's least-squares fit (right-hand geometry; offsets in the finger's
+/// rest frame or the marker's bone frame, relative to steps 1-4): value, standard error, and
+/// whether the recording determined it (false: kept at its steps 1-4 value, which `value` is).
+struct FittedParameter {
+  std::string name;  ///< e.g. "index.bone_scale", "thumb.tip_marker.z", "ring.roll"
+  std::string unit;  ///< "m", "rad" or "1"
+  double value{0.0};
+  double standard_error{0.0};
+  bool fitted{false};
 };
 
 struct CalibrationParams {
@@ -116,7 +141,12 @@ struct CalibrationParams {
   /// Step 5: fit the rest posture so that clamping the observed root-joint angles to the
   /// URDF limits moves no tip marker by more than `rest_offset_tolerance` (m; lever about
   /// the joint times the angle outside the range); `rest_offset_passes` rounds.
-  bool fit_rest_offsets{true};
+  /// Off by default: a rest frame turned about a joint's axis is the same hand with that
+  /// joint's angle shifted, so no recording determines it from the markers; this step infers
+  /// it from the literature ranges instead (on a simulated subject 8 % larger than the model
+  /// it invented thumb offsets of +0.35 / -0.50 rad where the truth has none). With it off the
+  /// nominal rest posture is kept (a warning says so) and step 7 widens the limits instead.
+  bool fit_rest_offsets{false};
   double rest_offset_tolerance{0.0003};
   int rest_offset_passes{5};
   /// Step 6: fit each <f>_middle marker's offset in its bone's frame (only for a recording,
@@ -127,6 +157,51 @@ struct CalibrationParams {
   bool fit_bone_markers{true};
   double open_flexion{0.2};
   int block_frames{50};
+  /// Step 5 (only for a recording): the least-squares fit of every finger to all its markers
+  /// over the frames (every fit_frame_step-th tracked frame), the per-frame joint angles as
+  /// nuisance variables (docs/hand_model.md, "Subject calibration"). Off by default: on the
+  /// simulated subjects and the real recording's halves it is worse than steps 1-4 (the
+  /// figures are in docs/hand_model.md).
+  bool fit_model{false};
+  int fit_frame_step{1};
+  /// Fit each finger root's position relative to the palm markers too (hand_root then moves
+  /// with their mean shift).
+  bool fit_roots{false};
+  /// Marker residuals (m) beyond this are down-weighted (Huber): outliers, swaps.
+  double robust_threshold{0.002};
+  /// Levenberg-Marquardt iterations (each one pass over the frames).
+  int fit_iterations{30};
+  /// A parameter is fitted only if its standard error is at most this (m: offsets; 1: the
+  /// bone scale and coupling ratio; rad: the roll); otherwise it keeps its steps 1-4 value
+  /// with a warning.
+  double max_length_error{0.0005};
+  double max_scale_error{0.01};
+  double max_roll_error{0.02};
+  double max_ratio_error{0.05};
+  /// Noise of a marker (m): the unit the priors below are weighed in.
+  double marker_sigma{0.0005};
+  /// The coupling prior: the distal joint follows the middle one (DIP = r PIP, thumb IP =
+  /// r MCP; r fitted per finger from the tracker's value) within coupling_sigma (rad). One tip
+  /// marker leaves PIP and DIP free to put the tip anywhere in the finger's plane: without a
+  /// relation between them no recording fixes the finger's shape.
+  double coupling_sigma{0.1};
+  /// Priors on the parameters: their steps 1-4 values within these (m: marker offsets and
+  /// roots; 1: the bone scale and the coupling ratio; rad: the roll), so that a direction the
+  /// recording does not inform stays there instead of drifting with the noise.
+  double prior_offset_sigma{0.003};
+  double prior_scale_sigma{0.2};
+  double prior_roll_sigma{0.2};
+  double prior_ratio_sigma{0.3};
+  /// Step 7 (only for a recording): the joint limits are the model's anthropometric ranges,
+  /// widened where the subject is seen beyond them, never narrowed. The angles are the fitted
+  /// hand's, tracked with every constraint off, over the frames whose tip residual is at most
+  /// limit_residual (m); the subject's range is their [limit_quantile, 1 - limit_quantile]
+  /// quantiles (0: the extremes); a limit the range exceeds moves to it plus limit_margin
+  /// (rad).
+  bool widen_limits{true};
+  double limit_margin{0.1};
+  double limit_quantile{0.0};
+  double limit_residual{0.003};
 };
 
 /// Step 6's result for one <f>_middle marker: its offset in its bone's frame (right-hand
@@ -201,6 +276,16 @@ struct CalibrationResult {
   double palm_fit_rms{0.0};
   /// Step 6: the <f>_middle markers, in Finger order of those the map has.
   std::vector<BoneMarkerFit> bone_markers;
+  /// Step 5: every parameter of the least-squares fit, with its standard error.
+  std::vector<FittedParameter> parameters;
+  /// Step 5: frames used and RMS marker residual (m) of the fit, per finger.
+  std::array<int, kFingers> fit_frames{{0, 0, 0, 0, 0}};
+  std::array<double, kFingers> fit_rms{{0.0, 0.0, 0.0, 0.0, 0.0}};
+  /// Step 5 with fit_roots: hand_root moved by this (m, right-hand geometry) with the mean of
+  /// the fitted finger roots.
+  Eigen::Vector3d hand_root_shift{Eigen::Vector3d::Zero()};
+  /// Step 7: the joint limits widened beyond the anthropometric ones, one line each.
+  std::vector<std::string> widened_limits;
   /// Parameters the recording did not determine (kept nominal), one sentence each.
   std::vector<std::string> warnings;
   /// Subject URDF (makeHandUrdf of `dimensions`) and marker map YAML (same labels).
@@ -216,6 +301,49 @@ struct CalibrationResult {
 [[nodiscard]] CalibrationResult calibrate(const HandModel& model, const HandDimensions& nominal,
                                           const CalibrationInput& input,
                                           const CalibrationParams& params = {});
+
+/// A calibrated hand tracked over another recording (hand_ik_calibrate --check): the figures
+/// that say whether the calibration carries over to motion it has not seen.
+struct CalibrationCheck {
+  int frames{0};
+  /// Per finger: frames with the tip marker seen, of those with the model's tip marker on the
+  /// output pose within CheckParams::tip_tolerance of it, and the largest such distance (m).
+  std::array<int, kFingers> tip_visible{{0, 0, 0, 0, 0}};
+  std::array<int, kFingers> tip_within{{0, 0, 0, 0, 0}};
+  std::array<double, kFingers> tip_max{{0.0, 0.0, 0.0, 0.0, 0.0}};
+  /// Per finger: frames in which one of its output joint centres (hand_root frame) stepped
+  /// more than jump_step while each of its markers, relative to the palm, moved less than
+  /// jump_marker_step (both frames seen).
+  std::array<int, kFingers> spurious_jumps{{0, 0, 0, 0, 0}};
+  /// Per finger with a <f>_middle marker: frames seen, RMS distance from the model's middle
+  /// marker on the output pose (m), mean and standard deviation of its distance from the
+  /// axis segment of the bone it sits on (m).
+  std::array<int, kFingers> middle_seen{{0, 0, 0, 0, 0}};
+  std::array<double, kFingers> middle_rms{{0.0, 0.0, 0.0, 0.0, 0.0}};
+  std::array<double, kFingers> middle_bone_mean{{0.0, 0.0, 0.0, 0.0, 0.0}};
+  std::array<double, kFingers> middle_bone_std{{0.0, 0.0, 0.0, 0.0, 0.0}};
+  /// Per finger and joint (FingerJoint order): frames the output sits at its lower / upper
+  /// limit (within 1e-6 rad).
+  std::array<std::array<int, kFingerJoints>, kFingers> at_lower{};
+  std::array<std::array<int, kFingerJoints>, kFingers> at_upper{};
+  [[nodiscard]] double tipFraction() const;  ///< all fingers: within / visible
+  [[nodiscard]] int spuriousJumps() const;
+};
+
+struct CheckParams {
+  double tip_tolerance{0.001};     ///< m
+  double jump_step{0.010};         ///< m
+  double jump_marker_step{0.005};  ///< m
+};
+
+/// Tracks `input` (frames indexed by `nominal`'s markers, as for calibrate) with `fitted` (a
+/// calibrated model with the same labels) and the tracker parameters `tracker`. Throws
+/// CalibrationError if a label of `nominal` is missing from `fitted` or the input has no
+/// frame period.
+[[nodiscard]] CalibrationCheck checkCalibration(const HandModel& fitted, const HandModel& nominal,
+                                                const CalibrationInput& input,
+                                                const TrackerParams& tracker,
+                                                const CheckParams& params = {});
 
 /// The marker map as YAML text (loadable by parseMarkerMap), with a comment header.
 [[nodiscard]] std::string markerMapYaml(const HandModel& model, const std::string& comment);
