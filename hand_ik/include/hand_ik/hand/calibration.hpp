@@ -200,7 +200,7 @@ struct CalibrationParams {
   /// (rad).
   bool widen_limits{true};
   double limit_margin{0.1};
-  double limit_quantile{0.0};
+  double limit_quantile{0.01};
   double limit_residual{0.003};
 };
 
