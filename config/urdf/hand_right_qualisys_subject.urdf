@@ -128,7 +128,7 @@
     <child link="thumb_metacarpal"/>
     <origin xyz="0.000000 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
-    <limit lower="-0.517355" upper="0.872665" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.512579" upper="0.872665" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="thumb_proximal">
     <visual>
@@ -152,7 +152,7 @@
     <child link="thumb_proximal"/>
     <origin xyz="0.047730 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
-    <limit lower="-0.174533" upper="1.194013" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.174533" upper="1.169033" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="thumb_distal">
     <visual>
@@ -176,7 +176,7 @@
     <child link="thumb_distal"/>
     <origin xyz="0.037271 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
-    <limit lower="-0.646418" upper="1.396263" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.570034" upper="1.396263" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="thumb_tip">
   </link>
@@ -328,7 +328,7 @@
     <child link="middle_base"/>
     <origin xyz="0.086874 0.000000 0.000000" rpy="0.462817 0.000000 0.000000"/>
     <axis xyz="0.000000 0.000000 1.000000"/>
-    <limit lower="-0.437267" upper="0.261799" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.423640" upper="0.261799" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="middle_proximal">
     <visual>
@@ -376,7 +376,7 @@
     <child link="middle_intermediate"/>
     <origin xyz="0.053799 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
-    <limit lower="-0.284789" upper="1.832596" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.229481" upper="1.832596" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="middle_distal">
     <visual>
@@ -400,7 +400,7 @@
     <child link="middle_distal"/>
     <origin xyz="0.034383 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
-    <limit lower="-0.339472" upper="1.483530" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.174533" upper="1.483530" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="middle_tip">
   </link>
@@ -440,7 +440,7 @@
     <child link="ring_base"/>
     <origin xyz="0.083064 -0.018751 0.000000" rpy="0.562353 0.000000 -0.087266"/>
     <axis xyz="0.000000 0.000000 1.000000"/>
-    <limit lower="-0.458104" upper="0.261799" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.349066" upper="0.261799" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="ring_proximal">
     <visual>
@@ -512,7 +512,7 @@
     <child link="ring_distal"/>
     <origin xyz="0.035358 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
-    <limit lower="-0.319887" upper="1.483530" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.174533" upper="1.483530" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="ring_tip">
   </link>
@@ -552,7 +552,7 @@
     <child link="little_base"/>
     <origin xyz="0.075253 -0.035796 0.000000" rpy="0.655766 0.000000 -0.191986"/>
     <axis xyz="0.000000 0.000000 1.000000"/>
-    <limit lower="-0.691641" upper="0.261799" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.651719" upper="0.261799" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="little_proximal">
     <visual>
@@ -576,7 +576,7 @@
     <child link="little_proximal"/>
     <origin xyz="0.000000 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
-    <limit lower="-0.659671" upper="1.570796" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.652514" upper="1.570796" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="little_intermediate">
     <visual>

@@ -33,8 +33,9 @@ constexpr double kBoneGoal = 0.0015;    // m
 constexpr double kRestGoal = 0.05;      // rad
 constexpr double kTipFractionGoal = 0.995;
 /// The calibration recording of the simulated subjects and the motion they are checked on.
-constexpr const char* kCalibrationMotion = "all";
-constexpr double kCalibrationDuration = 25.0;  // s
+/// The calibration protocol (README, hand_ik_sim --motion calibration; one pass is 25.7-26.2 s).
+constexpr const char* kCalibrationMotion = "calibration";
+constexpr double kCalibrationDuration = 26.0;  // s
 constexpr const char* kCheckMotion = "grasp";
 constexpr double kCheckDuration = 15.0;  // s
 
