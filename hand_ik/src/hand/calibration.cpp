@@ -854,6 +854,57 @@ FitOutcome fitFinger(const FingerFit& f, FitVector p, std::vector<FitFrame>& fra
   return out;
 }
 
+/// Step 2a: the sphere through `points` (Gauss-Newton on the geometric distances
+/// |p - c| - R from `start`), its RMS residual and the centre's standard error (the largest
+/// axis of its covariance: residual variance times the inverse normal matrix).
+struct SphereFit {
+  Eigen::Vector3d centre{Eigen::Vector3d::Zero()};
+  double radius{0.0};
+  double rms{0.0};
+  double error{std::numeric_limits<double>::infinity()};
+};
+SphereFit fitSphere(const std::vector<Eigen::Vector3d>& points, const Eigen::Vector3d& start) {
+  SphereFit fit;
+  const std::size_t n = points.size();
+  if (n < 5) return fit;
+  Eigen::Vector3d c = start;
+  double r = 0.0;
+  for (const auto& p : points) r += (p - c).norm();
+  r /= static_cast<double>(n);
+  Eigen::Matrix4d h = Eigen::Matrix4d::Zero();
+  double sq = 0.0;
+  constexpr int kIterations = 30;
+  for (int it = 0; it < kIterations; ++it) {
+    h.setZero();
+    Eigen::Vector4d g = Eigen::Vector4d::Zero();
+    sq = 0.0;
+    for (const auto& p : points) {
+      const Eigen::Vector3d d = p - c;
+      const double len = d.norm();
+      if (!(len > 0.0)) continue;
+      Eigen::Vector4d j;
+      j << -d / len, -1.0;
+      const double e = len - r;
+      h += j * j.transpose();
+      g += j * e;
+      sq += e * e;
+    }
+    const Eigen::Vector4d step = -h.ldlt().solve(g);
+    if (!step.allFinite()) return fit;
+    c += step.head<3>();
+    r += step[3];
+    if (step.norm() < 1e-10) break;
+  }
+  fit.centre = c;
+  fit.radius = r;
+  fit.rms = std::sqrt(sq / static_cast<double>(n));
+  const double sigma2 = sq / static_cast<double>(n - 4);
+  const Eigen::Matrix3d cov = sigma2 * h.inverse().topLeftCorner<3, 3>();
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
+  fit.error = std::sqrt(std::max(0.0, eig.eigenvalues().maxCoeff()));
+  return fit;
+}
+
 /// Step 5 (calibration.hpp): the least-squares fit of every finger, into `dims` and `result`.
 /// `palm_in_root`: the palm markers in hand_root (steps 1-2).
 void fitModel(const HandModel& model, const CalibrationInput& input,
@@ -1060,6 +1111,7 @@ CalibrationResult calibrate(const HandModel& model, const HandDimensions& nomina
                "limit_quantile must be in [0, 0.5)");
   requireParam(params.limit_residual > 0.0, "limit_residual must be > 0 (m)");
   requireParam(params.fit_frame_step >= 1, "fit_frame_step must be >= 1");
+  requireParam(params.root_max_error > 0.0, "root_max_error must be > 0 (m)");
   requireParam(params.fit_iterations >= 0, "fit_iterations must be >= 0");
   requireParam(
       params.robust_threshold > 0.0 && params.marker_sigma > 0.0 && params.coupling_sigma > 0.0,
@@ -1150,6 +1202,72 @@ CalibrationResult calibrate(const HandModel& model, const HandDimensions& nomina
   for (int k = 0; k < 3; ++k) {
     palm_in_root[k] = place * triangle[k];
     layout_markers[k] = mirrored(palm_in_root[k], side);
+  }
+
+  // 2a. Finger roots from the <f>_middle markers (index..little): the proximal phalanx
+  // turns about the finger root (abduction and flexion share it), so its marker lies on a
+  // sphere about the root. Each sphere's centre, where determined, is the subject's root
+  // relative to the palm markers; the others (the thumb) move by the fitted ones' mean
+  // shift.
+  if (params.fit_roots_from_middle_markers) {
+    std::array<std::vector<Eigen::Vector3d>, kFingers> mids;
+    for (const auto& f : frames) {
+      Eigen::Vector3d seen[3];
+      bool all = true;
+      for (int k = 0; k < 3; ++k) {
+        seen[k] = f[static_cast<std::size_t>(palm.marker[k])];
+        all = all && finite(seen[k]);
+      }
+      Eigen::Isometry3d root_in_world;
+      if (!all || !fitRigid(palm_in_root, seen, 3, root_in_world)) continue;
+      double sq = 0.0;
+      for (int k = 0; k < 3; ++k) sq += (root_in_world * palm_in_root[k] - seen[k]).squaredNorm();
+      if (std::sqrt(sq / 3.0) > params.max_palm_fit_rms) continue;
+      const Eigen::Isometry3d world_to_root = root_in_world.inverse();
+      for (int fi = 1; fi < kFingers; ++fi) {
+        const int mm = model.finger(fingerAt(fi)).middle_marker;
+        if (mm < 0 || !finite(f[static_cast<std::size_t>(mm)])) continue;
+        mids[static_cast<std::size_t>(fi)].push_back(
+            mirrored(world_to_root * f[static_cast<std::size_t>(mm)], side));
+      }
+    }
+    Eigen::Vector3d shift_sum = Eigen::Vector3d::Zero();
+    int fitted = 0;
+    for (int fi = 1; fi < kFingers; ++fi) {
+      const auto& pts = mids[static_cast<std::size_t>(fi)];
+      if (static_cast<int>(pts.size()) < params.min_frames) continue;
+      FingerDimensions& fd = dims.finger[static_cast<std::size_t>(fi)];
+      const SphereFit sf = fitSphere(pts, fd.root);
+      RootFit rf;
+      rf.finger = fingerAt(fi);
+      rf.frames = static_cast<int>(pts.size());
+      rf.shift = sf.centre - fd.root;
+      rf.error = sf.error;
+      rf.rms = sf.rms;
+      rf.fitted = sf.error <= params.root_max_error && rf.shift.norm() <= params.max_palm_offset;
+      if (rf.fitted) {
+        fd.root = sf.centre;
+        shift_sum += rf.shift;
+        ++fitted;
+      } else {
+        rf.shift.setZero();
+        result.warnings.push_back(
+            std::string("finger '") + fingerName(fingerAt(fi)) +
+            "': its root is not determined by its middle marker's sphere (centre error " +
+            fmt(sf.error) + " m, shift " + fmt((sf.centre - fd.root).norm()) +
+            " m): kept with the other roots' mean shift");
+      }
+      result.root_fits.push_back(rf);
+    }
+    if (fitted > 0) {
+      const Eigen::Vector3d mean = shift_sum / static_cast<double>(fitted);
+      for (int fi = 0; fi < kFingers; ++fi) {
+        bool done = false;
+        for (const RootFit& rf : result.root_fits)
+          done = done || (rf.finger == fingerAt(fi) && rf.fitted);
+        if (!done) dims.finger[static_cast<std::size_t>(fi)].root += mean;
+      }
+    }
   }
 
   // 3. Fingers: tip markers in hand_root, distances from the finger roots.

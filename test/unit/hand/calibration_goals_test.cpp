@@ -187,6 +187,15 @@ Eigen::Matrix3d rpyMatrix(const Eigen::Vector3d& rpy) {
       .toRotationMatrix();
 }
 
+void printRootFits(const std::string& tag, const CalibrationResult& r) {
+  for (const RootFit& f : r.root_fits)
+    std::printf(
+        "  %s: %s root from its middle marker's sphere: shift %.2f %.2f %.2f mm, "
+        "error %.3f mm, sphere rms %.2f mm, %s\n",
+        tag.c_str(), fingerName(f.finger), f.shift.x() * 1e3, f.shift.y() * 1e3, f.shift.z() * 1e3,
+        f.error * 1e3, f.rms * 1e3, f.fitted ? "fitted" : "kept");
+}
+
 class SimulatedSubject : public ::testing::TestWithParam<std::tuple<double, const char*>> {};
 
 TEST_P(SimulatedSubject, CalibratedTrackingMatchesTheTrueHand) {
@@ -248,25 +257,35 @@ TEST_P(SimulatedSubject, CalibratedTrackingMatchesTheTrueHand) {
   for (double k : r.finger_scale) std::printf(" %.4f", k);
   std::printf(" (truth %.4f)\n", length / 0.19);
   for (const auto& w : r.warnings) std::printf("  warning: %s\n", w.c_str());
-  {
-    // The least-squares fit (step 5, CalibrationParams::fit_model, off by default), printed
-    // for comparison, not asserted.
-    CalibrationParams with_fit;
-    with_fit.fit_model = true;
-    const CalibrationResult rf = calibrate(nominal, nominal_dims, recording.input, with_fit);
-    const HandModel mf = HandModel::fromUrdfString(rf.urdf, parseMarkerMap(rf.marker_map_yaml));
+  printRootFits("sim", r);
+  for (int f = 1; f < kFingers; ++f) {
+    const Eigen::Vector3d e = r.dimensions.finger[static_cast<std::size_t>(f)].root -
+                              truth_dims.finger[static_cast<std::size_t>(f)].root;
+    std::printf("  %s root error %.2f mm\n", fingerName(fingerAt(f)), e.norm() * 1e3);
+  }
+  // The opt-in steps (2a: roots from the middle markers' spheres; 5a: the least-squares fit),
+  // printed for comparison, not asserted.
+  for (int v = 0; v < 2; ++v) {
+    CalibrationParams alt;
+    (v == 0 ? alt.fit_roots_from_middle_markers : alt.fit_model) = true;
+    const CalibrationResult ra = calibrate(nominal, nominal_dims, recording.input, alt);
+    const HandModel ma = HandModel::fromUrdfString(ra.urdf, parseMarkerMap(ra.marker_map_yaml));
     double bone = 0.0;
-    int n_fitted = 0;
     for (int f = 0; f < kFingers; ++f)
       for (int k = 0; k < 3; ++k)
         bone = std::max(bone,
-                        std::abs(rf.dimensions.finger[static_cast<std::size_t>(f)].bone_length[k] -
+                        std::abs(ra.dimensions.finger[static_cast<std::size_t>(f)].bone_length[k] -
                                  truth_dims.finger[static_cast<std::size_t>(f)].bone_length[k]));
-    for (const auto& p : rf.parameters) n_fitted += p.fitted ? 1 : 0;
+    int n_fitted = 0;
+    for (const auto& p : ra.parameters) n_fitted += p.fitted ? 1 : 0;
+    for (const auto& rf : ra.root_fits) n_fitted += rf.fitted ? 1 : 0;
     std::printf(
-        "  with the least-squares fit (fit_model): joint-centre RMSE %.2f mm, worst bone "
-        "%.2f mm, %d of %zu parameters determined\n",
-        trackRmse(mf, nominal, grasps).all * 1e3, bone * 1e3, n_fitted, rf.parameters.size());
+        "  with %s: joint-centre RMSE %.2f mm (gap %.2f), worst bone %.2f mm, %d of %zu "
+        "parameters determined\n",
+        v == 0 ? "step 2a (fit_roots_from_middle_markers)" : "step 5a (fit_model)",
+        trackRmse(ma, nominal, grasps).all * 1e3,
+        (trackRmse(ma, nominal, grasps).all - rmse_true.all) * 1e3, bone * 1e3, n_fitted,
+        v == 0 ? ra.root_fits.size() : ra.parameters.size());
   }
   const std::string tag = "sim " + std::to_string(length).substr(0, 5) + " " + layout + ": ";
   report({tag + "calibrated - true joint-centre RMSE (m)", rmse_fit.all - rmse_true.all, kRmseGoal,
@@ -300,9 +319,11 @@ TEST(RealRecordingHalves, CalibrationCarriesOverToTheOtherHalf) {
   }
   const std::array<CalibrationResult, 2> r{calibrate(nominal, nominal_dims, half[0]),
                                            calibrate(nominal, nominal_dims, half[1])};
-  for (int h = 0; h < 2; ++h)
+  for (int h = 0; h < 2; ++h) {
     for (const auto& w : r[static_cast<std::size_t>(h)].widened_limits)
       std::printf("  half %d: widened %s\n", h, w.c_str());
+    printRootFits("half " + std::to_string(h), r[static_cast<std::size_t>(h)]);
+  }
   double worst_bone = 0.0;
   std::string bone_at;
   for (int f = 0; f < kFingers; ++f)
@@ -324,6 +345,31 @@ TEST(RealRecordingHalves, CalibrationCarriesOverToTheOtherHalf) {
   }
   std::printf("\n  largest difference %.2f mm (%s)\n", worst_bone * 1e3, bone_at.c_str());
   report({"real halves: bone lengths of the two fits differ by (m)", worst_bone, kBoneGoal, true});
+  {
+    // Step 2a (opt-in), printed for comparison, not asserted.
+    CalibrationParams alt;
+    alt.fit_roots_from_middle_markers = true;
+    const std::array<CalibrationResult, 2> ra{calibrate(nominal, nominal_dims, half[0], alt),
+                                              calibrate(nominal, nominal_dims, half[1], alt)};
+    double bone = 0.0;
+    for (int f = 0; f < kFingers; ++f)
+      for (int k = 0; k < 3; ++k)
+        bone = std::max(
+            bone, std::abs(ra[0].dimensions.finger[static_cast<std::size_t>(f)].bone_length[k] -
+                           ra[1].dimensions.finger[static_cast<std::size_t>(f)].bone_length[k]));
+    std::printf("  with step 2a (fit_roots_from_middle_markers): bone lengths differ by %.2f mm;",
+                bone * 1e3);
+    for (int h = 0; h < 2; ++h) {
+      const auto sh = static_cast<std::size_t>(h);
+      const HandModel fitted =
+          HandModel::fromUrdfString(ra[sh].urdf, parseMarkerMap(ra[sh].marker_map_yaml));
+      const CalibrationCheck c = checkCalibration(fitted, nominal, half[1 - sh], TrackerParams{});
+      std::printf(" calibrated on half %d: tip within 1 mm %.2f %%;", h, 100.0 * c.tipFraction());
+    }
+    std::printf("\n");
+    for (int h = 0; h < 2; ++h)
+      printRootFits("step 2a half " + std::to_string(h), ra[static_cast<std::size_t>(h)]);
+  }
   for (int h = 0; h < 2; ++h) {
     const auto sh = static_cast<std::size_t>(h);
     const HandModel fitted =

@@ -10,6 +10,11 @@
 ///   2. Palm-marker placement: the measured triangle is placed in hand_root by the rigid
 ///      (Kabsch) fit that best matches the scaled nominal placement, so the markers keep
 ///      their layout's position relative to the joints and take the subject's shape.
+///   2a. Optional (fit_roots_from_middle_markers, off by default; layouts with <f>_middle
+///      markers): index..little's proximal phalanx turns about the finger root, so its
+///      middle marker (in hand_root, frames as in step 3) lies on a sphere about the root;
+///      the sphere's centre (Gauss-Newton) becomes the root where its standard error is at
+///      most root_max_error (RootFit); the other roots move by the fitted ones' mean shift.
 ///   3. Fingers: in every frame with all three palm markers, the palm pose is the Kabsch fit
 ///      of the calibrated placement to them; each tip marker is expressed in hand_root. A
 ///      high quantile of its distance from the finger root (MCP; thumb CMC) is the extended
@@ -92,6 +97,19 @@ struct FittedParameter {
   bool fitted{false};
 };
 
+/// Step 2a's result for one finger: its root moved by `shift` (m, hand_root, right-hand
+/// geometry) to the centre of the sphere its <f>_middle marker moves on; the centre's
+/// standard error and the sphere's RMS residual (m); fitted false: not determined (the root
+/// then moves with the fitted ones' mean shift).
+struct RootFit {
+  Finger finger{Finger::kIndex};
+  int frames{0};
+  Eigen::Vector3d shift{Eigen::Vector3d::Zero()};
+  double error{0.0};
+  double rms{0.0};
+  bool fitted{false};
+};
+
 struct CalibrationParams {
   /// Quantile (0..1] of the root-to-tip-marker distances taken as the extended finger.
   /// 1 (the largest seen, as the issue asks): any lower quantile makes the finger, by
@@ -157,6 +175,15 @@ struct CalibrationParams {
   bool fit_bone_markers{true};
   double open_flexion{0.2};
   int block_frames{50};
+  /// Step 2a (layouts with <f>_middle markers; off by default): each of index..little's root
+  /// is the centre of the sphere its middle marker moves on (the proximal phalanx turns about
+  /// the root), where that centre's least-squares standard error is at most root_max_error
+  /// (m) and it lies within max_palm_offset of the nominal root. On the simulated glove
+  /// subjects it narrows the joint-centre gap to the true hand; on the real recording's
+  /// halves it moves the roots by up to 10 mm, differently per half (the glove's marker
+  /// slides), and the halves' bone lengths differ more (docs/hand_model.md).
+  bool fit_roots_from_middle_markers{false};
+  double root_max_error{0.0005};
   /// Step 5 (only for a recording): the least-squares fit of every finger to all its markers
   /// over the frames (every fit_frame_step-th tracked frame), the per-frame joint angles as
   /// nuisance variables (docs/hand_model.md, "Subject calibration"). Off by default: on the
@@ -276,6 +303,8 @@ struct CalibrationResult {
   double palm_fit_rms{0.0};
   /// Step 6: the <f>_middle markers, in Finger order of those the map has.
   std::vector<BoneMarkerFit> bone_markers;
+  /// Step 2a: the finger roots fitted from the middle markers (index..little that have one).
+  std::vector<RootFit> root_fits;
   /// Step 5: every parameter of the least-squares fit, with its standard error.
   std::vector<FittedParameter> parameters;
   /// Step 5: frames used and RMS marker residual (m) of the fit, per finger.
