@@ -369,6 +369,17 @@ std::pair<double, double> blockMean(const std::vector<double>& v, int block) {
   return {mean, sd / std::sqrt(static_cast<double>(blocks))};
 }
 
+/// The tracker as calibration runs it to read the subject's angles: every constraint off
+/// (the limits are what is being fitted), the bone markers in use or not.
+TrackerParams freeTracker(bool bone_markers) {
+  TrackerParams tp;
+  tp.constraints.joint_limits = false;
+  tp.constraints.transdigital_limits = false;
+  tp.constraints.self_collision = false;
+  tp.solver.bone_markers = bone_markers;
+  return tp;
+}
+
 /// Step 6 (calibration.hpp): the <f>_middle markers' offsets, into `dims` and `result`.
 void fitBoneMarkers(const HandModel& model, const CalibrationInput& input,
                     const CalibrationParams& params, HandDimensions& dims,
@@ -390,11 +401,7 @@ void fitBoneMarkers(const HandModel& model, const CalibrationInput& input,
   const Side side = model.side();
   const MarkerMap map = parseMarkerMap(markerMapYaml(model, ""));
   const HandModel fitted = HandModel::fromUrdfString(makeHandUrdf(dims, side), map);
-  TrackerParams tp;
-  tp.constraints.joint_limits = false;
-  tp.constraints.transdigital_limits = false;
-  tp.constraints.self_collision = false;
-  tp.solver.bone_markers = false;
+  const TrackerParams tp = freeTracker(false);
   Tracker tracker(fitted, tp);
   HandData data(fitted);
   struct Samples {
@@ -503,10 +510,7 @@ void widenLimits(const HandModel& model, const CalibrationInput& input,
   const Side side = model.side();
   const MarkerMap map = parseMarkerMap(markerMapYaml(model, ""));
   const HandModel fitted = HandModel::fromUrdfString(makeHandUrdf(dims, side), map);
-  TrackerParams tp;
-  tp.joint_limits = false;
-  tp.transdigital_limits = false;
-  tp.self_collision = false;
+  const TrackerParams tp = freeTracker(true);
   Tracker tracker(fitted, tp);
   std::array<std::array<std::vector<double>, kFingerJoints>, kFingers> seen;
   const int n_markers = model.markerCount();
@@ -915,11 +919,7 @@ void fitModel(const HandModel& model, const CalibrationInput& input,
   const int n_markers = model.markerCount();
   const auto& frames = input.frames;
   const MarkerMap map = parseMarkerMap(markerMapYaml(model, ""));
-  TrackerParams tp;
-  tp.joint_limits = false;
-  tp.transdigital_limits = false;
-  tp.self_collision = false;
-  tp.bone_markers = false;  // the start: the tip solve alone, as step 6
+  const TrackerParams tp = freeTracker(false);
   const HandModel initial = HandModel::fromUrdfString(makeHandUrdf(dims, side), map);
   std::vector<int> index(static_cast<std::size_t>(n_markers), -1);
   for (int m = 0; m < n_markers; ++m)
@@ -994,7 +994,7 @@ void fitModel(const HandModel& model, const CalibrationInput& input,
     fit.coupling_weight = params.marker_sigma / params.coupling_sigma;
     FitVector p0 = FitVector::Zero();
     p0[kScale] = 1.0;
-    p0[kRatio] = fi == 0 ? tp.thumb_ip_mcp_ratio : tp.dip_pip_ratio;
+    p0[kRatio] = fi == 0 ? tp.constraints.thumb_ip_mcp_ratio : tp.constraints.dip_pip_ratio;
     std::array<bool, kFitParams> active{};
     active.fill(true);
     if (!fit.has_middle) active[kMidX] = active[kMidY] = active[kMidZ] = active[kDL1] = false;
@@ -1416,11 +1416,7 @@ CalibrationResult calibrate(const HandModel& model, const HandDimensions& nomina
   // do not give the tracker's angles reliably enough to move the rest posture.
   if (params.fit_rest_offsets && input.frame_period > 0.0) {
     const MarkerMap map = parseMarkerMap(markerMapYaml(model, ""));
-    TrackerParams tp;
-    tp.constraints.joint_limits = false;
-    tp.constraints.transdigital_limits = false;
-    tp.constraints.self_collision = false;
-    tp.solver.bone_markers = false;  // their offsets are fitted after (step 6)
+    const TrackerParams tp = freeTracker(false);
     const double period = input.frame_period;
     for (int pass = 0; pass < params.rest_offset_passes; ++pass) {
       const HandModel fitted = HandModel::fromUrdfString(makeHandUrdf(dims, side), map);
