@@ -128,7 +128,7 @@
     <child link="thumb_metacarpal"/>
     <origin xyz="0.000000 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
-    <limit lower="-0.512579" upper="0.872665" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.512999" upper="0.872665" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="thumb_proximal">
     <visual>
@@ -152,7 +152,7 @@
     <child link="thumb_proximal"/>
     <origin xyz="0.047730 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
-    <limit lower="-0.174533" upper="1.169033" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.174533" upper="1.168793" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="thumb_distal">
     <visual>
@@ -176,7 +176,7 @@
     <child link="thumb_distal"/>
     <origin xyz="0.037271 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
-    <limit lower="-0.570034" upper="1.396263" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.569294" upper="1.396263" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="thumb_tip">
   </link>
@@ -376,7 +376,7 @@
     <child link="middle_intermediate"/>
     <origin xyz="0.053799 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
-    <limit lower="-0.229481" upper="1.832596" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.229025" upper="1.832596" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="middle_distal">
     <visual>
@@ -576,7 +576,7 @@
     <child link="little_proximal"/>
     <origin xyz="0.000000 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
-    <limit lower="-0.652514" upper="1.570796" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.653314" upper="1.570796" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="little_intermediate">
     <visual>
