@@ -499,15 +499,35 @@ bool fitBoneMarkers(const Model& model, const Data& data, int f, const Vec3& roo
     if (!limits) return;
     for (int k = 0; k < 3; ++k) x[k] = clampTo(x[k], g.lower[k + 1], g.upper[k + 1]);
   };
+  // The finger in its plane at angles x: each bone's proximal joint and turn, the tip marker,
+  // and bone marker `slot[i]`.
+  struct Planar {
+    C base[3];
+    double turn[3];
+    C tip;
+  };
+  auto planarAt = [&](const double* x) {
+    Planar pl;
+    pl.turn[0] = x[0];
+    pl.turn[1] = pl.turn[0] + s1 * x[1];
+    pl.turn[2] = pl.turn[1] + s2 * x[2];
+    pl.base[0] = C(0.0);
+    pl.base[1] = g.length[0] * std::polar(1.0, pl.turn[0]);
+    pl.base[2] = pl.base[1] + l1 * std::polar(1.0, pl.turn[1] + g.rest_angle[1]);
+    pl.tip = pl.base[2] + l3 * std::polar(1.0, pl.turn[2] + g.rest_angle[1] + g.rest_angle[3]);
+    return pl;
+  };
+  auto boneMarkerAt = [&](const Planar& pl, int i, int& bone) {
+    const int k = slot[static_cast<std::size_t>(i)];
+    bone = g.bone_marker_bone[k];
+    return pl.base[bone] +
+           std::polar(1.0, pl.turn[bone]) * C(g.bone_marker_rest[k][0], g.bone_marker_rest[k][1]);
+  };
   // J at x; with h and grad, also the Gauss-Newton matrix and the gradient of J / 2.
   auto cost = [&](const double* x, Eigen::Matrix3d* h, Eigen::Vector3d* grad) {
-    const double a0 = x[0];
-    const double a1 = a0 + s1 * x[1];
-    const double a2 = a1 + s2 * x[2];
-    const C p1 = g.length[0] * std::polar(1.0, a0);
-    const C p2 = p1 + l1 * std::polar(1.0, a1 + g.rest_angle[1]);
-    const C base[3] = {C(0.0), p1, p2};
-    const double turn[3] = {a0, a1, a2};
+    const Planar pl = planarAt(x);
+    const C& p1 = pl.base[1];
+    const C& p2 = pl.base[2];
     const C i_unit(0.0, 1.0);
     double j = 0.0;
     if (h) {
@@ -525,12 +545,10 @@ bool fitBoneMarkers(const Model& model, const Data& data, int f, const Vec3& roo
         for (int l = 0; l < 3; ++l) (*h)(k, l) += w * (std::conj(dq[k]) * dq[l]).real();
       }
     };
-    term(p2 + l3 * std::polar(1.0, a2 + g.rest_angle[1] + g.rest_angle[3]), tip_target, 2, w_tip);
+    term(pl.tip, tip_target, 2, w_tip);
     for (int i = 0; i < n; ++i) {
-      const int k = slot[static_cast<std::size_t>(i)];
-      const int bone = g.bone_marker_bone[k];
-      const C pos = base[bone] + std::polar(1.0, turn[bone]) *
-                                     C(g.bone_marker_rest[k][0], g.bone_marker_rest[k][1]);
+      int bone = 0;
+      const C pos = boneMarkerAt(pl, i, bone);
       term(pos, seen[static_cast<std::size_t>(i)], bone, 1.0);
     }
     const double coupling = x[2] - ratio * x[1] - prior_mean;
@@ -639,22 +657,12 @@ bool fitBoneMarkers(const Model& model, const Data& data, int f, const Vec3& roo
   // the plane is the plane's, whose abduction the constraints may hold) against its claim:
   // converged_residual + 3 sigma of its noise.
   {
-    const double a0 = best[0];
-    const double a1 = a0 + s1 * best[1];
-    const double a2 = a1 + s2 * best[2];
-    const C p1 = g.length[0] * std::polar(1.0, a0);
-    const C p2 = p1 + l1 * std::polar(1.0, a1 + g.rest_angle[1]);
-    const C base[3] = {C(0.0), p1, p2};
-    const double turn[3] = {a0, a1, a2};
+    const Planar pl = planarAt(best);
     const double slack = p.solver.converged_residual;
-    const C tip = p2 + l3 * std::polar(1.0, a2 + g.rest_angle[1] + g.rest_angle[3]);
-    bool off = std::abs(tip - tip_target) > slack + 3.0 * p.solver.marker_noise;
+    bool off = std::abs(pl.tip - tip_target) > slack + 3.0 * p.solver.marker_noise;
     for (int i = 0; i < n && !off; ++i) {
-      const int k = slot[static_cast<std::size_t>(i)];
-      const int bone = g.bone_marker_bone[k];
-      const C pos = base[bone] + std::polar(1.0, turn[bone]) *
-                                     C(g.bone_marker_rest[k][0], g.bone_marker_rest[k][1]);
-      off = std::abs(pos - seen[static_cast<std::size_t>(i)]) >
+      int bone = 0;
+      off = std::abs(boneMarkerAt(pl, i, bone) - seen[static_cast<std::size_t>(i)]) >
             slack + 3.0 * p.solver.bone_marker_noise;
     }
     *misfit = off;
