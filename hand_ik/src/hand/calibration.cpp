@@ -25,6 +25,29 @@ bool finite(const Eigen::Vector3d& v) {
   return v.allFinite();
 }
 
+/// Where each of `from`'s markers is in `to` (-1: `to` has none by that label).
+std::vector<int> markerIndexIn(const HandModel& from, const HandModel& to) {
+  std::vector<int> index(static_cast<std::size_t>(from.markerCount()), -1);
+  for (int m = 0; m < from.markerCount(); ++m)
+    index[static_cast<std::size_t>(m)] = to.markerIndex(from.markerLabel(m));
+  return index;
+}
+
+/// Frame i of the recording (indexed by the nominal model's markers) as the tracker's frame
+/// of the model `index` maps into (markerIndexIn), stamped i frame periods from the start.
+MarkerFrame trackerFrame(const CalibrationInput& input, std::size_t i,
+                         const std::vector<int>& index) {
+  MarkerFrame mf;
+  mf.stamp = static_cast<double>(i) * input.frame_period;
+  for (std::size_t m = 0; m < index.size(); ++m) {
+    if (index[m] < 0) continue;
+    const auto k = static_cast<std::size_t>(index[m]);
+    mf.position[k] = input.frames[i][m];
+    mf.visible[k] = finite(input.frames[i][m]);
+  }
+  return mf;
+}
+
 double median(std::vector<double> v) {
   const auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
   std::nth_element(v.begin(), mid, v.end());
@@ -408,20 +431,9 @@ void fitBoneMarkers(const HandModel& model, const CalibrationInput& input,
     std::vector<double> radius, lateral, angle, coupled_angle;
   };
   std::array<Samples, kFingers> samples;
-  const int n_markers = model.markerCount();
-  std::vector<int> index(static_cast<std::size_t>(n_markers), -1);
-  for (int m = 0; m < n_markers; ++m)
-    index[static_cast<std::size_t>(m)] = fitted.markerIndex(model.markerLabel(m));
+  const std::vector<int> index = markerIndexIn(model, fitted);
   for (std::size_t i = 0; i < input.frames.size(); ++i) {
-    MarkerFrame mf;
-    mf.stamp = static_cast<double>(i) * input.frame_period;
-    for (int m = 0; m < n_markers; ++m) {
-      const int k = index[static_cast<std::size_t>(m)];
-      if (k < 0) continue;
-      mf.position[static_cast<std::size_t>(k)] = input.frames[i][static_cast<std::size_t>(m)];
-      mf.visible[static_cast<std::size_t>(k)] =
-          finite(input.frames[i][static_cast<std::size_t>(m)]);
-    }
+    const MarkerFrame mf = trackerFrame(input, i, index);
     const HandPose& pose = tracker.update(mf);
     if (pose.status == FrameStatus::kHold || pose.status == FrameStatus::kInvalid) continue;
     (void)forwardKinematics(fitted, pose.angles.data(), pose.root, data);
@@ -513,20 +525,9 @@ void widenLimits(const HandModel& model, const CalibrationInput& input,
   const TrackerParams tp = freeTracker(true);
   Tracker tracker(fitted, tp);
   std::array<std::array<std::vector<double>, kFingerJoints>, kFingers> seen;
-  const int n_markers = model.markerCount();
-  std::vector<int> index(static_cast<std::size_t>(n_markers), -1);
-  for (int m = 0; m < n_markers; ++m)
-    index[static_cast<std::size_t>(m)] = fitted.markerIndex(model.markerLabel(m));
+  const std::vector<int> index = markerIndexIn(model, fitted);
   for (std::size_t i = 0; i < input.frames.size(); ++i) {
-    MarkerFrame mf;
-    mf.stamp = static_cast<double>(i) * input.frame_period;
-    for (int m = 0; m < n_markers; ++m) {
-      const int k = index[static_cast<std::size_t>(m)];
-      if (k < 0) continue;
-      mf.position[static_cast<std::size_t>(k)] = input.frames[i][static_cast<std::size_t>(m)];
-      mf.visible[static_cast<std::size_t>(k)] =
-          finite(input.frames[i][static_cast<std::size_t>(m)]);
-    }
+    const MarkerFrame mf = trackerFrame(input, i, index);
     const HandPose& pose = tracker.update(mf);
     if (pose.status == FrameStatus::kHold || pose.status == FrameStatus::kInvalid) continue;
     for (int fi = 0; fi < kFingers; ++fi) {
@@ -916,26 +917,16 @@ void fitModel(const HandModel& model, const CalibrationInput& input,
               HandDimensions& dims, CalibrationResult& result) {
   const Side side = model.side();
   const PalmModel& palm = model.palm();
-  const int n_markers = model.markerCount();
   const auto& frames = input.frames;
   const MarkerMap map = parseMarkerMap(markerMapYaml(model, ""));
   const TrackerParams tp = freeTracker(false);
   const HandModel initial = HandModel::fromUrdfString(makeHandUrdf(dims, side), map);
-  std::vector<int> index(static_cast<std::size_t>(n_markers), -1);
-  for (int m = 0; m < n_markers; ++m)
-    index[static_cast<std::size_t>(m)] = initial.markerIndex(model.markerLabel(m));
+  const std::vector<int> index = markerIndexIn(model, initial);
   Tracker tracker(initial, tp);
   std::array<std::vector<FitFrame>, kFingers> fit_frames;
   for (std::size_t i = 0; i < frames.size(); ++i) {
     const auto& f = frames[i];
-    MarkerFrame mf;
-    mf.stamp = static_cast<double>(i) * input.frame_period;
-    for (int m = 0; m < n_markers; ++m) {
-      const int k = index[static_cast<std::size_t>(m)];
-      if (k < 0) continue;
-      mf.position[static_cast<std::size_t>(k)] = f[static_cast<std::size_t>(m)];
-      mf.visible[static_cast<std::size_t>(k)] = finite(f[static_cast<std::size_t>(m)]);
-    }
+    const MarkerFrame mf = trackerFrame(input, i, index);
     const HandPose& pose = tracker.update(mf);
     if (pose.status == FrameStatus::kHold || pose.status == FrameStatus::kInvalid) continue;
     if (i % static_cast<std::size_t>(params.fit_frame_step) != 0) continue;
@@ -1417,23 +1408,13 @@ CalibrationResult calibrate(const HandModel& model, const HandDimensions& nomina
   if (params.fit_rest_offsets && input.frame_period > 0.0) {
     const MarkerMap map = parseMarkerMap(markerMapYaml(model, ""));
     const TrackerParams tp = freeTracker(false);
-    const double period = input.frame_period;
     for (int pass = 0; pass < params.rest_offset_passes; ++pass) {
       const HandModel fitted = HandModel::fromUrdfString(makeHandUrdf(dims, side), map);
-      std::vector<int> index(static_cast<std::size_t>(n_markers), -1);
-      for (int m = 0; m < n_markers; ++m)
-        index[static_cast<std::size_t>(m)] = fitted.markerIndex(model.markerLabel(m));
+      const std::vector<int> index = markerIndexIn(model, fitted);
       Tracker tracker(fitted, tp);
       std::array<std::array<std::vector<JointSample>, 2>, kFingers> seen;
       for (std::size_t i = 0; i < frames.size(); ++i) {
-        MarkerFrame mf;
-        mf.stamp = static_cast<double>(i) * period;
-        for (int m = 0; m < n_markers; ++m) {
-          const int k = index[static_cast<std::size_t>(m)];
-          if (k < 0) continue;
-          mf.position[static_cast<std::size_t>(k)] = frames[i][static_cast<std::size_t>(m)];
-          mf.visible[static_cast<std::size_t>(k)] = finite(frames[i][static_cast<std::size_t>(m)]);
-        }
+        const MarkerFrame mf = trackerFrame(input, i, index);
         const HandPose& pose = tracker.update(mf);
         if (pose.status == FrameStatus::kHold || pose.status == FrameStatus::kInvalid) continue;
         const Eigen::Isometry3d world_to_root = pose.root.inverse();
@@ -1544,10 +1525,8 @@ CalibrationCheck checkCalibration(const HandModel& fitted, const HandModel& nomi
                                   const TrackerParams& tracker_params, const CheckParams& params) {
   if (!(input.frame_period > 0.0))
     throw CalibrationError("calibration check: the recording has no frame period");
-  const int n_markers = nominal.markerCount();
-  std::vector<int> index(static_cast<std::size_t>(n_markers), -1);
-  for (int m = 0; m < n_markers; ++m) {
-    index[static_cast<std::size_t>(m)] = fitted.markerIndex(nominal.markerLabel(m));
+  const std::vector<int> index = markerIndexIn(nominal, fitted);
+  for (int m = 0; m < nominal.markerCount(); ++m) {
     if (index[static_cast<std::size_t>(m)] < 0)
       throw CalibrationError("calibration check: the calibrated model has no marker '" +
                              nominal.markerLabel(m) + "'");
@@ -1562,14 +1541,7 @@ CalibrationCheck checkCalibration(const HandModel& fitted, const HandModel& nomi
   std::array<std::array<Eigen::Vector3d, 2>, kFingers> prev_marker{};
   std::array<std::array<bool, 2>, kFingers> prev_seen{};
   for (std::size_t i = 0; i < input.frames.size(); ++i) {
-    const auto& f = input.frames[i];
-    MarkerFrame mf;
-    mf.stamp = static_cast<double>(i) * input.frame_period;
-    for (int m = 0; m < n_markers; ++m) {
-      const auto k = static_cast<std::size_t>(index[static_cast<std::size_t>(m)]);
-      mf.position[k] = f[static_cast<std::size_t>(m)];
-      mf.visible[k] = finite(f[static_cast<std::size_t>(m)]);
-    }
+    const MarkerFrame mf = trackerFrame(input, i, index);
     const HandPose& pose = tracker.update(mf);
     ++out.frames;
     const bool solved = pose.status != FrameStatus::kHold && pose.status != FrameStatus::kInvalid;
