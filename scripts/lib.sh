@@ -58,3 +58,33 @@ source_setup() {
   source "$1"
   set -u
 }
+
+# Start a ROS master on a free random local port and wait until it answers; sets and
+# exports ROS_MASTER_URI and ROS_HOSTNAME, and sets MASTER_PID (the caller stops it).
+# A master that exits (its port taken) is retried on another port; one that does not
+# answer within 90 s (a loaded machine) is an error naming its log.
+start_master() {
+  local log_file="$1" attempt port deadline
+  export ROS_HOSTNAME=127.0.0.1
+  for attempt in 1 2 3 4 5; do
+    port=$((20000 + RANDOM % 20000))
+    export ROS_MASTER_URI="http://127.0.0.1:$port"
+    roscore -p "$port" >"$log_file" 2>&1 &
+    MASTER_PID=$!
+    deadline=$(($(date +%s) + 90))
+    while kill -0 "$MASTER_PID" 2>/dev/null; do
+      # /run_id is set by roslaunch once the master and rosout are up.
+      rosparam get /run_id >/dev/null 2>&1 && return 0
+      if [ "$(date +%s)" -ge "$deadline" ]; then
+        kill -INT "$MASTER_PID" 2>/dev/null || true
+        cat "$log_file" >&2
+        die "the ROS master on port $port did not answer within 90 s (log above: $log_file)"
+      fi
+      sleep 0.2
+    done
+    wait "$MASTER_PID" 2>/dev/null || true
+    log "the ROS master on port $port exited at start-up (attempt $attempt; port taken?), trying another port"
+  done
+  cat "$log_file" >&2
+  die "no ROS master could be started (log above: $log_file)"
+}
