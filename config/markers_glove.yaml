@@ -1,8 +1,9 @@
-# Marker map of the glove in the real Qualisys recording (/work/shared/data, README there):
+# Marker map of the glove in the real Qualisys recording (../shared/data, README there):
 # mocap label -> marker link of config/urdf/hand_{right,left}.urdf.
 # Palm: hand_top, hand_left, hand_right on the back of the hand (glove layout). The
-# <finger>_middle markers are not used by the solver; they are mapped so that tools can
-# check a reconstruction against them.
+# <finger>_middle markers sit on the proximal phalanges (thumb: its proximal phalanx); the
+# solver fits them with the tip (~solver/bone_markers; false leaves them to the tools as an
+# independent check of the reconstruction).
 markers:
   hand_top: marker_hand_top
   hand_left: marker_hand_left

@@ -41,5 +41,7 @@
     <param name="tf_prefix" value="$(eval frame_prefix.rstrip('/'))"/>
   </node>
 
-  <node if="$(arg rviz)" pkg="rviz" type="rviz" name="rviz" args="-d $(arg rviz_config)"/>
+  <!-- rviz on the config with its hand displays under frame_prefix (hand_ik_rviz). -->
+  <node if="$(arg rviz)" pkg="hand_ik" type="hand_ik_rviz" name="rviz"
+        args="$(arg rviz_config) --prefix=$(arg frame_prefix)"/>
 </launch>

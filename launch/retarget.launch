@@ -86,5 +86,7 @@
   </node>
   <node pkg="robot_state_publisher" type="robot_state_publisher" name="robot_state_publisher" ns="robot"/>
 
-  <node if="$(arg rviz)" pkg="rviz" type="rviz" name="rviz" args="-d $(arg rviz_config)"/>
+  <!-- rviz on the config with the human hand's displays under frame_prefix (hand_ik_rviz). -->
+  <node if="$(arg rviz)" pkg="hand_ik" type="hand_ik_rviz" name="rviz"
+        args="$(arg rviz_config) --prefix=$(arg frame_prefix)"/>
 </launch>

@@ -117,3 +117,7 @@ hand_ik_add_ros_unit_test(test_retarget_pose_channel retarget/pose_channel_test.
 add_test(NAME retarget_display_urdf_lifts_colours
   COMMAND sh -c "printf '%s' '<robot name=\"r\"><material name=\"k\"><color rgba=\"0 0 0 1\"/></material><link name=\"a\"><visual><geometry><box size=\"1 1 1\"/></geometry></visual></link><link name=\"b\"/><joint name=\"j\" type=\"fixed\"><parent link=\"a\"/><child link=\"b\"/><origin xyz=\"0.1 0.2 0.3\"/></joint></robot>' > display_in.urdf && $<TARGET_FILE:hand_ik_display_urdf> display_in.urdf > display_out.urdf && grep -q 'rgba=\"0.3500 0.3500 0.3500 1.0000\"' display_out.urdf && grep -q 'hand_ik_display_grey' display_out.urdf && grep -q 'xyz=\"0.1 0.2 0.3\"' display_out.urdf && ! $<TARGET_FILE:hand_ik_display_urdf> display_in.urdf --lift 2 2>/dev/null"
   WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+# hand_ik_rviz (a Python tool): the config it gives rviz under ~frame_prefix.
+hand_ik_add_unit_test(test_rviz_tool tools/rviz_tool_test.cpp)
+target_compile_definitions(test_rviz_tool PRIVATE HAND_IK_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  HAND_IK_RVIZ_TOOL="${PROJECT_SOURCE_DIR}/hand_ik/tools/rviz/hand_ik_rviz")
