@@ -34,6 +34,7 @@
   <depend>eigen</depend>
   <depend>orocos_kdl</depend>
   <depend>urdfdom</depend>
+  <depend>tinyxml2</depend>
   <depend>yaml-cpp</depend>
 
   <exec_depend>robot_state_publisher</exec_depend>

@@ -513,6 +513,127 @@ void fitBoneMarkers(const HandModel& model, const CalibrationInput& input,
   }
 }
 
+/// Step 6b (calibration.hpp): the <f>_middle markers' skin slides, into `dims` and `result`.
+void fitSkinSlides(const HandModel& model, const CalibrationInput& input,
+                   const CalibrationParams& params, HandDimensions& dims,
+                   CalibrationResult& result) {
+  // Per marker, over the frames i where its finger is tracked (bone markers in use,
+  // constraints off): the marker in its bone's frame p_i (right-hand geometry) and the angle
+  // q_i of the joint that moves the bone, regressed by least squares,
+  //   min_{a,s} sum_i |p_i - a - s q_i|^2  ->  s = Cov(q, p) / Var(q),  a = p̄ - s q̄,
+  // each component on its own. Standard errors by the jackknife over blocks of
+  // block_frames frames, leaving one block out at a time:
+  //   SE(s)^2 = (B - 1) / B * sum_b (s_(b) - s̄)^2.
+  // The slide's component about the joint's axis is the same as that joint's angle scaled
+  // (by 1 + s_φ / ρ): the regression reads it against the tracker's angles, so it also takes
+  // up the tracker's own bias in them (docs/hand_model.md, "Skin slide").
+  const Side side = model.side();
+  const MarkerMap map = parseMarkerMap(markerMapYaml(model, ""));
+  const int rounds = std::max(1, params.skin_slide_rounds);
+  for (int round = 0; round < rounds; ++round) {
+    const HandModel fitted = HandModel::fromUrdfString(makeHandUrdf(dims, side), map);
+    Tracker tracker(fitted, freeTracker(true));
+    HandData data(fitted);
+    std::array<std::vector<double>, kFingers> angle;
+    std::array<std::vector<Eigen::Vector3d>, kFingers> radius_lateral;
+    const std::vector<int> index = markerIndexIn(model, fitted);
+    for (std::size_t i = 0; i < input.frames.size(); ++i) {
+      const MarkerFrame mf = trackerFrame(input, i, index);
+      const HandPose& pose = tracker.update(mf);
+      if (pose.status == FrameStatus::kHold || pose.status == FrameStatus::kInvalid) continue;
+      (void)forwardKinematics(fitted, pose.angles.data(), pose.root, data);
+      for (int fi = 0; fi < kFingers; ++fi) {
+        const FingerModel& fm = fitted.finger(fingerAt(fi));
+        if (fm.middle_marker < 0 || pose.fingers[static_cast<std::size_t>(fi)].predicted) continue;
+        const auto mm = static_cast<std::size_t>(fm.middle_marker);
+        if (!mf.visible[mm]) continue;
+        const MarkerModel& marker = fitted.marker(fm.middle_marker);
+        const int joint = fitted.link(marker.bone_link).joint;
+        if (joint < 0) continue;
+        const Eigen::Vector3d local = mirrored(
+            data.link_pose[static_cast<std::size_t>(marker.bone_link)].inverse() * mf.position[mm],
+            side);
+        angle[static_cast<std::size_t>(fi)].push_back(pose.angles[static_cast<std::size_t>(joint)]);
+        radius_lateral[static_cast<std::size_t>(fi)].push_back(local);
+      }
+    }
+    const bool last = round + 1 == rounds;
+    for (BoneMarkerFit& fit : result.bone_markers) {
+      const auto fi = static_cast<std::size_t>(hand_ik::hand::index(fit.finger));
+      const std::vector<double>& q = angle[fi];
+      const std::vector<Eigen::Vector3d>& v = radius_lateral[fi];
+      // Slopes and intercepts of (ρ, y) on q over the frames outside [skip_begin, skip_end).
+      auto regress = [&](std::size_t skip_begin, std::size_t skip_end, Eigen::Vector3d& at_zero,
+                         Eigen::Vector3d& slope, double& spread) {
+        double n = 0.0, sq = 0.0;
+        Eigen::Vector3d sv = Eigen::Vector3d::Zero();
+        for (std::size_t i = 0; i < q.size(); ++i) {
+          if (i >= skip_begin && i < skip_end) continue;
+          n += 1.0;
+          sq += q[i];
+          sv += v[i];
+        }
+        const double qm = sq / std::max(n, 1.0);
+        const Eigen::Vector3d vm = sv / std::max(n, 1.0);
+        double vq = 0.0;
+        Eigen::Vector3d cqv = Eigen::Vector3d::Zero();
+        for (std::size_t i = 0; i < q.size(); ++i) {
+          if (i >= skip_begin && i < skip_end) continue;
+          vq += (q[i] - qm) * (q[i] - qm);
+          cqv += (q[i] - qm) * (v[i] - vm);
+        }
+        spread = n > 1.0 ? std::sqrt(vq / (n - 1.0)) : 0.0;
+        slope = vq > 0.0 ? Eigen::Vector3d(cqv / vq) : Eigen::Vector3d::Zero();
+        at_zero = vm - slope * qm;
+      };
+      Eigen::Vector3d at_zero, slope;
+      double spread = 0.0;
+      regress(0, 0, at_zero, slope, spread);
+      const std::size_t b = static_cast<std::size_t>(std::max(1, params.block_frames));
+      const std::size_t blocks = q.size() / b;
+      Eigen::Vector3d error = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity());
+      if (blocks >= 2) {
+        std::vector<Eigen::Vector3d> leave_out;
+        Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+        for (std::size_t k = 0; k < blocks; ++k) {
+          Eigen::Vector3d zk, sk;
+          double spread_k = 0.0;
+          regress(k * b, (k + 1) * b, zk, sk, spread_k);
+          leave_out.push_back(sk);
+          mean += sk;
+        }
+        mean /= static_cast<double>(blocks);
+        Eigen::Vector3d var = Eigen::Vector3d::Zero();
+        for (const auto& sk : leave_out) var += (sk - mean).cwiseAbs2();
+        error = (var * (static_cast<double>(blocks - 1) / static_cast<double>(blocks))).cwiseSqrt();
+      }
+      fit.slide_range = spread;
+      fit.slide_identified = static_cast<int>(q.size()) >= params.min_frames &&
+                             error.maxCoeff() <= params.max_slide_error && at_zero.allFinite() &&
+                             slope.allFinite();
+      fit.slide_error = error;
+      if (!fit.slide_identified) {
+        if (last && static_cast<int>(q.size()) >= params.min_frames) {
+          result.warnings.push_back(
+              "marker '" + fit.label + "': its skin slide is not determined by the recording (" +
+              std::to_string(q.size()) + " frames, its joint's angle spread " + fmt(spread) +
+              " rad, standard error " + fmt(error.maxCoeff()) +
+              " m/rad (need <= " + fmt(params.max_slide_error) + ")): no slide");
+        }
+        continue;
+      }
+      fit.offset = at_zero;
+      fit.radius = std::hypot(at_zero.x(), at_zero.z());
+      fit.angle = std::atan2(at_zero.z(), at_zero.x());
+      fit.lateral = at_zero.y();
+      fit.slide = slope;
+      FingerDimensions& fd = dims.finger[fi];
+      fd.middle_marker = fit.offset;
+      fd.middle_marker_slide = fit.slide;
+    }
+  }
+}
+
 /// Step 7 (calibration.hpp): the joint limits widened to the angles the subject shows.
 void widenLimits(const HandModel& model, const CalibrationInput& input,
                  const CalibrationParams& params, HandDimensions& dims, CalibrationResult& result) {
@@ -1476,6 +1597,9 @@ CalibrationResult calibrate(const HandModel& model, const HandDimensions& nomina
   // 6. Bone markers (the glove's <f>_middle): their offsets in their bones' frames.
   if (params.fit_bone_markers && input.frame_period > 0.0)
     fitBoneMarkers(model, input, params, dims, result);
+  // 6b. Their skin slides (the marker in its bone moving with the angle of its joint).
+  if (params.fit_bone_markers && params.fit_skin_slide && input.frame_period > 0.0)
+    fitSkinSlides(model, input, params, dims, result);
 
   // 7. Joint limits: the anthropometric ranges, widened where the subject is seen beyond them.
   if (params.widen_limits && input.frame_period > 0.0)

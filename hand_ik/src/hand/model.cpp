@@ -10,6 +10,7 @@
 #include <set>
 #include <sstream>
 
+#include <tinyxml2.h>
 #include <urdf_parser/urdf_parser.h>
 #include <yaml-cpp/yaml.h>
 
@@ -108,6 +109,26 @@ MarkerMap loadMarkerMap(const std::string& yaml_path) {
 
 namespace {
 
+/// Longest skin slide accepted (m/rad): a marker moving 0.1 m per radian is no skin.
+constexpr double kMaxSkinSlide = 0.1;
+
+/// link name -> the xyz text of its <hand_ik_skin_slide/> (urdfdom keeps no unknown
+/// elements, so the URDF text is read for them).
+std::map<std::string, std::string> skinSlides(const std::string& urdf_xml) {
+  std::map<std::string, std::string> out;
+  tinyxml2::XMLDocument doc;
+  if (doc.Parse(urdf_xml.c_str()) != tinyxml2::XML_SUCCESS) return out;
+  const tinyxml2::XMLElement* robot = doc.FirstChildElement("robot");
+  if (robot == nullptr) return out;
+  for (const auto* l = robot->FirstChildElement("link"); l != nullptr;
+       l = l->NextSiblingElement("link")) {
+    const auto* e = l->FirstChildElement("hand_ik_skin_slide");
+    if (e == nullptr || l->Attribute("name") == nullptr) continue;
+    out[l->Attribute("name")] = e->Attribute("xyz") != nullptr ? e->Attribute("xyz") : "";
+  }
+  return out;
+}
+
 const char* jointTypeName(int type) {
   switch (type) {
     case urdf::Joint::REVOLUTE:
@@ -159,6 +180,7 @@ HandModel HandModel::fromUrdfString(const std::string& urdf_xml, const MarkerMap
                                     const std::string& root_link) {
   const urdf::ModelInterfaceSharedPtr urdf = urdf::parseURDF(urdf_xml);
   if (!urdf) throw ModelError("not a valid URDF (urdfdom could not parse it)");
+  const std::map<std::string, std::string> slides = skinSlides(urdf_xml);
   const urdf::LinkConstSharedPtr root = urdf->getLink(root_link);
   if (!root)
     throw ModelError("URDF robot '" + urdf->getName() + "' has no link '" + root_link + "'");
@@ -336,6 +358,23 @@ HandModel HandModel::fromUrdfString(const std::string& urdf_xml, const MarkerMap
     while (bone > 0 && model.links_[bone].joint < 0) bone = model.links_[bone].parent;
     mm.bone_link = bone;
     mm.offset_in_bone = (rest[bone].inverse() * rest[mm.link_index]).translation();
+    if (const auto slide = slides.find(link); slide != slides.end()) {
+      std::istringstream in(slide->second);
+      Eigen::Vector3d v;
+      in >> v.x() >> v.y() >> v.z();
+      std::string rest_of_text;
+      if (in.fail() || (in >> rest_of_text) || !v.allFinite() || v.norm() > kMaxSkinSlide) {
+        problems.push_back("link '" + link + "': <hand_ik_skin_slide xyz=\"" + slide->second +
+                           "\"/> must be three finite numbers (m/rad), at most " +
+                           std::to_string(kMaxSkinSlide) + " m/rad long");
+      } else if (bone <= 0 || model.links_[bone].joint < 0) {
+        problems.push_back("link '" + link +
+                           "': <hand_ik_skin_slide/> on a marker that no joint moves");
+      } else {
+        mm.slide_joint = model.links_[bone].joint;
+        mm.slide_in_bone = v;
+      }
+    }
     for (int f = 0; f < kFingers; ++f) {
       const std::string n = fingerName(fingerAt(f));
       if (link == "marker_" + n + "_tip") {
@@ -491,6 +530,15 @@ FkStatus forwardKinematics(const HandModel& model, const double* joint_angles,
     r(1, 2) -= sn * a.x();
     r(2, 1) += sn * a.x();
     out.linear() = parent.linear() * (l.origin.linear() * r);
+  }
+  // Skin slide: a marker link (a leaf) moved in its bone's frame by slide * q.
+  for (int m = 0; m < model.markerCount(); ++m) {
+    const MarkerModel& mm = model.marker(m);
+    if (mm.slide_joint < 0) continue;
+    const double q = joint_angles[mm.slide_joint];
+    if (!std::isfinite(q)) continue;  // (reported above; the joint was taken as 0)
+    link_poses_out[mm.link_index].translation() +=
+        link_poses_out[mm.bone_link].linear() * (mm.slide_in_bone * q);
   }
   return status;
 }

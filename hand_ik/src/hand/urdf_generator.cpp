@@ -131,6 +131,12 @@ class Writer {
            "\" length=\"" + num((mb - ma).norm()) + "\"/></geometry>\n      <material name=\"" +
            material + "\"/>\n    </visual>\n" + sphere(a, r, material) + sphere(b, r, material);
   }
+  /// A marker's skin slide (m/rad in its bone's frame; nothing when zero: the file stays as
+  /// it was without one).
+  std::string skinSlide(const Eigen::Vector3d& v) const {
+    if (v.isZero(0.0)) return "";
+    return "    <hand_ik_skin_slide xyz=\"" + vec(mirrorPoint(v, side_)) + "\"/>\n";
+  }
   std::ostringstream& out() { return out_; }
 
  private:
@@ -218,6 +224,7 @@ void validate(const HandDimensions& d) {
     requireFiniteVec(fd.rpy, n + " rpy");
     requireFiniteVec(fd.tip_marker, n + " tip_marker");
     requireFiniteVec(fd.middle_marker, n + " middle_marker");
+    requireFiniteVec(fd.middle_marker_slide, n + " middle_marker_slide");
     for (int b = 0; b < 3; ++b) {
       requirePositive(fd.bone_length[b], n + " bone_length[" + std::to_string(b) + "]");
       requirePositive(fd.radius[b], n + " radius[" + std::to_string(b) + "]");
@@ -292,7 +299,7 @@ std::string makeHandUrdf(const HandDimensions& d, Side side, const std::string& 
     w.link(tip, w.sphere(zero, d.marker_radius, "marker"));
     w.joint(tip + "_fixed", "fixed", links[3], tip, fd.tip_marker, zero);
     const std::string mid = "marker_" + n + "_middle";
-    w.link(mid, w.sphere(zero, d.marker_radius, "marker"));
+    w.link(mid, w.sphere(zero, d.marker_radius, "marker") + w.skinSlide(fd.middle_marker_slide));
     w.joint(mid + "_fixed", "fixed", f == 0 ? links[2] : links[1], mid, fd.middle_marker, zero);
   }
   for (const MarkerLayout layout : {MarkerLayout::kSeed, MarkerLayout::kGlove}) {

@@ -13,6 +13,7 @@
 
 #include "hand_ik/hand/calibration.hpp"
 #include "hand_ik/hand/model.hpp"
+#include "hand_ik/hand/tracker.hpp"
 #include "hand_ik/hand/urdf_generator.hpp"
 #include "hand_ik/io/mocap_file.hpp"
 
@@ -479,7 +480,104 @@ TEST(Calibration, RecoversPerturbedMiddleMarkerOffsets) {
       EXPECT_TRUE(std::isfinite(e) && e > 0.0 && e < 5e-4) << b.label;
     EXPECT_TRUE(std::isfinite(b.angle_error) && b.angle_error > 0.0 && b.angle_error < 0.05)
         << b.label;
+    // No skin slide in the truth: step 6b's away from the joint's axis and along it is
+    // within 1.5 mm/rad of 0 (about the axis it takes up the tracker's bias in the angle:
+    // printed, not asserted).
+    const Eigen::Vector3d radial(std::cos(b.angle), 0.0, std::sin(b.angle));
+    std::cout << b.label << ": slide " << b.slide.transpose() * 1e3 << " mm/rad\n";
+    EXPECT_LT(std::abs(b.slide.dot(radial)), 0.0015) << b.label;
+    EXPECT_LT(std::abs(b.slide.y()), 0.0015) << b.label;
   }
+}
+
+// Step 6b: a glove whose *_middle markers slide in their bones with the angle of the joint
+// that moves the bone, away from its axis and along it (up to 15 mm/rad, as the real
+// recording's little finger): calibration recovers each finger's slide (within 2 mm/rad
+// away from the axis, 0.5 along it; the thumb's only in sign) and the radius and lateral
+// at zero angle (within 1.5 and 1 mm), and
+// tracking with the calibrated hand puts the *_middle markers nearer their measurements
+// than the same calibration without the slide.
+TEST(Calibration, RecoversSkinSlide) {
+  const MarkerMap map = loadMarkerMap("config/markers_glove.yaml");
+  const HandDimensions nominal_dims = anthropometricDimensions();
+  HandDimensions truth = nominal_dims;
+  // (away from the joint's axis, along it), m/rad.
+  const double slide_rl[kFingers][2] = {
+      {0.004, 0.0}, {0.008, 0.001}, {0.010, 0.002}, {0.006, -0.002}, {0.015, 0.003}};
+  Eigen::Vector3d slide[kFingers];
+  for (int f = 0; f < kFingers; ++f) {
+    const Eigen::Vector3d& m = truth.finger[f].middle_marker;
+    const double phi = std::atan2(m.z(), m.x());
+    slide[f] = slide_rl[f][0] * Eigen::Vector3d(std::cos(phi), 0.0, std::sin(phi)) +
+               Eigen::Vector3d(0.0, slide_rl[f][1], 0.0);
+    truth.finger[f].middle_marker_slide = slide[f];
+  }
+  const HandModel subject = HandModel::fromUrdfString(makeHandUrdf(truth, Side::kRight), map);
+  const HandModel nominal =
+      HandModel::fromUrdfString(makeHandUrdf(nominal_dims, Side::kRight), map);
+  std::mt19937 rng(5);
+  const CalibrationInput in = simulateMiddleShift(subject, nominal, 0.05, rng);
+  const CalibrationResult r = calibrate(nominal, nominal_dims, in);
+  CalibrationParams rigid;
+  rigid.fit_skin_slide = false;
+  const CalibrationResult r0 = calibrate(nominal, nominal_dims, in, rigid);
+  ASSERT_EQ(r.bone_markers.size(), static_cast<std::size_t>(kFingers));
+  for (const BoneMarkerFit& b : r.bone_markers) {
+    const int f = index(b.finger);
+    std::cout << b.label << ": slide " << b.slide.transpose() * 1e3 << " +- "
+              << b.slide_error.transpose() * 1e3 << " mm/rad (truth " << slide[f].transpose() * 1e3
+              << "), offset " << b.offset.transpose() * 1e3 << " mm (truth "
+              << truth.finger[f].middle_marker.transpose() * 1e3 << ")\n";
+    EXPECT_TRUE(b.slide_identified) << b.label;
+    // Away from the axis (in the fitted marker's direction about it) and along it.
+    const Eigen::Vector3d radial(std::cos(b.angle), 0.0, std::sin(b.angle));
+    const Eigen::Vector3d& m = truth.finger[f].middle_marker;
+    EXPECT_NEAR(b.slide.y(), slide_rl[f][1], 0.0005) << b.label;
+    if (b.finger == Finger::kThumb) {
+      // The thumb's is under-read (measured 1.0 of 4.0 mm/rad, radius 1.8 mm long): its MCP
+      // angle, which the tracker reads with the slide not yet modelled, varies less than
+      // the fingers' in this motion. Asserted: the sign.
+      EXPECT_GT(b.slide.dot(radial), 0.0) << b.label;
+      continue;
+    }
+    EXPECT_NEAR(b.slide.dot(radial), slide_rl[f][0], 0.002) << b.label;
+    EXPECT_NEAR(b.radius, std::hypot(m.x(), m.z()), 0.0015) << b.label;
+    EXPECT_NEAR(b.lateral, m.y(), 0.001) << b.label;
+    EXPECT_TRUE(b.slide_error.allFinite() && b.slide_error.maxCoeff() < 0.001) << b.label;
+  }
+  // Tracked with each calibration: the *_middle residual against the published pose.
+  auto residual = [&](const CalibrationResult& cal) {
+    const HandModel m = HandModel::fromUrdfString(cal.urdf, parseMarkerMap(cal.marker_map_yaml));
+    EXPECT_EQ(m.marker(m.finger(Finger::kLittle).middle_marker).slide_joint >= 0, &cal == &r);
+    Tracker tracker(m, TrackerParams{});
+    HandData data(m);
+    double sq = 0.0;
+    int n = 0;
+    for (std::size_t i = 0; i < in.frames.size(); ++i) {
+      MarkerFrame frame;
+      frame.stamp = static_cast<double>(i) * in.frame_period;
+      for (int k = 0; k < m.markerCount(); ++k) {
+        frame.position[k] =
+            in.frames[i][static_cast<std::size_t>(nominal.markerIndex(m.markerLabel(k)))];
+        frame.visible[k] = true;
+      }
+      const HandPose& pose = tracker.update(frame);
+      (void)forwardKinematics(m, pose.angles.data(), pose.root, data);
+      for (int f = 0; f < kFingers; ++f) {
+        const int mm = m.finger(fingerAt(f)).middle_marker;
+        sq += (data.marker_position[mm] - frame.position[mm]).squaredNorm();
+        ++n;
+      }
+    }
+    return std::sqrt(sq / n);
+  };
+  const double with_slide = residual(r);
+  const double without = residual(r0);
+  std::cout << "*_middle residual RMS: " << with_slide * 1e3 << " mm with the slide, "
+            << without * 1e3 << " mm without\n";
+  // The noise floor: 0.5 mm per axis, 0.87 mm RMS in 3D.
+  EXPECT_LT(with_slide, 0.0012);
+  EXPECT_LT(with_slide, without - 0.00025);
 }
 
 // The real Qualisys recording (glove layout, right hand), all 3000 frames: the calibration
@@ -542,6 +640,13 @@ TEST(Calibration, RealRecordingGivesAPlausibleHand) {
     ASSERT_GE(k, 0) << fitted.jointName(j);
     EXPECT_NEAR(ship.lower(k), fitted.lower(j), kPrinted) << fitted.jointName(j);
     EXPECT_NEAR(ship.upper(k), fitted.upper(j), kPrinted) << fitted.jointName(j);
+  }
+  for (int m = 0; m < fitted.markerCount(); ++m) {  // the skin slides (<hand_ik_skin_slide/>)
+    const int k = ship.markerIndex(fitted.markerLabel(m));
+    ASSERT_GE(k, 0) << fitted.markerLabel(m);
+    EXPECT_EQ(ship.marker(k).slide_joint, fitted.marker(m).slide_joint) << fitted.markerLabel(m);
+    EXPECT_LT((ship.marker(k).slide_in_bone - fitted.marker(m).slide_in_bone).norm(), kPrinted)
+        << fitted.markerLabel(m) << "; " << regenerate;
   }
   // Measured rigid palm triangle reproduced by the subject URDF (hand_left-hand_right).
   EXPECT_NEAR((fitted.palm().marker_position[1] - fitted.palm().marker_position[2]).norm(), 0.0324,

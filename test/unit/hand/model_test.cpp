@@ -221,6 +221,73 @@ TEST(ForwardKinematics, LeftIsTheMirrorImageOfRightAtEqualAngles) {
   }
 }
 
+// A marker with a skin slide (<hand_ik_skin_slide/> in its link, written by the generator
+// from FingerDimensions::middle_marker_slide): its position in its bone's frame is the
+// offset plus the slide times the angle of the joint that moves the bone, right and left
+// hand alike (the left hand's the mirror image); every other link is where it is without.
+TEST(ForwardKinematics, SkinSlideMovesTheMarkerInItsBoneWithItsJoint) {
+  HandDimensions dims = anthropometricDimensions();
+  const Eigen::Vector3d slide(0.012, 0.003, -0.008);  // m/rad, right-hand geometry
+  dims.finger[index(Finger::kRing)].middle_marker_slide = slide;
+  const MarkerMap map = loadMarkerMap(kGlove);
+  for (const Side side : {Side::kRight, Side::kLeft}) {
+    const std::string urdf = makeHandUrdf(dims, side);
+    EXPECT_NE(urdf.find("<hand_ik_skin_slide xyz="), std::string::npos);
+    const HandModel m = HandModel::fromUrdfString(urdf, map);
+    const HandModel rigid =
+        HandModel::fromUrdfString(makeHandUrdf(anthropometricDimensions(), side), map);
+    const FingerModel& ring = m.finger(Finger::kRing);
+    const MarkerModel& mm = m.marker(ring.middle_marker);
+    EXPECT_EQ(mm.slide_joint, ring.joint[1]) << "the ring MCP flexion moves the proximal phalanx";
+    const Eigen::Vector3d want =
+        side == Side::kRight ? slide : Eigen::Vector3d(0.012, -0.003, -0.008);
+    EXPECT_LT((mm.slide_in_bone - want).norm(), 1e-9);
+    for (int k = 0; k < m.markerCount(); ++k) {
+      if (k != ring.middle_marker) {
+        EXPECT_EQ(m.marker(k).slide_joint, -1) << m.markerLabel(k);
+      }
+    }
+    HandData d(m), d0(rigid);
+    std::vector<double> q(static_cast<std::size_t>(m.jointCount()), 0.2);
+    q[static_cast<std::size_t>(ring.joint[1])] = 0.9;
+    ASSERT_EQ(forwardKinematics(m, q.data(), Eigen::Isometry3d::Identity(), d), FkStatus::kOk);
+    ASSERT_EQ(forwardKinematics(rigid, q.data(), Eigen::Isometry3d::Identity(), d0), FkStatus::kOk);
+    const Eigen::Isometry3d& bone = d.link_pose[static_cast<std::size_t>(mm.bone_link)];
+    const Eigen::Vector3d in_bone = bone.inverse() * d.marker_position[ring.middle_marker];
+    EXPECT_LT((in_bone - (mm.offset_in_bone + 0.9 * mm.slide_in_bone)).norm(), 1e-12);
+    EXPECT_NEAR(
+        (d.marker_position[ring.middle_marker] - d0.marker_position[ring.middle_marker]).norm(),
+        0.9 * slide.norm(), 1e-9);
+    for (int i = 0; i < m.linkCount(); ++i) {
+      if (i == mm.link_index) continue;
+      EXPECT_LT((d.link_pose[i].translation() - d0.link_pose[i].translation()).norm(), 1e-12)
+          << m.linkName(i);
+    }
+  }
+}
+
+TEST(HandModelErrors, NamesABadSkinSlide) {
+  const std::string urdf = readFile(kRight);
+  auto with = [&](const std::string& link, const std::string& xyz) {
+    return replaceAll(
+        urdf, "<link name=\"" + link + "\">",
+        "<link name=\"" + link + "\">\n    <hand_ik_skin_slide xyz=\"" + xyz + "\"/>");
+  };
+  std::string msg = errorOf(with("marker_ring_middle", "0.01 nan 0"), loadMarkerMap(kGlove));
+  EXPECT_NE(msg.find("link 'marker_ring_middle': <hand_ik_skin_slide xyz=\"0.01 nan 0\"/>"),
+            std::string::npos)
+      << msg;
+  msg = errorOf(with("marker_ring_middle", "0.01 0.02"), loadMarkerMap(kGlove));
+  EXPECT_NE(msg.find("must be three finite numbers"), std::string::npos) << msg;
+  msg = errorOf(with("marker_little_middle", "0.5 0 0"), loadMarkerMap(kGlove));
+  EXPECT_NE(msg.find("at most"), std::string::npos) << msg;
+  msg = errorOf(with("marker_hand_top", "0.01 0 0"), loadMarkerMap(kGlove));
+  EXPECT_NE(
+      msg.find("link 'marker_hand_top': <hand_ik_skin_slide/> on a marker that no joint moves"),
+      std::string::npos)
+      << msg;
+}
+
 TEST(ForwardKinematics, RestPoseMatchesTheModelAndRootPoseMovesEverything) {
   const HandModel m = HandModel::fromUrdfFile(kRight, loadMarkerMap(kGlove));
   HandData d(m);

@@ -68,6 +68,7 @@
 ///   write(result.urdf), write(result.marker_map_yaml);
 
 #include <array>
+#include <limits>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -175,6 +176,18 @@ struct CalibrationParams {
   bool fit_bone_markers{true};
   double open_flexion{0.2};
   int block_frames{50};
+  /// Step 6b (after step 6): each <f>_middle marker's skin slide (MarkerModel::slide_in_bone):
+  /// the recording tracked with the bone markers in use (constraints off), the marker in its
+  /// bone's frame regressed on the angle of the joint that moves the bone, p = a + s q, by
+  /// least squares; the offset becomes a and the slide s. Standard errors by the delete-one-
+  /// block jackknife over blocks of block_frames frames. Fitted only where every component's
+  /// error is at most max_slide_error (m/rad); else no slide and step 6's offset, with a
+  /// warning. skin_slide_rounds rounds, each tracking with the last one's fit (more rounds
+  /// drift along the component about the joint's axis, which the markers cannot tell from
+  /// a scale of the joint's angle; docs/hand_model.md, "Skin slide").
+  bool fit_skin_slide{true};
+  double max_slide_error{0.002};
+  int skin_slide_rounds{2};
   /// Step 2a (layouts with <f>_middle markers; off by default): each of index..little's root
   /// is the centre of the sphere its middle marker moves on (the proximal phalanx turns about
   /// the root), where that centre's least-squares standard error is at most root_max_error
@@ -252,6 +265,13 @@ struct BoneMarkerFit {
   /// (DIP = r PIP) over all frames (angle_error is then that average's, not the coupling's).
   bool angle_from_coupling{false};
   bool lateral_identified{false};
+  /// Step 6b: its skin slide (m/rad, bone frame as `offset`) with standard errors, the
+  /// standard deviation (rad) of the angle it was regressed on, and whether it was fitted
+  /// (else zero, and `offset` is step 6's).
+  Eigen::Vector3d slide{Eigen::Vector3d::Zero()};
+  Eigen::Vector3d slide_error{Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity())};
+  double slide_range{0.0};
+  bool slide_identified{false};
 };
 
 /// The recording, one entry per frame: positions indexed by the nominal HandModel's marker

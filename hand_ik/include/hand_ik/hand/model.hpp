@@ -127,6 +127,13 @@ struct MarkerModel {
   /// constant position in that link's frame: the bone the marker is glued to.
   int bone_link{-1};
   Eigen::Vector3d offset_in_bone{Eigen::Vector3d::Zero()};
+  /// Skin slide: the marker's position in its bone's frame moves by slide_in_bone (m/rad)
+  /// per radian of the joint that moves the bone (slide_joint, -1: none), so that it is
+  /// offset_in_bone + slide_in_bone * q there (skin or glove pulled over a flexing joint;
+  /// docs/hand_model.md, "Skin slide"). From the URDF's <hand_ik_skin_slide xyz="..."/> in
+  /// the marker link; zero by default.
+  int slide_joint{-1};
+  Eigen::Vector3d slide_in_bone{Eigen::Vector3d::Zero()};
 };
 
 /// A finger's kinematics. Rest = all joint angles zero.
@@ -249,8 +256,9 @@ enum class FkStatus : std::uint8_t {
 };
 
 /// Link poses in the world: link_poses_out[i] = root_in_world * (chain of origins and joint
-/// rotations down to link i). `joint_angles` has jointCount() entries (rad, not clamped),
-/// `link_poses_out` linkCount() entries. No allocation, no exception, no NaN output.
+/// rotations down to link i); a marker link with a skin slide is moved along it (MarkerModel).
+/// `joint_angles` has jointCount() entries (rad, not clamped), `link_poses_out` linkCount()
+/// entries. No allocation, no exception, no NaN output.
 [[nodiscard]] FkStatus forwardKinematics(const HandModel& model, const double* joint_angles,
                                          const Eigen::Isometry3d& root_in_world,
                                          Eigen::Isometry3d* link_poses_out) noexcept;

@@ -46,6 +46,9 @@ struct FingerDimensions {
   /// marker_<f>_middle in the frame of the bone before the middle joint's successor: the
   /// proximal phalanx (link <f>_proximal; thumb: thumb_proximal), near the PIP (thumb: IP).
   Eigen::Vector3d middle_marker{Eigen::Vector3d::Zero()};
+  /// Its skin slide (m/rad) in that frame per radian of the joint that moves the bone
+  /// (MarkerModel::slide_in_bone); written as <hand_ik_skin_slide/> when not zero.
+  Eigen::Vector3d middle_marker_slide{Eigen::Vector3d::Zero()};
 };
 
 struct HandDimensions {

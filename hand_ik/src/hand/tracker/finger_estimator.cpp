@@ -504,10 +504,12 @@ bool fitBoneMarkers(const Model& model, const Data& data, int f, const Vec3& roo
   struct Planar {
     C base[3];
     double turn[3];
+    double q[3];
     C tip;
   };
   auto planarAt = [&](const double* x) {
     Planar pl;
+    for (int k = 0; k < 3; ++k) pl.q[k] = x[k];
     pl.turn[0] = x[0];
     pl.turn[1] = pl.turn[0] + s1 * x[1];
     pl.turn[2] = pl.turn[1] + s2 * x[2];
@@ -517,11 +519,17 @@ bool fitBoneMarkers(const Model& model, const Data& data, int f, const Vec3& roo
     pl.tip = pl.base[2] + l3 * std::polar(1.0, pl.turn[2] + g.rest_angle[1] + g.rest_angle[3]);
     return pl;
   };
-  auto boneMarkerAt = [&](const Planar& pl, int i, int& bone) {
+  // A bone marker turns with its bone and slides in it by its skin slide times the angle of
+  // the joint that moves the bone (MarkerModel::slide_in_bone; d/dq[bone] of the slide is
+  // `slide_rate`).
+  auto boneMarkerAt = [&](const Planar& pl, int i, int& bone, C* slide_rate = nullptr) {
     const int k = slot[static_cast<std::size_t>(i)];
     bone = g.bone_marker_bone[k];
+    const C turn = std::polar(1.0, pl.turn[bone]);
+    const C slide(g.bone_marker_slide[k][0], g.bone_marker_slide[k][1]);
+    if (slide_rate != nullptr) *slide_rate = turn * slide;
     return pl.base[bone] +
-           std::polar(1.0, pl.turn[bone]) * C(g.bone_marker_rest[k][0], g.bone_marker_rest[k][1]);
+           turn * (C(g.bone_marker_rest[k][0], g.bone_marker_rest[k][1]) + slide * pl.q[bone]);
   };
   // J at x; with h and grad, also the Gauss-Newton matrix and the gradient of J / 2.
   auto cost = [&](const double* x, Eigen::Matrix3d* h, Eigen::Vector3d* grad) {
@@ -534,22 +542,24 @@ bool fitBoneMarkers(const Model& model, const Data& data, int f, const Vec3& roo
       h->setZero();
       grad->setZero();
     }
-    auto term = [&](const C& pos, const C& measured, int bone, double w) {
+    auto term = [&](const C& pos, const C& measured, int bone, double w, C slide_rate) {
       const C r = pos - measured;
       j += w * std::norm(r);
       if (!h) return;
-      const C dq[3] = {i_unit * pos, bone >= 1 ? s1 * i_unit * (pos - p1) : C(0.0),
-                       bone >= 2 ? s2 * i_unit * (pos - p2) : C(0.0)};
+      C dq[3] = {i_unit * pos, bone >= 1 ? s1 * i_unit * (pos - p1) : C(0.0),
+                 bone >= 2 ? s2 * i_unit * (pos - p2) : C(0.0)};
+      dq[bone] += slide_rate;
       for (int k = 0; k < 3; ++k) {
         (*grad)(k) += w * (std::conj(dq[k]) * r).real();
         for (int l = 0; l < 3; ++l) (*h)(k, l) += w * (std::conj(dq[k]) * dq[l]).real();
       }
     };
-    term(pl.tip, tip_target, 2, w_tip);
+    term(pl.tip, tip_target, 2, w_tip, C(0.0));
     for (int i = 0; i < n; ++i) {
       int bone = 0;
-      const C pos = boneMarkerAt(pl, i, bone);
-      term(pos, seen[static_cast<std::size_t>(i)], bone, 1.0);
+      C slide_rate;
+      const C pos = boneMarkerAt(pl, i, bone, &slide_rate);
+      term(pos, seen[static_cast<std::size_t>(i)], bone, 1.0, slide_rate);
     }
     const double coupling = x[2] - ratio * x[1] - prior_mean;
     j += w_c * coupling * coupling;

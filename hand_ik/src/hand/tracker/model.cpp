@@ -207,6 +207,12 @@ Model::Model(const HandModel& model, const TrackerParams& p) : hand(model), para
       g.bone_marker_bone[slot] = bone;
       g.bone_marker_rest[slot][0] = rel.dot(dir0);
       g.bone_marker_rest[slot][1] = rel.dot(u0);
+      require(mm.slide_joint < 0 || mm.slide_joint == fm.joint[static_cast<std::size_t>(bone + 1)],
+              "marker '" + mm.label + "': its skin slide's joint is not its bone's");
+      const Vec3 slide =
+          at_rest->link_pose[static_cast<std::size_t>(mm.bone_link)].linear() * mm.slide_in_bone;
+      g.bone_marker_slide[slot][0] = slide.dot(dir0);
+      g.bone_marker_slide[slot][1] = slide.dot(u0);
       g.bone_marker_lateral[slot] =
           (at_rest->marker_position[static_cast<std::size_t>(m)] - g.root).dot(b0);
     }

@@ -51,6 +51,9 @@ struct FingerGeometry {
   int bone_marker[kMaxBoneMarkers]{};
   int bone_marker_bone[kMaxBoneMarkers]{};
   double bone_marker_rest[kMaxBoneMarkers][2]{};
+  /// Its skin slide (MarkerModel::slide_in_bone) in the same components, m per radian of the
+  /// joint that moves its bone (a slide across the plane is not modelled here).
+  double bone_marker_slide[kMaxBoneMarkers][2]{};
   /// Lateral offsets from the finger plane (m, along b0) of the bone markers and of the
   /// tip marker, which flexion does not change.
   double bone_marker_lateral[kMaxBoneMarkers]{};
