@@ -1032,6 +1032,7 @@ void fitModel(const HandModel& model, const CalibrationInput& input,
       fp.fitted = active[static_cast<std::size_t>(i)];
       fp.value = fp.fitted ? out.p[i] : p0[i];
       fp.standard_error = fp.fitted ? out.standard_error[i] : dropped_error[i];
+      fp.start = p0[i];
       if (!fp.fitted) {
         result.warnings.push_back(fp.name + " is not determined by the recording (standard error " +
                                   fmt(fp.standard_error) + " " + fp.unit + " > " + fmt(limitOf(i)) +
@@ -1074,7 +1075,354 @@ void fitModel(const HandModel& model, const CalibrationInput& input,
   }
 }
 
+/// CalibrationResult::report (calibration.hpp): every parameter calibrate sets, from the
+/// nominal dimensions, the written ones (`dims`) and the steps' results. The one place that
+/// says, per parameter, how it was determined.
+void reportParameters(const HandModel& model, const HandDimensions& nominal,
+                      const HandDimensions& dims, const CalibrationParams& params, bool recording,
+                      CalibrationResult& result) {
+  using Status = ReportedParameter::Status;
+  constexpr double kNotEstimated = std::numeric_limits<double>::quiet_NaN();
+  std::vector<ReportedParameter>& out = result.report;
+  auto add = [&](const std::string& name, const std::string& unit, double nominal_value,
+                 double value, double error, Status status, const std::string& note) {
+    ReportedParameter p;
+    p.name = name;
+    p.unit = unit;
+    p.nominal = nominal_value;
+    p.value = value;
+    p.standard_error = error;
+    p.status = status;
+    p.note = note;
+    out.push_back(p);
+  };
+  const char* const kAxes[3] = {"x", "y", "z"};
+  const std::string scaled_note = "nominal scaled by hand.scale (step 1)";
+  add("hand.scale", "1", 1.0, result.scale, kNotEstimated, Status::kFitted,
+      "palm-marker triangle's perimeter (median distances) over the model's (step 1); "
+      "standard error not estimated");
+  add("hand.length", "m", nominal.hand_length, dims.hand_length, kNotEstimated, Status::kFitted,
+      scaled_note);
+  add("hand.breadth", "m", nominal.hand_breadth, dims.hand_breadth, kNotEstimated, Status::kFitted,
+      scaled_note);
+
+  // Palm markers (step 2; moved by -palm_offset in step 3a).
+  const PalmModel& palm = model.palm();
+  const bool seed = palm.layout == MarkerLayout::kSeed;
+  const auto& nominal_palm = seed ? nominal.seed_palm_marker : nominal.glove_palm_marker;
+  const auto& fitted_palm = seed ? dims.seed_palm_marker : dims.glove_palm_marker;
+  for (int k = 0; k < kPalmMarkers; ++k) {
+    for (int a = 0; a < 3; ++a) {
+      add(model.markerLabel(palm.marker[k]) + "." + kAxes[a], "m", nominal_palm[k][a],
+          fitted_palm[k][a], kNotEstimated, Status::kFitted,
+          std::string("hand_root; the measured palm-marker triangle placed on the scaled layout "
+                      "(step 2") +
+              (params.fit_palm_offset ? ", moved by -palm_offset, step 3a)" : ")"));
+    }
+  }
+
+  // Palm offset (step 3a), along the fit's principal directions.
+  if (params.fit_palm_offset) {
+    for (int k = 0; k < 3; ++k) {
+      const Eigen::Vector3d axis = result.palm_offset_axes.col(k);
+      const std::string along =
+          "along (" + fmt(axis.x()) + " " + fmt(axis.y()) + " " + fmt(axis.z()) + ") of hand_root";
+      const bool spread =
+          result.palm_offset_spread[static_cast<std::size_t>(k)] >= params.palm_offset_min_spread;
+      const bool precise =
+          result.palm_offset_error[static_cast<std::size_t>(k)] <= params.palm_offset_max_error;
+      std::string note = along + "; finger roots from the tips' reach envelope (step 3a)";
+      if (!spread) {
+        note = along + ": not determined, the extended tips' directions spread " +
+               fmt(result.palm_offset_spread[static_cast<std::size_t>(k)]) + " rad < " +
+               fmt(params.palm_offset_min_spread) + " (palm_offset_min_spread)";
+      } else if (!precise) {
+        note = along + ": not determined, standard error " +
+               fmt(result.palm_offset_error[static_cast<std::size_t>(k)]) + " m > " +
+               fmt(params.palm_offset_max_error) + " (palm_offset_max_error)";
+      }
+      add("palm_offset." + std::to_string(k), "m", 0.0, axis.dot(result.palm_offset),
+          result.palm_offset_error[static_cast<std::size_t>(k)],
+          spread && precise ? Status::kFitted : Status::kNominalKept, note);
+    }
+  } else {
+    for (int a = 0; a < 3; ++a) {
+      add(std::string("palm_offset.") + kAxes[a], "m", 0.0, 0.0, kNotEstimated,
+          Status::kNominalKept, "hand_root; step 3a off (fit_palm_offset, --palm-offset)");
+    }
+  }
+
+  auto lsq = [&](const std::string& name) -> const FittedParameter* {
+    for (const FittedParameter& fp : result.parameters)
+      if (fp.name == name && fp.fitted) return &fp;
+    return nullptr;
+  };
+  const bool fit_model = params.fit_model && recording;
+  const std::string lsq_note = "; then the least-squares fit (step 5a, lsq.* rows)";
+  for (int fi = 0; fi < kFingers; ++fi) {
+    const Finger finger = fingerAt(fi);
+    const std::string fname = fingerName(finger);
+    const FingerDimensions& nd = nominal.finger[static_cast<std::size_t>(fi)];
+    const FingerDimensions& fd = dims.finger[static_cast<std::size_t>(fi)];
+    const bool lsq_fitted = fit_model && lsq(fname + ".bone_scale") != nullptr;
+
+    // Root (MCP; thumb CMC), hand_root.
+    const RootFit* root_fit = nullptr;
+    for (const RootFit& rf : result.root_fits)
+      if (rf.finger == finger) root_fit = &rf;
+    for (int a = 0; a < 3; ++a) {
+      double error = kNotEstimated;
+      Status status = Status::kNominalKept;
+      std::string note = "hand_root; nominal layout scaled by hand.scale (step 1)";
+      if (root_fit != nullptr && root_fit->fitted) {
+        error = root_fit->error;
+        status = Status::kFitted;
+        note =
+            "hand_root; centre of the sphere its middle marker moves on (step 2a; the error "
+            "is the centre's, all axes)";
+      } else if (params.fit_roots_from_middle_markers && !result.root_fits.empty()) {
+        note += "; moved with the fitted roots' mean shift (step 2a)";
+      }
+      if (fit_model && params.fit_roots) {
+        if (const FittedParameter* fp = lsq(fname + ".root." + kAxes[a])) {
+          error = fp->standard_error;
+          status = Status::kFitted;
+          note = "hand_root; least-squares fit (step 5a)";
+        }
+      }
+      add(fname + ".root." + kAxes[a], "m", nd.root[a], fd.root[a], error, status, note);
+    }
+
+    // Bones (step 3): one scale per finger from the largest reach.
+    add(fname + ".bone_scale", "1", 1.0, result.finger_scale[static_cast<std::size_t>(fi)],
+        kNotEstimated, Status::kFitted,
+        "straight finger's root-to-tip-marker distance = the reach at quantile " +
+            fmt(params.tip_distance_quantile) +
+            " of the recording (step 3): an extreme, standard error not estimated" +
+            (lsq_fitted ? lsq_note : ""));
+    static const char* const kBones[3] = {"proximal", "intermediate", "distal"};
+    static const char* const kThumbBones[3] = {"metacarpal", "proximal", "distal"};
+    for (int b = 0; b < 3; ++b) {
+      add(fname + "." + (fi == 0 ? kThumbBones[b] : kBones[b]) + "_length", "m",
+          nd.bone_length[static_cast<std::size_t>(b)], fd.bone_length[static_cast<std::size_t>(b)],
+          kNotEstimated, Status::kFitted,
+          std::string("nominal x hand.scale x bone_scale (step 3); standard error not "
+                      "estimated") +
+              (lsq_fitted ? lsq_note : ""));
+    }
+
+    // Roll (step 4).
+    {
+      const double roll = result.finger_roll[static_cast<std::size_t>(fi)];
+      if (fi == 0) {
+        add(fname + ".roll", "rad", 0.0, roll, kNotEstimated, Status::kNominalKept,
+            "not fitted for the thumb (step 4: index..little)");
+      } else if (!params.fit_finger_roll) {
+        add(fname + ".roll", "rad", 0.0, roll, kNotEstimated, Status::kNominalKept,
+            "step 4 off (fit_finger_roll)");
+      } else {
+        add(fname + ".roll", "rad", 0.0, roll, kNotEstimated, Status::kFitted,
+            "the roll about the rest direction minimising the tip marker's abduction spread "
+            "(step 4); standard error not estimated");
+      }
+    }
+
+    // Rest offsets (step 5).
+    static const char* const kRest[2] = {"abduction", "flexion"};
+    for (int j = 0; j < 2; ++j) {
+      const double v = j == 0 ? result.abduction_offset[static_cast<std::size_t>(fi)]
+                              : result.flexion_offset[static_cast<std::size_t>(fi)];
+      const bool on = params.fit_rest_offsets && recording;
+      add(fname + ".rest_offset." + kRest[j], "rad", 0.0, v, kNotEstimated,
+          on ? Status::kFitted : Status::kNominalKept,
+          on ? "turned where the root joint leaves its range (step 5, fit_rest_offsets); "
+               "standard error not estimated"
+             : "not determined by marker positions (a rest frame turned about a joint's axis "
+               "is the same hand with that joint's angle shifted); step 5 off "
+               "(fit_rest_offsets)");
+    }
+
+    // Tip marker, in the distal link's frame.
+    if (model.finger(finger).tip_marker >= 0) {
+      for (int a = 0; a < 3; ++a) {
+        double error = kNotEstimated;
+        Status status = Status::kNominalKept;
+        std::string note =
+            a == 0 ? "distal link frame; the nominal set-back from the fingertip on the fitted "
+                     "distal bone: the reach does not tell a longer finger from a marker set "
+                     "further out"
+                   : "distal link frame; nominal layout (scaled by hand.scale where the "
+                     "generator scales it)";
+        if (fit_model) {
+          if (const FittedParameter* fp = lsq(fname + ".tip_marker." + kAxes[a])) {
+            error = fp->standard_error;
+            status = Status::kFitted;
+            note = "distal link frame; least-squares fit (step 5a)";
+          }
+        }
+        add(model.markerLabel(model.finger(finger).tip_marker) + "." + kAxes[a], "m",
+            nd.tip_marker[a], fd.tip_marker[a], error, status, note);
+      }
+    }
+
+    // Middle marker (step 6), cylindrical about the axis of the joint moving its bone.
+    if (model.finger(finger).middle_marker >= 0) {
+      const std::string label = model.markerLabel(model.finger(finger).middle_marker);
+      const BoneMarkerFit* bm = nullptr;
+      for (const BoneMarkerFit& b : result.bone_markers)
+        if (b.finger == finger) bm = &b;
+      const double nominal_cyl[3] = {std::hypot(nd.middle_marker.x(), nd.middle_marker.z()),
+                                     std::atan2(nd.middle_marker.z(), nd.middle_marker.x()),
+                                     nd.middle_marker.y()};
+      const double value_cyl[3] = {std::hypot(fd.middle_marker.x(), fd.middle_marker.z()),
+                                   std::atan2(fd.middle_marker.z(), fd.middle_marker.x()),
+                                   fd.middle_marker.y()};
+      static const char* const kCyl[3] = {"radius", "angle", "lateral"};
+      static const char* const kCylUnit[3] = {"m", "rad", "m"};
+      for (int c = 0; c < 3; ++c) {
+        double error = kNotEstimated;
+        Status status = Status::kNominalKept;
+        std::string note;
+        if (bm == nullptr) {
+          note = recording ? "step 6 off (fit_bone_markers)"
+                           : "step 6 needs a recording (frame period)";
+        } else if (bm->frames < params.min_frames) {
+          note = "seen with its finger tracked in " + std::to_string(bm->frames) +
+                 " frames (need min_frames " + std::to_string(params.min_frames) + ")";
+        } else if (c == 1 && !bm->angle_identified) {
+          status = Status::kFromCoupling;
+          error = bm->angle_error;
+          note = "not determined by the recording: the finger is near straight in only " +
+                 std::to_string(bm->open_frames) +
+                 " frames; taken from the tracker's coupled tip solve (DIP = r PIP), the error "
+                 "is that average's, not the coupling's";
+        } else {
+          status = Status::kFitted;
+          error = c == 0 ? bm->radius_error : c == 1 ? bm->angle_error : bm->lateral_error;
+          note = std::string(
+                     "its bone's frame, about the axis of the joint moving it; mean "
+                     "over ") +
+                 std::to_string(c == 1 ? bm->open_frames : bm->frames) +
+                 (c == 1 ? " near-straight" : "") + " frames, error from " +
+                 std::to_string(params.block_frames) + "-frame block means (step 6)";
+        }
+        if (fit_model && status != Status::kFitted) {
+          // Step 5a fits the middle marker in Cartesian coordinates: any of them fitted.
+          for (const char* ax : kAxes) {
+            if (lsq(fname + ".middle_marker." + ax) != nullptr) {
+              status = Status::kFitted;
+              note = "least-squares fit (step 5a; lsq.* rows, Cartesian)";
+            }
+          }
+        }
+        add(label + "." + kCyl[c], kCylUnit[c], nominal_cyl[c], value_cyl[c], error, status, note);
+      }
+    }
+
+    // Joint limits (step 7): never narrowed.
+    for (int j = 0; j < kFingerJoints; ++j) {
+      const std::string jn = fingerJointName(finger, static_cast<FingerJoint>(j));
+      const auto sj = static_cast<std::size_t>(j);
+      const bool on = params.widen_limits && recording;
+      const std::string kept = on ? "anthropometric range; the subject is not seen beyond it "
+                                    "(step 7, never narrowed)"
+                                  : (recording ? "anthropometric range; step 7 off (widen_limits)"
+                                               : "anthropometric range; step 7 needs a "
+                                                 "recording (frame period)");
+      const std::string widened = "the subject's quantile " + fmt(params.limit_quantile) +
+                                  " angle plus limit_margin " + fmt(params.limit_margin) +
+                                  " rad (step 7); standard error not estimated";
+      const bool lo_widened = fd.lower[sj] < nd.lower[sj];
+      const bool hi_widened = fd.upper[sj] > nd.upper[sj];
+      add(jn + ".lower", "rad", nd.lower[sj], fd.lower[sj], kNotEstimated,
+          lo_widened ? Status::kWidened : Status::kNominalKept, lo_widened ? widened : kept);
+      add(jn + ".upper", "rad", nd.upper[sj], fd.upper[sj], kNotEstimated,
+          hi_widened ? Status::kWidened : Status::kNominalKept, hi_widened ? widened : kept);
+    }
+  }
+
+  // Step 5a's parameters as fitted (relative to steps 1-4 where the name says so).
+  for (const FittedParameter& fp : result.parameters) {
+    add("lsq." + fp.name, fp.unit, fp.start, fp.value, fp.standard_error,
+        fp.fitted ? Status::kFitted : Status::kNominalKept,
+        fp.fitted ? "least-squares fit of the finger to all its markers (step 5a); nominal "
+                    "column: its steps 1-4 value"
+                  : "not determined: standard error above its max_*_error (step 5a); steps "
+                    "1-4 value kept");
+  }
+  if (fit_model && params.fit_roots) {
+    for (int a = 0; a < 3; ++a) {
+      add(std::string("hand_root_shift.") + kAxes[a], "m", 0.0, result.hand_root_shift[a],
+          kNotEstimated, Status::kFitted,
+          "hand_root moved with the least-squares roots' mean (step 5a)");
+    }
+  }
+}
+
+/// CSV field: quoted when it holds a comma, quote or newline.
+std::string csvField(const std::string& s) {
+  if (s.find_first_of(",\"\n") == std::string::npos) return s;
+  std::string q = "\"";
+  for (char c : s) q += c == '"' ? std::string("\"\"") : std::string(1, c);
+  return q + "\"";
+}
+
+std::string exact(double v) {
+  char buf[40];
+  std::snprintf(buf, sizeof buf, "%.17g", v);
+  return buf;
+}
+
+std::string yamlQuoted(const std::string& s) {
+  std::string q = "\"";
+  for (char c : s) {
+    if (c == '"' || c == '\\') q += '\\';
+    q += c;
+  }
+  return q + "\"";
+}
+
 }  // namespace
+
+const char* statusName(ReportedParameter::Status status) noexcept {
+  switch (status) {
+    case ReportedParameter::Status::kFitted:
+      return "fitted";
+    case ReportedParameter::Status::kNominalKept:
+      return "nominal kept";
+    case ReportedParameter::Status::kWidened:
+      return "widened";
+    case ReportedParameter::Status::kFromCoupling:
+      return "from coupling";
+  }
+  return "unknown";
+}
+
+std::string reportCsv(const std::vector<ReportedParameter>& report) {
+  std::ostringstream o;
+  o << "name,unit,nominal,value,standard_error,status,note\n";
+  for (const ReportedParameter& p : report) {
+    o << csvField(p.name) << "," << p.unit << "," << exact(p.nominal) << "," << exact(p.value)
+      << "," << (std::isfinite(p.standard_error) ? exact(p.standard_error) : std::string()) << ","
+      << statusName(p.status) << "," << csvField(p.note) << "\n";
+  }
+  return o.str();
+}
+
+std::string reportYaml(const std::vector<ReportedParameter>& report, const std::string& comment) {
+  std::ostringstream o;
+  std::istringstream lines(comment);
+  for (std::string line; std::getline(lines, line);) o << "# " << line << "\n";
+  o << "parameters:\n";
+  for (const ReportedParameter& p : report) {
+    o << "  - {name: " << yamlQuoted(p.name) << ", unit: " << yamlQuoted(p.unit)
+      << ", nominal: " << exact(p.nominal) << ", value: " << exact(p.value) << ", standard_error: "
+      << (std::isfinite(p.standard_error) ? exact(p.standard_error) : std::string("null"))
+      << ", status: " << yamlQuoted(statusName(p.status)) << ", note: " << yamlQuoted(p.note)
+      << "}\n";
+  }
+  return o.str();
+}
 
 CalibrationResult calibrate(const HandModel& model, const HandDimensions& nominal,
                             const CalibrationInput& input, const CalibrationParams& params) {
@@ -1482,6 +1830,7 @@ CalibrationResult calibrate(const HandModel& model, const HandDimensions& nomina
     widenLimits(model, input, params, dims, result);
 
   result.dimensions = dims;
+  reportParameters(model, nominal, dims, params, input.frame_period > 0.0, result);
   result.urdf = makeHandUrdf(dims, side, "hand_ik_calibrate (hand_ik::hand::calibrate)");
   std::string comment = "Subject marker map written by hand_ik::hand::calibrate.\n";
   comment += "scale " + fmt(result.scale) + ", finger bone scales";

@@ -6,6 +6,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <iomanip>
 #include <iostream>
 #include <limits>
 #include <sstream>
@@ -27,6 +28,7 @@ namespace {
 
 constexpr const char* kUsage =
     "Usage: hand_ik_calibrate INPUT -o SUBJECT.urdf [--map-out SUBJECT_MARKERS.yaml]\n"
+    "                         [--report REPORT.csv|REPORT.yaml]\n"
     "                         [--markers MAP.yaml] [--side right|left]\n"
     "                         [--hand-length M] [--hand-breadth M] [--first N] [--last N]\n"
     "                         [--topic /markers] [--quantile Q] [--palm-offset]\n"
@@ -40,13 +42,18 @@ constexpr const char* kUsage =
     "the largest root-to-tip-marker distances seen, each finger's roll relative to the palm\n"
     "markers, each *_middle marker's offset from its bone and the joint limits widened\n"
     "where the subject goes beyond them (never narrowed; the rest posture is kept), each with\n"
-    "its standard error (see docs/hand_model.md). The recording\n"
+    "its standard error (see docs/hand_model.md). It prints every parameter it sets with\n"
+    "its nominal value, fitted value, standard error (\"not estimated\" where the step has\n"
+    "none) and status (fitted, nominal kept and why, widened). The recording\n"
     "should show every finger fully extended at least a few times.\n"
     "\n"
     "  INPUT             Qualisys TSV (.tsv), plain CSV (.csv) or a bag (.bag) with\n"
     "                    hand_ik_msgs/MarkerArray on --topic (default /markers)\n"
     "  -o FILE           subject URDF to write\n"
     "  --map-out FILE    subject marker map to write (default: FILE with .urdf -> _markers.yaml)\n"
+    "  --report FILE     also write the parameter table (every parameter: unit, nominal,\n"
+    "                    fitted, standard error, status, note; m and rad) as CSV (.csv) or\n"
+    "                    YAML (.yaml, .yml)\n"
     "  --markers FILE    marker map (default: the package's config/markers_glove.yaml)\n"
     "  --side S          right (default) or left\n"
     "  --hand-length M   nominal hand length to start from (default 0.19)\n"
@@ -184,11 +191,32 @@ hand_ik::hand::CalibrationInput readInput(const std::string& path, const std::st
   return in;
 }
 
+/// The report as a table: lengths in mm (labelled), angles in rad.
+void printReport(std::ostream& out, const std::vector<hand_ik::hand::ReportedParameter>& report) {
+  out << std::left << std::setw(34) << "parameter" << std::setw(5) << "unit" << std::right
+      << std::setw(11) << "nominal" << std::setw(11) << "fitted" << std::setw(15) << "+- error"
+      << "  status (how, or why kept)\n";
+  for (const hand_ik::hand::ReportedParameter& p : report) {
+    const bool metres = p.unit == "m";
+    const double k = metres ? 1e3 : 1.0;
+    auto cell = [&](double v) {
+      std::ostringstream o;
+      o << std::fixed << std::setprecision(metres ? 3 : 4) << v * k;
+      return o.str();
+    };
+    out << std::left << std::setw(34) << p.name << std::setw(5) << (metres ? "mm" : p.unit)
+        << std::right << std::setw(11) << cell(p.nominal) << std::setw(11) << cell(p.value)
+        << std::setw(15)
+        << (std::isfinite(p.standard_error) ? cell(p.standard_error) : "not estimated") << "  "
+        << hand_ik::hand::statusName(p.status) << " (" << p.note << ")\n";
+  }
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   namespace hh = hand_ik::hand;
-  std::string input, output, map_out, topic = "/markers";
+  std::string input, output, map_out, report, topic = "/markers";
   std::string markers = std::string(HAND_IK_CONFIG_DIR) + "/markers_glove.yaml";
   hh::Side side = hh::Side::kRight;
   double length = hh::kDefaultHandLength, breadth = hh::kDefaultHandBreadth;
@@ -233,6 +261,10 @@ int main(int argc, char** argv) {
       params.palm_offset_min_spread = number(a, value());
     } else if (a == "--palm-offset-max-error") {
       params.palm_offset_max_error = number(a, value()) * 1e-3;
+    } else if (a == "--report") {
+      report = value();
+      if (!endsWith(report, ".csv") && !endsWith(report, ".yaml") && !endsWith(report, ".yml"))
+        fail("--report needs a .csv, .yaml or .yml file, got '" + report + "'");
     } else if (a == "--check") {
       check.recording = value();
     } else if (a == "--check-baseline") {
@@ -277,61 +309,24 @@ int main(int argc, char** argv) {
               << ", median palm fit rms " << r.palm_fit_rms * 1e3 << " mm\n"
               << "scale " << r.scale << " (hand length " << r.dimensions.hand_length
               << " m, breadth " << r.dimensions.hand_breadth << " m)\n";
-    if (!params.fit_palm_offset) {
-      std::cout << "palm offset (finger roots relative to the palm markers, step 3a): not "
-                   "fitted (--palm-offset), nominal layout\n";
-    } else {
-      std::cout << "palm offset (finger roots relative to the palm markers, step 3a; "
-                   "hand_root frame, right-hand geometry) "
-                << r.palm_offset.x() * 1e3 << " " << r.palm_offset.y() * 1e3 << " "
-                << r.palm_offset.z() * 1e3 << " mm, " << r.palm_offset_rank
-                << " of 3 directions fitted (" << r.palm_offset_points << " envelope points):\n";
-      for (int k = 0; k < 3; ++k) {
-        const Eigen::Vector3d a = r.palm_offset_axes.col(k);
-        const bool fitted = r.palm_offset_spread[k] >= params.palm_offset_min_spread &&
-                            r.palm_offset_error[k] <= params.palm_offset_max_error;
-        std::cout << "  along (" << a.x() << " " << a.y() << " " << a.z() << "): spread "
-                  << r.palm_offset_spread[k] << " rad (minimum " << params.palm_offset_min_spread
-                  << "), standard error " << r.palm_offset_error[k] * 1e3 << " mm (maximum "
-                  << params.palm_offset_max_error * 1e3
-                  << "): " << (fitted ? "fitted" : "not identifiable, nominal") << "\n";
-      }
-    }
     for (int f = 0; f < hh::kFingers; ++f) {
-      const auto& fd = r.dimensions.finger[f];
-      std::cout << hh::fingerName(hh::fingerAt(f)) << ": bone scale " << r.finger_scale[f]
-                << ", root-to-tip " << r.root_to_tip[f] * 1e3 << " mm, bones "
-                << fd.bone_length[0] * 1e3 << " " << fd.bone_length[1] * 1e3 << " "
-                << fd.bone_length[2] * 1e3 << " mm, unreachable "
-                << r.unreachable_fraction[f] * 100.0 << " % of frames, roll " << r.finger_roll[f]
-                << " rad, rest offsets abduction " << r.abduction_offset[f] << " flexion "
-                << r.flexion_offset[f] << " rad\n";
+      std::cout << hh::fingerName(hh::fingerAt(f)) << ": root-to-tip " << r.root_to_tip[f] * 1e3
+                << " mm, unreachable " << r.unreachable_fraction[f] * 100.0 << " % of frames\n";
     }
-    // Step 6: the *_middle markers, each parameter with its standard error.
-    for (const hh::BoneMarkerFit& b : r.bone_markers) {
-      auto part = [](double v, double e, bool fitted, double unit) {
-        std::ostringstream o;
-        o << v * unit;
-        if (fitted) {
-          o << " +- " << e * unit;
-        } else {
-          o << " (nominal, not determined)";
-        }
-        return o.str();
-      };
-      std::cout << b.label << " (" << b.frames << " frames, " << b.open_frames
-                << " near straight): radius from the joint axis "
-                << part(b.radius, b.radius_error, b.radius_identified, 1e3) << " mm, angle "
-                << part(b.angle, b.angle_error, b.angle_identified || b.angle_from_coupling, 1.0)
-                << (b.angle_from_coupling ? " (from the coupled tip solve)" : "")
-                << " rad, lateral " << part(b.lateral, b.lateral_error, b.lateral_identified, 1e3)
-                << " mm; offset in its bone " << b.offset.x() * 1e3 << " " << b.offset.y() * 1e3
-                << " " << b.offset.z() * 1e3 << " mm (nominal " << b.nominal.x() * 1e3 << " "
-                << b.nominal.y() * 1e3 << " " << b.nominal.z() * 1e3 << ")\n";
-    }
+    printReport(std::cout, r.report);
     for (const std::string& w : r.warnings)
       std::cerr << "hand_ik_calibrate: warning: " << w << "\n";
-    std::cout << "wrote " << output << " and " << map_out << "\n";
+    if (!report.empty()) {
+      std::ofstream file(report);
+      file << (endsWith(report, ".csv")
+                   ? hh::reportCsv(r.report)
+                   : hh::reportYaml(r.report, "hand_ik_calibrate report of " + input + " frames " +
+                                                  std::to_string(first) + ".." +
+                                                  std::to_string(end) + " (" + output + ")"));
+      if (!file.flush()) fail("cannot write '" + report + "'");
+    }
+    std::cout << "wrote " << output << " and " << map_out
+              << (report.empty() ? std::string() : " and " + report) << "\n";
     if (!check.recording.empty()) {
       check.urdf = output;
       check.marker_map = map_out;

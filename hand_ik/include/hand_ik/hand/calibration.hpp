@@ -68,6 +68,7 @@
 ///   write(result.urdf), write(result.marker_map_yaml);
 
 #include <array>
+#include <limits>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -95,7 +96,36 @@ struct FittedParameter {
   double value{0.0};
   double standard_error{0.0};
   bool fitted{false};
+  double start{0.0};  ///< its steps 1-4 value (the fit's prior mean)
 };
+
+/// One row of the calibration report (CalibrationResult::report): a parameter the calibration
+/// sets in the subject URDF or marker map, with the value it started from and how the
+/// recording determined it (docs/hand_model.md, "Subject calibration"). Lengths in m, angles
+/// in rad, right-hand geometry (HandDimensions' frames: hand_root, a finger's rest frame, a
+/// marker's link frame).
+struct ReportedParameter {
+  enum class Status {
+    kFitted,       ///< set from the recording
+    kNominalKept,  ///< the recording does not determine it (or its step is off): see `note`
+    kWidened,      ///< a joint limit moved beyond the nominal range (step 7)
+    /// Not determined by the recording, taken from the tracker's coupling (DIP = r PIP)
+    /// instead of the nominal value (a *_middle marker's angle, step 6; a warning says so).
+    kFromCoupling,
+  };
+  std::string name;     ///< e.g. "index.proximal_length", "ring_middle.radius", "index_pip.upper"
+  std::string unit;     ///< "m", "rad" or "1"
+  double nominal{0.0};  ///< the nominal model's value (calibrate's `nominal`)
+  double value{0.0};    ///< the value written (equal to `nominal` unless scaled, fitted, widened)
+  /// Standard error of `value`; NaN where the step that sets it has none (e.g. a bone length
+  /// from the largest reach seen: a single extreme, no error model).
+  double standard_error{std::numeric_limits<double>::quiet_NaN()};
+  Status status{Status::kFitted};
+  std::string note;  ///< how it was set, or why the nominal value was kept
+};
+
+/// "fitted", "nominal kept", "widened" or "from coupling".
+[[nodiscard]] const char* statusName(ReportedParameter::Status status) noexcept;
 
 /// Step 2a's result for one finger: its root moved by `shift` (m, hand_root, right-hand
 /// geometry) to the centre of the sphere its <f>_middle marker moves on; the centre's
@@ -315,6 +345,11 @@ struct CalibrationResult {
   Eigen::Vector3d hand_root_shift{Eigen::Vector3d::Zero()};
   /// Step 7: the joint limits widened beyond the anthropometric ones, one line each.
   std::vector<std::string> widened_limits;
+  /// Every parameter the calibration sets, in a fixed order (hand, palm markers, palm offset,
+  /// then per finger: root, bone scale and lengths, roll, rest offsets, tip marker, middle
+  /// marker, joint limits; then step 5a's least-squares parameters as "lsq.<name>", with
+  /// their steps 1-4 value as `nominal`).
+  std::vector<ReportedParameter> report;
   /// Parameters the recording did not determine (kept nominal), one sentence each.
   std::vector<std::string> warnings;
   /// Subject URDF (makeHandUrdf of `dimensions`) and marker map YAML (same labels).
@@ -373,6 +408,14 @@ struct CheckParams {
                                                 const CalibrationInput& input,
                                                 const TrackerParams& tracker,
                                                 const CheckParams& params = {});
+
+/// CalibrationResult::report as CSV (header `name,unit,nominal,value,standard_error,status,
+/// note`; values with 17 significant digits; an empty standard_error: not estimated; notes
+/// quoted) or as YAML (a list `parameters` of maps with those keys; standard_error null where
+/// not estimated). `comment` starts the YAML with `# ` lines and is left out of the CSV.
+[[nodiscard]] std::string reportCsv(const std::vector<ReportedParameter>& report);
+[[nodiscard]] std::string reportYaml(const std::vector<ReportedParameter>& report,
+                                     const std::string& comment);
 
 /// The marker map as YAML text (loadable by parseMarkerMap), with a comment header.
 [[nodiscard]] std::string markerMapYaml(const HandModel& model, const std::string& comment);
