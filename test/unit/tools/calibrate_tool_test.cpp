@@ -23,6 +23,7 @@
 
 #include "common/calibration_check.hpp"
 #include "common/sim.hpp"
+#include "hand_ik/hand/model.hpp"
 #include "hand_ik/hand/urdf_generator.hpp"
 
 namespace {
@@ -356,6 +357,246 @@ TEST_F(CalibrateTool, PrintsABaseline) {
   std::string plain;
   ASSERT_EQ(calibrate(args("wrong.bag"), plain), 0);
   EXPECT_EQ(parse(plain).rows.at("all").tip_rms, checked.rows.at("all").tip_rms);
+}
+
+/// One row of the parameter table hand_ik_calibrate prints (docs/hand_model.md, "Subject
+/// calibration"): lengths in mm, angles in rad; error NaN for "not estimated".
+struct ReportRow {
+  std::string unit;
+  double nominal{NAN}, value{NAN}, error{NAN};
+  std::string status;  // "fitted", "nominal kept", "widened", "from coupling"
+};
+
+/// The printed table, by parameter name, in order of appearance (`order`).
+std::map<std::string, ReportRow> parseTable(const std::string& out,
+                                            std::vector<std::string>& order) {
+  std::map<std::string, ReportRow> rows;
+  std::istringstream lines(out);
+  std::string line;
+  bool in_table = false;
+  while (std::getline(lines, line)) {
+    std::istringstream w(line);
+    std::string name;
+    w >> name;
+    if (name == "parameter") {
+      in_table = true;
+      continue;
+    }
+    if (!in_table) continue;
+    if (name == "wrote") break;
+    ReportRow r;
+    std::string nominal, value, error;
+    w >> r.unit >> nominal >> value >> error;
+    r.nominal = std::stod(nominal);
+    r.value = std::stod(value);
+    if (error == "not") {
+      w >> error;  // "estimated"
+    } else {
+      r.error = std::stod(error);
+    }
+    std::string rest;
+    std::getline(w, rest);
+    const std::size_t a = rest.find_first_not_of(' ');
+    const std::size_t b = rest.find(" (");
+    r.status = rest.substr(a, b - a);
+    order.push_back(name);
+    rows[name] = r;
+  }
+  return rows;
+}
+
+/// The --report CSV: name -> {unit, nominal, value, standard_error (NaN if empty), status}.
+std::map<std::string, ReportRow> parseCsv(const std::string& path) {
+  std::ifstream in(path);
+  std::string line;
+  std::getline(in, line);
+  EXPECT_EQ(line, "name,unit,nominal,value,standard_error,status,note");
+  std::map<std::string, ReportRow> rows;
+  while (std::getline(in, line)) {
+    std::vector<std::string> field;
+    std::string f;
+    bool quoted = false;
+    for (std::size_t i = 0; i < line.size(); ++i) {
+      const char c = line[i];
+      if (quoted && c == '"' && i + 1 < line.size() && line[i + 1] == '"') {
+        f += '"';
+        ++i;
+      } else if (c == '"') {
+        quoted = !quoted;
+      } else if (c == ',' && !quoted) {
+        field.push_back(f);
+        f.clear();
+      } else {
+        f += c;
+      }
+    }
+    field.push_back(f);
+    EXPECT_EQ(field.size(), 7u) << line;
+    if (field.size() != 7u) continue;
+    ReportRow r;
+    r.unit = field[1];
+    r.nominal = std::stod(field[2]);
+    r.value = std::stod(field[3]);
+    r.error = field[4].empty() ? NAN : std::stod(field[4]);
+    r.status = field[5];
+    rows[field[0]] = r;
+  }
+  return rows;
+}
+
+std::string readText(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+// The report: every parameter calibration sets is a row with finite values; the rest
+// offsets, which no take determines, are "nominal kept" at their nominal value; --report
+// writes the same rows, and its numbers are those of the URDF and marker map written.
+TEST_F(CalibrateTool, ReportsEveryParameter) {
+  const std::string report = temp("report.csv");
+  std::string out;
+  ASSERT_EQ(
+      calibrate("'" + temp("calib.bag") + "' -o '" + temp("s.urdf") + "' --report '" + report + "'",
+                out),
+      0)
+      << out;
+  std::vector<std::string> order;
+  const std::map<std::string, ReportRow> table = parseTable(out, order);
+  // The parameters, named independently of the tool: hand, palm markers, palm offset, then
+  // per finger root, bone scale and lengths, roll, rest offsets, tip and middle markers
+  // (glove layout), joint limits.
+  std::vector<std::string> expected = {"hand.scale", "hand.length", "hand.breadth"};
+  for (const char* m : {"hand_top", "hand_left", "hand_right"})
+    for (const char* a : {"x", "y", "z"}) expected.push_back(std::string(m) + "." + a);
+  for (const char* a : {"x", "y", "z"}) expected.push_back(std::string("palm_offset.") + a);
+  const std::array<std::string, 5> fingers = {"thumb", "index", "middle", "ring", "little"};
+  for (std::size_t f = 0; f < fingers.size(); ++f) {
+    const std::string& n = fingers[f];
+    for (const char* a : {"x", "y", "z"}) expected.push_back(n + ".root." + a);
+    expected.push_back(n + ".bone_scale");
+    const std::array<std::string, 3> bones =
+        f == 0 ? std::array<std::string, 3>{"metacarpal", "proximal", "distal"}
+               : std::array<std::string, 3>{"proximal", "intermediate", "distal"};
+    for (const std::string& b : bones) expected.push_back(n + "." + b + "_length");
+    expected.push_back(n + ".roll");
+    expected.push_back(n + ".rest_offset.abduction");
+    expected.push_back(n + ".rest_offset.flexion");
+    for (const char* a : {"x", "y", "z"}) expected.push_back(n + "_tip." + a);
+    for (const char* c : {"radius", "angle", "lateral"}) expected.push_back(n + "_middle." + c);
+    const std::array<std::string, 4> joints =
+        f == 0 ? std::array<std::string, 4>{"cmc_abduction", "cmc_flexion", "mcp", "ip"}
+               : std::array<std::string, 4>{"mcp_abduction", "mcp_flexion", "pip", "dip"};
+    for (const std::string& j : joints) {
+      expected.push_back(n + "_" + j + ".lower");
+      expected.push_back(n + "_" + j + ".upper");
+    }
+  }
+  EXPECT_EQ(order, expected) << out;
+  int fitted_with_error = 0;
+  for (const std::string& name : expected) {
+    ASSERT_EQ(table.count(name), 1u) << name << "\n" << out;
+    const ReportRow& r = table.at(name);
+    EXPECT_TRUE(std::isfinite(r.nominal) && std::isfinite(r.value)) << name;
+    EXPECT_TRUE(r.unit == "mm" || r.unit == "rad" || r.unit == "1") << name << " " << r.unit;
+    EXPECT_TRUE(r.status == "fitted" || r.status == "nominal kept" || r.status == "widened" ||
+                r.status == "from coupling")
+        << name << " '" << r.status << "'";
+    if (r.status == "fitted" && std::isfinite(r.error)) {
+      EXPECT_GT(r.error, 0.0) << name;
+      ++fitted_with_error;
+    }
+    if (r.status == "widened") {
+      EXPECT_TRUE(name.size() > 6 && (name.substr(name.size() - 6) == ".lower" ||
+                                      name.substr(name.size() - 6) == ".upper"))
+          << name;
+      EXPECT_GT(std::abs(r.value - r.nominal), 1e-4) << name;
+    }
+  }
+  EXPECT_GE(fitted_with_error, 10) << "the *_middle radius and lateral carry standard errors";
+  for (const std::string& n : fingers) {
+    for (const char* j : {".rest_offset.abduction", ".rest_offset.flexion"}) {
+      const ReportRow& r = table.at(n + j);
+      EXPECT_EQ(r.status, "nominal kept") << n << j;
+      EXPECT_EQ(r.value, r.nominal) << n << j;
+    }
+    EXPECT_EQ(table.at(n + ".bone_scale").status, "fitted") << n;
+    EXPECT_TRUE(std::isnan(table.at(n + ".bone_scale").error)) << "a reach has no error model";
+  }
+  EXPECT_EQ(table.at("thumb.roll").status, "nominal kept");
+  EXPECT_EQ(table.at("palm_offset.x").status, "nominal kept") << "step 3a is off by default";
+
+  // The CSV holds the same rows as the table, in m and rad, to the table's precision.
+  const std::map<std::string, ReportRow> csv = parseCsv(report);
+  ASSERT_EQ(csv.size(), table.size());
+  for (const auto& [name, t] : table) {
+    ASSERT_EQ(csv.count(name), 1u) << name;
+    const ReportRow& c = csv.at(name);
+    const double k = c.unit == "m" ? 1e3 : 1.0;
+    EXPECT_EQ(t.unit, c.unit == "m" ? "mm" : c.unit) << name;
+    EXPECT_NEAR(c.value * k, t.value, 0.51e-3 * (c.unit == "m" ? 1.0 : 0.1)) << name;
+    EXPECT_NEAR(c.nominal * k, t.nominal, 0.51e-3 * (c.unit == "m" ? 1.0 : 0.1)) << name;
+    EXPECT_EQ(std::isnan(c.error), std::isnan(t.error)) << name;
+    EXPECT_EQ(c.status, t.status) << name;
+  }
+
+  // The written URDF and marker map hold the reported values (URDF: 6 decimals).
+  const hand_ik::hand::HandModel model = hand_ik::hand::HandModel::fromUrdfString(
+      readText(temp("s.urdf")), hand_ik::hand::loadMarkerMap(temp("s_markers.yaml")));
+  constexpr double kUrdf = 5e-6;  // m, rad: the URDF's rounding, through FK
+  int compared = 0;
+  auto same = [&](const std::string& name, double urdf_value, double tolerance = -1.0) {
+    ASSERT_EQ(csv.count(name), 1u) << name;
+    EXPECT_NEAR(csv.at(name).value, urdf_value, tolerance < 0.0 ? kUrdf : tolerance) << name;
+    ++compared;
+  };
+  const std::array<std::array<std::string, 3>, 2> bone_names = {
+      {{"metacarpal", "proximal", "distal"}, {"proximal", "intermediate", "distal"}}};
+  for (int f = 0; f < hand_ik::hand::kFingers; ++f) {
+    const auto finger = hand_ik::hand::fingerAt(f);
+    const hand_ik::hand::FingerModel& fm = model.finger(finger);
+    const std::string n = hand_ik::hand::fingerName(finger);
+    for (int b = 0; b < 3; ++b)
+      same(n + "." + bone_names[f == 0 ? 0 : 1][static_cast<std::size_t>(b)] + "_length",
+           fm.bone_length[static_cast<std::size_t>(b)]);
+    for (int j = 0; j < hand_ik::hand::kFingerJoints; ++j) {
+      const std::string jn =
+          hand_ik::hand::fingerJointName(finger, static_cast<hand_ik::hand::FingerJoint>(j));
+      same(jn + ".lower", fm.lower[static_cast<std::size_t>(j)]);
+      same(jn + ".upper", fm.upper[static_cast<std::size_t>(j)]);
+    }
+    const char* const axes[3] = {"x", "y", "z"};
+    for (int a = 0; a < 3; ++a) {
+      same(n + ".root." + axes[a], model.palm().finger_root[static_cast<std::size_t>(f)][a]);
+      same(n + "_tip." + axes[a], model.marker(fm.tip_marker).offset_in_bone[a]);
+    }
+    const Eigen::Vector3d mid = model.marker(fm.middle_marker).offset_in_bone;
+    same(n + "_middle.radius", std::hypot(mid.x(), mid.z()));
+    // The angle of a point rounded to 1e-6 m per axis, at the marker's radius.
+    same(n + "_middle.angle", std::atan2(mid.z(), mid.x()), kUrdf / std::hypot(mid.x(), mid.z()));
+    same(n + "_middle.lateral", mid.y());
+  }
+  for (int k = 0; k < hand_ik::hand::kPalmMarkers; ++k) {
+    const std::string label = model.markerLabel(model.palm().marker[static_cast<std::size_t>(k)]);
+    const char* const axes[3] = {"x", "y", "z"};
+    for (int a = 0; a < 3; ++a)
+      same(label + "." + axes[a], model.palm().marker_position[static_cast<std::size_t>(k)][a]);
+  }
+  EXPECT_EQ(compared, 5 * (3 + 8 + 3 + 3 + 3) + 9);
+  fs::remove(report);
+
+  // YAML too; an unknown extension is refused.
+  const std::string yaml = temp("report.yaml");
+  ASSERT_EQ(
+      calibrate("'" + temp("calib.bag") + "' -o '" + temp("s.urdf") + "' --report '" + yaml + "'",
+                out),
+      0);
+  const std::string text = readText(yaml);
+  fs::remove(yaml);
+  EXPECT_NE(text.find("parameters:\n  - {name: \"hand.scale\""), std::string::npos) << text;
+  EXPECT_EQ(
+      calibrate("'" + temp("calib.bag") + "' -o '" + temp("s.urdf") + "' --report x.txt", out), 1);
 }
 
 TEST_F(CalibrateTool, ChecksAFrameRangeAndFailsClearly) {
