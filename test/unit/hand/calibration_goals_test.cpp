@@ -10,12 +10,15 @@
 #include <array>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
+#include <fstream>
 #include <iostream>
 #include <random>
 #include <string>
 #include <vector>
 
 #include "../tools/real_recording.hpp"
+#include "common/calibration_check.hpp"
 #include "common/sim.hpp"
 #include "common/urdf_tree.hpp"
 #include "hand_ik/hand/calibration.hpp"
@@ -299,6 +302,40 @@ INSTANTIATE_TEST_SUITE_P(Goals, SimulatedSubject,
                          ::testing::Combine(::testing::Values(0.165, 0.185, 0.205),
                                             ::testing::Values("seed", "glove")));
 
+/// hand_ik_calibrate --check's figures (tools::checkCalibration, the evaluator's metrics):
+/// the calibration `fitted`, written as a subject URDF and marker map, tracks the frames
+/// [first, last] of the recording at `path`; `reference` (the other half's fit) gives the
+/// limits it is compared with.
+tools::CheckResult checkOnFrames(const CalibrationResult& fitted,
+                                 const CalibrationResult& reference, const std::string& path,
+                                 long first, long last) {
+  namespace fs = std::filesystem;
+  const fs::path dir = fs::path(::testing::TempDir()) / "hand_ik_calibration_goals_check";
+  fs::create_directories(dir);
+  tools::CheckOptions o;
+  o.urdf = (dir / "fitted.urdf").string();
+  o.marker_map = (dir / "fitted_markers.yaml").string();
+  o.reference_urdf = (dir / "reference.urdf").string();
+  std::ofstream(o.urdf) << fitted.urdf;
+  std::ofstream(o.marker_map) << fitted.marker_map_yaml;
+  std::ofstream(o.reference_urdf) << reference.urdf;
+  o.recording = path;
+  o.first = first;
+  o.last = last;
+  o.work_dir = (dir / "work").string();
+  // Clamped: the tracker puts a joint exactly on its limit; 1e-6 rad leaves out joints merely
+  // near one (the tool's default, 1e-4, counts those as well).
+  o.limit_tolerance = 1e-6;
+  const tools::CheckResult c = tools::checkCalibration(o, TrackerParams{});
+  fs::remove_all(dir);
+  return c;
+}
+
+/// Visible tip frames within 1 mm of the model's tip marker, all fingers.
+double tipFraction(const tools::CheckResult& c) {
+  return c.report.rows[static_cast<std::size_t>(tools::kToolFingers) + 1].tipFractionWithin(1e-3);
+}
+
 /// Real recording: calibrated on one half, checked on the other, both ways.
 TEST(RealRecordingHalves, CalibrationCarriesOverToTheOtherHalf) {
   const std::string path = hand_ik::test::realRecordingPath();
@@ -361,10 +398,9 @@ TEST(RealRecordingHalves, CalibrationCarriesOverToTheOtherHalf) {
                 bone * 1e3);
     for (int h = 0; h < 2; ++h) {
       const auto sh = static_cast<std::size_t>(h);
-      const HandModel fitted =
-          HandModel::fromUrdfString(ra[sh].urdf, parseMarkerMap(ra[sh].marker_map_yaml));
-      const CalibrationCheck c = checkCalibration(fitted, nominal, half[1 - sh], TrackerParams{});
-      std::printf(" calibrated on half %d: tip within 1 mm %.2f %%;", h, 100.0 * c.tipFraction());
+      const tools::CheckResult c =
+          checkOnFrames(ra[sh], ra[1 - sh], path, 1500 * (1 - h), 1500 * (1 - h) + 1499);
+      std::printf(" calibrated on half %d: tip within 1 mm %.2f %%;", h, 100.0 * tipFraction(c));
     }
     std::printf("\n");
     for (int h = 0; h < 2; ++h)
@@ -372,35 +408,38 @@ TEST(RealRecordingHalves, CalibrationCarriesOverToTheOtherHalf) {
   }
   for (int h = 0; h < 2; ++h) {
     const auto sh = static_cast<std::size_t>(h);
-    const HandModel fitted =
-        HandModel::fromUrdfString(r[sh].urdf, parseMarkerMap(r[sh].marker_map_yaml));
-    const CalibrationCheck c = checkCalibration(fitted, nominal, half[1 - sh], TrackerParams{});
+    const tools::CheckResult c =
+        checkOnFrames(r[sh], r[1 - sh], path, 1500 * (1 - h), 1500 * (1 - h) + 1499);
+    // Joint-frames at a limit of this fit that the other half's fit allows further.
     int clamped = 0;
     std::string clamped_at;
-    for (int f = 0; f < kFingers; ++f)
-      for (int j = 0; j < kFingerJoints; ++j) {
-        const auto& mine = r[sh].dimensions.finger[static_cast<std::size_t>(f)];
-        const auto& other = r[1 - sh].dimensions.finger[static_cast<std::size_t>(f)];
-        int n = 0;
-        if (other.lower[j] < mine.lower[j] - 1e-3) n += c.at_lower[f][j];
-        if (other.upper[j] > mine.upper[j] + 1e-3) n += c.at_upper[f][j];
-        if (n > 0)
-          clamped_at += " " + fingerJointName(fingerAt(f), static_cast<FingerJoint>(j)) + " " +
-                        std::to_string(n);
-        clamped += n;
-      }
+    for (const tools::JointAtLimit& j : c.joints) {
+      std::size_t n = 0;
+      if (j.reference_lower < j.lower - c.reference_limit_margin) n += j.at_lower;
+      if (j.reference_upper > j.upper + c.reference_limit_margin) n += j.at_upper;
+      if (n > 0) clamped_at += " " + j.joint + " " + std::to_string(n);
+      clamped += static_cast<int>(n);
+    }
     std::printf(
         "calibrated on half %d, checked on half %d: tip residual <= 1 mm on %.2f %% "
         "(per finger within/visible:",
-        h, 1 - h, 100.0 * c.tipFraction());
-    for (int f = 0; f < kFingers; ++f)
-      std::printf(" %d/%d (max %.1f mm)", c.tip_within[f], c.tip_visible[f], c.tip_max[f] * 1e3);
-    std::printf("), spurious jumps %d, *_middle RMS (mm):", c.spuriousJumps());
-    for (int f = 0; f < kFingers; ++f) std::printf(" %.1f", c.middle_rms[f] * 1e3);
+        h, 1 - h, 100.0 * tipFraction(c));
+    std::size_t spurious = 0;
+    for (int f = 0; f < tools::kToolFingers; ++f) {
+      const tools::RowScore& row = c.report.rows[static_cast<std::size_t>(f)];
+      const auto within = std::count_if(row.tip_residuals.begin(), row.tip_residuals.end(),
+                                        [](double d) { return d <= 1e-3; });
+      std::printf(" %ld/%zu (max %.1f mm)", static_cast<long>(within), row.tip_residuals.size(),
+                  row.tip_residual.maxOrNaN() * 1e3);
+      spurious += row.spurious_jumps;
+    }
+    std::printf("), spurious jumps %zu, *_middle RMS (mm):", spurious);
+    for (const tools::MarkerConsistency& m : c.report.markers)
+      std::printf(" %.1f", m.residual.rms() * 1e3);
     std::printf(", joint-frames clamped at a limit the other half's fit allows %d%s\n", clamped,
                 clamped_at.c_str());
     const std::string tag = "real, calibrated on half " + std::to_string(h) + ": ";
-    report({tag + "visible tip frames within 1 mm (fraction)", c.tipFraction(), kTipFractionGoal,
+    report({tag + "visible tip frames within 1 mm (fraction)", tipFraction(c), kTipFractionGoal,
             false});
     report({tag + "frames clamped where the other fit allows", static_cast<double>(clamped), 0.0,
             true});

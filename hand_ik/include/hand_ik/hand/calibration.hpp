@@ -366,49 +366,6 @@ struct CalibrationResult {
                                           const CalibrationInput& input,
                                           const CalibrationParams& params = {});
 
-/// A calibrated hand tracked over another recording (hand_ik_calibrate --check): the figures
-/// that say whether the calibration carries over to motion it has not seen.
-struct CalibrationCheck {
-  int frames{0};
-  /// Per finger: frames with the tip marker seen, of those with the model's tip marker on the
-  /// output pose within CheckParams::tip_tolerance of it, and the largest such distance (m).
-  std::array<int, kFingers> tip_visible{{0, 0, 0, 0, 0}};
-  std::array<int, kFingers> tip_within{{0, 0, 0, 0, 0}};
-  std::array<double, kFingers> tip_max{{0.0, 0.0, 0.0, 0.0, 0.0}};
-  /// Per finger: frames in which one of its output joint centres (hand_root frame) stepped
-  /// more than jump_step while each of its markers, relative to the palm, moved less than
-  /// jump_marker_step (both frames seen).
-  std::array<int, kFingers> spurious_jumps{{0, 0, 0, 0, 0}};
-  /// Per finger with a <f>_middle marker: frames seen, RMS distance from the model's middle
-  /// marker on the output pose (m), mean and standard deviation of its distance from the
-  /// axis segment of the bone it sits on (m).
-  std::array<int, kFingers> middle_seen{{0, 0, 0, 0, 0}};
-  std::array<double, kFingers> middle_rms{{0.0, 0.0, 0.0, 0.0, 0.0}};
-  std::array<double, kFingers> middle_bone_mean{{0.0, 0.0, 0.0, 0.0, 0.0}};
-  std::array<double, kFingers> middle_bone_std{{0.0, 0.0, 0.0, 0.0, 0.0}};
-  /// Per finger and joint (FingerJoint order): frames the output sits at its lower / upper
-  /// limit (within 1e-6 rad).
-  std::array<std::array<int, kFingerJoints>, kFingers> at_lower{};
-  std::array<std::array<int, kFingerJoints>, kFingers> at_upper{};
-  [[nodiscard]] double tipFraction() const;  ///< all fingers: within / visible
-  [[nodiscard]] int spuriousJumps() const;
-};
-
-struct CheckParams {
-  double tip_tolerance{0.001};     ///< m
-  double jump_step{0.010};         ///< m
-  double jump_marker_step{0.005};  ///< m
-};
-
-/// Tracks `input` (frames indexed by `nominal`'s markers, as for calibrate) with `fitted` (a
-/// calibrated model with the same labels) and the tracker parameters `tracker`. Throws
-/// CalibrationError if a label of `nominal` is missing from `fitted` or the input has no
-/// frame period.
-[[nodiscard]] CalibrationCheck checkCalibration(const HandModel& fitted, const HandModel& nominal,
-                                                const CalibrationInput& input,
-                                                const TrackerParams& tracker,
-                                                const CheckParams& params = {});
-
 /// CalibrationResult::report as CSV (header `name,unit,nominal,value,standard_error,status,
 /// note`; values with 17 significant digits; an empty standard_error: not estimated; notes
 /// quoted) or as YAML (a list `parameters` of maps with those keys; standard_error null where
