@@ -82,8 +82,8 @@ constexpr const char* kUsage =
     "  -h, --help        this text\n"
     "\n"
     "Exit status: 0 calibrated (and checked, whatever the figures), 1 error (unreadable\n"
-    "input, empty frame range, a value that is not a number, a fit that fails), 2 unknown\n"
-    "option or no INPUT / -o.\n";
+    "input, empty frame range, a value that is not a number, a --report FILE that is not\n"
+    ".csv, .yaml or .yml, a fit that fails), 2 unknown option or no INPUT / -o.\n";
 
 [[noreturn]] void fail(const std::string& msg) {
   std::cerr << "hand_ik_calibrate: " << msg << "\n";
