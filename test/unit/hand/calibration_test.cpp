@@ -109,6 +109,20 @@ CalibrationParams withPalmOffset() {
   return p;
 }
 
+/// The report row `name` (fails the test if there is not exactly one).
+ReportedParameter reportRow(const CalibrationResult& r, const std::string& name) {
+  ReportedParameter found;
+  int n = 0;
+  for (const ReportedParameter& p : r.report) {
+    if (p.name == name) {
+      found = p;
+      ++n;
+    }
+  }
+  EXPECT_EQ(n, 1) << name;
+  return found;
+}
+
 void checkRecovers(Side side, const char* map_path,
                    const Eigen::Vector3d& marker_shift = Eigen::Vector3d::Zero(),
                    const CalibrationParams& params = CalibrationParams{}) {
@@ -156,6 +170,23 @@ void checkRecovers(Side side, const char* map_path,
   // geometry), in every direction (this recording spreads the extended fingers widely).
   // Step 3a off: zero.
   EXPECT_EQ(r.palm_offset_rank, params.fit_palm_offset ? 3 : 0);
+  // The report: each direction fitted, with its standard error; off, nominal kept.
+  for (int k = 0; k < 3; ++k) {
+    const ReportedParameter p =
+        reportRow(r, "palm_offset." +
+                         (params.fit_palm_offset ? std::to_string(k) : std::string(1, "xyz"[k])));
+    EXPECT_EQ(p.status, params.fit_palm_offset ? ReportedParameter::Status::kFitted
+                                               : ReportedParameter::Status::kNominalKept);
+    if (params.fit_palm_offset) {
+      EXPECT_EQ(p.standard_error, r.palm_offset_error[static_cast<std::size_t>(k)]);
+      EXPECT_NEAR(p.value, r.palm_offset.dot(r.palm_offset_axes.col(k)), 1e-15);
+    }
+  }
+  // Bone lengths as written, without a standard error (the largest reach has none).
+  const ReportedParameter ring = reportRow(r, "ring.proximal_length");
+  EXPECT_EQ(ring.value, r.dimensions.finger[3].bone_length[0]);
+  EXPECT_EQ(ring.nominal, nominal_dims.finger[3].bone_length[0]);
+  EXPECT_TRUE(std::isnan(ring.standard_error));
   EXPECT_LT((r.palm_offset + marker_shift).norm(), kPalmOffsetTolerance)
       << "fitted " << r.palm_offset.transpose() * 1e3 << " mm, truth "
       << -marker_shift.transpose() * 1e3 << " mm";
@@ -225,6 +256,14 @@ TEST(Calibration, PalmOffsetLeavesWhatTheRecordingDoesNotShowNominal) {
   EXPECT_EQ(r.palm_offset_rank, 0);
   for (int k = 0; k < 3; ++k)
     EXPECT_LT(r.palm_offset_spread[k], withPalmOffset().palm_offset_min_spread) << "axis " << k;
+  // The report keeps every direction nominal, says why, and still gives its error.
+  for (int k = 0; k < 3; ++k) {
+    const ReportedParameter p = reportRow(r, "palm_offset." + std::to_string(k));
+    EXPECT_EQ(p.status, ReportedParameter::Status::kNominalKept) << k;
+    EXPECT_EQ(p.value, 0.0) << k;
+    EXPECT_NE(p.note.find("not determined"), std::string::npos) << p.note;
+    EXPECT_EQ(p.standard_error, r.palm_offset_error[static_cast<std::size_t>(k)]);
+  }
   EXPECT_EQ(r.palm_offset.norm(), 0.0);
   EXPECT_GT(r.palm_offset_points, 20);  // the envelope was there, only too narrow
   // Without the spread rule the standard-error rule alone refuses the ill-determined
