@@ -418,6 +418,34 @@ TEST(Calibration, RestPostureFromASimulatedRecording) {
     EXPECT_LT(e, kAxisTolerance) << fingerName(fingerAt(f));
   }
   std::cout << " rad\n";
+  // The report: step 5 on, the rest offsets are fitted (no standard error), as written.
+  const ReportedParameter thumb_rest = reportRow(r, "thumb.rest_offset.flexion");
+  EXPECT_EQ(thumb_rest.status, ReportedParameter::Status::kFitted);
+  EXPECT_EQ(thumb_rest.value, r.flexion_offset[0]);
+  EXPECT_EQ(thumb_rest.nominal, 0.0);
+  EXPECT_TRUE(std::isnan(thumb_rest.standard_error));
+  // Step 5a (least squares, a few iterations over every 10th frame): each of its parameters
+  // is an lsq.* row with its value, standard error and steps 1-4 value; the coupling ratios
+  // among them; those it could not determine are "nominal kept".
+  CalibrationParams lsq;
+  lsq.fit_model = true;
+  lsq.fit_frame_step = 10;
+  lsq.fit_iterations = 3;
+  const CalibrationResult rl = calibrate(nominal, nominal_dims, in, lsq);
+  ASSERT_FALSE(rl.parameters.empty());
+  int ratios = 0;
+  for (const FittedParameter& fp : rl.parameters) {
+    const ReportedParameter p = reportRow(rl, "lsq." + fp.name);
+    EXPECT_EQ(p.value, fp.value) << fp.name;
+    EXPECT_EQ(p.nominal, fp.start) << fp.name;
+    EXPECT_EQ(p.standard_error, fp.standard_error) << fp.name;
+    EXPECT_EQ(p.unit, fp.unit) << fp.name;
+    EXPECT_EQ(p.status, fp.fitted ? ReportedParameter::Status::kFitted
+                                  : ReportedParameter::Status::kNominalKept)
+        << fp.name;
+    ratios += fp.name.find(".coupling_ratio") != std::string::npos ? 1 : 0;
+  }
+  EXPECT_EQ(ratios, kFingers);
   EXPECT_NEAR(r.flexion_offset[0], kThumbRest, kAxisTolerance);
   // Without step 5 the same recording leaves the thumb off by the rest offset (the test can
   // fail).
