@@ -150,6 +150,7 @@ const HandPose& Tracker::update(const MarkerFrame& frame) noexcept {
                                fr.target);
   tracker::recordSolved(data);
   tracker::reacquireReturned(model, data);
+  tracker::constrainOutput(model, data);  // last: nothing after it moves an angle
   // Joints that are not finger joints stay at 0.
   for (int j = 4 * kFingers; j < model.hand.jointCount(); ++j)
     data.pose.angles[static_cast<std::size_t>(j)] = 0.0;

@@ -90,7 +90,6 @@ void TrackerParams::validate() const {
   atLeast(n.coupling_samples, 1, "TrackerParams::numerics.coupling_samples");
   atLeast(n.coupling_max_iterations, 1, "TrackerParams::numerics.coupling_max_iterations");
   positive(n.coupling_tolerance, "TrackerParams::numerics.coupling_tolerance", "m");
-  atLeast(n.constraint_sweeps, 1, "TrackerParams::numerics.constraint_sweeps");
   atLeast(n.collision_max_iterations, 0, "TrackerParams::numerics.collision_max_iterations");
   positive(n.palm_joint_tolerance, "TrackerParams::numerics.palm_joint_tolerance", "m");
   finite(n.thumb_axis_tolerance, "TrackerParams::numerics.thumb_axis_tolerance", "rad");

@@ -872,8 +872,8 @@ TEST(TrackerParams, ValidateNamesTheRosPathTheRuleAndTheValue) {
       {"~input/reacquire_max_speed",
        [](TrackerParams& p) { p.input.reacquire_max_speed = std::nan(""); }},
       // Not a ROS parameter: named as the C++ field.
-      {"TrackerParams::numerics.constraint_sweeps",
-       [](TrackerParams& p) { p.numerics.constraint_sweeps = 0; }},
+      {"TrackerParams::numerics.collision_max_iterations",
+       [](TrackerParams& p) { p.numerics.collision_max_iterations = -1; }},
   };
   for (const auto& [name, set] : cases) {
     const std::string what = message(set);

@@ -175,8 +175,6 @@ struct TrackerParams {
     int coupling_samples{16};
     int coupling_max_iterations{30};
     double coupling_tolerance{1e-7};
-    /// Passes of (transdigital limits, then URDF abduction clamp) per frame.
-    int constraint_sweeps{2};
     /// Passes of the self-collision step per frame.
     int collision_max_iterations{4};
     /// Palm: a CGA palm joint further than this from the rigid fit's (m), or none (spheres

@@ -55,49 +55,250 @@ double segmentDistance(const Vec3& p1, const Vec3& q1, const Vec3& p2, const Vec
 
 }  // namespace
 
+namespace {
+
+/// One linear inequality c·a <= d on the five abductions; c has one entry (a URDF limit)
+/// or two (a transdigital bound on a neighbouring pair).
+struct Halfspace {
+  int i{0};
+  double ci{0.0};
+  int j{-1};
+  double cj{0.0};
+  double d{0.0};
+  [[nodiscard]] double at(const std::array<double, kFingers>& a) const noexcept {
+    return ci * a[static_cast<std::size_t>(i)] +
+           (j >= 0 ? cj * a[static_cast<std::size_t>(j)] : 0.0);
+  }
+};
+constexpr int kMaxHalfspaces = 2 * kFingers + 2 * (kFingers - 2);
+/// A step shorter than this (rad) does not block; a multiplier below -kMultiplierTolerance
+/// times the largest weight is dropped.
+constexpr double kBlockingStep = 1e-12;
+constexpr double kMultiplierTolerance = 1e-12;
+constexpr int kMaxActiveSetIterations = 4 * kMaxHalfspaces;
+
+/// The feasible intervals of index..little by forward propagation of the chain
+/// a_{f+1} in [a_f - max, a_f - min] through the URDF boxes: empty (lo > hi) when the limits
+/// and the spread bounds admit no hand.
+void chainIntervals(const Model& model, std::array<double, kFingers>& lo,
+                    std::array<double, kFingers>& hi) noexcept {
+  const TrackerParams::Constraints& c = model.params.constraints;
+  constexpr double kInf = std::numeric_limits<double>::infinity();
+  for (int f = 0; f < kFingers; ++f) {
+    const std::size_t i = static_cast<std::size_t>(f);
+    lo[i] = c.joint_limits ? model.finger[f].lower[0] : -kInf;
+    hi[i] = c.joint_limits ? model.finger[f].upper[0] : kInf;
+  }
+  if (!c.transdigital_limits) return;
+  for (std::size_t i = 2; i < kFingers; ++i) {
+    lo[i] = std::max(lo[i], lo[i - 1] - c.max_adjacent_spread);
+    hi[i] = std::min(hi[i], hi[i - 1] - c.min_adjacent_spread);
+  }
+}
+
+/// Solves S λ = r (S symmetric positive definite, n <= kFingers) by Gaussian elimination
+/// with partial pivoting; false when S is singular.
+bool solveSmall(std::array<std::array<double, kFingers>, kFingers> s,
+                std::array<double, kFingers> r, int n, std::array<double, kFingers>& x) noexcept {
+  double scale = 0.0;
+  for (int p = 0; p < n; ++p)
+    for (int q = 0; q < n; ++q) scale = std::max(scale, std::abs(s[p][q]));
+  for (int col = 0; col < n; ++col) {
+    int pivot = col;
+    for (int row = col + 1; row < n; ++row)
+      if (std::abs(s[row][col]) > std::abs(s[pivot][col])) pivot = row;
+    if (!(std::abs(s[pivot][col]) > 1e-14 * scale)) return false;
+    std::swap(s[col], s[pivot]);
+    std::swap(r[col], r[pivot]);
+    for (int row = col + 1; row < n; ++row) {
+      const double m = s[row][col] / s[col][col];
+      for (int q = col; q < n; ++q) s[row][q] -= m * s[col][q];
+      r[row] -= m * r[col];
+    }
+  }
+  for (int row = n - 1; row >= 0; --row) {
+    double v = r[row];
+    for (int q = row + 1; q < n; ++q) v -= s[row][q] * x[q];
+    x[row] = v / s[row][row];
+  }
+  return true;
+}
+
+}  // namespace
+
+bool abductionsFeasible(const Model& model) noexcept {
+  std::array<double, kFingers> lo{};
+  std::array<double, kFingers> hi{};
+  chainIntervals(model, lo, hi);
+  for (std::size_t i = 0; i < kFingers; ++i)
+    if (!(lo[i] <= hi[i])) return false;
+  return true;
+}
+
+void projectAbductions(const Model& model, std::array<double, kFingers>& abduction,
+                       const std::array<double, kFingers>& weight) noexcept {
+  // The weighted least-squares projection (docs/method.md, "Constraints"):
+  //   min_a Σ w_f (a_f - a0_f)²  s.t.  l_f <= a_f <= u_f,  m <= a_i - a_{i+1} <= M,
+  // a strictly convex QP in 5 unknowns, solved exactly by the primal active-set method
+  // from a feasible start (every iterate is feasible, so the output satisfies the
+  // constraints even if the iteration cap were reached).
+  const TrackerParams::Constraints& c = model.params.constraints;
+  if (!c.joint_limits && !c.transdigital_limits) return;
+  std::array<double, kFingers> lo{};
+  std::array<double, kFingers> hi{};
+  chainIntervals(model, lo, hi);
+  for (std::size_t i = 0; i < kFingers; ++i)
+    if (!(lo[i] <= hi[i])) return;  // refused at construction (abductionsFeasible)
+  const std::array<double, kFingers> a0 = abduction;
+  // The feasible start nearest a0 coordinate-wise: the thumb clamped; little to its
+  // interval, then ring..index each within its interval and its bounds from the next.
+  std::array<double, kFingers> a{};
+  a[0] = clampTo(a0[0], lo[0], hi[0]);
+  a[kFingers - 1] = clampTo(a0[kFingers - 1], lo[kFingers - 1], hi[kFingers - 1]);
+  for (std::size_t i = kFingers - 2; i >= 1; --i) {
+    double l = lo[i];
+    double h = hi[i];
+    if (c.transdigital_limits) {
+      l = std::max(l, a[i + 1] + c.min_adjacent_spread);
+      h = std::min(h, a[i + 1] + c.max_adjacent_spread);
+    }
+    a[i] = clampTo(a0[i], l, std::max(l, h));
+  }
+  std::array<Halfspace, kMaxHalfspaces> rows{};
+  int n_rows = 0;
+  if (c.joint_limits) {
+    for (int f = 0; f < kFingers; ++f) {
+      rows[static_cast<std::size_t>(n_rows++)] = {f, 1.0, -1, 0.0, model.finger[f].upper[0]};
+      rows[static_cast<std::size_t>(n_rows++)] = {f, -1.0, -1, 0.0, -model.finger[f].lower[0]};
+    }
+  }
+  if (c.transdigital_limits) {
+    for (int f = 1; f + 1 < kFingers; ++f) {
+      rows[static_cast<std::size_t>(n_rows++)] = {f, 1.0, f + 1, -1.0, c.max_adjacent_spread};
+      rows[static_cast<std::size_t>(n_rows++)] = {f, -1.0, f + 1, 1.0, -c.min_adjacent_spread};
+    }
+  }
+  double w_max = 0.0;
+  for (double w : weight) w_max = std::max(w_max, w);
+  // The working set (rows held as equalities) and the minimiser on it:
+  //   a* = a0 - W⁻¹ Aᵀ λ,  (A W⁻¹ Aᵀ) λ = A a0 - b.
+  std::array<int, kFingers> work{};
+  std::array<bool, kMaxHalfspaces> in_work{};
+  int n_work = 0;
+  for (int it = 0; it < kMaxActiveSetIterations; ++it) {
+    std::array<std::array<double, kFingers>, kFingers> s{};
+    std::array<double, kFingers> r{};
+    std::array<double, kFingers> lambda{};
+    for (int p = 0; p < n_work; ++p) {
+      const Halfspace& hp = rows[static_cast<std::size_t>(work[p])];
+      r[p] = hp.at(a0) - hp.d;
+      for (int q = 0; q < n_work; ++q) {
+        const Halfspace& hq = rows[static_cast<std::size_t>(work[q])];
+        double v = 0.0;
+        auto add = [&](int fp, double cp) {
+          if (hq.i == fp) v += cp * hq.ci / weight[static_cast<std::size_t>(fp)];
+          if (hq.j == fp) v += cp * hq.cj / weight[static_cast<std::size_t>(fp)];
+        };
+        add(hp.i, hp.ci);
+        if (hp.j >= 0) add(hp.j, hp.cj);
+        s[p][q] = v;
+      }
+    }
+    if (n_work > 0 && !solveSmall(s, r, n_work, lambda)) break;
+    std::array<double, kFingers> star = a0;
+    for (int p = 0; p < n_work; ++p) {
+      const Halfspace& hp = rows[static_cast<std::size_t>(work[p])];
+      star[static_cast<std::size_t>(hp.i)] -=
+          lambda[p] * hp.ci / weight[static_cast<std::size_t>(hp.i)];
+      if (hp.j >= 0)
+        star[static_cast<std::size_t>(hp.j)] -=
+            lambda[p] * hp.cj / weight[static_cast<std::size_t>(hp.j)];
+    }
+    // Towards a*, as far as the first constraint outside the working set allows.
+    double alpha = 1.0;
+    int block = -1;
+    for (int k = 0; k < n_rows; ++k) {
+      if (in_work[static_cast<std::size_t>(k)]) continue;
+      const Halfspace& h = rows[static_cast<std::size_t>(k)];
+      const double rise = h.at(star) - h.at(a);
+      if (!(rise > kBlockingStep)) continue;
+      const double t = std::max(0.0, h.d - h.at(a)) / rise;
+      if (t < alpha) {
+        alpha = t;
+        block = k;
+      }
+    }
+    for (std::size_t f = 0; f < kFingers; ++f) a[f] += alpha * (star[f] - a[f]);
+    if (block >= 0) {
+      if (n_work == kFingers) break;
+      work[static_cast<std::size_t>(n_work++)] = block;
+      in_work[static_cast<std::size_t>(block)] = true;
+      continue;
+    }
+    // At the working set's minimiser: optimal when every multiplier is >= 0 (KKT), else
+    // the most negative constraint leaves the set.
+    int drop = -1;
+    double most = -kMultiplierTolerance * w_max;
+    for (int p = 0; p < n_work; ++p) {
+      if (lambda[p] < most) {
+        most = lambda[p];
+        drop = p;
+      }
+    }
+    if (drop < 0) break;
+    in_work[static_cast<std::size_t>(work[drop])] = false;
+    for (int p = drop; p + 1 < n_work; ++p) work[p] = work[p + 1];
+    --n_work;
+  }
+  abduction = a;
+}
+
+void abductionWeights(const Model& model, const std::array<bool, kFingers>& seen,
+                      const std::array<double, kFingers>& lever,
+                      std::array<double, kFingers>& weight) noexcept {
+  // Each abduction's inverse variance (rad⁻²): its URDF range as a uniform prior's spread,
+  // plus, for a finger whose tip marker is seen, the marker's: its noise σ_t across the
+  // finger plane at a distance h (lever) from the abduction axis, σ_a = σ_t / h.
+  const double sigma = model.params.solver.marker_noise;
+  for (int f = 0; f < kFingers; ++f) {
+    const std::size_t i = static_cast<std::size_t>(f);
+    const double range = model.finger[f].upper[0] - model.finger[f].lower[0];
+    const double prior = range > kTiny ? 1.0 / (range * range) : 1.0;
+    const double h = seen[i] ? lever[i] / sigma : 0.0;
+    weight[i] = prior + h * h;
+  }
+}
+
 void applyAbductionConstraints(const Model& model, std::array<double, kFingers>& abduction,
-                               const std::array<bool, kFingers>& free,
+                               const std::array<bool, kFingers>& seen,
                                const std::array<double, kFingers>& lever) noexcept {
-  for (int sweep = 0; sweep < model.params.numerics.constraint_sweeps; ++sweep) {
-    if (model.params.constraints.transdigital_limits) {
-      // Neighbouring fingers index-middle, middle-ring, ring-little.
-      for (int i = 1; i + 1 < kFingers; ++i) {
-        const double spread =
-            abduction[static_cast<std::size_t>(i)] - abduction[static_cast<std::size_t>(i + 1)];
-        double excess = 0.0;
-        if (spread < model.params.constraints.min_adjacent_spread)
-          excess = spread - model.params.constraints.min_adjacent_spread;
-        if (spread > model.params.constraints.max_adjacent_spread)
-          excess = spread - model.params.constraints.max_adjacent_spread;
-        if (excess == 0.0) continue;
-        const bool fi = free[static_cast<std::size_t>(i)];
-        const bool fj = free[static_cast<std::size_t>(i + 1)];
-        if (fi && fj) {
-          // Share the correction so that the tips move least: a finger whose tip is near
-          // its palm joint (curled; its abduction is ill-conditioned) takes most of it.
-          const double wi = 1.0 / std::max(lever[static_cast<std::size_t>(i)] *
-                                               lever[static_cast<std::size_t>(i)],
-                                           kTiny);
-          const double wj = 1.0 / std::max(lever[static_cast<std::size_t>(i + 1)] *
-                                               lever[static_cast<std::size_t>(i + 1)],
-                                           kTiny);
-          abduction[static_cast<std::size_t>(i)] -= excess * wi / (wi + wj);
-          abduction[static_cast<std::size_t>(i + 1)] += excess * wj / (wi + wj);
-        } else if (fi) {
-          abduction[static_cast<std::size_t>(i)] -= excess;
-        } else if (fj) {
-          abduction[static_cast<std::size_t>(i + 1)] += excess;
-        }
-      }
-    }
-    if (model.params.constraints.joint_limits) {
-      for (int f = 0; f < kFingers; ++f) {
-        if (!free[static_cast<std::size_t>(f)]) continue;
-        const FingerGeometry& g = model.finger[f];
-        abduction[static_cast<std::size_t>(f)] =
-            clampTo(abduction[static_cast<std::size_t>(f)], g.lower[0], g.upper[0]);
-      }
-    }
+  std::array<double, kFingers> weight{};
+  abductionWeights(model, seen, lever, weight);
+  projectAbductions(model, abduction, weight);
+}
+
+void constrainOutput(const Model& model, Data& data) noexcept {
+  // The published abductions, after every step that moves them (the joint-speed limit's
+  // blend, self-collision, the reacquisition glide, the prediction), projected once more:
+  // nothing after this moves an angle.
+  const Frame& fr = data.frame;
+  std::array<double, kFingers> abduction{};
+  for (int f = 0; f < kFingers; ++f)
+    abduction[static_cast<std::size_t>(f)] = data.state[f].abduction;
+  const std::array<double, kFingers> before = abduction;
+  applyAbductionConstraints(model, abduction, fr.free, fr.lever);
+  for (int f = 0; f < kFingers; ++f) {
+    const std::size_t i = static_cast<std::size_t>(f);
+    const double delta = abduction[i] - before[i];
+    if (delta == 0.0) continue;
+    FingerState& s = data.state[f];
+    const std::array<double, 3> flexion = s.flexion;
+    const double previous_middle = s.previous_middle;
+    writeFinger(model, data, f, fr.root, fr.root_point[i], abduction[i], flexion.data());
+    s.previous_middle = previous_middle;
+    FingerResult& r = data.pose.fingers[i];
+    if (!r.predicted) r.residual = (s.chain[4] - fr.target[i]).norm();
+    if (r.blending) s.blend_offset[0] = wrapAngle(s.blend_offset[0] + delta);
   }
 }
 

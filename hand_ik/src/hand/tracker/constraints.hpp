@@ -7,12 +7,27 @@
 
 namespace hand_ik::hand::tracker {
 
-/// Transdigital limits, then the URDF abduction clamp, on the seen fingers' abductions
-/// (numerics.constraint_sweeps passes); a curled finger (small `lever`) takes most of a
-/// correction.
+/// True when some hand satisfies the URDF abduction limits and the transdigital bounds
+/// together (with those switched on); checked at construction.
+[[nodiscard]] bool abductionsFeasible(const Model& model) noexcept;
+/// The exact weighted least-squares projection of the five abductions onto {URDF abduction
+/// limits} ∩ {min_adjacent_spread <= a_i - a_{i+1} <= max_adjacent_spread} (each set with
+/// its switch); `weight` per finger in rad⁻² (docs/method.md, "Constraints").
+void projectAbductions(const Model& model, std::array<double, kFingers>& abduction,
+                       const std::array<double, kFingers>& weight) noexcept;
+/// Each abduction's inverse variance: its URDF range as a prior, and for a finger whose
+/// tip marker is seen, (lever / ~solver/marker_noise)² (lever: the tip's distance from the
+/// abduction axis, m).
+void abductionWeights(const Model& model, const std::array<bool, kFingers>& seen,
+                      const std::array<double, kFingers>& lever,
+                      std::array<double, kFingers>& weight) noexcept;
+/// projectAbductions with abductionWeights.
 void applyAbductionConstraints(const Model& model, std::array<double, kFingers>& abduction,
-                               const std::array<bool, kFingers>& free,
+                               const std::array<bool, kFingers>& seen,
                                const std::array<double, kFingers>& lever) noexcept;
+/// The last step of a frame: the published abductions projected (applyAbductionConstraints),
+/// each moved finger rewritten with its flexion, its residual and its reacquisition offset.
+void constrainOutput(const Model& model, Data& data) noexcept;
 /// The joint-speed limit (~continuity/max_joint_speed): moves (abduction, q) back towards
 /// the pose `from` until no joint centre steps further than the limit allows.
 void limitSpeed(const Model& model, const Data& data, int f, const Eigen::Isometry3d& root,

@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "constraints.hpp"
 #include "hand_ik/cga/cga.hpp"
 
 namespace hand_ik::hand::tracker {
@@ -234,6 +235,11 @@ Model::Model(const HandModel& model, const TrackerParams& p) : hand(model), para
   const Vec3 to_index = (finger[1].root - finger[0].root).normalized();
   thumb_plane_through_index_mcp =
       std::abs(to_index.dot(finger[0].abduction_axis)) > std::cos(p.numerics.thumb_axis_tolerance);
+  require(abductionsFeasible(*this),
+          "~constraints/min_adjacent_spread and max_adjacent_spread admit no abductions of "
+          "index..little within their URDF limits (" +
+              jointName(model, finger[1].joint[0]) + ".." + jointName(model, finger[4].joint[0]) +
+              ")");
 }
 
 void fingerFrame(const Model& model, int f, const Eigen::Isometry3d& root, double abduction,
