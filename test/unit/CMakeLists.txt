@@ -36,6 +36,9 @@ hand_ik_add_unit_test(test_hand_tracker hand/tracker_test.cpp LIBS hand_ik_core 
 hand_ik_add_unit_test(test_hand_tracker_bone_markers hand/tracker_bone_markers_test.cpp
                       LIBS hand_ik_core hand_ik_test_support)
 hand_ik_add_unit_test(test_hand_tracker_constraints hand/tracker_constraints_test.cpp LIBS hand_ik_core)
+# The abduction projection against an oracle: the tracker's private constraint step.
+target_include_directories(test_hand_tracker_constraints PRIVATE
+  ${CMAKE_CURRENT_SOURCE_DIR}/../../hand_ik/src/hand)
 hand_ik_add_unit_test(test_hand_tracker_recording hand/tracker_recording_test.cpp LIBS hand_ik_core)
 hand_ik_add_unit_test(test_hand_tracker_noise hand/tracker_noise_test.cpp LIBS hand_ik_core)
 # The replay test's simulated recording through the tracker directly (no ROS pipeline):

@@ -6,9 +6,13 @@
 #include <cmath>
 #include <cstdio>
 #include <limits>
+#include <random>
+#include <stdexcept>
 #include <string>
 
 #include "hand_ik/hand/tracker.hpp"
+#include "tracker/constraints.hpp"
+#include "tracker/model.hpp"
 #include "tracker_test_util.hpp"
 
 namespace hand_ik::hand::test {
@@ -143,6 +147,175 @@ TEST(TrackerConstraints, TransdigitalLimitsBoundTheSpreadOfNeighbours) {
   Tracker without(model, only(true, true, false, false));
   const HandPose& off = without.update(frame);
   EXPECT_NEAR(off.angles[4] - off.angles[8], -0.4, 1.0 * kDeg);
+}
+
+/// Index..little abduction spreads of a pose, each against the transdigital bounds: the
+/// largest excess (rad; <= 0 inside).
+double spreadExcess(const HandPose& pose, const TrackerParams& p) {
+  double worst = -std::numeric_limits<double>::infinity();
+  for (int i = 1; i + 1 < kFingers; ++i) {
+    const double spread = pose.angles[4 * i] - pose.angles[4 * (i + 1)];
+    worst = std::max(worst, std::max(p.constraints.min_adjacent_spread - spread,
+                                     spread - p.constraints.max_adjacent_spread));
+  }
+  return worst;
+}
+
+TEST(TrackerConstraints, AbductionProjectionIsTheExactWeightedProjection) {
+  // The oracle: Dykstra's alternating projections in the same weighted metric (the URDF
+  // box; each transdigital half-space), run to convergence, give the projection onto the
+  // intersection; the tracker's active-set solution must agree with it, satisfy every
+  // constraint, and leave a feasible input unchanged.
+  const HandModel hand = loadModel("right", "seed");
+  const TrackerParams p;
+  const tracker::Model model(hand, p);
+  const double m = p.constraints.min_adjacent_spread;
+  const double big = p.constraints.max_adjacent_spread;
+  std::mt19937 rng(13);
+  std::uniform_real_distribution<double> angle(-0.8, 0.8);
+  std::uniform_real_distribution<double> log_weight(0.0, 5.0);
+  using A = std::array<double, kFingers>;
+  auto cost = [](const A& a, const A& a0, const A& w) {
+    double j = 0.0;
+    for (int f = 0; f < kFingers; ++f) j += w[f] * (a[f] - a0[f]) * (a[f] - a0[f]);
+    return j;
+  };
+  auto oracle = [&](const A& a0, const A& w) {
+    A x = a0;
+    // Dykstra's increments: one per set (0: the box; 1..6: the half-spaces).
+    std::array<A, 7> inc{};
+    for (int sweep = 0; sweep < 200000; ++sweep) {
+      for (int set = 0; set < 7; ++set) {
+        A y;
+        for (int f = 0; f < kFingers; ++f) y[f] = x[f] + inc[set][f];
+        A z = y;
+        if (set == 0) {
+          for (int f = 0; f < kFingers; ++f)
+            z[f] = std::clamp(y[f], model.finger[f].lower[0], model.finger[f].upper[0]);
+        } else {
+          const int i = 1 + (set - 1) / 2;
+          const bool upper = (set - 1) % 2 == 0;
+          const double spread = y[i] - y[i + 1];
+          const double e = upper ? std::max(0.0, spread - big) : std::min(0.0, spread - m);
+          const double si = 1.0 / w[i];
+          const double sj = 1.0 / w[i + 1];
+          z[i] -= e * si / (si + sj);
+          z[i + 1] += e * sj / (si + sj);
+        }
+        for (int f = 0; f < kFingers; ++f) inc[set][f] = y[f] - z[f];
+        x = z;
+      }
+    }
+    return x;
+  };
+  int moved = 0;
+  for (int trial = 0; trial < 40; ++trial) {
+    A a0;
+    A w;
+    for (int f = 0; f < kFingers; ++f) {
+      a0[f] = angle(rng);
+      w[f] = std::pow(10.0, log_weight(rng));
+    }
+    A a = a0;
+    tracker::projectAbductions(model, a, w);
+    for (int f = 0; f < kFingers; ++f) {
+      EXPECT_GE(a[f], model.finger[f].lower[0] - 1e-12) << trial;
+      EXPECT_LE(a[f], model.finger[f].upper[0] + 1e-12) << trial;
+    }
+    for (int i = 1; i + 1 < kFingers; ++i) {
+      EXPECT_GE(a[i] - a[i + 1], m - 1e-12) << trial << " pair " << i;
+      EXPECT_LE(a[i] - a[i + 1], big + 1e-12) << trial << " pair " << i;
+    }
+    const A ref = oracle(a0, w);
+    for (int f = 0; f < kFingers; ++f) EXPECT_NEAR(a[f], ref[f], 1e-7) << trial << " finger " << f;
+    EXPECT_LE(cost(a, a0, w), cost(ref, a0, w) + 1e-9) << trial;
+    moved += a != a0 ? 1 : 0;
+    // A feasible input stays exactly where it is.
+    A again = a;
+    tracker::projectAbductions(model, again, w);
+    for (int f = 0; f < kFingers; ++f) EXPECT_EQ(again[f], a[f]) << trial;
+  }
+  EXPECT_GE(moved, 30);  // the draws mostly violate something: the test sees the solver work
+}
+
+TEST(TrackerConstraints, TransdigitalLimitsHoldExactlyUnderTheSpeedCap) {
+  // Index and middle abduct together by 0.08 rad in a 10 ms frame, keeping their spread at
+  // -0.09 rad (inside the bounds); the index also flexes at its MCP by 0.3 rad, more than the
+  // joint-speed cap (0.5 m/s: 5 mm in the frame) lets it move, so its step (abduction
+  // included) is cut while the middle's is not. The published pair must still keep its
+  // spread within the bounds.
+  const HandModel model = loadModel("right", "seed");
+  HandData data(model);
+  TrackerParams p = only(true, true, true, false);
+  p.continuity.max_joint_speed = 0.5;
+  auto pose = [](double index_abd, double index_mcp, double middle_abd) {
+    std::array<std::array<double, 3>, kFingers> a{};
+    a[0] = {0.2, 0.3, 0.4};
+    a[1] = {index_abd, index_mcp, 0.6};
+    a[2] = {middle_abd, 0.3, 0.6};
+    a[3] = {0.0, 0.3, 0.6};
+    a[4] = {-0.05, 0.3, 0.6};
+    return coupledPose(a);
+  };
+  const Angles open = pose(-0.05, 0.2, 0.04);
+  const Angles flexed = pose(0.03, 0.5, 0.12);
+  constexpr double kDt = 0.01;
+  Tracker tracker(model, p);
+  fk(model, open, rootPose(0.0), data);
+  const HandPose first = tracker.update(frameFrom(model, data, 0.0));
+  EXPECT_LE(spreadExcess(first, p), 1e-12);
+  fk(model, flexed, rootPose(0.0), data);
+  const HandPose& second = tracker.update(frameFrom(model, data, kDt));
+  EXPECT_TRUE(second.fingers[1].lagging);  // the cap held the index back
+  EXPECT_LE(spreadExcess(second, p), 1e-12)
+      << "index " << second.angles[4] << " middle " << second.angles[8];
+  // Let the index catch up: every frame within the bounds, and at the end on the truth.
+  for (int i = 2; i < 40; ++i) {
+    const HandPose& out = tracker.update(frameFrom(model, data, i * kDt));
+    EXPECT_LE(spreadExcess(out, p), 1e-12) << "frame " << i;
+  }
+  EXPECT_NEAR(tracker.pose().angles[4], flexed[4], 1e-3);
+  EXPECT_NEAR(tracker.pose().angles[8], flexed[8], 1e-3);
+}
+
+TEST(TrackerConstraints, TransdigitalLimitsLeaveAHandInsideThemUnchanged) {
+  // Smooth motion whose truth keeps every spread inside the bounds: the tracker with the
+  // transdigital limits gives exactly the angles of the tracker without them.
+  const HandModel model = loadModel("right", "seed");
+  HandData data(model);
+  Tracker with(model, only(true, true, true, false));
+  Tracker without(model, only(true, true, false, false));
+  for (int i = 0; i < 300; ++i) {
+    const double t = 0.01 * i;
+    std::array<std::array<double, 3>, kFingers> a{};
+    const double spread = 0.15 + 0.1 * std::sin(1.3 * t);
+    for (int f = 0; f < kFingers; ++f)
+      a[f] = {f == 0 ? 0.2 : spread * (2.5 - f), 0.3 + 0.3 * std::sin(t + f),
+              0.7 + 0.3 * std::sin(0.7 * t + f)};
+    fk(model, coupledPose(a), rootPose(t), data);
+    const MarkerFrame frame = frameFrom(model, data, t);
+    const HandPose& on = with.update(frame);
+    const HandPose& off = without.update(frame);
+    for (int j = 0; j < 4 * kFingers; ++j)
+      ASSERT_EQ(on.angles[j], off.angles[j]) << "frame " << i << " " << model.jointName(j);
+  }
+}
+
+TEST(TrackerConstraints, SpreadBoundsNoHandCanMeetAreRefused) {
+  // Three neighbouring spreads of at least 0.69 rad: index 2.07 rad beyond the little
+  // finger, outside every URDF abduction range.
+  const HandModel model = loadModel("right", "seed");
+  TrackerParams p;
+  p.constraints.min_adjacent_spread = 0.69;
+  try {
+    Tracker tracker(model, p);
+    FAIL() << "accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("~constraints/min_adjacent_spread"), std::string::npos)
+        << e.what();
+  }
+  p.constraints.transdigital_limits = false;  // off: nothing to meet
+  EXPECT_NO_THROW(Tracker(model, p));
 }
 
 TEST(TrackerConstraints, SelfCollisionResolvesAlongFlexionNeverBySpreading) {
