@@ -146,8 +146,7 @@ const HandPose& Tracker::update(const MarkerFrame& frame) noexcept {
   tracker::solveSeenFingers(model, data);      // steps 4-6
   tracker::predictHiddenFingers(model, data);  // occlusion
   if (model.params.constraints.self_collision)
-    tracker::resolveCollisions(model, data, fr.root, fr.root_point, fr.abduction, fr.free,
-                               fr.target);
+    tracker::resolveCollisions(model, data, fr.root, fr.root_point, fr.abduction);
   tracker::recordSolved(data);
   tracker::reacquireReturned(model, data);
   tracker::constrainOutput(model, data);  // last: nothing after it moves an angle

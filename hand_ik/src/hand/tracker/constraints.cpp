@@ -392,20 +392,25 @@ double boneDistance(const std::array<Vec3, 5>& pa, const std::array<Vec3, 5>& pb
 
 void resolveCollisions(const Model& model, Data& data, const Eigen::Isometry3d& root,
                        const std::array<Vec3, kFingers>& root_point,
-                       const std::array<double, kFingers>& abduction,
-                       const std::array<bool, kFingers>& free,
-                       const std::array<Vec3, kFingers>& target) noexcept {
+                       const std::array<double, kFingers>& abduction) noexcept {
   // A penetrating pair of neighbours (capsules of phalanx_radius) is separated along
   // flexion: one finger's DIP/PIP ratio moves from its own in steps (kRatioStep, at most
-  // kRatioSteps each way) with its tip kept on its marker (the coupled pose of that ratio
-  // on the branch of its PIP); of both fingers' first clearing poses, the one whose joint
-  // centres move least is taken. No clearing pose: the pair stays as solved.
+  // kRatioSteps each way) with its tip kept where it is (a seen finger's on its marker, a
+  // predicted finger's on its predicted tip: the coupled pose of that ratio on the branch of
+  // its PIP); of both fingers' first clearing poses, the one whose joint centres move least
+  // is taken. No clearing pose: the pair stays as solved.
   constexpr double kRatioStep = 0.05;
   constexpr int kRatioSteps = 16;
   const double min_distance = 2.0 * model.params.constraints.phalanx_radius;
   auto pointsOf = [&](int f) -> const std::array<Vec3, kPointsPerFinger>& {
     return data.pose.joints[static_cast<std::size_t>(f)];
   };
+  // Each finger's tip: a seen finger's marker, a predicted finger's published skin point.
+  std::array<Vec3, kFingers> target{};
+  for (int f = 0; f < kFingers; ++f) {
+    const std::size_t fi = static_cast<std::size_t>(f);
+    target[fi] = data.frame.free[fi] ? data.frame.target[fi] : data.state[f].chain[4];
+  }
   for (int it = 0; it < model.params.numerics.collision_max_iterations; ++it) {
     bool moved = false;
     for (int i = 1; i + 1 < kFingers; ++i) {
@@ -418,7 +423,7 @@ void resolveCollisions(const Model& model, Data& data, const Eigen::Isometry3d& 
         const int f = pair[side];
         const int other = pair[1 - side];
         const std::size_t fi = static_cast<std::size_t>(f);
-        if (!free[fi]) continue;
+        if (!data.state[f].valid) continue;
         const FingerState& st = data.state[f];
         Vec3 b;
         Vec3 d;
@@ -471,7 +476,7 @@ void resolveCollisions(const Model& model, Data& data, const Eigen::Isometry3d& 
                    before.flexion.data(), abd, best_q);
       writeFinger(model, data, best_finger, root, root_point[fi], abd, best_q);
       FingerResult& r = data.pose.fingers[fi];
-      r.residual = (data.state[best_finger].chain[4] - target[fi]).norm();
+      if (!r.predicted) r.residual = (data.state[best_finger].chain[4] - target[fi]).norm();
       moved = true;
     }
     if (!moved) break;

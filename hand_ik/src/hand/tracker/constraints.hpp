@@ -40,11 +40,10 @@ void limitSpeed(const Model& model, const Data& data, int f, const Eigen::Isomet
 /// The least distance between the bones of two fingers (joint centres `pa`, `pb`).
 [[nodiscard]] double boneDistance(const std::array<Vec3, 5>& pa,
                                   const std::array<Vec3, 5>& pb) noexcept;
-/// Self-collision along flexion (~constraints/self_collision) for the seen fingers.
+/// Self-collision along flexion (~constraints/self_collision) for every finger: a seen
+/// finger's tip stays on its marker, a predicted finger's on its predicted tip.
 void resolveCollisions(const Model& model, Data& data, const Eigen::Isometry3d& root,
                        const std::array<Vec3, kFingers>& root_point,
-                       const std::array<double, kFingers>& abduction,
-                       const std::array<bool, kFingers>& free,
-                       const std::array<Vec3, kFingers>& target) noexcept;
+                       const std::array<double, kFingers>& abduction) noexcept;
 
 }  // namespace hand_ik::hand::tracker
