@@ -375,6 +375,69 @@ TEST(TrackerConstraints, SelfCollisionResolvesAlongFlexionNeverBySpreading) {
   EXPECT_GE(overlapping, 2);
 }
 
+TEST(TrackerConstraints, SelfCollisionMovesAHiddenFingerAlongFlexion) {
+  // Converging index and middle, seen in a first frame, then with the index tip hidden:
+  // the index is predicted (its tip carried over) and may overlap its seen neighbour. The
+  // self-collision step may move the hidden finger's flexion, its predicted tip kept and
+  // its abduction untouched, and never brings a pair closer than without the step.
+  const HandModel model = loadModel("right", "seed");
+  HandData data(model);
+  TrackerParams on_params = only(true, true, false, true);
+  on_params.numerics.collision_max_iterations = 20;
+  const double min_gap = 2.0 * on_params.constraints.phalanx_radius;
+  const int index_tip = model.finger(Finger::kIndex).tip_marker;
+  int hidden_moved = 0;
+  for (double index_abd : {-0.25, -0.2}) {
+    for (double middle_abd : {0.15, 0.2}) {
+      for (double ratio : {0.4, 0.67, 1.0}) {
+        for (double pip : {0.8, 1.1}) {
+          for (double mcp : {0.4, 0.8}) {
+            std::array<std::array<double, 3>, kFingers> a{};
+            for (int f = 0; f < kFingers; ++f) a[f] = {f == 0 ? 0.2 : 0.0, 0.9, 0.8};
+            a[1] = {index_abd, mcp, pip};
+            a[2] = {middle_abd, mcp, pip};
+            Angles q = coupledPose(a, ratio);
+            q[7] = std::min(q[7], model.upper(7));
+            q[11] = std::min(q[11], model.upper(11));
+            fk(model, q, rootPose(0.0), data);
+            const MarkerFrame seen = frameFrom(model, data, 0.0);
+            MarkerFrame hidden = frameFrom(model, data, 0.01);
+            hidden.visible[index_tip] = false;
+            Tracker without(model, only(true, true, false, false));
+            (void)without.update(seen);
+            const HandPose off = without.update(hidden);
+            Tracker with(model, on_params);
+            const HandPose first = with.update(seen);
+            const HandPose& on = with.update(hidden);
+            const std::string what = "index abd " + std::to_string(index_abd) + " middle abd " +
+                                     std::to_string(middle_abd) + " ratio " +
+                                     std::to_string(ratio) + " pip " + std::to_string(pip) +
+                                     " mcp " + std::to_string(mcp);
+            ASSERT_TRUE(on.fingers[1].predicted) << what;
+            // The hidden index keeps the abduction it was carried with.
+            EXPECT_EQ(on.angles[4], first.angles[4]) << what;
+            EXPECT_LE(on.fingers[2].residual, std::max(off.fingers[2].residual, 1e-4)) << what;
+            for (int i = 1; i + 1 < kFingers; ++i)
+              EXPECT_GE(capsuleGap(on, i, i + 1),
+                        std::min(capsuleGap(off, i, i + 1), min_gap) - 1e-3)
+                  << what << " pair " << i;
+            // Moved along flexion (the coupled pose of another ratio for its predicted tip).
+            bool moved = false;
+            for (int j = 5; j < 8; ++j)
+              moved = moved || std::abs(on.angles[j] - off.angles[j]) > 1e-6;
+            if (moved && capsuleGap(off, 1, 2) < min_gap - 1e-3 &&
+                capsuleGap(on, 1, 2) >= min_gap - 1e-3)
+              ++hidden_moved;
+          }
+        }
+      }
+    }
+  }
+  std::printf("self-collision: the hidden index cleared an overlap along flexion in %d poses\n",
+              hidden_moved);
+  EXPECT_GE(hidden_moved, 1);  // the step did move a hidden finger, and cleared the pair
+}
+
 TEST(TrackerConstraints, JointSpeedLimitHoldsThroughCollisionResolves) {
   // The joint-speed limit bounds a finger's step per frame, however many times the
   // self-collision step re-solves it. Index and middle converge (the overlap of the test
