@@ -109,6 +109,20 @@ CalibrationParams withPalmOffset() {
   return p;
 }
 
+/// The report row `name` (fails the test if there is not exactly one).
+ReportedParameter reportRow(const CalibrationResult& r, const std::string& name) {
+  ReportedParameter found;
+  int n = 0;
+  for (const ReportedParameter& p : r.report) {
+    if (p.name == name) {
+      found = p;
+      ++n;
+    }
+  }
+  EXPECT_EQ(n, 1) << name;
+  return found;
+}
+
 void checkRecovers(Side side, const char* map_path,
                    const Eigen::Vector3d& marker_shift = Eigen::Vector3d::Zero(),
                    const CalibrationParams& params = CalibrationParams{}) {
@@ -156,6 +170,23 @@ void checkRecovers(Side side, const char* map_path,
   // geometry), in every direction (this recording spreads the extended fingers widely).
   // Step 3a off: zero.
   EXPECT_EQ(r.palm_offset_rank, params.fit_palm_offset ? 3 : 0);
+  // The report: each direction fitted, with its standard error; off, nominal kept.
+  for (int k = 0; k < 3; ++k) {
+    const ReportedParameter p =
+        reportRow(r, "palm_offset." +
+                         (params.fit_palm_offset ? std::to_string(k) : std::string(1, "xyz"[k])));
+    EXPECT_EQ(p.status, params.fit_palm_offset ? ReportedParameter::Status::kFitted
+                                               : ReportedParameter::Status::kNominalKept);
+    if (params.fit_palm_offset) {
+      EXPECT_EQ(p.standard_error, r.palm_offset_error[static_cast<std::size_t>(k)]);
+      EXPECT_NEAR(p.value, r.palm_offset.dot(r.palm_offset_axes.col(k)), 1e-15);
+    }
+  }
+  // Bone lengths as written, without a standard error (the largest reach has none).
+  const ReportedParameter ring = reportRow(r, "ring.proximal_length");
+  EXPECT_EQ(ring.value, r.dimensions.finger[3].bone_length[0]);
+  EXPECT_EQ(ring.nominal, nominal_dims.finger[3].bone_length[0]);
+  EXPECT_TRUE(std::isnan(ring.standard_error));
   EXPECT_LT((r.palm_offset + marker_shift).norm(), kPalmOffsetTolerance)
       << "fitted " << r.palm_offset.transpose() * 1e3 << " mm, truth "
       << -marker_shift.transpose() * 1e3 << " mm";
@@ -225,6 +256,14 @@ TEST(Calibration, PalmOffsetLeavesWhatTheRecordingDoesNotShowNominal) {
   EXPECT_EQ(r.palm_offset_rank, 0);
   for (int k = 0; k < 3; ++k)
     EXPECT_LT(r.palm_offset_spread[k], withPalmOffset().palm_offset_min_spread) << "axis " << k;
+  // The report keeps every direction nominal, says why, and still gives its error.
+  for (int k = 0; k < 3; ++k) {
+    const ReportedParameter p = reportRow(r, "palm_offset." + std::to_string(k));
+    EXPECT_EQ(p.status, ReportedParameter::Status::kNominalKept) << k;
+    EXPECT_EQ(p.value, 0.0) << k;
+    EXPECT_NE(p.note.find("not determined"), std::string::npos) << p.note;
+    EXPECT_EQ(p.standard_error, r.palm_offset_error[static_cast<std::size_t>(k)]);
+  }
   EXPECT_EQ(r.palm_offset.norm(), 0.0);
   EXPECT_GT(r.palm_offset_points, 20);  // the envelope was there, only too narrow
   // Without the spread rule the standard-error rule alone refuses the ill-determined
@@ -379,6 +418,34 @@ TEST(Calibration, RestPostureFromASimulatedRecording) {
     EXPECT_LT(e, kAxisTolerance) << fingerName(fingerAt(f));
   }
   std::cout << " rad\n";
+  // The report: step 5 on, the rest offsets are fitted (no standard error), as written.
+  const ReportedParameter thumb_rest = reportRow(r, "thumb.rest_offset.flexion");
+  EXPECT_EQ(thumb_rest.status, ReportedParameter::Status::kFitted);
+  EXPECT_EQ(thumb_rest.value, r.flexion_offset[0]);
+  EXPECT_EQ(thumb_rest.nominal, 0.0);
+  EXPECT_TRUE(std::isnan(thumb_rest.standard_error));
+  // Step 5a (least squares, a few iterations over every 10th frame): each of its parameters
+  // is an lsq.* row with its value, standard error and steps 1-4 value; the coupling ratios
+  // among them; those it could not determine are "nominal kept".
+  CalibrationParams lsq;
+  lsq.fit_model = true;
+  lsq.fit_frame_step = 10;
+  lsq.fit_iterations = 3;
+  const CalibrationResult rl = calibrate(nominal, nominal_dims, in, lsq);
+  ASSERT_FALSE(rl.parameters.empty());
+  int ratios = 0;
+  for (const FittedParameter& fp : rl.parameters) {
+    const ReportedParameter p = reportRow(rl, "lsq." + fp.name);
+    EXPECT_EQ(p.value, fp.value) << fp.name;
+    EXPECT_EQ(p.nominal, fp.start) << fp.name;
+    EXPECT_EQ(p.standard_error, fp.standard_error) << fp.name;
+    EXPECT_EQ(p.unit, fp.unit) << fp.name;
+    EXPECT_EQ(p.status, fp.fitted ? ReportedParameter::Status::kFitted
+                                  : ReportedParameter::Status::kNominalKept)
+        << fp.name;
+    ratios += fp.name.find(".coupling_ratio") != std::string::npos ? 1 : 0;
+  }
+  EXPECT_EQ(ratios, kFingers);
   EXPECT_NEAR(r.flexion_offset[0], kThumbRest, kAxisTolerance);
   // Without step 5 the same recording leaves the thumb off by the rest offset (the test can
   // fail).
