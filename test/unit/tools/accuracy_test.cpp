@@ -92,4 +92,24 @@ TEST(Accuracy, SelfCollisionNeverAddsViolations) {
   fs::remove_all(work);
 }
 
+// Constraints never create what they forbid: on every simulated scenario (whose truth
+// violates no constraint) the output keeps every URDF limit and every neighbouring pair's
+// abduction difference within the transdigital bounds, in every frame.
+TEST(Accuracy, AbductionConstraintsNeverViolatedWhereTheTruthIsNot) {
+  const fs::path work = fs::path(::testing::TempDir()) / "hand_ik_accuracy_transdigital";
+  int scenarios = 0;
+  for (const auto& s : hand_ik::tools::standardScenarios("")) {
+    if (!s.recording.empty() || !s.input_bag.empty()) continue;
+    const auto r = hand_ik::tools::runScenario(s, hand_ik::hand::TrackerParams{}, work.string());
+    const auto& v = r.report.violations;
+    EXPECT_EQ(v.any.truth, 0u) << s.name;
+    EXPECT_GT(v.transdigital.frames, 1000u) << s.name;
+    EXPECT_EQ(v.transdigital.output_only, 0u) << s.name;
+    EXPECT_EQ(v.joint_limits.output_only, 0u) << s.name;
+    ++scenarios;
+  }
+  EXPECT_GE(scenarios, 10);
+  fs::remove_all(work);
+}
+
 }  // namespace
