@@ -6,9 +6,13 @@
 #include <cmath>
 #include <cstdio>
 #include <limits>
+#include <random>
+#include <stdexcept>
 #include <string>
 
 #include "hand_ik/hand/tracker.hpp"
+#include "tracker/constraints.hpp"
+#include "tracker/model.hpp"
 #include "tracker_test_util.hpp"
 
 namespace hand_ik::hand::test {
@@ -145,6 +149,175 @@ TEST(TrackerConstraints, TransdigitalLimitsBoundTheSpreadOfNeighbours) {
   EXPECT_NEAR(off.angles[4] - off.angles[8], -0.4, 1.0 * kDeg);
 }
 
+/// Index..little abduction spreads of a pose, each against the transdigital bounds: the
+/// largest excess (rad; <= 0 inside).
+double spreadExcess(const HandPose& pose, const TrackerParams& p) {
+  double worst = -std::numeric_limits<double>::infinity();
+  for (int i = 1; i + 1 < kFingers; ++i) {
+    const double spread = pose.angles[4 * i] - pose.angles[4 * (i + 1)];
+    worst = std::max(worst, std::max(p.constraints.min_adjacent_spread - spread,
+                                     spread - p.constraints.max_adjacent_spread));
+  }
+  return worst;
+}
+
+TEST(TrackerConstraints, AbductionProjectionIsTheExactWeightedProjection) {
+  // The oracle: Dykstra's alternating projections in the same weighted metric (the URDF
+  // box; each transdigital half-space), run to convergence, give the projection onto the
+  // intersection; the tracker's active-set solution must agree with it, satisfy every
+  // constraint, and leave a feasible input unchanged.
+  const HandModel hand = loadModel("right", "seed");
+  const TrackerParams p;
+  const tracker::Model model(hand, p);
+  const double m = p.constraints.min_adjacent_spread;
+  const double big = p.constraints.max_adjacent_spread;
+  std::mt19937 rng(13);
+  std::uniform_real_distribution<double> angle(-0.8, 0.8);
+  std::uniform_real_distribution<double> log_weight(0.0, 5.0);
+  using A = std::array<double, kFingers>;
+  auto cost = [](const A& a, const A& a0, const A& w) {
+    double j = 0.0;
+    for (int f = 0; f < kFingers; ++f) j += w[f] * (a[f] - a0[f]) * (a[f] - a0[f]);
+    return j;
+  };
+  auto oracle = [&](const A& a0, const A& w) {
+    A x = a0;
+    // Dykstra's increments: one per set (0: the box; 1..6: the half-spaces).
+    std::array<A, 7> inc{};
+    for (int sweep = 0; sweep < 200000; ++sweep) {
+      for (int set = 0; set < 7; ++set) {
+        A y;
+        for (int f = 0; f < kFingers; ++f) y[f] = x[f] + inc[set][f];
+        A z = y;
+        if (set == 0) {
+          for (int f = 0; f < kFingers; ++f)
+            z[f] = std::clamp(y[f], model.finger[f].lower[0], model.finger[f].upper[0]);
+        } else {
+          const int i = 1 + (set - 1) / 2;
+          const bool upper = (set - 1) % 2 == 0;
+          const double spread = y[i] - y[i + 1];
+          const double e = upper ? std::max(0.0, spread - big) : std::min(0.0, spread - m);
+          const double si = 1.0 / w[i];
+          const double sj = 1.0 / w[i + 1];
+          z[i] -= e * si / (si + sj);
+          z[i + 1] += e * sj / (si + sj);
+        }
+        for (int f = 0; f < kFingers; ++f) inc[set][f] = y[f] - z[f];
+        x = z;
+      }
+    }
+    return x;
+  };
+  int moved = 0;
+  for (int trial = 0; trial < 40; ++trial) {
+    A a0;
+    A w;
+    for (int f = 0; f < kFingers; ++f) {
+      a0[f] = angle(rng);
+      w[f] = std::pow(10.0, log_weight(rng));
+    }
+    A a = a0;
+    tracker::projectAbductions(model, a, w);
+    for (int f = 0; f < kFingers; ++f) {
+      EXPECT_GE(a[f], model.finger[f].lower[0] - 1e-12) << trial;
+      EXPECT_LE(a[f], model.finger[f].upper[0] + 1e-12) << trial;
+    }
+    for (int i = 1; i + 1 < kFingers; ++i) {
+      EXPECT_GE(a[i] - a[i + 1], m - 1e-12) << trial << " pair " << i;
+      EXPECT_LE(a[i] - a[i + 1], big + 1e-12) << trial << " pair " << i;
+    }
+    const A ref = oracle(a0, w);
+    for (int f = 0; f < kFingers; ++f) EXPECT_NEAR(a[f], ref[f], 1e-7) << trial << " finger " << f;
+    EXPECT_LE(cost(a, a0, w), cost(ref, a0, w) + 1e-9) << trial;
+    moved += a != a0 ? 1 : 0;
+    // A feasible input stays exactly where it is.
+    A again = a;
+    tracker::projectAbductions(model, again, w);
+    for (int f = 0; f < kFingers; ++f) EXPECT_EQ(again[f], a[f]) << trial;
+  }
+  EXPECT_GE(moved, 30);  // the draws mostly violate something: the test sees the solver work
+}
+
+TEST(TrackerConstraints, TransdigitalLimitsHoldExactlyUnderTheSpeedCap) {
+  // Index and middle abduct together by 0.08 rad in a 10 ms frame, keeping their spread at
+  // -0.09 rad (inside the bounds); the index also flexes at its MCP by 0.3 rad, more than the
+  // joint-speed cap (0.5 m/s: 5 mm in the frame) lets it move, so its step (abduction
+  // included) is cut while the middle's is not. The published pair must still keep its
+  // spread within the bounds.
+  const HandModel model = loadModel("right", "seed");
+  HandData data(model);
+  TrackerParams p = only(true, true, true, false);
+  p.continuity.max_joint_speed = 0.5;
+  auto pose = [](double index_abd, double index_mcp, double middle_abd) {
+    std::array<std::array<double, 3>, kFingers> a{};
+    a[0] = {0.2, 0.3, 0.4};
+    a[1] = {index_abd, index_mcp, 0.6};
+    a[2] = {middle_abd, 0.3, 0.6};
+    a[3] = {0.0, 0.3, 0.6};
+    a[4] = {-0.05, 0.3, 0.6};
+    return coupledPose(a);
+  };
+  const Angles open = pose(-0.05, 0.2, 0.04);
+  const Angles flexed = pose(0.03, 0.5, 0.12);
+  constexpr double kDt = 0.01;
+  Tracker tracker(model, p);
+  fk(model, open, rootPose(0.0), data);
+  const HandPose first = tracker.update(frameFrom(model, data, 0.0));
+  EXPECT_LE(spreadExcess(first, p), 1e-12);
+  fk(model, flexed, rootPose(0.0), data);
+  const HandPose& second = tracker.update(frameFrom(model, data, kDt));
+  EXPECT_TRUE(second.fingers[1].lagging);  // the cap held the index back
+  EXPECT_LE(spreadExcess(second, p), 1e-12)
+      << "index " << second.angles[4] << " middle " << second.angles[8];
+  // Let the index catch up: every frame within the bounds, and at the end on the truth.
+  for (int i = 2; i < 40; ++i) {
+    const HandPose& out = tracker.update(frameFrom(model, data, i * kDt));
+    EXPECT_LE(spreadExcess(out, p), 1e-12) << "frame " << i;
+  }
+  EXPECT_NEAR(tracker.pose().angles[4], flexed[4], 1e-3);
+  EXPECT_NEAR(tracker.pose().angles[8], flexed[8], 1e-3);
+}
+
+TEST(TrackerConstraints, TransdigitalLimitsLeaveAHandInsideThemUnchanged) {
+  // Smooth motion whose truth keeps every spread inside the bounds: the tracker with the
+  // transdigital limits gives exactly the angles of the tracker without them.
+  const HandModel model = loadModel("right", "seed");
+  HandData data(model);
+  Tracker with(model, only(true, true, true, false));
+  Tracker without(model, only(true, true, false, false));
+  for (int i = 0; i < 300; ++i) {
+    const double t = 0.01 * i;
+    std::array<std::array<double, 3>, kFingers> a{};
+    const double spread = 0.15 + 0.1 * std::sin(1.3 * t);
+    for (int f = 0; f < kFingers; ++f)
+      a[f] = {f == 0 ? 0.2 : spread * (2.5 - f), 0.3 + 0.3 * std::sin(t + f),
+              0.7 + 0.3 * std::sin(0.7 * t + f)};
+    fk(model, coupledPose(a), rootPose(t), data);
+    const MarkerFrame frame = frameFrom(model, data, t);
+    const HandPose& on = with.update(frame);
+    const HandPose& off = without.update(frame);
+    for (int j = 0; j < 4 * kFingers; ++j)
+      ASSERT_EQ(on.angles[j], off.angles[j]) << "frame " << i << " " << model.jointName(j);
+  }
+}
+
+TEST(TrackerConstraints, SpreadBoundsNoHandCanMeetAreRefused) {
+  // Three neighbouring spreads of at least 0.69 rad: index 2.07 rad beyond the little
+  // finger, outside every URDF abduction range.
+  const HandModel model = loadModel("right", "seed");
+  TrackerParams p;
+  p.constraints.min_adjacent_spread = 0.69;
+  try {
+    Tracker tracker(model, p);
+    FAIL() << "accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("~constraints/min_adjacent_spread"), std::string::npos)
+        << e.what();
+  }
+  p.constraints.transdigital_limits = false;  // off: nothing to meet
+  EXPECT_NO_THROW(Tracker(model, p));
+}
+
 TEST(TrackerConstraints, SelfCollisionResolvesAlongFlexionNeverBySpreading) {
   // Curled index and middle fingers whose planes converge, their DIP/PIP ratios drawn
   // apart from the tracker's: their capsules can overlap. The self-collision step moves
@@ -200,6 +373,69 @@ TEST(TrackerConstraints, SelfCollisionResolvesAlongFlexionNeverBySpreading) {
   // The sweep reaches overlapping poses (it tests the step); how many flexion can clear is
   // measured on the simulated fists (AccuracyPipeline.SelfCollisionNeverAddsViolations).
   EXPECT_GE(overlapping, 2);
+}
+
+TEST(TrackerConstraints, SelfCollisionMovesAHiddenFingerAlongFlexion) {
+  // Converging index and middle, seen in a first frame, then with the index tip hidden:
+  // the index is predicted (its tip carried over) and may overlap its seen neighbour. The
+  // self-collision step may move the hidden finger's flexion, its predicted tip kept and
+  // its abduction untouched, and never brings a pair closer than without the step.
+  const HandModel model = loadModel("right", "seed");
+  HandData data(model);
+  TrackerParams on_params = only(true, true, false, true);
+  on_params.numerics.collision_max_iterations = 20;
+  const double min_gap = 2.0 * on_params.constraints.phalanx_radius;
+  const int index_tip = model.finger(Finger::kIndex).tip_marker;
+  int hidden_moved = 0;
+  for (double index_abd : {-0.25, -0.2}) {
+    for (double middle_abd : {0.15, 0.2}) {
+      for (double ratio : {0.4, 0.67, 1.0}) {
+        for (double pip : {0.8, 1.1}) {
+          for (double mcp : {0.4, 0.8}) {
+            std::array<std::array<double, 3>, kFingers> a{};
+            for (int f = 0; f < kFingers; ++f) a[f] = {f == 0 ? 0.2 : 0.0, 0.9, 0.8};
+            a[1] = {index_abd, mcp, pip};
+            a[2] = {middle_abd, mcp, pip};
+            Angles q = coupledPose(a, ratio);
+            q[7] = std::min(q[7], model.upper(7));
+            q[11] = std::min(q[11], model.upper(11));
+            fk(model, q, rootPose(0.0), data);
+            const MarkerFrame seen = frameFrom(model, data, 0.0);
+            MarkerFrame hidden = frameFrom(model, data, 0.01);
+            hidden.visible[index_tip] = false;
+            Tracker without(model, only(true, true, false, false));
+            (void)without.update(seen);
+            const HandPose off = without.update(hidden);
+            Tracker with(model, on_params);
+            const HandPose first = with.update(seen);
+            const HandPose& on = with.update(hidden);
+            const std::string what = "index abd " + std::to_string(index_abd) + " middle abd " +
+                                     std::to_string(middle_abd) + " ratio " +
+                                     std::to_string(ratio) + " pip " + std::to_string(pip) +
+                                     " mcp " + std::to_string(mcp);
+            ASSERT_TRUE(on.fingers[1].predicted) << what;
+            // The hidden index keeps the abduction it was carried with.
+            EXPECT_EQ(on.angles[4], first.angles[4]) << what;
+            EXPECT_LE(on.fingers[2].residual, std::max(off.fingers[2].residual, 1e-4)) << what;
+            for (int i = 1; i + 1 < kFingers; ++i)
+              EXPECT_GE(capsuleGap(on, i, i + 1),
+                        std::min(capsuleGap(off, i, i + 1), min_gap) - 1e-3)
+                  << what << " pair " << i;
+            // Moved along flexion (the coupled pose of another ratio for its predicted tip).
+            bool moved = false;
+            for (int j = 5; j < 8; ++j)
+              moved = moved || std::abs(on.angles[j] - off.angles[j]) > 1e-6;
+            if (moved && capsuleGap(off, 1, 2) < min_gap - 1e-3 &&
+                capsuleGap(on, 1, 2) >= min_gap - 1e-3)
+              ++hidden_moved;
+          }
+        }
+      }
+    }
+  }
+  std::printf("self-collision: the hidden index cleared an overlap along flexion in %d poses\n",
+              hidden_moved);
+  EXPECT_GE(hidden_moved, 1);  // the step did move a hidden finger, and cleared the pair
 }
 
 TEST(TrackerConstraints, JointSpeedLimitHoldsThroughCollisionResolves) {
