@@ -1436,7 +1436,25 @@ void reportParameters(const HandModel& model, const HandDimensions& nominal,
             }
           }
         }
+        if (bm != nullptr && bm->slide_identified && status == Status::kFitted)
+          note =
+              "step 6b: at its joint's zero angle (the skin-slide regression's intercept); the "
+              "error is step 6's mean's";
         add(label + "." + kCyl[c], kCylUnit[c], nominal_cyl[c], value_cyl[c], error, status, note);
+      }
+      // Its skin slide (step 6b), m per radian of the joint moving its bone.
+      for (int c = 0; c < 3; ++c) {
+        const bool fitted = bm != nullptr && bm->slide_identified;
+        std::string note =
+            fitted ? "its bone's frame; least squares on the tracked angle (step 6b), error by "
+                     "the jackknife over " +
+                         std::to_string(params.block_frames) + "-frame blocks"
+            : bm == nullptr ? std::string("step 6 off or no recording")
+                            : "not determined by the recording (error over "
+                              "max_slide_error, or step 6b off): no slide";
+        add(label + ".skin_slide." + kAxes[c], "m/rad", nd.middle_marker_slide(c),
+            fd.middle_marker_slide(c), fitted ? bm->slide_error(c) : kNotEstimated,
+            fitted ? Status::kFitted : Status::kNominalKept, note);
       }
     }
 

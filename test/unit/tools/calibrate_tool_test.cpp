@@ -485,6 +485,7 @@ TEST_F(CalibrateTool, ReportsEveryParameter) {
     expected.push_back(n + ".rest_offset.flexion");
     for (const char* a : {"x", "y", "z"}) expected.push_back(n + "_tip." + a);
     for (const char* c : {"radius", "angle", "lateral"}) expected.push_back(n + "_middle." + c);
+    for (const char* c : {"x", "y", "z"}) expected.push_back(n + "_middle.skin_slide." + c);
     const std::array<std::string, 4> joints =
         f == 0 ? std::array<std::string, 4>{"cmc_abduction", "cmc_flexion", "mcp", "ip"}
                : std::array<std::string, 4>{"mcp_abduction", "mcp_flexion", "pip", "dip"};
@@ -576,6 +577,8 @@ TEST_F(CalibrateTool, ReportsEveryParameter) {
     // The angle of a point rounded to 1e-6 m per axis, at the marker's radius.
     same(n + "_middle.angle", std::atan2(mid.z(), mid.x()), kUrdf / std::hypot(mid.x(), mid.z()));
     same(n + "_middle.lateral", mid.y());
+    for (int a = 0; a < 3; ++a)
+      same(n + "_middle.skin_slide." + axes[a], model.marker(fm.middle_marker).slide_in_bone[a]);
   }
   for (int k = 0; k < hand_ik::hand::kPalmMarkers; ++k) {
     const std::string label = model.markerLabel(model.palm().marker[static_cast<std::size_t>(k)]);
