@@ -193,18 +193,22 @@ hand_ik::hand::CalibrationInput readInput(const std::string& path, const std::st
 
 /// The report as a table: lengths in mm (labelled), angles in rad.
 void printReport(std::ostream& out, const std::vector<hand_ik::hand::ReportedParameter>& report) {
-  out << std::left << std::setw(34) << "parameter" << std::setw(5) << "unit" << std::right
+  out << std::left << std::setw(34) << "parameter" << std::setw(7) << "unit" << std::right
       << std::setw(11) << "nominal" << std::setw(11) << "fitted" << std::setw(15) << "+- error"
       << "  status (how, or why kept)\n";
   for (const hand_ik::hand::ReportedParameter& p : report) {
-    const bool metres = p.unit == "m";
+    // Lengths in mm, skin slides in mm/rad.
+    const bool metres = p.unit == "m" || p.unit == "m/rad";
     const double k = metres ? 1e3 : 1.0;
     auto cell = [&](double v) {
       std::ostringstream o;
       o << std::fixed << std::setprecision(metres ? 3 : 4) << v * k;
       return o.str();
     };
-    out << std::left << std::setw(34) << p.name << std::setw(5) << (metres ? "mm" : p.unit)
+    out << std::left << std::setw(34) << p.name << std::setw(7)
+        << (p.unit == "m"       ? "mm"
+            : p.unit == "m/rad" ? "mm/rad"
+                                : p.unit)
         << std::right << std::setw(11) << cell(p.nominal) << std::setw(11) << cell(p.value)
         << std::setw(15)
         << (std::isfinite(p.standard_error) ? cell(p.standard_error) : "not estimated") << "  "

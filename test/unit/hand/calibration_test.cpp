@@ -17,6 +17,8 @@
 #include "hand_ik/hand/urdf_generator.hpp"
 #include "hand_ik/io/mocap_file.hpp"
 
+#include "../tools/real_recording.hpp"
+
 namespace hand_ik::hand {
 namespace {
 
@@ -651,8 +653,8 @@ TEST(Calibration, RecoversSkinSlide) {
 // runs, the palm is rigid, and the fitted hand is within broad human bounds. (Whether it
 // tracks well is the tracker's test.)
 TEST(Calibration, RealRecordingGivesAPlausibleHand) {
-  const std::string path = "/work/shared/data/qualisys_right_hand_glove.tsv";
-  if (!std::ifstream(path).good()) GTEST_SKIP() << path << " not on this machine";
+  const std::string path = hand_ik::test::realRecordingPath();
+  if (path.empty()) GTEST_SKIP() << hand_ik::test::kRealRecordingMissing;
   const hand_ik::io::Recording rec = hand_ik::io::readMocapFile(path);
   const MarkerMap map = loadMarkerMap("config/markers_glove.yaml");
   const HandDimensions nominal = anthropometricDimensions();

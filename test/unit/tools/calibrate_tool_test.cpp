@@ -500,7 +500,8 @@ TEST_F(CalibrateTool, ReportsEveryParameter) {
     ASSERT_EQ(table.count(name), 1u) << name << "\n" << out;
     const ReportRow& r = table.at(name);
     EXPECT_TRUE(std::isfinite(r.nominal) && std::isfinite(r.value)) << name;
-    EXPECT_TRUE(r.unit == "mm" || r.unit == "rad" || r.unit == "1") << name << " " << r.unit;
+    EXPECT_TRUE(r.unit == "mm" || r.unit == "rad" || r.unit == "1" || r.unit == "mm/rad")
+        << name << " " << r.unit;
     EXPECT_TRUE(r.status == "fitted" || r.status == "nominal kept" || r.status == "widened" ||
                 r.status == "from coupling")
         << name << " '" << r.status << "'";
@@ -534,10 +535,11 @@ TEST_F(CalibrateTool, ReportsEveryParameter) {
   for (const auto& [name, t] : table) {
     ASSERT_EQ(csv.count(name), 1u) << name;
     const ReportRow& c = csv.at(name);
-    const double k = c.unit == "m" ? 1e3 : 1.0;
-    EXPECT_EQ(t.unit, c.unit == "m" ? "mm" : c.unit) << name;
-    EXPECT_NEAR(c.value * k, t.value, 0.51e-3 * (c.unit == "m" ? 1.0 : 0.1)) << name;
-    EXPECT_NEAR(c.nominal * k, t.nominal, 0.51e-3 * (c.unit == "m" ? 1.0 : 0.1)) << name;
+    const bool lengths = c.unit == "m" || c.unit == "m/rad";  // printed in mm, mm/rad
+    const double k = lengths ? 1e3 : 1.0;
+    EXPECT_EQ(t.unit, c.unit == "m" ? "mm" : c.unit == "m/rad" ? "mm/rad" : c.unit) << name;
+    EXPECT_NEAR(c.value * k, t.value, 0.51e-3 * (lengths ? 1.0 : 0.1)) << name;
+    EXPECT_NEAR(c.nominal * k, t.nominal, 0.51e-3 * (lengths ? 1.0 : 0.1)) << name;
     EXPECT_EQ(std::isnan(c.error), std::isnan(t.error)) << name;
     EXPECT_EQ(c.status, t.status) << name;
   }
@@ -586,7 +588,7 @@ TEST_F(CalibrateTool, ReportsEveryParameter) {
     for (int a = 0; a < 3; ++a)
       same(label + "." + axes[a], model.palm().marker_position[static_cast<std::size_t>(k)][a]);
   }
-  EXPECT_EQ(compared, 5 * (3 + 8 + 3 + 3 + 3) + 9);
+  EXPECT_EQ(compared, 5 * (3 + 8 + 3 + 3 + 3 + 3) + 9);
   fs::remove(report);
 
   // YAML too; an unknown extension is refused.

@@ -15,11 +15,15 @@ inline constexpr const char* kRealRecordingMissing =
     "the real recording is not on this machine: set HAND_IK_REAL_RECORDING to "
     "qualisys_right_hand_glove.tsv";
 
-/// $HAND_IK_REAL_RECORDING, else /work/shared/data/qualisys_right_hand_glove.tsv; "" if absent.
+/// $HAND_IK_REAL_RECORDING if set, else ../shared/data/qualisys_right_hand_glove.tsv beside
+/// the repository (the tests run in its root), else /work/shared/data/...; "" if absent.
 inline std::string realRecordingPath() {
   const char* env = std::getenv("HAND_IK_REAL_RECORDING");
-  const std::string path = env != nullptr ? env : "/work/shared/data/qualisys_right_hand_glove.tsv";
-  return std::ifstream(path).good() ? path : std::string();
+  if (env != nullptr) return std::ifstream(env).good() ? std::string(env) : std::string();
+  for (const char* path : {"../shared/data/qualisys_right_hand_glove.tsv",
+                           "/work/shared/data/qualisys_right_hand_glove.tsv"})
+    if (std::ifstream(path).good()) return path;
+  return std::string();
 }
 
 struct RawTsvCounts {
