@@ -46,7 +46,7 @@ solver:
   # is fitted with the tip (docs/method.md, "Bone markers"); false: they are ignored.
   bone_markers: true
   marker_noise: 0.0005         # m: a tip marker's position about its model point (noise, skin)
-  bone_marker_noise: 0.003     # m: a bone marker's (*_middle) about its calibrated model point (noise, glove sliding not modelled)
+  bone_marker_noise: 0.005     # m: a bone marker's (*_middle) about its bone (noise, skin sliding, placement)
 
 # Constraints beyond the seed (each can be switched on and off). All on: on the real
 # Qualisys recording they cost no tip accuracy once the subject is calibrated with the

@@ -128,7 +128,7 @@
     <child link="thumb_metacarpal"/>
     <origin xyz="0.000000 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
-    <limit lower="-0.513434" upper="0.872665" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.512999" upper="0.872665" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="thumb_proximal">
     <visual>
@@ -152,7 +152,7 @@
     <child link="thumb_proximal"/>
     <origin xyz="0.047730 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
-    <limit lower="-0.174533" upper="1.161263" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.174533" upper="1.168793" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="thumb_distal">
     <visual>
@@ -176,7 +176,7 @@
     <child link="thumb_distal"/>
     <origin xyz="0.037271 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
-    <limit lower="-0.580923" upper="1.396263" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.569294" upper="1.396263" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="thumb_tip">
   </link>
@@ -203,12 +203,11 @@
       <geometry><sphere radius="0.005000"/></geometry>
       <material name="marker"/>
     </visual>
-    <hand_ik_skin_slide xyz="0.002332 -0.006809 -0.002037"/>
   </link>
   <joint name="marker_thumb_middle_fixed" type="fixed">
     <parent link="thumb_proximal"/>
     <child link="marker_thumb_middle"/>
-    <origin xyz="0.025407 0.008066 0.007348" rpy="0.000000 0.000000 0.000000"/>
+    <origin xyz="0.029325 0.002764 0.008120" rpy="0.000000 0.000000 0.000000"/>
   </joint>
   <link name="index_base">
   </link>
@@ -316,12 +315,11 @@
       <geometry><sphere radius="0.005000"/></geometry>
       <material name="marker"/>
     </visual>
-    <hand_ik_skin_slide xyz="-0.001872 0.001252 0.000623"/>
   </link>
   <joint name="marker_index_middle_fixed" type="fixed">
     <parent link="index_proximal"/>
     <child link="marker_index_middle"/>
-    <origin xyz="0.042605 0.004447 0.008042" rpy="0.000000 0.000000 0.000000"/>
+    <origin xyz="0.043118 0.004158 0.007503" rpy="0.000000 0.000000 0.000000"/>
   </joint>
   <link name="middle_base">
   </link>
@@ -330,7 +328,7 @@
     <child link="middle_base"/>
     <origin xyz="0.086874 0.000000 0.000000" rpy="0.462817 0.000000 0.000000"/>
     <axis xyz="0.000000 0.000000 1.000000"/>
-    <limit lower="-0.423353" upper="0.261799" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.423640" upper="0.261799" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="middle_proximal">
     <visual>
@@ -378,7 +376,7 @@
     <child link="middle_intermediate"/>
     <origin xyz="0.053799 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
-    <limit lower="-0.242703" upper="1.832596" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.229025" upper="1.832596" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="middle_distal">
     <visual>
@@ -429,12 +427,11 @@
       <geometry><sphere radius="0.005000"/></geometry>
       <material name="marker"/>
     </visual>
-    <hand_ik_skin_slide xyz="0.000256 -0.001502 0.000081"/>
   </link>
   <joint name="marker_middle_middle_fixed" type="fixed">
     <parent link="middle_proximal"/>
     <child link="marker_middle_middle"/>
-    <origin xyz="0.040508 0.009102 0.012630" rpy="0.000000 0.000000 0.000000"/>
+    <origin xyz="0.040525 0.008914 0.012687" rpy="0.000000 0.000000 0.000000"/>
   </joint>
   <link name="ring_base">
   </link>
@@ -515,7 +512,7 @@
     <child link="ring_distal"/>
     <origin xyz="0.035358 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
-    <limit lower="-0.305686" upper="1.483530" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.174533" upper="1.483530" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="ring_tip">
   </link>
@@ -542,12 +539,11 @@
       <geometry><sphere radius="0.005000"/></geometry>
       <material name="marker"/>
     </visual>
-    <hand_ik_skin_slide xyz="0.005933 0.000215 0.008323"/>
   </link>
   <joint name="marker_ring_middle_fixed" type="fixed">
     <parent link="ring_proximal"/>
     <child link="marker_ring_middle"/>
-    <origin xyz="0.046322 -0.006981 0.001237" rpy="0.000000 0.000000 0.000000"/>
+    <origin xyz="0.045851 -0.007002 -0.000101" rpy="0.000000 0.000000 0.000000"/>
   </joint>
   <link name="little_base">
   </link>
@@ -556,7 +552,7 @@
     <child link="little_base"/>
     <origin xyz="0.075253 -0.035796 0.000000" rpy="0.655766 0.000000 -0.191986"/>
     <axis xyz="0.000000 0.000000 1.000000"/>
-    <limit lower="-0.651638" upper="0.261799" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.651719" upper="0.261799" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="little_proximal">
     <visual>
@@ -580,7 +576,7 @@
     <child link="little_proximal"/>
     <origin xyz="0.000000 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
-    <limit lower="-0.685489" upper="1.570796" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.653314" upper="1.570796" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="little_intermediate">
     <visual>
@@ -655,12 +651,11 @@
       <geometry><sphere radius="0.005000"/></geometry>
       <material name="marker"/>
     </visual>
-    <hand_ik_skin_slide xyz="0.015715 0.002723 0.010278"/>
   </link>
   <joint name="marker_little_middle_fixed" type="fixed">
     <parent link="little_proximal"/>
     <child link="marker_little_middle"/>
-    <origin xyz="0.046400 -0.010328 -0.013125" rpy="0.000000 0.000000 0.000000"/>
+    <origin xyz="0.043467 -0.010832 -0.016074" rpy="0.000000 0.000000 0.000000"/>
   </joint>
   <link name="marker_hand_root">
     <visual>

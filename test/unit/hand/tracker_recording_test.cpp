@@ -267,12 +267,15 @@ TEST(TrackerRecording, PhysiologicalConstraintsHoldOnTheRealRecording) {
 }
 
 // The glove's *_middle markers fitted (default ~solver/bone_markers) with the subject hand
-// calibration writes (config/urdf/hand_right_qualisys_subject.urdf; steps 6 and 6b fit each
-// marker's offset and skin slide): every visible tip stays within 1 mm (goal: >= 99.5 % of
-// frames), and each *_middle marker's residual against the published pose meets the goal,
-// <= 2 mm RMS (measured 1.53 / 1.34 / 0.89 / 1.76 / 1.86 mm; with the markers rigid on
-// their bones 4.05 / 1.67 / 1.09 / 4.05 / 7.25: the thumb's, ring's and little's move
-// 10-14 mm against their bone with the joint's angle).
+// calibration writes (config/urdf/hand_right_qualisys_subject.urdf; step 6 fits the
+// markers' offsets): every visible tip stays within 1 mm (goal: >= 99.5 % of frames), and
+// each *_middle marker's residual against the published pose. Goal: <= 2 mm RMS. Met by
+// index and middle; missed by thumb, ring and little (measured 4.05 / 4.05 / 7.25 mm): their
+// markers' distance to the output bone ranges over 10-14 mm in the recording (hand_ik_eval;
+// glove markers over the PIP / IP that move with the next phalanx or slide), which a marker
+// rigid on one bone cannot fit; little's angle about the MCP axis is not determined by the
+// recording either (calibration step 6 warns). Asserted: the goal where met, the measured
+// figure (+0.3 mm) where not, so that a regression shows.
 TEST(TrackerRecording, MiddleMarkersFittedWithTheCalibratedOffsets) {
   const std::string path = hand_ik::test::realRecordingPath();
   if (path.empty()) GTEST_SKIP() << hand_ik::test::kRealRecordingMissing;
@@ -282,7 +285,7 @@ TEST(TrackerRecording, MiddleMarkersFittedWithTheCalibratedOffsets) {
   std::unique_ptr<HandModel> subject;
   const RecordingRun run = runRecording(rec, 3000, subject, defaults);
   constexpr double kGoal = 2e-3;
-
+  constexpr double kBound[kFingers] = {4.35e-3, kGoal, kGoal, 4.35e-3, 7.55e-3};
   int visible = 0;
   int over = 0;
   for (int f = 0; f < kFingers; ++f) {
@@ -293,10 +296,40 @@ TEST(TrackerRecording, MiddleMarkersFittedWithTheCalibratedOffsets) {
               << run.middle_samples[f] << " frames; tip over 1 mm in " << run.over_1mm[f] << " of "
               << run.solved_frames[f] << " frames\n";
     EXPECT_GT(run.middle_samples[f], 2500) << name;
-    EXPECT_LE(run.middle_residual_rms[f], kGoal) << name;
+    EXPECT_LE(run.middle_residual_rms[f], kBound[f]) << name;
   }
   EXPECT_GE(1.0 - static_cast<double>(over) / visible, 0.995);
   EXPECT_EQ(over, 0);
+}
+
+// The same with calibration step 6b (opt-in: CalibrationParams::fit_skin_slide,
+// hand_ik_calibrate --skin-slide) fitting each *_middle marker's skin slide, and the bone
+// markers' noise at the 3 mm their calibrated model then leaves: every *_middle residual
+// meets the goal, <= 2 mm RMS (measured 1.53 / 1.34 / 0.89 / 1.76 / 1.86 mm), every visible
+// tip within 1 mm. Not the default: hand_ik_bench_accuracy's real_glove then counts 5
+// spurious jumps (1 with 5 mm noise) against 0 (docs/hand_model.md, "Skin slide").
+TEST(TrackerRecording, MiddleMarkersWithTheirSkinSlideMeetTheGoal) {
+  const std::string path = hand_ik::test::realRecordingPath();
+  if (path.empty()) GTEST_SKIP() << hand_ik::test::kRealRecordingMissing;
+  const io::Recording rec = io::readMocapFile(path);
+  TrackerParams params;
+  params.solver.bone_marker_noise = 0.003;
+  CalibrationParams calibration;
+  calibration.fit_skin_slide = true;
+  std::unique_ptr<HandModel> subject;
+  const RecordingRun run = runRecording(rec, 3000, subject, params, nullptr, nullptr, calibration);
+  int slid = 0;
+  for (int m = 0; m < subject->markerCount(); ++m) slid += subject->marker(m).slide_joint >= 0;
+  EXPECT_EQ(slid, kFingers) << "every *_middle marker's slide determined";
+  for (int f = 0; f < kFingers; ++f) {
+    const char* name = fingerName(fingerAt(f));
+    std::cout << name << "_middle residual with its skin slide " << run.middle_residual_rms[f] * 1e3
+              << " mm RMS; tip over 1 mm in " << run.over_1mm[f] << " of " << run.solved_frames[f]
+              << " frames\n";
+    EXPECT_GT(run.middle_samples[f], 2500) << name;
+    EXPECT_LE(run.middle_residual_rms[f], 2e-3) << name;
+    EXPECT_EQ(run.over_1mm[f], 0) << name;
+  }
 }
 
 TEST(TrackerRecording, FreeSolutionAgainstTheUrdfLimits) {

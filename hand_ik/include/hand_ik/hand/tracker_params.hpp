@@ -49,7 +49,7 @@ struct TrackerParams {
     /// m) and of a bone marker's about its bone (noise, skin sliding over the joints and
     /// placement, m). Each residual is weighted by 1 / sigma^2.
     double marker_noise{0.0005};
-    double bone_marker_noise{0.003};
+    double bone_marker_noise{0.005};
   };
 
   /// `~constraints/...`: constraints beyond the seed, each switchable, and the branch choice.
