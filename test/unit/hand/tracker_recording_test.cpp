@@ -302,6 +302,36 @@ TEST(TrackerRecording, MiddleMarkersFittedWithTheCalibratedOffsets) {
   EXPECT_EQ(over, 0);
 }
 
+// The same with calibration step 6b (opt-in: CalibrationParams::fit_skin_slide,
+// hand_ik_calibrate --skin-slide) fitting each *_middle marker's skin slide, and the bone
+// markers' noise at the 3 mm their calibrated model then leaves: every *_middle residual
+// meets the goal, <= 2 mm RMS (measured 1.53 / 1.34 / 0.89 / 1.76 / 1.86 mm), every visible
+// tip within 1 mm. Not the default: hand_ik_bench_accuracy's real_glove then counts 5
+// spurious jumps (1 with 5 mm noise) against 0 (docs/hand_model.md, "Skin slide").
+TEST(TrackerRecording, MiddleMarkersWithTheirSkinSlideMeetTheGoal) {
+  const std::string path = hand_ik::test::realRecordingPath();
+  if (path.empty()) GTEST_SKIP() << hand_ik::test::kRealRecordingMissing;
+  const io::Recording rec = io::readMocapFile(path);
+  TrackerParams params;
+  params.solver.bone_marker_noise = 0.003;
+  CalibrationParams calibration;
+  calibration.fit_skin_slide = true;
+  std::unique_ptr<HandModel> subject;
+  const RecordingRun run = runRecording(rec, 3000, subject, params, nullptr, nullptr, calibration);
+  int slid = 0;
+  for (int m = 0; m < subject->markerCount(); ++m) slid += subject->marker(m).slide_joint >= 0;
+  EXPECT_EQ(slid, kFingers) << "every *_middle marker's slide determined";
+  for (int f = 0; f < kFingers; ++f) {
+    const char* name = fingerName(fingerAt(f));
+    std::cout << name << "_middle residual with its skin slide " << run.middle_residual_rms[f] * 1e3
+              << " mm RMS; tip over 1 mm in " << run.over_1mm[f] << " of " << run.solved_frames[f]
+              << " frames\n";
+    EXPECT_GT(run.middle_samples[f], 2500) << name;
+    EXPECT_LE(run.middle_residual_rms[f], 2e-3) << name;
+    EXPECT_EQ(run.over_1mm[f], 0) << name;
+  }
+}
+
 TEST(TrackerRecording, FreeSolutionAgainstTheUrdfLimits) {
   // Why the constraints cost accuracy without calibration steps 4-5, and that the steps fix
   // it: the tracker with every constraint off, and per finger the range of its root joints
