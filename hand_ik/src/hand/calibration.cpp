@@ -48,6 +48,24 @@ MarkerFrame trackerFrame(const CalibrationInput& input, std::size_t i,
   return mf;
 }
 
+/// hand_root in the world of one frame (indexed by `palm`'s model): the rigid fit of the
+/// palm markers' positions in hand_root to where the frame sees them, and its RMS misfit (m).
+/// False when a palm marker is not seen or the fit fails.
+bool palmPose(const std::vector<Eigen::Vector3d>& frame, const PalmModel& palm,
+              const Eigen::Vector3d (&palm_in_root)[3], Eigen::Isometry3d& root_in_world,
+              double& rms) {
+  Eigen::Vector3d seen[3];
+  for (int k = 0; k < 3; ++k) {
+    seen[k] = frame[static_cast<std::size_t>(palm.marker[k])];
+    if (!finite(seen[k])) return false;
+  }
+  if (!fitRigid(palm_in_root, seen, 3, root_in_world)) return false;
+  double sq = 0.0;
+  for (int k = 0; k < 3; ++k) sq += (root_in_world * palm_in_root[k] - seen[k]).squaredNorm();
+  rms = std::sqrt(sq / 3.0);
+  return true;
+}
+
 double median(std::vector<double> v) {
   const auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
   std::nth_element(v.begin(), mid, v.end());
@@ -403,6 +421,35 @@ TrackerParams freeTracker(bool bone_markers) {
   return tp;
 }
 
+/// Tracks the recording (indexed by `model`'s markers) with `fitted` and `tp`, and calls
+/// visit(fi, fm, pose, local) for each frame and finger fi whose tip was solved (not
+/// predicted) and whose <f>_middle marker is seen: fm the finger in `fitted`, `local` that
+/// marker in its bone's frame (right-hand geometry). What steps 6 and 6b measure.
+template <typename Visit>
+void forEachTrackedMiddleMarker(const HandModel& model, const HandModel& fitted,
+                                const CalibrationInput& input, const TrackerParams& tp,
+                                Visit visit) {
+  Tracker tracker(fitted, tp);
+  HandData data(fitted);
+  const std::vector<int> index = markerIndexIn(model, fitted);
+  for (std::size_t i = 0; i < input.frames.size(); ++i) {
+    const MarkerFrame mf = trackerFrame(input, i, index);
+    const HandPose& pose = tracker.update(mf);
+    if (pose.status == FrameStatus::kHold || pose.status == FrameStatus::kInvalid) continue;
+    (void)forwardKinematics(fitted, pose.angles.data(), pose.root, data);
+    for (int fi = 0; fi < kFingers; ++fi) {
+      const FingerModel& fm = fitted.finger(fingerAt(fi));
+      if (fm.middle_marker < 0 || pose.fingers[static_cast<std::size_t>(fi)].predicted) continue;
+      const auto mm = static_cast<std::size_t>(fm.middle_marker);
+      if (!mf.visible[mm]) continue;
+      const int bone = fitted.marker(fm.middle_marker).bone_link;
+      visit(fi, fm, pose,
+            mirrored(data.link_pose[static_cast<std::size_t>(bone)].inverse() * mf.position[mm],
+                     fitted.side()));
+    }
+  }
+}
+
 /// Step 6 (calibration.hpp): the <f>_middle markers' offsets, into `dims` and `result`.
 void fitBoneMarkers(const HandModel& model, const CalibrationInput& input,
                     const CalibrationParams& params, HandDimensions& dims,
@@ -424,41 +471,27 @@ void fitBoneMarkers(const HandModel& model, const CalibrationInput& input,
   const Side side = model.side();
   const MarkerMap map = parseMarkerMap(markerMapYaml(model, ""));
   const HandModel fitted = HandModel::fromUrdfString(makeHandUrdf(dims, side), map);
-  const TrackerParams tp = freeTracker(false);
-  Tracker tracker(fitted, tp);
-  HandData data(fitted);
   struct Samples {
     std::vector<double> radius, lateral, angle, coupled_angle;
   };
   std::array<Samples, kFingers> samples;
-  const std::vector<int> index = markerIndexIn(model, fitted);
-  for (std::size_t i = 0; i < input.frames.size(); ++i) {
-    const MarkerFrame mf = trackerFrame(input, i, index);
-    const HandPose& pose = tracker.update(mf);
-    if (pose.status == FrameStatus::kHold || pose.status == FrameStatus::kInvalid) continue;
-    (void)forwardKinematics(fitted, pose.angles.data(), pose.root, data);
-    for (int fi = 0; fi < kFingers; ++fi) {
-      const FingerModel& fm = fitted.finger(fingerAt(fi));
-      if (fm.middle_marker < 0 || pose.fingers[static_cast<std::size_t>(fi)].predicted) continue;
-      const auto mm = static_cast<std::size_t>(fm.middle_marker);
-      if (!mf.visible[mm]) continue;
-      const int bone = fitted.marker(fm.middle_marker).bone_link;
-      const Eigen::Vector3d local = mirrored(
-          data.link_pose[static_cast<std::size_t>(bone)].inverse() * mf.position[mm], side);
-      Samples& s = samples[static_cast<std::size_t>(fi)];
-      s.radius.push_back(std::hypot(local.x(), local.z()));
-      s.lateral.push_back(local.y());
-      // Open: every flexion joint distal of the marker's bone near 0.
-      bool open = true;
-      const int first = fi == 0 ? 3 : 2;
-      for (int j = first; j < kFingerJoints; ++j)
-        open = open &&
-               std::abs(pose.angles[static_cast<std::size_t>(fm.joint[j])]) <= params.open_flexion;
-      const double angle = std::atan2(local.z(), local.x());
-      s.coupled_angle.push_back(angle);
-      if (open) s.angle.push_back(angle);
-    }
-  }
+  auto sample = [&](int fi, const FingerModel& fm, const HandPose& pose,
+                    const Eigen::Vector3d& local) {
+    Samples& s = samples[static_cast<std::size_t>(fi)];
+    s.radius.push_back(std::hypot(local.x(), local.z()));
+    s.lateral.push_back(local.y());
+    // Open: every flexion joint distal of the marker's bone near 0.
+    bool open = true;
+    const int first = fi == 0 ? 3 : 2;
+    for (int j = first; j < kFingerJoints; ++j)
+      open = open &&
+             std::abs(pose.angles[static_cast<std::size_t>(fm.joint[j])]) <= params.open_flexion;
+    const double angle = std::atan2(local.z(), local.x());
+    s.coupled_angle.push_back(angle);
+    if (open) s.angle.push_back(angle);
+  };
+  // Tips alone: the *_middle markers are what is being fitted.
+  forEachTrackedMiddleMarker(model, fitted, input, freeTracker(false), sample);
   for (int fi = 0; fi < kFingers; ++fi) {
     const FingerModel& fm = model.finger(fingerAt(fi));
     if (fm.middle_marker < 0) continue;
@@ -532,36 +565,23 @@ void fitSkinSlides(const HandModel& model, const CalibrationInput& input,
   const int rounds = std::max(1, params.skin_slide_rounds);
   for (int round = 0; round < rounds; ++round) {
     const HandModel fitted = HandModel::fromUrdfString(makeHandUrdf(dims, side), map);
-    Tracker tracker(fitted, freeTracker(true));
-    HandData data(fitted);
     std::array<std::vector<double>, kFingers> angle;
-    std::array<std::vector<Eigen::Vector3d>, kFingers> radius_lateral;
-    const std::vector<int> index = markerIndexIn(model, fitted);
-    for (std::size_t i = 0; i < input.frames.size(); ++i) {
-      const MarkerFrame mf = trackerFrame(input, i, index);
-      const HandPose& pose = tracker.update(mf);
-      if (pose.status == FrameStatus::kHold || pose.status == FrameStatus::kInvalid) continue;
-      (void)forwardKinematics(fitted, pose.angles.data(), pose.root, data);
-      for (int fi = 0; fi < kFingers; ++fi) {
-        const FingerModel& fm = fitted.finger(fingerAt(fi));
-        if (fm.middle_marker < 0 || pose.fingers[static_cast<std::size_t>(fi)].predicted) continue;
-        const auto mm = static_cast<std::size_t>(fm.middle_marker);
-        if (!mf.visible[mm]) continue;
-        const MarkerModel& marker = fitted.marker(fm.middle_marker);
-        const int joint = fitted.link(marker.bone_link).joint;
-        if (joint < 0) continue;
-        const Eigen::Vector3d local = mirrored(
-            data.link_pose[static_cast<std::size_t>(marker.bone_link)].inverse() * mf.position[mm],
-            side);
-        angle[static_cast<std::size_t>(fi)].push_back(pose.angles[static_cast<std::size_t>(joint)]);
-        radius_lateral[static_cast<std::size_t>(fi)].push_back(local);
-      }
-    }
+    std::array<std::vector<Eigen::Vector3d>, kFingers> local;
+    // The bone markers in use, as the tracker will use them with the slide.
+    forEachTrackedMiddleMarker(
+        model, fitted, input, freeTracker(true),
+        [&](int fi, const FingerModel& fm, const HandPose& pose, const Eigen::Vector3d& p) {
+          const int joint = fitted.link(fitted.marker(fm.middle_marker).bone_link).joint;
+          if (joint < 0) return;
+          angle[static_cast<std::size_t>(fi)].push_back(
+              pose.angles[static_cast<std::size_t>(joint)]);
+          local[static_cast<std::size_t>(fi)].push_back(p);
+        });
     const bool last = round + 1 == rounds;
     for (BoneMarkerFit& fit : result.bone_markers) {
       const auto fi = static_cast<std::size_t>(hand_ik::hand::index(fit.finger));
       const std::vector<double>& q = angle[fi];
-      const std::vector<Eigen::Vector3d>& v = radius_lateral[fi];
+      const std::vector<Eigen::Vector3d>& v = local[fi];
       // Slopes and intercepts of (ρ, y) on q over the frames outside [skip_begin, skip_end).
       auto regress = [&](std::size_t skip_begin, std::size_t skip_end, Eigen::Vector3d& at_zero,
                          Eigen::Vector3d& slope, double& spread) {
@@ -1051,17 +1071,10 @@ void fitModel(const HandModel& model, const CalibrationInput& input,
     const HandPose& pose = tracker.update(mf);
     if (pose.status == FrameStatus::kHold || pose.status == FrameStatus::kInvalid) continue;
     if (i % static_cast<std::size_t>(params.fit_frame_step) != 0) continue;
-    Eigen::Vector3d seen[3];
-    bool all = true;
-    for (int k = 0; k < 3; ++k) {
-      seen[k] = f[static_cast<std::size_t>(palm.marker[k])];
-      all = all && finite(seen[k]);
-    }
     Eigen::Isometry3d root_in_world;
-    if (!all || !fitRigid(palm_in_root, seen, 3, root_in_world)) continue;
-    double sq = 0.0;
-    for (int k = 0; k < 3; ++k) sq += (root_in_world * palm_in_root[k] - seen[k]).squaredNorm();
-    if (std::sqrt(sq / 3.0) > params.max_palm_fit_rms) continue;
+    double rms = 0.0;
+    if (!palmPose(f, palm, palm_in_root, root_in_world, rms) || rms > params.max_palm_fit_rms)
+      continue;
     const Eigen::Isometry3d world_to_root = root_in_world.inverse();
     for (int fi = 0; fi < kFingers; ++fi) {
       if (pose.fingers[static_cast<std::size_t>(fi)].predicted) continue;
@@ -1690,17 +1703,10 @@ CalibrationResult calibrate(const HandModel& model, const HandDimensions& nomina
   if (params.fit_roots_from_middle_markers) {
     std::array<std::vector<Eigen::Vector3d>, kFingers> mids;
     for (const auto& f : frames) {
-      Eigen::Vector3d seen[3];
-      bool all = true;
-      for (int k = 0; k < 3; ++k) {
-        seen[k] = f[static_cast<std::size_t>(palm.marker[k])];
-        all = all && finite(seen[k]);
-      }
       Eigen::Isometry3d root_in_world;
-      if (!all || !fitRigid(palm_in_root, seen, 3, root_in_world)) continue;
-      double sq = 0.0;
-      for (int k = 0; k < 3; ++k) sq += (root_in_world * palm_in_root[k] - seen[k]).squaredNorm();
-      if (std::sqrt(sq / 3.0) > params.max_palm_fit_rms) continue;
+      double rms = 0.0;
+      if (!palmPose(f, palm, palm_in_root, root_in_world, rms) || rms > params.max_palm_fit_rms)
+        continue;
       const Eigen::Isometry3d world_to_root = root_in_world.inverse();
       for (int fi = 1; fi < kFingers; ++fi) {
         const int mm = model.finger(fingerAt(fi)).middle_marker;
@@ -1753,18 +1759,10 @@ CalibrationResult calibrate(const HandModel& model, const HandDimensions& nomina
   std::array<std::vector<Eigen::Vector3d>, kFingers> tips;  // root -> tip marker, right geometry
   std::vector<double> rms_used;
   for (const auto& f : frames) {
-    Eigen::Vector3d seen[3];
-    bool all = true;
-    for (int k = 0; k < 3; ++k) {
-      seen[k] = f[palm.marker[k]];
-      all = all && finite(seen[k]);
-    }
     Eigen::Isometry3d root_in_world;
-    if (!all || !fitRigid(palm_in_root, seen, 3, root_in_world)) continue;
-    double sq = 0.0;
-    for (int k = 0; k < 3; ++k) sq += (root_in_world * palm_in_root[k] - seen[k]).squaredNorm();
-    const double rms = std::sqrt(sq / 3.0);
-    if (rms > params.max_palm_fit_rms) continue;
+    double rms = 0.0;
+    if (!palmPose(f, palm, palm_in_root, root_in_world, rms) || rms > params.max_palm_fit_rms)
+      continue;
     rms_used.push_back(rms);
     const Eigen::Isometry3d world_to_root = root_in_world.inverse();
     for (int fi = 0; fi < kFingers; ++fi) {
