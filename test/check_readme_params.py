@@ -1,8 +1,10 @@
 #!/usr/bin/env python3
 """README's parameter reference against the code and the shipped configuration.
 
-Every parameter hand_ik_node reads (hand_ik/src/ros/*.cpp but retarget_*) has one line in README.md's
-"Parameters" section, of the form
+Every parameter hand_ik_node reads (hand_ik/src/ros/*.cpp but retarget_*, and the tracker's
+parameters: the entries of hand::forEachParameter's table in
+hand_ik/include/hand_ik/hand/tracker_params.hpp, which config.cpp reads in one loop) has one
+line in README.md's "Parameters" section, of the form
 
     - `~name` (type, default): meaning, unit.
 
@@ -38,6 +40,21 @@ def params_read(sources):
                     name = "markers"
                 read.add(name)
     return read
+
+
+def tracker_params(header):
+    """The ROS paths of forEachParameter's table: each entry's first string argument."""
+    text = header.read_text()
+    body = re.search(r"void forEachParameter\(.*?\n}\n", text, re.S)
+    if not body:
+        problems.append(f"{header}: no forEachParameter table")
+        return set()
+    paths = re.findall(r'\bI::[A-Za-z]+\(\s*"([A-Za-z0-9_/]+)"', body.group(0))
+    if not paths:
+        problems.append(f"{header}: forEachParameter lists no parameter")
+    for path in sorted({p for p in paths if paths.count(p) > 1}):
+        problems.append(f"{header}: forEachParameter lists {path} twice")
+    return set(paths)
 
 
 line_rx = re.compile(r"^- `(~?)([A-Za-z0-9_/]+)` \(([^,()]+), ([^()]*?)\): \S")
@@ -76,6 +93,7 @@ if not sec:
     print("README.md has no 'Parameters' section")
     sys.exit(1)
 read = params_read([f for f in ros_sources if not f.name.startswith("retarget")])
+read |= tracker_params(root / "hand_ik/include/hand_ik/hand/tracker_params.hpp")
 documented = documented_in(sec.group(1), "README's Parameters section")
 compare(read, documented, "README's Parameters section")
 # hand_ik_retarget: its parameter lines in README's retargeting section.

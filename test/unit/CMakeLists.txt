@@ -31,6 +31,11 @@ hand_ik_add_unit_test(test_hand_model hand/model_test.cpp LIBS hand_ik_core hand
 hand_ik_add_ros_unit_test(test_hand_fk_kdl hand/fk_kdl_test.cpp LIBS hand_ik_core)
 hand_ik_add_unit_test(test_hand_calibration hand/calibration_test.cpp LIBS hand_ik_core)
 
+# The tracker's parameter table: its fields, rules, and defaults against config/hand_ik.yaml
+# and README.
+hand_ik_add_unit_test(test_hand_tracker_params hand/tracker_params_test.cpp LIBS hand_ik_core)
+target_compile_definitions(test_hand_tracker_params PRIVATE
+  HAND_IK_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 # Tracker (issue 5): synthetic FK frames, constraints, allocation.
 hand_ik_add_unit_test(test_hand_tracker hand/tracker_test.cpp LIBS hand_ik_core hand_ik_test_support)
 hand_ik_add_unit_test(test_hand_tracker_bone_markers hand/tracker_bone_markers_test.cpp

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <initializer_list>
 #include <sstream>
+#include <type_traits>
 #include <utility>
 
 namespace hand_ik::node {
@@ -217,59 +218,16 @@ NodeConfig loadConfig(const ros::NodeHandle& nh, const ros::NodeHandle& pnh) {
           "must be in 0..99 (0: normal scheduling, 1..99: SCHED_FIFO priority)");
   c.cpu_affinity = cpuAffinity(pnh, "cpu_affinity");
 
-  // The tracker's parameters, grouped as config/hand_ik.yaml is (hand::TrackerParams). Their
-  // values are checked once, by TrackerParams::validate() when the node builds the Tracker,
-  // whose errors name these ROS paths; here only their types.
-  auto& solver = c.tracker.solver;
-  optionalDouble(pnh, "solver/tolerance", solver.stop.tolerance);
-  optional(pnh, "solver/max_iterations", solver.stop.max_iterations);
-  optionalDouble(pnh, "solver/min_change", solver.stop.min_change);
-  optionalDouble(pnh, "solver/time_budget", solver.stop.time_budget);
-  optionalDouble(pnh, "solver/converged_residual", solver.converged_residual);
-  optional(pnh, "solver/stall_restarts", solver.stop.stall_restarts);
-  optional(pnh, "solver/run_fabrik_when_coupled", solver.run_fabrik_when_coupled);
-  optional(pnh, "solver/bone_markers", solver.bone_markers);
-  optionalDouble(pnh, "solver/marker_noise", solver.marker_noise);
-  optionalDouble(pnh, "solver/bone_marker_noise", solver.bone_marker_noise);
-
-  auto& constraints = c.tracker.constraints;
-  optional(pnh, "constraints/joint_limits", constraints.joint_limits);
-  optional(pnh, "constraints/intradigital_coupling", constraints.intradigital_coupling);
-  optionalDouble(pnh, "constraints/coupling_reach_slack", constraints.coupling_reach_slack);
-  optionalDouble(pnh, "constraints/dip_pip_ratio", constraints.dip_pip_ratio);
-  optionalDouble(pnh, "constraints/coupling_spread", constraints.coupling_spread);
-  optionalDouble(pnh, "constraints/thumb_ip_mcp_ratio", constraints.thumb_ip_mcp_ratio);
-  optional(pnh, "constraints/transdigital_limits", constraints.transdigital_limits);
-  optionalDouble(pnh, "constraints/min_adjacent_spread", constraints.min_adjacent_spread);
-  optionalDouble(pnh, "constraints/max_adjacent_spread", constraints.max_adjacent_spread);
-  optional(pnh, "constraints/self_collision", constraints.self_collision);
-  optionalDouble(pnh, "constraints/phalanx_radius", constraints.phalanx_radius);
-  optional(pnh, "constraints/claw_prior", constraints.claw_prior);
-  optionalDouble(pnh, "constraints/claw_mcp_extension", constraints.claw_mcp_extension);
-  optionalDouble(pnh, "constraints/branch_filter_time", constraints.branch_filter_time);
-  optionalDouble(pnh, "constraints/branch_hold_time", constraints.branch_hold_time);
-  optionalDouble(pnh, "constraints/branch_peak_margin", constraints.branch_peak_margin);
-  optional(pnh, "constraints/straight_distal_hyperextension",
-           constraints.straight_distal_hyperextension);
-  optionalDouble(pnh, "constraints/straight_rest_band", constraints.straight_rest_band);
-
-  auto& continuity = c.tracker.continuity;
-  optionalDouble(pnh, "continuity/max_abduction_speed", continuity.max_abduction_speed);
-  optionalDouble(pnh, "continuity/max_joint_speed", continuity.max_joint_speed);
-  optionalDouble(pnh, "continuity/coupling_time_constant", continuity.coupling_time_constant);
-  optional(pnh, "continuity/prediction_window", continuity.prediction_window);
-  optionalDouble(pnh, "continuity/prediction_time_constant", continuity.prediction_time_constant);
-  optionalDouble(pnh, "continuity/prediction_coupling", continuity.prediction_coupling);
-  optionalDouble(pnh, "continuity/prediction_thumb_coupling", continuity.prediction_thumb_coupling);
-
-  auto& input = c.tracker.input;
-  optionalDouble(pnh, "input/max_marker_speed", input.max_marker_speed);
-  optionalDouble(pnh, "input/marker_jump_slack", input.marker_jump_slack);
-  optionalDouble(pnh, "input/max_frame_gap", input.max_frame_gap);
-  optionalDouble(pnh, "input/reacquire_time_constant", input.reacquire_time_constant);
-  optionalDouble(pnh, "input/reacquire_done_distance", input.reacquire_done_distance);
-  optionalDouble(pnh, "input/reacquire_max_residual", input.reacquire_max_residual);
-  optionalDouble(pnh, "input/reacquire_max_speed", input.reacquire_max_speed);
+  // The tracker's parameters: every entry of hand::forEachParameter's table, from ~<path>.
+  // Their values are checked once, by TrackerParams::validate() when the node builds the
+  // Tracker, whose errors name these ROS paths; here only their types.
+  hand::forEachParameter(c.tracker, [&pnh](const hand::ParameterInfo& info, auto& field) {
+    if constexpr (std::is_same_v<std::decay_t<decltype(field)>, double>) {
+      optionalDouble(pnh, info.path, field);
+    } else {
+      optional(pnh, info.path, field);
+    }
+  });
   return c;
 }
 

@@ -4,9 +4,14 @@
 /// radians, lengths in metres, times in seconds (REP-103). `numerics` holds the internal
 /// numerical settings, which are not physical parameters and are not loaded from ROS.
 ///
-/// `TrackerParams::validate()` is the one check of every value (the Tracker's constructor
-/// calls it); its std::invalid_argument names the ROS parameter path, e.g.
-/// "~continuity/max_joint_speed must be finite and >= 0 (m/s; 0: off), got -1".
+/// `forEachParameter` is the one table of the user-facing fields: ROS path, unit and rule of
+/// each. `TrackerParams::validate()` checks every entry's rule (the Tracker's constructor
+/// calls it; its std::invalid_argument names the ROS parameter path, e.g.
+/// "~continuity/max_joint_speed must be finite and >= 0 (m/s; 0: off), got -1") and the
+/// node's loader reads every entry from `~<path>`, so a parameter is added in one place.
+
+#include <string>
+#include <type_traits>
 
 #include "hand_ik/fabrik/fabrik.hpp"
 
@@ -195,8 +200,114 @@ struct TrackerParams {
 
   /// Throws std::invalid_argument naming the first unusable value by its ROS parameter
   /// path (`~group/name`; a numerics field as `TrackerParams::numerics.<name>`), with the
-  /// rule, the unit and the value.
+  /// rule, the unit and the value: every entry of forEachParameter by its rule, then
+  /// min_adjacent_spread <= max_adjacent_spread, then the numerics.
   void validate() const;
 };
+
+/// What TrackerParams::validate() requires of one parameter. A double is checked by kFinite,
+/// kNonNegative or kPositive (each also requires a finite value), an int by kAtLeast or
+/// kInRange, a bool by nothing (kAny).
+enum class ParameterRule {
+  kAny,          ///< bool: any value
+  kFinite,       ///< double: finite
+  kNonNegative,  ///< double: finite and >= 0
+  kPositive,     ///< double: finite and > 0
+  kAtLeast,      ///< int: >= least
+  kInRange,      ///< int: in [least, most]
+};
+
+/// One user-facing tracker parameter: its ROS path, rule and unit.
+struct ParameterInfo {
+  /// The node's ROS parameter without "~": "continuity/max_joint_speed".
+  const char* path;
+  ParameterRule rule;
+  /// The unit, as the error message prints it after the rule: "m/s; 0: off"; "" none.
+  const char* unit;
+  int least{0};  ///< kAtLeast, kInRange
+  int most{0};   ///< kInRange
+
+  static constexpr ParameterInfo flag(const char* path) { return {path, ParameterRule::kAny, ""}; }
+  static constexpr ParameterInfo finite(const char* path, const char* unit) {
+    return {path, ParameterRule::kFinite, unit};
+  }
+  static constexpr ParameterInfo nonNegative(const char* path, const char* unit) {
+    return {path, ParameterRule::kNonNegative, unit};
+  }
+  static constexpr ParameterInfo positive(const char* path, const char* unit) {
+    return {path, ParameterRule::kPositive, unit};
+  }
+  static constexpr ParameterInfo atLeast(const char* path, int least, const char* unit = "") {
+    return {path, ParameterRule::kAtLeast, unit, least};
+  }
+  static constexpr ParameterInfo inRange(const char* path, int least, int most, const char* unit) {
+    return {path, ParameterRule::kInRange, unit, least, most};
+  }
+};
+
+/// The rule as TrackerParams::validate()'s message prints it after "must be ":
+/// "finite and >= 0 (m/s; 0: off)", ">= 1", "in [0, 16] (frames)"; "" for kAny.
+[[nodiscard]] std::string ruleText(const ParameterInfo& info);
+
+/// The table of the user-facing parameters: calls `visit(const ParameterInfo&, field)` for
+/// each, `field` a reference to its double, int or bool member of `params` (TrackerParams or
+/// const TrackerParams), in the order validate() checks them. `numerics` is not in it.
+template <class P, class V>
+void forEachParameter(P& params, V&& visit) {
+  static_assert(std::is_same_v<std::remove_const_t<P>, TrackerParams>);
+  using I = ParameterInfo;
+  auto& s = params.solver;
+  visit(I::positive("solver/tolerance", "m"), s.stop.tolerance);
+  visit(I::atLeast("solver/max_iterations", 1), s.stop.max_iterations);
+  visit(I::nonNegative("solver/min_change", "m"), s.stop.min_change);
+  visit(I::finite("solver/time_budget", "s; <= 0: off"), s.stop.time_budget);
+  visit(I::atLeast("solver/stall_restarts", 0), s.stop.stall_restarts);
+  visit(I::positive("solver/converged_residual", "m"), s.converged_residual);
+  visit(I::flag("solver/run_fabrik_when_coupled"), s.run_fabrik_when_coupled);
+  visit(I::flag("solver/bone_markers"), s.bone_markers);
+  visit(I::positive("solver/marker_noise", "m"), s.marker_noise);
+  visit(I::positive("solver/bone_marker_noise", "m"), s.bone_marker_noise);
+
+  auto& c = params.constraints;
+  visit(I::flag("constraints/joint_limits"), c.joint_limits);
+  visit(I::flag("constraints/intradigital_coupling"), c.intradigital_coupling);
+  visit(I::nonNegative("constraints/dip_pip_ratio", "rad/rad"), c.dip_pip_ratio);
+  visit(I::nonNegative("constraints/thumb_ip_mcp_ratio", "rad/rad"), c.thumb_ip_mcp_ratio);
+  visit(I::nonNegative("constraints/coupling_reach_slack", "m"), c.coupling_reach_slack);
+  visit(I::positive("constraints/coupling_spread", "rad"), c.coupling_spread);
+  visit(I::flag("constraints/transdigital_limits"), c.transdigital_limits);
+  visit(I::finite("constraints/min_adjacent_spread", "rad"), c.min_adjacent_spread);
+  visit(I::finite("constraints/max_adjacent_spread", "rad"), c.max_adjacent_spread);
+  visit(I::flag("constraints/self_collision"), c.self_collision);
+  visit(I::nonNegative("constraints/phalanx_radius", "m"), c.phalanx_radius);
+  visit(I::flag("constraints/claw_prior"), c.claw_prior);
+  visit(I::nonNegative("constraints/claw_mcp_extension", "rad"), c.claw_mcp_extension);
+  visit(I::nonNegative("constraints/branch_filter_time", "s"), c.branch_filter_time);
+  visit(I::nonNegative("constraints/branch_hold_time", "s"), c.branch_hold_time);
+  visit(I::nonNegative("constraints/branch_peak_margin", "m"), c.branch_peak_margin);
+  visit(I::flag("constraints/straight_distal_hyperextension"), c.straight_distal_hyperextension);
+  visit(I::nonNegative("constraints/straight_rest_band", "m"), c.straight_rest_band);
+
+  auto& k = params.continuity;
+  visit(I::nonNegative("continuity/max_abduction_speed", "rad/s; 0: off"), k.max_abduction_speed);
+  visit(I::nonNegative("continuity/max_joint_speed", "m/s; 0: off"), k.max_joint_speed);
+  visit(I::nonNegative("continuity/coupling_time_constant", "s; 0: no memory"),
+        k.coupling_time_constant);
+  visit(I::inRange("continuity/prediction_window", 0, kMaxPredictionWindow, "frames"),
+        k.prediction_window);
+  visit(I::nonNegative("continuity/prediction_time_constant", "s"), k.prediction_time_constant);
+  visit(I::nonNegative("continuity/prediction_coupling", "fraction"), k.prediction_coupling);
+  visit(I::nonNegative("continuity/prediction_thumb_coupling", "fraction"),
+        k.prediction_thumb_coupling);
+
+  auto& i = params.input;
+  visit(I::positive("input/max_marker_speed", "m/s"), i.max_marker_speed);
+  visit(I::nonNegative("input/marker_jump_slack", "m"), i.marker_jump_slack);
+  visit(I::positive("input/max_frame_gap", "s"), i.max_frame_gap);
+  visit(I::finite("input/reacquire_time_constant", "s; <= 0: off"), i.reacquire_time_constant);
+  visit(I::positive("input/reacquire_done_distance", "m"), i.reacquire_done_distance);
+  visit(I::finite("input/reacquire_max_residual", "m; <= 0: off"), i.reacquire_max_residual);
+  visit(I::finite("input/reacquire_max_speed", "m/s; <= 0: off"), i.reacquire_max_speed);
+}
 
 }  // namespace hand_ik::hand
