@@ -251,12 +251,13 @@ template <class T>
 bool sameDefault(const std::string& written, T value, std::string& why) {
   try {
     const YAML::Node node = YAML::Load(written);
+    std::ostringstream text;
+    text << std::boolalpha << "is " << written << ", the default " << value;
+    why = text.str();
     if constexpr (std::is_same_v<T, double>) {
       // The files write a default to at least 4 significant digits (2/3 as 0.6667).
-      why = "is " + written + ", the default " + std::to_string(value);
       return std::abs(node.as<double>() - value) <= 1e-4 * std::abs(value);
     } else {
-      why = "is " + written + ", the default " + std::to_string(value);
       return node.as<T>() == value;
     }
   } catch (const YAML::Exception& e) {
