@@ -10,7 +10,8 @@ endfunction()
 hand_ik_add_rostest(test_bag_replay bag_replay.test bag_replay_test.cpp)
 
 hand_ik_add_rostest(test_node_input node_input.test node_input_test.cpp)
-target_link_libraries(test_node_input hand_ik_core)
+# hand_ik_ros: the NodeConfig tests call its loadConfig directly.
+target_link_libraries(test_node_input hand_ik_ros hand_ik_core)
 # Not in sanitizer builds: the ASan-instrumented plugin fails to load into Debian's
 # uninstrumented nodelet manager there (observed; the node tests above cover the class).
 if(NOT HAND_IK_SANITIZE)

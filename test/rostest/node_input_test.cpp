@@ -29,10 +29,13 @@
 #include <string>
 #include <thread>
 #include <tuple>
+#include <type_traits>
 #include <utility>
 #include <vector>
 
+#include "config.hpp"
 #include "hand_ik/hand/model.hpp"
+#include "hand_ik/hand/tracker_params.hpp"
 
 namespace {
 
@@ -1026,6 +1029,79 @@ TEST(NodeStartup, UnknownMarkerLinkIsNamed) {
   std::remove(path);
   EXPECT_EQ(rc, 1) << out;
   EXPECT_NE(out.find("marker_no_such_link"), std::string::npos) << out;
+}
+
+// hand_ik::node::loadConfig reads every entry of the tracker's parameter table
+// (hand::forEachParameter) from ~<path>, as its type: a distinct value set on the master for
+// each comes back in the field the table names (test_hand_tracker_params checks that the table
+// names the right fields).
+TEST(NodeConfig, ReadsEveryTrackerParameterOfTheTable) {
+  ros::NodeHandle nh;
+  ros::NodeHandle pnh("~every_tracker_parameter");
+  std::string map_path;
+  ASSERT_TRUE(ros::NodeHandle("~").getParam("marker_map_path", map_path));
+  pnh.setParam("marker_map_file", map_path);
+  // Entry n: a double 1000.25 + n (every other one set as the int 1000 + n, which is read too),
+  // an int 1000 + n, a bool the opposite of its default. Validity is not loadConfig's concern.
+  const hand_ik::hand::TrackerParams defaults;
+  std::vector<double> sent;
+  hand_ik::hand::forEachParameter(defaults,
+                                  [&](const hand_ik::hand::ParameterInfo& info, const auto& field) {
+                                    using T = std::decay_t<decltype(field)>;
+                                    const int n = static_cast<int>(sent.size());
+                                    if constexpr (std::is_same_v<T, double>) {
+                                      if (n % 2) {
+                                        pnh.setParam(info.path, 1000 + n);
+                                        sent.push_back(1000 + n);
+                                      } else {
+                                        pnh.setParam(info.path, 1000.25 + n);
+                                        sent.push_back(1000.25 + n);
+                                      }
+                                    } else if constexpr (std::is_same_v<T, int>) {
+                                      pnh.setParam(info.path, 1000 + n);
+                                      sent.push_back(1000 + n);
+                                    } else {
+                                      pnh.setParam(info.path, !field);
+                                      sent.push_back(!field ? 1.0 : 0.0);
+                                    }
+                                  });
+  const hand_ik::node::NodeConfig config = hand_ik::node::loadConfig(nh, pnh);
+  std::size_t m = 0;
+  hand_ik::hand::forEachParameter(
+      config.tracker, [&](const hand_ik::hand::ParameterInfo& info, const auto& field) {
+        ASSERT_LT(m, sent.size());
+        EXPECT_EQ(static_cast<double>(field), sent[m]) << "~" << info.path;
+        ++m;
+      });
+  EXPECT_EQ(m, sent.size());
+  pnh.deleteParam("");
+}
+
+// A tracker parameter of the wrong type is named by the loader (its value by validate()).
+TEST(NodeConfig, TrackerParameterOfTheWrongTypeIsNamed) {
+  ros::NodeHandle nh;
+  std::string map_path;
+  ASSERT_TRUE(ros::NodeHandle("~").getParam("marker_map_path", map_path));
+  const std::tuple<const char*, XmlRpc::XmlRpcValue, const char*> cases[] = {
+      {"continuity/max_joint_speed", XmlRpc::XmlRpcValue("fast"), "must be a number"},
+      // (roscpp's getParam rounds a double for an int: 2.5 would be read as 3.)
+      {"solver/max_iterations", XmlRpc::XmlRpcValue("many"), "has the wrong type"},
+      {"constraints/claw_prior", XmlRpc::XmlRpcValue("yes"), "has the wrong type"},
+  };
+  int i = 0;
+  for (const auto& [path, bad, what] : cases) {
+    ros::NodeHandle pnh("~wrong_type_" + std::to_string(i++));
+    pnh.setParam("marker_map_file", map_path);
+    pnh.setParam(path, bad);
+    std::string message = "no error";
+    try {
+      (void)hand_ik::node::loadConfig(nh, pnh);
+    } catch (const hand_ik::node::ConfigError& e) {
+      message = e.what();
+    }
+    EXPECT_EQ(message, "parameter " + pnh.resolveName(path) + " " + what);
+    pnh.deleteParam("");
+  }
 }
 
 }  // namespace
