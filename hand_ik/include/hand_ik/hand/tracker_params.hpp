@@ -8,7 +8,9 @@
 /// each. `TrackerParams::validate()` checks every entry's rule (the Tracker's constructor
 /// calls it; its std::invalid_argument names the ROS parameter path, e.g.
 /// "~continuity/max_joint_speed must be finite and >= 0 (m/s; 0: off), got -1") and the
-/// node's loader reads every entry from `~<path>`, so a parameter is added in one place.
+/// node's loader reads every entry from `~<path>`: the code names a parameter in one place.
+/// README and config/hand_ik.yaml list it too; test_hand_tracker_params checks them against
+/// the table.
 
 #include <string>
 #include <type_traits>
