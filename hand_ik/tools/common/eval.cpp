@@ -380,7 +380,9 @@ double Spread::range() const {
 }
 
 double RowScore::jerkRatio() const {
-  if (jerk_samples == 0 || !(jerk_sq_truth > 0.0)) return kNaN;
+  if (jerk_samples == 0) return kNaN;
+  const double truth_rms = std::sqrt(jerk_sq_truth / static_cast<double>(jerk_samples));
+  if (!(truth_rms >= kStillJerk)) return kNaN;
   return std::sqrt(jerk_sq_output / jerk_sq_truth);
 }
 double RowScore::jerkRms() const {

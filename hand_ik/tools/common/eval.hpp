@@ -97,6 +97,11 @@ struct Spread {
 
 /// Scores of one row of the table (a finger, the palm, or overall). Lengths in metres here;
 /// the table, CSV and JSON print millimetres and degrees.
+/// Jerk RMS (m/s^3) under which a row's ground truth counts as still (RowScore::jerkRatio):
+/// a still finger's truth is double rounding (10^-16 m over 10 ms steps cubed: about
+/// 10^-10 m/s^3); the slowest motion worth a ratio (1 um at 0.25 Hz) is 4e-6 m/s^3.
+inline constexpr double kStillJerk = 1e-6;
+
 struct RowScore {
   std::string name;
   Stat joint_centre_error;  ///< |output - truth| of each joint centre in each matched frame (m)
@@ -116,7 +121,9 @@ struct RowScore {
   std::vector<Spread> marker_spread;  ///< per unused marker on this finger (m)
   /// FingerStatus names (CONVERGED, UNREACHABLE, ...) → frames, from /hand_ik/status.
   std::map<std::string, std::size_t> finger_status;
-  /// Output jerk RMS / ground-truth jerk RMS over the same windows; NaN without truth.
+  /// Output jerk RMS / ground-truth jerk RMS over the same windows; NaN without truth, or
+  /// where the truth is still (its jerk RMS under kStillJerk: a finger the motion does not
+  /// move, whose ratio would be the output's noise over rounding error).
   [[nodiscard]] double jerkRatio() const;
   /// Output jerk RMS (m/s^3).
   [[nodiscard]] double jerkRms() const;

@@ -187,6 +187,22 @@ void writeBag(const std::string& path, const EvalHand& hand, const Spec& spec) {
   }
 }
 
+// A ratio against a still truth (a finger the motion does not move: its truth's jerk is
+// rounding error) is not a figure: NaN, printed "-", instead of 10^14.
+TEST(EvalRow, JerkRatioNeedsAMovingTruth) {
+  hand_ik::tools::RowScore row;
+  row.jerk_samples = 100;
+  row.jerk_sq_output = 100 * 400.0 * 400.0;  // 400 m/s^3 RMS
+  row.jerk_sq_truth = 100 * 200.0 * 200.0;   // 200 m/s^3 RMS
+  EXPECT_NEAR(row.jerkRatio(), 2.0, 1e-12);
+  row.jerk_sq_truth = 100 * 1e-9 * 1e-9;
+  EXPECT_TRUE(std::isnan(row.jerkRatio()));
+  row.jerk_sq_truth = 100 * 0.5 * hand_ik::tools::kStillJerk * hand_ik::tools::kStillJerk;
+  EXPECT_TRUE(std::isnan(row.jerkRatio()));
+  row.jerk_sq_truth = 100 * 2.0 * hand_ik::tools::kStillJerk * hand_ik::tools::kStillJerk;
+  EXPECT_TRUE(std::isfinite(row.jerkRatio()));
+}
+
 class Eval : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
