@@ -66,6 +66,26 @@ TEST(Accuracy, OccludedClosureEndsNearTheTruth) {
   fs::remove_all(work);
 }
 
+// The tracker issue's flick goal: hand_ik_bench_accuracy's seed_flick (fingers extending in
+// 60-80 ms, seed layout) within 3.5 mm joint-centre RMSE, its largest joint-centre error
+// within 30 mm and its tips on their markers (measured 3.05 mm, 18.8 mm, 99.3 %). Under a
+// 2 m/s joint-speed cap the flicks trailed their markers: 4.99 mm, 89.8 mm, 97.8 %.
+TEST(Accuracy, FlicksAreFollowed) {
+  const fs::path work = fs::path(::testing::TempDir()) / "hand_ik_accuracy_flick";
+  int scenarios = 0;
+  for (const auto& s : hand_ik::tools::standardScenarios("")) {
+    if (s.name != "seed_flick") continue;
+    const auto r = hand_ik::tools::runScenario(s, hand_ik::hand::TrackerParams{}, work.string());
+    const auto& overall = r.report.rows[hand_ik::tools::kToolFingers + 1];
+    EXPECT_LE(overall.joint_centre_error.rms(), 0.0035);
+    EXPECT_LE(overall.joint_centre_error.maxOrNaN(), 0.030);
+    EXPECT_GE(overall.tipFractionWithin(1e-3), 0.99);
+    ++scenarios;
+  }
+  EXPECT_EQ(scenarios, 1);
+  fs::remove_all(work);
+}
+
 // Constraints never create what they forbid: on the simulated fist closures (whose truth
 // violates no constraint), self-collision resolved along flexion adds no violated frame to
 // those of the tracker without it, clears some of its capsule overlaps, and moves no tip

@@ -124,7 +124,7 @@ struct TrackerParams {
     /// Relative to the palm, a solved finger's joint centres move at most
     /// max_joint_speed * dt per frame (m/s): a larger step is spread over frames, the tip
     /// residual showing the lag. Fingertips of fast flicks reach a few m/s. 0: off.
-    double max_joint_speed{2.0};
+    double max_joint_speed{5.0};
     /// Correlation time (s) of the coupling residual's prior (constraints.coupling_spread):
     /// how long a finger keeps its DIP/PIP ratio; 0: no memory (each frame's prior is the
     /// stationary one).
