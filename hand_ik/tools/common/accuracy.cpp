@@ -127,20 +127,6 @@ std::size_t track(const std::string& input, const std::string& scored, const han
   return frames;
 }
 
-std::string fmt(double v, int precision) {
-  if (!std::isfinite(v)) return "-";
-  std::ostringstream s;
-  s << std::fixed << std::setprecision(precision) << v;
-  return s.str();
-}
-
-std::string json(double v) {
-  if (!std::isfinite(v)) return "null";
-  std::ostringstream s;
-  s << std::setprecision(10) << v;
-  return s.str();
-}
-
 /// Largest over the finger (non-tip) markers of `get`; NaN without any.
 template <typename F>
 double overMarkers(const EvalReport& r, F get) {
@@ -301,12 +287,14 @@ void printAccuracyTable(std::ostream& out, const std::vector<AccuracyResult>& re
           << (truth ? v.transdigital.output_only : v.transdigital.output) << "/"
           << (truth ? v.self_collision.output_only : v.self_collision.output);
     out << std::left << std::setw(20) << a.scenario.name << std::right << std::setw(7) << a.frames
-        << std::setw(9) << fmt(f.rmse, 2) << std::setw(8) << fmt(f.max, 1) << std::setw(7)
-        << f.jumps << std::setw(6) << f.spurious << std::setw(10) << fmt(f.tip_fraction * 100.0, 2)
-        << std::setw(9) << fmt(f.middle_residual, 2) << std::setw(9) << fmt(f.middle_std, 2)
+        << std::setw(9) << formatFixed(f.rmse, 2) << std::setw(8) << formatFixed(f.max, 1)
+        << std::setw(7) << f.jumps << std::setw(6) << f.spurious << std::setw(10)
+        << formatFixed(f.tip_fraction * 100.0, 2) << std::setw(9)
+        << formatFixed(f.middle_residual, 2) << std::setw(9) << formatFixed(f.middle_std, 2)
         << std::setw(6) << f.violations << std::setw(11) << types.str() << std::setw(9)
-        << fmt(f.gap_end, 1) << std::setw(6) << f.gaps << std::setw(9)
-        << fmt(a.frames ? a.track_seconds * 1e6 / static_cast<double>(a.frames) : kNaN, 1) << "\n";
+        << formatFixed(f.gap_end, 1) << std::setw(6) << f.gaps << std::setw(9)
+        << formatFixed(a.frames ? a.track_seconds * 1e6 / static_cast<double>(a.frames) : kNaN, 1)
+        << "\n";
   }
   out << "\nlegend (lengths in mm):\n"
          "  jc_rmse, jc_max  joint-centre error against the truth, all 21 centres, every frame\n"
@@ -334,8 +322,8 @@ void printAccuracyTable(std::ostream& out, const std::vector<AccuracyResult>& re
                   bool at_most) {
     const bool met = std::isfinite(value) && (at_most ? value <= limit : value >= limit);
     out << "  " << std::left << std::setw(20) << name << std::setw(40) << what << std::right
-        << std::setw(10) << fmt(value, 3) << (at_most ? " <= " : " >= ") << std::left
-        << std::setw(8) << fmt(limit, 3) << (met ? "met" : "MISSED") << "\n";
+        << std::setw(10) << formatFixed(value, 3) << (at_most ? " <= " : " >= ") << std::left
+        << std::setw(8) << formatFixed(limit, 3) << (met ? "met" : "MISSED") << "\n";
   };
   for (const AccuracyResult& a : results) {
     const Figures f = figures(a);
@@ -382,19 +370,19 @@ void writeAccuracyJson(std::ostream& out, const std::vector<AccuracyResult>& res
     out << (i ? ",\n    " : "\n    ") << "{\"name\": \"" << a.scenario.name
         << "\", \"frames\": " << a.frames
         << ", \"has_ground_truth\": " << (a.report.has_ground_truth ? "true" : "false")
-        << ", \"joint_centre_rmse_mm\": " << json(f.rmse)
-        << ", \"joint_centre_max_mm\": " << json(f.max) << ", \"jumps\": " << f.jumps
+        << ", \"joint_centre_rmse_mm\": " << formatJson(f.rmse)
+        << ", \"joint_centre_max_mm\": " << formatJson(f.max) << ", \"jumps\": " << f.jumps
         << ", \"spurious_jumps\": " << f.spurious
-        << ", \"tip_residual_le_1mm_fraction\": " << json(f.tip_fraction)
+        << ", \"tip_residual_le_1mm_fraction\": " << formatJson(f.tip_fraction)
         << ", \"middle_markers_used\": " << (a.bone_markers_used ? "true" : "false")
-        << ", \"middle_residual_rmse_mm\": " << json(f.middle_residual)
-        << ", \"middle_distance_std_mm\": " << json(f.middle_std)
+        << ", \"middle_residual_rmse_mm\": " << formatJson(f.middle_residual)
+        << ", \"middle_distance_std_mm\": " << formatJson(f.middle_std)
         << ", \"violations\": " << f.violations << ", \"joint_limits\": " << counts(v.joint_limits)
         << ", \"transdigital\": " << counts(v.transdigital)
         << ", \"self_collision\": " << counts(v.self_collision) << ", \"gaps\": " << f.gaps
-        << ", \"gap_end_error_max_mm\": " << json(f.gap_end)
-        << ", \"track_seconds\": " << json(a.track_seconds)
-        << ", \"total_seconds\": " << json(a.total_seconds) << "}";
+        << ", \"gap_end_error_max_mm\": " << formatJson(f.gap_end)
+        << ", \"track_seconds\": " << formatJson(a.track_seconds)
+        << ", \"total_seconds\": " << formatJson(a.total_seconds) << "}";
   }
   out << "\n  ]\n}\n";
 }

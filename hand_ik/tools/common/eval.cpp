@@ -379,6 +379,20 @@ double Spread::range() const {
   return count < 2 ? kNaN : max - min;
 }
 
+std::string formatFixed(double v, int precision) {
+  if (!std::isfinite(v)) return "-";
+  std::ostringstream s;
+  s << std::fixed << std::setprecision(precision) << v;
+  return s.str();
+}
+
+std::string formatJson(double v) {
+  if (!std::isfinite(v)) return "null";
+  std::ostringstream s;
+  s << std::setprecision(10) << v;
+  return s.str();
+}
+
 double RowScore::jerkRatio() const {
   if (jerk_samples == 0) return kNaN;
   const double truth_rms = std::sqrt(jerk_sq_truth / static_cast<double>(jerk_samples));
@@ -805,20 +819,6 @@ EvalReport evaluateBag(const std::string& bag_path, const EvalHand& hand,
 
 namespace {
 
-std::string fmt(double v, int precision = 2) {
-  if (!std::isfinite(v)) return "-";
-  std::ostringstream s;
-  s << std::fixed << std::setprecision(precision) << v;
-  return s.str();
-}
-
-std::string json(double v) {
-  if (!std::isfinite(v)) return "null";
-  std::ostringstream s;
-  s << std::setprecision(10) << v;
-  return s.str();
-}
-
 std::string quoted(const std::string& s) {
   std::string out = "\"";
   for (const char c : s) {
@@ -841,13 +841,15 @@ void printTable(std::ostream& out, const EvalReport& r) {
         << "\n";
     for (const RowScore& row : r.rows) {
       out << std::left << std::setw(9) << row.name << std::right << std::setw(11)
-          << fmt(row.joint_centre_error.rms() * kMm, 3) << std::setw(10)
-          << fmt(row.joint_centre_error.maxOrNaN() * kMm, 3) << std::setw(15)
-          << fmt(row.joint_angle_error.rms() * kDeg, 3) << std::setw(12)
-          << fmt(row.tip_residual.rms() * kMm, 3) << std::setw(11) << fmt(row.jerkRatio(), 3)
-          << std::setw(7) << row.jumps << std::setw(6) << row.spurious_jumps << std::setw(10)
-          << fmt(row.tipFractionWithin(1e-3) * 100.0, 2) << std::setw(13)
-          << fmt(row.gap_end_error.maxOrNaN() * kMm, 2) << std::setw(6) << row.nan_count << "\n";
+          << formatFixed(row.joint_centre_error.rms() * kMm, 3) << std::setw(10)
+          << formatFixed(row.joint_centre_error.maxOrNaN() * kMm, 3) << std::setw(15)
+          << formatFixed(row.joint_angle_error.rms() * kDeg, 3) << std::setw(12)
+          << formatFixed(row.tip_residual.rms() * kMm, 3) << std::setw(11)
+          << formatFixed(row.jerkRatio(), 3) << std::setw(7) << row.jumps << std::setw(6)
+          << row.spurious_jumps << std::setw(10)
+          << formatFixed(row.tipFractionWithin(1e-3) * 100.0, 2) << std::setw(13)
+          << formatFixed(row.gap_end_error.maxOrNaN() * kMm, 2) << std::setw(6) << row.nan_count
+          << "\n";
     }
   } else {
     out << "(no ground truth: consistency figures)\n";
@@ -858,13 +860,15 @@ void printTable(std::ostream& out, const EvalReport& r) {
         << "\n";
     for (const RowScore& row : r.rows) {
       out << std::left << std::setw(9) << row.name << std::right << std::setw(14)
-          << fmt(row.boneLengthStd() * kMm, 3) << std::setw(15)
-          << fmt(row.boneLengthRange() * kMm, 3) << std::setw(16)
-          << fmt(row.markerSpreadStd() * kMm, 3) << std::setw(17)
-          << fmt(row.markerSpreadRange() * kMm, 3) << std::setw(12)
-          << fmt(row.tip_residual.rms() * kMm, 3) << std::setw(12) << fmt(row.jerkRms(), 1)
-          << std::setw(7) << row.jumps << std::setw(6) << row.spurious_jumps << std::setw(10)
-          << fmt(row.tipFractionWithin(1e-3) * 100.0, 2) << std::setw(6) << row.nan_count << "\n";
+          << formatFixed(row.boneLengthStd() * kMm, 3) << std::setw(15)
+          << formatFixed(row.boneLengthRange() * kMm, 3) << std::setw(16)
+          << formatFixed(row.markerSpreadStd() * kMm, 3) << std::setw(17)
+          << formatFixed(row.markerSpreadRange() * kMm, 3) << std::setw(12)
+          << formatFixed(row.tip_residual.rms() * kMm, 3) << std::setw(12)
+          << formatFixed(row.jerkRms(), 1) << std::setw(7) << row.jumps << std::setw(6)
+          << row.spurious_jumps << std::setw(10)
+          << formatFixed(row.tipFractionWithin(1e-3) * 100.0, 2) << std::setw(6) << row.nan_count
+          << "\n";
     }
   }
   out << "frames: reference " << r.reference_frames << ", output " << r.output_frames
@@ -872,9 +876,9 @@ void printTable(std::ostream& out, const EvalReport& r) {
       << ", out of order " << r.out_of_order_frames << ", duplicate " << r.duplicate_frames
       << ", tf lookup failures " << r.tf_lookup_failures << ", input frame gaps "
       << r.input_frame_gaps << "\n";
-  out << "latency (receipt - stamp) ms: mean " << fmt(r.latency.mean() * 1e3, 3) << ", p50 "
-      << fmt(r.latency_p50 * 1e3, 3) << ", p95 " << fmt(r.latency_p95 * 1e3, 3) << ", max "
-      << fmt(r.latency.count ? r.latency.max * 1e3 : kNaN, 3) << "\n";
+  out << "latency (receipt - stamp) ms: mean " << formatFixed(r.latency.mean() * 1e3, 3) << ", p50 "
+      << formatFixed(r.latency_p50 * 1e3, 3) << ", p95 " << formatFixed(r.latency_p95 * 1e3, 3)
+      << ", max " << formatFixed(r.latency.count ? r.latency.max * 1e3 : kNaN, 3) << "\n";
   const ConstraintViolations& v = r.violations;
   out << "constraint violations, frames output / truth / output only: joint limits "
       << v.joint_limits.output << " / " << v.joint_limits.truth << " / "
@@ -885,9 +889,9 @@ void printTable(std::ostream& out, const EvalReport& r) {
       << v.any.output_only << " (of " << v.any.frames << ")\n";
   for (const MarkerConsistency& m : r.markers) {
     out << "marker " << m.label << " (" << m.finger << " bone " << m.bone << "): residual rms "
-        << fmt(m.residual.rms() * kMm, 3) << " mm, distance to bone mean "
-        << fmt(m.distance.mean() * kMm, 3) << " std " << fmt(m.distance.stddev() * kMm, 3)
-        << " mm\n";
+        << formatFixed(m.residual.rms() * kMm, 3) << " mm, distance to bone mean "
+        << formatFixed(m.distance.mean() * kMm, 3) << " std "
+        << formatFixed(m.distance.stddev() * kMm, 3) << " mm\n";
   }
   if (!r.status_counts.empty()) {
     out << "status:";
@@ -902,7 +906,7 @@ void writeSummaryCsv(std::ostream& out, const EvalReport& r) {
          "bone_length_range_mm,marker_spread_std_mm,marker_spread_range_mm,spurious_jumps,"
          "tip_residual_p99_mm,tip_residual_le_1mm_fraction,gaps,gap_end_error_max_mm,"
          "gap_end_error_rms_mm\n";
-  auto c = [](double v) { return std::isfinite(v) ? json(v) : std::string(); };
+  auto c = [](double v) { return std::isfinite(v) ? formatJson(v) : std::string(); };
   for (const RowScore& row : r.rows) {
     out << row.name << ',' << c(row.joint_centre_error.rms() * kMm) << ','
         << c(row.joint_centre_error.maxOrNaN() * kMm) << ','
@@ -925,10 +929,10 @@ void writeFramesCsv(std::ostream& out, const EvalReport& r) {
     for (const char* a : {"x", "y", "z"}) out << ',' << r.trace_finger << "_tip_" << w << '_' << a;
   }
   out << '\n';
-  auto c = [](double v) { return std::isfinite(v) ? json(v) : std::string("nan"); };
+  auto c = [](double v) { return std::isfinite(v) ? formatJson(v) : std::string("nan"); };
   out << std::setprecision(12);
   for (const FrameRecord& f : r.frames) {
-    out << json(f.time);
+    out << formatJson(f.time);
     for (const double e : f.error) out << ',' << c(e * kMm);
     for (const Eigen::Vector3d* v : {&f.trace_output, &f.trace_truth, &f.trace_marker}) {
       for (int a = 0; a < 3; ++a) out << ',' << c((*v)[a]);
@@ -949,9 +953,10 @@ void writeJson(std::ostream& out, const EvalReport& r) {
       << ", \"tf_lookup_failures\": " << r.tf_lookup_failures
       << ", \"input_frame_gaps\": " << r.input_frame_gaps << "},\n";
   out << "  \"latency_ms\": {\"count\": " << r.latency.count
-      << ", \"mean\": " << json(r.latency.mean() * 1e3)
-      << ", \"p50\": " << json(r.latency_p50 * 1e3) << ", \"p95\": " << json(r.latency_p95 * 1e3)
-      << ", \"max\": " << json(r.latency.count ? r.latency.max * 1e3 : kNaN) << "},\n";
+      << ", \"mean\": " << formatJson(r.latency.mean() * 1e3)
+      << ", \"p50\": " << formatJson(r.latency_p50 * 1e3)
+      << ", \"p95\": " << formatJson(r.latency_p95 * 1e3)
+      << ", \"max\": " << formatJson(r.latency.count ? r.latency.max * 1e3 : kNaN) << "},\n";
   out << "  \"status\": {";
   bool first = true;
   for (const auto& [name, n] : r.status_counts) {
@@ -970,36 +975,37 @@ void writeJson(std::ostream& out, const EvalReport& r) {
   violation("self_collision", r.violations.self_collision);
   out << ", ";
   violation("any", r.violations.any);
-  out << ", \"min_capsule_gap_output_mm\": " << json(r.violations.min_capsule_gap_output * kMm)
-      << ", \"min_capsule_gap_truth_mm\": " << json(r.violations.min_capsule_gap_truth * kMm);
+  out << ", \"min_capsule_gap_output_mm\": "
+      << formatJson(r.violations.min_capsule_gap_output * kMm)
+      << ", \"min_capsule_gap_truth_mm\": " << formatJson(r.violations.min_capsule_gap_truth * kMm);
   out << "},\n  \"rows\": {\n";
   for (std::size_t i = 0; i < r.rows.size(); ++i) {
     const RowScore& row = r.rows[i];
     out << "    " << quoted(row.name) << ": {"
-        << "\"joint_centre_rmse_mm\": " << json(row.joint_centre_error.rms() * kMm)
-        << ", \"joint_centre_max_mm\": " << json(row.joint_centre_error.maxOrNaN() * kMm)
+        << "\"joint_centre_rmse_mm\": " << formatJson(row.joint_centre_error.rms() * kMm)
+        << ", \"joint_centre_max_mm\": " << formatJson(row.joint_centre_error.maxOrNaN() * kMm)
         << ", \"joint_centre_samples\": " << row.joint_centre_error.count
-        << ", \"joint_angle_rmse_deg\": " << json(row.joint_angle_error.rms() * kDeg)
-        << ", \"joint_angle_max_deg\": " << json(row.joint_angle_error.maxOrNaN() * kDeg)
+        << ", \"joint_angle_rmse_deg\": " << formatJson(row.joint_angle_error.rms() * kDeg)
+        << ", \"joint_angle_max_deg\": " << formatJson(row.joint_angle_error.maxOrNaN() * kDeg)
         << ", \"joint_angle_samples\": " << row.joint_angle_error.count
-        << ", \"tip_residual_rmse_mm\": " << json(row.tip_residual.rms() * kMm)
-        << ", \"tip_residual_max_mm\": " << json(row.tip_residual.maxOrNaN() * kMm)
-        << ", \"jerk_ratio\": " << json(row.jerkRatio())
-        << ", \"jerk_rms_m_s3\": " << json(row.jerkRms()) << ", \"jumps\": " << row.jumps
+        << ", \"tip_residual_rmse_mm\": " << formatJson(row.tip_residual.rms() * kMm)
+        << ", \"tip_residual_max_mm\": " << formatJson(row.tip_residual.maxOrNaN() * kMm)
+        << ", \"jerk_ratio\": " << formatJson(row.jerkRatio())
+        << ", \"jerk_rms_m_s3\": " << formatJson(row.jerkRms()) << ", \"jumps\": " << row.jumps
         << ", \"nan_count\": " << row.nan_count
-        << ", \"bone_length_std_mm\": " << json(row.boneLengthStd() * kMm)
-        << ", \"bone_length_range_mm\": " << json(row.boneLengthRange() * kMm)
-        << ", \"marker_spread_std_mm\": " << json(row.markerSpreadStd() * kMm)
-        << ", \"marker_spread_range_mm\": " << json(row.markerSpreadRange() * kMm)
+        << ", \"bone_length_std_mm\": " << formatJson(row.boneLengthStd() * kMm)
+        << ", \"bone_length_range_mm\": " << formatJson(row.boneLengthRange() * kMm)
+        << ", \"marker_spread_std_mm\": " << formatJson(row.markerSpreadStd() * kMm)
+        << ", \"marker_spread_range_mm\": " << formatJson(row.markerSpreadRange() * kMm)
         << ", \"spurious_jumps\": " << row.spurious_jumps
         << ", \"spurious_judged\": " << row.spurious_judged
         << ", \"tip_residual_samples\": " << row.tip_residuals.size()
-        << ", \"tip_residual_p99_mm\": " << json(row.tipPercentile(0.99) * kMm)
-        << ", \"tip_residual_p995_mm\": " << json(row.tipPercentile(0.995) * kMm)
-        << ", \"tip_residual_le_1mm_fraction\": " << json(row.tipFractionWithin(1e-3))
+        << ", \"tip_residual_p99_mm\": " << formatJson(row.tipPercentile(0.99) * kMm)
+        << ", \"tip_residual_p995_mm\": " << formatJson(row.tipPercentile(0.995) * kMm)
+        << ", \"tip_residual_le_1mm_fraction\": " << formatJson(row.tipFractionWithin(1e-3))
         << ", \"gaps\": " << row.gaps
-        << ", \"gap_end_error_max_mm\": " << json(row.gap_end_error.maxOrNaN() * kMm)
-        << ", \"gap_end_error_rms_mm\": " << json(row.gap_end_error.rms() * kMm)
+        << ", \"gap_end_error_max_mm\": " << formatJson(row.gap_end_error.maxOrNaN() * kMm)
+        << ", \"gap_end_error_rms_mm\": " << formatJson(row.gap_end_error.rms() * kMm)
         << ", \"finger_status\": {";
     bool first_status = true;
     for (const auto& [name, n] : row.finger_status) {
@@ -1014,11 +1020,11 @@ void writeJson(std::ostream& out, const EvalReport& r) {
     out << (i ? ",\n    " : "\n    ") << "{\"label\": " << quoted(m.label)
         << ", \"finger\": " << quoted(m.finger) << ", \"bone\": " << m.bone
         << ", \"samples\": " << m.distance.count
-        << ", \"distance_mean_mm\": " << json(m.distance.mean() * kMm)
-        << ", \"distance_std_mm\": " << json(m.distance.stddev() * kMm)
-        << ", \"distance_range_mm\": " << json(m.distance.range() * kMm)
-        << ", \"residual_rmse_mm\": " << json(m.residual.rms() * kMm)
-        << ", \"residual_max_mm\": " << json(m.residual.maxOrNaN() * kMm) << "}";
+        << ", \"distance_mean_mm\": " << formatJson(m.distance.mean() * kMm)
+        << ", \"distance_std_mm\": " << formatJson(m.distance.stddev() * kMm)
+        << ", \"distance_range_mm\": " << formatJson(m.distance.range() * kMm)
+        << ", \"residual_rmse_mm\": " << formatJson(m.residual.rms() * kMm)
+        << ", \"residual_max_mm\": " << formatJson(m.residual.maxOrNaN() * kMm) << "}";
   }
   out << (r.markers.empty() ? "]\n" : "\n  ]\n") << "}\n";
 }

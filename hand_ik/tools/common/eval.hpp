@@ -97,6 +97,12 @@ struct Spread {
 
 /// Scores of one row of the table (a finger, the palm, or overall). Lengths in metres here;
 /// the table, CSV and JSON print millimetres and degrees.
+/// The tables' and JSON's number formats (hand_ik_eval, hand_ik_bench_accuracy): fixed
+/// with `precision` decimals, "-" when not finite; JSON with 10 significant digits, null
+/// when not finite.
+[[nodiscard]] std::string formatFixed(double v, int precision = 2);
+[[nodiscard]] std::string formatJson(double v);
+
 /// Jerk RMS (m/s^3) under which a row's ground truth counts as still (RowScore::jerkRatio):
 /// a still finger's truth is double rounding (10^-16 m over 10 ms steps cubed: about
 /// 10^-10 m/s^3); the slowest motion worth a ratio (1 um at 0.25 Hz) is 4e-6 m/s^3.
