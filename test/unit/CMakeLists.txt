@@ -73,12 +73,20 @@ target_include_directories(test_eval SYSTEM PRIVATE ${catkin_INCLUDE_DIRS})
 target_link_libraries(test_eval ${catkin_LIBRARIES})
 add_dependencies(test_eval hand_ik_msgs_generate_messages_cpp hand_ik_eval)
 target_compile_definitions(test_eval PRIVATE HAND_IK_EVAL_EXE="$<TARGET_FILE:hand_ik_eval>")
+# The tools' URDF reader: its skin slide against the core's HandModel (two independent
+# readings), its errors, its allocation-free forward kinematics.
+hand_ik_add_unit_test(test_urdf_tree tools/urdf_tree_test.cpp
+  LIBS hand_ik_tools_common hand_ik_core hand_ik_test_support)
+target_include_directories(test_urdf_tree SYSTEM PRIVATE ${catkin_INCLUDE_DIRS})
+target_link_libraries(test_urdf_tree ${catkin_LIBRARIES})
+add_dependencies(test_urdf_tree hand_ik_msgs_generate_messages_cpp)
 # KDL (kdl_parser) is the simulator's independent FK oracle; only this test links it.
 hand_ik_add_unit_test(test_sim tools/sim_test.cpp LIBS hand_ik_tools_common hand_ik_core)
 target_include_directories(test_sim SYSTEM PRIVATE ${catkin_INCLUDE_DIRS} ${orocos_kdl_INCLUDE_DIRS})
 target_link_libraries(test_sim ${catkin_LIBRARIES} ${orocos_kdl_LIBRARIES})
-add_dependencies(test_sim hand_ik_msgs_generate_messages_cpp hand_ik_sim)
-target_compile_definitions(test_sim PRIVATE HAND_IK_SIM_EXE="$<TARGET_FILE:hand_ik_sim>")
+add_dependencies(test_sim hand_ik_msgs_generate_messages_cpp hand_ik_sim hand_ik_make_urdf)
+target_compile_definitions(test_sim PRIVATE HAND_IK_SIM_EXE="$<TARGET_FILE:hand_ik_sim>"
+  HAND_IK_MAKE_URDF_EXE="$<TARGET_FILE:hand_ik_make_urdf>")
 
 hand_ik_add_unit_test(test_sim_motions tools/sim_motions_test.cpp LIBS hand_ik_tools_common hand_ik_core)
 target_include_directories(test_sim_motions SYSTEM PRIVATE ${catkin_INCLUDE_DIRS})

@@ -36,8 +36,10 @@ struct CheckOptions {
   std::string topic{"/markers"};
   long first{0};  ///< first frame used (0-based)
   long last{-1};  ///< last frame used (inclusive); < 0: the last frame
-  /// A finger joint within this of a limit (rad) is at the limit (the tracker clamps there).
-  double limit_tolerance{1e-4};
+  /// A finger joint within this of a limit (rad) is at the limit: the tracker clamps a joint
+  /// onto the limit's value itself (std::min/max), so this only absorbs rounding (a DIP
+  /// coupled to a PIP clamped at lower / ratio); a joint merely near a limit is not counted.
+  double limit_tolerance{1e-6};
   /// Optional second model (e.g. OTHER's own calibration) compared with `urdf`: its bone
   /// lengths, and which joints at a limit of `urdf` it would have allowed further (its
   /// limit wider by more than reference_limit_margin, rad).

@@ -613,12 +613,23 @@ EvalReport evaluateBag(const std::string& bag_path, const EvalHand& hand,
       Eigen::Isometry3d pose;
       if (lookup(tracked_name[i], pose)) f.pos[i] = pose.translation();
     }
+    // A marker where the URDF puts it on its bone's output pose: its offset, plus its skin
+    // slide times the output angle of the joint moving the bone (NaN if that is missing).
     f.predicted_marker.assign(hand.markers.size(), Eigen::Vector3d::Constant(kNaN));
     for (std::size_t m = 0; m < hand.markers.size(); ++m) {
-      if (hand.markers[m].finger < 0) continue;
+      const MappedMarker& mm = hand.markers[m];
+      if (mm.finger < 0) continue;
+      double slide_q = 0.0;
+      if (mm.slide_joint >= 0) {
+        slide_q = kNaN;
+        const std::string& joint = tree.jointNames()[static_cast<std::size_t>(mm.slide_joint)];
+        for (std::size_t i = 0; i < js.msg.name.size() && i < js.msg.position.size(); ++i) {
+          if (js.msg.name[i] == joint) slide_q = js.msg.position[i];
+        }
+      }
       Eigen::Isometry3d pose;
-      if (lookup(tree.links()[hand.markers[m].bone_link].name, pose)) {
-        f.predicted_marker[m] = pose * hand.markers[m].offset;
+      if (lookup(tree.links()[mm.bone_link].name, pose)) {
+        f.predicted_marker[m] = pose * (mm.offset + mm.slide * slide_q);
       }
     }
     out_index[stamp] = out.size();

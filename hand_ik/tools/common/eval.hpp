@@ -153,8 +153,9 @@ struct MarkerConsistency {
   std::string finger;
   int bone{-1};
   Spread distance;  ///< distance from the measured marker to its bone segment (m)
-  /// |output pose of its bone x the map's offset - measured| (m): small when the tracker
-  /// fits the marker, whatever it does with it otherwise.
+  /// |output pose of its bone x (the map's offset + its skin slide x the output angle of the
+  /// bone's joint) - measured| (m): small when the tracker fits the marker, whatever it does
+  /// with it otherwise.
   Stat residual;
 };
 

@@ -955,8 +955,10 @@ SimSummary simulate(const SimOptions& options, rosbag::Bag& bag, Progress* progr
       mk.residual = -1.0F;
       Eigen::Vector3d p = poses[static_cast<std::size_t>(markers[m].link_index)].translation();
       if (options.marker_offset_noise > 0.0) {
+        const double slide_q =
+            markers[m].slide_joint >= 0 ? q[static_cast<std::size_t>(markers[m].slide_joint)] : 0.0;
         p = poses[static_cast<std::size_t>(markers[m].bone_link)] *
-            (markers[m].offset + offset_noise[m]);
+            (markers[m].offset + offset_noise[m] + markers[m].slide * slide_q);
       }
       // Fixed draw order per marker: 3 normals, then 2 uniforms (occlusion start, length).
       const Eigen::Vector3d n(standardNormal(rng), standardNormal(rng), standardNormal(rng));

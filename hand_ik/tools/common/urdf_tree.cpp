@@ -4,8 +4,10 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include <tinyxml2.h>
 #include <urdf_model/model.h>
 #include <urdf_parser/urdf_parser.h>
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -25,6 +27,45 @@ std::string readFile(const std::string& path, const char* what) {
   std::stringstream s;
   s << in.rdbuf();
   return s.str();
+}
+
+/// link name -> its skin slide (m/rad), from the `<hand_ik_skin_slide xyz="sx sy sz"/>`
+/// child of a `<link>`. Throws ToolConfigError naming the link if xyz is not three finite
+/// numbers.
+std::map<std::string, Eigen::Vector3d> readSkinSlides(const std::string& xml) {
+  std::map<std::string, Eigen::Vector3d> out;
+  tinyxml2::XMLDocument doc;
+  if (doc.Parse(xml.c_str(), xml.size()) != tinyxml2::XML_SUCCESS) return out;
+  const tinyxml2::XMLElement* robot = doc.FirstChildElement("robot");
+  if (robot == nullptr) return out;
+  for (const tinyxml2::XMLElement* link = robot->FirstChildElement("link"); link != nullptr;
+       link = link->NextSiblingElement("link")) {
+    const tinyxml2::XMLElement* e = link->FirstChildElement("hand_ik_skin_slide");
+    if (e == nullptr) continue;
+    const char* name = link->Attribute("name");
+    const std::string link_name = name != nullptr ? name : "";
+    const char* text = e->Attribute("xyz");
+    const std::string xyz = text != nullptr ? text : "";
+    Eigen::Vector3d v;
+    const char* p = xyz.c_str();
+    bool ok = true;
+    for (int k = 0; k < 3 && ok; ++k) {
+      char* end = nullptr;
+      v[k] = std::strtod(p, &end);
+      ok = end != p && std::isfinite(v[k]);
+      p = end;
+    }
+    while (ok && *p != '\0') ok = std::isspace(static_cast<unsigned char>(*p++)) != 0;
+    if (!ok) {
+      throw ToolConfigError("link '" + link_name + "': <hand_ik_skin_slide xyz=\"" + xyz +
+                            "\"/> must be three finite numbers (m/rad)");
+    }
+    if (e->NextSiblingElement("hand_ik_skin_slide") != nullptr) {
+      throw ToolConfigError("link '" + link_name + "' has more than one <hand_ik_skin_slide/>");
+    }
+    out[link_name] = v;
+  }
+  return out;
 }
 
 }  // namespace
@@ -66,6 +107,32 @@ UrdfTree UrdfTree::fromString(const std::string& xml, const std::string& root) {
         for (const urdf::LinkSharedPtr& child : link->child_links) add(child, self);
       };
   add(root_link, -1);
+
+  // Skin slides: in the frame of the nearest link at or above the slid one that a movable
+  // joint moves, scaled by that joint's angle.
+  for (const auto& [name, slide] : readSkinSlides(xml)) {
+    const int i = tree.linkIndex(name);
+    if (i < 0) {
+      throw ToolConfigError("link '" + name +
+                            "': <hand_ik_skin_slide/> on a link that is not below '" + root + "'");
+    }
+    if (!model->getLink(name)->child_links.empty()) {
+      throw ToolConfigError("link '" + name +
+                            "': <hand_ik_skin_slide/> on a link with child links (a slide moves "
+                            "a marker link, a leaf)");
+    }
+    int bone = i;
+    while (bone >= 0 && tree.links_[static_cast<std::size_t>(bone)].joint < 0)
+      bone = tree.links_[static_cast<std::size_t>(bone)].parent;
+    if (bone < 0) {
+      throw ToolConfigError("link '" + name +
+                            "': <hand_ik_skin_slide/> on a marker that no revolute joint moves");
+    }
+    Link& l = tree.links_[static_cast<std::size_t>(i)];
+    l.slide = slide;
+    l.slide_bone = bone;
+    l.slide_joint = tree.links_[static_cast<std::size_t>(bone)].joint;
+  }
   return tree;
 }
 
@@ -100,7 +167,10 @@ int UrdfTree::requireJoint(const std::string& name) const {
 }
 
 void UrdfTree::scale(double factor) {
-  for (Link& l : links_) l.origin.translation() *= factor;
+  for (Link& l : links_) {
+    l.origin.translation() *= factor;
+    l.slide *= factor;
+  }
 }
 
 void UrdfTree::forwardKinematics(const std::vector<double>& q,
@@ -116,6 +186,12 @@ void UrdfTree::forwardKinematics(const std::vector<double>& q,
     Eigen::Isometry3d t = poses[static_cast<std::size_t>(l.parent)] * l.origin;
     if (l.joint >= 0) {
       t.rotate(Eigen::AngleAxisd(q[static_cast<std::size_t>(l.joint)], l.axis));
+    }
+    if (l.slide_joint >= 0) {
+      const auto bone = static_cast<std::size_t>(l.slide_bone);
+      const Eigen::Isometry3d& bone_pose = bone == i ? t : poses[bone];
+      t.translation() +=
+          bone_pose.linear() * (l.slide * q[static_cast<std::size_t>(l.slide_joint)]);
     }
     poses[i] = t;
   }
@@ -182,6 +258,11 @@ std::vector<MappedMarker> parseMarkerMapForTools(const std::string& yaml_text,
     m.bone_link = b;
     m.offset = rest[static_cast<std::size_t>(b)].inverse() *
                rest[static_cast<std::size_t>(m.link_index)].translation();
+    const UrdfTree::Link& ml = tree.links()[static_cast<std::size_t>(m.link_index)];
+    if (ml.slide_joint >= 0) {  // its slide's bone is the marker's bone (the same search)
+      m.slide = ml.slide;
+      m.slide_joint = ml.slide_joint;
+    }
     for (int f = 0; f < kToolFingers; ++f) {
       const auto& fl = layout.fingers[static_cast<std::size_t>(f)];
       const int abduction_link = tree.jointLink(fl.joint[0]);
@@ -217,6 +298,16 @@ std::string defaultConfigPath(const std::string& relative) {
     if (fs::exists(p)) return p.string();
   }
   return (fs::path(HAND_IK_SOURCE_DIR) / relative).string();
+}
+
+std::string defaultRealRecordingPath() {
+  namespace fs = std::filesystem;
+  if (const char* env = std::getenv("HAND_IK_REAL_RECORDING")) return env;
+  const std::string beside = defaultConfigPath("../shared/data/qualisys_right_hand_glove.tsv");
+  for (const std::string& p :
+       {beside, std::string("/work/shared/data/qualisys_right_hand_glove.tsv")})
+    if (fs::exists(p)) return p;
+  return beside;
 }
 
 }  // namespace hand_ik::tools

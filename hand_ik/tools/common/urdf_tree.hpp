@@ -3,7 +3,9 @@
 /// kinematics of every link, and the finger structure of the naming conventions (which
 /// links are the joint centres of which finger). Deliberately independent of
 /// hand_ik::hand::HandModel, so that the simulator and the evaluator do not share code with
-/// the solver they score. Configuration-time only: errors throw ToolConfigError.
+/// the solver they score. Reads our `<hand_ik_skin_slide xyz="sx sy sz"/>` element of a
+/// link (docs/hand_model.md, "Skin slide") from the URDF text itself, as urdfdom drops it.
+/// Configuration-time only: errors throw ToolConfigError.
 
 #include <array>
 #include <map>
@@ -34,6 +36,12 @@ class UrdfTree {
     int joint{-1};           ///< movable joint index, -1 for fixed
     Eigen::Isometry3d origin{Eigen::Isometry3d::Identity()};
     Eigen::Vector3d axis{Eigen::Vector3d::UnitZ()};
+    /// Skin slide (m/rad): the link's origin moves by slide * q[slide_joint] in the frame of
+    /// slide_bone, the nearest link at or above it that a movable joint moves; slide_joint is
+    /// that link's joint (-1: no slide). Only on a leaf link (a marker link).
+    Eigen::Vector3d slide{Eigen::Vector3d::Zero()};
+    int slide_joint{-1};
+    int slide_bone{-1};
   };
 
   [[nodiscard]] static UrdfTree fromString(const std::string& xml,
@@ -54,10 +62,12 @@ class UrdfTree {
   /// Link of joint j's child.
   [[nodiscard]] int jointLink(int j) const { return joint_link_[static_cast<std::size_t>(j)]; }
 
-  /// Multiplies every joint origin's translation by `factor` (a bigger or smaller hand).
+  /// Multiplies every joint origin's translation and every skin slide by `factor` (a bigger
+  /// or smaller hand, its skin sliding in proportion).
   void scale(double factor);
 
-  /// Pose of every link in the world: root_in_world * origins * joint rotations.
+  /// Pose of every link in the world: root_in_world * origins * joint rotations, a link with
+  /// a skin slide moved by R_bone * slide * q. Allocates nothing once `poses` has the size.
   void forwardKinematics(const std::vector<double>& q, const Eigen::Isometry3d& root_in_world,
                          std::vector<Eigen::Isometry3d>& poses) const;
 
@@ -97,6 +107,10 @@ struct MappedMarker {
   /// and the marker's constant offset in that link's frame.
   int bone_link{-1};
   Eigen::Vector3d offset{Eigen::Vector3d::Zero()};
+  /// Its link's skin slide (UrdfTree::Link::slide, in bone_link's frame, m/rad) and the
+  /// joint it scales with (-1: none): in bone_link it is at offset + slide * q[slide_joint].
+  Eigen::Vector3d slide{Eigen::Vector3d::Zero()};
+  int slide_joint{-1};
   int finger{-1};      ///< finger whose centre links contain bone_link, -1 for the palm
   int bone{-1};        ///< 0..2: bone from centre[bone] to centre[bone + 1]; -1 for the palm
   bool is_tip{false};  ///< the marker of `marker_<f>_tip`
@@ -116,5 +130,11 @@ struct MappedMarker {
 /// $HAND_IK_SHARE if set, else the install share directory, else the source tree the tool was
 /// built from (the first where it exists).
 [[nodiscard]] std::string defaultConfigPath(const std::string& relative);
+
+/// The real glove recording (qualisys_right_hand_glove.tsv) the benchmarks default to:
+/// $HAND_IK_REAL_RECORDING if set, else ../shared/data/ beside the package's share directory
+/// or source tree (defaultConfigPath), else /work/shared/data/; the first that exists, else
+/// the source tree's path (so that the error of reading it names where it was looked for).
+[[nodiscard]] std::string defaultRealRecordingPath();
 
 }  // namespace hand_ik::tools

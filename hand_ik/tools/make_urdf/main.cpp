@@ -1,4 +1,5 @@
 // hand_ik_make_urdf: writes the URDF of an anthropometric human hand (hand_ik::hand).
+#include <cmath>
 #include <cstdlib>
 #include <fstream>
 #include <iostream>
@@ -10,7 +11,7 @@ namespace {
 
 constexpr const char* kUsage =
     "Usage: hand_ik_make_urdf [--side right|left] [--hand-length M] [--hand-breadth M]\n"
-    "                         [-o FILE]\n"
+    "                         [--middle-marker-slide X,Y,Z] [-o FILE]\n"
     "\n"
     "Writes the URDF of a human hand scaled from hand length (wrist crease to the tip of\n"
     "the middle finger) and hand breadth (across the metacarpal heads), with the\n"
@@ -22,6 +23,10 @@ constexpr const char* kUsage =
     "  --side right|left   handedness (default right); left is the mirror image (y -> -y)\n"
     "  --hand-length M     metres (default 0.19)\n"
     "  --hand-breadth M    metres (default 0.085)\n"
+    "  --middle-marker-slide X,Y,Z  skin slide of every marker_<finger>_middle, mm per\n"
+    "                      radian of the joint moving its bone, in the bone's frame (x\n"
+    "                      along the bone, y the joint's axis, z dorsal; right-hand\n"
+    "                      geometry, mirrored for left): <hand_ik_skin_slide/> (default none)\n"
     "  -o FILE             output file (default: standard output)\n"
     "  -h, --help          this text\n"
     "\n"
@@ -43,6 +48,25 @@ double parseMetres(const std::string& flag, const std::string& text) {
   return v;
 }
 
+/// "X,Y,Z" in mm/rad -> m/rad; exits with a message naming the flag on anything else.
+Eigen::Vector3d parseSlide(const std::string& flag, const std::string& text) {
+  Eigen::Vector3d v;
+  const char* p = text.c_str();
+  bool ok = true;
+  for (int k = 0; k < 3 && ok; ++k) {
+    char* end = nullptr;
+    v[k] = std::strtod(p, &end);
+    ok = end != p && std::isfinite(v[k]);
+    p = end;
+    if (ok && k < 2) ok = *p++ == ',';
+  }
+  if (!ok || *p != '\0') {
+    std::cerr << "hand_ik_make_urdf: " << flag << " needs X,Y,Z in mm/rad, got '" << text << "'\n";
+    std::exit(2);
+  }
+  return v * 1e-3;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -50,6 +74,7 @@ int main(int argc, char** argv) {
   Side side = Side::kRight;
   double length = hand_ik::hand::kDefaultHandLength;
   double breadth = hand_ik::hand::kDefaultHandBreadth;
+  Eigen::Vector3d slide = Eigen::Vector3d::Zero();
   std::string output;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -77,6 +102,8 @@ int main(int argc, char** argv) {
       length = parseMetres(a, value());
     } else if (a == "--hand-breadth") {
       breadth = parseMetres(a, value());
+    } else if (a == "--middle-marker-slide") {
+      slide = parseSlide(a, value());
     } else if (a == "-o" || a == "--output") {
       output = value();
     } else {
@@ -86,8 +113,9 @@ int main(int argc, char** argv) {
   }
   std::string urdf;
   try {
-    urdf =
-        hand_ik::hand::makeHandUrdf(hand_ik::hand::anthropometricDimensions(length, breadth), side);
+    hand_ik::hand::HandDimensions dims = hand_ik::hand::anthropometricDimensions(length, breadth);
+    for (hand_ik::hand::FingerDimensions& f : dims.finger) f.middle_marker_slide = slide;
+    urdf = hand_ik::hand::makeHandUrdf(dims, side);
   } catch (const std::exception& e) {
     std::cerr << "hand_ik_make_urdf: " << e.what() << "\n";
     return 1;

@@ -323,9 +323,7 @@ tools::CheckResult checkOnFrames(const CalibrationResult& fitted,
   o.first = first;
   o.last = last;
   o.work_dir = (dir / "work").string();
-  // Clamped: the tracker puts a joint exactly on its limit; 1e-6 rad leaves out joints merely
-  // near one (the tool's default, 1e-4, counts those as well).
-  o.limit_tolerance = 1e-6;
+  // "At a limit" with the tool's default tolerance (CheckOptions::limit_tolerance).
   const tools::CheckResult c = tools::checkCalibration(o, TrackerParams{});
   fs::remove_all(dir);
   return c;

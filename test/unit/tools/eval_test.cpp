@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <iostream>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -20,9 +21,12 @@
 #include <sensor_msgs/JointState.h>
 #include <tf2_msgs/TFMessage.h>
 
+#include "common/accuracy.hpp"
 #include "common/bag_util.hpp"
 #include "common/eval.hpp"
+#include "common/sim.hpp"
 #include "common/urdf_tree.hpp"
+#include "hand_ik/hand/urdf_generator.hpp"
 
 namespace {
 
@@ -578,6 +582,92 @@ TEST_F(Eval, FingertipErrorAtTheEndOfAnOcclusionGap) {
   EvalOptions strict;
   strict.gap_min_frames = 41;
   EXPECT_EQ(score("gap41", gap, strict).rows[kIndex].gaps, 0u);
+}
+
+// A glove whose middle markers slide (6 mm/rad along the bone, 8 dorsal), simulated with
+// 0.5 mm noise per axis. hand_ik_eval reads the slide from the URDF: the truth scored
+// against itself has each *_middle residual at the noise (0.87 mm RMS), and the output of
+// the tracker run with the same subject (and the simulator's noise model, as
+// hand_ik_bench_accuracy's simulated scenarios) has it near the noise too. Scored with the
+// same URDF without the element, both are the rigid marker's, millimetres larger.
+TEST(EvalSkinSlide, MiddleResidualOfASlidingGloveIsTheSlidMarkers) {
+  const fs::path dir = fs::path(::testing::TempDir()) / "hand_ik_eval_test_slide";
+  fs::create_directories(dir);
+  hand_ik::hand::HandDimensions dims = hand_ik::hand::anthropometricDimensions();
+  for (auto& f : dims.finger) f.middle_marker_slide = Eigen::Vector3d(0.006, 0.0, 0.008);
+  const std::string slid_xml = hand_ik::hand::makeHandUrdf(dims, hand_ik::hand::Side::kRight);
+  std::string rigid_xml;
+  std::istringstream lines(slid_xml);
+  int removed = 0;
+  for (std::string line; std::getline(lines, line);) {
+    if (line.find("<hand_ik_skin_slide") != std::string::npos) {
+      ++removed;
+    } else {
+      rigid_xml += line + "\n";
+    }
+  }
+  ASSERT_EQ(removed, 5);
+  const std::string slid = (dir / "slid.urdf").string();
+  const std::string rigid = (dir / "rigid.urdf").string();
+  std::ofstream(slid) << slid_xml;
+  std::ofstream(rigid) << rigid_xml;
+
+  hand_ik::tools::SimOptions o;
+  o.urdf = slid;
+  o.marker_map = kMarkers;
+  o.motions = hand_ik::tools::parseMotions("fist,pinch");
+  o.duration = 8.0;
+  o.rate = 100.0;
+  o.noise_sigma = 0.0005;
+  o.seed = 3;
+  const std::string input = (dir / "input.bag").string();
+  (void)hand_ik::tools::simulateToBag(o, input);
+  const EvalHand slid_hand = hand_ik::tools::loadEvalHand(slid, kMarkers);
+  const EvalHand rigid_hand = hand_ik::tools::loadEvalHand(rigid, kMarkers);
+
+  // The truth against itself.
+  EvalOptions truth;
+  truth.joint_states_topic = "/ground_truth/joint_states";
+  truth.tf_topic = "/ground_truth/tf";
+  const EvalReport truth_slid = hand_ik::tools::evaluateBag(input, slid_hand, truth);
+  const EvalReport truth_rigid = hand_ik::tools::evaluateBag(input, rigid_hand, truth);
+
+  // The tracker's output.
+  hand_ik::tools::AccuracyScenario s;
+  s.name = "slid";
+  s.input_bag = input;
+  s.recording_urdf = slid;
+  s.recording_markers = kMarkers;
+  hand_ik::hand::TrackerParams params;
+  params.solver.marker_noise = o.noise_sigma;
+  params.solver.bone_marker_noise = o.noise_sigma;
+  const hand_ik::tools::AccuracyResult tracked =
+      hand_ik::tools::runScenario(s, params, dir.string(), true);
+  ASSERT_TRUE(tracked.bone_markers_used);
+  const EvalReport tracked_rigid =
+      hand_ik::tools::evaluateBag((dir / "slid" / "scored.bag").string(), rigid_hand, {});
+
+  for (const EvalReport* r : {&truth_slid, &truth_rigid, &tracked.report, &tracked_rigid})
+    ASSERT_EQ(r->markers.size(), 5U);
+  for (std::size_t m = 0; m < 5; ++m) {
+    const auto& label = truth_slid.markers[m].label;
+    const double ts = truth_slid.markers[m].residual.rms();
+    const double tr = truth_rigid.markers[m].residual.rms();
+    const double ks = tracked.report.markers[m].residual.rms();
+    const double kr = tracked_rigid.markers[m].residual.rms();
+    std::cout << label << ": residual RMS truth " << ts * 1e3 << " mm with its slide, " << tr * 1e3
+              << " mm rigid; tracked " << ks * 1e3 << " mm with its slide, " << kr * 1e3
+              << " mm rigid\n";
+    EXPECT_EQ(tracked.report.markers[m].label, label);
+    EXPECT_GT(truth_slid.markers[m].residual.count, 700U);
+    EXPECT_EQ(tracked.report.markers[m].residual.count, truth_slid.markers[m].residual.count);
+    const double noise = std::sqrt(3.0) * o.noise_sigma;
+    EXPECT_NEAR(ts, noise, 0.1 * noise) << label;
+    EXPECT_GT(tr, ts + 0.002) << label;
+    EXPECT_LT(ks, 1.5 * noise) << label;
+    EXPECT_GT(kr, ks + 0.002) << label;
+  }
+  fs::remove_all(dir);
 }
 
 }  // namespace

@@ -429,6 +429,115 @@ int run(const std::string& command) {
   return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
 }
 
+/// Per marker of a bag of `urdf` (KDL reads it and ignores <hand_ik_skin_slide/>): the
+/// marker in its bone's frame (the KDL parent segment of its link) minus where the rigid
+/// URDF puts it, and the angle of the bone's joint. Frame-major.
+struct InBone {
+  std::string label;
+  Eigen::Vector3d moved;
+  double q;
+};
+std::vector<std::vector<InBone>> markersInTheirBones(const SimOptions& opt, const BagContents& c) {
+  KDL::Tree tree;
+  EXPECT_TRUE(kdl_parser::treeFromString(slurp(opt.urdf), tree));
+  KDL::TreeFkSolverPos_recursive fk(tree);
+  std::map<std::string, unsigned> q_nr;
+  for (const auto& [name, element] : tree.getSegments()) {
+    if (element.segment.getJoint().getType() != KDL::Joint::None) {
+      q_nr[element.segment.getJoint().getName()] = element.q_nr;
+    }
+  }
+  const auto links = markerLinks(opt.marker_map);
+  auto toEigen = [](const KDL::Frame& f) {
+    Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
+    t.translation() << f.p.x(), f.p.y(), f.p.z();
+    for (int r = 0; r < 3; ++r)
+      for (int k = 0; k < 3; ++k) t.linear()(r, k) = f.M(r, k);
+    return t;
+  };
+  std::vector<std::vector<InBone>> out;
+  for (std::size_t i = 0; i < c.markers.size(); ++i) {
+    const sensor_msgs::JointState& js = c.joints[i];
+    KDL::JntArray q(tree.getNrOfJoints());
+    for (std::size_t j = 0; j < js.name.size(); ++j) q(q_nr.at(js.name[j])) = js.position[j];
+    Eigen::Isometry3d wrist = Eigen::Isometry3d::Identity();
+    for (const auto& t : c.tf[i].transforms) {
+      if (t.child_frame_id != "hand_root") continue;
+      wrist.translation() << t.transform.translation.x, t.transform.translation.y,
+          t.transform.translation.z;
+      wrist.linear() = Eigen::Quaterniond(t.transform.rotation.w, t.transform.rotation.x,
+                                          t.transform.rotation.y, t.transform.rotation.z)
+                           .toRotationMatrix();
+    }
+    std::vector<InBone> frame;
+    for (const auto& mk : c.markers[i].markers) {
+      const std::string& link = links.at(mk.label);
+      const KDL::TreeElement& element = tree.getSegments().at(link);
+      const KDL::TreeElement& bone = element.parent->second;
+      KDL::Frame marker_frame;
+      KDL::Frame bone_frame;
+      EXPECT_GE(fk.JntToCart(q, marker_frame, link), 0);
+      EXPECT_GE(fk.JntToCart(q, bone_frame, bone.segment.getName()), 0);
+      const Eigen::Isometry3d bone_world = wrist * toEigen(bone_frame);
+      const Eigen::Vector3d seen(mk.position.x, mk.position.y, mk.position.z);
+      const Eigen::Vector3d rigid = (wrist * toEigen(marker_frame)).translation();
+      const bool moved_by_joint = bone.segment.getJoint().getType() != KDL::Joint::None;
+      frame.push_back({mk.label, bone_world.linear().transpose() * (seen - rigid),
+                       moved_by_joint ? q(bone.q_nr) : 0.0});
+    }
+    out.push_back(frame);
+  }
+  return out;
+}
+
+TEST(Sim, SlidingMarkersMoveInTheirBoneBySlideTimesAngle) {
+  // A glove whose middle markers slide 6, 1, 8 mm/rad (along the bone, the joint's axis,
+  // dorsal), written by hand_ik_make_urdf.
+  const std::string urdf =
+      (fs::path(::testing::TempDir()) / "hand_ik_sim_test_slide.urdf").string();
+  ASSERT_EQ(
+      run(std::string(HAND_IK_MAKE_URDF_EXE) + " --middle-marker-slide 6,1,8 -o '" + urdf + "'"),
+      0);
+  EXPECT_NE(slurp(urdf).find("<hand_ik_skin_slide xyz="), std::string::npos);
+  EXPECT_EQ(run(std::string(HAND_IK_MAKE_URDF_EXE) + " --middle-marker-slide 6,1 > /dev/null 2>&1"),
+            2);
+  const Eigen::Vector3d slide(0.006, 0.001, 0.008);
+  for (const double offset_noise : {0.0, 0.003}) {
+    SimOptions opt = baseOptions();
+    opt.urdf = urdf;
+    opt.motions = hand_ik::tools::parseMotions("fist,pinch");
+    opt.duration = 6.0;
+    opt.marker_offset_noise = offset_noise;
+    const std::string path = tempBag("slide");
+    (void)hand_ik::tools::simulateToBag(opt, path);
+    const BagContents c = readBag(path);
+    ASSERT_EQ(c.markers.size(), 601u);
+    // Rigid markers stay where KDL puts them (up to the constant misplacement); a middle
+    // marker is off by slide * q in its bone, q its bone's joint, and q sweeps > 1 rad.
+    std::map<std::string, Eigen::Vector3d> first;
+    double worst = 0.0;
+    double largest_slide = 0.0;
+    int middles = 0;
+    for (const auto& frame : markersInTheirBones(opt, c)) {
+      for (const InBone& b : frame) {
+        const bool middle = b.label.size() > 7 && b.label.substr(b.label.size() - 7) == "_middle";
+        middles += middle ? 1 : 0;
+        const Eigen::Vector3d rest =
+            b.moved - (middle ? Eigen::Vector3d(slide * b.q) : Eigen::Vector3d::Zero());
+        if (first.count(b.label) == 0) first[b.label] = rest;
+        worst = std::max(worst, (rest - first[b.label]).cwiseAbs().maxCoeff());
+        if (offset_noise == 0.0) worst = std::max(worst, rest.cwiseAbs().maxCoeff());
+        if (middle) largest_slide = std::max(largest_slide, (slide * b.q).norm());
+      }
+    }
+    EXPECT_EQ(middles, 5 * 601);
+    EXPECT_LT(worst, 1e-9) << "marker offset noise " << offset_noise;
+    EXPECT_GT(largest_slide, 0.01) << "the slide is tested where it moves the marker > 1 cm";
+    fs::remove(path);
+  }
+  fs::remove(urdf);
+}
+
 TEST(Sim, Executable) {
   const std::string p = tempBag("exe");
   fs::remove(p);

@@ -23,14 +23,11 @@ int main(int argc, char** argv) {
       "of occlusion gaps; then the issue's goals, met or missed. Progress on stderr. Exit\n"
       "status: 0 printed (goals met or not), 1 error, 2 bad command line.");
   args.addOption("only", "LIST", "comma-separated scenario names (default: all)");
-  const char* env = std::getenv("HAND_IK_REAL_RECORDING");
   args.addOption("recording", "FILE",
                  "the real glove recording (TSV); empty: skip it [default: "
                  "$HAND_IK_REAL_RECORDING, else ../shared/data/qualisys_right_hand_glove.tsv "
-                 "of the source tree]",
-                 env != nullptr
-                     ? env
-                     : tools::defaultConfigPath("../shared/data/qualisys_right_hand_glove.tsv"));
+                 "beside the source tree, else /work/shared/data/...]",
+                 tools::defaultRealRecordingPath());
   args.addOption("json", "FILE", "also write the figures as JSON");
   args.addOption("work-dir", "DIR", "where the bags are written (removed unless --keep)",
                  (std::filesystem::temp_directory_path() /

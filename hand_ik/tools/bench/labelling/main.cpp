@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "common/urdf_tree.hpp"
 #include "hand_ik/hand/labelling.hpp"
 #include "hand_ik/hand/tracker.hpp"
 #include "hand_ik/io/mocap_file.hpp"
@@ -23,8 +24,8 @@ constexpr const char* kUsage =
     "Times Labeller::label + observe per frame on the recording's markers (labels stripped,\n"
     "shuffled, ghost points added up to N points a frame, default 30) against Tracker::update\n"
     "on the same frames, same run; and the acquisition of the hand from no track. Defaults:\n"
-    "$HAND_IK_REAL_RECORDING or /work/shared/data/qualisys_right_hand_glove.tsv, the subject\n"
-    "URDF and config/markers_glove.yaml.\n";
+    "$HAND_IK_REAL_RECORDING, else ../shared/data/qualisys_right_hand_glove.tsv beside the\n"
+    "source tree, else /work/shared/data/...; the subject URDF and config/markers_glove.yaml.\n";
 
 template <typename F>
 double median(F&& once, int repeats) {
@@ -38,8 +39,7 @@ double median(F&& once, int repeats) {
 
 int main(int argc, char** argv) {
   using namespace hand_ik::hand;
-  const char* env = std::getenv("HAND_IK_REAL_RECORDING");
-  std::string recording = env != nullptr ? env : "/work/shared/data/qualisys_right_hand_glove.tsv";
+  std::string recording = hand_ik::tools::defaultRealRecordingPath();
   std::string urdf = HAND_IK_CONFIG_DIR "/urdf/hand_right_qualisys_subject.urdf";
   std::string markers = HAND_IK_CONFIG_DIR "/markers_glove.yaml";
   int points = 30, repeats = 11;
