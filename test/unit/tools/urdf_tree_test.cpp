@@ -6,6 +6,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdlib>
+#include <filesystem>
 #include <map>
 #include <random>
 #include <string>
@@ -14,6 +16,7 @@
 #include "common/urdf_tree.hpp"
 #include "hand_ik/hand/model.hpp"
 #include "hand_ik/hand/urdf_generator.hpp"
+#include "real_recording.hpp"
 #include "support/alloc_counter.hpp"
 
 namespace {
@@ -233,6 +236,31 @@ TEST(UrdfTree, ForwardKinematicsWithSlidesAllocatesNothing) {
   EXPECT_EQ(allocations, 0U);
   EXPECT_TRUE(poses.back().translation().allFinite());
   EXPECT_TRUE(before.allFinite());
+}
+
+/// The benchmarks' default recording: $HAND_IK_REAL_RECORDING as given, else the file found
+/// beside the source tree or at /work/shared (the tests' own lookup finds the same file).
+TEST(DefaultRealRecordingPath, EnvironmentThenBesideTheSourceTreeThenWorkShared) {
+  const char* was = std::getenv("HAND_IK_REAL_RECORDING");
+  const std::string saved = was != nullptr ? was : "";
+  setenv("HAND_IK_REAL_RECORDING", "/somewhere/take.tsv", 1);
+  EXPECT_EQ(hand_ik::tools::defaultRealRecordingPath(), "/somewhere/take.tsv");
+  unsetenv("HAND_IK_REAL_RECORDING");
+  const std::string found = hand_ik::test::realRecordingPath();
+  const std::string path = hand_ik::tools::defaultRealRecordingPath();
+  if (!found.empty()) {
+    EXPECT_TRUE(std::filesystem::equivalent(path, found)) << path << " vs " << found;
+    // A share directory without ../shared beside it: the /work/shared copy if there is one.
+    setenv("HAND_IK_SHARE", "/nonexistent/share", 1);
+    const std::string fallback = hand_ik::tools::defaultRealRecordingPath();
+    unsetenv("HAND_IK_SHARE");
+    if (std::filesystem::exists("/work/shared/data/qualisys_right_hand_glove.tsv")) {
+      EXPECT_EQ(fallback, "/work/shared/data/qualisys_right_hand_glove.tsv");
+    }
+  } else {
+    EXPECT_FALSE(std::filesystem::exists(path)) << path;
+  }
+  if (was != nullptr) setenv("HAND_IK_REAL_RECORDING", saved.c_str(), 1);
 }
 
 }  // namespace
