@@ -107,6 +107,14 @@ hand_ik_add_unit_test(test_accuracy tools/accuracy_test.cpp LIBS hand_ik_tools_c
 target_include_directories(test_accuracy SYSTEM PRIVATE ${catkin_INCLUDE_DIRS})
 target_link_libraries(test_accuracy ${catkin_LIBRARIES})
 add_dependencies(test_accuracy hand_ik_msgs_generate_messages_cpp)
+# The tools' tracker parameters by ROS path (--params, --set of hand_ik_bench_accuracy).
+hand_ik_add_unit_test(test_tracker_settings tools/tracker_settings_test.cpp
+  LIBS hand_ik_tools_common hand_ik_core)
+target_include_directories(test_tracker_settings SYSTEM PRIVATE ${catkin_INCLUDE_DIRS})
+target_link_libraries(test_tracker_settings ${catkin_LIBRARIES})
+add_dependencies(test_tracker_settings hand_ik_msgs_generate_messages_cpp hand_ik_bench_accuracy)
+target_compile_definitions(test_tracker_settings PRIVATE
+  HAND_IK_BENCH_ACCURACY_EXE="$<TARGET_FILE:hand_ik_bench_accuracy>")
 
 # Labeller: assignment, acquisition and tracking of unlabelled points (real recording).
 hand_ik_add_unit_test(test_hand_labelling hand/labelling_test.cpp

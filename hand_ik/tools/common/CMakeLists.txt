@@ -10,6 +10,7 @@ add_library(hand_ik_tools_common STATIC
   progress.cpp
   sim.cpp
   stream.cpp
+  tracker_settings.cpp
   urdf_tree.cpp)
 hand_ik_ros_target(hand_ik_tools_common)
 target_include_directories(hand_ik_tools_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/..)

@@ -1,7 +1,7 @@
 // hand_ik_bench_accuracy: the accuracy goal table of docs/benchmarks.md in one run.
 // Simulates each scenario at 100 Hz with 0.5 mm noise, tracks it with the ROS-free
-// Tracker (TrackerParams defaults = config/hand_ik.yaml as shipped), scores it with
-// hand_ik_eval's metrics, and the same on the real glove recording.
+// Tracker (TrackerParams defaults = config/hand_ik.yaml as shipped; --params, --set), scores it
+// with hand_ik_eval's metrics, and the same on the real glove recording.
 #include <unistd.h>
 #include <cstdlib>
 #include <filesystem>
@@ -12,6 +12,7 @@
 
 #include "common/accuracy.hpp"
 #include "common/cli.hpp"
+#include "common/tracker_settings.hpp"
 
 int main(int argc, char** argv) {
   using namespace hand_ik;
@@ -34,6 +35,14 @@ int main(int argc, char** argv) {
                   ("hand_ik_bench_accuracy_" + std::to_string(getpid())))
                      .string());
   args.addFlag("keep", "keep the simulated and scored bags in --work-dir");
+  args.addOption("params", "FILE",
+                 "the tracker's parameters from a YAML file laid out as config/hand_ik.yaml "
+                 "(the node's ~solver/..., ~constraints/..., ~continuity/..., ~input/...; "
+                 "other keys ignored) [default: TrackerParams' defaults = the shipped "
+                 "config/hand_ik.yaml]");
+  args.addOption("set", "LIST",
+                 "comma-separated tracker parameters by their ROS path, after --params: "
+                 "e.g. continuity/max_joint_speed=2,constraints/claw_prior=true");
   args.addFlag("list", "list the scenarios and exit");
   try {
     if (!args.parse(argc, argv, std::cout)) return 0;
@@ -66,11 +75,15 @@ int main(int argc, char** argv) {
       }
       scenarios = kept;
     }
+    hand::TrackerParams params;
+    if (args.has("params")) tools::loadTrackerParameters(params, args.value("params"));
+    if (args.has("set")) tools::setTrackerParameters(params, args.value("set"));
+    params.validate();
     const std::string work = args.value("work-dir");
     std::vector<tools::AccuracyResult> results;
     for (const auto& s : scenarios) {
       std::cerr << "hand_ik_bench_accuracy: " << s.name << " ..." << std::flush;
-      results.push_back(tools::runScenario(s, hand::TrackerParams{}, work, args.flag("keep")));
+      results.push_back(tools::runScenario(s, params, work, args.flag("keep")));
       std::cerr << " " << results.back().frames << " frames, " << results.back().total_seconds
                 << " s\n";
     }
@@ -78,6 +91,7 @@ int main(int argc, char** argv) {
       std::error_code ec;
       std::filesystem::remove(work, ec);  // only if empty
     }
+    std::cout << "tracker parameters: " << tools::describeTrackerParameters(params) << "\n";
     tools::printAccuracyTable(std::cout, results);
     if (args.has("json")) {
       std::ofstream j(args.value("json"));

@@ -1,0 +1,142 @@
+// The tools' tracker parameters by ROS path (common/tracker_settings): settings and YAML
+// files reach the right field, bad ones are refused naming the parameter, and
+// hand_ik_bench_accuracy runs with them and says which it used.
+#include <gtest/gtest.h>
+
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <memory>
+#include <string>
+
+#include "common/tracker_settings.hpp"
+#include "common/urdf_tree.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+using hand_ik::hand::TrackerParams;
+using hand_ik::tools::ToolConfigError;
+
+std::string thrown(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const ToolConfigError& e) {
+    return e.what();
+  }
+  return "no exception";
+}
+
+TEST(TrackerSettings, SetsTheFieldOfEachPath) {
+  TrackerParams p;
+  hand_ik::tools::setTrackerParameters(
+      p, "continuity/max_joint_speed=2, ~constraints/claw_prior=true,solver/max_iterations=7");
+  EXPECT_EQ(p.continuity.max_joint_speed, 2.0);
+  EXPECT_TRUE(p.constraints.claw_prior);
+  EXPECT_EQ(p.solver.stop.max_iterations, 7);
+  EXPECT_EQ(hand_ik::tools::describeTrackerParameters(p),
+            "solver/max_iterations=7, constraints/claw_prior=true, continuity/max_joint_speed=2");
+  EXPECT_EQ(hand_ik::tools::describeTrackerParameters(TrackerParams{}), "defaults");
+}
+
+TEST(TrackerSettings, RefusesUnknownPathsAndBadValuesNamingThem) {
+  TrackerParams p;
+  EXPECT_NE(thrown([&] {
+              hand_ik::tools::setTrackerParameters(p, "continuity/max_speed=2");
+            }).find("no tracker parameter 'continuity/max_speed'"),
+            std::string::npos);
+  EXPECT_NE(thrown([&] {
+              hand_ik::tools::setTrackerParameters(p, "solver/max_iterations=2.5");
+            }).find("solver/max_iterations=2.5: must be an integer"),
+            std::string::npos);
+  EXPECT_NE(thrown([&] {
+              hand_ik::tools::setTrackerParameters(p, "constraints/claw_prior=yes");
+            }).find("constraints/claw_prior=yes: must be a bool"),
+            std::string::npos);
+  EXPECT_NE(thrown([&] {
+              hand_ik::tools::setTrackerParameters(p, "solver/tolerance");
+            }).find("expected group/name=value"),
+            std::string::npos);
+  EXPECT_EQ(p.solver.stop.max_iterations, TrackerParams{}.solver.stop.max_iterations);
+}
+
+TEST(TrackerSettings, ReadsAFileLaidOutAsTheNodesConfig) {
+  // The shipped config: every tracker parameter as TrackerParams' default (the YAML's
+  // 0.6667 for 2/3 aside).
+  TrackerParams shipped;
+  hand_ik::tools::loadTrackerParameters(shipped, "config/hand_ik.yaml");
+  const TrackerParams defaults{};
+  int entries = 0;
+  hand_ik::hand::forEachParameter(
+      shipped, [&](const hand_ik::hand::ParameterInfo& info, const auto& field) {
+        hand_ik::hand::forEachParameter(
+            defaults, [&](const hand_ik::hand::ParameterInfo& d, const auto& def) {
+              if (std::string(d.path) != info.path) return;
+              ++entries;
+              EXPECT_NEAR(static_cast<double>(field), static_cast<double>(def),
+                          1e-4 * std::abs(static_cast<double>(def)))
+                  << info.path;
+            });
+      });
+  EXPECT_EQ(entries, 42);
+
+  const fs::path file = fs::path(::testing::TempDir()) / "hand_ik_tracker_settings.yaml";
+  std::ofstream(file) << "urdf_path: ignored.urdf\ncontinuity:\n  max_joint_speed: 2.5\n"
+                         "constraints:\n  self_collision: false\n";
+  TrackerParams p;
+  hand_ik::tools::loadTrackerParameters(p, file.string());
+  EXPECT_EQ(p.continuity.max_joint_speed, 2.5);
+  EXPECT_FALSE(p.constraints.self_collision);
+  EXPECT_EQ(hand_ik::tools::describeTrackerParameters(p),
+            "constraints/self_collision=false, continuity/max_joint_speed=2.5");
+  std::ofstream(file) << "continuity:\n  max_joint_speed: fast\n";
+  EXPECT_NE(thrown([&] {
+              hand_ik::tools::loadTrackerParameters(p, file.string());
+            }).find("continuity/max_joint_speed must be a number, got 'fast'"),
+            std::string::npos);
+  fs::remove(file);
+  EXPECT_NE(thrown([&] {
+              hand_ik::tools::loadTrackerParameters(p, "/nonexistent.yaml");
+            }).find("/nonexistent.yaml"),
+            std::string::npos);
+}
+
+std::string run(const std::string& command, int& status) {
+  std::string out;
+  std::unique_ptr<FILE, int (*)(FILE*)> pipe(popen((command + " 2>&1").c_str(), "r"), pclose);
+  std::array<char, 4096> buf{};
+  while (fgets(buf.data(), static_cast<int>(buf.size()), pipe.get()) != nullptr) out += buf.data();
+  status = pclose(pipe.release());
+  return out;
+}
+
+// The benchmark with a setting: the flicks under the old 2 m/s joint-speed cap trail their
+// markers again (the figure Accuracy.FlicksAreFollowed guards against), and the table says
+// which parameters it ran with; a value the tracker refuses is named by its ROS path.
+TEST(TrackerSettings, BenchmarkRunsWithThemAndSaysWhich) {
+  const std::string exe = HAND_IK_BENCH_ACCURACY_EXE;
+  const fs::path work = fs::path(::testing::TempDir()) / "hand_ik_tracker_settings_bench";
+  int status = 0;
+  const std::string out = run(exe + " --recording '' --only seed_flick --work-dir '" +
+                                  work.string() + "' --set continuity/max_joint_speed=2",
+                              status);
+  EXPECT_EQ(status, 0) << out;
+  EXPECT_NE(out.find("tracker parameters: continuity/max_joint_speed=2\n"), std::string::npos)
+      << out;
+  const auto row = out.find("\nseed_flick ");
+  ASSERT_NE(row, std::string::npos) << out;
+  double rmse = 0.0;
+  ASSERT_EQ(std::sscanf(out.c_str() + row, "\nseed_flick %*d %lf", &rmse), 1) << out;
+  EXPECT_GT(rmse, 3.5) << out;  // 4.99 mm: the lag the 5 m/s default removed
+  const std::string bad = run(exe + " --recording '' --only seed_flick --work-dir '" +
+                                  work.string() + "' --set continuity/max_joint_speed=-1",
+                              status);
+  EXPECT_NE(status, 0);
+  EXPECT_NE(bad.find("~continuity/max_joint_speed must be finite and >= 0"), std::string::npos)
+      << bad;
+  fs::remove_all(work);
+}
+
+}  // namespace
