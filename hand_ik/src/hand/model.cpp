@@ -109,9 +109,6 @@ MarkerMap loadMarkerMap(const std::string& yaml_path) {
 
 namespace {
 
-/// Longest skin slide accepted (m/rad): a marker moving 0.1 m per radian is no skin.
-constexpr double kMaxSkinSlide = 0.1;
-
 /// link name -> the xyz text of its <hand_ik_skin_slide/> (urdfdom keeps no unknown
 /// elements, so the URDF text is read for them).
 std::map<std::string, std::string> skinSlides(const std::string& urdf_xml) {

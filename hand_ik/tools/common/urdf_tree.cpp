@@ -1,5 +1,6 @@
 #include "common/urdf_tree.hpp"
 
+#include "hand_ik/hand/model.hpp"
 #include "hand_ik/io/urdf_pose.hpp"
 
 #include <yaml-cpp/yaml.h>
@@ -56,9 +57,10 @@ std::map<std::string, Eigen::Vector3d> readSkinSlides(const std::string& xml) {
       p = end;
     }
     while (ok && *p != '\0') ok = std::isspace(static_cast<unsigned char>(*p++)) != 0;
-    if (!ok) {
+    if (!ok || v.norm() > hand::kMaxSkinSlide) {
       throw ToolConfigError("link '" + link_name + "': <hand_ik_skin_slide xyz=\"" + xyz +
-                            "\"/> must be three finite numbers (m/rad)");
+                            "\"/> must be three finite numbers (m/rad), at most " +
+                            std::to_string(hand::kMaxSkinSlide) + " m/rad long");
     }
     if (e->NextSiblingElement("hand_ik_skin_slide") != nullptr) {
       throw ToolConfigError("link '" + link_name + "' has more than one <hand_ik_skin_slide/>");

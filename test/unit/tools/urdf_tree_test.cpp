@@ -199,6 +199,12 @@ TEST(UrdfTree, RefusesABadSlideNamingTheLink) {
     EXPECT_NE(e.find("link 'marker_index_middle'"), std::string::npos) << bad << ": " << e;
     EXPECT_NE(e.find("three finite numbers"), std::string::npos) << bad << ": " << e;
   }
+  // Longer than the core's HandModel accepts (hand::kMaxSkinSlide): the simulator would make
+  // a recording of a URDF the tracker refuses.
+  const std::string longer = errorOf(
+      withElement(rigid, "marker_index_middle", "<hand_ik_skin_slide xyz=\"0.08 0 0.08\"/>"));
+  EXPECT_NE(longer.find("link 'marker_index_middle'"), std::string::npos) << longer;
+  EXPECT_NE(longer.find("at most 0.1"), std::string::npos) << longer;
   // A palm marker: fixed to hand_root, no revolute joint above it.
   const std::string palm =
       errorOf(withElement(rigid, "marker_hand_top", "<hand_ik_skin_slide xyz=\"0.001 0 0\"/>"));

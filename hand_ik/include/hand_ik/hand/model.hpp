@@ -116,6 +116,11 @@ enum class MarkerRole {
   kOther,   ///< any other marker link the map names
 };
 
+/// Longest skin slide (MarkerModel::slide_in_bone) a URDF may give (m/rad): a marker moving
+/// 0.1 m per radian of its joint is no skin. The core's and the tools' URDF readers refuse
+/// longer ones.
+inline constexpr double kMaxSkinSlide = 0.1;
+
 struct MarkerModel {
   std::string label;  ///< mocap label
   std::string link;   ///< marker link name
