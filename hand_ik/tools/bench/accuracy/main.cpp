@@ -42,7 +42,9 @@ int main(int argc, char** argv) {
                  "config/hand_ik.yaml]");
   args.addOption("set", "LIST",
                  "comma-separated tracker parameters by their ROS path, after --params: "
-                 "e.g. continuity/max_joint_speed=2,constraints/claw_prior=true");
+                 "e.g. continuity/max_joint_speed=2,constraints/claw_prior=true (the "
+                 "simulated scenarios use the simulator's 0.5 mm for solver/marker_noise and "
+                 "solver/bone_marker_noise)");
   args.addFlag("list", "list the scenarios and exit");
   try {
     if (!args.parse(argc, argv, std::cout)) return 0;
