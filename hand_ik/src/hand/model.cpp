@@ -160,6 +160,22 @@ bool startsWith(const std::string& s, const std::string& prefix) {
 
 }  // namespace
 
+bool parseSkinSlide(const std::string& xyz, Eigen::Vector3d& slide) {
+  std::istringstream in(xyz);
+  Eigen::Vector3d v;
+  in >> v.x() >> v.y() >> v.z();
+  std::string rest_of_text;
+  if (in.fail() || (in >> rest_of_text) || !v.allFinite() || v.norm() > kMaxSkinSlide) return false;
+  slide = v;
+  return true;
+}
+
+std::string skinSlideError(const std::string& link, const std::string& xyz) {
+  return "link '" + link + "': <hand_ik_skin_slide xyz=\"" + xyz +
+         "\"/> must be three finite numbers (m/rad), at most " + std::to_string(kMaxSkinSlide) +
+         " m/rad long";
+}
+
 HandModel HandModel::fromUrdfFile(const std::string& path, const MarkerMap& map,
                                   const std::string& root_link) {
   std::ifstream in(path);
@@ -356,14 +372,9 @@ HandModel HandModel::fromUrdfString(const std::string& urdf_xml, const MarkerMap
     mm.bone_link = bone;
     mm.offset_in_bone = (rest[bone].inverse() * rest[mm.link_index]).translation();
     if (const auto slide = slides.find(link); slide != slides.end()) {
-      std::istringstream in(slide->second);
       Eigen::Vector3d v;
-      in >> v.x() >> v.y() >> v.z();
-      std::string rest_of_text;
-      if (in.fail() || (in >> rest_of_text) || !v.allFinite() || v.norm() > kMaxSkinSlide) {
-        problems.push_back("link '" + link + "': <hand_ik_skin_slide xyz=\"" + slide->second +
-                           "\"/> must be three finite numbers (m/rad), at most " +
-                           std::to_string(kMaxSkinSlide) + " m/rad long");
+      if (!parseSkinSlide(slide->second, v)) {
+        problems.push_back(skinSlideError(link, slide->second));
       } else if (bone <= 0 || model.links_[bone].joint < 0) {
         problems.push_back("link '" + link +
                            "': <hand_ik_skin_slide/> on a marker that no joint moves");

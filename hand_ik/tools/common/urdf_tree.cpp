@@ -31,8 +31,8 @@ std::string readFile(const std::string& path, const char* what) {
 }
 
 /// link name -> its skin slide (m/rad), from the `<hand_ik_skin_slide xyz="sx sy sz"/>`
-/// child of a `<link>`. Throws ToolConfigError naming the link if xyz is not three finite
-/// numbers.
+/// child of a `<link>`. Throws ToolConfigError naming the link if hand::parseSkinSlide
+/// refuses its xyz.
 std::map<std::string, Eigen::Vector3d> readSkinSlides(const std::string& xml) {
   std::map<std::string, Eigen::Vector3d> out;
   tinyxml2::XMLDocument doc;
@@ -48,20 +48,7 @@ std::map<std::string, Eigen::Vector3d> readSkinSlides(const std::string& xml) {
     const char* text = e->Attribute("xyz");
     const std::string xyz = text != nullptr ? text : "";
     Eigen::Vector3d v;
-    const char* p = xyz.c_str();
-    bool ok = true;
-    for (int k = 0; k < 3 && ok; ++k) {
-      char* end = nullptr;
-      v[k] = std::strtod(p, &end);
-      ok = end != p && std::isfinite(v[k]);
-      p = end;
-    }
-    while (ok && *p != '\0') ok = std::isspace(static_cast<unsigned char>(*p++)) != 0;
-    if (!ok || v.norm() > hand::kMaxSkinSlide) {
-      throw ToolConfigError("link '" + link_name + "': <hand_ik_skin_slide xyz=\"" + xyz +
-                            "\"/> must be three finite numbers (m/rad), at most " +
-                            std::to_string(hand::kMaxSkinSlide) + " m/rad long");
-    }
+    if (!hand::parseSkinSlide(xyz, v)) throw ToolConfigError(hand::skinSlideError(link_name, xyz));
     if (e->NextSiblingElement("hand_ik_skin_slide") != nullptr) {
       throw ToolConfigError("link '" + link_name + "' has more than one <hand_ik_skin_slide/>");
     }

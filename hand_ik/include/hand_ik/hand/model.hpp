@@ -121,6 +121,13 @@ enum class MarkerRole {
 /// longer ones.
 inline constexpr double kMaxSkinSlide = 0.1;
 
+/// The text of a `<hand_ik_skin_slide xyz="..."/>` as the slide (m/rad): three finite numbers
+/// separated by white space, nothing else, at most kMaxSkinSlide long; false otherwise. The
+/// one reading of the element's text for the core's and the tools' URDF readers.
+[[nodiscard]] bool parseSkinSlide(const std::string& xyz, Eigen::Vector3d& slide);
+/// The error for link `link` whose slide text `xyz` parseSkinSlide refuses.
+[[nodiscard]] std::string skinSlideError(const std::string& link, const std::string& xyz);
+
 struct MarkerModel {
   std::string label;  ///< mocap label
   std::string link;   ///< marker link name
