@@ -10,6 +10,7 @@
 #include <fstream>
 #include <iostream>
 #include <map>
+#include <memory>
 #include <set>
 #include <sstream>
 #include <string>
@@ -89,17 +90,49 @@ SimOptions baseOptions(const std::string& side = "right") {
   return o;
 }
 
-/// Compares every frame of a noise-free bag with KDL FK; returns the worst difference (m).
-double worstAgainstKdl(const SimOptions& opt, const BagContents& c) {
+/// The simulator's independent oracle: KDL's tree of a URDF (it ignores
+/// <hand_ik_skin_slide/>), its forward kinematics, and each joint's slot in a KDL::JntArray.
+struct KdlHand {
   KDL::Tree tree;
-  EXPECT_TRUE(kdl_parser::treeFromString(slurp(opt.urdf), tree));
-  KDL::TreeFkSolverPos_recursive fk(tree);
   std::map<std::string, unsigned> q_nr;
-  for (const auto& [name, element] : tree.getSegments()) {
-    if (element.segment.getJoint().getType() != KDL::Joint::None) {
-      q_nr[element.segment.getJoint().getName()] = element.q_nr;
+  std::unique_ptr<KDL::TreeFkSolverPos_recursive> fk;
+  explicit KdlHand(const std::string& urdf_path) {
+    EXPECT_TRUE(kdl_parser::treeFromString(slurp(urdf_path), tree));
+    fk = std::make_unique<KDL::TreeFkSolverPos_recursive>(tree);
+    for (const auto& [name, element] : tree.getSegments()) {
+      if (element.segment.getJoint().getType() != KDL::Joint::None) {
+        q_nr[element.segment.getJoint().getName()] = element.q_nr;
+      }
     }
   }
+  /// One frame's joint states as KDL's joint array.
+  [[nodiscard]] KDL::JntArray angles(const sensor_msgs::JointState& js) const {
+    KDL::JntArray q(tree.getNrOfJoints());
+    for (std::size_t j = 0; j < js.name.size(); ++j) q(q_nr.at(js.name[j])) = js.position[j];
+    return q;
+  }
+};
+
+/// hand_root's ground-truth pose in mocap from one frame's /ground_truth/tf; false (and
+/// the identity) when the frame has none.
+bool wristPose(const tf2_msgs::TFMessage& tf, Eigen::Isometry3d& wrist) {
+  wrist = Eigen::Isometry3d::Identity();
+  bool found = false;
+  for (const auto& t : tf.transforms) {
+    if (t.child_frame_id != "hand_root") continue;
+    found = true;
+    wrist.translation() << t.transform.translation.x, t.transform.translation.y,
+        t.transform.translation.z;
+    wrist.linear() = Eigen::Quaterniond(t.transform.rotation.w, t.transform.rotation.x,
+                                        t.transform.rotation.y, t.transform.rotation.z)
+                         .toRotationMatrix();
+  }
+  return found;
+}
+
+/// Compares every frame of a noise-free bag with KDL FK; returns the worst difference (m).
+double worstAgainstKdl(const SimOptions& opt, const BagContents& c) {
+  const KdlHand kdl(opt.urdf);
   const auto links = markerLinks(opt.marker_map);
   const double unit = opt.millimetres ? 1000.0 : 1.0;
   double worst = 0.0;
@@ -107,27 +140,18 @@ double worstAgainstKdl(const SimOptions& opt, const BagContents& c) {
   EXPECT_EQ(c.markers.size(), c.tf.size());
   for (std::size_t i = 0; i < c.markers.size(); ++i) {
     const sensor_msgs::JointState& js = c.joints[i];
-    EXPECT_EQ(js.name.size(), tree.getNrOfJoints());
-    KDL::JntArray q(tree.getNrOfJoints());
-    for (std::size_t j = 0; j < js.name.size(); ++j) q(q_nr.at(js.name[j])) = js.position[j];
-    // The wrist: hand_root's ground-truth pose in mocap.
-    Eigen::Isometry3d wrist = Eigen::Isometry3d::Identity();
-    bool found = false;
+    EXPECT_EQ(js.name.size(), kdl.tree.getNrOfJoints());
+    const KDL::JntArray q = kdl.angles(js);
     for (const auto& t : c.tf[i].transforms) {
       EXPECT_EQ(t.header.frame_id, "mocap");
       EXPECT_EQ(t.header.stamp, c.markers[i].header.stamp);
-      if (t.child_frame_id != "hand_root") continue;
-      found = true;
-      wrist.translation() << t.transform.translation.x, t.transform.translation.y,
-          t.transform.translation.z;
-      wrist.linear() = Eigen::Quaterniond(t.transform.rotation.w, t.transform.rotation.x,
-                                          t.transform.rotation.y, t.transform.rotation.z)
-                           .toRotationMatrix();
     }
-    EXPECT_TRUE(found);
+    // The wrist: hand_root's ground-truth pose in mocap.
+    Eigen::Isometry3d wrist;
+    EXPECT_TRUE(wristPose(c.tf[i], wrist));
     auto kdlPosition = [&](const std::string& link) {
       KDL::Frame f;
-      EXPECT_GE(fk.JntToCart(q, f, link), 0) << link;
+      EXPECT_GE(kdl.fk->JntToCart(q, f, link), 0) << link;
       return Eigen::Vector3d(wrist.translation() +
                              opt.scale *
                                  (wrist.linear() * Eigen::Vector3d(f.p.x(), f.p.y(), f.p.z())));
@@ -438,15 +462,7 @@ struct InBone {
   double q;
 };
 std::vector<std::vector<InBone>> markersInTheirBones(const SimOptions& opt, const BagContents& c) {
-  KDL::Tree tree;
-  EXPECT_TRUE(kdl_parser::treeFromString(slurp(opt.urdf), tree));
-  KDL::TreeFkSolverPos_recursive fk(tree);
-  std::map<std::string, unsigned> q_nr;
-  for (const auto& [name, element] : tree.getSegments()) {
-    if (element.segment.getJoint().getType() != KDL::Joint::None) {
-      q_nr[element.segment.getJoint().getName()] = element.q_nr;
-    }
-  }
+  const KdlHand kdl(opt.urdf);
   const auto links = markerLinks(opt.marker_map);
   auto toEigen = [](const KDL::Frame& f) {
     Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
@@ -457,27 +473,18 @@ std::vector<std::vector<InBone>> markersInTheirBones(const SimOptions& opt, cons
   };
   std::vector<std::vector<InBone>> out;
   for (std::size_t i = 0; i < c.markers.size(); ++i) {
-    const sensor_msgs::JointState& js = c.joints[i];
-    KDL::JntArray q(tree.getNrOfJoints());
-    for (std::size_t j = 0; j < js.name.size(); ++j) q(q_nr.at(js.name[j])) = js.position[j];
-    Eigen::Isometry3d wrist = Eigen::Isometry3d::Identity();
-    for (const auto& t : c.tf[i].transforms) {
-      if (t.child_frame_id != "hand_root") continue;
-      wrist.translation() << t.transform.translation.x, t.transform.translation.y,
-          t.transform.translation.z;
-      wrist.linear() = Eigen::Quaterniond(t.transform.rotation.w, t.transform.rotation.x,
-                                          t.transform.rotation.y, t.transform.rotation.z)
-                           .toRotationMatrix();
-    }
+    const KDL::JntArray q = kdl.angles(c.joints[i]);
+    Eigen::Isometry3d wrist;
+    (void)wristPose(c.tf[i], wrist);
     std::vector<InBone> frame;
     for (const auto& mk : c.markers[i].markers) {
       const std::string& link = links.at(mk.label);
-      const KDL::TreeElement& element = tree.getSegments().at(link);
+      const KDL::TreeElement& element = kdl.tree.getSegments().at(link);
       const KDL::TreeElement& bone = element.parent->second;
       KDL::Frame marker_frame;
       KDL::Frame bone_frame;
-      EXPECT_GE(fk.JntToCart(q, marker_frame, link), 0);
-      EXPECT_GE(fk.JntToCart(q, bone_frame, bone.segment.getName()), 0);
+      EXPECT_GE(kdl.fk->JntToCart(q, marker_frame, link), 0);
+      EXPECT_GE(kdl.fk->JntToCart(q, bone_frame, bone.segment.getName()), 0);
       const Eigen::Isometry3d bone_world = wrist * toEigen(bone_frame);
       const Eigen::Vector3d seen(mk.position.x, mk.position.y, mk.position.z);
       const Eigen::Vector3d rigid = (wrist * toEigen(marker_frame)).translation();
