@@ -680,9 +680,9 @@ void widenLimits(const HandModel& model, const CalibrationInput& input,
             pose.angles[static_cast<std::size_t>(fm.joint[j])]);
     }
   }
-  // A joint seen beyond a limit by more than kBeyond (a straight PIP at its limit 0 is not
-  // beyond it) has that limit moved to the seen angle plus limit_margin.
-  constexpr double kBeyond = 1e-3;  // rad
+  // Each limit: the union of the nominal range and the subject's (its limit_quantile
+  // quantiles), widened by limit_margin, the tracker's reading uncertainty of an angle
+  // (docs/hand_model.md, step 7): l = min(l_nom, Q_p) - m, u = max(u_nom, Q_(1-p)) + m.
   for (int fi = 0; fi < kFingers; ++fi) {
     FingerDimensions& fd = dims.finger[static_cast<std::size_t>(fi)];
     for (int j = 0; j < kFingerJoints; ++j) {
@@ -692,18 +692,14 @@ void widenLimits(const HandModel& model, const CalibrationInput& input,
       const double hi = quantile(v, 1.0 - params.limit_quantile);
       const std::string jn = fingerJointName(fingerAt(fi), static_cast<FingerJoint>(j));
       const auto sj = static_cast<std::size_t>(j);
-      if (lo < fd.lower[sj] - kBeyond) {
-        result.widened_limits.push_back(jn + " lower " + fmt(fd.lower[sj]) + " -> " +
-                                        fmt(lo - params.limit_margin) + " rad (seen " + fmt(lo) +
-                                        ")");
-        fd.lower[sj] = lo - params.limit_margin;
-      }
-      if (hi > fd.upper[sj] + kBeyond) {
-        result.widened_limits.push_back(jn + " upper " + fmt(fd.upper[sj]) + " -> " +
-                                        fmt(hi + params.limit_margin) + " rad (seen " + fmt(hi) +
-                                        ")");
-        fd.upper[sj] = hi + params.limit_margin;
-      }
+      const double lower = std::min(fd.lower[sj], lo) - params.limit_margin;
+      const double upper = std::max(fd.upper[sj], hi) + params.limit_margin;
+      result.widened_limits.push_back(jn + " lower " + fmt(fd.lower[sj]) + " -> " + fmt(lower) +
+                                      " rad (seen " + fmt(lo) + ")");
+      result.widened_limits.push_back(jn + " upper " + fmt(fd.upper[sj]) + " -> " + fmt(upper) +
+                                      " rad (seen " + fmt(hi) + ")");
+      fd.lower[sj] = lower;
+      fd.upper[sj] = upper;
     }
   }
 }
@@ -1476,14 +1472,16 @@ void reportParameters(const HandModel& model, const HandDimensions& nominal,
       const std::string jn = fingerJointName(finger, static_cast<FingerJoint>(j));
       const auto sj = static_cast<std::size_t>(j);
       const bool on = params.widen_limits && recording;
-      const std::string kept = on ? "anthropometric range; the subject is not seen beyond it "
-                                    "(step 7, never narrowed)"
+      const std::string kept = on ? "anthropometric range; the joint is tracked in fewer than "
+                                    "min_frames frames (step 7)"
                                   : (recording ? "anthropometric range; step 7 off (widen_limits)"
                                                : "anthropometric range; step 7 needs a "
                                                  "recording (frame period)");
-      const std::string widened = "the subject's quantile " + fmt(params.limit_quantile) +
-                                  " angle plus limit_margin " + fmt(params.limit_margin) +
-                                  " rad (step 7); standard error not estimated";
+      const std::string widened =
+          "the anthropometric limit or the subject's quantile " + fmt(params.limit_quantile) +
+          " angle, whichever is further out, widened by limit_margin " + fmt(params.limit_margin) +
+          " rad, the tracker's reading uncertainty (step 7); standard "
+          "error not estimated";
       const bool lo_widened = fd.lower[sj] < nd.lower[sj];
       const bool hi_widened = fd.upper[sj] > nd.upper[sj];
       add(jn + ".lower", "rad", nd.lower[sj], fd.lower[sj], kNotEstimated,
