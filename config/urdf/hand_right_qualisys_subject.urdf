@@ -104,7 +104,7 @@
     <child link="thumb_base"/>
     <origin xyz="0.022862 0.018751 -0.011932" rpy="-0.994838 0.261799 0.610865"/>
     <axis xyz="0.000000 0.000000 1.000000"/>
-    <limit lower="-0.349066" upper="0.785398" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.449066" upper="0.885398" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="thumb_metacarpal">
     <visual>
@@ -128,7 +128,7 @@
     <child link="thumb_metacarpal"/>
     <origin xyz="0.000000 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
-    <limit lower="-0.512999" upper="0.872665" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.512999" upper="0.972665" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="thumb_proximal">
     <visual>
@@ -152,7 +152,7 @@
     <child link="thumb_proximal"/>
     <origin xyz="0.047730 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
-    <limit lower="-0.174533" upper="1.168793" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.274533" upper="1.168793" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="thumb_distal">
     <visual>
@@ -176,7 +176,7 @@
     <child link="thumb_distal"/>
     <origin xyz="0.037271 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
-    <limit lower="-0.569294" upper="1.396263" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.569294" upper="1.496263" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="thumb_tip">
   </link>
@@ -216,7 +216,7 @@
     <child link="index_base"/>
     <origin xyz="0.081921 0.022160 0.000000" rpy="0.277508 0.000000 0.104720"/>
     <axis xyz="0.000000 0.000000 1.000000"/>
-    <limit lower="-0.261799" upper="0.349066" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.361799" upper="0.449066" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="index_proximal">
     <visual>
@@ -240,7 +240,7 @@
     <child link="index_proximal"/>
     <origin xyz="0.000000 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
-    <limit lower="-0.523599" upper="1.570796" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.623599" upper="1.670796" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="index_intermediate">
     <visual>
@@ -264,7 +264,7 @@
     <child link="index_intermediate"/>
     <origin xyz="0.053352 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
-    <limit lower="0.000000" upper="1.832596" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.100000" upper="1.932596" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="index_distal">
     <visual>
@@ -288,7 +288,7 @@
     <child link="index_distal"/>
     <origin xyz="0.031140 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
-    <limit lower="-0.174533" upper="1.483530" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.274533" upper="1.583530" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="index_tip">
   </link>
@@ -328,7 +328,7 @@
     <child link="middle_base"/>
     <origin xyz="0.086874 0.000000 0.000000" rpy="0.462817 0.000000 0.000000"/>
     <axis xyz="0.000000 0.000000 1.000000"/>
-    <limit lower="-0.423640" upper="0.261799" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.423640" upper="0.361799" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="middle_proximal">
     <visual>
@@ -352,7 +352,7 @@
     <child link="middle_proximal"/>
     <origin xyz="0.000000 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
-    <limit lower="-0.523599" upper="1.570796" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.623599" upper="1.670796" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="middle_intermediate">
     <visual>
@@ -376,7 +376,7 @@
     <child link="middle_intermediate"/>
     <origin xyz="0.053799 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
-    <limit lower="-0.229025" upper="1.832596" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.229025" upper="1.932596" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="middle_distal">
     <visual>
@@ -400,7 +400,7 @@
     <child link="middle_distal"/>
     <origin xyz="0.034383 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
-    <limit lower="-0.174533" upper="1.483530" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.274533" upper="1.583530" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="middle_tip">
   </link>
@@ -440,7 +440,7 @@
     <child link="ring_base"/>
     <origin xyz="0.083064 -0.018751 0.000000" rpy="0.562353 0.000000 -0.087266"/>
     <axis xyz="0.000000 0.000000 1.000000"/>
-    <limit lower="-0.349066" upper="0.261799" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.449066" upper="0.361799" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="ring_proximal">
     <visual>
@@ -464,7 +464,7 @@
     <child link="ring_proximal"/>
     <origin xyz="0.000000 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
-    <limit lower="-0.523599" upper="1.570796" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.623599" upper="1.670796" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="ring_intermediate">
     <visual>
@@ -488,7 +488,7 @@
     <child link="ring_intermediate"/>
     <origin xyz="0.052287 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
-    <limit lower="0.000000" upper="1.832596" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.100000" upper="1.932596" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="ring_distal">
     <visual>
@@ -512,7 +512,7 @@
     <child link="ring_distal"/>
     <origin xyz="0.035358 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
-    <limit lower="-0.174533" upper="1.483530" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.274533" upper="1.583530" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="ring_tip">
   </link>
@@ -552,7 +552,7 @@
     <child link="little_base"/>
     <origin xyz="0.075253 -0.035796 0.000000" rpy="0.655766 0.000000 -0.191986"/>
     <axis xyz="0.000000 0.000000 1.000000"/>
-    <limit lower="-0.651719" upper="0.261799" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.651719" upper="0.361799" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="little_proximal">
     <visual>
@@ -576,7 +576,7 @@
     <child link="little_proximal"/>
     <origin xyz="0.000000 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
-    <limit lower="-0.653314" upper="1.570796" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.653314" upper="1.670796" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="little_intermediate">
     <visual>
@@ -600,7 +600,7 @@
     <child link="little_intermediate"/>
     <origin xyz="0.049040 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
-    <limit lower="0.000000" upper="1.832596" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.100000" upper="1.932596" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="little_distal">
     <visual>
@@ -624,7 +624,7 @@
     <child link="little_distal"/>
     <origin xyz="0.028126 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
-    <limit lower="-0.174533" upper="1.483530" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.274533" upper="1.583530" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="little_tip">
   </link>
