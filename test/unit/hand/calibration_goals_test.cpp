@@ -441,6 +441,24 @@ TEST(RealRecordingHalves, CalibrationCarriesOverToTheOtherHalf) {
             false});
     report({tag + "frames clamped where the other fit allows", static_cast<double>(clamped), 0.0,
             true});
+    // Met by step 7's rule (docs/hand_model.md): asserted whatever report() decides.
+    if (h == 0) {
+      EXPECT_EQ(clamped, 0) << clamped_at;
+    }
+  }
+  {
+    // What the half-1 fit's tip miss on half 0 is: its bone lengths (the largest reach, a lower
+    // bound: half 1 never extends thumb and index as far). Printed, not a goal.
+    CalibrationResult x = r[1];
+    for (int f = 0; f < kFingers; ++f)
+      x.dimensions.finger[static_cast<std::size_t>(f)].bone_length =
+          r[0].dimensions.finger[static_cast<std::size_t>(f)].bone_length;
+    x.urdf = makeHandUrdf(x.dimensions, Side::kRight);
+    const tools::CheckResult c = checkOnFrames(x, r[0], path, 0, 1499);
+    std::printf(
+        "  calibrated on half 1 with half 0's bone lengths, checked on half 0: tip residual <= "
+        "1 mm on %.2f %%\n",
+        100.0 * tipFraction(c));
   }
 }
 
