@@ -57,9 +57,10 @@
 ///      joint's angle, so not determined by the marker itself) from the frames where the
 ///      finger is near straight, else from the coupled tip solve with a warning
 ///      (BoneMarkerFit).
-///   7. Joint limits: the model's anthropometric ranges, widened where the fitted hand,
-///      tracked with every constraint off, is seen beyond them (to the extreme seen plus
-///      limit_margin), never narrowed (CalibrationResult::widened_limits).
+///   7. Joint limits: each joint the fitted hand (tracked with every constraint off) shows
+///      gets the union of its anthropometric range and the subject's quantile range, widened
+///      by limit_margin, the tracker's reading uncertainty: l = min(l_nom, Q_p) - m,
+///      u = max(u_nom, Q_1-p) + m; never narrowed (CalibrationResult::widened_limits).
 /// Requirement on the recording: each finger fully extended at least a few times (the
 /// quantile sees the extended pose). Fingers never extended come out short.
 ///
@@ -267,8 +268,9 @@ struct CalibrationParams {
   /// widened where the subject is seen beyond them, never narrowed. The angles are the fitted
   /// hand's, tracked with every constraint off, over the frames whose tip residual is at most
   /// limit_residual (m); the subject's range is their [limit_quantile, 1 - limit_quantile]
-  /// quantiles (0: the extremes); a limit the range exceeds moves to it plus limit_margin
-  /// (rad).
+  /// quantiles (0: the extremes). A joint seen in at least min_frames frames gets the union
+  /// of its anthropometric range and the subject's, widened on both sides by limit_margin
+  /// (rad): the error the tracker's reading of an angle may have at either end.
   bool widen_limits{true};
   double limit_margin{0.1};
   double limit_quantile{0.01};
@@ -364,7 +366,7 @@ struct CalibrationResult {
   /// Step 5 with fit_roots: hand_root moved by this (m, right-hand geometry) with the mean of
   /// the fitted finger roots.
   Eigen::Vector3d hand_root_shift{Eigen::Vector3d::Zero()};
-  /// Step 7: the joint limits widened beyond the anthropometric ones, one line each.
+  /// Step 7: the joint limits moved beyond the anthropometric ones, one line each.
   std::vector<std::string> widened_limits;
   /// Every parameter the calibration sets, in a fixed order (hand, palm markers, palm offset,
   /// then per finger: root, bone scale and lengths, roll, rest offsets, tip marker, middle
