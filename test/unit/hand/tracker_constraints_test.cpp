@@ -318,18 +318,21 @@ TEST(TrackerConstraints, SpreadBoundsNoHandCanMeetAreRefused) {
   EXPECT_NO_THROW(Tracker(model, p));
 }
 
-TEST(TrackerConstraints, SelfCollisionResolvesAlongFlexionNeverBySpreading) {
+TEST(TrackerConstraints, SelfCollisionResolvesAlongFlexionThenByTheLeastAbductionChange) {
   // Curled index and middle fingers whose planes converge, their DIP/PIP ratios drawn
   // apart from the tracker's: their capsules can overlap. The self-collision step moves
-  // flexion only (abduction as solved, each tip on its marker) and never brings any pair
-  // closer than it was.
+  // flexion first (abduction as solved, each tip on its marker); where no flexion clears a
+  // pair, the pair's abductions by the least change the markers allow (each seen tip at
+  // most 3 marker-noise sigmas across its plane). It never brings a pair closer than it was.
   const HandModel model = loadModel("right", "seed");
   HandData data(model);
   TrackerParams on_params = only(true, true, false, true);
   on_params.numerics.collision_max_iterations = 20;
   const double min_gap = 2.0 * on_params.constraints.phalanx_radius;
+  const double gate = 3.0 * on_params.solver.marker_noise;
   int overlapping = 0;
   int cleared = 0;
+  int by_abduction = 0;
   for (double index_abd : {-0.3, -0.2, -0.1}) {
     for (double middle_abd : {0.1, 0.2, 0.3}) {
       for (double ratio : {0.3, 0.6, 1.0}) {
@@ -350,10 +353,16 @@ TEST(TrackerConstraints, SelfCollisionResolvesAlongFlexionNeverBySpreading) {
           const std::string what = "index abd " + std::to_string(index_abd) + " middle abd " +
                                    std::to_string(middle_abd) + " ratio " + std::to_string(ratio) +
                                    " pip " + std::to_string(pip);
+          bool abduction_moved = false;
           for (int f = 0; f < kFingers; ++f) {
-            EXPECT_EQ(on.angles[4 * f], off.angles[4 * f]) << what << " abduction of " << f;
-            EXPECT_LE(on.fingers[f].residual, std::max(off.fingers[f].residual, 1e-4))
+            const bool moved = on.angles[4 * f] != off.angles[4 * f];
+            abduction_moved = abduction_moved || moved;
+            // A moved plane carries the tip across it by at most the gate.
+            EXPECT_LE(on.fingers[f].residual,
+                      std::max(off.fingers[f].residual, 1e-4) + (moved ? gate : 0.0))
                 << what << " tip of " << f;
+            EXPECT_GE(on.angles[4 * f], model.lower(4 * f)) << what;
+            EXPECT_LE(on.angles[4 * f], model.upper(4 * f)) << what;
           }
           for (int i = 1; i + 1 < kFingers; ++i) {
             const double before = capsuleGap(off, i, i + 1);
@@ -362,24 +371,32 @@ TEST(TrackerConstraints, SelfCollisionResolvesAlongFlexionNeverBySpreading) {
           }
           if (capsuleGap(off, 1, 2) < min_gap - 1e-3) {
             ++overlapping;
-            if (capsuleGap(on, 1, 2) >= min_gap - 1e-3) ++cleared;
+            if (capsuleGap(on, 1, 2) >= min_gap - 1e-6) {
+              ++cleared;
+              if (abduction_moved) ++by_abduction;
+            }
+          } else {
+            EXPECT_FALSE(abduction_moved) << what;
           }
         }
       }
     }
   }
-  std::printf("self-collision along flexion: %d of %d overlapping index-middle poses cleared\n",
-              cleared, overlapping);
-  // The sweep reaches overlapping poses (it tests the step); how many flexion can clear is
-  // measured on the simulated fists (AccuracyPipeline.SelfCollisionNeverAddsViolations).
+  std::printf("self-collision: %d of %d overlapping index-middle poses cleared, %d by abduction\n",
+              cleared, overlapping, by_abduction);
+  // The sweep reaches overlapping poses that flexion alone cannot clear (it tests both
+  // paths); every one is cleared.
   EXPECT_GE(overlapping, 2);
+  EXPECT_EQ(cleared, overlapping);
+  EXPECT_GE(by_abduction, 1);
 }
 
 TEST(TrackerConstraints, SelfCollisionMovesAHiddenFingerAlongFlexion) {
   // Converging index and middle, seen in a first frame, then with the index tip hidden:
   // the index is predicted (its tip carried over) and may overlap its seen neighbour. The
   // self-collision step may move the hidden finger's flexion, its predicted tip kept and
-  // its abduction untouched, and never brings a pair closer than without the step.
+  // its abduction untouched, or where no flexion clears the pair its abduction (the plane
+  // carried over is not measured), and never brings a pair closer than without the step.
   const HandModel model = loadModel("right", "seed");
   HandData data(model);
   TrackerParams on_params = only(true, true, false, true);
@@ -387,6 +404,7 @@ TEST(TrackerConstraints, SelfCollisionMovesAHiddenFingerAlongFlexion) {
   const double min_gap = 2.0 * on_params.constraints.phalanx_radius;
   const int index_tip = model.finger(Finger::kIndex).tip_marker;
   int hidden_moved = 0;
+  int hidden_turned = 0;
   for (double index_abd : {-0.25, -0.2}) {
     for (double middle_abd : {0.15, 0.2}) {
       for (double ratio : {0.4, 0.67, 1.0}) {
@@ -414,9 +432,20 @@ TEST(TrackerConstraints, SelfCollisionMovesAHiddenFingerAlongFlexion) {
                                      std::to_string(ratio) + " pip " + std::to_string(pip) +
                                      " mcp " + std::to_string(mcp);
             ASSERT_TRUE(on.fingers[1].predicted) << what;
-            // The hidden index keeps the abduction it was carried with.
-            EXPECT_EQ(on.angles[4], first.angles[4]) << what;
-            EXPECT_LE(on.fingers[2].residual, std::max(off.fingers[2].residual, 1e-4)) << what;
+            // The hidden index keeps the abduction it was carried with unless no flexion
+            // clears the pair: then its plane (carried over, unmeasured) moves rather than
+            // the seen middle's, and the pair is clear.
+            const bool turned = on.angles[4] != first.angles[4];
+            if (turned) {
+              EXPECT_GE(capsuleGap(on, 1, 2), min_gap - 1e-6) << what;
+              EXPECT_GE(on.angles[4], model.lower(4)) << what;
+              EXPECT_LE(on.angles[4], model.upper(4)) << what;
+              ++hidden_turned;
+            }
+            EXPECT_LE(on.fingers[2].residual,
+                      std::max(off.fingers[2].residual, 1e-4) +
+                          (turned ? 3.0 * on_params.solver.marker_noise : 0.0))
+                << what;
             for (int i = 1; i + 1 < kFingers; ++i)
               EXPECT_GE(capsuleGap(on, i, i + 1),
                         std::min(capsuleGap(off, i, i + 1), min_gap) - 1e-3)
@@ -425,7 +454,7 @@ TEST(TrackerConstraints, SelfCollisionMovesAHiddenFingerAlongFlexion) {
             bool moved = false;
             for (int j = 5; j < 8; ++j)
               moved = moved || std::abs(on.angles[j] - off.angles[j]) > 1e-6;
-            if (moved && capsuleGap(off, 1, 2) < min_gap - 1e-3 &&
+            if (moved && !turned && capsuleGap(off, 1, 2) < min_gap - 1e-3 &&
                 capsuleGap(on, 1, 2) >= min_gap - 1e-3)
               ++hidden_moved;
           }
@@ -433,8 +462,10 @@ TEST(TrackerConstraints, SelfCollisionMovesAHiddenFingerAlongFlexion) {
       }
     }
   }
-  std::printf("self-collision: the hidden index cleared an overlap along flexion in %d poses\n",
-              hidden_moved);
+  std::printf(
+      "self-collision: the hidden index cleared an overlap along flexion in %d poses, "
+      "by its abduction in %d\n",
+      hidden_moved, hidden_turned);
   EXPECT_GE(hidden_moved, 1);  // the step did move a hidden finger, and cleared the pair
 }
 

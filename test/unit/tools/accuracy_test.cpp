@@ -87,9 +87,10 @@ TEST(Accuracy, FlicksAreFollowed) {
 }
 
 // Constraints never create what they forbid: on the simulated fist closures (whose truth
-// violates no constraint), self-collision resolved along flexion adds no violated frame to
-// those of the tracker without it, clears some of its capsule overlaps, and moves no tip
-// off its marker nor a joint centre further from the truth.
+// violates no constraint), self-collision (along flexion, else by the least abduction
+// change) leaves no capsule overlap in any frame, adds no violated frame to those of the
+// tracker without it, and moves no tip off its marker nor a joint centre further from the
+// truth.
 TEST(Accuracy, SelfCollisionNeverAddsViolations) {
   const fs::path work = fs::path(::testing::TempDir()) / "hand_ik_accuracy_collision";
   for (const auto& s : hand_ik::tools::standardScenarios("")) {
@@ -104,6 +105,7 @@ TEST(Accuracy, SelfCollisionNeverAddsViolations) {
     EXPECT_LE(von.any.output_only, voff.any.output_only) << s.name;
     EXPECT_LE(von.transdigital.output_only, voff.transdigital.output_only) << s.name;
     EXPECT_LT(von.self_collision.output_only, voff.self_collision.output_only) << s.name;
+    EXPECT_EQ(von.self_collision.output_only, 0u) << s.name;
     const auto& ron = on.report.rows[hand_ik::tools::kToolFingers + 1];
     const auto& roff = off.report.rows[hand_ik::tools::kToolFingers + 1];
     EXPECT_LE(ron.joint_centre_error.rms(), roff.joint_centre_error.rms() + 1e-4) << s.name;

@@ -91,10 +91,12 @@ struct TrackerParams {
     double min_adjacent_spread{-0.10};  ///< rad
     double max_adjacent_spread{0.70};   ///< rad
     /// No interpenetration of adjacent fingers' phalanx capsules (index-middle, middle-ring,
-    /// ring-little), resolved along flexion (docs/method.md, "Self-collision"): one finger's
-    /// flexion is redistributed between its PIP and DIP (the DIP/PIP ratio moved in steps of
-    /// 0.05 from its own, within the URDF ranges) with its tip kept on its marker; the finger
-    /// and the smallest change that clear the pair; when none does, the pair stays as solved.
+    /// ring-little; docs/method.md, "Constraints beyond the seed"), resolved along flexion: one
+    /// finger's flexion is redistributed between its PIP and DIP (the DIP/PIP ratio moved in
+    /// steps of 0.05 from its own, within the URDF ranges) with its tip kept on its marker; the
+    /// finger and the smallest change that clear the pair. Where none does, the pair's
+    /// abductions move by the least weighted change that clears it, if that keeps the seen
+    /// tips within 3 marker-noise sigmas; otherwise the pair stays as solved.
     bool self_collision{true};
     double phalanx_radius{0.0075};  ///< the capsules' radius (m)
     /// Claw prior (index..little, and the thumb's CMC/MCP): a coupled candidate whose MCP

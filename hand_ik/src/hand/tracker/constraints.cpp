@@ -1,5 +1,5 @@
 // The constraints beyond the seed (docs/method.md, "Constraints beyond the seed"): abduction
-// and transdigital limits, the joint-speed limit, self-collision along flexion.
+// and transdigital limits, the joint-speed limit, self-collision.
 
 #include "constraints.hpp"
 
@@ -390,6 +390,101 @@ double boneDistance(const std::array<Vec3, 5>& pa, const std::array<Vec3, 5>& pb
   return best;
 }
 
+namespace {
+
+/// Finger f's bones (joint centres 1..4 of the pose; index 0 the hand root) at this abduction
+/// with its present flexion.
+std::array<Vec3, 5> bonesAt(const Model& model, const Data& data, int f,
+                            const Eigen::Isometry3d& root, const Vec3& root_point,
+                            double abduction) noexcept {
+  std::array<Vec3, 5> chain;
+  buildPoints(model, f, root, root_point, abduction, data.state[f].flexion.data(), chain);
+  return {root.translation(), chain[0], chain[1], chain[2], chain[3]};
+}
+
+/// The five abductions within the URDF ranges and the transdigital bounds (each with its
+/// switch), as projectAbductions leaves them.
+bool abductionsAllowed(const Model& model, const std::array<double, kFingers>& a) noexcept {
+  constexpr double kSlack = 1e-9;  // rad: a projected value on its bound
+  const TrackerParams::Constraints& c = model.params.constraints;
+  for (int f = 0; f < kFingers; ++f) {
+    const double v = a[static_cast<std::size_t>(f)];
+    if (c.joint_limits &&
+        !(v >= model.finger[f].lower[0] - kSlack && v <= model.finger[f].upper[0] + kSlack))
+      return false;
+  }
+  if (c.transdigital_limits) {
+    for (int f = 1; f + 1 < kFingers; ++f) {
+      const double spread = a[static_cast<std::size_t>(f)] - a[static_cast<std::size_t>(f + 1)];
+      if (!(spread >= c.min_adjacent_spread - kSlack && spread <= c.max_adjacent_spread + kSlack))
+        return false;
+    }
+  }
+  return true;
+}
+
+/// A pair (i, i + 1) that no flexion clears: its two abductions moved by the weighted
+/// least-squares projection onto the non-penetration set, min Σ w_f δ_f² subject to
+/// d(a_i + δ_i, a_{i+1} + δ_{i+1}) >= 2 r (docs/method.md, "Constraints beyond the seed",
+/// `self_collision`), by Gauss-Newton on the linearised distance: δ = (2 r - d) W⁻¹∇d / (∇dᵀ W⁻¹
+/// ∇d) per pass. The weights are those of the abduction projection (abductionWeights): a seen
+/// finger's w = 1 / range² + (h / σ)², h its tip marker's lever about the axis, σ the marker noise;
+/// a predicted finger's, 1 / range² (its plane is carried over, not measured). The cost Σ w δ² is
+/// then the seen tips' squared displacement across their planes in units of σ; above kGate (3σ) the
+/// markers contradict the capsules and the pair stays as solved. The moved abductions keep the URDF
+/// and transdigital limits. True when `plane` was changed.
+bool separateByAbduction(const Model& model, const Data& data, int i, const Eigen::Isometry3d& root,
+                         const std::array<Vec3, kFingers>& root_point,
+                         std::array<double, kFingers>& plane) noexcept {
+  constexpr double kGate = 9.0;     // chi-square of one constraint: 3σ
+  constexpr double kStep = 1e-4;    // rad: the distance's finite difference
+  constexpr double kMargin = 1e-5;  // m: aimed beyond contact, so that the last pass clears
+  constexpr int kPasses = 4;
+  const double min_distance = 2.0 * model.params.constraints.phalanx_radius;
+  const std::size_t si = static_cast<std::size_t>(i);
+  const std::size_t sj = si + 1;
+  if (!data.state[i].valid || !data.state[i + 1].valid) return false;
+  std::array<double, kFingers> weight{};
+  abductionWeights(model, data.frame.free, data.frame.lever, weight);
+  auto distance = [&](double ai, double aj) {
+    return boneDistance(bonesAt(model, data, i, root, root_point[si], ai),
+                        bonesAt(model, data, i + 1, root, root_point[sj], aj));
+  };
+  std::array<double, kFingers> a = plane;
+  double d = distance(a[si], a[sj]);
+  for (int pass = 0; pass < kPasses && d < min_distance; ++pass) {
+    const double gi =
+        (distance(a[si] + kStep, a[sj]) - distance(a[si] - kStep, a[sj])) / (2.0 * kStep);
+    const double gj =
+        (distance(a[si], a[sj] + kStep) - distance(a[si], a[sj] - kStep)) / (2.0 * kStep);
+    const double norm = gi * gi / weight[si] + gj * gj / weight[sj];
+    if (!(norm > kTiny)) return false;
+    const double lambda = (min_distance + kMargin - d) / norm;
+    a[si] += lambda * gi / weight[si];
+    a[sj] += lambda * gj / weight[sj];
+    d = distance(a[si], a[sj]);
+  }
+  if (!(d >= min_distance)) return false;
+  const double cost = weight[si] * (a[si] - plane[si]) * (a[si] - plane[si]) +
+                      weight[sj] * (a[sj] - plane[sj]) * (a[sj] - plane[sj]);
+  if (!(cost <= kGate) || !abductionsAllowed(model, a)) return false;
+  // Nor closer than min_distance (or than now) to the pair's other neighbours.
+  for (const int f : {i, i + 1}) {
+    const int beyond = f == i ? i - 1 : i + 2;
+    if (beyond < 1 || beyond >= kFingers) continue;
+    const std::array<Vec3, 5>& next = data.pose.joints[static_cast<std::size_t>(beyond)];
+    const double before = boneDistance(data.pose.joints[static_cast<std::size_t>(f)], next);
+    const std::size_t sf = static_cast<std::size_t>(f);
+    if (boneDistance(bonesAt(model, data, f, root, root_point[sf], a[sf]), next) <
+        std::min(min_distance, before))
+      return false;
+  }
+  plane = a;
+  return true;
+}
+
+}  // namespace
+
 void resolveCollisions(const Model& model, Data& data, const Eigen::Isometry3d& root,
                        const std::array<Vec3, kFingers>& root_point,
                        const std::array<double, kFingers>& abduction) noexcept {
@@ -411,6 +506,8 @@ void resolveCollisions(const Model& model, Data& data, const Eigen::Isometry3d& 
     const std::size_t fi = static_cast<std::size_t>(f);
     target[fi] = data.frame.free[fi] ? data.frame.target[fi] : data.state[f].chain[4];
   }
+  // The finger planes' abductions: the frame's, moved where abduction separates a pair.
+  std::array<double, kFingers> plane = abduction;
   for (int it = 0; it < model.params.numerics.collision_max_iterations; ++it) {
     bool moved = false;
     for (int i = 1; i + 1 < kFingers; ++i) {
@@ -427,7 +524,7 @@ void resolveCollisions(const Model& model, Data& data, const Eigen::Isometry3d& 
         const FingerState& st = data.state[f];
         Vec3 b;
         Vec3 d;
-        fingerFrame(model, f, root, abduction[fi], b, d);
+        fingerFrame(model, f, root, plane[fi], b, d);
         const Vec3 v = target[fi] - root_point[fi];
         const double x = v.dot(d);
         const double y = v.dot(b.cross(d));
@@ -442,7 +539,7 @@ void resolveCollisions(const Model& model, Data& data, const Eigen::Isometry3d& 
             double q[3];
             if (!ratioPose(model, f, x, y, own + sign * kRatioStep * k, pip, q)) continue;
             std::array<Vec3, 5> cand;
-            buildPoints(model, f, root, root_point[fi], abduction[fi], q, cand);
+            buildPoints(model, f, root, root_point[fi], plane[fi], q, cand);
             // cand: root, mid, distal, tip, skin; the bones are joints 1..4 of the pose.
             const std::array<Vec3, 5> bones = {root.translation(), cand[0], cand[1], cand[2],
                                                cand[3]};
@@ -465,11 +562,29 @@ void resolveCollisions(const Model& model, Data& data, const Eigen::Isometry3d& 
           }
         }
       }
-      if (best_finger < 0) continue;
+      if (best_finger < 0) {
+        // No flexion clears the pair (parallel curled fingers, their tips side by side on
+        // their markers): their planes, by the least tip displacement the markers allow.
+        if (!separateByAbduction(model, data, i, root, root_point, plane)) continue;
+        for (const int f : pair) {
+          const std::size_t fi = static_cast<std::size_t>(f);
+          double abd = plane[fi];
+          std::array<double, 3> q = data.state[f].flexion;
+          const FingerStart& before = data.start[fi];
+          if (before.valid && !data.catching_up[fi])
+            limitSpeed(model, data, f, root, root_point[fi], before.abduction,
+                       before.flexion.data(), abd, q.data());
+          writeFinger(model, data, f, root, root_point[fi], abd, q.data());
+          FingerResult& r = data.pose.fingers[fi];
+          if (!r.predicted) r.residual = (data.state[f].chain[4] - target[fi]).norm();
+        }
+        moved = true;
+        continue;
+      }
       const std::size_t fi = static_cast<std::size_t>(best_finger);
       // Relative to the palm no joint centre moves faster than max_joint_speed this frame
       // (a catching-up finger's glide does its own), however often the pair is resolved.
-      double abd = abduction[fi];
+      double abd = plane[fi];
       const FingerStart& before = data.start[fi];
       if (before.valid && !data.catching_up[fi])
         limitSpeed(model, data, best_finger, root, root_point[fi], before.abduction,

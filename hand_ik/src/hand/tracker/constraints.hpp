@@ -1,7 +1,7 @@
 #pragma once
 // Private to the tracker: the constraints beyond the seed (docs/method.md, "Constraints"):
 // the URDF abduction limits and the transdigital limits on the finger planes, the
-// joint-speed limit, and self-collision resolved along flexion.
+// joint-speed limit, and self-collision resolved along flexion (else by the abductions).
 
 #include "data.hpp"
 
@@ -40,8 +40,10 @@ void limitSpeed(const Model& model, const Data& data, int f, const Eigen::Isomet
 /// The least distance between the bones of two fingers (joint centres `pa`, `pb`).
 [[nodiscard]] double boneDistance(const std::array<Vec3, 5>& pa,
                                   const std::array<Vec3, 5>& pb) noexcept;
-/// Self-collision along flexion (~constraints/self_collision) for every finger: a seen
-/// finger's tip stays on its marker, a predicted finger's on its predicted tip.
+/// Self-collision (~constraints/self_collision) for every pair of neighbours: along flexion
+/// (a seen finger's tip stays on its marker, a predicted finger's on its predicted tip),
+/// else by the least weighted change of the pair's abductions (docs/method.md,
+/// "Constraints beyond the seed"; `abduction` is the frame's finger planes).
 void resolveCollisions(const Model& model, Data& data, const Eigen::Isometry3d& root,
                        const std::array<Vec3, kFingers>& root_point,
                        const std::array<double, kFingers>& abduction) noexcept;
