@@ -217,8 +217,8 @@ TEST(TrackerRecording, NoFingerSwitchesSolutionsThereAndBack) {
 
 TEST(TrackerRecording, PhysiologicalConstraintsHoldOnTheRealRecording) {
   // With the default (all constraints on), every solved frame of the recording keeps every
-  // URDF joint within its limits and neighbouring fingers within the transdigital spread;
-  // capsule overlaps of neighbouring fingers are counted and printed.
+  // URDF joint within its limits, neighbouring fingers within the transdigital spread and
+  // their capsules apart (to 0.1 mm).
   const std::string path = hand_ik::test::realRecordingPath();
   if (path.empty()) GTEST_SKIP() << hand_ik::test::kRealRecordingMissing;
   const io::Recording rec = io::readMocapFile(path);
@@ -261,6 +261,7 @@ TEST(TrackerRecording, PhysiologicalConstraintsHoldOnTheRealRecording) {
   EXPECT_EQ(solved, 3000);
   EXPECT_EQ(limit_violations, 0);
   EXPECT_EQ(spread_violations, 0);
+  EXPECT_EQ(overlaps, 0);
   std::cout << "constraints on: " << limit_violations << " joint-limit and " << spread_violations
             << " spread violations; neighbouring capsules overlapping by > 0.1 mm in " << overlaps
             << " finger-pair frames (worst " << worst_overlap * 1e3 << " mm)\n";
