@@ -104,7 +104,7 @@
     <child link="thumb_base"/>
     <origin xyz="0.022862 0.018751 -0.011932" rpy="-0.994838 0.261799 0.610865"/>
     <axis xyz="0.000000 0.000000 1.000000"/>
-    <limit lower="-0.449066" upper="0.885398" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.349066" upper="0.785398" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="thumb_metacarpal">
     <visual>
@@ -216,7 +216,7 @@
     <child link="index_base"/>
     <origin xyz="0.081921 0.022160 0.000000" rpy="0.277508 0.000000 0.104720"/>
     <axis xyz="0.000000 0.000000 1.000000"/>
-    <limit lower="-0.361799" upper="0.449066" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.266692" upper="0.349066" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="index_proximal">
     <visual>
@@ -328,7 +328,7 @@
     <child link="middle_base"/>
     <origin xyz="0.086874 0.000000 0.000000" rpy="0.462817 0.000000 0.000000"/>
     <axis xyz="0.000000 0.000000 1.000000"/>
-    <limit lower="-0.423640" upper="0.361799" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.423640" upper="0.261799" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="middle_proximal">
     <visual>
@@ -440,7 +440,7 @@
     <child link="ring_base"/>
     <origin xyz="0.083064 -0.018751 0.000000" rpy="0.562353 0.000000 -0.087266"/>
     <axis xyz="0.000000 0.000000 1.000000"/>
-    <limit lower="-0.449066" upper="0.361799" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.431533" upper="0.261799" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="ring_proximal">
     <visual>
@@ -552,7 +552,7 @@
     <child link="little_base"/>
     <origin xyz="0.075253 -0.035796 0.000000" rpy="0.655766 0.000000 -0.191986"/>
     <axis xyz="0.000000 0.000000 1.000000"/>
-    <limit lower="-0.651719" upper="0.361799" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.651719" upper="0.261799" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="little_proximal">
     <visual>

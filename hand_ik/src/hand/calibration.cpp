@@ -680,9 +680,10 @@ void widenLimits(const HandModel& model, const CalibrationInput& input,
             pose.angles[static_cast<std::size_t>(fm.joint[j])]);
     }
   }
-  // Each limit: the union of the nominal range and the subject's (its limit_quantile
-  // quantiles), widened by limit_margin, the tracker's reading uncertainty of an angle
-  // (docs/hand_model.md, step 7): l = min(l_nom, Q_p) - m, u = max(u_nom, Q_(1-p)) + m.
+  // Each limit (docs/hand_model.md, step 7), m = limit_margin the tracker's reading
+  // uncertainty of an angle, Q the limit_quantile quantiles: a flexion joint gets the union of
+  // the nominal range and the subject's, widened by m (l = min(l_nom, Q_p) - m); an abduction
+  // the union of the nominal range and the subject's widened by m (l = min(l_nom, Q_p - m)).
   for (int fi = 0; fi < kFingers; ++fi) {
     FingerDimensions& fd = dims.finger[static_cast<std::size_t>(fi)];
     for (int j = 0; j < kFingerJoints; ++j) {
@@ -692,8 +693,10 @@ void widenLimits(const HandModel& model, const CalibrationInput& input,
       const double hi = quantile(v, 1.0 - params.limit_quantile);
       const std::string jn = fingerJointName(fingerAt(fi), static_cast<FingerJoint>(j));
       const auto sj = static_cast<std::size_t>(j);
-      const double lower = std::min(fd.lower[sj], lo) - params.limit_margin;
-      const double upper = std::max(fd.upper[sj], hi) + params.limit_margin;
+      const double lower = j == 0 ? std::min(fd.lower[sj], lo - params.limit_margin)
+                                  : std::min(fd.lower[sj], lo) - params.limit_margin;
+      const double upper = j == 0 ? std::max(fd.upper[sj], hi + params.limit_margin)
+                                  : std::max(fd.upper[sj], hi) + params.limit_margin;
       result.widened_limits.push_back(jn + " lower " + fmt(fd.lower[sj]) + " -> " + fmt(lower) +
                                       " rad (seen " + fmt(lo) + ")");
       result.widened_limits.push_back(jn + " upper " + fmt(fd.upper[sj]) + " -> " + fmt(upper) +

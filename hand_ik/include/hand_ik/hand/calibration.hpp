@@ -58,9 +58,10 @@
 ///      finger is near straight, else from the coupled tip solve with a warning
 ///      (BoneMarkerFit).
 ///   7. Joint limits: each joint the fitted hand (tracked with every constraint off) shows
-///      gets the union of its anthropometric range and the subject's quantile range, widened
-///      by limit_margin, the tracker's reading uncertainty: l = min(l_nom, Q_p) - m,
-///      u = max(u_nom, Q_1-p) + m; never narrowed (CalibrationResult::widened_limits).
+///      gets its anthropometric range joined with the subject's quantile range and widened
+///      by limit_margin m, the tracker's reading uncertainty: flexion l = min(l_nom, Q_p) - m,
+///      abduction l = min(l_nom, Q_p - m) (upper alike); never narrowed
+///      (CalibrationResult::widened_limits).
 /// Requirement on the recording: each finger fully extended at least a few times (the
 /// quantile sees the extended pose). Fingers never extended come out short.
 ///
@@ -270,7 +271,8 @@ struct CalibrationParams {
   /// limit_residual (m); the subject's range is their [limit_quantile, 1 - limit_quantile]
   /// quantiles (0: the extremes). A joint seen in at least min_frames frames gets the union
   /// of its anthropometric range and the subject's, widened on both sides by limit_margin
-  /// (rad): the error the tracker's reading of an angle may have at either end.
+  /// (rad), the error the tracker's reading of an angle may have at either end; an
+  /// abduction the union of its anthropometric range and the subject's range widened by it.
   bool widen_limits{true};
   double limit_margin{0.1};
   double limit_quantile{0.01};
