@@ -128,7 +128,7 @@
     <child link="thumb_metacarpal"/>
     <origin xyz="0.000000 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
-    <limit lower="-0.512999" upper="0.972665" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.512999" upper="0.872665" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="thumb_proximal">
     <visual>
@@ -240,7 +240,7 @@
     <child link="index_proximal"/>
     <origin xyz="0.000000 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
-    <limit lower="-0.623599" upper="1.670796" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.523599" upper="1.570796" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="index_intermediate">
     <visual>
@@ -352,7 +352,7 @@
     <child link="middle_proximal"/>
     <origin xyz="0.000000 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
-    <limit lower="-0.623599" upper="1.670796" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.523599" upper="1.570796" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="middle_intermediate">
     <visual>
@@ -464,7 +464,7 @@
     <child link="ring_proximal"/>
     <origin xyz="0.000000 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
-    <limit lower="-0.623599" upper="1.670796" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.551434" upper="1.570796" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="ring_intermediate">
     <visual>
@@ -576,7 +576,7 @@
     <child link="little_proximal"/>
     <origin xyz="0.000000 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
-    <limit lower="-0.653314" upper="1.670796" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.653314" upper="1.570796" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="little_intermediate">
     <visual>

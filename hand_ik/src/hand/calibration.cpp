@@ -681,9 +681,10 @@ void widenLimits(const HandModel& model, const CalibrationInput& input,
     }
   }
   // Each limit (docs/hand_model.md, step 7), m = limit_margin the tracker's reading
-  // uncertainty of an angle, Q the limit_quantile quantiles: a flexion joint gets the union of
-  // the nominal range and the subject's, widened by m (l = min(l_nom, Q_p) - m); an abduction
-  // the union of the nominal range and the subject's widened by m (l = min(l_nom, Q_p - m)).
+  // uncertainty of an angle, Q the limit_quantile quantiles: a distal joint (PIP, DIP; thumb
+  // MCP, IP) gets the union of the nominal range and the subject's, widened by m
+  // (l = min(l_nom, Q_p) - m); a root joint (abduction, MCP flexion; thumb CMC) the union of
+  // the nominal range and the subject's range widened by m (l = min(l_nom, Q_p - m)).
   for (int fi = 0; fi < kFingers; ++fi) {
     FingerDimensions& fd = dims.finger[static_cast<std::size_t>(fi)];
     for (int j = 0; j < kFingerJoints; ++j) {
@@ -693,10 +694,11 @@ void widenLimits(const HandModel& model, const CalibrationInput& input,
       const double hi = quantile(v, 1.0 - params.limit_quantile);
       const std::string jn = fingerJointName(fingerAt(fi), static_cast<FingerJoint>(j));
       const auto sj = static_cast<std::size_t>(j);
-      const double lower = j == 0 ? std::min(fd.lower[sj], lo - params.limit_margin)
-                                  : std::min(fd.lower[sj], lo) - params.limit_margin;
-      const double upper = j == 0 ? std::max(fd.upper[sj], hi + params.limit_margin)
-                                  : std::max(fd.upper[sj], hi) + params.limit_margin;
+      const bool root = j <= static_cast<int>(FingerJoint::kFlexion);
+      const double lower = root ? std::min(fd.lower[sj], lo - params.limit_margin)
+                                : std::min(fd.lower[sj], lo) - params.limit_margin;
+      const double upper = root ? std::max(fd.upper[sj], hi + params.limit_margin)
+                                : std::max(fd.upper[sj], hi) + params.limit_margin;
       result.widened_limits.push_back(jn + " lower " + fmt(fd.lower[sj]) + " -> " + fmt(lower) +
                                       " rad (seen " + fmt(lo) + ")");
       result.widened_limits.push_back(jn + " upper " + fmt(fd.upper[sj]) + " -> " + fmt(upper) +

@@ -59,8 +59,9 @@
 ///      (BoneMarkerFit).
 ///   7. Joint limits: each joint the fitted hand (tracked with every constraint off) shows
 ///      gets its anthropometric range joined with the subject's quantile range and widened
-///      by limit_margin m, the tracker's reading uncertainty: flexion l = min(l_nom, Q_p) - m,
-///      abduction l = min(l_nom, Q_p - m) (upper alike); never narrowed
+///      by limit_margin m, the tracker's reading uncertainty: a distal joint (PIP, DIP; thumb
+///      MCP, IP) l = min(l_nom, Q_p) - m, a root joint (abduction, MCP flexion; thumb CMC)
+///      l = min(l_nom, Q_p - m) (upper alike); never narrowed
 ///      (CalibrationResult::widened_limits).
 /// Requirement on the recording: each finger fully extended at least a few times (the
 /// quantile sees the extended pose). Fingers never extended come out short.
@@ -271,8 +272,9 @@ struct CalibrationParams {
   /// limit_residual (m); the subject's range is their [limit_quantile, 1 - limit_quantile]
   /// quantiles (0: the extremes). A joint seen in at least min_frames frames gets the union
   /// of its anthropometric range and the subject's, widened on both sides by limit_margin
-  /// (rad), the error the tracker's reading of an angle may have at either end; an
-  /// abduction the union of its anthropometric range and the subject's range widened by it.
+  /// (rad), the error the tracker's reading of an angle may have at either end, if it is a
+  /// distal joint (PIP, DIP; thumb MCP, IP); a root joint (abduction, MCP flexion; thumb CMC)
+  /// the union of its anthropometric range and the subject's range widened by it.
   bool widen_limits{true};
   double limit_margin{0.1};
   double limit_quantile{0.01};
