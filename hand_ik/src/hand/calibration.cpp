@@ -699,10 +699,12 @@ void widenLimits(const HandModel& model, const CalibrationInput& input,
                                 : std::min(fd.lower[sj], lo) - params.limit_margin;
       const double upper = root ? std::max(fd.upper[sj], hi + params.limit_margin)
                                 : std::max(fd.upper[sj], hi) + params.limit_margin;
-      result.widened_limits.push_back(jn + " lower " + fmt(fd.lower[sj]) + " -> " + fmt(lower) +
-                                      " rad (seen " + fmt(lo) + ")");
-      result.widened_limits.push_back(jn + " upper " + fmt(fd.upper[sj]) + " -> " + fmt(upper) +
-                                      " rad (seen " + fmt(hi) + ")");
+      if (lower < fd.lower[sj])
+        result.widened_limits.push_back(jn + " lower " + fmt(fd.lower[sj]) + " -> " + fmt(lower) +
+                                        " rad (seen " + fmt(lo) + ")");
+      if (upper > fd.upper[sj])
+        result.widened_limits.push_back(jn + " upper " + fmt(fd.upper[sj]) + " -> " + fmt(upper) +
+                                        " rad (seen " + fmt(hi) + ")");
       fd.lower[sj] = lower;
       fd.upper[sj] = upper;
     }
@@ -1477,16 +1479,17 @@ void reportParameters(const HandModel& model, const HandDimensions& nominal,
       const std::string jn = fingerJointName(finger, static_cast<FingerJoint>(j));
       const auto sj = static_cast<std::size_t>(j);
       const bool on = params.widen_limits && recording;
-      const std::string kept = on ? "anthropometric range; the joint is tracked in fewer than "
-                                    "min_frames frames (step 7)"
+      const std::string kept = on ? "anthropometric range; the subject's range (a root joint's "
+                                    "plus limit_margin) does not reach beyond it, or the joint "
+                                    "is tracked in fewer than min_frames frames (step 7)"
                                   : (recording ? "anthropometric range; step 7 off (widen_limits)"
                                                : "anthropometric range; step 7 needs a "
                                                  "recording (frame period)");
       const std::string widened =
           "the anthropometric limit or the subject's quantile " + fmt(params.limit_quantile) +
           " angle, whichever is further out, widened by limit_margin " + fmt(params.limit_margin) +
-          " rad, the tracker's reading uncertainty (step 7); standard "
-          "error not estimated";
+          " rad, the tracker's reading uncertainty (a root joint: the quantile angle widened "
+          "by it; step 7); standard error not estimated";
       const bool lo_widened = fd.lower[sj] < nd.lower[sj];
       const bool hi_widened = fd.upper[sj] > nd.upper[sj];
       add(jn + ".lower", "rad", nd.lower[sj], fd.lower[sj], kNotEstimated,
