@@ -82,6 +82,7 @@ constraints:
 continuity:
   max_abduction_speed: 10.0    # rad/s: a curled finger's plane turning faster is noise
   max_joint_speed: 5.0         # m/s relative to the palm: a faster step is spread over frames
+  palm_acceleration: 0.0       # m/s^2 at the palm markers: the palm pose filter's process noise (docs/method.md, "Palm filter"); 0: off
   coupling_time_constant: 0.0  # s: how long a finger keeps its DIP/PIP ratio (the coupling prior's memory)
   prediction_window: 8         # solved frames whose least-squares tip rate an occluded finger starts from
   prediction_time_constant: 0.05 # s: its tip rates relax with this time constant towards its seen neighbours' coupled rate (none seen: 0)

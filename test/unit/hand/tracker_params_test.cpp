@@ -60,6 +60,8 @@ void byHand(TrackerParams& p, F&& f) {
   f("continuity/max_abduction_speed", "finite and >= 0 (rad/s; 0: off)",
     p.continuity.max_abduction_speed);
   f("continuity/max_joint_speed", "finite and >= 0 (m/s; 0: off)", p.continuity.max_joint_speed);
+  f("continuity/palm_acceleration", "finite and >= 0 (m/s^2; 0: off)",
+    p.continuity.palm_acceleration);
   f("continuity/coupling_time_constant", "finite and >= 0 (s; 0: no memory)",
     p.continuity.coupling_time_constant);
   f("continuity/prediction_window", "in [0, 16] (frames)", p.continuity.prediction_window);

@@ -80,7 +80,7 @@ TEST(TrackerSettings, ReadsAFileLaidOutAsTheNodesConfig) {
                   << info.path;
             });
       });
-  EXPECT_EQ(entries, 42);
+  EXPECT_EQ(entries, 43);
 
   const fs::path file = fs::path(::testing::TempDir()) / "hand_ik_tracker_settings.yaml";
   std::ofstream(file) << "urdf_path: ignored.urdf\ncontinuity:\n  max_joint_speed: 2.5\n"

@@ -134,6 +134,11 @@ struct TrackerParams {
     /// max_joint_speed * dt per frame (m/s): a larger step is spread over frames, the tip
     /// residual showing the lag. Fingertips of fast flicks reach a few m/s. 0: off.
     double max_joint_speed{5.0};
+    /// The palm pose filter (docs/method.md, "Palm filter"): the standard deviation of the
+    /// palm's acceleration at its markers (m/s²) in a constant-velocity model of the palm
+    /// markers' rigid pose, fused with each frame's rigid fit by a Kalman filter. 0: off
+    /// (each frame's fit as it is).
+    double palm_acceleration{0.0};
     /// Correlation time (s) of the coupling residual's prior (constraints.coupling_spread):
     /// how long a finger keeps its DIP/PIP ratio; 0: no memory (each frame's prior is the
     /// stationary one).
@@ -295,6 +300,7 @@ void forEachParameter(P& params, V&& visit) {
   auto& k = params.continuity;
   visit(I::nonNegative("continuity/max_abduction_speed", "rad/s; 0: off"), k.max_abduction_speed);
   visit(I::nonNegative("continuity/max_joint_speed", "m/s; 0: off"), k.max_joint_speed);
+  visit(I::nonNegative("continuity/palm_acceleration", "m/s^2; 0: off"), k.palm_acceleration);
   visit(I::nonNegative("continuity/coupling_time_constant", "s; 0: no memory"),
         k.coupling_time_constant);
   visit(I::inRange("continuity/prediction_window", 0, kMaxPredictionWindow, "frames"),

@@ -14,6 +14,7 @@ void reset(Data& data) noexcept {
   data.has_previous = false;
   data.previous_stamp = 0.0;
   data.previous_root = Eigen::Isometry3d::Identity();
+  data.palm.valid = false;
   data.has_accepted.fill(false);
   for (FingerState& s : data.state) {
     s.valid = false;
@@ -26,6 +27,7 @@ void reset(Data& data) noexcept {
 
 void hold(Data& data, FrameStatus status) noexcept {
   data.pose.status = status;
+  data.palm.valid = false;  // no palm this frame: the filter starts again
   for (FingerResult& r : data.pose.fingers) {
     r.status = fabrik::Status::kInvalidInput;
     r.predicted = true;

@@ -67,6 +67,19 @@ struct FingerStart {
   double off_side{0.0};         ///< FingerState::off_side
 };
 
+/// The palm filter's state (docs/method.md, "Palm filter"): the palm markers' centroid
+/// (world) and hand_root's orientation with their rates, and per axis the covariance
+/// (p00, p01, p11) of (value, rate): the centroid along the world axes (0-2), the
+/// orientation about the palm's principal axes (3-5, Model::palm_axes).
+struct PalmFilter {
+  bool valid{false};
+  Vec3 position{Vec3::Zero()};                            ///< m
+  Vec3 velocity{Vec3::Zero()};                            ///< m/s
+  Eigen::Matrix3d rotation{Eigen::Matrix3d::Identity()};  ///< hand_root in the world
+  Vec3 rate{Vec3::Zero()};  ///< rad/s about the principal axes, in hand_root
+  std::array<std::array<double, 3>, 6> cov{};
+};
+
 /// This frame's intermediate results, from the palm to the fingers.
 struct Frame {
   double stamp{0.0};
@@ -80,6 +93,8 @@ struct Frame {
   std::array<double, kFingers> lever{};                   ///< tip distance from the abduction axis
   /// The reacquisition offset's decay this frame (TrackerParams::Input).
   double decay{0.0};
+  /// The palm filter after this frame, kept when the frame is accepted.
+  PalmFilter palm{};
 };
 
 /// The tracker's state: the output, every finger's state between frames and the frame's
@@ -106,6 +121,7 @@ struct Data {
   /// blend, not the joint-speed limit, spreads its step.
   std::array<bool, kFingers> catching_up{};
   Eigen::Isometry3d previous_root{Eigen::Isometry3d::Identity()};
+  PalmFilter palm{};                         ///< after the last accepted frame
   std::array<Vec3, kMaxMarkers> accepted{};  ///< last accepted marker positions
   std::array<double, kMaxMarkers> accepted_stamp{};
   std::array<bool, kMaxMarkers> has_accepted{};

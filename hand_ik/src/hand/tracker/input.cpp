@@ -77,6 +77,7 @@ void acceptFrame(const Model& model, Data& data) noexcept {
   data.has_previous = true;
   data.previous_stamp = stamp;
   data.previous_root = data.frame.root;
+  data.palm = data.frame.palm;
 }
 
 }  // namespace hand_ik::hand::tracker

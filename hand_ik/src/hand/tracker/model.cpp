@@ -11,6 +11,8 @@
 #include <string>
 #include <vector>
 
+#include <Eigen/Eigenvalues>
+
 #include "constraints.hpp"
 #include "hand_ik/cga/cga.hpp"
 
@@ -51,6 +53,26 @@ Model::Model(const HandModel& model, const TrackerParams& p) : hand(model), para
   if (palm_normal.z() < 0.0) palm_normal = -palm_normal;  // dorsal
   const Vec3 marker_centroid = (m0 + m1 + m2) / 3.0;
   palm_centroid = marker_centroid;
+  {
+    // The rigid fit's first-order covariance for isotropic marker noise σ: σ²/N for the
+    // centroid, σ² J⁻¹ for the rotation, J = Σ (|r|² I − r rᵀ) the markers' inertia about
+    // their centroid.
+    Eigen::Matrix3d inertia = Eigen::Matrix3d::Zero();
+    double r2 = 0.0;
+    for (const Vec3& m : {m0, m1, m2}) {
+      const Vec3 r = m - marker_centroid;
+      inertia += r.squaredNorm() * Eigen::Matrix3d::Identity() - r * r.transpose();
+      r2 += r.squaredNorm();
+    }
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(inertia);
+    palm_axes = eig.eigenvectors();
+    if (palm_axes.determinant() < 0.0) palm_axes.col(2) = -palm_axes.col(2);
+    const double sigma = p.solver.marker_noise;
+    palm_position_sigma = sigma / std::sqrt(3.0);
+    for (int k = 0; k < 3; ++k)
+      palm_angle_sigma[static_cast<std::size_t>(k)] = sigma / std::sqrt(eig.eigenvalues()[k]);
+    palm_radius = std::sqrt(r2 / 3.0);
+  }
 
   const int pairs[3][2] = {{0, 1}, {0, 2}, {1, 2}};
   for (int f = 0; f < kFingers; ++f) {

@@ -80,6 +80,14 @@ struct Model {
   bool thumb_plane_through_index_mcp{false};
   Vec3 palm_normal{Vec3::UnitZ()};   ///< marker plane in hand_root, dorsal
   Vec3 palm_centroid{Vec3::Zero()};  ///< of the palm markers in hand_root
+  /// The palm filter's measurement model (docs/method.md, "Palm filter"): the principal
+  /// axes of the palm markers about their centroid (columns, hand_root), the rigid fit's
+  /// standard deviation of the centroid (m, per axis) and of the rotation about each axis
+  /// (rad), both from ~solver/marker_noise, and the markers' RMS distance from the centroid.
+  Eigen::Matrix3d palm_axes{Eigen::Matrix3d::Identity()};
+  double palm_position_sigma{0.0};
+  std::array<double, 3> palm_angle_sigma{};
+  double palm_radius{0.0};
 };
 
 /// Finger f's plane at this abduction: flexion axis b and bone 0's direction at zero

@@ -2,10 +2,56 @@
 
 #include "palm.hpp"
 
+#include <cmath>
+
 #include "hand_ik/cga/cga.hpp"
 #include "hand_ik/hand/rigid_fit.hpp"
 
 namespace hand_ik::hand::tracker {
+
+namespace {
+
+/// One axis of a constant-velocity Kalman filter: the posterior (value, rate) with
+/// covariance p = (p00, p01, p11) carried over dt under a white acceleration of standard
+/// deviation `accel` held over each frame (Q = accel² (dt⁴/4, dt³/2, dt²)), then updated by a
+/// measurement z of the value with variance r. `x` is the value predicted (x + v dt), `v`
+/// the rate; both become the posterior.
+bool constantVelocityStep(double& x, double& v, std::array<double, 3>& p, double dt, double accel,
+                          double z, double r) noexcept {
+  const double q = accel * accel;
+  const double dt2 = dt * dt;
+  const double p00 = p[0] + 2.0 * dt * p[1] + dt2 * p[2] + q * dt2 * dt2 / 4.0;
+  const double p01 = p[1] + dt * p[2] + q * dt2 * dt / 2.0;
+  const double p11 = p[2] + q * dt2;
+  const double s = p00 + r;
+  const double k0 = p00 / s;
+  const double k1 = p01 / s;
+  const double innovation = z - x;
+  // The innovation's χ² gate (one degree of freedom, 5σ): a fit this far from the
+  // prediction is a palm the model does not describe (a jump, a manoeuvre beyond the
+  // acceleration): the filter restarts from the fit.
+  constexpr double kGate = 25.0;
+  if (!(innovation * innovation <= kGate * s)) return false;
+  x += k0 * innovation;
+  v += k1 * innovation;
+  p = {(1.0 - k0) * p00, (1.0 - k0) * p01, p11 - k1 * p01};
+  return true;
+}
+
+/// exp of a rotation vector (rad).
+Eigen::Matrix3d expRotation(const Vec3& w) noexcept {
+  const double angle = w.norm();
+  if (!(angle > kTiny)) return Eigen::Matrix3d::Identity();
+  return Eigen::AngleAxisd(angle, w / angle).toRotationMatrix();
+}
+
+/// log of a rotation: its rotation vector (rad, angle in [0, π]).
+Vec3 logRotation(const Eigen::Matrix3d& r) noexcept {
+  const Eigen::AngleAxisd aa(r);
+  return aa.angle() * aa.axis();
+}
+
+}  // namespace
 
 bool fitPalm(const Model& model, const Data& data, Eigen::Isometry3d& root) noexcept {
   const PalmModel& palm = model.hand.palm();
@@ -78,6 +124,78 @@ Eigen::Vector3d palmJoint(const Model& model, const Data& data, int f,
   return chosen;
 }
 
+void filterPalm(const Model& model, Data& data, bool three_markers,
+                Eigen::Isometry3d& root) noexcept {
+  // docs/method.md, "Palm filter". The state is the palm markers' centroid c and hand_root's
+  // orientation R; each frame's rigid fit measures both (c_z = root · centroid, R_z).
+  const double accel = model.params.continuity.palm_acceleration;
+  const double dt = data.frame_dt;
+  const PalmFilter& before = data.palm;
+  PalmFilter& after = data.frame.palm;
+  const Vec3 zc = root * model.palm_centroid;
+  const Eigen::Matrix3d zr = root.linear();
+  const double sp = model.palm_position_sigma;
+  auto restart = [&]() {
+    // (Re)start from the fit, the rates unknown: their variance that of a palm at 2 m/s
+    // and 2 m/s over its marker radius.
+    constexpr double kRateSpread = 2.0;  // m/s
+    after = PalmFilter{};
+    after.valid = accel > 0.0 && three_markers;
+    after.position = zc;
+    after.rotation = zr;
+    const double w = kRateSpread / std::max(model.palm_radius, 1e-3);
+    for (int k = 0; k < 3; ++k) {
+      const double sa = model.palm_angle_sigma[static_cast<std::size_t>(k)];
+      after.cov[static_cast<std::size_t>(k)] = {sp * sp, 0.0, kRateSpread * kRateSpread};
+      after.cov[static_cast<std::size_t>(k + 3)] = {sa * sa, 0.0, w * w};
+    }
+  };
+  if (!(accel > 0.0) || !three_markers || !before.valid || !(dt > 0.0) || data.frame.reset) {
+    restart();
+    return;
+  }
+  after = before;
+  bool consistent = true;
+  // The centroid along each world axis.
+  for (int i = 0; i < 3; ++i) {
+    double x = before.position[i] + before.velocity[i] * dt;
+    double v = before.velocity[i];
+    consistent = consistent && constantVelocityStep(x, v, after.cov[static_cast<std::size_t>(i)],
+                                                    dt, accel, zc[i], sp * sp);
+    after.position[i] = x;
+    after.velocity[i] = v;
+  }
+  // The orientation about each principal axis: the error-state form, the fit's rotation
+  // from the prediction R⁻ = R exp(E ω dt) read in the principal axes E.
+  const Eigen::Matrix3d& axes = model.palm_axes;
+  const Eigen::Matrix3d predicted = before.rotation * expRotation(axes * (before.rate * dt));
+  const Vec3 error = axes.transpose() * logRotation(predicted.transpose() * zr);
+  const double angular = accel / std::max(model.palm_radius, 1e-3);
+  Vec3 correction = Vec3::Zero();
+  for (int k = 0; k < 3; ++k) {
+    const double sa = model.palm_angle_sigma[static_cast<std::size_t>(k)];
+    double x = 0.0;
+    double v = before.rate[k];
+    consistent =
+        consistent && constantVelocityStep(x, v, after.cov[static_cast<std::size_t>(k + 3)], dt,
+                                           angular, error[k], sa * sa);
+    correction[k] = x;
+    after.rate[k] = v;
+  }
+  after.rotation = predicted * expRotation(axes * correction);
+  if (!consistent) {
+    restart();
+    return;
+  }
+  if (!(after.position.allFinite() && after.rotation.allFinite() && after.rate.allFinite() &&
+        after.velocity.allFinite())) {
+    after.valid = false;  // the fit as it is; the filter starts again next frame
+    return;
+  }
+  root.linear() = after.rotation;
+  root.translation() = after.position - after.rotation * model.palm_centroid;
+}
+
 bool solvePalm(const Model& model, Data& data) noexcept {
   Frame& fr = data.frame;
   // Step 1: palm.
@@ -110,6 +228,7 @@ bool solvePalm(const Model& model, Data& data) noexcept {
     }
     Eigen::Isometry3d refined = root;
     if (fitRigid(from.data(), to.data(), n, refined)) root = refined;
+    filterPalm(model, data, n == kPalmMarkers + kFingers, root);
     for (int f = 0; f < kFingers; ++f)
       root_point[static_cast<std::size_t>(f)] = root * model.finger[f].root;
     data.pose.root = root;

@@ -13,6 +13,12 @@ namespace hand_ik::hand::tracker {
 /// position; the rigid fit's position when B is imaginary or too far from it.
 [[nodiscard]] Vec3 palmJoint(const Model& model, const Data& data, int f,
                              const Eigen::Isometry3d& root) noexcept;
+/// Step 2b (docs/method.md, "Palm filter", ~continuity/palm_acceleration): the rigid fit
+/// `root` fused with the constant-velocity prediction of the last accepted frame's palm
+/// (data.palm) into data.frame.palm, and `root` replaced by it. Restarts from the fit after a
+/// reset, a held frame or a fit from fewer than three palm markers; off: `root` unchanged.
+void filterPalm(const Model& model, Data& data, bool three_markers,
+                Eigen::Isometry3d& root) noexcept;
 /// Steps 1-2: data.frame.root and root_point, and the output's root. False: no palm (the
 /// frame is held).
 [[nodiscard]] bool solvePalm(const Model& model, Data& data) noexcept;
