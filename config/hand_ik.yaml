@@ -28,20 +28,13 @@ publish_skeleton: true
 # The tracker's parameters: the groups solver, constraints, continuity and input below are
 # hand_ik::hand::TrackerParams' groups of the same names (docs/method.md, "Parameters"),
 # checked once by TrackerParams::validate() at start-up; an error names the parameter as
-# ~group/name with its rule, unit and value.
+# ~group/name with its rule, unit and value. The solver's and the branch rules' internal
+# settings are TrackerParams fields, not parameters (docs/method.md, "Internal settings"):
+# the node warns about one set here and ignores it.
 
-# FABRIK stop rules, per finger per frame, and what a converged finger claims.
+# The per-finger fit, and what a converged finger claims.
 solver:
-  tolerance: 1.0e-5       # m, fingertip to its target
-  max_iterations: 30      # FABRIK iterations per finger solve
-  min_change: 1.0e-9      # m per iteration: less is a stall
-  time_budget: 0.0        # s per finger solve; <= 0: off
   converged_residual: 0.001 # m: CONVERGED only with the published tip this near its marker
-  stall_restarts: 0       # FABRIK restarts from other poses on a stall: 0 keeps tracking continuous
-  # false: the coupled closed form (DIP = ratio x PIP) first, FABRIK only when it has no
-  # solution (about 2.5x faster, same answer: docs/benchmarks.md); true: FABRIK on every finger
-  # first, as in the seed.
-  run_fabrik_when_coupled: false
   # true: every marker the map fixes to a finger bone besides the tip (the glove's *_middle)
   # is fitted with the tip (docs/method.md, "Bone markers"); false: they are ignored.
   bone_markers: true
@@ -58,7 +51,6 @@ constraints:
   dip_pip_ratio: 0.6667
   coupling_spread: 0.9         # rad: with bone markers, the prior's spread of DIP - ratio * PIP
   thumb_ip_mcp_ratio: 0.5
-  coupling_reach_slack: 0.0009 # m: an open finger stays straight while the tip is this much short of full reach
   transdigital_limits: true    # abduction difference between neighbouring fingers
   min_adjacent_spread: -0.10   # rad
   max_adjacent_spread: 0.70    # rad
@@ -69,34 +61,19 @@ constraints:
   # false: keep the solution nearest the previous frame (the real glove recording's
   # relaxed index and thumb are on the flexed solution). docs/method.md, "Accuracy".
   claw_prior: false
-  claw_mcp_extension: 0.15     # rad of MCP hyperextension that makes a flexed pose a claw
-  # Branch hysteresis (index..little): a straight finger stays straight against marker noise
-  # (docs/method.md, "Branch hysteresis").
-  branch_filter_time: 0.03     # s: low-pass of the tip's distance for the branch choice
-  branch_hold_time: 0.03       # s: longest a finger is held on the straight side against its data
-  branch_peak_margin: 0.0002   # m: this near the largest reach, no side is preferred
-  straight_distal_hyperextension: true  # hold a resting straight finger with the DIP hyperextended
-  straight_rest_band: 0.0005   # m: "resting straight" = filtered reach this near the straight one (and the PIP on the rising side of the reach peak)
 
 # Continuity of the output.
 continuity:
   max_abduction_speed: 10.0    # rad/s: a curled finger's plane turning faster is noise
   max_joint_speed: 5.0         # m/s relative to the palm: a faster step is spread over frames
-  coupling_time_constant: 0.0  # s: how long a finger keeps its DIP/PIP ratio (the coupling prior's memory)
-  prediction_window: 8         # solved frames whose least-squares tip rate an occluded finger starts from
-  prediction_time_constant: 0.05 # s: its tip rates relax with this time constant towards its seen neighbours' coupled rate (none seen: 0)
+  prediction_time_constant: 0.05 # s: an occluded finger's tip rates relax with this time constant towards its seen neighbours' coupled rate (none seen: 0)
   prediction_coupling: 1.0     # fraction of the seen adjacent fingers' tip motion (relative to each finger's reach and direction spans) it follows
-  prediction_thumb_coupling: 0.5 # the same for the thumb following the index
 
 # Bad input.
 input:
   max_marker_speed: 5.0        # m/s: a faster jump is an outlier (label swap)
-  marker_jump_slack: 0.01      # m added to that bound
   max_frame_gap: 0.5           # s: a larger gap, or time going backwards, resets the tracker
   reacquire_time_constant: 0.02 # s: a finger whose tip marker is back glides from its prediction to the solution with this time constant; <= 0: off
-  reacquire_done_distance: 0.0002 # m: blending ends when the remaining tip offset is below this
-  reacquire_max_residual: 0.001 # m: while blending the tip stays this near its marker (<= 0: off)...
-  reacquire_max_speed: 1.0     # m/s: ...unless the glide would close the gap faster than this (joint centres, relative to the solution); <= 0: off
   relabel: false               # labelled input through the labeller too: swaps repaired (and reported)
   # workspace: {min: [-2.0, -2.0, 0.0], max: [2.0, 2.0, 2.5]}  # m, input frame: markers outside are occluded (absent: no bound)
 

@@ -9,7 +9,9 @@ line in README.md's "Parameters" section, of the form
     - `~name` (type, default): meaning, unit.
 
 and every default there equals config/hand_ik.yaml's value for the parameter; every
-parameter of config/hand_ik.yaml is read by the node; every parameter hand_ik_retarget
+parameter of config/hand_ik.yaml is read by the node; neither lists an internal setting of
+the tracker (the entries of hand::forEachInternalParameter, which the node does not read:
+docs/method.md, "Internal settings"); every parameter hand_ik_retarget
 reads (retarget_*.cpp) has such a line in README's retargeting section. Prints what
 differs; exit 1 if any.
 Usage: check_readme_params.py [REPO_ROOT]
@@ -42,18 +44,19 @@ def params_read(sources):
     return read
 
 
-def tracker_params(header):
-    """The ROS paths of forEachParameter's table: each entry's first string argument."""
+def tracker_params(header, table="forEachParameter"):
+    """The paths of a table (forEachParameter: the node's tracker parameters;
+    forEachInternalParameter: the internal settings): each entry's first string argument."""
     text = header.read_text()
-    body = re.search(r"void forEachParameter\(.*?\n}\n", text, re.S)
+    body = re.search(r"void " + table + r"\(.*?\n}\n", text, re.S)
     if not body:
-        problems.append(f"{header}: no forEachParameter table")
+        problems.append(f"{header}: no {table} table")
         return set()
     paths = re.findall(r'\bI::[A-Za-z]+\(\s*"([A-Za-z0-9_/]+)"', body.group(0))
     if not paths:
-        problems.append(f"{header}: forEachParameter lists no parameter")
+        problems.append(f"{header}: {table} lists no parameter")
     for path in sorted({p for p in paths if paths.count(p) > 1}):
-        problems.append(f"{header}: forEachParameter lists {path} twice")
+        problems.append(f"{header}: {table} lists {path} twice")
     return set(paths)
 
 
@@ -93,9 +96,16 @@ if not sec:
     print("README.md has no 'Parameters' section")
     sys.exit(1)
 read = params_read([f for f in ros_sources if not f.name.startswith("retarget")])
-read |= tracker_params(root / "hand_ik/include/hand_ik/hand/tracker_params.hpp")
+header = root / "hand_ik/include/hand_ik/hand/tracker_params.hpp"
+user_facing = tracker_params(header)
+internal = tracker_params(header, "forEachInternalParameter")
+for path in sorted(user_facing & internal):
+    problems.append(f"{header}: {path} is in both forEachParameter and forEachInternalParameter")
+read |= user_facing
 documented = documented_in(sec.group(1), "README's Parameters section")
 compare(read, documented, "README's Parameters section")
+for path in sorted(internal & set(documented)):
+    problems.append(f"README's Parameters section lists ~{path}, an internal setting (forEachInternalParameter)")
 # hand_ik_retarget: its parameter lines in README's retargeting section.
 retarget_sources = [f for f in ros_sources if f.name.startswith("retarget")]
 if retarget_sources:
@@ -117,6 +127,8 @@ def flatten(d, prefix=""):
 
 config = dict(flatten(yaml.safe_load((root / "config/hand_ik.yaml").read_text()) or {}))
 for key, value in sorted(config.items()):
+    if key in internal:
+        problems.append(f"config/hand_ik.yaml sets {key}, an internal setting (forEachInternalParameter) the node ignores")
     if key not in read:
         problems.append(f"config/hand_ik.yaml sets {key}, which the node does not read")
     if key not in documented:
@@ -143,6 +155,7 @@ for key, value in sorted(config.items()):
 
 for p in problems:
     print(p)
-print(f"check_readme_params: {len(read)} parameters read by the node, {len(documented)} in README, "
+print(f"check_readme_params: {len(read)} parameters read by the node ({len(user_facing)} of the tracker; "
+      f"{len(internal)} internal settings not), {len(documented)} in README, "
       f"{len(config)} in config/hand_ik.yaml, {len(problems)} problems")
 sys.exit(1 if problems else 0)

@@ -755,6 +755,37 @@ TEST_F(NodeInput, RealtimePriorityNotPermittedWarnsAndGoesOn) {
       << out;
 }
 
+TEST_F(NodeInput, InternalSettingSetAsAParameterIsWarnedOnceAndIgnored) {
+  // A configuration written when ~solver/tolerance and ~constraints/branch_hold_time were
+  // parameters, with values validate() would refuse: the node names each in one warning,
+  // keeps the defaults and tracks.
+  ChildNode node("timeout 30 " + nodeExe() +
+                 " __name:=hand_ik_internal _solver/tolerance:=0 "
+                 "_constraints/branch_hold_time:=-1 "
+                 "_marker_map_file:=$(rospack find hand_ik)/config/markers_seed.yaml "
+                 "markers:=/internal/markers joint_states:=/internal/joint_states");
+  ASSERT_TRUE(node.started());
+  const int answered = feedUntilAnswered("/internal", 3);
+  const std::string out = node.stop();
+  EXPECT_GE(answered, 3) << out;
+  const auto count = [&out](const std::string& text) {
+    int n = 0;
+    for (auto at = out.find(text); at != std::string::npos; at = out.find(text, at + 1)) ++n;
+    return n;
+  };
+  EXPECT_EQ(count("~solver/tolerance (/hand_ik_internal/solver/tolerance) is no longer a "
+                  "parameter: an internal setting of the tracker "
+                  "(TrackerParams::solver.stop.tolerance, docs/method.md \"Internal "
+                  "settings\"); ignored"),
+            1)
+      << out;
+  EXPECT_EQ(count("~constraints/branch_hold_time (/hand_ik_internal/constraints/branch_hold_time) "
+                  "is no longer a parameter"),
+            1)
+      << out;
+  EXPECT_EQ(count("is no longer a parameter"), 2) << out;
+}
+
 TEST_F(NodeInput, HeldHandStaysHoldForLongerThanTheFrameGap) {
   // Empty frames for 1.2 s of stamps (input/max_frame_gap is 0.5 s here): every one is HOLD
   // with the last pose (finite, published), never RESET or INVALID; the hand then tracks on.
@@ -942,14 +973,15 @@ TEST(NodeStartup, BadTrackerParameterIsNamedByItsRosPath) {
 }
 
 TEST(NodeStartup, SolverParameterIsCheckedOnceByTheCore) {
-  // The node reads ~solver/max_iterations and leaves its check to TrackerParams::validate().
+  // The node reads ~solver/converged_residual and leaves its check to
+  // TrackerParams::validate().
   std::string out;
-  const int rc = runNode("bad_iterations",
-                         "_solver/max_iterations:=0 "
+  const int rc = runNode("bad_residual",
+                         "_solver/converged_residual:=0 "
                          "_marker_map_file:=$(rospack find hand_ik)/config/markers_seed.yaml",
                          out);
   EXPECT_EQ(rc, 1) << out;
-  EXPECT_NE(out.find("/bad_iterations/solver/max_iterations must be >= 1, got 0"),
+  EXPECT_NE(out.find("/bad_residual/solver/converged_residual must be finite and > 0 (m), got 0"),
             std::string::npos)
       << out;
 }
@@ -1074,6 +1106,51 @@ TEST(NodeConfig, ReadsEveryTrackerParameterOfTheTable) {
         ++m;
       });
   EXPECT_EQ(m, sent.size());
+  EXPECT_TRUE(config.warnings.empty()) << config.warnings.front();
+  pnh.deleteParam("");
+}
+
+// The internal settings (hand::forEachInternalParameter) are not read: each one set under its
+// path is named in one warning and keeps its default, whatever its value or type.
+TEST(NodeConfig, InternalSettingsAreIgnoredWithOneWarningEach) {
+  ros::NodeHandle nh;
+  ros::NodeHandle pnh("~internal_settings");
+  std::string map_path;
+  ASSERT_TRUE(ros::NodeHandle("~").getParam("marker_map_path", map_path));
+  pnh.setParam("marker_map_file", map_path);
+  const hand_ik::hand::TrackerParams defaults;
+  std::vector<std::string> expected;
+  int n = 0;
+  hand_ik::hand::forEachInternalParameter(
+      defaults, [&](const hand_ik::hand::ParameterInfo& info, const auto&) {
+        // Every other one a number far from its default, the rest a string.
+        if (n++ % 2) {
+          pnh.setParam(info.path, 1000 + n);
+        } else {
+          pnh.setParam(info.path, std::string("not a value"));
+        }
+        expected.push_back("~" + std::string(info.path) + " (" + pnh.resolveName(info.path) +
+                           ") is no longer a parameter: an internal setting of the tracker "
+                           "(TrackerParams::" +
+                           info.member + ", docs/method.md \"Internal settings\"); ignored");
+      });
+  EXPECT_EQ(n, 20);
+  const hand_ik::node::NodeConfig config = hand_ik::node::loadConfig(nh, pnh);
+  EXPECT_EQ(config.warnings, expected);
+  hand_ik::hand::forEachInternalParameter(
+      config.tracker, [&](const hand_ik::hand::ParameterInfo& info, const auto& field) {
+        hand_ik::hand::forEachInternalParameter(
+            defaults, [&](const hand_ik::hand::ParameterInfo& d, const auto& def) {
+              using A = std::decay_t<decltype(field)>;
+              using B = std::decay_t<decltype(def)>;
+              if constexpr (std::is_same_v<A, B>) {
+                if (std::string(d.path) == info.path) {
+                  EXPECT_EQ(field, def) << info.path;
+                }
+              }
+            });
+      });
+  EXPECT_NO_THROW(config.tracker.validate());
   pnh.deleteParam("");
 }
 
@@ -1084,8 +1161,7 @@ TEST(NodeConfig, TrackerParameterOfTheWrongTypeIsNamed) {
   ASSERT_TRUE(ros::NodeHandle("~").getParam("marker_map_path", map_path));
   const std::tuple<const char*, XmlRpc::XmlRpcValue, const char*> cases[] = {
       {"continuity/max_joint_speed", XmlRpc::XmlRpcValue("fast"), "must be a number"},
-      // (roscpp's getParam rounds a double for an int: 2.5 would be read as 3.)
-      {"solver/max_iterations", XmlRpc::XmlRpcValue("many"), "has the wrong type"},
+      {"input/max_frame_gap", XmlRpc::XmlRpcValue(true), "must be a number"},
       {"constraints/claw_prior", XmlRpc::XmlRpcValue("yes"), "has the wrong type"},
   };
   int i = 0;

@@ -1,5 +1,6 @@
-// TrackerParams::validate: the one check of the tracker's parameters, named by their ROS
-// parameter paths (config/hand_ik.yaml), by the rules of forEachParameter's table.
+// TrackerParams::validate: the one check of the tracker's parameters, by the rules of
+// forEachParameter's table (named by their ROS parameter paths, config/hand_ik.yaml) and of
+// forEachInternalParameter's (named by their C++ members).
 
 #include "hand_ik/hand/tracker_params.hpp"
 
@@ -84,6 +85,9 @@ void TrackerParams::validate() const {
         c.min_adjacent_spread);
 
   // Not ROS parameters: named as the C++ fields.
+  forEachInternalParameter(*this, [](const ParameterInfo& info, const auto& value) {
+    check(info, std::string("TrackerParams::") + info.member, value);
+  });
   using I = ParameterInfo;
   const auto numeric = [](const ParameterInfo& info, auto value) {
     check(info, std::string("TrackerParams::numerics.") + info.path, value);

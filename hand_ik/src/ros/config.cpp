@@ -228,6 +228,16 @@ NodeConfig loadConfig(const ros::NodeHandle& nh, const ros::NodeHandle& pnh) {
       optional(pnh, info.path, field);
     }
   });
+  // The internal settings are not read: one set under its path (a configuration written
+  // when it was a parameter) is named in a warning and keeps its default.
+  hand::forEachInternalParameter(
+      c.tracker, [&pnh, &c](const hand::ParameterInfo& info, const auto& /*field*/) {
+        if (!pnh.hasParam(info.path)) return;
+        c.warnings.push_back("~" + std::string(info.path) + " (" + qualified(pnh, info.path) +
+                             ") is no longer a parameter: an internal setting of the tracker "
+                             "(TrackerParams::" +
+                             info.member + ", docs/method.md \"Internal settings\"); ignored");
+      });
   return c;
 }
 

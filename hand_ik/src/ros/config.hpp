@@ -67,6 +67,9 @@ struct NodeConfig {
   // Non-empty: the CPUs the node runs on (its process; in a nodelet, the callback thread).
   std::vector<int> cpu_affinity;
   hand::TrackerParams tracker{};
+  /// Start-up warnings, which the node logs once each: an internal tracker setting
+  /// (hand::forEachInternalParameter) set under its old parameter path, and ignored.
+  std::vector<std::string> warnings;
 };
 
 /// Parameter reading shared by the nodes. Each throws ConfigError naming the parameter by its

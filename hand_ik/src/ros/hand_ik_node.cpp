@@ -95,6 +95,7 @@ HandIkNode::HandIkNode(ros::NodeHandle nh, ros::NodeHandle pnh, Host host)
       host_(host),
       id_(++node_count),
       updater_(nh, pnh) {
+  for (const std::string& warning : config_.warnings) ROS_WARN("hand_ik: %s", warning.c_str());
   config_.inline_callbacks = config_.inline_callbacks && host_ == Host::kOwnProcess;
   // Its own process: pinned now, before it subscribes (in a manager: applyThreadSettings).
   if (!config_.cpu_affinity.empty() && host_ == Host::kOwnProcess) {

@@ -1,6 +1,9 @@
-// hand::forEachParameter, the one table of the tracker's ROS parameters: every entry is its own
-// user-facing field with today's rule (against a list written by hand here), validate() applies
-// every entry's rule, and every default is config/hand_ik.yaml's and README's.
+// hand::forEachParameter and hand::forEachInternalParameter, the two tables of the tracker's
+// parameters (the user-facing ROS parameters; the internal settings of the solver and of the
+// branch rules): every entry is its own field with today's rule (against two lists written by
+// hand here), no field is in both, validate() applies every entry's rule naming a parameter
+// by its ROS path and an internal setting by its C++ member, and every user-facing default is
+// config/hand_ik.yaml's and README's, which do not list the internal settings.
 #include <gtest/gtest.h>
 #include <yaml-cpp/yaml.h>
 
@@ -27,55 +30,85 @@ const TrackerParams kDefaults{};
 /// The oracle, written by hand: every user-facing field of TrackerParams with its ROS path and
 /// the rule its error message prints (today's messages: tests and rostests assert them).
 template <class F>
-void byHand(TrackerParams& p, F&& f) {
-  f("solver/tolerance", "finite and > 0 (m)", p.solver.stop.tolerance);
-  f("solver/max_iterations", ">= 1", p.solver.stop.max_iterations);
-  f("solver/min_change", "finite and >= 0 (m)", p.solver.stop.min_change);
-  f("solver/time_budget", "finite (s; <= 0: off)", p.solver.stop.time_budget);
-  f("solver/stall_restarts", ">= 0", p.solver.stop.stall_restarts);
-  f("solver/converged_residual", "finite and > 0 (m)", p.solver.converged_residual);
-  f("solver/run_fabrik_when_coupled", "", p.solver.run_fabrik_when_coupled);
-  f("solver/bone_markers", "", p.solver.bone_markers);
-  f("solver/marker_noise", "finite and > 0 (m)", p.solver.marker_noise);
-  f("solver/bone_marker_noise", "finite and > 0 (m)", p.solver.bone_marker_noise);
-  f("constraints/joint_limits", "", p.constraints.joint_limits);
-  f("constraints/intradigital_coupling", "", p.constraints.intradigital_coupling);
-  f("constraints/coupling_spread", "finite and > 0 (rad)", p.constraints.coupling_spread);
-  f("constraints/dip_pip_ratio", "finite and >= 0 (rad/rad)", p.constraints.dip_pip_ratio);
-  f("constraints/thumb_ip_mcp_ratio", "finite and >= 0 (rad/rad)",
+void byHandUserFacing(TrackerParams& p, F&& f) {
+  f("solver/converged_residual", "", "finite and > 0 (m)", p.solver.converged_residual);
+  f("solver/bone_markers", "", "", p.solver.bone_markers);
+  f("solver/marker_noise", "", "finite and > 0 (m)", p.solver.marker_noise);
+  f("solver/bone_marker_noise", "", "finite and > 0 (m)", p.solver.bone_marker_noise);
+  f("constraints/joint_limits", "", "", p.constraints.joint_limits);
+  f("constraints/intradigital_coupling", "", "", p.constraints.intradigital_coupling);
+  f("constraints/coupling_spread", "", "finite and > 0 (rad)", p.constraints.coupling_spread);
+  f("constraints/dip_pip_ratio", "", "finite and >= 0 (rad/rad)", p.constraints.dip_pip_ratio);
+  f("constraints/thumb_ip_mcp_ratio", "", "finite and >= 0 (rad/rad)",
     p.constraints.thumb_ip_mcp_ratio);
-  f("constraints/coupling_reach_slack", "finite and >= 0 (m)", p.constraints.coupling_reach_slack);
-  f("constraints/transdigital_limits", "", p.constraints.transdigital_limits);
-  f("constraints/min_adjacent_spread", "finite (rad)", p.constraints.min_adjacent_spread);
-  f("constraints/max_adjacent_spread", "finite (rad)", p.constraints.max_adjacent_spread);
-  f("constraints/self_collision", "", p.constraints.self_collision);
-  f("constraints/phalanx_radius", "finite and >= 0 (m)", p.constraints.phalanx_radius);
-  f("constraints/claw_prior", "", p.constraints.claw_prior);
-  f("constraints/claw_mcp_extension", "finite and >= 0 (rad)", p.constraints.claw_mcp_extension);
-  f("constraints/branch_filter_time", "finite and >= 0 (s)", p.constraints.branch_filter_time);
-  f("constraints/branch_hold_time", "finite and >= 0 (s)", p.constraints.branch_hold_time);
-  f("constraints/branch_peak_margin", "finite and >= 0 (m)", p.constraints.branch_peak_margin);
-  f("constraints/straight_distal_hyperextension", "", p.constraints.straight_distal_hyperextension);
-  f("constraints/straight_rest_band", "finite and >= 0 (m)", p.constraints.straight_rest_band);
-  f("continuity/max_abduction_speed", "finite and >= 0 (rad/s; 0: off)",
+  f("constraints/transdigital_limits", "", "", p.constraints.transdigital_limits);
+  f("constraints/min_adjacent_spread", "", "finite (rad)", p.constraints.min_adjacent_spread);
+  f("constraints/max_adjacent_spread", "", "finite (rad)", p.constraints.max_adjacent_spread);
+  f("constraints/self_collision", "", "", p.constraints.self_collision);
+  f("constraints/phalanx_radius", "", "finite and >= 0 (m)", p.constraints.phalanx_radius);
+  f("constraints/claw_prior", "", "", p.constraints.claw_prior);
+  f("continuity/max_abduction_speed", "", "finite and >= 0 (rad/s; 0: off)",
     p.continuity.max_abduction_speed);
-  f("continuity/max_joint_speed", "finite and >= 0 (m/s; 0: off)", p.continuity.max_joint_speed);
-  f("continuity/coupling_time_constant", "finite and >= 0 (s; 0: no memory)",
-    p.continuity.coupling_time_constant);
-  f("continuity/prediction_window", "in [0, 16] (frames)", p.continuity.prediction_window);
-  f("continuity/prediction_time_constant", "finite and >= 0 (s)",
+  f("continuity/max_joint_speed", "", "finite and >= 0 (m/s; 0: off)",
+    p.continuity.max_joint_speed);
+  f("continuity/prediction_time_constant", "", "finite and >= 0 (s)",
     p.continuity.prediction_time_constant);
-  f("continuity/prediction_coupling", "finite and >= 0 (fraction)",
+  f("continuity/prediction_coupling", "", "finite and >= 0 (fraction)",
     p.continuity.prediction_coupling);
-  f("continuity/prediction_thumb_coupling", "finite and >= 0 (fraction)",
-    p.continuity.prediction_thumb_coupling);
-  f("input/max_marker_speed", "finite and > 0 (m/s)", p.input.max_marker_speed);
-  f("input/marker_jump_slack", "finite and >= 0 (m)", p.input.marker_jump_slack);
-  f("input/max_frame_gap", "finite and > 0 (s)", p.input.max_frame_gap);
-  f("input/reacquire_time_constant", "finite (s; <= 0: off)", p.input.reacquire_time_constant);
-  f("input/reacquire_done_distance", "finite and > 0 (m)", p.input.reacquire_done_distance);
-  f("input/reacquire_max_residual", "finite (m; <= 0: off)", p.input.reacquire_max_residual);
-  f("input/reacquire_max_speed", "finite (m/s; <= 0: off)", p.input.reacquire_max_speed);
+  f("input/max_marker_speed", "", "finite and > 0 (m/s)", p.input.max_marker_speed);
+  f("input/max_frame_gap", "", "finite and > 0 (s)", p.input.max_frame_gap);
+  f("input/reacquire_time_constant", "", "finite (s; <= 0: off)", p.input.reacquire_time_constant);
+}
+
+/// The oracle's second part: every internal setting with its path, its C++ member (as
+/// validate() names it) and its rule.
+template <class F>
+void byHandInternal(TrackerParams& p, F&& f) {
+  f("solver/tolerance", "solver.stop.tolerance", "finite and > 0 (m)", p.solver.stop.tolerance);
+  f("solver/max_iterations", "solver.stop.max_iterations", ">= 1", p.solver.stop.max_iterations);
+  f("solver/min_change", "solver.stop.min_change", "finite and >= 0 (m)", p.solver.stop.min_change);
+  f("solver/time_budget", "solver.stop.time_budget", "finite (s; <= 0: off)",
+    p.solver.stop.time_budget);
+  f("solver/stall_restarts", "solver.stop.stall_restarts", ">= 0", p.solver.stop.stall_restarts);
+  f("solver/run_fabrik_when_coupled", "solver.run_fabrik_when_coupled", "",
+    p.solver.run_fabrik_when_coupled);
+  f("constraints/coupling_reach_slack", "constraints.coupling_reach_slack", "finite and >= 0 (m)",
+    p.constraints.coupling_reach_slack);
+  f("constraints/claw_mcp_extension", "constraints.claw_mcp_extension", "finite and >= 0 (rad)",
+    p.constraints.claw_mcp_extension);
+  f("constraints/branch_filter_time", "constraints.branch_filter_time", "finite and >= 0 (s)",
+    p.constraints.branch_filter_time);
+  f("constraints/branch_hold_time", "constraints.branch_hold_time", "finite and >= 0 (s)",
+    p.constraints.branch_hold_time);
+  f("constraints/branch_peak_margin", "constraints.branch_peak_margin", "finite and >= 0 (m)",
+    p.constraints.branch_peak_margin);
+  f("constraints/straight_distal_hyperextension", "constraints.straight_distal_hyperextension", "",
+    p.constraints.straight_distal_hyperextension);
+  f("constraints/straight_rest_band", "constraints.straight_rest_band", "finite and >= 0 (m)",
+    p.constraints.straight_rest_band);
+  f("continuity/coupling_time_constant", "continuity.coupling_time_constant",
+    "finite and >= 0 (s; 0: no memory)", p.continuity.coupling_time_constant);
+  f("continuity/prediction_window", "continuity.prediction_window", "in [0, 16] (frames)",
+    p.continuity.prediction_window);
+  f("continuity/prediction_thumb_coupling", "continuity.prediction_thumb_coupling",
+    "finite and >= 0 (fraction)", p.continuity.prediction_thumb_coupling);
+  f("input/marker_jump_slack", "input.marker_jump_slack", "finite and >= 0 (m)",
+    p.input.marker_jump_slack);
+  f("input/reacquire_done_distance", "input.reacquire_done_distance", "finite and > 0 (m)",
+    p.input.reacquire_done_distance);
+  f("input/reacquire_max_residual", "input.reacquire_max_residual", "finite (m; <= 0: off)",
+    p.input.reacquire_max_residual);
+  f("input/reacquire_max_speed", "input.reacquire_max_speed", "finite (m/s; <= 0: off)",
+    p.input.reacquire_max_speed);
+}
+
+/// Both tables in validate()'s order: `visit(info, field, internal)`.
+template <class P, class V>
+void forBothTables(P& params, V&& visit) {
+  forEachParameter(params,
+                   [&](const ParameterInfo& info, auto& field) { visit(info, field, false); });
+  forEachInternalParameter(
+      params, [&](const ParameterInfo& info, auto& field) { visit(info, field, true); });
 }
 
 template <class T>
@@ -86,67 +119,108 @@ std::string typeName() {
   return "unknown";
 }
 
-/// Each path's field in `p` (its address and type) and its rule text, from the table or from
-/// byHand.
+/// Each path's field in `p` (its address and type), its C++ member name (internal settings;
+/// "" else) and its rule text, from a table or from a list written by hand.
 struct Field {
   const void* address;
   std::string type;
+  std::string member;
   std::string rule;
 };
-std::map<std::string, Field> fieldsOf(TrackerParams& p, bool from_table, int& count) {
+enum class Source { kUserTable, kInternalTable, kUserByHand, kInternalByHand };
+std::map<std::string, Field> fieldsOf(TrackerParams& p, Source source, int& count) {
   std::map<std::string, Field> fields;
   count = 0;
-  auto add = [&](const std::string& path, const std::string& rule, auto& field) {
+  auto add = [&](const std::string& path, const std::string& member, const std::string& rule,
+                 auto& field) {
     ++count;
-    fields[path] = {&field, typeName<std::decay_t<decltype(field)>>(), rule};
+    fields[path] = {&field, typeName<std::decay_t<decltype(field)>>(), member, rule};
   };
-  if (from_table) {
-    forEachParameter(
-        p, [&](const ParameterInfo& info, auto& field) { add(info.path, ruleText(info), field); });
-  } else {
-    byHand(p, add);
+  auto fromTable = [&](const ParameterInfo& info, auto& field) {
+    add(info.path, info.member ? info.member : "", ruleText(info), field);
+  };
+  switch (source) {
+    case Source::kUserTable:
+      forEachParameter(p, fromTable);
+      break;
+    case Source::kInternalTable:
+      forEachInternalParameter(p, fromTable);
+      break;
+    case Source::kUserByHand:
+      byHandUserFacing(p, add);
+      break;
+    case Source::kInternalByHand:
+      byHandInternal(p, add);
+      break;
   }
   return fields;
 }
 
-TEST(TrackerParamsTable, EveryEntryIsItsOwnUserFacingField) {
-  TrackerParams p;
-  int table_count = 0, hand_count = 0;
-  const auto table = fieldsOf(p, true, table_count);
-  const auto hand = fieldsOf(p, false, hand_count);
-  EXPECT_EQ(table_count, hand_count);
-  EXPECT_EQ(table.size(), static_cast<std::size_t>(table_count)) << "a path listed twice";
-  EXPECT_EQ(hand.size(), static_cast<std::size_t>(hand_count));
+/// The table's entries against the list written by hand: the same paths, each on the field,
+/// type, member and rule the list gives, no two on one field.
+void expectTableIsTheList(const std::map<std::string, Field>& table, int table_count,
+                          const std::map<std::string, Field>& hand, int hand_count,
+                          const std::string& name) {
+  EXPECT_EQ(table_count, hand_count) << name;
+  EXPECT_EQ(table.size(), static_cast<std::size_t>(table_count)) << name << ": a path listed twice";
+  EXPECT_EQ(hand.size(), static_cast<std::size_t>(hand_count)) << name;
   std::set<const void*> addresses;
   for (const auto& [path, field] : table) {
     addresses.insert(field.address);
     const auto it = hand.find(path);
     if (it == hand.end()) {
-      ADD_FAILURE() << "the table lists " << path << ", which is not a user-facing field";
+      ADD_FAILURE() << name << " lists " << path << ", which its list by hand does not";
       continue;
     }
     EXPECT_EQ(field.address, it->second.address) << path << " is not the field of that name";
     EXPECT_EQ(field.type, it->second.type) << path;
+    EXPECT_EQ(field.member, it->second.member) << path << "'s C++ member";
     EXPECT_EQ(field.rule, it->second.rule) << path << "'s rule";
   }
   for (const auto& [path, field] : hand)
-    EXPECT_EQ(table.count(path), 1u) << "the table does not list " << path;
-  EXPECT_EQ(addresses.size(), table.size()) << "two paths on one field";
+    EXPECT_EQ(table.count(path), 1u) << name << " does not list " << path;
+  EXPECT_EQ(addresses.size(), table.size()) << name << ": two paths on one field";
   // The ROS-free core's names: no "~", a group and a name.
   for (const auto& [path, field] : table) {
     EXPECT_EQ(path.find('~'), std::string::npos) << path;
     EXPECT_EQ(std::count(path.begin(), path.end(), '/'), 1) << path;
   }
-  std::cout << "forEachParameter: " << table_count << " parameters\n";
 }
 
-// The table through a const TrackerParams (validate's) visits the same fields.
+// Each table is its list by hand (a field forgotten in a table, or on the wrong path, fails),
+// and no field or path is in both tables (nor in both lists).
+TEST(TrackerParamsTable, EveryEntryIsItsOwnFieldInOneTable) {
+  TrackerParams p;
+  int user_count = 0, internal_count = 0, user_hand_count = 0, internal_hand_count = 0;
+  const auto user = fieldsOf(p, Source::kUserTable, user_count);
+  const auto internal = fieldsOf(p, Source::kInternalTable, internal_count);
+  const auto user_hand = fieldsOf(p, Source::kUserByHand, user_hand_count);
+  const auto internal_hand = fieldsOf(p, Source::kInternalByHand, internal_hand_count);
+  expectTableIsTheList(user, user_count, user_hand, user_hand_count, "forEachParameter");
+  expectTableIsTheList(internal, internal_count, internal_hand, internal_hand_count,
+                       "forEachInternalParameter");
+  for (const auto& [path, field] : user) EXPECT_TRUE(field.member.empty()) << path;
+  for (const auto& [path, field] : internal) EXPECT_FALSE(field.member.empty()) << path;
+  std::set<const void*> user_addresses;
+  for (const auto& [path, field] : user) user_addresses.insert(field.address);
+  for (const auto& [path, field] : internal) {
+    EXPECT_EQ(user.count(path), 0u) << path << " is in both tables";
+    EXPECT_EQ(user_addresses.count(field.address), 0u) << path << "'s field is in both tables";
+  }
+  for (const auto& [path, field] : internal_hand)
+    EXPECT_EQ(user_hand.count(path), 0u) << path << " is in both lists by hand";
+  std::cout << "forEachParameter: " << user_count
+            << " parameters; forEachInternalParameter: " << internal_count
+            << " internal settings\n";
+}
+
+// The tables through a const TrackerParams (validate's) visit the same fields.
 TEST(TrackerParamsTable, ConstAndMutableVisitsAgree) {
   TrackerParams p;
   const TrackerParams& cp = p;
   std::vector<const void*> mutable_order, const_order;
-  forEachParameter(p, [&](const ParameterInfo&, auto& f) { mutable_order.push_back(&f); });
-  forEachParameter(cp, [&](const ParameterInfo&, const auto& f) { const_order.push_back(&f); });
+  forBothTables(p, [&](const ParameterInfo&, auto& f, bool) { mutable_order.push_back(&f); });
+  forBothTables(cp, [&](const ParameterInfo&, const auto& f, bool) { const_order.push_back(&f); });
   EXPECT_EQ(mutable_order, const_order);
 }
 
@@ -171,25 +245,28 @@ std::string message(const TrackerParams& p) {
   return "no exception";
 }
 
-/// A default TrackerParams with the table's entry `path` set to `value`.
+/// A default TrackerParams with the entry `path` of either table set to `value`.
 template <class T>
 TrackerParams withEntry(const std::string& path, T value) {
   TrackerParams p;
-  forEachParameter(p, [&](const ParameterInfo& info, auto& field) {
+  forBothTables(p, [&](const ParameterInfo& info, auto& field, bool) {
     if (path == info.path) field = static_cast<std::decay_t<decltype(field)>>(value);
   });
   return p;
 }
 
 // Every entry's rule is checked: values just outside it are rejected with the message naming
-// the ROS path, the rule, the unit and the value; values on its edge are accepted.
+// the ROS path (a user-facing parameter) or the C++ member (an internal setting), the rule,
+// the unit and the value; values on its edge are accepted.
 TEST(TrackerParamsTable, ValidateChecksEveryEntrysRule) {
   const double nan = std::nan(""), inf = std::numeric_limits<double>::infinity();
   EXPECT_EQ(message(TrackerParams{}), "no exception");
-  int checked = 0;
-  forEachParameter(kDefaults, [&](const ParameterInfo& info, const auto& field) {
+  int checked = 0, internal_checked = 0;
+  forBothTables(kDefaults, [&](const ParameterInfo& info, const auto& field, bool internal) {
     using T = std::decay_t<decltype(field)>;
     const std::string path = info.path;
+    const std::string name =
+        internal ? std::string("TrackerParams::") + info.member : std::string("~") + path;
     std::vector<double> bad, good;
     switch (info.rule) {
       case ParameterRule::kAny:
@@ -223,15 +300,17 @@ TEST(TrackerParamsTable, ValidateChecksEveryEntrysRule) {
       EXPECT_NE(*info.unit, '\0') << path << " has no unit";
     }
     ++checked;
+    internal_checked += internal ? 1 : 0;
     for (const double v : bad) {
       std::ostringstream value;
       value << (is_int ? static_cast<double>(static_cast<int>(v)) : v);
-      EXPECT_EQ(message(withEntry(path, v)), "hand_ik::hand::Tracker: ~" + path + " must be " +
+      EXPECT_EQ(message(withEntry(path, v)), "hand_ik::hand::Tracker: " + name + " must be " +
                                                  ruleText(info) + ", got " + value.str());
     }
     for (const double v : good) EXPECT_EQ(message(withEntry(path, v)), "no exception") << path;
   });
-  EXPECT_GT(checked, 0);
+  EXPECT_GT(checked, internal_checked);
+  EXPECT_GT(internal_checked, 0);
 }
 
 // The rule across two entries, after the entries' own.
@@ -273,8 +352,9 @@ std::string readFile(const std::string& path) {
   return text.str();
 }
 
-// Every entry is in config/hand_ik.yaml, of its type, with the default TrackerParams' value
-// (a double to 4 significant digits: dip_pip_ratio 2/3 as 0.6667).
+// Every user-facing entry is in config/hand_ik.yaml, of its type, with the default
+// TrackerParams' value (a double to 4 significant digits: dip_pip_ratio 2/3 as 0.6667); no
+// internal setting is (the node would warn about it and ignore it).
 TEST(TrackerParamsTable, DefaultsAreTheShippedConfig) {
   const std::string file = std::string(HAND_IK_SOURCE_DIR) + "/config/hand_ik.yaml";
   const YAML::Node config = YAML::LoadFile(file);
@@ -289,10 +369,15 @@ TEST(TrackerParamsTable, DefaultsAreTheShippedConfig) {
     std::string why;
     EXPECT_TRUE(sameDefault(node.Scalar(), value, why)) << file << ": " << path << " " << why;
   });
+  forEachInternalParameter(kDefaults, [&](const ParameterInfo& info, const auto&) {
+    const std::string path = info.path;
+    const std::string group = path.substr(0, path.find('/')), name = path.substr(group.size() + 1);
+    EXPECT_FALSE(config[group][name]) << file << " sets the internal setting " << path;
+  });
 }
 
-// Every entry has README's parameter line "- `~path` (type, default): ...", its type the
-// field's, its default the default TrackerParams'.
+// Every user-facing entry has README's parameter line "- `~path` (type, default): ...", its
+// type the field's, its default the default TrackerParams'; no internal setting has one.
 TEST(TrackerParamsTable, ReadmeListsEveryEntryWithItsTypeAndDefault) {
   const std::string readme = readFile(std::string(HAND_IK_SOURCE_DIR) + "/README.md");
   ASSERT_FALSE(readme.empty());
@@ -315,6 +400,10 @@ TEST(TrackerParamsTable, ReadmeListsEveryEntryWithItsTypeAndDefault) {
     std::string why;
     EXPECT_TRUE(sameDefault(inside.substr(comma + 2), value, why))
         << "README's ~" << info.path << " " << why;
+  });
+  forEachInternalParameter(kDefaults, [&](const ParameterInfo& info, const auto&) {
+    EXPECT_EQ(readme.find("\n- `~" + std::string(info.path) + "` ("), std::string::npos)
+        << "README lists the internal setting " << info.path << " as a parameter";
   });
 }
 

@@ -792,7 +792,8 @@ TEST(Tracker, RejectsBadParametersNamingThem) {
     EXPECT_NE(std::string(e.what()).find("~constraints/dip_pip_ratio"), std::string::npos)
         << e.what();
   }
-  // The continuity and claw-prior parameters, each named by its ROS parameter path.
+  // The continuity and claw-prior parameters, each named by its ROS parameter path; the
+  // internal settings by their C++ members.
   auto expectRejected = [&](const std::string& name, auto set) {
     TrackerParams bad;
     set(bad);
@@ -803,37 +804,39 @@ TEST(Tracker, RejectsBadParametersNamingThem) {
       EXPECT_NE(std::string(e.what()).find(name), std::string::npos) << e.what();
     }
   };
-  expectRejected("~constraints/claw_mcp_extension",
+  expectRejected("TrackerParams::constraints.claw_mcp_extension",
                  [](TrackerParams& p) { p.constraints.claw_mcp_extension = -0.1; });
-  expectRejected("~constraints/branch_filter_time",
+  expectRejected("TrackerParams::constraints.branch_filter_time",
                  [](TrackerParams& p) { p.constraints.branch_filter_time = -0.1; });
-  expectRejected("~constraints/branch_hold_time",
+  expectRejected("TrackerParams::constraints.branch_hold_time",
                  [](TrackerParams& p) { p.constraints.branch_hold_time = std::nan(""); });
-  expectRejected("~constraints/branch_peak_margin",
+  expectRejected("TrackerParams::constraints.branch_peak_margin",
                  [](TrackerParams& p) { p.constraints.branch_peak_margin = -1e-3; });
-  expectRejected("~constraints/straight_rest_band",
+  expectRejected("TrackerParams::constraints.straight_rest_band",
                  [](TrackerParams& p) { p.constraints.straight_rest_band = -1e-3; });
   expectRejected("~continuity/max_abduction_speed",
                  [](TrackerParams& p) { p.continuity.max_abduction_speed = -1.0; });
   expectRejected("~continuity/max_joint_speed",
                  [](TrackerParams& p) { p.continuity.max_joint_speed = std::nan(""); });
-  expectRejected("~continuity/prediction_window", [](TrackerParams& p) {
+  expectRejected("TrackerParams::continuity.prediction_window", [](TrackerParams& p) {
     p.continuity.prediction_window = kMaxPredictionWindow + 1;
   });
   expectRejected("~continuity/prediction_time_constant",
                  [](TrackerParams& p) { p.continuity.prediction_time_constant = -0.1; });
   expectRejected("~continuity/prediction_coupling",
                  [](TrackerParams& p) { p.continuity.prediction_coupling = -1.0; });
-  expectRejected("~continuity/prediction_thumb_coupling",
+  expectRejected("TrackerParams::continuity.prediction_thumb_coupling",
                  [](TrackerParams& p) { p.continuity.prediction_thumb_coupling = std::nan(""); });
   expectRejected("~input/max_marker_speed",
                  [](TrackerParams& p) { p.input.max_marker_speed = 0.0; });
   expectRejected("~input/max_frame_gap", [](TrackerParams& p) { p.input.max_frame_gap = -1.0; });
-  expectRejected("~solver/tolerance", [](TrackerParams& p) { p.solver.stop.tolerance = 0.0; });
+  expectRejected("TrackerParams::solver.stop.tolerance",
+                 [](TrackerParams& p) { p.solver.stop.tolerance = 0.0; });
 }
 
-// TrackerParams::validate(), the one check of the parameters: the error names the ROS path
-// (not the C++ field), the rule with its unit, and the value; every user-facing group.
+// TrackerParams::validate(), the one check of the parameters: the error names a parameter's
+// ROS path (not the C++ field), an internal setting's C++ member, the rule with its unit, and
+// the value; every group.
 TEST(TrackerParams, ValidateNamesTheRosPathTheRuleAndTheValue) {
   EXPECT_NO_THROW(TrackerParams{}.validate());
   auto message = [](auto set) {
@@ -849,29 +852,34 @@ TEST(TrackerParams, ValidateNamesTheRosPathTheRuleAndTheValue) {
   EXPECT_EQ(message([](TrackerParams& p) { p.continuity.max_joint_speed = -1.0; }),
             "hand_ik::hand::Tracker: ~continuity/max_joint_speed must be finite and >= 0 (m/s; "
             "0: off), got -1");
-  EXPECT_EQ(message([](TrackerParams& p) { p.solver.stop.max_iterations = 0; }),
-            "hand_ik::hand::Tracker: ~solver/max_iterations must be >= 1, got 0");
+  EXPECT_EQ(
+      message([](TrackerParams& p) { p.solver.stop.max_iterations = 0; }),
+      "hand_ik::hand::Tracker: TrackerParams::solver.stop.max_iterations must be >= 1, got 0");
   EXPECT_EQ(message([](TrackerParams& p) { p.input.reacquire_done_distance = 0.0; }),
-            "hand_ik::hand::Tracker: ~input/reacquire_done_distance must be finite and > 0 (m), "
-            "got 0");
+            "hand_ik::hand::Tracker: TrackerParams::input.reacquire_done_distance must be finite "
+            "and > 0 (m), got 0");
   // One per group, and the checks the node used to repeat (min_change, stall_restarts).
   const std::pair<std::string, void (*)(TrackerParams&)> cases[] = {
-      {"~solver/min_change", [](TrackerParams& p) { p.solver.stop.min_change = -1e-9; }},
-      {"~solver/stall_restarts", [](TrackerParams& p) { p.solver.stop.stall_restarts = -1; }},
-      {"~solver/time_budget", [](TrackerParams& p) { p.solver.stop.time_budget = std::nan(""); }},
+      {"TrackerParams::solver.stop.min_change",
+       [](TrackerParams& p) { p.solver.stop.min_change = -1e-9; }},
+      {"TrackerParams::solver.stop.stall_restarts",
+       [](TrackerParams& p) { p.solver.stop.stall_restarts = -1; }},
+      {"TrackerParams::solver.stop.time_budget",
+       [](TrackerParams& p) { p.solver.stop.time_budget = std::nan(""); }},
       {"~solver/converged_residual", [](TrackerParams& p) { p.solver.converged_residual = 0.0; }},
       {"~constraints/phalanx_radius",
        [](TrackerParams& p) { p.constraints.phalanx_radius = -1e-3; }},
       {"~constraints/min_adjacent_spread",
        [](TrackerParams& p) { p.constraints.min_adjacent_spread = 1.0; }},
-      {"~constraints/coupling_reach_slack",
+      {"TrackerParams::constraints.coupling_reach_slack",
        [](TrackerParams& p) { p.constraints.coupling_reach_slack = -1e-3; }},
-      {"~continuity/prediction_window",
+      {"TrackerParams::continuity.prediction_window",
        [](TrackerParams& p) { p.continuity.prediction_window = -1; }},
-      {"~input/marker_jump_slack", [](TrackerParams& p) { p.input.marker_jump_slack = -0.1; }},
-      {"~input/reacquire_max_speed",
+      {"TrackerParams::input.marker_jump_slack",
+       [](TrackerParams& p) { p.input.marker_jump_slack = -0.1; }},
+      {"TrackerParams::input.reacquire_max_speed",
        [](TrackerParams& p) { p.input.reacquire_max_speed = std::nan(""); }},
-      // Not a ROS parameter: named as the C++ field.
+      // Not ROS parameters: named as the C++ fields (the internal settings above too).
       {"TrackerParams::numerics.collision_max_iterations",
        [](TrackerParams& p) { p.numerics.collision_max_iterations = -1; }},
   };

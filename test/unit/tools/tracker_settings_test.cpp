@@ -1,6 +1,7 @@
-// The tools' tracker parameters by ROS path (common/tracker_settings): settings and YAML
-// files reach the right field, bad ones are refused naming the parameter, and
-// hand_ik_bench_accuracy runs with them and says which it used.
+// The tools' tracker parameters by path (common/tracker_settings): settings and YAML files
+// reach the right field, the user-facing parameters' and the internal settings', bad ones are
+// refused naming the parameter, and hand_ik_bench_accuracy runs with them and says which it
+// used.
 #include <gtest/gtest.h>
 
 #include <array>
@@ -36,9 +37,30 @@ TEST(TrackerSettings, SetsTheFieldOfEachPath) {
   EXPECT_EQ(p.continuity.max_joint_speed, 2.0);
   EXPECT_TRUE(p.constraints.claw_prior);
   EXPECT_EQ(p.solver.stop.max_iterations, 7);
+  // The parameters first, then the internal settings (solver/max_iterations).
   EXPECT_EQ(hand_ik::tools::describeTrackerParameters(p),
-            "solver/max_iterations=7, constraints/claw_prior=true, continuity/max_joint_speed=2");
+            "constraints/claw_prior=true, continuity/max_joint_speed=2, solver/max_iterations=7");
   EXPECT_EQ(hand_ik::tools::describeTrackerParameters(TrackerParams{}), "defaults");
+}
+
+// An experiment sets internal settings by their paths, as the parameters.
+TEST(TrackerSettings, SetsInternalSettings) {
+  TrackerParams p;
+  hand_ik::tools::setTrackerParameters(
+      p,
+      "constraints/branch_hold_time=0, input/reacquire_max_speed=0.5,"
+      "constraints/straight_distal_hyperextension=false, solver/tolerance=2e-5");
+  EXPECT_EQ(p.constraints.branch_hold_time, 0.0);
+  EXPECT_EQ(p.input.reacquire_max_speed, 0.5);
+  EXPECT_FALSE(p.constraints.straight_distal_hyperextension);
+  EXPECT_EQ(p.solver.stop.tolerance, 2e-5);
+  EXPECT_EQ(hand_ik::tools::describeTrackerParameters(p),
+            "solver/tolerance=2e-05, constraints/branch_hold_time=0, "
+            "constraints/straight_distal_hyperextension=false, input/reacquire_max_speed=0.5");
+  EXPECT_NE(thrown([&] {
+              hand_ik::tools::setTrackerParameters(p, "constraints/branch_hold_time=soon");
+            }).find("constraints/branch_hold_time=soon: must be a number"),
+            std::string::npos);
 }
 
 TEST(TrackerSettings, RefusesUnknownPathsAndBadValuesNamingThem) {
@@ -64,33 +86,39 @@ TEST(TrackerSettings, RefusesUnknownPathsAndBadValuesNamingThem) {
 
 TEST(TrackerSettings, ReadsAFileLaidOutAsTheNodesConfig) {
   // The shipped config: every tracker parameter as TrackerParams' default (the YAML's
-  // 0.6667 for 2/3 aside).
+  // 0.6667 for 2/3 aside), the internal settings too (the file does not set them).
   TrackerParams shipped;
   hand_ik::tools::loadTrackerParameters(shipped, "config/hand_ik.yaml");
   const TrackerParams defaults{};
   int entries = 0;
-  hand_ik::hand::forEachParameter(
-      shipped, [&](const hand_ik::hand::ParameterInfo& info, const auto& field) {
-        hand_ik::hand::forEachParameter(
-            defaults, [&](const hand_ik::hand::ParameterInfo& d, const auto& def) {
-              if (std::string(d.path) != info.path) return;
-              ++entries;
-              EXPECT_NEAR(static_cast<double>(field), static_cast<double>(def),
-                          1e-4 * std::abs(static_cast<double>(def)))
-                  << info.path;
-            });
-      });
-  EXPECT_EQ(entries, 42);
+  const auto compare = [&](const hand_ik::hand::ParameterInfo& info, const auto& field) {
+    const auto same = [&](const hand_ik::hand::ParameterInfo& d, const auto& def) {
+      if (std::string(d.path) != info.path) return;
+      ++entries;
+      EXPECT_NEAR(static_cast<double>(field), static_cast<double>(def),
+                  1e-4 * std::abs(static_cast<double>(def)))
+          << info.path;
+    };
+    hand_ik::hand::forEachParameter(defaults, same);
+    hand_ik::hand::forEachInternalParameter(defaults, same);
+  };
+  hand_ik::hand::forEachParameter(shipped, compare);
+  hand_ik::hand::forEachInternalParameter(shipped, compare);
+  EXPECT_EQ(entries, 22 + 20);
 
   const fs::path file = fs::path(::testing::TempDir()) / "hand_ik_tracker_settings.yaml";
   std::ofstream(file) << "urdf_path: ignored.urdf\ncontinuity:\n  max_joint_speed: 2.5\n"
-                         "constraints:\n  self_collision: false\n";
+                         "constraints:\n  self_collision: false\n  branch_hold_time: 0.05\n"
+                         "solver:\n  max_iterations: 12\n";
   TrackerParams p;
   hand_ik::tools::loadTrackerParameters(p, file.string());
   EXPECT_EQ(p.continuity.max_joint_speed, 2.5);
   EXPECT_FALSE(p.constraints.self_collision);
+  EXPECT_EQ(p.constraints.branch_hold_time, 0.05);
+  EXPECT_EQ(p.solver.stop.max_iterations, 12);
   EXPECT_EQ(hand_ik::tools::describeTrackerParameters(p),
-            "constraints/self_collision=false, continuity/max_joint_speed=2.5");
+            "constraints/self_collision=false, continuity/max_joint_speed=2.5, "
+            "solver/max_iterations=12, constraints/branch_hold_time=0.05");
   std::ofstream(file) << "continuity:\n  max_joint_speed: fast\n";
   EXPECT_NE(thrown([&] {
               hand_ik::tools::loadTrackerParameters(p, file.string());
@@ -112,18 +140,21 @@ std::string run(const std::string& command, int& status) {
   return out;
 }
 
-// The benchmark with a setting: the flicks under the old 2 m/s joint-speed cap trail their
+// The benchmark with settings: the flicks under the old 2 m/s joint-speed cap trail their
 // markers again (the figure Accuracy.FlicksAreFollowed guards against), and the table says
-// which parameters it ran with; a value the tracker refuses is named by its ROS path.
+// which parameters and internal settings it ran with (a time budget of -1 s is off, as the
+// default 0); a value the tracker refuses is named by its ROS path, or by its C++ member.
 TEST(TrackerSettings, BenchmarkRunsWithThemAndSaysWhich) {
   const std::string exe = HAND_IK_BENCH_ACCURACY_EXE;
   const fs::path work = fs::path(::testing::TempDir()) / "hand_ik_tracker_settings_bench";
   int status = 0;
-  const std::string out = run(exe + " --recording '' --only seed_flick --work-dir '" +
-                                  work.string() + "' --set continuity/max_joint_speed=2",
-                              status);
+  const std::string out =
+      run(exe + " --recording '' --only seed_flick --work-dir '" + work.string() +
+              "' --set continuity/max_joint_speed=2,solver/time_budget=-1",
+          status);
   EXPECT_EQ(status, 0) << out;
-  EXPECT_NE(out.find("tracker parameters: continuity/max_joint_speed=2\n"), std::string::npos)
+  EXPECT_NE(out.find("tracker parameters: continuity/max_joint_speed=2, solver/time_budget=-1\n"),
+            std::string::npos)
       << out;
   const auto row = out.find("\nseed_flick ");
   ASSERT_NE(row, std::string::npos) << out;
@@ -136,6 +167,13 @@ TEST(TrackerSettings, BenchmarkRunsWithThemAndSaysWhich) {
   EXPECT_NE(status, 0);
   EXPECT_NE(bad.find("~continuity/max_joint_speed must be finite and >= 0"), std::string::npos)
       << bad;
+  const std::string bad_internal = run(exe + " --recording '' --only seed_flick --work-dir '" +
+                                           work.string() + "' --set solver/max_iterations=0",
+                                       status);
+  EXPECT_NE(status, 0);
+  EXPECT_NE(bad_internal.find("TrackerParams::solver.stop.max_iterations must be >= 1, got 0"),
+            std::string::npos)
+      << bad_internal;
   fs::remove_all(work);
 }
 

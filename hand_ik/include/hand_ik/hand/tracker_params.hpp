@@ -1,16 +1,21 @@
 #pragma once
-/// The tracker's parameters, grouped as config/hand_ik.yaml is: each user-facing field is the
-/// node's ROS parameter `~<group>/<field>` (FABRIK's stop rules: `~solver/<rule>`). Angles in
-/// radians, lengths in metres, times in seconds (REP-103). `numerics` holds the internal
-/// numerical settings, which are not physical parameters and are not loaded from ROS.
+/// The tracker's parameters, grouped as config/hand_ik.yaml is. Angles in radians, lengths in
+/// metres, times in seconds (REP-103).
 ///
-/// `forEachParameter` is the one table of the user-facing fields: ROS path, unit and rule of
-/// each. `TrackerParams::validate()` checks every entry's rule (the Tracker's constructor
-/// calls it; its std::invalid_argument names the ROS parameter path, e.g.
-/// "~continuity/max_joint_speed must be finite and >= 0 (m/s; 0: off), got -1") and the
-/// node's loader reads every entry from `~<path>`: the code names a parameter in one place.
-/// README and config/hand_ik.yaml list it too; test_hand_tracker_params checks them against
-/// the table.
+/// Two tables name every field of the four groups once, with its path `<group>/<field>`, unit
+/// and rule:
+/// - `forEachParameter`: the user-facing parameters (what a user of the node sets: the
+///   markers' noise, the constraints and their bounds, the output's and the input's rates),
+///   each the node's ROS parameter `~<path>`; README and config/hand_ik.yaml list them,
+///   test_hand_tracker_params checks them against the table.
+/// - `forEachInternalParameter`: the internal settings of the solver (FABRIK's stop rules) and
+///   of the branch rules, not read by the node (which warns about one set under its path) but
+///   settable by the tools (`--set`) for experiments; docs/method.md, "Internal settings".
+/// `TrackerParams::validate()` checks every entry's rule (the Tracker's constructor calls it;
+/// its std::invalid_argument names a user-facing parameter by its ROS path, e.g.
+/// "~continuity/max_joint_speed must be finite and >= 0 (m/s; 0: off), got -1", an internal
+/// one by its C++ member, "TrackerParams::solver.stop.tolerance ..."). `numerics` holds the
+/// internal numerical settings with no path, set only in C++.
 
 #include <string>
 #include <type_traits>
@@ -25,13 +30,13 @@ inline constexpr int kMaxPredictionWindow = 16;
 struct TrackerParams {
   /// `~solver/...`: the per-finger solve and what a converged finger claims.
   struct Solver {
-    /// FABRIK's stop rules per finger per frame: `~solver/tolerance` (m, fingertip to its
-    /// target), `~solver/max_iterations`, `~solver/min_change` (m per iteration: less is a
-    /// stall), `~solver/time_budget` (s per finger solve; <= 0: off), `~solver/stall_restarts`
-    /// (restarts from other poses on a stall). No restarts by default: the tracker
-    /// warm-starts from the last frame, and a restart from another pose may land on another
-    /// solution (a jump); 16 restarts give the same figures on the real and the simulated
-    /// recordings as 0. The creep and tree rules keep fabrik::StopRules' defaults.
+    /// FABRIK's stop rules per finger per frame (internal): `tolerance` (m, fingertip to its
+    /// target), `max_iterations`, `min_change` (m per iteration: less is a stall),
+    /// `time_budget` (s per finger solve; <= 0: off), `stall_restarts` (restarts from other
+    /// poses on a stall). No restarts by default: the tracker warm-starts from the last
+    /// frame, and a restart from another pose may land on another solution (a jump); 16
+    /// restarts give the same figures on the real and the simulated recordings as 0. The creep and
+    /// tree rules keep fabrik::StopRules' defaults.
     fabrik::StopRules stop = [] {
       fabrik::StopRules rules;
       rules.stall_restarts = 0;
@@ -73,7 +78,7 @@ struct TrackerParams {
     /// With bone markers the coupling is a prior, not a rule: the coupling residual
     /// c = DIP - dip_pip_ratio PIP (thumb: IP - ratio MCP) is a stationary Gauss-Markov
     /// process about 0 with this standard deviation (rad) and correlation time
-    /// ~continuity/coupling_time_constant, fused with each frame's fit (docs/method.md).
+    /// continuity.coupling_time_constant, fused with each frame's fit (docs/method.md).
     double coupling_spread{0.9};
     /// DIP/PIP flexion ratio of index..little (rad/rad).
     double dip_pip_ratio{2.0 / 3.0};
@@ -200,10 +205,12 @@ struct TrackerParams {
   Input input{};
   Numerics numerics{};
 
-  /// Throws std::invalid_argument naming the first unusable value by its ROS parameter
-  /// path (`~group/name`; a numerics field as `TrackerParams::numerics.<name>`), with the
-  /// rule, the unit and the value: every entry of forEachParameter by its rule, then
-  /// min_adjacent_spread <= max_adjacent_spread, then the numerics.
+  /// Throws std::invalid_argument naming the first unusable value (a user-facing parameter
+  /// by its ROS path `~group/name`; an internal one by its C++ member,
+  /// `TrackerParams::solver.stop.tolerance`; a numerics field as
+  /// `TrackerParams::numerics.<name>`), with the rule, the unit and the value: every entry of
+  /// forEachParameter by its rule, then min_adjacent_spread <= max_adjacent_spread, then every
+  /// entry of forEachInternalParameter, then the numerics.
   void validate() const;
 };
 
@@ -219,15 +226,27 @@ enum class ParameterRule {
   kInRange,      ///< int: in [least, most]
 };
 
-/// One user-facing tracker parameter: its ROS path, rule and unit.
+/// One tracker parameter of either table: its path, rule and unit (and an internal one's C++
+/// member).
 struct ParameterInfo {
-  /// The node's ROS parameter without "~": "continuity/max_joint_speed".
+  /// `<group>/<field>`: a user-facing parameter's ROS path without "~"
+  /// ("continuity/max_joint_speed"); an internal setting's path for the tools' --set.
   const char* path;
   ParameterRule rule;
   /// The unit, as the error message prints it after the rule: "m/s; 0: off"; "" none.
   const char* unit;
   int least{0};  ///< kAtLeast, kInRange
   int most{0};   ///< kInRange
+  /// An internal setting's C++ member below TrackerParams, as validate() names it:
+  /// "solver.stop.tolerance"; nullptr in the user-facing table.
+  const char* member{nullptr};
+
+  /// This entry as an internal setting held in `cxx_member`.
+  [[nodiscard]] constexpr ParameterInfo internal(const char* cxx_member) const {
+    ParameterInfo info = *this;
+    info.member = cxx_member;
+    return info;
+  }
 
   static constexpr ParameterInfo flag(const char* path) { return {path, ParameterRule::kAny, ""}; }
   static constexpr ParameterInfo finite(const char* path, const char* unit) {
@@ -253,19 +272,14 @@ struct ParameterInfo {
 
 /// The table of the user-facing parameters: calls `visit(const ParameterInfo&, field)` for
 /// each, `field` a reference to its double, int or bool member of `params` (TrackerParams or
-/// const TrackerParams), in the order validate() checks them. `numerics` is not in it.
+/// const TrackerParams), in the order validate() checks them. The node reads each from
+/// `~<path>`. Neither the internal settings nor `numerics` are in it.
 template <class P, class V>
 void forEachParameter(P& params, V&& visit) {
   static_assert(std::is_same_v<std::remove_const_t<P>, TrackerParams>);
   using I = ParameterInfo;
   auto& s = params.solver;
-  visit(I::positive("solver/tolerance", "m"), s.stop.tolerance);
-  visit(I::atLeast("solver/max_iterations", 1), s.stop.max_iterations);
-  visit(I::nonNegative("solver/min_change", "m"), s.stop.min_change);
-  visit(I::finite("solver/time_budget", "s; <= 0: off"), s.stop.time_budget);
-  visit(I::atLeast("solver/stall_restarts", 0), s.stop.stall_restarts);
   visit(I::positive("solver/converged_residual", "m"), s.converged_residual);
-  visit(I::flag("solver/run_fabrik_when_coupled"), s.run_fabrik_when_coupled);
   visit(I::flag("solver/bone_markers"), s.bone_markers);
   visit(I::positive("solver/marker_noise", "m"), s.marker_noise);
   visit(I::positive("solver/bone_marker_noise", "m"), s.bone_marker_noise);
@@ -275,7 +289,6 @@ void forEachParameter(P& params, V&& visit) {
   visit(I::flag("constraints/intradigital_coupling"), c.intradigital_coupling);
   visit(I::nonNegative("constraints/dip_pip_ratio", "rad/rad"), c.dip_pip_ratio);
   visit(I::nonNegative("constraints/thumb_ip_mcp_ratio", "rad/rad"), c.thumb_ip_mcp_ratio);
-  visit(I::nonNegative("constraints/coupling_reach_slack", "m"), c.coupling_reach_slack);
   visit(I::positive("constraints/coupling_spread", "rad"), c.coupling_spread);
   visit(I::flag("constraints/transdigital_limits"), c.transdigital_limits);
   visit(I::finite("constraints/min_adjacent_spread", "rad"), c.min_adjacent_spread);
@@ -283,33 +296,85 @@ void forEachParameter(P& params, V&& visit) {
   visit(I::flag("constraints/self_collision"), c.self_collision);
   visit(I::nonNegative("constraints/phalanx_radius", "m"), c.phalanx_radius);
   visit(I::flag("constraints/claw_prior"), c.claw_prior);
-  visit(I::nonNegative("constraints/claw_mcp_extension", "rad"), c.claw_mcp_extension);
-  visit(I::nonNegative("constraints/branch_filter_time", "s"), c.branch_filter_time);
-  visit(I::nonNegative("constraints/branch_hold_time", "s"), c.branch_hold_time);
-  visit(I::nonNegative("constraints/branch_peak_margin", "m"), c.branch_peak_margin);
-  visit(I::flag("constraints/straight_distal_hyperextension"), c.straight_distal_hyperextension);
-  visit(I::nonNegative("constraints/straight_rest_band", "m"), c.straight_rest_band);
 
   auto& k = params.continuity;
   visit(I::nonNegative("continuity/max_abduction_speed", "rad/s; 0: off"), k.max_abduction_speed);
   visit(I::nonNegative("continuity/max_joint_speed", "m/s; 0: off"), k.max_joint_speed);
-  visit(I::nonNegative("continuity/coupling_time_constant", "s; 0: no memory"),
-        k.coupling_time_constant);
-  visit(I::inRange("continuity/prediction_window", 0, kMaxPredictionWindow, "frames"),
-        k.prediction_window);
   visit(I::nonNegative("continuity/prediction_time_constant", "s"), k.prediction_time_constant);
   visit(I::nonNegative("continuity/prediction_coupling", "fraction"), k.prediction_coupling);
-  visit(I::nonNegative("continuity/prediction_thumb_coupling", "fraction"),
-        k.prediction_thumb_coupling);
 
   auto& i = params.input;
   visit(I::positive("input/max_marker_speed", "m/s"), i.max_marker_speed);
-  visit(I::nonNegative("input/marker_jump_slack", "m"), i.marker_jump_slack);
   visit(I::positive("input/max_frame_gap", "s"), i.max_frame_gap);
   visit(I::finite("input/reacquire_time_constant", "s; <= 0: off"), i.reacquire_time_constant);
-  visit(I::positive("input/reacquire_done_distance", "m"), i.reacquire_done_distance);
-  visit(I::finite("input/reacquire_max_residual", "m; <= 0: off"), i.reacquire_max_residual);
-  visit(I::finite("input/reacquire_max_speed", "m/s; <= 0: off"), i.reacquire_max_speed);
+}
+
+/// The table of the internal settings of the solver and of the branch rules: tuning, not
+/// physical properties a user sets (docs/method.md, "Internal settings"). As
+/// forEachParameter, each entry with its path (the tools' --set; the node warns about one set
+/// under it and ignores it) and its C++ member (validate()'s messages).
+template <class P, class V>
+void forEachInternalParameter(P& params, V&& visit) {
+  static_assert(std::is_same_v<std::remove_const_t<P>, TrackerParams>);
+  using I = ParameterInfo;
+  auto& s = params.solver;
+  visit(I::positive("solver/tolerance", "m").internal("solver.stop.tolerance"), s.stop.tolerance);
+  visit(I::atLeast("solver/max_iterations", 1).internal("solver.stop.max_iterations"),
+        s.stop.max_iterations);
+  visit(I::nonNegative("solver/min_change", "m").internal("solver.stop.min_change"),
+        s.stop.min_change);
+  visit(I::finite("solver/time_budget", "s; <= 0: off").internal("solver.stop.time_budget"),
+        s.stop.time_budget);
+  visit(I::atLeast("solver/stall_restarts", 0).internal("solver.stop.stall_restarts"),
+        s.stop.stall_restarts);
+  visit(I::flag("solver/run_fabrik_when_coupled").internal("solver.run_fabrik_when_coupled"),
+        s.run_fabrik_when_coupled);
+
+  auto& c = params.constraints;
+  visit(I::nonNegative("constraints/coupling_reach_slack", "m")
+            .internal("constraints.coupling_reach_slack"),
+        c.coupling_reach_slack);
+  visit(I::nonNegative("constraints/claw_mcp_extension", "rad")
+            .internal("constraints.claw_mcp_extension"),
+        c.claw_mcp_extension);
+  visit(I::nonNegative("constraints/branch_filter_time", "s")
+            .internal("constraints.branch_filter_time"),
+        c.branch_filter_time);
+  visit(
+      I::nonNegative("constraints/branch_hold_time", "s").internal("constraints.branch_hold_time"),
+      c.branch_hold_time);
+  visit(I::nonNegative("constraints/branch_peak_margin", "m")
+            .internal("constraints.branch_peak_margin"),
+        c.branch_peak_margin);
+  visit(I::flag("constraints/straight_distal_hyperextension")
+            .internal("constraints.straight_distal_hyperextension"),
+        c.straight_distal_hyperextension);
+  visit(I::nonNegative("constraints/straight_rest_band", "m")
+            .internal("constraints.straight_rest_band"),
+        c.straight_rest_band);
+
+  auto& k = params.continuity;
+  visit(I::nonNegative("continuity/coupling_time_constant", "s; 0: no memory")
+            .internal("continuity.coupling_time_constant"),
+        k.coupling_time_constant);
+  visit(I::inRange("continuity/prediction_window", 0, kMaxPredictionWindow, "frames")
+            .internal("continuity.prediction_window"),
+        k.prediction_window);
+  visit(I::nonNegative("continuity/prediction_thumb_coupling", "fraction")
+            .internal("continuity.prediction_thumb_coupling"),
+        k.prediction_thumb_coupling);
+
+  auto& i = params.input;
+  visit(I::nonNegative("input/marker_jump_slack", "m").internal("input.marker_jump_slack"),
+        i.marker_jump_slack);
+  visit(I::positive("input/reacquire_done_distance", "m").internal("input.reacquire_done_distance"),
+        i.reacquire_done_distance);
+  visit(I::finite("input/reacquire_max_residual", "m; <= 0: off")
+            .internal("input.reacquire_max_residual"),
+        i.reacquire_max_residual);
+  visit(I::finite("input/reacquire_max_speed", "m/s; <= 0: off")
+            .internal("input.reacquire_max_speed"),
+        i.reacquire_max_speed);
 }
 
 }  // namespace hand_ik::hand

@@ -37,12 +37,14 @@ int main(int argc, char** argv) {
   args.addFlag("keep", "keep the simulated and scored bags in --work-dir");
   args.addOption("params", "FILE",
                  "the tracker's parameters from a YAML file laid out as config/hand_ik.yaml "
-                 "(the node's ~solver/..., ~constraints/..., ~continuity/..., ~input/...; "
+                 "(the node's ~solver/..., ~constraints/..., ~continuity/..., ~input/..., "
+                 "and the internal settings of docs/method.md under the same groups; "
                  "other keys ignored) [default: TrackerParams' defaults = the shipped "
                  "config/hand_ik.yaml]");
   args.addOption("set", "LIST",
-                 "comma-separated tracker parameters by their ROS path, after --params: "
-                 "e.g. continuity/max_joint_speed=2,constraints/claw_prior=true (the "
+                 "comma-separated tracker parameters by their ROS path, or internal settings "
+                 "by theirs, after --params: e.g. continuity/max_joint_speed=2,"
+                 "constraints/claw_prior=true,constraints/branch_hold_time=0 (the "
                  "simulated scenarios use the simulator's 0.5 mm for solver/marker_noise and "
                  "solver/bone_marker_noise)");
   args.addFlag("list", "list the scenarios and exit");
