@@ -392,14 +392,21 @@ double boneDistance(const std::array<Vec3, 5>& pa, const std::array<Vec3, 5>& pb
 
 namespace {
 
-/// Finger f's bones (joint centres 1..4 of the pose; index 0 the hand root) at this abduction
-/// with its present flexion.
-std::array<Vec3, 5> bonesAt(const Model& model, const Data& data, int f,
-                            const Eigen::Isometry3d& root, const Vec3& root_point,
-                            double abduction) noexcept {
-  std::array<Vec3, 5> chain;
-  buildPoints(model, f, root, root_point, abduction, data.state[f].flexion.data(), chain);
+/// Finger f's bones for these angles, laid out as the pose's joint centres (1..4; index 0
+/// the hand root) for boneDistance.
+std::array<Vec3, 5> bonesAt(const Model& model, int f, const Eigen::Isometry3d& root,
+                            const Vec3& root_point, double abduction,
+                            const double* flexion) noexcept {
+  std::array<Vec3, 5> chain;  // root, mid, distal, tip, skin
+  buildPoints(model, f, root, root_point, abduction, flexion, chain);
   return {root.translation(), chain[0], chain[1], chain[2], chain[3]};
+}
+
+/// Whether a finger's candidate bones come nearer a neighbour `next` than min_distance and
+/// than its present bones `now` are: a resolved pair must not push into the next one.
+bool crowds(const std::array<Vec3, 5>& bones, const std::array<Vec3, 5>& now,
+            const std::array<Vec3, 5>& next, double min_distance) noexcept {
+  return boneDistance(bones, next) < std::min(min_distance, boneDistance(now, next));
 }
 
 /// The five abductions within the URDF ranges and the transdigital bounds (each with its
@@ -447,8 +454,9 @@ bool separateByAbduction(const Model& model, const Data& data, int i, const Eige
   std::array<double, kFingers> weight{};
   abductionWeights(model, data.frame.free, data.frame.lever, weight);
   auto distance = [&](double ai, double aj) {
-    return boneDistance(bonesAt(model, data, i, root, root_point[si], ai),
-                        bonesAt(model, data, i + 1, root, root_point[sj], aj));
+    return boneDistance(
+        bonesAt(model, i, root, root_point[si], ai, data.state[i].flexion.data()),
+        bonesAt(model, i + 1, root, root_point[sj], aj, data.state[i + 1].flexion.data()));
   };
   std::array<double, kFingers> a = plane;
   double d = distance(a[si], a[sj]);
@@ -472,11 +480,10 @@ bool separateByAbduction(const Model& model, const Data& data, int i, const Eige
   for (const int f : {i, i + 1}) {
     const int beyond = f == i ? i - 1 : i + 2;
     if (beyond < 1 || beyond >= kFingers) continue;
-    const std::array<Vec3, 5>& next = data.pose.joints[static_cast<std::size_t>(beyond)];
-    const double before = boneDistance(data.pose.joints[static_cast<std::size_t>(f)], next);
     const std::size_t sf = static_cast<std::size_t>(f);
-    if (boneDistance(bonesAt(model, data, f, root, root_point[sf], a[sf]), next) <
-        std::min(min_distance, before))
+    if (crowds(bonesAt(model, f, root, root_point[sf], a[sf], data.state[f].flexion.data()),
+               data.pose.joints[sf], data.pose.joints[static_cast<std::size_t>(beyond)],
+               min_distance))
       return false;
   }
   plane = a;
@@ -538,19 +545,13 @@ void resolveCollisions(const Model& model, Data& data, const Eigen::Isometry3d& 
           for (const double sign : {-1.0, 1.0}) {
             double q[3];
             if (!ratioPose(model, f, x, y, own + sign * kRatioStep * k, pip, q)) continue;
-            std::array<Vec3, 5> cand;
-            buildPoints(model, f, root, root_point[fi], plane[fi], q, cand);
-            // cand: root, mid, distal, tip, skin; the bones are joints 1..4 of the pose.
-            const std::array<Vec3, 5> bones = {root.translation(), cand[0], cand[1], cand[2],
-                                               cand[3]};
+            const std::array<Vec3, 5> bones = bonesAt(model, f, root, root_point[fi], plane[fi], q);
             if (!(boneDistance(bones, them) >= min_distance)) continue;
             // Nor closer than min_distance (or than now) to its other neighbour.
             const int beyond = f + (f - other);
-            if (beyond >= 1 && beyond < kFingers) {
-              const std::array<Vec3, 5>& next = pointsOf(beyond);
-              if (boneDistance(bones, next) < std::min(min_distance, boneDistance(now, next)))
-                continue;
-            }
+            if (beyond >= 1 && beyond < kFingers &&
+                crowds(bones, now, pointsOf(beyond), min_distance))
+              continue;
             double move = 0.0;
             for (std::size_t j = 1; j < 5; ++j) move = std::max(move, (bones[j] - now[j]).norm());
             if (move < best_move) {
