@@ -129,6 +129,10 @@ void filterPalm(const Model& model, Data& data, bool three_markers,
   // docs/method.md, "Palm filter". The state is the palm markers' centroid c and hand_root's
   // orientation R; each frame's rigid fit measures both (c_z = root · centroid, R_z).
   const double accel = model.params.continuity.palm_acceleration;
+  if (!(accel > 0.0)) {  // off: the fit as it is
+    data.frame.palm.valid = false;
+    return;
+  }
   const double dt = data.frame_dt;
   const PalmFilter& before = data.palm;
   PalmFilter& after = data.frame.palm;
@@ -140,7 +144,7 @@ void filterPalm(const Model& model, Data& data, bool three_markers,
     // and 2 m/s over its marker radius.
     constexpr double kRateSpread = 2.0;  // m/s
     after = PalmFilter{};
-    after.valid = accel > 0.0 && three_markers;
+    after.valid = three_markers;
     after.position = zc;
     after.rotation = zr;
     const double w = kRateSpread / std::max(model.palm_radius, 1e-3);
@@ -150,7 +154,7 @@ void filterPalm(const Model& model, Data& data, bool three_markers,
       after.cov[static_cast<std::size_t>(k + 3)] = {sa * sa, 0.0, w * w};
     }
   };
-  if (!(accel > 0.0) || !three_markers || !before.valid || !(dt > 0.0) || data.frame.reset) {
+  if (!three_markers || !before.valid || !(dt > 0.0) || data.frame.reset) {
     restart();
     return;
   }
