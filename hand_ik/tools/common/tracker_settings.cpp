@@ -54,13 +54,6 @@ const char* typeName() {
   }
 }
 
-/// Both tables of the tracker's parameters: the user-facing ones, then the internal settings.
-template <class P, class V>
-void forEachSetting(P& params, V&& visit) {
-  hand::forEachParameter(params, visit);
-  hand::forEachInternalParameter(params, visit);
-}
-
 std::string trim(const std::string& s) {
   const auto a = s.find_first_not_of(" \t");
   if (a == std::string::npos) return "";
@@ -89,7 +82,7 @@ void loadTrackerParameters(hand::TrackerParams& params, const std::string& path)
     throw ToolConfigError("tracker parameters '" + path + "': " + e.what());
   }
   if (!root.IsMap()) throw ToolConfigError("tracker parameters '" + path + "': not a YAML map");
-  forEachSetting(params, [&](const hand::ParameterInfo& info, auto& field) {
+  hand::forEachSetting(params, [&](const hand::ParameterInfo& info, auto& field) {
     const std::string p = info.path;
     const auto slash = p.find('/');
     const YAML::Node group = root[p.substr(0, slash)];
@@ -118,7 +111,7 @@ void setTrackerParameters(hand::TrackerParams& params, const std::string& settin
     if (!path.empty() && path[0] == '~') path.erase(0, 1);
     const std::string value = trim(item.substr(eq + 1));
     bool found = false;
-    forEachSetting(params, [&](const hand::ParameterInfo& info, auto& field) {
+    hand::forEachSetting(params, [&](const hand::ParameterInfo& info, auto& field) {
       if (path != info.path) return;
       found = true;
       using T = std::remove_reference_t<decltype(field)>;
@@ -138,8 +131,8 @@ void setTrackerParameters(hand::TrackerParams& params, const std::string& settin
 std::string describeTrackerParameters(const hand::TrackerParams& params) {
   const hand::TrackerParams defaults{};
   std::vector<std::string> given;
-  forEachSetting(params, [&](const hand::ParameterInfo& info, const auto& field) {
-    forEachSetting(defaults, [&](const hand::ParameterInfo& d, const auto& def) {
+  hand::forEachSetting(params, [&](const hand::ParameterInfo& info, const auto& field) {
+    hand::forEachSetting(defaults, [&](const hand::ParameterInfo& d, const auto& def) {
       if (std::string(d.path) != info.path) return;
       using A = std::remove_cv_t<std::remove_reference_t<decltype(field)>>;
       using B = std::remove_cv_t<std::remove_reference_t<decltype(def)>>;

@@ -99,11 +99,9 @@ TEST(TrackerSettings, ReadsAFileLaidOutAsTheNodesConfig) {
                   1e-4 * std::abs(static_cast<double>(def)))
           << info.path;
     };
-    hand_ik::hand::forEachParameter(defaults, same);
-    hand_ik::hand::forEachInternalParameter(defaults, same);
+    hand_ik::hand::forEachSetting(defaults, same);
   };
-  hand_ik::hand::forEachParameter(shipped, compare);
-  hand_ik::hand::forEachInternalParameter(shipped, compare);
+  hand_ik::hand::forEachSetting(shipped, compare);
   EXPECT_EQ(entries, 23 + 20);
 
   const fs::path file = fs::path(::testing::TempDir()) / "hand_ik_tracker_settings.yaml";

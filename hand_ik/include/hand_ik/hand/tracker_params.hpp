@@ -11,6 +11,7 @@
 /// - `forEachInternalParameter`: the internal settings of the solver (FABRIK's stop rules) and
 ///   of the branch rules, not read by the node (which warns about one set under its path) but
 ///   settable by the tools (`--set`) for experiments; docs/method.md, "Internal settings".
+/// `forEachSetting` visits both, in that order.
 /// `TrackerParams::validate()` checks every entry's rule (the Tracker's constructor calls it;
 /// its std::invalid_argument names a user-facing parameter by its ROS path, e.g.
 /// "~continuity/max_joint_speed must be finite and >= 0 (m/s; 0: off), got -1", an internal
@@ -383,6 +384,14 @@ void forEachInternalParameter(P& params, V&& visit) {
   visit(I::finite("input/reacquire_max_speed", "m/s; <= 0: off")
             .internal("input.reacquire_max_speed"),
         i.reacquire_max_speed);
+}
+
+/// Both tables, the user-facing parameters then the internal settings: for what takes every
+/// field by its path (the tools' --set and --params).
+template <class P, class V>
+void forEachSetting(P& params, V&& visit) {
+  forEachParameter(params, visit);
+  forEachInternalParameter(params, visit);
 }
 
 }  // namespace hand_ik::hand
