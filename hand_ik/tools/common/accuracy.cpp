@@ -193,6 +193,9 @@ std::vector<AccuracyScenario> standardScenarios(const std::string& recording_pat
   add("seed_grasp_offset3", "seed layout, grasps, marker offsets +-3 mm per axis", "grasp", "seed",
       25.0)
       .marker_offset_noise = 0.003;
+  add("seed_swing", "seed layout, grasps while the wrist swings (palm up to ~30 m/s^2)", "swing",
+      "seed", 15.0);
+  add("glove_swing", "glove layout, the same", "swing", "glove", 15.0);
   if (!recording_path.empty()) {
     AccuracyScenario& r =
         add("real_glove", "real Qualisys glove recording, subject URDF", "", "glove", 0.0);

@@ -446,6 +446,31 @@ class KeyBuilder {
     k.wrist_orientation =
         Eigen::Quaterniond(Eigen::AngleAxisd(uniform(0.0, 20.0 * M_PI / 180.0), axis.normalized()));
   }
+  /// The grasps while the wrist swings: every keyframe (a relaxed hand, then a grasp, in
+  /// grasp()'s order) puts the wrist within 15 cm per axis of the volume centre, turned by up
+  /// to 45 degrees about a random axis, 0.3..0.45 s after the previous one (minimum-jerk
+  /// peak accelerations of about 5-30 m/s^2, a brisk reach or a shake).
+  void swing() {
+    std::array<int, kGraspCount> order{};
+    for (int g = 0; g < kGraspCount; ++g) order[static_cast<std::size_t>(g)] = g;
+    shuffle(order);
+    for (const int g : order) {
+      for (int pass = 0; pass < 2; ++pass) {
+        drawRatios();
+        Keyframe k = pass == 0 ? relaxed() : graspShape(g);
+        const Eigen::Vector3d u(uniform(-1.0, 1.0), uniform(-1.0, 1.0), uniform(-1.0, 1.0));
+        k.wrist_position = opt_.volume_centre + 0.15 * u;
+        Eigen::Vector3d axis(standardNormal(rng_), standardNormal(rng_), standardNormal(rng_));
+        if (axis.norm() < 1e-9) axis = Eigen::Vector3d::UnitZ();
+        k.wrist_orientation =
+            Eigen::Quaterniond(Eigen::AngleAxisd(uniform(0.0, M_PI / 4.0), axis.normalized()));
+        push(k, uniform(0.3, 0.45));
+      }
+    }
+    drawRatios();
+    push(relaxed(), 0.45);
+    restoreRatios();
+  }
   /// One contact posture (kTripodGrasp, kKeyPinchGrasp) from the open hand and back.
   void contact(int g) {
     drawRatios();
@@ -652,6 +677,8 @@ const char* motionName(Motion m) {
       return "occluded_fist";
     case Motion::kCalibration:
       return "calibration";
+    case Motion::kSwing:
+      return "swing";
   }
   return "?";
 }
@@ -660,10 +687,11 @@ std::vector<Motion> parseMotions(const std::string& list) {
   std::vector<Motion> out;
   std::stringstream s(list);
   std::string item;
-  const std::array<Motion, 12> every = {
+  const std::array<Motion, 13> every = {
       Motion::kFist,   Motion::kPinch,    Motion::kSpread,       Motion::kPiano,
       Motion::kFlick,  Motion::kWrist,    Motion::kRandom,       Motion::kGrasp,
-      Motion::kTripod, Motion::kKeyPinch, Motion::kOccludedFist, Motion::kCalibration};
+      Motion::kTripod, Motion::kKeyPinch, Motion::kOccludedFist, Motion::kCalibration,
+      Motion::kSwing};
   while (std::getline(s, item, ',')) {
     if (item == "all") {
       out.insert(out.end(), every.begin(), every.begin() + 6);  // fist .. wrist
@@ -679,7 +707,7 @@ std::vector<Motion> parseMotions(const std::string& list) {
     if (!found) {
       throw ToolConfigError("unknown motion '" + item +
                             "' (fist, pinch, spread, piano, flick, wrist, random, grasp, tripod, "
-                            "key_pinch, occluded_fist, calibration, all)");
+                            "key_pinch, occluded_fist, calibration, swing, all)");
     }
   }
   if (out.empty()) throw ToolConfigError("no motion given");
@@ -851,6 +879,9 @@ Trajectory::Trajectory(const UrdfTree& tree, const SimOptions& options, std::mt1
           break;
         case Motion::kCalibration:
           b.calibration();
+          break;
+        case Motion::kSwing:
+          b.swing();
           break;
       }
       if (b.lastTime() >= options.duration) break;

@@ -42,9 +42,12 @@ enum class Motion {
   /// The calibration protocol (README): open and close, the abduction sweep, the thumb to
   /// each fingertip, four natural grasps; one pass is calibrationPassDuration() (about 25 s).
   kCalibration,
+  /// The grasps while the wrist swings through the capture volume, 0.3..0.45 s per
+  /// keyframe (palm accelerations of about 5-30 m/s^2).
+  kSwing,
 };
 /// "fist", "pinch", "spread", "piano", "flick", "wrist", "random", "grasp", "tripod",
-/// "key_pinch", "occluded_fist", "calibration".
+/// "key_pinch", "occluded_fist", "calibration", "swing".
 [[nodiscard]] const char* motionName(Motion m);
 /// Parses a comma-separated list; "all" = fist, pinch, spread, piano, flick, wrist (the
 /// motions with the configured coupling; not random nor the grasp set). Throws

@@ -20,14 +20,16 @@ int main(int argc, char** argv) {
       "command line.");
   args.addOption("output", "FILE", "the bag to write", "", true);
   args.addShort('o', "output");
-  args.addOption("motion", "LIST",
-                 "comma-separated motions, played in order and repeated: fist, pinch, spread, "
-                 "piano, flick, wrist, random (a long random mix), grasp (everyday grasps, "
-                 "coupling ratios drawn per keyframe), tripod, key_pinch (both drawn too), "
-                 "occluded_fist (a tip hidden during each closure), calibration (the "
-                 "calibration protocol of README: open/close, spread, thumb to each fingertip, "
-                 "grasps), all (fist .. wrist)",
-                 "all");
+  args.addOption(
+      "motion", "LIST",
+      "comma-separated motions, played in order and repeated: fist, pinch, spread, "
+      "piano, flick, wrist, random (a long random mix), grasp (everyday grasps, "
+      "coupling ratios drawn per keyframe), tripod, key_pinch (both drawn too), "
+      "occluded_fist (a tip hidden during each closure), calibration (the "
+      "calibration protocol of README: open/close, spread, thumb to each fingertip, "
+      "grasps), swing (the grasps while the wrist swings, 0.3..0.45 s per keyframe), all "
+      "(fist .. wrist)",
+      "all");
   args.addOption("duration", "SECONDS",
                  "length of the recording [default: 10; one pass of the protocol, about 25 s, "
                  "for --motion calibration alone]");

@@ -1,7 +1,7 @@
 // hand_ik_sim's benchmark motions: natural grasps whose DIP/PIP (thumb IP/MCP) ratio is
 // drawn per finger and keyframe, the contact postures (tripod, key pinch), flicks extending
 // in [flick_time_min, flick_time_max], a fist closing with a tip hidden for gap_frames, the
-// hand-length scale and the fixed per-marker offset perturbation.
+// hand-length scale, the fixed per-marker offset perturbation and the swing's fast wrist.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -9,6 +9,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <iostream>
 #include <iterator>
 #include <map>
 #include <random>
@@ -173,6 +174,46 @@ TEST(SimMotions, FlickExtensionTimesAreDrawnInTheirRange) {
       EXPECT_NEAR(dt, 0.07, 1e-9);
     }
   }
+}
+
+/// The largest acceleration (m/s^2) of the wrist's origin over the trajectory, by central
+/// differences at 100 Hz.
+double peakWristAcceleration(const SimOptions& o) {
+  const UrdfTree tree = UrdfTree::fromFile(o.urdf);
+  std::mt19937_64 rng(o.seed);
+  const Trajectory trajectory(tree, o, rng);
+  const double dt = 0.01;
+  std::vector<double> q;
+  Eigen::Isometry3d a, b, c;
+  double peak = 0.0;
+  for (double t = dt; t + dt < o.duration; t += dt) {
+    trajectory.sample(t - dt, q, a);
+    trajectory.sample(t, q, b);
+    trajectory.sample(t + dt, q, c);
+    const Eigen::Vector3d acc =
+        (a.translation() - 2.0 * b.translation() + c.translation()) / (dt * dt);
+    peak = std::max(peak, acc.norm());
+  }
+  return peak;
+}
+
+TEST(SimMotions, SwingMovesTheWristFasterThanTheGrasps) {
+  // The swing is the grasps with the wrist moving through the volume in 0.3..0.45 s per
+  // keyframe: the palm filter's check on fast palm motion (docs/method.md, "Palm filter").
+  const SimOptions swing = options(Motion::kSwing, 15.0);
+  const auto keys = keyframes(swing);
+  ASSERT_GE(keys.size(), 20u);
+  for (std::size_t i = 1; i < keys.size(); ++i) {
+    const double dt = keys[i].time - keys[i - 1].time;
+    EXPECT_GE(dt, 0.3 - 1e-9) << "keyframe " << i;
+    EXPECT_LE(dt, 0.45 + 1e-9) << "keyframe " << i;
+  }
+  const double fast = peakWristAcceleration(swing);
+  const double natural = peakWristAcceleration(options(Motion::kGrasp, 15.0));
+  std::cout << "peak wrist acceleration: swing " << fast << " m/s^2, grasp " << natural
+            << " m/s^2\n";
+  EXPECT_GT(fast, 10.0);
+  EXPECT_LT(natural, 3.0);
 }
 
 struct Bag {
