@@ -21,6 +21,7 @@
 #include <array>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <deque>
 #include <fstream>
 #include <limits>
@@ -425,13 +426,27 @@ TEST_F(NodeInput, TfMatchesTheJointStatesWhileSubscribed) {
 
 /// The pid of the process started with `__name:=name` (roslaunch's argument), or -1; with
 /// `comm`, only a process of that name (not, say, the `timeout` that started it).
+/// Whether process `pid` talks to this test's ROS master (its ROS_MASTER_URI is ours):
+/// rostest gives each run its own master, and another run on the machine has its own
+/// nodes of the same names.
+bool onOurMaster(int pid) {
+  const char* ours = std::getenv("ROS_MASTER_URI");
+  if (!ours) return true;
+  std::ifstream f("/proc/" + std::to_string(pid) + "/environ");
+  const std::string wanted = std::string("ROS_MASTER_URI=") + ours;
+  std::string entry;
+  while (std::getline(f, entry, '\0'))
+    if (entry == wanted) return true;
+  return false;
+}
+
 int pidOfNode(const std::string& name, const std::string& comm = "") {
   DIR* proc = opendir("/proc");
   if (!proc) return -1;
   int found = -1;
   while (dirent* e = readdir(proc)) {
     const int pid = std::atoi(e->d_name);
-    if (pid <= 0) continue;
+    if (pid <= 0 || !onOurMaster(pid)) continue;
     if (!comm.empty()) {
       std::ifstream c("/proc/" + std::to_string(pid) + "/comm");
       std::string got;
