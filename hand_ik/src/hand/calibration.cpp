@@ -411,9 +411,12 @@ std::pair<double, double> blockMean(const std::vector<double>& v, int block) {
 }
 
 /// The tracker as calibration runs it to read the subject's angles: every constraint off
-/// (the limits are what is being fitted), the bone markers in use or not.
+/// (the limits are what is being fitted), the palm filter off (each frame's palm as its
+/// markers fit it: the steps take per-frame extremes and statistics, which the filter's
+/// lag would shift), the bone markers in use or not.
 TrackerParams freeTracker(bool bone_markers) {
   TrackerParams tp;
+  tp.continuity.palm_acceleration = 0.0;
   tp.constraints.joint_limits = false;
   tp.constraints.transdigital_limits = false;
   tp.constraints.self_collision = false;

@@ -70,14 +70,19 @@ TEST(TrackerRecording, RealGloveRecordingTracksAfterCalibration) {
   // When the marker comes back the thumb glides to its solution (offset decaying with the
   // default reacquire_time_constant, 0.02 s), but never more than reacquire_max_residual
   // (1 mm) from its marker: the residual <= 1 mm holds on the blending frames too. So the
-  // first frame back takes most of the gap from the prediction at once: that step must be
-  // no larger than the thumb's largest step while tracked (its own motion; the evaluator's
-  // jump threshold is 20 mm). The blend is short: at most
+  // first frame back takes most of the gap from the prediction at once: no joint of the
+  // thumb may then step further than its tip marker was from the prediction (the step closes
+  // the prediction's miss and nothing more: no branch flip on reacquisition), and that miss
+  // is at most the 10 mm asserted below. (The thumb's largest step while tracked, printed,
+  // is no bound: it is 6.95 mm with the palm filter, 10.3 mm without it, where the palm
+  // markers' noise made the spike.) The blend is short: at most
   // 10 frames per burst, and only the thumb (the other tips are never occluded).
   EXPECT_EQ(run.thumb_bursts, 6);
   EXPECT_EQ(run.thumb_predicted_frames, 3000 - run.solved_frames[0] - run.blend_frames[0]);
   EXPECT_LE(run.max_blend_residual[0], 1e-3 + 1e-9);  // the 1 mm
-  EXPECT_LE(run.thumb_exit_jump, run.thumb_solved_step_max);
+  ASSERT_FALSE(run.gap_end_miss[0].empty());
+  EXPECT_LE(run.thumb_exit_jump,
+            *std::max_element(run.gap_end_miss[0].begin(), run.gap_end_miss[0].end()));
   EXPECT_GT(run.blend_frames[0], 0);
   EXPECT_LE(run.blend_frames[0], 10 * run.thumb_bursts);
   for (int f = 1; f < kFingers; ++f) EXPECT_EQ(run.blend_frames[f], 0) << fingerName(fingerAt(f));
@@ -351,6 +356,8 @@ TEST(TrackerRecording, FreeSolutionAgainstTheUrdfLimits) {
   // Step 5 fits the rest posture as the tip solve reads it (the *_middle offsets are fitted
   // after it, step 6); with them in use one frame of 3000 is beyond the clamp.
   free_params.solver.bone_markers = false;
+  // And each frame's palm as its markers fit it, as calibration reads the angles.
+  free_params.continuity.palm_acceleration = 0.0;
   for (const bool steps : {false, true}) {
     CalibrationParams calibration;
     calibration.fit_finger_roll = steps;

@@ -61,7 +61,14 @@ TEST_P(TrackerFk, RecoversJointCentresAndAnglesWithoutNoise) {
 
 TEST_P(TrackerFk, SmoothMotionIsContinuousWithoutPalmJointFlips) {
   const HandModel model = loadModel(GetParam().side, GetParam().layout);
-  Tracker tracker(model, TrackerParams{});
+  // Exact frames: each frame's rigid fit is the truth. The palm filter (on by default) lags
+  // this accelerating palm by about 0.04 mm, and the curled ring finger, whose tip passes
+  // 0.4 mm from its abduction axis, turns by up to 0.17 rad on it (a curled finger's plane
+  // is ill-conditioned; with marker noise that is what max_abduction_speed bounds). This
+  // test is the geometry of the solve; the filter has test_hand_tracker_palm.
+  TrackerParams params;
+  params.continuity.palm_acceleration = 0.0;
+  Tracker tracker(model, params);
   HandData data(model);
   HandData previous_truth(model);
   HandPose previous;

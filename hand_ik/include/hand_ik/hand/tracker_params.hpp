@@ -144,7 +144,7 @@ struct TrackerParams {
     /// palm's acceleration at its markers (m/s²) in a constant-velocity model of the palm
     /// markers' rigid pose, fused with each frame's rigid fit by a Kalman filter. 0: off
     /// (each frame's fit as it is).
-    double palm_acceleration{0.0};
+    double palm_acceleration{0.5};
     /// Correlation time (s) of the coupling residual's prior (constraints.coupling_spread):
     /// how long a finger keeps its DIP/PIP ratio; 0: no memory (each frame's prior is the
     /// stationary one).

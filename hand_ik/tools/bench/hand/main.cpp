@@ -166,6 +166,11 @@ int main(int argc, char** argv) {
   std::vector<double> t_fast;
   std::vector<double> r_fast;
   runTracker(coupled_first, t_fast, r_fast);
+  hh::TrackerParams palm_off;  // the default with each frame's palm fit as it is
+  palm_off.continuity.palm_acceleration = 0.0;
+  std::vector<double> t_palm_off;
+  std::vector<double> r_palm_off;
+  runTracker(palm_off, t_palm_off, r_palm_off);
 
   // KDL LMA on the five finger chains of the same URDF.
   KDL::Tree tree;
@@ -221,6 +226,8 @@ int main(int argc, char** argv) {
   const Stats st = stats(t_tracker);
   const Stats sf = stats(t_fast);
   const Stats rf = stats(r_fast);
+  const Stats so = stats(t_palm_off);
+  const Stats ro = stats(r_palm_off);
   const Stats sk = stats(t_kdl);
   const Stats rt = stats(r_tracker);
   const Stats rk = stats(r_kdl);
@@ -233,6 +240,9 @@ int main(int argc, char** argv) {
               rt.median * 1e3, rt.max * 1e3);
   std::printf("%-34s %10.2f %10.2f %10.2f | %9.4f mm %9.4f mm\n", "Tracker::update, default",
               sf.median * 1e6, sf.p99 * 1e6, sf.max * 1e6, rf.median * 1e3, rf.max * 1e3);
+  std::printf("%-34s %10.2f %10.2f %10.2f | %9.4f mm %9.4f mm\n",
+              "Tracker::update, palm filter off", so.median * 1e6, so.p99 * 1e6, so.max * 1e6,
+              ro.median * 1e3, ro.max * 1e3);
   std::printf("%-34s %10.2f %10.2f %10.2f | %9.4f mm %9.4f mm\n", "KDL ChainIkSolverPos_LMA x5",
               sk.median * 1e6, sk.p99 * 1e6, sk.max * 1e6, rk.median * 1e3, rk.max * 1e3);
   std::printf(
@@ -242,5 +252,7 @@ int main(int argc, char** argv) {
       sk.median / st.median, sk.p99 / st.p99, lma_eps);
   std::printf("ratio KDL / tracker (default): median %.1fx, p99 %.1fx\n", sk.median / sf.median,
               sk.p99 / sf.p99);
+  std::printf("ratio KDL / tracker (palm filter off): median %.1fx, p99 %.1fx\n",
+              sk.median / so.median, sk.p99 / so.p99);
   return 0;
 }
