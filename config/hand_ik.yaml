@@ -66,7 +66,7 @@ constraints:
 continuity:
   max_abduction_speed: 10.0    # rad/s: a curled finger's plane turning faster is noise
   max_joint_speed: 5.0         # m/s relative to the palm: a faster step is spread over frames
-  palm_acceleration: 0.5       # m/s^2 at the palm markers: the palm pose filter's process noise (docs/method.md, "Palm filter"); 0: off
+  palm_acceleration: 0.5       # m/s^2 at the finger roots: the palm pose filter's process noise (docs/method.md, "Palm filter"); 0: off
   prediction_time_constant: 0.05 # s: an occluded finger's tip rates relax with this time constant towards its seen neighbours' coupled rate (none seen: 0)
   prediction_coupling: 1.0     # fraction of the seen adjacent fingers' tip motion (relative to each finger's reach and direction spans) it follows
 

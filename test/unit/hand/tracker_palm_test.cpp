@@ -1,7 +1,8 @@
 // The palm filter (~continuity/palm_acceleration; docs/method.md, "Palm filter"): a
-// constant-velocity Kalman filter of the palm markers' rigid pose. At 2 m/s² it cuts the
-// rigid fit's noise on a still hand by about a quarter, follows a palm at constant velocity without
-// lag, restarts from the fit when the palm jumps, is off at 0 and allocates nothing per frame.
+// constant-velocity Kalman filter of the palm markers' rigid pose. At the default 0.5 m/s² it
+// cuts the rigid fit's noise on a still hand by about 40 %; it follows a palm at constant
+// velocity without lag, restarts from the fit when the palm jumps, is off at 0 and allocates
+// nothing per frame.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -68,10 +69,10 @@ TEST(PalmFilter, ReducesTheRigidFitsNoiseOnAStillHand) {
   for (const std::string layout : {"seed", "glove"}) {
     const HandModel model = loadModel("right", layout);
     const double raw = stillRootError(model, withPalmFilter(0.0), 0.0005, 400);
-    const double filtered = stillRootError(model, withPalmFilter(2.0), 0.0005, 400);
+    const double filtered = stillRootError(model, TrackerParams{}, 0.0005, 400);  // the default
     std::printf("%s: finger-root RMS error %.3f mm from the fit, %.3f mm filtered (ratio %.2f)\n",
                 layout.c_str(), raw * 1e3, filtered * 1e3, filtered / raw);
-    EXPECT_LT(filtered, 0.85 * raw) << layout;  // measured 0.76 (seed), 0.73 (glove)
+    EXPECT_LT(filtered, 0.7 * raw) << layout;  // measured 0.58 (seed), 0.52 (glove)
   }
 }
 

@@ -141,8 +141,8 @@ struct TrackerParams {
     /// residual showing the lag. Fingertips of fast flicks reach a few m/s. 0: off.
     double max_joint_speed{5.0};
     /// The palm pose filter (docs/method.md, "Palm filter"): the standard deviation of the
-    /// palm's acceleration at its markers (m/s²) in a constant-velocity model of the palm
-    /// markers' rigid pose, fused with each frame's rigid fit by a Kalman filter. 0: off
+    /// palm's acceleration at its finger roots (m/s²) in a constant-velocity model of the
+    /// palm markers' rigid pose, fused with each frame's rigid fit by a Kalman filter. 0: off
     /// (each frame's fit as it is).
     double palm_acceleration{0.5};
     /// Correlation time (s) of the coupling residual's prior (constraints.coupling_spread):

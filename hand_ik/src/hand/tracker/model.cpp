@@ -58,11 +58,9 @@ Model::Model(const HandModel& model, const TrackerParams& p) : hand(model), para
     // centroid, σ² J⁻¹ for the rotation, J = Σ (|r|² I − r rᵀ) the markers' inertia about
     // their centroid.
     Eigen::Matrix3d inertia = Eigen::Matrix3d::Zero();
-    double r2 = 0.0;
     for (const Vec3& m : {m0, m1, m2}) {
       const Vec3 r = m - marker_centroid;
       inertia += r.squaredNorm() * Eigen::Matrix3d::Identity() - r * r.transpose();
-      r2 += r.squaredNorm();
     }
     const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(inertia);
     palm_axes = eig.eigenvectors();
@@ -71,7 +69,12 @@ Model::Model(const HandModel& model, const TrackerParams& p) : hand(model), para
     palm_position_sigma = sigma / std::sqrt(3.0);
     for (int k = 0; k < 3; ++k)
       palm_angle_sigma[static_cast<std::size_t>(k)] = sigma / std::sqrt(eig.eigenvalues()[k]);
-    palm_radius = std::sqrt(r2 / 3.0);
+    // The rotation's lever: where the fingers hang from the palm, not where the markers
+    // happen to be glued (the glove's three sit close together).
+    double lever2 = 0.0;
+    for (int f = 0; f < kFingers; ++f)
+      lever2 += (model.finger(fingerAt(f)).joint_position[1] - marker_centroid).squaredNorm();
+    palm_lever = std::sqrt(lever2 / kFingers);
   }
 
   const int pairs[3][2] = {{0, 1}, {0, 2}, {1, 2}};

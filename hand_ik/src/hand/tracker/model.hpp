@@ -83,11 +83,13 @@ struct Model {
   /// The palm filter's measurement model (docs/method.md, "Palm filter"): the principal
   /// axes of the palm markers about their centroid (columns, hand_root), the rigid fit's
   /// standard deviation of the centroid (m, per axis) and of the rotation about each axis
-  /// (rad), both from ~solver/marker_noise, and the markers' RMS distance from the centroid.
+  /// (rad), both from ~solver/marker_noise, and the lever ℓ (m) of its rotation: the finger
+  /// roots' RMS distance from the centroid, so that an angular acceleration a / ℓ moves the
+  /// roots by a (~continuity/palm_acceleration).
   Eigen::Matrix3d palm_axes{Eigen::Matrix3d::Identity()};
   double palm_position_sigma{0.0};
   std::array<double, 3> palm_angle_sigma{};
-  double palm_radius{0.0};
+  double palm_lever{0.0};
 };
 
 /// Finger f's plane at this abduction: flexion axis b and bone 0's direction at zero

@@ -141,13 +141,13 @@ void filterPalm(const Model& model, Data& data, bool three_markers,
   const double sp = model.palm_position_sigma;
   auto restart = [&]() {
     // (Re)start from the fit, the rates unknown: their variance that of a palm at 2 m/s
-    // and 2 m/s over its marker radius.
+    // and 2 m/s over its lever.
     constexpr double kRateSpread = 2.0;  // m/s
     after = PalmFilter{};
     after.valid = three_markers;
     after.position = zc;
     after.rotation = zr;
-    const double w = kRateSpread / std::max(model.palm_radius, 1e-3);
+    const double w = kRateSpread / std::max(model.palm_lever, 1e-3);
     for (int k = 0; k < 3; ++k) {
       const double sa = model.palm_angle_sigma[static_cast<std::size_t>(k)];
       after.cov[static_cast<std::size_t>(k)] = {sp * sp, 0.0, kRateSpread * kRateSpread};
@@ -174,7 +174,7 @@ void filterPalm(const Model& model, Data& data, bool three_markers,
   const Eigen::Matrix3d& axes = model.palm_axes;
   const Eigen::Matrix3d predicted = before.rotation * expRotation(axes * (before.rate * dt));
   const Vec3 error = axes.transpose() * logRotation(predicted.transpose() * zr);
-  const double angular = accel / std::max(model.palm_radius, 1e-3);
+  const double angular = accel / std::max(model.palm_lever, 1e-3);
   Vec3 correction = Vec3::Zero();
   for (int k = 0; k < 3; ++k) {
     const double sa = model.palm_angle_sigma[static_cast<std::size_t>(k)];
