@@ -28,9 +28,10 @@ publish_skeleton: true
 # The tracker's parameters: the groups solver, constraints, continuity and input below are
 # hand_ik::hand::TrackerParams' groups of the same names (docs/method.md, "Parameters"),
 # checked once by TrackerParams::validate() at start-up; an error names the parameter as
-# ~group/name with its rule, unit and value. The solver's and the branch rules' internal
-# settings are TrackerParams fields, not parameters (docs/method.md, "Internal settings"):
-# the node warns about one set here and ignores it.
+# ~group/name with its rule, unit and value. The internal settings of the solver, the branch
+# rules (the claw prior too), the finger planes' rate cap and the occlusion predictor are
+# TrackerParams fields, not parameters (docs/method.md, "Internal settings"): the node warns
+# about one set here and ignores it.
 
 # The per-finger fit, and what a converged finger claims.
 solver:
@@ -56,19 +57,12 @@ constraints:
   max_adjacent_spread: 0.70    # rad
   self_collision: true         # no interpenetration of neighbouring fingers' capsules
   phalanx_radius: 0.0075       # m
-  # An open finger with one tip marker also fits a flexed pose with the MCP hyperextended
-  # (a claw). true: never take it (right for a flat open hand, as the simulator's);
-  # false: keep the solution nearest the previous frame (the real glove recording's
-  # relaxed index and thumb are on the flexed solution). docs/method.md, "Accuracy".
-  claw_prior: false
 
 # Continuity of the output.
 continuity:
-  max_abduction_speed: 10.0    # rad/s: a curled finger's plane turning faster is noise
   max_joint_speed: 5.0         # m/s relative to the palm: a faster step is spread over frames
   palm_acceleration: 0.0       # m/s^2 at the palm markers: the palm pose filter's process noise (docs/method.md, "Palm filter"); 0: off
   prediction_time_constant: 0.05 # s: an occluded finger's tip rates relax with this time constant towards its seen neighbours' coupled rate (none seen: 0)
-  prediction_coupling: 1.0     # fraction of the seen adjacent fingers' tip motion (relative to each finger's reach and direction spans) it follows
 
 # Bad input.
 input:

@@ -3,8 +3,8 @@
 // master (scripts/replay), and score the recorded output with hand_ik_eval: one finite
 // output per input frame, palm and fingertips on their markers, and the node issue's
 // joint-centre RMSE threshold (<= 3 mm; its jumps over 20 mm are printed). The node runs with
-// config/hand_ik.yaml as shipped (the defaults; before the branch hysteresis this needed
-// constraints/claw_prior, see docs/method.md "Accuracy on a simulated recording").
+// config/hand_ik.yaml as shipped (the defaults; without the branch hysteresis this needs the
+// claw prior, an internal setting: docs/method.md "Accuracy on a simulated recording").
 #include <gtest/gtest.h>
 
 #include "run_command.hpp"

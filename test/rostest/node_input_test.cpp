@@ -756,12 +756,12 @@ TEST_F(NodeInput, RealtimePriorityNotPermittedWarnsAndGoesOn) {
 }
 
 TEST_F(NodeInput, InternalSettingSetAsAParameterIsWarnedOnceAndIgnored) {
-  // A configuration written when ~solver/tolerance and ~constraints/branch_hold_time were
-  // parameters, with values validate() would refuse: the node names each in one warning,
-  // keeps the defaults and tracks.
+  // A configuration written when ~solver/tolerance, ~constraints/branch_hold_time and
+  // ~continuity/max_abduction_speed were parameters, with values validate() would refuse: the
+  // node names each in one warning, keeps the defaults and tracks.
   ChildNode node("timeout 30 " + nodeExe() +
                  " __name:=hand_ik_internal _solver/tolerance:=0 "
-                 "_constraints/branch_hold_time:=-1 "
+                 "_constraints/branch_hold_time:=-1 _continuity/max_abduction_speed:=-1 "
                  "_marker_map_file:=$(rospack find hand_ik)/config/markers_seed.yaml "
                  "markers:=/internal/markers joint_states:=/internal/joint_states");
   ASSERT_TRUE(node.started());
@@ -783,7 +783,13 @@ TEST_F(NodeInput, InternalSettingSetAsAParameterIsWarnedOnceAndIgnored) {
                   "is no longer a parameter"),
             1)
       << out;
-  EXPECT_EQ(count("is no longer a parameter"), 2) << out;
+  EXPECT_EQ(count("~continuity/max_abduction_speed "
+                  "(/hand_ik_internal/continuity/max_abduction_speed) is no longer a parameter: "
+                  "an internal setting of the tracker (TrackerParams::continuity."
+                  "max_abduction_speed, docs/method.md \"Internal settings\"); ignored"),
+            1)
+      << out;
+  EXPECT_EQ(count("is no longer a parameter"), 3) << out;
 }
 
 TEST_F(NodeInput, HeldHandStaysHoldForLongerThanTheFrameGap) {
@@ -1134,7 +1140,7 @@ TEST(NodeConfig, InternalSettingsAreIgnoredWithOneWarningEach) {
                            "(TrackerParams::" +
                            info.member + ", docs/method.md \"Internal settings\"); ignored");
       });
-  EXPECT_EQ(n, 20);
+  EXPECT_EQ(n, 23);
   const hand_ik::node::NodeConfig config = hand_ik::node::loadConfig(nh, pnh);
   EXPECT_EQ(config.warnings, expected);
   hand_ik::hand::forEachInternalParameter(
@@ -1162,7 +1168,7 @@ TEST(NodeConfig, TrackerParameterOfTheWrongTypeIsNamed) {
   const std::tuple<const char*, XmlRpc::XmlRpcValue, const char*> cases[] = {
       {"continuity/max_joint_speed", XmlRpc::XmlRpcValue("fast"), "must be a number"},
       {"input/max_frame_gap", XmlRpc::XmlRpcValue(true), "must be a number"},
-      {"constraints/claw_prior", XmlRpc::XmlRpcValue("yes"), "has the wrong type"},
+      {"constraints/self_collision", XmlRpc::XmlRpcValue("yes"), "has the wrong type"},
   };
   int i = 0;
   for (const auto& [path, bad, what] : cases) {

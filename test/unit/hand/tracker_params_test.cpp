@@ -46,17 +46,12 @@ void byHandUserFacing(TrackerParams& p, F&& f) {
   f("constraints/max_adjacent_spread", "", "finite (rad)", p.constraints.max_adjacent_spread);
   f("constraints/self_collision", "", "", p.constraints.self_collision);
   f("constraints/phalanx_radius", "", "finite and >= 0 (m)", p.constraints.phalanx_radius);
-  f("constraints/claw_prior", "", "", p.constraints.claw_prior);
-  f("continuity/max_abduction_speed", "", "finite and >= 0 (rad/s; 0: off)",
-    p.continuity.max_abduction_speed);
   f("continuity/max_joint_speed", "", "finite and >= 0 (m/s; 0: off)",
     p.continuity.max_joint_speed);
   f("continuity/palm_acceleration", "", "finite and >= 0 (m/s^2; 0: off)",
     p.continuity.palm_acceleration);
   f("continuity/prediction_time_constant", "", "finite and >= 0 (s)",
     p.continuity.prediction_time_constant);
-  f("continuity/prediction_coupling", "", "finite and >= 0 (fraction)",
-    p.continuity.prediction_coupling);
   f("input/max_marker_speed", "", "finite and > 0 (m/s)", p.input.max_marker_speed);
   f("input/max_frame_gap", "", "finite and > 0 (s)", p.input.max_frame_gap);
   f("input/reacquire_time_constant", "", "finite (s; <= 0: off)", p.input.reacquire_time_constant);
@@ -76,6 +71,7 @@ void byHandInternal(TrackerParams& p, F&& f) {
     p.solver.run_fabrik_when_coupled);
   f("constraints/coupling_reach_slack", "constraints.coupling_reach_slack", "finite and >= 0 (m)",
     p.constraints.coupling_reach_slack);
+  f("constraints/claw_prior", "constraints.claw_prior", "", p.constraints.claw_prior);
   f("constraints/claw_mcp_extension", "constraints.claw_mcp_extension", "finite and >= 0 (rad)",
     p.constraints.claw_mcp_extension);
   f("constraints/branch_filter_time", "constraints.branch_filter_time", "finite and >= 0 (s)",
@@ -88,10 +84,14 @@ void byHandInternal(TrackerParams& p, F&& f) {
     p.constraints.straight_distal_hyperextension);
   f("constraints/straight_rest_band", "constraints.straight_rest_band", "finite and >= 0 (m)",
     p.constraints.straight_rest_band);
+  f("continuity/max_abduction_speed", "continuity.max_abduction_speed",
+    "finite and >= 0 (rad/s; 0: off)", p.continuity.max_abduction_speed);
   f("continuity/coupling_time_constant", "continuity.coupling_time_constant",
     "finite and >= 0 (s; 0: no memory)", p.continuity.coupling_time_constant);
   f("continuity/prediction_window", "continuity.prediction_window", "in [0, 16] (frames)",
     p.continuity.prediction_window);
+  f("continuity/prediction_coupling", "continuity.prediction_coupling",
+    "finite and >= 0 (fraction)", p.continuity.prediction_coupling);
   f("continuity/prediction_thumb_coupling", "continuity.prediction_thumb_coupling",
     "finite and >= 0 (fraction)", p.continuity.prediction_thumb_coupling);
   f("input/marker_jump_slack", "input.marker_jump_slack", "finite and >= 0 (m)",
@@ -211,6 +211,9 @@ TEST(TrackerParamsTable, EveryEntryIsItsOwnFieldInOneTable) {
   }
   for (const auto& [path, field] : internal_hand)
     EXPECT_EQ(user_hand.count(path), 0u) << path << " is in both lists by hand";
+  // The node's tracker parameters stay few: each one a property of the hand, the capture or
+  // the output that a user sets (at most 20); tuning goes to the internal table.
+  EXPECT_LE(user_count, 20) << "forEachParameter lists more than 20 user-facing parameters";
   std::cout << "forEachParameter: " << user_count
             << " parameters; forEachInternalParameter: " << internal_count
             << " internal settings\n";

@@ -792,8 +792,9 @@ TEST(Tracker, RejectsBadParametersNamingThem) {
     EXPECT_NE(std::string(e.what()).find("~constraints/dip_pip_ratio"), std::string::npos)
         << e.what();
   }
-  // The continuity and claw-prior parameters, each named by its ROS parameter path; the
-  // internal settings by their C++ members.
+  // The continuity parameters, each named by its ROS parameter path; the internal settings
+  // (the claw prior's, the abduction rate cap, the occlusion predictor's couplings) by their
+  // C++ members.
   auto expectRejected = [&](const std::string& name, auto set) {
     TrackerParams bad;
     set(bad);
@@ -814,7 +815,7 @@ TEST(Tracker, RejectsBadParametersNamingThem) {
                  [](TrackerParams& p) { p.constraints.branch_peak_margin = -1e-3; });
   expectRejected("TrackerParams::constraints.straight_rest_band",
                  [](TrackerParams& p) { p.constraints.straight_rest_band = -1e-3; });
-  expectRejected("~continuity/max_abduction_speed",
+  expectRejected("TrackerParams::continuity.max_abduction_speed",
                  [](TrackerParams& p) { p.continuity.max_abduction_speed = -1.0; });
   expectRejected("~continuity/max_joint_speed",
                  [](TrackerParams& p) { p.continuity.max_joint_speed = std::nan(""); });
@@ -823,7 +824,7 @@ TEST(Tracker, RejectsBadParametersNamingThem) {
   });
   expectRejected("~continuity/prediction_time_constant",
                  [](TrackerParams& p) { p.continuity.prediction_time_constant = -0.1; });
-  expectRejected("~continuity/prediction_coupling",
+  expectRejected("TrackerParams::continuity.prediction_coupling",
                  [](TrackerParams& p) { p.continuity.prediction_coupling = -1.0; });
   expectRejected("TrackerParams::continuity.prediction_thumb_coupling",
                  [](TrackerParams& p) { p.continuity.prediction_thumb_coupling = std::nan(""); });

@@ -33,13 +33,14 @@ std::string thrown(const std::function<void()>& f) {
 TEST(TrackerSettings, SetsTheFieldOfEachPath) {
   TrackerParams p;
   hand_ik::tools::setTrackerParameters(
-      p, "continuity/max_joint_speed=2, ~constraints/claw_prior=true,solver/max_iterations=7");
+      p, "continuity/max_joint_speed=2, ~constraints/self_collision=false,solver/max_iterations=7");
   EXPECT_EQ(p.continuity.max_joint_speed, 2.0);
-  EXPECT_TRUE(p.constraints.claw_prior);
+  EXPECT_FALSE(p.constraints.self_collision);
   EXPECT_EQ(p.solver.stop.max_iterations, 7);
   // The parameters first, then the internal settings (solver/max_iterations).
   EXPECT_EQ(hand_ik::tools::describeTrackerParameters(p),
-            "constraints/claw_prior=true, continuity/max_joint_speed=2, solver/max_iterations=7");
+            "constraints/self_collision=false, continuity/max_joint_speed=2, "
+            "solver/max_iterations=7");
   EXPECT_EQ(hand_ik::tools::describeTrackerParameters(TrackerParams{}), "defaults");
 }
 
@@ -49,14 +50,18 @@ TEST(TrackerSettings, SetsInternalSettings) {
   hand_ik::tools::setTrackerParameters(
       p,
       "constraints/branch_hold_time=0, input/reacquire_max_speed=0.5,"
-      "constraints/straight_distal_hyperextension=false, solver/tolerance=2e-5");
+      "constraints/straight_distal_hyperextension=false, solver/tolerance=2e-5,"
+      "~constraints/claw_prior=true, continuity/prediction_coupling=0.5");
   EXPECT_EQ(p.constraints.branch_hold_time, 0.0);
+  EXPECT_TRUE(p.constraints.claw_prior);
+  EXPECT_EQ(p.continuity.prediction_coupling, 0.5);
   EXPECT_EQ(p.input.reacquire_max_speed, 0.5);
   EXPECT_FALSE(p.constraints.straight_distal_hyperextension);
   EXPECT_EQ(p.solver.stop.tolerance, 2e-5);
   EXPECT_EQ(hand_ik::tools::describeTrackerParameters(p),
-            "solver/tolerance=2e-05, constraints/branch_hold_time=0, "
-            "constraints/straight_distal_hyperextension=false, input/reacquire_max_speed=0.5");
+            "solver/tolerance=2e-05, constraints/claw_prior=true, constraints/branch_hold_time=0, "
+            "constraints/straight_distal_hyperextension=false, continuity/prediction_coupling=0.5, "
+            "input/reacquire_max_speed=0.5");
   EXPECT_NE(thrown([&] {
               hand_ik::tools::setTrackerParameters(p, "constraints/branch_hold_time=soon");
             }).find("constraints/branch_hold_time=soon: must be a number"),

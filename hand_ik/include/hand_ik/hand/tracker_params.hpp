@@ -8,9 +8,11 @@
 ///   markers' noise, the constraints and their bounds, the output's and the input's rates),
 ///   each the node's ROS parameter `~<path>`; README and config/hand_ik.yaml list them,
 ///   test_hand_tracker_params checks them against the table.
-/// - `forEachInternalParameter`: the internal settings of the solver (FABRIK's stop rules) and
-///   of the branch rules, not read by the node (which warns about one set under its path) but
-///   settable by the tools (`--set`) for experiments; docs/method.md, "Internal settings".
+/// - `forEachInternalParameter`: the internal settings of the solver (FABRIK's stop rules), of
+///   the branch rules (the claw prior too), of the finger planes' rate cap and of the
+///   occlusion predictor's model, not read by the node (which warns about one set under its
+///   path) but settable by the tools (`--set`) for experiments; docs/method.md, "Internal
+///   settings".
 /// `forEachSetting` visits both, in that order.
 /// `TrackerParams::validate()` checks every entry's rule (the Tracker's constructor calls it;
 /// its std::invalid_argument names a user-facing parameter by its ROS path, e.g.
@@ -303,14 +305,11 @@ void forEachParameter(P& params, V&& visit) {
   visit(I::finite("constraints/max_adjacent_spread", "rad"), c.max_adjacent_spread);
   visit(I::flag("constraints/self_collision"), c.self_collision);
   visit(I::nonNegative("constraints/phalanx_radius", "m"), c.phalanx_radius);
-  visit(I::flag("constraints/claw_prior"), c.claw_prior);
 
   auto& k = params.continuity;
-  visit(I::nonNegative("continuity/max_abduction_speed", "rad/s; 0: off"), k.max_abduction_speed);
   visit(I::nonNegative("continuity/max_joint_speed", "m/s; 0: off"), k.max_joint_speed);
   visit(I::nonNegative("continuity/palm_acceleration", "m/s^2; 0: off"), k.palm_acceleration);
   visit(I::nonNegative("continuity/prediction_time_constant", "s"), k.prediction_time_constant);
-  visit(I::nonNegative("continuity/prediction_coupling", "fraction"), k.prediction_coupling);
 
   auto& i = params.input;
   visit(I::positive("input/max_marker_speed", "m/s"), i.max_marker_speed);
@@ -318,10 +317,11 @@ void forEachParameter(P& params, V&& visit) {
   visit(I::finite("input/reacquire_time_constant", "s; <= 0: off"), i.reacquire_time_constant);
 }
 
-/// The table of the internal settings of the solver and of the branch rules: tuning, not
-/// physical properties a user sets (docs/method.md, "Internal settings"). As
-/// forEachParameter, each entry with its path (the tools' --set; the node warns about one set
-/// under it and ignores it) and its C++ member (validate()'s messages).
+/// The table of the internal settings of the solver, of the branch rules, of the finger
+/// planes' rate cap and of the occlusion predictor's model: tuning, not physical properties
+/// a user sets (docs/method.md, "Internal settings"). As forEachParameter, each entry with its
+/// path (the tools' --set; the node warns about one set under it and ignores it) and its C++
+/// member (validate()'s messages).
 template <class P, class V>
 void forEachInternalParameter(P& params, V&& visit) {
   static_assert(std::is_same_v<std::remove_const_t<P>, TrackerParams>);
@@ -343,6 +343,7 @@ void forEachInternalParameter(P& params, V&& visit) {
   visit(I::nonNegative("constraints/coupling_reach_slack", "m")
             .internal("constraints.coupling_reach_slack"),
         c.coupling_reach_slack);
+  visit(I::flag("constraints/claw_prior").internal("constraints.claw_prior"), c.claw_prior);
   visit(I::nonNegative("constraints/claw_mcp_extension", "rad")
             .internal("constraints.claw_mcp_extension"),
         c.claw_mcp_extension);
@@ -363,12 +364,18 @@ void forEachInternalParameter(P& params, V&& visit) {
         c.straight_rest_band);
 
   auto& k = params.continuity;
+  visit(I::nonNegative("continuity/max_abduction_speed", "rad/s; 0: off")
+            .internal("continuity.max_abduction_speed"),
+        k.max_abduction_speed);
   visit(I::nonNegative("continuity/coupling_time_constant", "s; 0: no memory")
             .internal("continuity.coupling_time_constant"),
         k.coupling_time_constant);
   visit(I::inRange("continuity/prediction_window", 0, kMaxPredictionWindow, "frames")
             .internal("continuity.prediction_window"),
         k.prediction_window);
+  visit(I::nonNegative("continuity/prediction_coupling", "fraction")
+            .internal("continuity.prediction_coupling"),
+        k.prediction_coupling);
   visit(I::nonNegative("continuity/prediction_thumb_coupling", "fraction")
             .internal("continuity.prediction_thumb_coupling"),
         k.prediction_thumb_coupling);
