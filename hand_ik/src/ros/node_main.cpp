@@ -20,7 +20,8 @@ void printHelp() {
       "Parameters: robot_description (URDF), ~markers or ~marker_map_file (marker map),\n"
       "            ~units_scale, ~publish_tf (all|root|none), ~input_type, ~queue_size,\n"
       "            ~inline_callbacks, ~realtime_priority, ~cpu_affinity, ~publish_skeleton,\n"
-      "            ~solver/*, ~constraints/*, ~input/*, ~diagnostics/*;\n"
+      "            ~solver/*, ~constraints/*, ~continuity/*, ~input/*, ~labelling/*,\n"
+      "            ~diagnostics/*;\n"
       "            see README.md and config/hand_ik.yaml.\n",
       hand_ik::version());
 }
