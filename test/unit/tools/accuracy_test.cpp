@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <iostream>
 #include <set>
 #include <sstream>
 #include <string>
@@ -110,6 +111,36 @@ TEST(Accuracy, SelfCollisionNeverAddsViolations) {
     const auto& roff = off.report.rows[hand_ik::tools::kToolFingers + 1];
     EXPECT_LE(ron.joint_centre_error.rms(), roff.joint_centre_error.rms() + 1e-4) << s.name;
     EXPECT_GE(ron.tipFractionWithin(1e-3), roff.tipFractionWithin(1e-3) - 1e-3) << s.name;
+  }
+  fs::remove_all(work);
+}
+
+// The palm filter (on by default; docs/method.md, step 2 "Palm filter") against each
+// frame's rigid fit (palm_acceleration 0): on the glove's grasps, whose three closely spaced
+// palm markers turn every finger root, it lowers the joint-centre error and the spurious
+// jumps; on the swings (the wrist at up to 18 m/s^2, beyond the filter's model) it is no
+// worse, the gate restarting it where the palm moves faster than it admits.
+TEST(Accuracy, PalmFilterHelpsTheGloveAndIsNoWorseOnFastPalmMotion) {
+  const fs::path work = fs::path(::testing::TempDir()) / "hand_ik_accuracy_palm";
+  hand_ik::hand::TrackerParams off_params;
+  off_params.continuity.palm_acceleration = 0.0;
+  ASSERT_GT(hand_ik::hand::TrackerParams{}.continuity.palm_acceleration, 0.0);
+  for (const auto& s : hand_ik::tools::standardScenarios("")) {
+    if (s.name != "glove_grasp" && s.name != "seed_swing" && s.name != "glove_swing") continue;
+    const auto on = hand_ik::tools::runScenario(s, hand_ik::hand::TrackerParams{}, work.string());
+    const auto off = hand_ik::tools::runScenario(s, off_params, work.string());
+    const auto& ron = on.report.rows[hand_ik::tools::kToolFingers + 1];
+    const auto& roff = off.report.rows[hand_ik::tools::kToolFingers + 1];
+    std::cout << s.name << ": joint-centre RMSE " << ron.joint_centre_error.rms() * 1e3
+              << " mm filtered, " << roff.joint_centre_error.rms() * 1e3 << " mm off; spurious "
+              << ron.spurious_jumps << " / " << roff.spurious_jumps << "\n";
+    EXPECT_LE(ron.joint_centre_error.rms(), roff.joint_centre_error.rms()) << s.name;
+    EXPECT_LE(ron.spurious_jumps, roff.spurious_jumps) << s.name;
+    if (s.name == "glove_grasp") {
+      // measured 1.30 against 1.72 mm, 2 against 14 spurious jumps
+      EXPECT_LT(ron.joint_centre_error.rms(), 0.85 * roff.joint_centre_error.rms());
+      EXPECT_LT(2 * ron.spurious_jumps, roff.spurious_jumps);
+    }
   }
   fs::remove_all(work);
 }
