@@ -436,15 +436,17 @@ class KeyBuilder {
     push(relaxed(), uniform(0.8, 1.2) * opt_.move_time);
     restoreRatios();
   }
-  /// The wrist of a grasp keyframe: within 5 cm per axis of the volume centre, turned by
-  /// up to 20 degrees about a random axis (reaching and carrying at natural speed).
-  void moveWrist(Keyframe& k) {
+  /// A keyframe's wrist drawn uniformly within `half_extent` (m, per axis) of the volume
+  /// centre, turned by up to `max_angle` (rad) about a random axis. A grasp's: 5 cm and 20
+  /// degrees (reaching and carrying at natural speed).
+  void moveWrist(Keyframe& k, const Eigen::Vector3d& half_extent = Eigen::Vector3d::Constant(0.05),
+                 double max_angle = 20.0 * M_PI / 180.0) {
     const Eigen::Vector3d u(uniform(-1.0, 1.0), uniform(-1.0, 1.0), uniform(-1.0, 1.0));
-    k.wrist_position = opt_.volume_centre + 0.05 * u;
+    k.wrist_position = opt_.volume_centre + u.cwiseProduct(half_extent);
     Eigen::Vector3d axis(standardNormal(rng_), standardNormal(rng_), standardNormal(rng_));
     if (axis.norm() < 1e-9) axis = Eigen::Vector3d::UnitZ();
     k.wrist_orientation =
-        Eigen::Quaterniond(Eigen::AngleAxisd(uniform(0.0, 20.0 * M_PI / 180.0), axis.normalized()));
+        Eigen::Quaterniond(Eigen::AngleAxisd(uniform(0.0, max_angle), axis.normalized()));
   }
   /// The grasps while the wrist swings: every keyframe (a relaxed hand, then a grasp, in
   /// grasp()'s order) puts the wrist within 15 cm per axis of the volume centre, turned by up
@@ -458,12 +460,7 @@ class KeyBuilder {
       for (int pass = 0; pass < 2; ++pass) {
         drawRatios();
         Keyframe k = pass == 0 ? relaxed() : graspShape(g);
-        const Eigen::Vector3d u(uniform(-1.0, 1.0), uniform(-1.0, 1.0), uniform(-1.0, 1.0));
-        k.wrist_position = opt_.volume_centre + 0.15 * u;
-        Eigen::Vector3d axis(standardNormal(rng_), standardNormal(rng_), standardNormal(rng_));
-        if (axis.norm() < 1e-9) axis = Eigen::Vector3d::UnitZ();
-        k.wrist_orientation =
-            Eigen::Quaterniond(Eigen::AngleAxisd(uniform(0.0, M_PI / 4.0), axis.normalized()));
+        moveWrist(k, Eigen::Vector3d::Constant(0.15), M_PI / 4.0);
         push(k, uniform(0.3, 0.45));
       }
     }
@@ -623,12 +620,7 @@ class KeyBuilder {
       for (int j = 0; j < tree_.jointCount(); ++j) {
         k.q[static_cast<std::size_t>(j)] = frac(j, uniform(0.05, 0.95));
       }
-      const Eigen::Vector3d u(uniform(-1.0, 1.0), uniform(-1.0, 1.0), uniform(-1.0, 1.0));
-      k.wrist_position = opt_.volume_centre + u.cwiseProduct(opt_.volume_half_extent);
-      Eigen::Vector3d axis(standardNormal(rng_), standardNormal(rng_), standardNormal(rng_));
-      if (axis.norm() < 1e-9) axis = Eigen::Vector3d::UnitZ();
-      k.wrist_orientation =
-          Eigen::Quaterniond(Eigen::AngleAxisd(uniform(0.0, M_PI / 2.0), axis.normalized()));
+      moveWrist(k, opt_.volume_half_extent, M_PI / 2.0);
       push(k, uniform(0.4, 1.2) * opt_.move_time);
     }
   }
