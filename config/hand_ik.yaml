@@ -50,7 +50,7 @@ constraints:
   joint_limits: true           # URDF limits on every joint
   intradigital_coupling: true  # DIP = dip_pip_ratio * PIP when a finger is under-determined
   dip_pip_ratio: 0.6667
-  coupling_spread: 0.9         # rad: with bone markers, the prior's spread of DIP - ratio * PIP
+  coupling_spread: 0.3         # rad: with bone markers, the prior's spread of DIP - ratio * PIP
   thumb_ip_mcp_ratio: 0.5
   transdigital_limits: true    # abduction difference between neighbouring fingers
   min_adjacent_spread: -0.10   # rad

@@ -72,6 +72,8 @@ void byHandInternal(TrackerParams& p, F&& f) {
   f("constraints/coupling_reach_slack", "constraints.coupling_reach_slack", "finite and >= 0 (m)",
     p.constraints.coupling_reach_slack);
   f("constraints/claw_prior", "constraints.claw_prior", "", p.constraints.claw_prior);
+  f("constraints/thumb_coupling_spread", "constraints.thumb_coupling_spread",
+    "finite and > 0 (rad)", p.constraints.thumb_coupling_spread);
   f("constraints/claw_mcp_extension", "constraints.claw_mcp_extension", "finite and >= 0 (rad)",
     p.constraints.claw_mcp_extension);
   f("constraints/branch_filter_time", "constraints.branch_filter_time", "finite and >= 0 (s)",

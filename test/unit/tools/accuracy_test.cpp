@@ -137,11 +137,43 @@ TEST(Accuracy, PalmFilterHelpsTheGloveAndIsNoWorseOnFastPalmMotion) {
     EXPECT_LE(ron.joint_centre_error.rms(), roff.joint_centre_error.rms()) << s.name;
     EXPECT_LE(ron.spurious_jumps, roff.spurious_jumps) << s.name;
     if (s.name == "glove_grasp") {
-      // measured 1.30 against 1.72 mm, 2 against 14 spurious jumps
+      // measured 1.13 against 1.58 mm, 0 against 6 spurious jumps
       EXPECT_LT(ron.joint_centre_error.rms(), 0.85 * roff.joint_centre_error.rms());
       EXPECT_LT(2 * ron.spurious_jumps, roff.spurious_jumps);
     }
   }
+  fs::remove_all(work);
+}
+
+// The tracker issue's glove goal: hand_ik_bench_accuracy's glove_grasp (the glove's 13
+// markers, its *_middle markers used; natural grasps, DIP/PIP drawn per finger and keyframe
+// in [0.3, 1]) within 1.2 mm joint-centre RMSE, no constraint violated, no spurious jump
+// (measured 1.13 mm, 0). Under the coupling prior's former 0.9 rad spread it was 1.30 mm with
+// 2 spurious jumps (docs/method.md, "Bone markers"): the prior is what the glove's markers
+// leave the distal joint to. The goal's largest error, 6 mm, is missed (7.9 mm) and printed.
+TEST(Accuracy, GloveGraspsMeetTheGoal) {
+  const fs::path work = fs::path(::testing::TempDir()) / "hand_ik_accuracy_glove";
+  hand_ik::hand::TrackerParams wide;
+  wide.constraints.coupling_spread = 0.9;
+  int scenarios = 0;
+  for (const auto& s : hand_ik::tools::standardScenarios("")) {
+    if (s.name != "glove_grasp") continue;
+    const auto r = hand_ik::tools::runScenario(s, hand_ik::hand::TrackerParams{}, work.string());
+    const auto w = hand_ik::tools::runScenario(s, wide, work.string());
+    const auto& overall = r.report.rows[hand_ik::tools::kToolFingers + 1];
+    const auto& wide_overall = w.report.rows[hand_ik::tools::kToolFingers + 1];
+    std::cout << s.name << ": joint-centre RMSE " << overall.joint_centre_error.rms() * 1e3
+              << " mm, max " << overall.joint_centre_error.maxOrNaN() * 1e3 << " mm, spurious "
+              << overall.spurious_jumps << "; with a 0.9 rad coupling spread "
+              << wide_overall.joint_centre_error.rms() * 1e3 << " mm, spurious "
+              << wide_overall.spurious_jumps << "\n";
+    EXPECT_LE(overall.joint_centre_error.rms(), 0.0012);
+    EXPECT_EQ(overall.spurious_jumps, 0u);
+    EXPECT_EQ(r.report.violations.any.output_only, 0u);
+    EXPECT_LT(overall.joint_centre_error.rms(), wide_overall.joint_centre_error.rms());
+    ++scenarios;
+  }
+  EXPECT_EQ(scenarios, 1);
   fs::remove_all(work);
 }
 

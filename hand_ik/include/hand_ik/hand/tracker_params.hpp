@@ -82,7 +82,9 @@ struct TrackerParams {
     /// c = DIP - dip_pip_ratio PIP (thumb: IP - ratio MCP) is a stationary Gauss-Markov
     /// process about 0 with this standard deviation (rad) and correlation time
     /// continuity.coupling_time_constant, fused with each frame's fit (docs/method.md).
-    double coupling_spread{0.9};
+    double coupling_spread{0.3};
+    /// The thumb's coupling_spread: the spread of IP - thumb_ip_mcp_ratio MCP (rad).
+    double thumb_coupling_spread{0.9};
     /// DIP/PIP flexion ratio of index..little (rad/rad).
     double dip_pip_ratio{2.0 / 3.0};
     /// IP/MCP flexion ratio of the thumb (rad/rad).
@@ -344,6 +346,9 @@ void forEachInternalParameter(P& params, V&& visit) {
             .internal("constraints.coupling_reach_slack"),
         c.coupling_reach_slack);
   visit(I::flag("constraints/claw_prior").internal("constraints.claw_prior"), c.claw_prior);
+  visit(I::positive("constraints/thumb_coupling_spread", "rad")
+            .internal("constraints.thumb_coupling_spread"),
+        c.thumb_coupling_spread);
   visit(I::nonNegative("constraints/claw_mcp_extension", "rad")
             .internal("constraints.claw_mcp_extension"),
         c.claw_mcp_extension);

@@ -482,7 +482,7 @@ bool fitBoneMarkers(const Model& model, const Data& data, int f, const Vec3& roo
   const bool limits = model.params.constraints.joint_limits;
   const TrackerParams& p = model.params;
   const double w_tip = tipWeight(p);
-  const double spread2 = p.constraints.coupling_spread * p.constraints.coupling_spread;
+  const double spread2 = g.coupling_spread * g.coupling_spread;
   const double tau = p.continuity.coupling_time_constant;
   const double now = data.frame.stamp;
   double prior_mean = 0.0;

@@ -136,6 +136,8 @@ Model::Model(const HandModel& model, const TrackerParams& p) : hand(model), para
       g.upper[j] = fm.upper[j];
     }
     g.coupling_ratio = f == 0 ? p.constraints.thumb_ip_mcp_ratio : p.constraints.dip_pip_ratio;
+    g.coupling_spread =
+        f == 0 ? p.constraints.thumb_coupling_spread : p.constraints.coupling_spread;
     {
       // The coupled chain's largest reach over the coupled PIP range (the coupled solve's
       // reach peak; it depends on the finger only): the best of a fine grid, refined by

@@ -39,6 +39,7 @@ struct FingerGeometry {
   double plane_offset{0.0};      ///< signed distance of the joint below the marker plane
   double handedness[3]{};        ///< sign of ((j − p) × (q − p)) · n in the model, per pair
   double coupling_ratio{2.0 / 3.0};
+  double coupling_spread{0.3};  ///< rad: the bone-marker fit's spread of the coupling residual
   /// The coupled chain's (DIP = ratio PIP) largest root-to-skin-point distance over the
   /// coupled PIP range, and the PIP angle of it (the coupled solve's reach peak).
   double peak_flexion{0.0};
