@@ -314,8 +314,8 @@ TEST(TrackerRecording, MiddleMarkersFittedWithTheCalibratedOffsets) {
 // 0.9 rad: every *_middle residual meets the goal, <= 2 mm RMS (measured 1.44 / 1.41 / 0.87
 // / 1.73 / 1.90 mm), every visible tip within 1 mm. Under the shipped 0.3 rad prior the
 // little finger's is 2.13 mm: this subject's little finger holds DIP/PIP near 0.9, not the
-// prior's 2/3 (docs/method.md, "Bone markers"). Not the default: hand_ik_bench_accuracy's
-// real_glove then counts spurious jumps that the defaults do not (docs/hand_model.md, "Skin
+// prior's 2/3 (docs/method.md, "Bone markers"). hand_ik_bench_accuracy's real_glove with this
+// subject and these settings counts 9 jumps, 5 of them spurious (docs/hand_model.md, "Skin
 // slide").
 TEST(TrackerRecording, MiddleMarkersWithTheirSkinSlideMeetTheGoal) {
   const std::string path = hand_ik::test::realRecordingPath();
