@@ -128,7 +128,7 @@
     <child link="thumb_metacarpal"/>
     <origin xyz="0.000000 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
-    <limit lower="-0.512999" upper="0.872665" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.544027" upper="0.872665" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="thumb_proximal">
     <visual>
@@ -152,7 +152,7 @@
     <child link="thumb_proximal"/>
     <origin xyz="0.047730 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
-    <limit lower="-0.274533" upper="1.168793" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.274533" upper="1.133271" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="thumb_distal">
     <visual>
@@ -176,7 +176,7 @@
     <child link="thumb_distal"/>
     <origin xyz="0.037271 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
-    <limit lower="-0.569294" upper="1.496263" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.515368" upper="1.496263" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="thumb_tip">
   </link>
@@ -203,11 +203,12 @@
       <geometry><sphere radius="0.005000"/></geometry>
       <material name="marker"/>
     </visual>
+    <hand_ik_skin_slide xyz="0.003748 -0.006968 -0.003994"/>
   </link>
   <joint name="marker_thumb_middle_fixed" type="fixed">
     <parent link="thumb_proximal"/>
     <child link="marker_thumb_middle"/>
-    <origin xyz="0.029325 0.002764 0.008120" rpy="0.000000 0.000000 0.000000"/>
+    <origin xyz="0.024872 0.008179 0.008123" rpy="0.000000 0.000000 0.000000"/>
   </joint>
   <link name="index_base">
   </link>
@@ -216,7 +217,7 @@
     <child link="index_base"/>
     <origin xyz="0.081921 0.022160 0.000000" rpy="0.277508 0.000000 0.104720"/>
     <axis xyz="0.000000 0.000000 1.000000"/>
-    <limit lower="-0.266692" upper="0.349066" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.266715" upper="0.349066" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="index_proximal">
     <visual>
@@ -315,11 +316,12 @@
       <geometry><sphere radius="0.005000"/></geometry>
       <material name="marker"/>
     </visual>
+    <hand_ik_skin_slide xyz="-0.001740 0.001225 0.001133"/>
   </link>
   <joint name="marker_index_middle_fixed" type="fixed">
     <parent link="index_proximal"/>
     <child link="marker_index_middle"/>
-    <origin xyz="0.043118 0.004158 0.007503" rpy="0.000000 0.000000 0.000000"/>
+    <origin xyz="0.042672 0.004449 0.007843" rpy="0.000000 0.000000 0.000000"/>
   </joint>
   <link name="middle_base">
   </link>
@@ -328,7 +330,7 @@
     <child link="middle_base"/>
     <origin xyz="0.086874 0.000000 0.000000" rpy="0.462817 0.000000 0.000000"/>
     <axis xyz="0.000000 0.000000 1.000000"/>
-    <limit lower="-0.423640" upper="0.261799" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.423650" upper="0.261799" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="middle_proximal">
     <visual>
@@ -376,7 +378,7 @@
     <child link="middle_intermediate"/>
     <origin xyz="0.053799 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
-    <limit lower="-0.229025" upper="1.932596" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.223523" upper="1.932596" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="middle_distal">
     <visual>
@@ -427,11 +429,12 @@
       <geometry><sphere radius="0.005000"/></geometry>
       <material name="marker"/>
     </visual>
+    <hand_ik_skin_slide xyz="0.000246 -0.001500 0.000103"/>
   </link>
   <joint name="marker_middle_middle_fixed" type="fixed">
     <parent link="middle_proximal"/>
     <child link="marker_middle_middle"/>
-    <origin xyz="0.040525 0.008914 0.012687" rpy="0.000000 0.000000 0.000000"/>
+    <origin xyz="0.040531 0.009098 0.012558" rpy="0.000000 0.000000 0.000000"/>
   </joint>
   <link name="ring_base">
   </link>
@@ -440,7 +443,7 @@
     <child link="ring_base"/>
     <origin xyz="0.083064 -0.018751 0.000000" rpy="0.562353 0.000000 -0.087266"/>
     <axis xyz="0.000000 0.000000 1.000000"/>
-    <limit lower="-0.431533" upper="0.261799" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.431534" upper="0.261799" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="ring_proximal">
     <visual>
@@ -464,7 +467,7 @@
     <child link="ring_proximal"/>
     <origin xyz="0.000000 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
-    <limit lower="-0.551434" upper="1.570796" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.555372" upper="1.570796" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="ring_intermediate">
     <visual>
@@ -512,7 +515,7 @@
     <child link="ring_distal"/>
     <origin xyz="0.035358 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
-    <limit lower="-0.274533" upper="1.583530" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.298959" upper="1.583530" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="ring_tip">
   </link>
@@ -539,11 +542,12 @@
       <geometry><sphere radius="0.005000"/></geometry>
       <material name="marker"/>
     </visual>
+    <hand_ik_skin_slide xyz="0.005761 0.000237 0.009170"/>
   </link>
   <joint name="marker_ring_middle_fixed" type="fixed">
     <parent link="ring_proximal"/>
     <child link="marker_ring_middle"/>
-    <origin xyz="0.045851 -0.007002 -0.000101" rpy="0.000000 0.000000 0.000000"/>
+    <origin xyz="0.046301 -0.006978 0.001185" rpy="0.000000 0.000000 0.000000"/>
   </joint>
   <link name="little_base">
   </link>
@@ -552,7 +556,7 @@
     <child link="little_base"/>
     <origin xyz="0.075253 -0.035796 0.000000" rpy="0.655766 0.000000 -0.191986"/>
     <axis xyz="0.000000 0.000000 1.000000"/>
-    <limit lower="-0.651719" upper="0.261799" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.651769" upper="0.261799" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="little_proximal">
     <visual>
@@ -576,7 +580,7 @@
     <child link="little_proximal"/>
     <origin xyz="0.000000 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
-    <limit lower="-0.653314" upper="1.570796" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.684180" upper="1.570796" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="little_intermediate">
     <visual>
@@ -651,11 +655,12 @@
       <geometry><sphere radius="0.005000"/></geometry>
       <material name="marker"/>
     </visual>
+    <hand_ik_skin_slide xyz="0.015800 0.002726 0.010625"/>
   </link>
   <joint name="marker_little_middle_fixed" type="fixed">
     <parent link="little_proximal"/>
     <child link="marker_little_middle"/>
-    <origin xyz="0.043467 -0.010832 -0.016074" rpy="0.000000 0.000000 0.000000"/>
+    <origin xyz="0.046395 -0.010302 -0.013354" rpy="0.000000 0.000000 0.000000"/>
   </joint>
   <link name="marker_hand_root">
     <visual>

@@ -31,7 +31,7 @@ constexpr const char* kUsage =
     "                         [--report REPORT.csv|REPORT.yaml]\n"
     "                         [--markers MAP.yaml] [--side right|left]\n"
     "                         [--hand-length M] [--hand-breadth M] [--first N] [--last N]\n"
-    "                         [--topic /markers] [--quantile Q] [--palm-offset] [--skin-slide]\n"
+    "                         [--topic /markers] [--quantile Q] [--palm-offset] [--no-skin-slide]\n"
     "                         [--palm-offset-min-spread RAD] [--palm-offset-max-error MM]\n"
     "                         [--check OTHER [--check-first N] [--check-last N]\n"
     "                          [--check-baseline URDF [--check-baseline-markers MAP]]]\n"
@@ -67,8 +67,9 @@ constexpr const char* kUsage =
     "                    for a component of the root offset to be fitted (default 0.12)\n"
     "  --palm-offset-max-error MM  largest standard error of a fitted component\n"
     "                    (default 0.5 mm); the others keep the nominal layout\n"
-    "  --skin-slide      fit each *_middle marker's skin slide (step 6b, off by default;\n"
-    "                    docs/hand_model.md, \"Skin slide\")\n"
+    "  --no-skin-slide   the *_middle markers rigid on their bones: no skin slide fitted\n"
+    "                    (step 6b, on by default; docs/hand_model.md, \"Skin slide\");\n"
+    "                    --skin-slide, the default, is accepted\n"
     "  --check OTHER     then track OTHER (TSV, CSV or bag, as INPUT) with the written\n"
     "                    URDF and map (hand::Tracker, default TrackerParams) and print its\n"
     "                    figures: tip residual (% of visible frames <= 1 mm, RMS, max) and\n"
@@ -266,6 +267,8 @@ int main(int argc, char** argv) {
       params.fit_palm_offset = true;
     } else if (a == "--skin-slide") {
       params.fit_skin_slide = true;
+    } else if (a == "--no-skin-slide") {
+      params.fit_skin_slide = false;
     } else if (a == "--palm-offset-min-spread") {
       params.palm_offset_min_spread = number(a, value());
     } else if (a == "--palm-offset-max-error") {

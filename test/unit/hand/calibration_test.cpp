@@ -580,11 +580,13 @@ TEST(Calibration, RecoversSkinSlide) {
   std::mt19937 rng(5);
   const CalibrationInput in = simulateMiddleShift(subject, nominal, 0.05, rng);
   CalibrationParams slide_on;
-  slide_on.fit_skin_slide = true;  // (opt-in)
+  ASSERT_TRUE(slide_on.fit_skin_slide);  // (the default)
+  CalibrationParams slide_off;
+  slide_off.fit_skin_slide = false;  // hand_ik_calibrate --no-skin-slide
   const CalibrationResult r = calibrate(nominal, nominal_dims, in, slide_on);
-  const CalibrationResult r0 = calibrate(nominal, nominal_dims, in);
+  const CalibrationResult r0 = calibrate(nominal, nominal_dims, in, slide_off);
   for (const BoneMarkerFit& b : r0.bone_markers)
-    EXPECT_TRUE(!b.slide_identified && b.slide.isZero(0.0)) << b.label << ": off by default";
+    EXPECT_TRUE(!b.slide_identified && b.slide.isZero(0.0)) << b.label << ": off when switched off";
   {
     // No skin slide in the truth: away from the joint's axis and along it, step 6b's is
     // within 1.5 mm/rad of 0 (about the axis it takes up the tracker's bias in the angle:

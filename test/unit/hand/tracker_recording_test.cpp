@@ -274,14 +274,14 @@ TEST(TrackerRecording, PhysiologicalConstraintsHoldOnTheRealRecording) {
 
 // The glove's *_middle markers fitted (default ~solver/bone_markers) with the subject hand
 // calibration writes (config/urdf/hand_right_qualisys_subject.urdf; step 6 fits the
-// markers' offsets): every visible tip stays within 1 mm (goal: >= 99.5 % of frames), and
-// each *_middle marker's residual against the published pose. Goal: <= 2 mm RMS. Met by
-// index and middle; missed by thumb, ring and little (measured 4.05 / 4.05 / 7.25 mm): their
-// markers' distance to the output bone ranges over 10-14 mm in the recording (hand_ik_eval;
-// glove markers over the PIP / IP that move with the next phalanx or slide), which a marker
-// rigid on one bone cannot fit; little's angle about the MCP axis is not determined by the
-// recording either (calibration step 6 warns). Asserted: the goal where met, the measured
-// figure (+0.3 mm) where not, so that a regression shows.
+// markers' offsets, step 6b their skin slides): every visible tip stays within 1 mm (goal:
+// >= 99.5 % of frames), and each *_middle marker's residual against the published pose.
+// Goal: <= 2 mm RMS. Met by thumb..ring, missed by the little finger (measured 1.63 / 1.83 /
+// 1.23 / 1.98 / 2.18 mm; rigid on their bones, with calibration's --no-skin-slide, 3.79 /
+// 1.87 / 1.30 / 4.19 / 7.45 mm): its angle about the MCP axis is not determined by the
+// recording (calibration step 6 warns), and the coupling prior pulls this subject's little
+// finger, DIP/PIP near 0.9, towards 2/3 (docs/method.md, "Bone markers"). Asserted: the goal
+// where met, the measured figure (+0.1 mm) where not, so that a regression shows.
 TEST(TrackerRecording, MiddleMarkersFittedWithTheCalibratedOffsets) {
   const std::string path = hand_ik::test::realRecordingPath();
   if (path.empty()) GTEST_SKIP() << hand_ik::test::kRealRecordingMissing;
@@ -291,7 +291,7 @@ TEST(TrackerRecording, MiddleMarkersFittedWithTheCalibratedOffsets) {
   std::unique_ptr<HandModel> subject;
   const RecordingRun run = runRecording(rec, 3000, subject, defaults);
   constexpr double kGoal = 2e-3;
-  constexpr double kBound[kFingers] = {4.35e-3, kGoal, kGoal, 4.35e-3, 7.55e-3};
+  constexpr double kBound[kFingers] = {kGoal, kGoal, kGoal, kGoal, 2.3e-3};
   int visible = 0;
   int over = 0;
   for (int f = 0; f < kFingers; ++f) {
@@ -308,15 +308,13 @@ TEST(TrackerRecording, MiddleMarkersFittedWithTheCalibratedOffsets) {
   EXPECT_EQ(over, 0);
 }
 
-// The same with calibration step 6b (opt-in: CalibrationParams::fit_skin_slide,
-// hand_ik_calibrate --skin-slide) fitting each *_middle marker's skin slide, the bone
-// markers' noise at the 3 mm their calibrated model then leaves, and the coupling prior at
-// 0.9 rad: every *_middle residual meets the goal, <= 2 mm RMS (measured 1.44 / 1.41 / 0.87
-// / 1.73 / 1.90 mm), every visible tip within 1 mm. Under the shipped 0.3 rad prior the
-// little finger's is 2.13 mm: this subject's little finger holds DIP/PIP near 0.9, not the
-// prior's 2/3 (docs/method.md, "Bone markers"). hand_ik_bench_accuracy's real_glove with this
-// subject and these settings counts 9 jumps, 5 of them spurious (docs/hand_model.md, "Skin
-// slide").
+// The same (calibration step 6b fitting each *_middle marker's skin slide, the default) with
+// the bone markers' noise at the 3 mm their calibrated model then leaves, and the coupling
+// prior at 0.9 rad: every *_middle residual meets the goal, <= 2 mm RMS (measured 1.44 / 1.41 /
+// 0.87 / 1.73 / 1.90 mm), every visible tip within 1 mm. Under the shipped 0.3 rad prior the little
+// finger's is 2.13 mm: this subject's little finger holds DIP/PIP near 0.9, not the prior's 2/3
+// (docs/method.md, "Bone markers"). hand_ik_bench_accuracy's real_glove with this subject and these
+// settings counts 9 jumps, 5 of them spurious (docs/hand_model.md, "Skin slide").
 TEST(TrackerRecording, MiddleMarkersWithTheirSkinSlideMeetTheGoal) {
   const std::string path = hand_ik::test::realRecordingPath();
   if (path.empty()) GTEST_SKIP() << hand_ik::test::kRealRecordingMissing;
@@ -325,7 +323,7 @@ TEST(TrackerRecording, MiddleMarkersWithTheirSkinSlideMeetTheGoal) {
   params.solver.bone_marker_noise = 0.003;
   params.constraints.coupling_spread = 0.9;
   CalibrationParams calibration;
-  calibration.fit_skin_slide = true;
+  ASSERT_TRUE(calibration.fit_skin_slide);
   std::unique_ptr<HandModel> subject;
   const RecordingRun run = runRecording(rec, 3000, subject, params, nullptr, nullptr, calibration);
   int slid = 0;

@@ -216,10 +216,10 @@ struct CalibrationParams {
   /// error is at most max_slide_error (m/rad); else no slide and step 6's offset, with a
   /// warning. skin_slide_rounds rounds, each tracking with the last one's fit (more rounds
   /// drift along the component about the joint's axis, which the markers cannot tell from
-  /// a scale of the joint's angle; docs/hand_model.md, "Skin slide"). Off by default: on the
-  /// real recording it brings every *_middle residual under 2 mm RMS but adds 1-5 spurious
-  /// jumps (docs/hand_model.md).
-  bool fit_skin_slide{false};
+  /// a scale of the joint's angle; docs/hand_model.md, "Skin slide"). On by default: on the
+  /// real recording it brings the *_middle residuals from 3.8-7.5 to 1.2-2.2 mm RMS, with no
+  /// spurious jump (docs/hand_model.md).
+  bool fit_skin_slide{true};
   double max_slide_error{0.002};
   int skin_slide_rounds{2};
   /// Step 2a (layouts with <f>_middle markers; off by default): each of index..little's root
