@@ -79,11 +79,13 @@ struct TrackerParams {
     /// FABRIK's stands.
     bool intradigital_coupling{true};
     /// With bone markers the coupling is a prior, not a rule: the coupling residual
-    /// c = DIP - dip_pip_ratio PIP (thumb: IP - ratio MCP) is a stationary Gauss-Markov
-    /// process about 0 with this standard deviation (rad) and correlation time
-    /// continuity.coupling_time_constant, fused with each frame's fit (docs/method.md).
+    /// c = DIP - dip_pip_ratio PIP of index..little is a stationary Gauss-Markov process
+    /// about 0 with this standard deviation (rad) and correlation time
+    /// continuity.coupling_time_constant, fused with each frame's fit (docs/method.md,
+    /// "Bone markers": the smallest spread without a spurious jump on the real recording).
     double coupling_spread{0.3};
-    /// The thumb's coupling_spread: the spread of IP - thumb_ip_mcp_ratio MCP (rad).
+    /// The same for the thumb's c = IP - thumb_ip_mcp_ratio MCP (rad): wide, as a real
+    /// thumb's IP does not follow its MCP.
     double thumb_coupling_spread{0.9};
     /// DIP/PIP flexion ratio of index..little (rad/rad).
     double dip_pip_ratio{2.0 / 3.0};
