@@ -279,8 +279,8 @@ TEST(TrackerRecording, PhysiologicalConstraintsHoldOnTheRealRecording) {
 // Goal: <= 2 mm RMS. Met by thumb..ring, missed by the little finger (measured 1.63 / 1.83 /
 // 1.23 / 1.98 / 2.18 mm; rigid on their bones, with calibration's --no-skin-slide, 3.79 /
 // 1.87 / 1.30 / 4.19 / 7.45 mm): its angle about the MCP axis is not determined by the
-// recording (calibration step 6 warns), and the coupling prior pulls this subject's little
-// finger, DIP/PIP near 0.9, towards 2/3 (docs/method.md, "Bone markers"). Asserted: the goal
+// recording (calibration step 6 warns); 2.10 mm under a 0.9 rad coupling prior
+// (docs/method.md, "Bone markers"). Asserted: the goal
 // where met, the measured figure (+0.1 mm) where not, so that a regression shows.
 TEST(TrackerRecording, MiddleMarkersFittedWithTheCalibratedOffsets) {
   const std::string path = hand_ik::test::realRecordingPath();
@@ -312,9 +312,9 @@ TEST(TrackerRecording, MiddleMarkersFittedWithTheCalibratedOffsets) {
 // the bone markers' noise at the 3 mm their calibrated model then leaves, and the coupling
 // prior at 0.9 rad: every *_middle residual meets the goal, <= 2 mm RMS (measured 1.44 / 1.41 /
 // 0.87 / 1.73 / 1.90 mm), every visible tip within 1 mm. Under the shipped 0.3 rad prior the little
-// finger's is 2.13 mm: this subject's little finger holds DIP/PIP near 0.9, not the prior's 2/3
-// (docs/method.md, "Bone markers"). hand_ik_bench_accuracy's real_glove with this subject and these
-// settings counts 9 jumps, 5 of them spurious (docs/hand_model.md, "Skin slide").
+// finger's is 2.13 mm (docs/method.md, "Bone markers"). hand_ik_bench_accuracy's real_glove with
+// this subject and these settings counts 9 jumps, 5 of them spurious (docs/hand_model.md, "Skin
+// slide").
 TEST(TrackerRecording, MiddleMarkersWithTheirSkinSlideMeetTheGoal) {
   const std::string path = hand_ik::test::realRecordingPath();
   if (path.empty()) GTEST_SKIP() << hand_ik::test::kRealRecordingMissing;
