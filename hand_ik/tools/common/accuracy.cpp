@@ -28,7 +28,6 @@ namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
 constexpr double kMm = 1000.0;
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-constexpr std::size_t kOverall = kToolFingers + 1;
 constexpr double kRate = 100.0;    // Hz
 constexpr double kNoise = 0.0005;  // m per axis
 constexpr double kStart = 1.0;     // s, stamp of the first frame
@@ -145,7 +144,7 @@ struct Figures {
 };
 Figures figures(const AccuracyResult& a) {
   const EvalReport& r = a.report;
-  const RowScore& o = r.rows[kOverall];
+  const RowScore& o = r.rows[kOverallRow];
   return {o.joint_centre_error.rms() * kMm,
           o.joint_centre_error.maxOrNaN() * kMm,
           o.tipFractionWithin(1e-3),

@@ -27,8 +27,6 @@ namespace {
 namespace fs = std::filesystem;
 constexpr double kMm = 1000.0;
 constexpr double kStart = 1.0;  // s, stamp of the first frame of a TSV/CSV range
-constexpr std::size_t kPalmRow = kToolFingers;
-constexpr std::size_t kOverallRow = kToolFingers + 1;
 
 bool endsWith(const std::string& s, const std::string& suffix) {
   return s.size() >= suffix.size() &&

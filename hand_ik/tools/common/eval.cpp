@@ -31,8 +31,6 @@ namespace {
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr double kMm = 1000.0;
 constexpr double kDeg = 180.0 / M_PI;
-constexpr int kPalmRow = kToolFingers;
-constexpr int kOverallRow = kToolFingers + 1;
 constexpr int kCentres = 4;
 /// Tracked links: 0 = hand_root, 1 + 4 f + k = centre k of finger f.
 constexpr int kTracked = 1 + kToolFingers * kCentres;

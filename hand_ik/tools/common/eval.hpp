@@ -95,6 +95,10 @@ struct Spread {
   [[nodiscard]] double range() const;
 };
 
+/// The rows of EvalReport::rows after the fingers' (finger f is row f).
+inline constexpr int kPalmRow = kToolFingers;
+inline constexpr int kOverallRow = kToolFingers + 1;
+
 /// Scores of one row of the table (a finger, the palm, or overall). Lengths in metres here;
 /// the table, CSV and JSON print millimetres and degrees.
 /// The tables' and JSON's number formats (hand_ik_eval, hand_ik_bench_accuracy): fixed
@@ -199,7 +203,7 @@ struct EvalReport {
   std::map<std::string, std::size_t> status_counts;  ///< HandStatus names → frames
   /// Input frames missing by the mocap's frame_number (gaps in /markers).
   std::size_t input_frame_gaps{0};
-  std::array<RowScore, kToolFingers + 2> rows;  ///< fingers, palm, overall
+  std::array<RowScore, kToolFingers + 2> rows;  ///< fingers, palm (kPalmRow), overall (kOverallRow)
   ConstraintViolations violations;
   std::vector<MarkerConsistency> markers;
   std::vector<FrameRecord> frames;

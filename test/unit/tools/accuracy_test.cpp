@@ -29,8 +29,8 @@ TEST(Accuracy, ShortScenarioIsTrackedAndScored) {
   EXPECT_EQ(r.report.matched_truth_frames, 301u);
   EXPECT_EQ(r.report.dropped_frames, 0u);
   EXPECT_EQ(r.report.tf_lookup_failures, 0u);
-  const auto& palm = r.report.rows[hand_ik::tools::kToolFingers];
-  const auto& overall = r.report.rows[hand_ik::tools::kToolFingers + 1];
+  const auto& palm = r.report.rows[hand_ik::tools::kPalmRow];
+  const auto& overall = r.report.rows[hand_ik::tools::kOverallRow];
   EXPECT_LT(palm.joint_centre_error.rms(), 0.003);
   EXPECT_GT(overall.joint_centre_error.rms(), 0.0);
   EXPECT_GT(overall.tipFractionWithin(1e-3), 0.8);
@@ -57,7 +57,7 @@ TEST(Accuracy, OccludedClosureEndsNearTheTruth) {
   for (const auto& s : hand_ik::tools::standardScenarios("")) {
     if (s.name != "seed_occluded" && s.name != "glove_occluded") continue;
     const auto r = hand_ik::tools::runScenario(s, hand_ik::hand::TrackerParams{}, work.string());
-    const auto& overall = r.report.rows[hand_ik::tools::kToolFingers + 1];
+    const auto& overall = r.report.rows[hand_ik::tools::kOverallRow];
     EXPECT_EQ(overall.gaps, 5u) << s.name;
     EXPECT_LE(overall.gap_end_error.maxOrNaN(), 0.010) << s.name;
     for (int f = 0; f < hand_ik::tools::kToolFingers; ++f) {
@@ -77,7 +77,7 @@ TEST(Accuracy, FlicksAreFollowed) {
   for (const auto& s : hand_ik::tools::standardScenarios("")) {
     if (s.name != "seed_flick") continue;
     const auto r = hand_ik::tools::runScenario(s, hand_ik::hand::TrackerParams{}, work.string());
-    const auto& overall = r.report.rows[hand_ik::tools::kToolFingers + 1];
+    const auto& overall = r.report.rows[hand_ik::tools::kOverallRow];
     EXPECT_LE(overall.joint_centre_error.rms(), 0.0035);
     EXPECT_LE(overall.joint_centre_error.maxOrNaN(), 0.030);
     EXPECT_GE(overall.tipFractionWithin(1e-3), 0.99);
@@ -107,8 +107,8 @@ TEST(Accuracy, SelfCollisionNeverAddsViolations) {
     EXPECT_LE(von.transdigital.output_only, voff.transdigital.output_only) << s.name;
     EXPECT_LT(von.self_collision.output_only, voff.self_collision.output_only) << s.name;
     EXPECT_EQ(von.self_collision.output_only, 0u) << s.name;
-    const auto& ron = on.report.rows[hand_ik::tools::kToolFingers + 1];
-    const auto& roff = off.report.rows[hand_ik::tools::kToolFingers + 1];
+    const auto& ron = on.report.rows[hand_ik::tools::kOverallRow];
+    const auto& roff = off.report.rows[hand_ik::tools::kOverallRow];
     EXPECT_LE(ron.joint_centre_error.rms(), roff.joint_centre_error.rms() + 1e-4) << s.name;
     EXPECT_GE(ron.tipFractionWithin(1e-3), roff.tipFractionWithin(1e-3) - 1e-3) << s.name;
   }
@@ -129,8 +129,8 @@ TEST(Accuracy, PalmFilterHelpsTheGloveAndIsNoWorseOnFastPalmMotion) {
     if (s.name != "glove_grasp" && s.name != "seed_swing" && s.name != "glove_swing") continue;
     const auto on = hand_ik::tools::runScenario(s, hand_ik::hand::TrackerParams{}, work.string());
     const auto off = hand_ik::tools::runScenario(s, off_params, work.string());
-    const auto& ron = on.report.rows[hand_ik::tools::kToolFingers + 1];
-    const auto& roff = off.report.rows[hand_ik::tools::kToolFingers + 1];
+    const auto& ron = on.report.rows[hand_ik::tools::kOverallRow];
+    const auto& roff = off.report.rows[hand_ik::tools::kOverallRow];
     std::cout << s.name << ": joint-centre RMSE " << ron.joint_centre_error.rms() * 1e3
               << " mm filtered, " << roff.joint_centre_error.rms() * 1e3 << " mm off; spurious "
               << ron.spurious_jumps << " / " << roff.spurious_jumps << "\n";
@@ -160,8 +160,8 @@ TEST(Accuracy, GloveGraspsMeetTheGoal) {
     if (s.name != "glove_grasp") continue;
     const auto r = hand_ik::tools::runScenario(s, hand_ik::hand::TrackerParams{}, work.string());
     const auto w = hand_ik::tools::runScenario(s, wide, work.string());
-    const auto& overall = r.report.rows[hand_ik::tools::kToolFingers + 1];
-    const auto& wide_overall = w.report.rows[hand_ik::tools::kToolFingers + 1];
+    const auto& overall = r.report.rows[hand_ik::tools::kOverallRow];
+    const auto& wide_overall = w.report.rows[hand_ik::tools::kOverallRow];
     std::cout << s.name << ": joint-centre RMSE " << overall.joint_centre_error.rms() * 1e3
               << " mm, max " << overall.joint_centre_error.maxOrNaN() * 1e3 << " mm, spurious "
               << overall.spurious_jumps << "; with a 0.9 rad coupling spread "

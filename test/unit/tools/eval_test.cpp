@@ -34,6 +34,8 @@ namespace fs = std::filesystem;
 using hand_ik::tools::EvalHand;
 using hand_ik::tools::EvalOptions;
 using hand_ik::tools::EvalReport;
+using hand_ik::tools::kOverallRow;
+using hand_ik::tools::kPalmRow;
 using hand_ik::tools::transformMsg;
 
 constexpr const char* kUrdf = "config/urdf/hand_right.urdf";
@@ -42,8 +44,6 @@ constexpr int kFrames = 200;
 constexpr double kRate = 100.0;
 constexpr double kStart = 10.0;
 constexpr int kIndex = 1;
-constexpr int kPalmRow = 5;
-constexpr int kOverall = 6;
 
 std::string tempBag(const std::string& name) {
   return (fs::path(::testing::TempDir()) / ("hand_ik_eval_test_" + name + ".bag")).string();
@@ -292,15 +292,15 @@ TEST_F(Eval, LinkOffsetAndJointErrorAreReportedExactly) {
   EXPECT_NEAR(index.joint_centre_error.maxOrNaN(), 0.002, 1e-12);
   EXPECT_NEAR(index.joint_centre_error.rms(), 0.002 * std::sqrt(kLinkFrames / (kFrames * 4.0)),
               1e-12);
-  EXPECT_NEAR(r.rows[kOverall].joint_centre_error.rms(),
+  EXPECT_NEAR(r.rows[kOverallRow].joint_centre_error.rms(),
               0.002 * std::sqrt(kLinkFrames / (kFrames * 21.0)), 1e-12);
   EXPECT_NEAR(index.joint_angle_error.maxOrNaN(), 3.0 * M_PI / 180.0, 1e-12);
   EXPECT_NEAR(index.joint_angle_error.rms(),
               3.0 * M_PI / 180.0 * std::sqrt(kJointFrames / (kFrames * 4.0)), 1e-12);
-  EXPECT_NEAR(r.rows[kOverall].joint_angle_error.rms(),
+  EXPECT_NEAR(r.rows[kOverallRow].joint_angle_error.rms(),
               3.0 * M_PI / 180.0 * std::sqrt(kJointFrames / (kFrames * 20.0)), 1e-12);
   EXPECT_EQ(index.jumps, 2u);  // on at frame 50, off at frame 100
-  EXPECT_EQ(r.rows[kOverall].jumps, 2u);
+  EXPECT_EQ(r.rows[kOverallRow].jumps, 2u);
   for (int f = 0; f <= kPalmRow; ++f) {
     if (f == kIndex) continue;
     SCOPED_TRACE(r.rows[f].name);
@@ -328,7 +328,7 @@ TEST_F(Eval, NanDroppedReorderedAndLatency) {
   spec.swap_output_after = 100;
   const EvalReport r = score("faults", spec);
   EXPECT_EQ(r.rows[3].nan_count, 2u);
-  EXPECT_EQ(r.rows[kOverall].nan_count, 2u);
+  EXPECT_EQ(r.rows[kOverallRow].nan_count, 2u);
   EXPECT_EQ(r.rows[kIndex].nan_count, 0u);
   EXPECT_EQ(r.dropped_frames, 3u);
   EXPECT_EQ(r.output_frames, static_cast<std::size_t>(kFrames - 3));
@@ -351,9 +351,9 @@ TEST_F(Eval, WithoutGroundTruthReportsConsistency) {
   };
   const EvalReport r = score("nogt", spec);
   EXPECT_FALSE(r.has_ground_truth);
-  EXPECT_EQ(r.rows[kOverall].joint_centre_error.count, 0u);
-  EXPECT_TRUE(std::isnan(r.rows[kOverall].jerkRatio()));
-  EXPECT_TRUE(std::isfinite(r.rows[kOverall].jerkRms()));
+  EXPECT_EQ(r.rows[kOverallRow].joint_centre_error.count, 0u);
+  EXPECT_TRUE(std::isnan(r.rows[kOverallRow].jerkRatio()));
+  EXPECT_TRUE(std::isfinite(r.rows[kOverallRow].jerkRms()));
   for (int f = 0; f < 5; ++f) EXPECT_LT(r.rows[f].boneLengthStd(), 1e-9);
   for (const auto& m : r.markers) {
     if (m.label == "index_middle") {
@@ -377,8 +377,8 @@ TEST_F(Eval, MillimetreMarkersInputGapsAndStatus) {
   EvalOptions opt;
   opt.marker_scale = 0.001;
   const EvalReport r = score("mm", spec, opt);
-  EXPECT_LT(r.rows[kOverall].tip_residual.maxOrNaN(), 1e-9);
-  EXPECT_EQ(r.rows[kOverall].tip_residual.count, 5u * (kFrames - 3));
+  EXPECT_LT(r.rows[kOverallRow].tip_residual.maxOrNaN(), 1e-9);
+  EXPECT_EQ(r.rows[kOverallRow].tip_residual.count, 5u * (kFrames - 3));
   EXPECT_EQ(r.input_frame_gaps, 3u);
   EXPECT_EQ(r.reference_frames, static_cast<std::size_t>(kFrames - 3));
   EXPECT_EQ(r.status_counts.at("PREDICTED"), 10u);
@@ -386,10 +386,10 @@ TEST_F(Eval, MillimetreMarkersInputGapsAndStatus) {
   EXPECT_EQ(r.rows[kIndex].finger_status.at("PREDICTED"), 10u);
   EXPECT_EQ(r.rows[kIndex].finger_status.at("CONVERGED"), static_cast<std::size_t>(kFrames - 10));
   EXPECT_EQ(r.rows[0].finger_status.count("PREDICTED"), 0u);
-  EXPECT_EQ(r.rows[kOverall].finger_status.at("CONVERGED"), 5u * kFrames - 10u);
+  EXPECT_EQ(r.rows[kOverallRow].finger_status.at("CONVERGED"), 5u * kFrames - 10u);
   // Read as metres, the same bag's residuals are large.
   const EvalReport wrong = score("mm_as_m", spec);
-  EXPECT_GT(wrong.rows[kOverall].tip_residual.rms(), 1.0);
+  EXPECT_GT(wrong.rows[kOverallRow].tip_residual.rms(), 1.0);
 }
 
 int run(const std::string& command) {
@@ -453,7 +453,7 @@ TEST_F(Eval, SpuriousJumpsAgainstTheTruth) {
   const EvalReport a = score("flip", flip);
   EXPECT_EQ(a.rows[kIndex].jumps, 2u);
   EXPECT_EQ(a.rows[kIndex].spurious_jumps, 2u);
-  EXPECT_EQ(a.rows[kOverall].spurious_jumps, 2u);
+  EXPECT_EQ(a.rows[kOverallRow].spurious_jumps, 2u);
   for (int f = 0; f < 5; ++f) {
     if (f != kIndex) {
       EXPECT_EQ(a.rows[f].spurious_jumps, 0u) << f;
@@ -474,7 +474,7 @@ TEST_F(Eval, SpuriousJumpsAgainstTheTruth) {
   const EvalReport b = score("follow", follow);
   EXPECT_EQ(b.rows[kIndex].jumps, 1u);
   EXPECT_EQ(b.rows[kIndex].spurious_jumps, 0u);
-  EXPECT_EQ(b.rows[kOverall].spurious_jumps, 0u);
+  EXPECT_EQ(b.rows[kOverallRow].spurious_jumps, 0u);
 }
 
 TEST_F(Eval, SpuriousJumpsWithoutTruthUseTheMarkersRelativeToThePalm) {
@@ -516,7 +516,7 @@ TEST_F(Eval, SpuriousJumpsWithoutTruthUseTheMarkersRelativeToThePalm) {
   };
   const EvalReport c = score("hand_moves", hand_moves);
   EXPECT_EQ(c.rows[kIndex].jumps, 1u);
-  EXPECT_EQ(c.rows[kOverall].spurious_jumps, 0u);
+  EXPECT_EQ(c.rows[kOverallRow].spurious_jumps, 0u);
 }
 
 TEST_F(Eval, ConstraintViolationsOfTheOutputWhereTheTruthHasNone) {
@@ -587,7 +587,7 @@ TEST_F(Eval, FingertipErrorAtTheEndOfAnOcclusionGap) {
   };
   const EvalReport r = score("gap", gap);
   EXPECT_EQ(r.rows[kIndex].gaps, 1u);
-  EXPECT_EQ(r.rows[kOverall].gaps, 1u);
+  EXPECT_EQ(r.rows[kOverallRow].gaps, 1u);
   EXPECT_NEAR(r.rows[kIndex].gap_end_error.maxOrNaN(), 0.03, 1e-9);
   for (int f = 0; f < 5; ++f) {
     if (f != kIndex) {
