@@ -46,6 +46,7 @@ target_include_directories(test_hand_tracker_constraints PRIVATE
   ${CMAKE_CURRENT_SOURCE_DIR}/../../hand_ik/src/hand)
 hand_ik_add_unit_test(test_hand_tracker_recording hand/tracker_recording_test.cpp LIBS hand_ik_core)
 hand_ik_add_unit_test(test_hand_tracker_noise hand/tracker_noise_test.cpp LIBS hand_ik_core)
+hand_ik_add_unit_test(test_hand_tracker_flexion_filter hand/tracker_flexion_filter_test.cpp LIBS hand_ik_core)
 hand_ik_add_unit_test(test_hand_tracker_palm hand/tracker_palm_test.cpp
                       LIBS hand_ik_core hand_ik_test_support)
 # The replay test's simulated recording through the tracker directly (no ROS pipeline):

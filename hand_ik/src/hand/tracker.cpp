@@ -51,12 +51,16 @@ void claimStatuses(const tracker::Model& model, tracker::Data& data) noexcept {
                                    converged + 3.0 * p.solver.bone_marker_noise;
       }
     }
-    // Fitted with bone markers, the tip's claim allows its noise (the fit is a compromise).
-    const double allowed = converged + (r.bone_markers > 0 ? 3.0 * p.solver.marker_noise : 0.0);
+    // Fitted with bone markers, the tip's claim allows its noise (the fit is a compromise);
+    // filtered, the noise of its distance from the root.
+    const double allowed =
+        converged + (r.bone_markers > 0 ? 3.0 * p.solver.marker_noise
+                                        : (r.filtered ? 3.0 * tracker::reachNoise(p) : 0.0));
     const bool off = !r.predicted && r.status == fabrik::Status::kConverged &&
                      (r.residual > allowed || bone_off);
-    // Off after a fit that met its markers: the speed limit (LAGGING), else what came after
-    // the fit (the constraints, or the finger plane across which the fit does not move).
+    // Off after a fit that met its markers: the speed limit or the flexion filter (LAGGING), else
+    // what came after the fit (the constraints, or the finger plane across which the fit does not
+    // move).
     r.lagging = off && r.lagging;
     r.constrained = off && !r.lagging && !r.misfit;
   }

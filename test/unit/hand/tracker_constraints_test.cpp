@@ -102,7 +102,11 @@ TEST(TrackerConstraints, JointLimitsClampAbductionAndFlexion) {
 TEST(TrackerConstraints, IntradigitalCouplingResolvesTheRedundantDof) {
   const HandModel model = loadModel("right", "seed");
   HandData data(model);
-  Tracker coupled(model, only(true, true, false, false));
+  // Exact frames, declared exact (~solver/marker_noise): the flexion filter then follows the
+  // marker (under the default 0.5 mm it would trail this sweep where the reach is flat).
+  TrackerParams exact = only(true, true, false, false);
+  exact.solver.marker_noise = 1e-6;
+  Tracker coupled(model, exact);
   // Without coupling (and without limits, with which FABRIK's hinges can stall short of
   // the marker on this sweep) FABRIK alone reaches the marker with some other DIP/PIP.
   Tracker uncoupled(model, only(false, false, false, false));

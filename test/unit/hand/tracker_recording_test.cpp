@@ -358,8 +358,10 @@ TEST(TrackerRecording, FreeSolutionAgainstTheUrdfLimits) {
   // Step 5 fits the rest posture as the tip solve reads it (the *_middle offsets are fitted
   // after it, step 6); with them in use one frame of 3000 is beyond the clamp.
   free_params.solver.bone_markers = false;
-  // And each frame's palm as its markers fit it, as calibration reads the angles.
+  // And each frame's palm as its markers fit it, each finger's coupled solve as its tip gives
+  // it, as calibration reads the angles.
   free_params.continuity.palm_acceleration = 0.0;
+  free_params.continuity.flexion_noise = 0.0;
   for (const bool steps : {false, true}) {
     CalibrationParams calibration;
     calibration.fit_finger_roll = steps;

@@ -65,9 +65,12 @@ TEST_P(TrackerFk, SmoothMotionIsContinuousWithoutPalmJointFlips) {
   // this accelerating palm by about 0.04 mm, and the curled ring finger, whose tip passes
   // 0.4 mm from its abduction axis, turns by up to 0.17 rad on it (a curled finger's plane
   // is ill-conditioned; with marker noise that is what max_abduction_speed bounds). This
-  // test is the geometry of the solve; the filter has test_hand_tracker_palm.
+  // test is the geometry of the solve; the filter has test_hand_tracker_palm. The flexion
+  // filter, off too, would trail exact data where the reach is flat (its prior is for 0.5 mm
+  // of marker noise; test_hand_tracker_flexion_filter).
   TrackerParams params;
   params.continuity.palm_acceleration = 0.0;
+  params.continuity.flexion_noise = 0.0;
   Tracker tracker(model, params);
   HandData data(model);
   HandData previous_truth(model);
@@ -272,6 +275,9 @@ TEST_P(TrackerFk, StraightFingerStaysStraightAgainstANoisyFrame) {
     if (!hold) {
       params.constraints.straight_distal_hyperextension = false;
       params.constraints.branch_hold_time = 0.0;
+      // The per-frame coupled solve's answer (the flexion filter would hold the finger at
+      // the reach peak, PIP 0.27 rad, on the flexed solution's side).
+      params.continuity.flexion_noise = 0.0;
     }
     if (mode == Mode::kHoldTimeBinds) {
       params.constraints.straight_rest_band = 0.01;

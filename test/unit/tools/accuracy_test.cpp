@@ -4,6 +4,7 @@
 // on their markers, every frame is matched; the scenario table names the cases.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <filesystem>
 #include <iostream>
 #include <set>
@@ -80,7 +81,14 @@ TEST(Accuracy, FlicksAreFollowed) {
     const auto& overall = r.report.rows[hand_ik::tools::kOverallRow];
     EXPECT_LE(overall.joint_centre_error.rms(), 0.0035);
     EXPECT_LE(overall.joint_centre_error.maxOrNaN(), 0.030);
-    EXPECT_GE(overall.tipFractionWithin(1e-3), 0.99);
+    // Followed, not trailing: the tips within what a converged finger claims (the flexion
+    // filter's, converged_residual + 3 sigma of the tip's distance, sqrt(2) x 0.5 mm). Not
+    // within 1 mm: with 0.5 mm noise per axis the true tip is within 1 mm of its marker in
+    // only 75 % of this scenario's frames (hand_ik_eval on the truth).
+    const hand_ik::hand::TrackerParams p;
+    EXPECT_GE(overall.tipFractionWithin(p.solver.converged_residual +
+                                        3.0 * std::sqrt(2.0) * p.solver.marker_noise),
+              0.99);
     ++scenarios;
   }
   EXPECT_EQ(scenarios, 1);
@@ -174,6 +182,33 @@ TEST(Accuracy, GloveGraspsMeetTheGoal) {
     ++scenarios;
   }
   EXPECT_EQ(scenarios, 1);
+  fs::remove_all(work);
+}
+
+// The flexion filter (docs/method.md step 5) on the seed layout's grasps and contact
+// postures: fewer spurious jumps than the per-frame coupled solve, measured in the same run,
+// at no cost in joint-centre error.
+TEST(Accuracy, FlexionFilterCutsTheSeedLayoutsFlips) {
+  const fs::path work = fs::path(::testing::TempDir()) / "hand_ik_accuracy_flexion_filter";
+  hand_ik::hand::TrackerParams off;
+  off.continuity.flexion_noise = 0.0;
+  int scenarios = 0;
+  for (const auto& s : hand_ik::tools::standardScenarios("")) {
+    if (s.name != "seed_grasp" && s.name != "seed_contact") continue;
+    const auto r = hand_ik::tools::runScenario(s, hand_ik::hand::TrackerParams{}, work.string());
+    const auto o = hand_ik::tools::runScenario(s, off, work.string());
+    const auto& on_row = r.report.rows[hand_ik::tools::kOverallRow];
+    const auto& off_row = o.report.rows[hand_ik::tools::kOverallRow];
+    std::cout << s.name << ": joint-centre RMSE " << on_row.joint_centre_error.rms() * 1e3
+              << " mm, spurious " << on_row.spurious_jumps << "; filter off "
+              << off_row.joint_centre_error.rms() * 1e3 << " mm, spurious "
+              << off_row.spurious_jumps << "\n";
+    EXPECT_LE(on_row.spurious_jumps * 10, off_row.spurious_jumps * 6) << s.name;
+    EXPECT_LE(on_row.joint_centre_error.rms(), off_row.joint_centre_error.rms() + 5e-5) << s.name;
+    EXPECT_EQ(r.report.violations.any.output_only, 0u) << s.name;
+    ++scenarios;
+  }
+  EXPECT_EQ(scenarios, 2);
   fs::remove_all(work);
 }
 

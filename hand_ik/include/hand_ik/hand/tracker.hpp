@@ -105,6 +105,11 @@ struct FingerResult {
   /// the fit met but the published pose does not (a constraint, the finger plane) makes
   /// the finger `constrained`.
   bool misfit{false};
+  /// The flexion filter (TrackerParams::Continuity::flexion_noise) moved the coupled solve's
+  /// middle joint towards its motion model this frame. The finger then claims CONVERGED with
+  /// its tip within converged_residual plus 3 sigma of the target distance's noise
+  /// (sqrt(2) marker_noise: the tip marker and the finger root), LAGGING beyond it.
+  bool filtered{false};
 };
 
 /// The tracker's output for one frame.

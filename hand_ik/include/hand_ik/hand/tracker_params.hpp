@@ -155,6 +155,9 @@ struct TrackerParams {
     /// how long a finger keeps its DIP/PIP ratio; 0: no memory (each frame's prior is the
     /// stationary one).
     double coupling_time_constant{0.0};
+    /// The coupled solve's flexion filter (docs/method.md step 5): the spread of the middle
+    /// joint's random walk between frames (rad/√s). 0: off (each frame's solution as it is).
+    double flexion_noise{0.25};
     /// Prediction of an occluded finger (docs/method.md "Missing and bad markers"): its tip's
     /// skin point in the finger plane (reach, m; direction, rad) with their rates, which
     /// start at the least-squares rate of the last prediction_window solved frames (< 2: 0;
@@ -377,6 +380,9 @@ void forEachInternalParameter(P& params, V&& visit) {
   visit(I::nonNegative("continuity/coupling_time_constant", "s; 0: no memory")
             .internal("continuity.coupling_time_constant"),
         k.coupling_time_constant);
+  visit(I::nonNegative("continuity/flexion_noise", "rad/sqrt(s); 0: off")
+            .internal("continuity.flexion_noise"),
+        k.flexion_noise);
   visit(I::inRange("continuity/prediction_window", 0, kMaxPredictionWindow, "frames")
             .internal("continuity.prediction_window"),
         k.prediction_window);

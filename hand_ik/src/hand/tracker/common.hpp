@@ -21,6 +21,12 @@ inline constexpr double kTiny = 1e-12;
   const double r = params.solver.bone_marker_noise / params.solver.marker_noise;
   return r * r;
 }
+/// The standard deviation (m) of a tip marker's distance from its finger root, the flexion
+/// filter's measurement (docs/method.md step 5): the tip marker's and the root's noise, each
+/// ~solver/marker_noise along the line between them.
+[[nodiscard]] inline double reachNoise(const TrackerParams& params) noexcept {
+  return std::sqrt(2.0) * params.solver.marker_noise;
+}
 /// Gauss-Newton iterations, damping increases per iteration, and the step (rad, summed over
 /// the three angles) below which the fit has converged.
 inline constexpr int kBoneFitIterations = 12;
@@ -45,7 +51,8 @@ inline constexpr double kPlaneFitMaxStep = 0.2;
 }
 
 [[nodiscard]] inline double wrapAngle(double a) noexcept {
-  return std::remainder(a, 2.0 * kPi);
+  // In range already (most calls): std::remainder would return a itself, at a libm call's cost.
+  return a >= -kPi && a <= kPi ? a : std::remainder(a, 2.0 * kPi);
 }
 
 [[nodiscard]] inline double clampTo(double x, double lo, double hi) noexcept {

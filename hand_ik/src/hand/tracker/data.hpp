@@ -5,6 +5,7 @@
 
 #include <array>
 #include <cstdint>
+#include <limits>
 
 #include <Eigen/Geometry>
 
@@ -38,6 +39,18 @@ struct FingerState {
   int branch{0};
   double filtered_reach{0.0};
   double off_side{0.0};  ///< s the coupled solve has been off its rising side
+  /// The coupled solve's flexion filter (docs/method.md step 5): the posterior of the middle
+  /// joint's angle, mean (rad) and variance (rad²). Not valid: none (the filter restarts).
+  /// `solved`, `solved_before`: the coupled solve's own middle joint (before the filter) in
+  /// the last two frames (NaN: none), whose extrapolation the coupled solve's continuity
+  /// follows while the filter runs.
+  struct FlexionFilter {
+    bool valid{false};
+    double q{0.0};
+    double var{0.0};
+    double solved{std::numeric_limits<double>::quiet_NaN()};
+    double solved_before{std::numeric_limits<double>::quiet_NaN()};
+  } flexion_filter;
   /// While predicted: the tip's skin point in the finger plane about the palm joint
   /// (reach, m; direction from bone 0 at rest, rad) and its rates (m/s, rad/s).
   std::array<double, 2> tip{};
@@ -65,6 +78,7 @@ struct FingerStart {
   double filtered_reach{0.0};   ///< FingerState::filtered_reach
   int branch{0};                ///< FingerState::branch
   double off_side{0.0};         ///< FingerState::off_side
+  FingerState::FlexionFilter flexion_filter;  ///< FingerState::flexion_filter
 };
 
 /// The palm filter's state (docs/method.md, "Palm filter"): the palm markers' centroid

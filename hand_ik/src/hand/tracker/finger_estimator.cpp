@@ -304,6 +304,73 @@ bool coupledSolve(const Model& model, const Data& data, int f, double target_x, 
   return found && !(model.params.constraints.claw_prior && best_claw);
 }
 
+namespace {
+
+constexpr int kFlexionFilterIterations = 3;
+constexpr double kFlexionFilterStep = 1e-6;  // rad
+
+/// The flexion filter (docs/method.md step 5, "Flexion filter"). The coupled family's
+/// coordinate q (the middle joint) is a random walk of spread σ_q = continuity/flexion_noise
+/// (rad/√s), measured by the target's distance ρ from the root through |V(q)|, with noise
+/// σ_ρ² = 2 marker_noise² (the tip marker and the root). Prior N(q', P' + σ_q² Δt) from the
+/// last frame's published q' and posterior variance P'; the MAP estimate
+///   q̂ = argmin (|V(q)| - ρ)² / σ_ρ² + (q - q')² / P⁻
+/// is searched between q' and the frame's coupled solution q* (the measurement's own answer),
+/// on q*'s side of the reach peak (the branch stays the coupled solve's), by Gauss-Newton;
+/// posterior P = 1 / (1 / P⁻ + H² / σ_ρ²), H = d|V|/dq at q̂. Near the reach peak H vanishes
+/// and the prior holds q; where the reach changes with q the measurement decides. Without a
+/// prior (a first frame, a finger not tracked in the last frame) q̂ = q* with P = σ_ρ² / H²,
+/// at most the joint's range squared. Returns q̂.
+double filterFlexion(const Model& model, int f, double q_star, double reach,
+                     const FingerState::FlexionFilter& prior, double dt,
+                     FingerState::FlexionFilter& post, std::complex<double>& end) noexcept {
+  using C = std::complex<double>;
+  const FingerGeometry& g = model.finger[f];
+  const TrackerParams& p = model.params;
+  const double r = reachNoise(p) * reachNoise(p);
+  const double sigma = p.continuity.flexion_noise;
+  const double peak = g.peak_flexion;
+  const double range = g.upper[2] - g.lower[2];
+  // The chain's end at q, its distance n from the root and the slope h = dn/dq.
+  double n = 0.0;
+  double h = 0.0;
+  auto at = [&](double q) {
+    C dv;
+    end = coupledEnd(model, f, g.coupling_ratio, q, dv);
+    n = std::sqrt(std::norm(end));
+    h = n > kTiny ? (end.real() * dv.real() + end.imag() * dv.imag()) / n : 0.0;
+  };
+  auto posterior = [&](double q, double info) {
+    info += h * h / r;
+    post = {true, q, info > 1.0 / (range * range) ? 1.0 / info : range * range};
+    return q;
+  };
+  double q = q_star;
+  if (!(prior.valid && dt > 0.0)) {
+    at(q);
+    return posterior(q, 0.0);
+  }
+  const double var = prior.var + sigma * sigma * dt;
+  double a = std::min(q_star, prior.q);
+  double b = std::max(q_star, prior.q);
+  if (q_star < peak - kFlexionFilterStep) b = std::min(b, peak);
+  if (q_star > peak + kFlexionFilterStep) a = std::max(a, peak);
+  q = clampTo(q_star, a, b);
+  at(q);
+  for (int it = 0; it < kFlexionFilterIterations && b - a > kFlexionFilterStep; ++it) {
+    // Gauss-Newton: the gradient and curvature of the cost, both times r var.
+    const double grad = (n - reach) * h * var + (q - prior.q) * r;
+    const double curv = h * h * var + r;
+    const double next = clampTo(q - grad / curv, a, b);
+    if (std::abs(next - q) <= kFlexionFilterStep) break;
+    q = next;
+    at(q);
+  }
+  return posterior(q, 1.0 / var);
+}
+
+}  // namespace
+
 void solveFinger(const Model& model, Data& data, int f, const Eigen::Isometry3d& root,
                  const Vec3& root_point, double abduction, const Vec3& target) noexcept {
   const FingerGeometry& g = model.finger[f];
@@ -342,15 +409,22 @@ void solveFinger(const Model& model, Data& data, int f, const Eigen::Isometry3d&
   double q[3];
   result.predicted = false;
   result.iterations = 0;
+  bool filtered = false;        // the flexion filter moved the middle joint off q*
+  bool filter_lagging = false;  // and left the tip off its marker by more than its claim
   auto tryCoupled = [&]() {
     const Vec3 u = b.cross(d);
     const Vec3 v = target - root_point;
     double coupled[3];
     // The previous PIP, extrapolated by its last step (see coupledSolve).
-    const double predicted = !before.valid ? std::numeric_limits<double>::quiet_NaN()
-                             : std::isfinite(before.previous_middle)
-                                 ? 2.0 * before.flexion[1] - before.previous_middle
-                                 : before.flexion[1];
+    // While the flexion filter runs, its input's: the coupled solve's own solutions.
+    const FingerState::FlexionFilter& last = before.flexion_filter;
+    const bool own = before.valid && before.tracked && last.valid && std::isfinite(last.solved);
+    const double predicted =
+        !before.valid ? std::numeric_limits<double>::quiet_NaN()
+        : own         ? (std::isfinite(last.solved_before) ? 2.0 * last.solved - last.solved_before
+                                                           : last.solved)
+        : std::isfinite(before.previous_middle) ? 2.0 * before.flexion[1] - before.previous_middle
+                                                : before.flexion[1];
     const double x = v.dot(d);
     const double y = v.dot(u);
     // The target's distance from the root, low-passed for the branch choice. Every solve
@@ -372,7 +446,48 @@ void solveFinger(const Model& model, Data& data, int f, const Eigen::Isometry3d&
                                  branch, off_side, coupled);
     s.branch = branch;
     s.off_side = off_side;
+    s.flexion_filter.valid = false;
     if (!ok) return false;
+    const double ratio = g.coupling_ratio;
+    const bool on_family = std::abs(coupled[2] - ratio * coupled[1]) <= kTiny;
+    // With bone markers their fit is the finger's estimator (step 5b), not this filter.
+    bool bone_fit = false;
+    if (model.params.solver.bone_markers) {
+      for (int k = 0; k < g.bone_marker_count; ++k)
+        bone_fit = bone_fit || data.usable[static_cast<std::size_t>(g.bone_marker[k])];
+    }
+    if (on_family && !bone_fit && model.params.continuity.flexion_noise > 0.0) {
+      // The prior is about the published middle joint (what the frame's limits, constraints
+      // and speed cap left), with the filter's variance.
+      FingerState::FlexionFilter prior = before.flexion_filter;
+      prior.valid = prior.valid && before.valid && before.tracked;
+      prior.q = before.flexion[1];
+      FingerState::FlexionFilter post;
+      std::complex<double> end;
+      const double qf = filterFlexion(model, f, coupled[1], reach, prior, data.limit_dt, post, end);
+      const double q_star = coupled[1];
+      bool take = true;
+      if (std::abs(qf - q_star) > kFlexionFilterStep) {
+        // The MCP flexion that turns the filtered chain onto the target's direction.
+        const double q1 = wrapAngle(std::atan2(y, x) - std::arg(end));
+        take = std::isfinite(q1) &&
+               (!model.params.constraints.joint_limits || (q1 >= g.lower[1] && q1 <= g.upper[1]));
+        if (take) {
+          filtered = true;
+          filter_lagging = std::abs(std::sqrt(std::norm(end)) - reach) >
+                           model.params.solver.converged_residual + 3.0 * reachNoise(model.params);
+          coupled[0] = q1;
+          coupled[1] = qf;
+          coupled[2] = ratio * qf;
+        }
+      }
+      if (take) {
+        s.flexion_filter = post;
+        s.flexion_filter.solved = q_star;
+        s.flexion_filter.solved_before =
+            prior.valid ? last.solved : std::numeric_limits<double>::quiet_NaN();
+      }
+    }
     for (int k = 0; k < 3; ++k) q[k] = coupled[k];
     result.status = fabrik::Status::kConverged;
     return true;
@@ -427,7 +542,10 @@ void solveFinger(const Model& model, Data& data, int f, const Eigen::Isometry3d&
   }
   writeFinger(model, data, f, root, root_point, abduction, q);
   result.residual = (s.chain[4] - target).norm();
-  result.lagging = limited;  // final in update(): only if the tip is then off its marker
+  result.filtered = filtered && result.bone_markers == 0;
+  // Final in update(): only if the tip is then off its marker (held back by the speed limit or
+  // by the flexion filter's motion model).
+  result.lagging = limited || (result.filtered && filter_lagging);
   result.constrained = false;
 }
 

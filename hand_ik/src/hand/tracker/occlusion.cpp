@@ -23,8 +23,9 @@ void startFingers(const Model& model, Data& data) noexcept {
     const FingerState& s = data.state[f];
     data.catching_up[i] =
         fr.free[i] && !fr.reset && tau > 0.0 && s.valid && (s.predicted || s.blending);
-    data.start[i] = FingerStart{s.valid,   s.abduction,      s.flexion, s.previous_middle,
-                                s.tracked, s.filtered_reach, s.branch,  s.off_side};
+    data.start[i] =
+        FingerStart{s.valid,          s.abduction, s.flexion,  s.previous_middle, s.tracked,
+                    s.filtered_reach, s.branch,    s.off_side, s.flexion_filter};
     data.coupling_start[i] = s.coupling;
     data.pose.fingers[i].blending = false;
   }

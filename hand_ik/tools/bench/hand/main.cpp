@@ -171,6 +171,11 @@ int main(int argc, char** argv) {
   std::vector<double> t_palm_off;
   std::vector<double> r_palm_off;
   runTracker(palm_off, t_palm_off, r_palm_off);
+  hh::TrackerParams flexion_off;  // the default with each frame's coupled solution as it is
+  flexion_off.continuity.flexion_noise = 0.0;
+  std::vector<double> t_flexion_off;
+  std::vector<double> r_flexion_off;
+  runTracker(flexion_off, t_flexion_off, r_flexion_off);
 
   // KDL LMA on the five finger chains of the same URDF.
   KDL::Tree tree;
@@ -228,6 +233,8 @@ int main(int argc, char** argv) {
   const Stats rf = stats(r_fast);
   const Stats so = stats(t_palm_off);
   const Stats ro = stats(r_palm_off);
+  const Stats sx = stats(t_flexion_off);
+  const Stats rx = stats(r_flexion_off);
   const Stats sk = stats(t_kdl);
   const Stats rt = stats(r_tracker);
   const Stats rk = stats(r_kdl);
@@ -243,6 +250,9 @@ int main(int argc, char** argv) {
   std::printf("%-34s %10.2f %10.2f %10.2f | %9.4f mm %9.4f mm\n",
               "Tracker::update, palm filter off", so.median * 1e6, so.p99 * 1e6, so.max * 1e6,
               ro.median * 1e3, ro.max * 1e3);
+  std::printf("%-34s %10.2f %10.2f %10.2f | %9.4f mm %9.4f mm\n",
+              "Tracker::update, flexion filter off", sx.median * 1e6, sx.p99 * 1e6, sx.max * 1e6,
+              rx.median * 1e3, rx.max * 1e3);
   std::printf("%-34s %10.2f %10.2f %10.2f | %9.4f mm %9.4f mm\n", "KDL ChainIkSolverPos_LMA x5",
               sk.median * 1e6, sk.p99 * 1e6, sk.max * 1e6, rk.median * 1e3, rk.max * 1e3);
   std::printf(
@@ -254,5 +264,7 @@ int main(int argc, char** argv) {
               sk.p99 / sf.p99);
   std::printf("ratio KDL / tracker (palm filter off): median %.1fx, p99 %.1fx\n",
               sk.median / so.median, sk.p99 / so.p99);
+  std::printf("ratio KDL / tracker (flexion filter off): median %.1fx, p99 %.1fx\n",
+              sk.median / sx.median, sk.p99 / sx.p99);
   return 0;
 }
