@@ -11,9 +11,9 @@ uint8 BLENDING=7        # not published: a finger gliding back from a prediction
                         # CONVERGED with its tip on its marker, else LAGGING
 uint8 CONSTRAINED=8     # solved, but a constraint (joint limits, limits between fingers,
                         # self-collision) holds the published tip off its marker (residual)
-uint8 LAGGING=9         # solved, but the joint-speed limit (or the glide back from a
-                        # prediction) holds the published finger back:
-                        # its tip is off its marker (residual) until it catches up
+uint8 LAGGING=9         # solved, but the joint-speed limit, the flexion filter's motion
+                        # model (or the glide back from a prediction) holds the published
+                        # finger back: its tip is off its marker (residual) until it catches up
 uint8 MISFIT=10         # solved with its bone markers (the glove's *_middle), but a marker
                         # is further from the model than ~solver/converged_residual plus
                         # 3 sigma of its noise: a misplaced marker or a wrong subject model
