@@ -319,8 +319,8 @@ constexpr double kFlexionFilterStep = 1e-6;  // rad
 /// on q*'s side of the reach peak (the branch stays the coupled solve's), by Gauss-Newton;
 /// posterior P = 1 / (1 / P⁻ + H² / σ_ρ²), H = d|V|/dq at q̂. Near the reach peak H vanishes
 /// and the prior holds q; where the reach changes with q the measurement decides. Without a
-/// prior (a first frame, a finger not tracked in the last frame) q̂ = q* with P = σ_ρ² / H²,
-/// at most the joint's range squared. Returns q̂.
+/// prior (a first frame; a finger not tracked, or not on the coupled family, in the last
+/// frame) q̂ = q* with P = σ_ρ² / H², at most the joint's range squared. Returns q̂.
 double filterFlexion(const Model& model, int f, double q_star, double reach,
                      const FingerState::FlexionFilter& prior, double dt,
                      FingerState::FlexionFilter& post, std::complex<double>& end) noexcept {
