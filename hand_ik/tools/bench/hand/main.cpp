@@ -176,6 +176,13 @@ int main(int argc, char** argv) {
   std::vector<double> t_flexion_off;
   std::vector<double> r_flexion_off;
   runTracker(flexion_off, t_flexion_off, r_flexion_off);
+  // The default told that these frames are exact (~solver/marker_noise 1 um, the filters'
+  // measurement noise): what a user declares for synthetic data.
+  hh::TrackerParams exact;
+  exact.solver.marker_noise = 1e-6;
+  std::vector<double> t_exact;
+  std::vector<double> r_exact;
+  runTracker(exact, t_exact, r_exact);
 
   // KDL LMA on the five finger chains of the same URDF.
   KDL::Tree tree;
@@ -235,6 +242,8 @@ int main(int argc, char** argv) {
   const Stats ro = stats(r_palm_off);
   const Stats sx = stats(t_flexion_off);
   const Stats rx = stats(r_flexion_off);
+  const Stats se = stats(t_exact);
+  const Stats re = stats(r_exact);
   const Stats sk = stats(t_kdl);
   const Stats rt = stats(r_tracker);
   const Stats rk = stats(r_kdl);
@@ -253,6 +262,8 @@ int main(int argc, char** argv) {
   std::printf("%-34s %10.2f %10.2f %10.2f | %9.4f mm %9.4f mm\n",
               "Tracker::update, flexion filter off", sx.median * 1e6, sx.p99 * 1e6, sx.max * 1e6,
               rx.median * 1e3, rx.max * 1e3);
+  std::printf("%-34s %10.2f %10.2f %10.2f | %9.4f mm %9.4f mm\n", "Tracker::update, declared exact",
+              se.median * 1e6, se.p99 * 1e6, se.max * 1e6, re.median * 1e3, re.max * 1e3);
   std::printf("%-34s %10.2f %10.2f %10.2f | %9.4f mm %9.4f mm\n", "KDL ChainIkSolverPos_LMA x5",
               sk.median * 1e6, sk.p99 * 1e6, sk.max * 1e6, rk.median * 1e3, rk.max * 1e3);
   std::printf(
@@ -266,5 +277,7 @@ int main(int argc, char** argv) {
               sk.median / so.median, sk.p99 / so.p99);
   std::printf("ratio KDL / tracker (flexion filter off): median %.1fx, p99 %.1fx\n",
               sk.median / sx.median, sk.p99 / sx.p99);
+  std::printf("ratio KDL / tracker (declared exact, marker_noise 1 um): median %.1fx, p99 %.1fx\n",
+              sk.median / se.median, sk.p99 / se.p99);
   return 0;
 }
