@@ -143,5 +143,42 @@ TEST(FlexionFilter, FollowsExactDataDeclaredExact) {
   EXPECT_GT(assumed.middle_rms, off.middle_rms);  // the lag the default noise model admits
 }
 
+TEST(FlexionFilter, APredictedFingerIsNotFiltered) {
+  // The flag describes this frame's solve: a finger predicted (its tip marker hidden) or held
+  // (the palm lost) carries no filtered claim over from the frame before.
+  const HandModel model = loadModel("right", "seed");
+  Tracker tracker(model, TrackerParams{});
+  HandData data(model);
+  std::mt19937 rng(9);
+  std::normal_distribution<double> noise(0.0, 0.0005);
+  fk(model, fingersAt(0.12), rootPose(0.0), data);
+  auto frameAt = [&](int i) {
+    MarkerFrame frame = frameFrom(model, data, i / kRate);
+    for (int m = 0; m < model.markerCount(); ++m)
+      frame.position[m] += Eigen::Vector3d(noise(rng), noise(rng), noise(rng));
+    return frame;
+  };
+  const int tip = model.finger(Finger::kIndex).tip_marker;
+  int i = 0;
+  bool was_filtered = false;
+  for (; i < 200 && !was_filtered; ++i)
+    was_filtered = tracker.update(frameAt(i)).fingers[1].filtered;
+  ASSERT_TRUE(was_filtered) << "the index was never filtered";
+  MarkerFrame hidden = frameAt(i++);
+  hidden.visible[tip] = false;
+  const HandPose& predicted = tracker.update(hidden);
+  EXPECT_TRUE(predicted.fingers[1].predicted);
+  EXPECT_FALSE(predicted.fingers[1].filtered);
+  for (was_filtered = false; i < 400 && !was_filtered; ++i)
+    was_filtered = tracker.update(frameAt(i)).fingers[1].filtered;
+  ASSERT_TRUE(was_filtered);
+  MarkerFrame no_palm = frameAt(i++);
+  for (int m = 0; m < model.markerCount(); ++m)
+    if (model.marker(m).role == MarkerRole::kPalm) no_palm.visible[m] = false;
+  const HandPose& held = tracker.update(no_palm);
+  EXPECT_EQ(held.status, FrameStatus::kHold);
+  for (const FingerResult& r : held.fingers) EXPECT_FALSE(r.filtered);
+}
+
 }  // namespace
 }  // namespace hand_ik::hand::test

@@ -36,6 +36,7 @@ void hold(Data& data, FrameStatus status) noexcept {
     r.constrained = false;
     r.misfit = false;
     r.bone_markers = 0;
+    r.filtered = false;
     r.iterations = 0;
     r.residual = -1.0;
   }

@@ -160,6 +160,7 @@ void predictFinger(const Model& model, Data& data, int f, const Eigen::Isometry3
   r.constrained = false;
   r.misfit = false;
   r.bone_markers = 0;
+  r.filtered = false;
   s.tracked = false;
 }
 
