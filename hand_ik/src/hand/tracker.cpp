@@ -53,9 +53,9 @@ void claimStatuses(const tracker::Model& model, tracker::Data& data) noexcept {
     }
     // Fitted with bone markers, the tip's claim allows its noise (the fit is a compromise);
     // filtered, the noise of its distance from the root.
-    const double allowed =
-        converged + (r.bone_markers > 0 ? 3.0 * p.solver.marker_noise
-                                        : (r.filtered ? 3.0 * tracker::reachNoise(p) : 0.0));
+    const double allowed = r.bone_markers > 0 ? converged + 3.0 * p.solver.marker_noise
+                           : r.filtered       ? tracker::filteredTipAllowance(p)
+                                              : converged;
     const bool off = !r.predicted && r.status == fabrik::Status::kConverged &&
                      (r.residual > allowed || bone_off);
     // Off after a fit that met its markers: the speed limit or the flexion filter (LAGGING), else

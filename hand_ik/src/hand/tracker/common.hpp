@@ -27,6 +27,11 @@ inline constexpr double kTiny = 1e-12;
 [[nodiscard]] inline double reachNoise(const TrackerParams& params) noexcept {
   return std::sqrt(2.0) * params.solver.marker_noise;
 }
+/// How far from its marker a tip solved through the flexion filter may be and still claim
+/// CONVERGED (m): ~solver/converged_residual plus 3 sigma of its distance's noise.
+[[nodiscard]] inline double filteredTipAllowance(const TrackerParams& params) noexcept {
+  return params.solver.converged_residual + 3.0 * reachNoise(params);
+}
 /// Gauss-Newton iterations, damping increases per iteration, and the step (rad, summed over
 /// the three angles) below which the fit has converged.
 inline constexpr int kBoneFitIterations = 12;

@@ -306,6 +306,14 @@ bool coupledSolve(const Model& model, const Data& data, int f, double target_x, 
 
 namespace {
 
+/// The finger's bone markers usable this frame.
+int usableBoneMarkers(const FingerGeometry& g, const Data& data) noexcept {
+  int n = 0;
+  for (int k = 0; k < g.bone_marker_count; ++k)
+    n += data.usable[static_cast<std::size_t>(g.bone_marker[k])] ? 1 : 0;
+  return n;
+}
+
 constexpr int kFlexionFilterIterations = 3;
 constexpr double kFlexionFilterStep = 1e-6;  // rad
 
@@ -419,12 +427,12 @@ void solveFinger(const Model& model, Data& data, int f, const Eigen::Isometry3d&
     // While the flexion filter runs, its input's: the coupled solve's own solutions.
     const FingerState::FlexionFilter& last = before.flexion_filter;
     const bool own = before.valid && before.tracked && last.valid && std::isfinite(last.solved);
-    const double predicted =
-        !before.valid ? std::numeric_limits<double>::quiet_NaN()
-        : own         ? (std::isfinite(last.solved_before) ? 2.0 * last.solved - last.solved_before
-                                                           : last.solved)
-        : std::isfinite(before.previous_middle) ? 2.0 * before.flexion[1] - before.previous_middle
-                                                : before.flexion[1];
+    auto extrapolated = [](double now, double earlier) {
+      return std::isfinite(earlier) ? 2.0 * now - earlier : now;
+    };
+    const double predicted = !before.valid ? std::numeric_limits<double>::quiet_NaN()
+                             : own         ? extrapolated(last.solved, last.solved_before)
+                                   : extrapolated(before.flexion[1], before.previous_middle);
     const double x = v.dot(d);
     const double y = v.dot(u);
     // The target's distance from the root, low-passed for the branch choice. Every solve
@@ -451,11 +459,7 @@ void solveFinger(const Model& model, Data& data, int f, const Eigen::Isometry3d&
     const double ratio = g.coupling_ratio;
     const bool on_family = std::abs(coupled[2] - ratio * coupled[1]) <= kTiny;
     // With bone markers their fit is the finger's estimator (step 5b), not this filter.
-    bool bone_fit = false;
-    if (model.params.solver.bone_markers) {
-      for (int k = 0; k < g.bone_marker_count; ++k)
-        bone_fit = bone_fit || data.usable[static_cast<std::size_t>(g.bone_marker[k])];
-    }
+    const bool bone_fit = model.params.solver.bone_markers && usableBoneMarkers(g, data) > 0;
     if (on_family && !bone_fit && model.params.continuity.flexion_noise > 0.0) {
       // The prior is about the published middle joint (what the frame's limits, constraints
       // and speed cap left), with the filter's variance.
@@ -474,8 +478,8 @@ void solveFinger(const Model& model, Data& data, int f, const Eigen::Isometry3d&
                (!model.params.constraints.joint_limits || (q1 >= g.lower[1] && q1 <= g.upper[1]));
         if (take) {
           filtered = true;
-          filter_lagging = std::abs(std::sqrt(std::norm(end)) - reach) >
-                           model.params.solver.converged_residual + 3.0 * reachNoise(model.params);
+          filter_lagging =
+              std::abs(std::sqrt(std::norm(end)) - reach) > filteredTipAllowance(model.params);
           coupled[0] = q1;
           coupled[1] = qf;
           coupled[2] = ratio * qf;
@@ -525,8 +529,7 @@ void solveFinger(const Model& model, Data& data, int f, const Eigen::Isometry3d&
   if (model.params.solver.bone_markers && g.bone_marker_count > 0 &&
       fitBoneMarkers(model, data, f, root_point, b, d, target, q, &s.coupling, &misfit)) {
     // The fit's solution stands for the finger; MISFIT says when its markers disagree.
-    for (int k = 0; k < g.bone_marker_count; ++k)
-      result.bone_markers += data.usable[static_cast<std::size_t>(g.bone_marker[k])] ? 1 : 0;
+    result.bone_markers = usableBoneMarkers(g, data);
     result.misfit = misfit;
     result.status = fabrik::Status::kConverged;
   }
