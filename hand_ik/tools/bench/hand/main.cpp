@@ -22,6 +22,7 @@
 #include <memory>
 #include <sstream>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <kdl/chainfksolverpos_recursive.hpp>
@@ -157,32 +158,35 @@ int main(int argc, char** argv) {
       for (const hh::FingerResult& r : pose.fingers) residuals.push_back(r.residual);
     }
   };
-  std::vector<double> t_tracker;
-  std::vector<double> r_tracker;
-  hh::TrackerParams fabrik_first;
-  fabrik_first.solver.run_fabrik_when_coupled = true;
-  runTracker(fabrik_first, t_tracker, r_tracker);
-  hh::TrackerParams coupled_first;  // the default
-  std::vector<double> t_fast;
-  std::vector<double> r_fast;
-  runTracker(coupled_first, t_fast, r_fast);
-  hh::TrackerParams palm_off;  // the default with each frame's palm fit as it is
-  palm_off.continuity.palm_acceleration = 0.0;
-  std::vector<double> t_palm_off;
-  std::vector<double> r_palm_off;
-  runTracker(palm_off, t_palm_off, r_palm_off);
-  hh::TrackerParams flexion_off;  // the default with each frame's coupled solution as it is
-  flexion_off.continuity.flexion_noise = 0.0;
-  std::vector<double> t_flexion_off;
-  std::vector<double> r_flexion_off;
-  runTracker(flexion_off, t_flexion_off, r_flexion_off);
-  // The default told that these frames are exact (~solver/marker_noise 1 um, the filters'
-  // measurement noise): what a user declares for synthetic data.
-  hh::TrackerParams exact;
-  exact.solver.marker_noise = 1e-6;
-  std::vector<double> t_exact;
-  std::vector<double> r_exact;
-  runTracker(exact, t_exact, r_exact);
+  // The tracker variants, timed one after the other on the same frames: the seed's order,
+  // the default and the default with one of its parts changed.
+  struct Variant {
+    const char* row;    // "Tracker::update, <row>"
+    const char* ratio;  // "ratio KDL / tracker (<ratio>)"
+    hh::TrackerParams params;
+    std::vector<double> times;
+    std::vector<double> residuals;
+  };
+  std::vector<Variant> variants;
+  auto add = [&](const char* row, const char* ratio, auto change) {
+    Variant v{row, ratio, hh::TrackerParams{}, {}, {}};
+    change(v.params);
+    variants.push_back(std::move(v));
+  };
+  add("FABRIK every frame", "FABRIK every frame",
+      [](hh::TrackerParams& p) { p.solver.run_fabrik_when_coupled = true; });
+  add("default", "default", [](hh::TrackerParams&) {});
+  // Each frame's palm fit as it is.
+  add("palm filter off", "palm filter off",
+      [](hh::TrackerParams& p) { p.continuity.palm_acceleration = 0.0; });
+  // Each frame's coupled solution as it is.
+  add("flexion filter off", "flexion filter off",
+      [](hh::TrackerParams& p) { p.continuity.flexion_noise = 0.0; });
+  // Told that these frames are exact (~solver/marker_noise 1 um, the filters' measurement
+  // noise): what a user declares for synthetic data.
+  add("declared exact", "declared exact, marker_noise 1 um",
+      [](hh::TrackerParams& p) { p.solver.marker_noise = 1e-6; });
+  for (Variant& v : variants) runTracker(v.params, v.times, v.residuals);
 
   // KDL LMA on the five finger chains of the same URDF.
   KDL::Tree tree;
@@ -235,49 +239,25 @@ int main(int argc, char** argv) {
     t_kdl.push_back(total);
   }
 
-  const Stats st = stats(t_tracker);
-  const Stats sf = stats(t_fast);
-  const Stats rf = stats(r_fast);
-  const Stats so = stats(t_palm_off);
-  const Stats ro = stats(r_palm_off);
-  const Stats sx = stats(t_flexion_off);
-  const Stats rx = stats(r_flexion_off);
-  const Stats se = stats(t_exact);
-  const Stats re = stats(r_exact);
   const Stats sk = stats(t_kdl);
-  const Stats rt = stats(r_tracker);
   const Stats rk = stats(r_kdl);
   std::printf("hand_ik_bench_hand: %d frames, %s, %d markers (%s)\n", frames, urdf_path.c_str(),
               model.markerCount(), map_path.c_str());
   std::printf("%-34s %10s %10s %10s | %12s %12s\n", "per frame (5 fingers)", "median us", "p99 us",
               "max us", "tip res med", "tip res max");
-  std::printf("%-34s %10.2f %10.2f %10.2f | %9.4f mm %9.4f mm\n",
-              "Tracker::update, FABRIK every frame", st.median * 1e6, st.p99 * 1e6, st.max * 1e6,
-              rt.median * 1e3, rt.max * 1e3);
-  std::printf("%-34s %10.2f %10.2f %10.2f | %9.4f mm %9.4f mm\n", "Tracker::update, default",
-              sf.median * 1e6, sf.p99 * 1e6, sf.max * 1e6, rf.median * 1e3, rf.max * 1e3);
-  std::printf("%-34s %10.2f %10.2f %10.2f | %9.4f mm %9.4f mm\n",
-              "Tracker::update, palm filter off", so.median * 1e6, so.p99 * 1e6, so.max * 1e6,
-              ro.median * 1e3, ro.max * 1e3);
-  std::printf("%-34s %10.2f %10.2f %10.2f | %9.4f mm %9.4f mm\n",
-              "Tracker::update, flexion filter off", sx.median * 1e6, sx.p99 * 1e6, sx.max * 1e6,
-              rx.median * 1e3, rx.max * 1e3);
-  std::printf("%-34s %10.2f %10.2f %10.2f | %9.4f mm %9.4f mm\n", "Tracker::update, declared exact",
-              se.median * 1e6, se.p99 * 1e6, se.max * 1e6, re.median * 1e3, re.max * 1e3);
-  std::printf("%-34s %10.2f %10.2f %10.2f | %9.4f mm %9.4f mm\n", "KDL ChainIkSolverPos_LMA x5",
-              sk.median * 1e6, sk.p99 * 1e6, sk.max * 1e6, rk.median * 1e3, rk.max * 1e3);
-  std::printf(
-      "ratio KDL / tracker (FABRIK every frame): median %.1fx, p99 %.1fx (KDL eps %.1e, given the "
-      "true "
-      "palm pose)\n",
-      sk.median / st.median, sk.p99 / st.p99, lma_eps);
-  std::printf("ratio KDL / tracker (default): median %.1fx, p99 %.1fx\n", sk.median / sf.median,
-              sk.p99 / sf.p99);
-  std::printf("ratio KDL / tracker (palm filter off): median %.1fx, p99 %.1fx\n",
-              sk.median / so.median, sk.p99 / so.p99);
-  std::printf("ratio KDL / tracker (flexion filter off): median %.1fx, p99 %.1fx\n",
-              sk.median / sx.median, sk.p99 / sx.p99);
-  std::printf("ratio KDL / tracker (declared exact, marker_noise 1 um): median %.1fx, p99 %.1fx\n",
-              sk.median / se.median, sk.p99 / se.p99);
+  auto row = [](const std::string& name, const Stats& t, const Stats& r) {
+    std::printf("%-34s %10.2f %10.2f %10.2f | %9.4f mm %9.4f mm\n", name.c_str(), t.median * 1e6,
+                t.p99 * 1e6, t.max * 1e6, r.median * 1e3, r.max * 1e3);
+  };
+  for (const Variant& v : variants)
+    row(std::string("Tracker::update, ") + v.row, stats(v.times), stats(v.residuals));
+  row("KDL ChainIkSolverPos_LMA x5", sk, rk);
+  for (std::size_t i = 0; i < variants.size(); ++i) {
+    const Stats t = stats(variants[i].times);
+    std::printf("ratio KDL / tracker (%s): median %.1fx, p99 %.1fx", variants[i].ratio,
+                sk.median / t.median, sk.p99 / t.p99);
+    if (i == 0) std::printf(" (KDL eps %.1e, given the true palm pose)", lma_eps);
+    std::printf("\n");
+  }
   return 0;
 }
