@@ -30,6 +30,8 @@ hand_ik_add_unit_test(test_hand_model hand/model_test.cpp LIBS hand_ik_core hand
 # KDL as an independent FK oracle: only this test links kdl_parser, never the core.
 hand_ik_add_ros_unit_test(test_hand_fk_kdl hand/fk_kdl_test.cpp LIBS hand_ik_core)
 hand_ik_add_unit_test(test_hand_calibration hand/calibration_test.cpp LIBS hand_ik_core)
+hand_ik_add_unit_test(test_hand_rigid_fit hand/rigid_fit_test.cpp
+  LIBS hand_ik_core hand_ik_test_support)
 
 # The tracker's parameter table: its fields, rules, and defaults against config/hand_ik.yaml
 # and README.

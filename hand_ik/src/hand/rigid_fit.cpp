@@ -1,10 +1,47 @@
 #include "hand_ik/hand/rigid_fit.hpp"
 
 #include <algorithm>
-
-#include <Eigen/SVD>
+#include <cmath>
+#include <limits>
 
 namespace hand_ik::hand {
+
+namespace {
+
+/// Determinant of the 3×3 submatrix of `m` on rows r[0..2] and columns c[0..2].
+double minor3(const Eigen::Matrix4d& m, const int* r, const int* c) noexcept {
+  return m(r[0], c[0]) * (m(r[1], c[1]) * m(r[2], c[2]) - m(r[1], c[2]) * m(r[2], c[1])) -
+         m(r[0], c[1]) * (m(r[1], c[0]) * m(r[2], c[2]) - m(r[1], c[2]) * m(r[2], c[0])) +
+         m(r[0], c[2]) * (m(r[1], c[0]) * m(r[2], c[1]) - m(r[1], c[1]) * m(r[2], c[0]));
+}
+
+/// The largest column of adj(N − λI): for λ an eigenvalue of the symmetric N, of
+/// multiplicity one, each column of that adjugate is the eigenvector q times
+/// (λ₂ − λ)(λ₃ − λ)(λ₄ − λ) qⱼ, so the largest is the best conditioned. Zero if none is
+/// nonzero.
+Eigen::Vector4d adjugateColumn(const Eigen::Matrix4d& n, double lambda) noexcept {
+  Eigen::Matrix4d m = n;
+  m.diagonal().array() -= lambda;
+  static constexpr int kOthers[4][3] = {{1, 2, 3}, {0, 2, 3}, {0, 1, 3}, {0, 1, 2}};
+  Eigen::Vector4d best = Eigen::Vector4d::Zero();
+  double best_norm = 0.0;
+  for (int j = 0; j < 4; ++j) {
+    Eigen::Vector4d col;
+    for (int i = 0; i < 4; ++i) {
+      // adj(M)ᵢⱼ = (−1)^{i+j} det(M without row j and column i).
+      const double sign = ((i + j) & 1) != 0 ? -1.0 : 1.0;
+      col(i) = sign * minor3(m, kOthers[j], kOthers[i]);
+    }
+    const double norm = col.squaredNorm();
+    if (norm > best_norm) {
+      best_norm = norm;
+      best = col;
+    }
+  }
+  return best;
+}
+
+}  // namespace
 
 bool fitRigid(const Eigen::Vector3d* a, const Eigen::Vector3d* b, int n,
               Eigen::Isometry3d& a_to_b) noexcept {
@@ -17,15 +54,73 @@ bool fitRigid(const Eigen::Vector3d* a, const Eigen::Vector3d* b, int n,
   }
   ca /= n;
   cb /= n;
-  Eigen::Matrix3d h = Eigen::Matrix3d::Zero();
-  for (int i = 0; i < n; ++i) h += (a[i] - ca) * (b[i] - cb).transpose();
-  const Eigen::JacobiSVD<Eigen::Matrix3d> svd(h, Eigen::ComputeFullU | Eigen::ComputeFullV);
-  const Eigen::Vector3d sv = svd.singularValues();
-  if (!(sv(1) > 1e-12 * std::max(1.0, sv(0)))) return false;
-  Eigen::Matrix3d d = Eigen::Matrix3d::Identity();
-  if ((svd.matrixV() * svd.matrixU().transpose()).determinant() < 0.0) d(2, 2) = -1.0;
+  // Cross-covariance S = Σ (aᵢ − ā)(bᵢ − b̄)ᵀ and the spreads Gₐ = Σ |aᵢ − ā|², G_b.
+  Eigen::Matrix3d s = Eigen::Matrix3d::Zero();
+  double spread = 0.0;
+  for (int i = 0; i < n; ++i) {
+    const Eigen::Vector3d da = a[i] - ca;
+    const Eigen::Vector3d db = b[i] - cb;
+    s.noalias() += da * db.transpose();
+    spread += da.squaredNorm() + db.squaredNorm();
+  }
+  // Horn's key matrix: qᵀ N q = Σ (R(q)(aᵢ − ā)) · (bᵢ − b̄) for a unit quaternion
+  // q = (w, x, y, z), so the optimal rotation is N's eigenvector of its largest eigenvalue.
+  const double sxx = s(0, 0), sxy = s(0, 1), sxz = s(0, 2);
+  const double syx = s(1, 0), syy = s(1, 1), syz = s(1, 2);
+  const double szx = s(2, 0), szy = s(2, 1), szz = s(2, 2);
+  Eigen::Matrix4d k;
+  k << sxx + syy + szz, syz - szy, szx - sxz, sxy - syx,  //
+      syz - szy, sxx - syy - szz, sxy + syx, szx + sxz,   //
+      szx - sxz, sxy + syx, -sxx + syy - szz, syz + szy,  //
+      sxy - syx, szx + sxz, syz + szy, -sxx - syy + szz;
+  // Its characteristic polynomial (trace 0): λ⁴ + c₂λ² + c₁λ + c₀ with c₂ = −2‖S‖²_F,
+  // c₁ = −8 det S, c₀ = det N. All four roots are real and the largest is at most
+  // (Gₐ + G_b)/2 (Cauchy–Schwarz), so Newton from there descends onto it monotonically
+  // (Theobald's QCP).
+  const double c2 = -2.0 * s.squaredNorm();
+  const double c1 = -8.0 * s.determinant();
+  const double c0 = k.determinant();
+  double lambda = 0.5 * spread;
+  for (int it = 0; it < 50; ++it) {
+    const double l2 = lambda * lambda;
+    const double p = (l2 + c2) * l2 + c1 * lambda + c0;
+    const double dp = (4.0 * l2 + 2.0 * c2) * lambda + c1;
+    const double step = p / dp;
+    // From above, an exact Newton step only descends: a step up (or none) is rounding.
+    if (!(step > 0.0)) break;
+    lambda -= step;
+    if (!(step > 1e-15 * std::abs(lambda))) break;
+  }
+  if (!std::isfinite(lambda)) return false;
+  // Collinear or coincident points leave the rotation about their line undetermined:
+  // S then has rank ≤ 1, and its cofactor matrix (whose Frobenius norm is
+  // √(σ₁²σ₂² + σ₁²σ₃² + σ₂²σ₃²) for S's singular values σ₁ ≥ σ₂ ≥ σ₃) vanishes. Refused
+  // when σ₂ ≲ 1e-12 max(1, σ₁) (σ in m²), a test that does not depend on how well λ
+  // converged (at a double eigenvalue Newton is only linear).
+  const double s_norm = s.norm();
+  const double cofactor_norm = std::sqrt(Eigen::Vector3d(s.row(1).cross(s.row(2))).squaredNorm() +
+                                         Eigen::Vector3d(s.row(2).cross(s.row(0))).squaredNorm() +
+                                         Eigen::Vector3d(s.row(0).cross(s.row(1))).squaredNorm());
+  if (!(cofactor_norm > 1e-12 * s_norm * std::max(1.0, s_norm))) return false;
+  // The eigenvector, from the adjugate. Near a double eigenvalue (σ₂ ± σ₃ ≪ σ₁) the
+  // polynomial gives λ only to about ε λ σ₁/(σ₂ ± σ₃), and the eigenvector's error is
+  // that over the gap. The Rayleigh quotient of a vector with error e is off by e² times
+  // the gap: a few rounds of quotient and adjugate reach the usual ε λ / gap. With a gap
+  // of order λ (any palm triangle) λ is already exact and no round runs.
+  Eigen::Vector4d best = adjugateColumn(k, lambda);
+  for (int round = 0; round < 3; ++round) {
+    const double norm = best.squaredNorm();
+    if (!(norm > 0.0)) return false;
+    const double rayleigh = best.dot(k * best) / norm;
+    if (!(std::abs(rayleigh - lambda) > 4.0 * std::numeric_limits<double>::epsilon() * lambda))
+      break;
+    lambda = rayleigh;
+    best = adjugateColumn(k, lambda);
+  }
+  if (!(best.squaredNorm() > 0.0)) return false;
+  const Eigen::Quaterniond q(best(0), best(1), best(2), best(3));
   Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
-  t.linear() = svd.matrixV() * d * svd.matrixU().transpose();
+  t.linear() = q.normalized().toRotationMatrix();
   t.translation() = cb - t.linear() * ca;
   if (!t.matrix().allFinite()) return false;
   a_to_b = t;

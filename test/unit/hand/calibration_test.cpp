@@ -736,19 +736,5 @@ TEST(Calibration, RealRecordingGivesAPlausibleHand) {
               0.0005);
 }
 
-TEST(Calibration, FitRigidRecoversAKnownTransform) {
-  Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
-  t.translate(Eigen::Vector3d(0.1, -0.4, 2.0));
-  t.rotate(Eigen::AngleAxisd(2.5, Eigen::Vector3d(0.3, -1, 0.2).normalized()));
-  const Eigen::Vector3d a[4] = {{0, 0, 0}, {0.05, 0, 0}, {0, 0.03, 0.01}, {0.02, 0.02, 0.04}};
-  Eigen::Vector3d b[4];
-  for (int i = 0; i < 4; ++i) b[i] = t * a[i];
-  Eigen::Isometry3d fit;
-  ASSERT_TRUE(fitRigid(a, b, 4, fit));
-  EXPECT_TRUE(fit.isApprox(t, 1e-12));
-  const Eigen::Vector3d line[3] = {{0, 0, 0}, {1, 0, 0}, {2, 0, 0}};
-  EXPECT_FALSE(fitRigid(line, line, 3, fit));
-}
-
 }  // namespace
 }  // namespace hand_ik::hand

@@ -1,7 +1,10 @@
 #pragma once
 /// The one rigid fit of hand_ik (tracker palm, labeller acquisition, calibration,
 /// evaluator): the rotation and translation (no scale) minimising sum |T a_i - b_i|^2 over
-/// n point pairs, by Kabsch's SVD of the cross-covariance, with the reflection removed.
+/// n point pairs (Kabsch's problem), solved as Horn's unit quaternion: the eigenvector of
+/// the largest eigenvalue of the 4×4 key matrix built from the cross-covariance, that
+/// eigenvalue by Newton on its characteristic polynomial (Theobald's QCP), the vector from
+/// the adjugate. The result is a rotation (never a reflection); docs/method.md, step 1.
 ///
 ///   Eigen::Isometry3d t;
 ///   if (hand_ik::hand::fitRigid(model_points, seen_points, n, t)) { ... }
