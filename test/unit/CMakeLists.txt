@@ -51,6 +51,9 @@ hand_ik_add_unit_test(test_hand_tracker_noise hand/tracker_noise_test.cpp LIBS h
 hand_ik_add_unit_test(test_hand_tracker_flexion_filter hand/tracker_flexion_filter_test.cpp LIBS hand_ik_core)
 hand_ik_add_unit_test(test_hand_tracker_palm hand/tracker_palm_test.cpp
                       LIBS hand_ik_core hand_ik_test_support)
+# The palm filter's measurement model: the tracker's private model.
+target_include_directories(test_hand_tracker_palm PRIVATE
+  ${CMAKE_CURRENT_SOURCE_DIR}/../../hand_ik/src/hand)
 # The replay test's simulated recording through the tracker directly (no ROS pipeline):
 # frames and ground truth from the simulator's core (hand_ik_tools_common, which uses rosbag).
 hand_ik_add_unit_test(test_hand_tracker_sim hand/tracker_sim_test.cpp

@@ -11,6 +11,7 @@
 
 #include "hand_ik/hand/tracker.hpp"
 #include "support/alloc_counter.hpp"
+#include "tracker/model.hpp"
 #include "tracker_test_util.hpp"
 
 namespace hand_ik::hand::test {
@@ -73,6 +74,60 @@ TEST(PalmFilter, ReducesTheRigidFitsNoiseOnAStillHand) {
     std::printf("%s: finger-root RMS error %.3f mm from the fit, %.3f mm filtered (ratio %.2f)\n",
                 layout.c_str(), raw * 1e3, filtered * 1e3, filtered / raw);
     EXPECT_LT(filtered, 0.7 * raw) << layout;  // measured 0.58 (seed), 0.52 (glove)
+  }
+}
+
+// The filter's measurement model is the scatter of what it measures: steps 1-2's refined
+// palm (the markers' fit refined with the five CGA joints built from the same markers),
+// filter off, over noisy frames of a still hand. Per principal axis the rotation's std and
+// the centroid's are within 10 % of the model's; the three markers' own fit (σ²/J, the
+// joints left out) would understate the glove's rotation noise, which is printed beside.
+TEST(PalmFilter, MeasurementModelIsTheRefinedFitsScatter) {
+  for (const std::string layout : {"seed", "glove"}) {
+    const HandModel model = loadModel("right", layout);
+    const TrackerParams params = withPalmFilter(0.0);
+    const tracker::Model internal(model, params);
+    Tracker tracker(model, params);
+    HandData data(model);
+    const Eigen::Isometry3d truth = rootPose(0.0);
+    fk(model, openPose(), truth, data);
+    std::mt19937 rng(17);
+    std::normal_distribution<double> n(0.0, params.solver.marker_noise);
+    Eigen::Vector3d angle_var = Eigen::Vector3d::Zero();
+    double centroid_var = 0.0;
+    int count = 0;
+    for (int i = 0; i < 4000; ++i) {
+      MarkerFrame frame = frameFrom(model, data, 0.01 * i);
+      for (int m = 0; m < model.markerCount(); ++m)
+        frame.position[m] += Eigen::Vector3d(n(rng), n(rng), n(rng));
+      const HandPose& pose = tracker.update(frame);
+      ASSERT_NE(pose.status, FrameStatus::kHold) << i;
+      const Eigen::AngleAxisd e(truth.linear().transpose() * pose.root.linear());
+      const Eigen::Vector3d in_axes = internal.palm_axes.transpose() * (e.angle() * e.axis());
+      angle_var += in_axes.cwiseAbs2();
+      centroid_var +=
+          (pose.root * internal.palm_centroid - truth * internal.palm_centroid).squaredNorm() / 3.0;
+      ++count;
+    }
+    // The three markers' fit alone: σ² / J_k about the same axes.
+    Eigen::Matrix3d inertia = Eigen::Matrix3d::Zero();
+    for (const Eigen::Vector3d& m : model.palm().marker_position) {
+      const Eigen::Vector3d r = m - internal.palm_centroid;
+      inertia += r.squaredNorm() * Eigen::Matrix3d::Identity() - r * r.transpose();
+    }
+    for (int k = 0; k < 3; ++k) {
+      const double measured = std::sqrt(angle_var[k] / count);
+      const double modelled = internal.palm_angle_sigma[static_cast<std::size_t>(k)];
+      const Eigen::Vector3d axis = internal.palm_axes.col(k);
+      const double markers_only = params.solver.marker_noise / std::sqrt(axis.dot(inertia * axis));
+      std::printf("%s axis %d: rotation std %.4f rad measured, %.4f modelled, %.4f markers only\n",
+                  layout.c_str(), k, measured, modelled, markers_only);
+      EXPECT_NEAR(measured / modelled, 1.0, 0.1) << layout << " axis " << k;
+    }
+    const double measured = std::sqrt(centroid_var / count);
+    std::printf("%s centroid: std %.3f mm measured, %.3f mm modelled\n", layout.c_str(),
+                measured * 1e3, internal.palm_position_sigma * 1e3);
+    EXPECT_NEAR(measured / internal.palm_position_sigma, 1.0, 0.1) << layout;
   }
 }
 

@@ -127,27 +127,52 @@ TEST(Accuracy, SelfCollisionNeverAddsViolations) {
 // frame's rigid fit (palm_acceleration 0): on the glove's grasps, whose three closely spaced
 // palm markers turn every finger root, it lowers the joint-centre error and the spurious
 // jumps; on the swings (the wrist at up to 18 m/s^2, beyond the filter's model) it is no
-// worse, the gate restarting it where the palm moves faster than it admits.
+// worse, the gate restarting it where the palm moves faster than it admits. The seed
+// layout's spurious jumps are switches of the coupled solve's side, which move by a few
+// when anything upstream moves by a little (seed_swing: 13-17 for palm accelerations of
+// 0.4-0.6 m/s^2): the swings are judged over three simulator seeds, summed.
 TEST(Accuracy, PalmFilterHelpsTheGloveAndIsNoWorseOnFastPalmMotion) {
   const fs::path work = fs::path(::testing::TempDir()) / "hand_ik_accuracy_palm";
   hand_ik::hand::TrackerParams off_params;
   off_params.continuity.palm_acceleration = 0.0;
   ASSERT_GT(hand_ik::hand::TrackerParams{}.continuity.palm_acceleration, 0.0);
-  for (const auto& s : hand_ik::tools::standardScenarios("")) {
-    if (s.name != "glove_grasp" && s.name != "seed_swing" && s.name != "glove_swing") continue;
-    const auto on = hand_ik::tools::runScenario(s, hand_ik::hand::TrackerParams{}, work.string());
-    const auto off = hand_ik::tools::runScenario(s, off_params, work.string());
-    const auto& ron = on.report.rows[hand_ik::tools::kOverallRow];
-    const auto& roff = off.report.rows[hand_ik::tools::kOverallRow];
-    std::cout << s.name << ": joint-centre RMSE " << ron.joint_centre_error.rms() * 1e3
-              << " mm filtered, " << roff.joint_centre_error.rms() * 1e3 << " mm off; spurious "
-              << ron.spurious_jumps << " / " << roff.spurious_jumps << "\n";
-    EXPECT_LE(ron.joint_centre_error.rms(), roff.joint_centre_error.rms()) << s.name;
-    EXPECT_LE(ron.spurious_jumps, roff.spurious_jumps) << s.name;
-    if (s.name == "glove_grasp") {
-      // measured 1.13 against 1.58 mm, 0 against 6 spurious jumps
-      EXPECT_LT(ron.joint_centre_error.rms(), 0.85 * roff.joint_centre_error.rms());
-      EXPECT_LT(2 * ron.spurious_jumps, roff.spurious_jumps);
+  for (const auto& standard : hand_ik::tools::standardScenarios("")) {
+    if (standard.name != "glove_grasp" && standard.name != "seed_swing" &&
+        standard.name != "glove_swing")
+      continue;
+    const bool swing = standard.name != "glove_grasp";
+    double on_square = 0.0;
+    double off_square = 0.0;
+    double on_frames = 0.0;
+    double off_frames = 0.0;
+    std::size_t on_spurious = 0;
+    std::size_t off_spurious = 0;
+    for (std::uint64_t seed = 1; seed <= (swing ? 3u : 1u); ++seed) {
+      auto s = standard;
+      s.seed = seed;
+      const auto on = hand_ik::tools::runScenario(s, hand_ik::hand::TrackerParams{}, work.string());
+      const auto off = hand_ik::tools::runScenario(s, off_params, work.string());
+      const auto& ron = on.report.rows[hand_ik::tools::kOverallRow];
+      const auto& roff = off.report.rows[hand_ik::tools::kOverallRow];
+      std::cout << s.name << " seed " << seed << ": joint-centre RMSE "
+                << ron.joint_centre_error.rms() * 1e3 << " mm filtered, "
+                << roff.joint_centre_error.rms() * 1e3 << " mm off; spurious " << ron.spurious_jumps
+                << " / " << roff.spurious_jumps << "\n";
+      on_square += std::pow(ron.joint_centre_error.rms(), 2) * static_cast<double>(on.frames);
+      off_square += std::pow(roff.joint_centre_error.rms(), 2) * static_cast<double>(off.frames);
+      on_frames += static_cast<double>(on.frames);
+      off_frames += static_cast<double>(off.frames);
+      on_spurious += ron.spurious_jumps;
+      off_spurious += roff.spurious_jumps;
+    }
+    const double on_rms = std::sqrt(on_square / on_frames);
+    const double off_rms = std::sqrt(off_square / off_frames);
+    EXPECT_LE(on_rms, off_rms) << standard.name;
+    EXPECT_LE(on_spurious, off_spurious) << standard.name;
+    if (!swing) {
+      // measured 1.09 against 1.58 mm, 0 against 6 spurious jumps
+      EXPECT_LT(on_rms, 0.85 * off_rms);
+      EXPECT_LT(2 * on_spurious, off_spurious);
     }
   }
   fs::remove_all(work);
@@ -156,7 +181,7 @@ TEST(Accuracy, PalmFilterHelpsTheGloveAndIsNoWorseOnFastPalmMotion) {
 // The tracker issue's glove goal: hand_ik_bench_accuracy's glove_grasp (the glove's 13
 // markers, its *_middle markers used; natural grasps, DIP/PIP drawn per finger and keyframe
 // in [0.3, 1]) within 1.2 mm joint-centre RMSE, no constraint violated, no spurious jump
-// (measured 1.13 mm, 0). Under the coupling prior's former 0.9 rad spread it was 1.30 mm with
+// (measured 1.09 mm, 0). Under the coupling prior's former 0.9 rad spread it was 1.25 mm with
 // 2 spurious jumps (docs/method.md, "Bone markers"): the prior is what the glove's markers
 // leave the distal joint to. The goal's largest error, 6 mm, is missed (7.9 mm) and printed.
 TEST(Accuracy, GloveGraspsMeetTheGoal) {

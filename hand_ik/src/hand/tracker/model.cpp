@@ -15,6 +15,7 @@
 
 #include "constraints.hpp"
 #include "hand_ik/cga/cga.hpp"
+#include "palm.hpp"
 
 namespace hand_ik::hand::tracker {
 
@@ -53,30 +54,6 @@ Model::Model(const HandModel& model, const TrackerParams& p) : hand(model), para
   if (palm_normal.z() < 0.0) palm_normal = -palm_normal;  // dorsal
   const Vec3 marker_centroid = (m0 + m1 + m2) / 3.0;
   palm_centroid = marker_centroid;
-  {
-    // The rigid fit's first-order covariance for isotropic marker noise σ: σ²/N for the
-    // centroid, σ² J⁻¹ for the rotation, J = Σ (|r|² I − r rᵀ) the markers' inertia about
-    // their centroid.
-    Eigen::Matrix3d inertia = Eigen::Matrix3d::Zero();
-    for (const Vec3& m : {m0, m1, m2}) {
-      const Vec3 r = m - marker_centroid;
-      inertia += r.squaredNorm() * Eigen::Matrix3d::Identity() - r * r.transpose();
-    }
-    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(inertia);
-    palm_axes = eig.eigenvectors();
-    if (palm_axes.determinant() < 0.0) palm_axes.col(2) = -palm_axes.col(2);
-    const double sigma = p.solver.marker_noise;
-    palm_position_sigma = sigma / std::sqrt(3.0);
-    for (int k = 0; k < 3; ++k)
-      palm_angle_sigma[static_cast<std::size_t>(k)] = sigma / std::sqrt(eig.eigenvalues()[k]);
-    // The rotation's lever: where the fingers hang from the palm, not where the markers
-    // happen to be glued (the glove's three sit close together).
-    double lever2 = 0.0;
-    for (int f = 0; f < kFingers; ++f)
-      lever2 += (model.finger(fingerAt(f)).joint_position[1] - marker_centroid).squaredNorm();
-    palm_lever = std::sqrt(lever2 / kFingers);
-  }
-
   const int pairs[3][2] = {{0, 1}, {0, 2}, {1, 2}};
   for (int f = 0; f < kFingers; ++f) {
     const FingerModel& fm = model.finger(fingerAt(f));
@@ -261,6 +238,32 @@ Model::Model(const HandModel& model, const TrackerParams& p) : hand(model), para
     }
     require(c.setReferenceDirection(g.forward), "finger " + fname + " reference direction");
     chain[f] = c;
+  }
+
+  {
+    // The palm filter's measurement model: steps 1-2's refined fit (the three markers and
+    // the five joints constructed from them), its first-order covariance for isotropic
+    // marker noise σ (palmFitCovariance), the rotation about its principal axes and the
+    // centroid per axis (the mean of its three variances).
+    Eigen::Matrix3d rotation;
+    Eigen::Matrix3d centroid;
+    require(palmFitCovariance(*this, rotation, centroid),
+            "the palm markers' rigid fit fails at the model's pose");
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(rotation);
+    palm_axes = eig.eigenvectors();
+    if (palm_axes.determinant() < 0.0) palm_axes.col(2) = -palm_axes.col(2);
+    const double sigma = p.solver.marker_noise;
+    palm_position_sigma = sigma * std::sqrt(centroid.trace() / 3.0);
+    for (int k = 0; k < 3; ++k)
+      palm_angle_sigma[static_cast<std::size_t>(k)] =
+          sigma * std::sqrt(std::max(eig.eigenvalues()[k], 0.0));
+    require(palm_position_sigma > 0.0 && palm_angle_sigma[0] > 0.0,
+            "the palm fit's noise model is degenerate (~solver/marker_noise and the palm markers)");
+    // The rotation's lever: where the fingers hang from the palm, not where the markers
+    // happen to be glued (the glove's three sit close together).
+    double lever2 = 0.0;
+    for (int f = 0; f < kFingers; ++f) lever2 += (finger[f].root - palm_centroid).squaredNorm();
+    palm_lever = std::sqrt(lever2 / kFingers);
   }
 
   // Thumb plane (step 3): the seed's plane through the index MCP is the plane containing

@@ -88,6 +88,21 @@ bool fitPalm(const Model& model, const Data& data, Eigen::Isometry3d& root) noex
   return root.matrix().allFinite();
 }
 
+bool palmJointPair(const Model& model, int f, int k, const Vec3& p, const Vec3& q,
+                   const Eigen::Isometry3d& root, Vec3& first, Vec3& second) noexcept {
+  const FingerGeometry& g = model.finger[f];
+  const Vec3 n = root.linear() * model.palm_normal;
+  // Φj: the palm plane Φx moved along its normal by the joint's skin offset.
+  const double d = n.dot(root * model.palm_centroid) + g.plane_offset;
+  const cga::Circle c =
+      cga::meet(cga::sphere(p, g.sphere_radius[k][0]), cga::sphere(q, g.sphere_radius[k][1]));
+  const cga::Split b = cga::split(cga::meet(c, cga::plane(n, d)));
+  if (b.kind != cga::SplitKind::kReal && b.kind != cga::SplitKind::kTangent) return false;
+  first = b.first;
+  second = b.second;
+  return true;
+}
+
 Eigen::Vector3d palmJoint(const Model& model, const Data& data, int f,
                           const Eigen::Isometry3d& root) noexcept {
   const FingerGeometry& g = model.finger[f];
@@ -103,25 +118,83 @@ Eigen::Vector3d palmJoint(const Model& model, const Data& data, int f,
   if (k == 3) return predicted;
   const Vec3 p = data.measured[static_cast<std::size_t>(palm.marker[g.palm_pair[k][0]])];
   const Vec3 q = data.measured[static_cast<std::size_t>(palm.marker[g.palm_pair[k][1]])];
-  const Vec3 n = root.linear() * model.palm_normal;
-  // Φj: the palm plane Φx moved along its normal by the joint's skin offset.
-  const double d = n.dot(root * model.palm_centroid) + g.plane_offset;
-  const cga::Circle c =
-      cga::meet(cga::sphere(p, g.sphere_radius[k][0]), cga::sphere(q, g.sphere_radius[k][1]));
-  const cga::Split b = cga::split(cga::meet(c, cga::plane(n, d)));
-  if (b.kind != cga::SplitKind::kReal && b.kind != cga::SplitKind::kTangent) return predicted;
+  Vec3 first;
+  Vec3 second;
+  if (!palmJointPair(model, f, k, p, q, root, first, second)) return predicted;
   Vec3 chosen;
   const FingerState& s = data.state[f];
   if (s.valid) {
-    chosen =
-        (b.first - s.root).squaredNorm() <= (b.second - s.root).squaredNorm() ? b.first : b.second;
+    chosen = (first - s.root).squaredNorm() <= (second - s.root).squaredNorm() ? first : second;
   } else {
-    const double side_first = (b.first - p).cross(q - p).dot(n) >= 0.0 ? 1.0 : -1.0;
-    chosen = side_first == g.handedness[k] ? b.first : b.second;
+    const Vec3 n = root.linear() * model.palm_normal;
+    const double side_first = (first - p).cross(q - p).dot(n) >= 0.0 ? 1.0 : -1.0;
+    chosen = side_first == g.handedness[k] ? first : second;
   }
   if (!finite(chosen) || (chosen - predicted).norm() > model.params.numerics.palm_joint_tolerance)
     return predicted;
   return chosen;
+}
+
+namespace {
+
+/// Steps 1-2 with every marker usable and every joint constructed (pair 0, the point
+/// nearer the rigid fit's, as a tracked joint is): the refined hand_root pose.
+bool refinedPalm(const Model& model, const std::array<Vec3, kPalmMarkers>& seen,
+                 Eigen::Isometry3d& root) noexcept {
+  const PalmModel& palm = model.hand.palm();
+  Eigen::Isometry3d fit = Eigen::Isometry3d::Identity();
+  if (!fitRigid(palm.marker_position.data(), seen.data(), kPalmMarkers, fit)) return false;
+  std::array<Vec3, kPalmMarkers + kFingers> from;
+  std::array<Vec3, kPalmMarkers + kFingers> to;
+  for (int k = 0; k < kPalmMarkers; ++k) {
+    from[static_cast<std::size_t>(k)] = palm.marker_position[k];
+    to[static_cast<std::size_t>(k)] = seen[static_cast<std::size_t>(k)];
+  }
+  for (int f = 0; f < kFingers; ++f) {
+    const FingerGeometry& g = model.finger[f];
+    const Vec3 predicted = fit * g.root;
+    Vec3 first = predicted;
+    Vec3 second = predicted;
+    if (!palmJointPair(model, f, 0, seen[static_cast<std::size_t>(g.palm_pair[0][0])],
+                       seen[static_cast<std::size_t>(g.palm_pair[0][1])], fit, first, second))
+      first = second = predicted;
+    from[static_cast<std::size_t>(kPalmMarkers + f)] = g.root;
+    to[static_cast<std::size_t>(kPalmMarkers + f)] =
+        (first - predicted).squaredNorm() <= (second - predicted).squaredNorm() ? first : second;
+  }
+  root = fit;
+  return fitRigid(from.data(), to.data(), kPalmMarkers + kFingers, root);
+}
+
+}  // namespace
+
+bool palmFitCovariance(const Model& model, Eigen::Matrix3d& rotation,
+                       Eigen::Matrix3d& centroid) noexcept {
+  const PalmModel& palm = model.hand.palm();
+  constexpr double kStep = 1e-6;  // m
+  Eigen::Isometry3d base = Eigen::Isometry3d::Identity();
+  if (!refinedPalm(model, palm.marker_position, base)) return false;
+  rotation.setZero();
+  centroid.setZero();
+  for (int m = 0; m < kPalmMarkers; ++m) {
+    for (int axis = 0; axis < 3; ++axis) {
+      Vec3 angle[2];
+      Vec3 centre[2];
+      for (int side = 0; side < 2; ++side) {
+        std::array<Vec3, kPalmMarkers> seen = palm.marker_position;
+        seen[static_cast<std::size_t>(m)][axis] += side == 0 ? kStep : -kStep;
+        Eigen::Isometry3d root = base;
+        if (!refinedPalm(model, seen, root)) return false;
+        angle[side] = logRotation(base.linear().transpose() * root.linear());
+        centre[side] = root * model.palm_centroid;
+      }
+      const Vec3 da = (angle[0] - angle[1]) / (2.0 * kStep);
+      const Vec3 dc = (centre[0] - centre[1]) / (2.0 * kStep);
+      rotation += da * da.transpose();
+      centroid += dc * dc.transpose();
+    }
+  }
+  return rotation.allFinite() && centroid.allFinite();
 }
 
 void filterPalm(const Model& model, Data& data, bool three_markers,
