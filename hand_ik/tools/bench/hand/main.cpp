@@ -2,7 +2,8 @@
 // layout: five fingertips, hand root, two palm markers) vs the same per-frame problem solved
 // by orocos KDL's ChainIkSolverPos_LMA on the five finger chains of the same URDF
 // (hand_root -> marker_<f>_tip, position-only task weights (1,1,1,0,0,0)), warm-started from
-// the previous frame's solution. Both run on the same frames in the same process; the ratio
+// the previous frame's solution. Both run on the same frames in the same process, frame by
+// frame in turn (a rotating order), so that the machine's clock changes reach all alike; the ratio
 // of the medians is the figure to quote (docs/benchmarks.md).
 //
 // Frames: forward kinematics of the URDF along a smooth 100 Hz motion (palm moving and
@@ -144,22 +145,9 @@ int main(int argc, char** argv) {
     }
   }
 
-  // The tracker: FABRIK every frame then the coupled solve (the seed's order), and the
-  // default (coupled solve first, FABRIK only as its fallback).
-  auto runTracker = [&](const hh::TrackerParams& params, std::vector<double>& times,
-                        std::vector<double>& residuals) {
-    hh::Tracker tracker(model, params);
-    times.reserve(input.size());
-    for (int i = 0; i < frames; ++i) {
-      const auto t0 = Clock::now();
-      const hh::HandPose& pose = tracker.update(input[i]);
-      const auto t1 = Clock::now();
-      times.push_back(std::chrono::duration<double>(t1 - t0).count());
-      for (const hh::FingerResult& r : pose.fingers) residuals.push_back(r.residual);
-    }
-  };
-  // The tracker variants, timed one after the other on the same frames: the seed's order,
-  // the default and the default with one of its parts changed.
+  // The tracker variants on the same frames: the seed's order (FABRIK every frame, then the
+  // coupled solve), the default (the coupled solve first, FABRIK only as its fallback) and
+  // the default with one of its parts changed.
   struct Variant {
     const char* row;    // "Tracker::update, <row>"
     const char* ratio;  // "ratio KDL / tracker (<ratio>)"
@@ -186,7 +174,6 @@ int main(int argc, char** argv) {
   // noise): what a user declares for synthetic data.
   add("declared exact", "declared exact, marker_noise 1 um",
       [](hh::TrackerParams& p) { p.solver.marker_noise = 1e-6; });
-  for (Variant& v : variants) runTracker(v.params, v.times, v.residuals);
 
   // KDL LMA on the five finger chains of the same URDF.
   KDL::Tree tree;
@@ -217,10 +204,22 @@ int main(int argc, char** argv) {
     k.q = KDL::JntArray(k.chain.getNrOfJoints());
     for (unsigned j = 0; j < k.q.rows(); ++j) k.q(j) = 0.3;  // same start as the tracker
   }
+  // Interleaved: each frame goes to every tracker variant and to KDL, in an order that
+  // rotates from frame to frame, so that a change of the machine's clock during the run
+  // (seen here: KDL 100-130 us on the same frames from run to run) reaches every solver
+  // alike and the ratios of their medians stay the figures to quote.
+  std::vector<std::unique_ptr<hh::Tracker>> trackers;
+  for (Variant& v : variants) {
+    trackers.push_back(std::make_unique<hh::Tracker>(model, v.params));
+    v.times.reserve(input.size());
+    v.residuals.reserve(input.size() * hh::kFingers);
+  }
   std::vector<double> t_kdl;
   std::vector<double> r_kdl;
+  t_kdl.reserve(input.size());
+  r_kdl.reserve(input.size() * hh::kFingers);
   KDL::JntArray out;
-  for (int i = 0; i < frames; ++i) {
+  auto solveKdl = [&](int i) {
     const Eigen::Isometry3d to_root = roots[i].inverse();
     double total = 0.0;
     for (FingerKdl& k : fingers) {
@@ -237,6 +236,23 @@ int main(int argc, char** argv) {
       r_kdl.push_back((reached.p - target.p).Norm());
     }
     t_kdl.push_back(total);
+  };
+  auto solveTracker = [&](std::size_t v, int i) {
+    const auto t0 = Clock::now();
+    const hh::HandPose& pose = trackers[v]->update(input[i]);
+    const auto t1 = Clock::now();
+    variants[v].times.push_back(std::chrono::duration<double>(t1 - t0).count());
+    for (const hh::FingerResult& r : pose.fingers) variants[v].residuals.push_back(r.residual);
+  };
+  const std::size_t solvers = variants.size() + 1;  // the variants, then KDL
+  for (int i = 0; i < frames; ++i) {
+    for (std::size_t k = 0; k < solvers; ++k) {
+      const std::size_t which = (k + static_cast<std::size_t>(i)) % solvers;
+      if (which == variants.size())
+        solveKdl(i);
+      else
+        solveTracker(which, i);
+    }
   }
 
   const Stats sk = stats(t_kdl);
