@@ -93,7 +93,7 @@ void TrackerParams::validate() const {
     check(info, std::string("TrackerParams::numerics.") + info.path, value);
   };
   const Numerics& n = numerics;
-  numeric(I::atLeast("coupling_samples", 1), n.coupling_samples);
+  numeric(I::inRange("coupling_samples", 1, kMaxCouplingSamples, ""), n.coupling_samples);
   numeric(I::atLeast("coupling_max_iterations", 1), n.coupling_max_iterations);
   numeric(I::positive("coupling_tolerance", "m"), n.coupling_tolerance);
   numeric(I::atLeast("collision_max_iterations", 0), n.collision_max_iterations);

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <complex>
 #include <cstdio>
 #include <limits>
 #include <random>
@@ -240,6 +241,51 @@ TEST(TrackerConstraints, AbductionProjectionIsTheExactWeightedProjection) {
     for (int f = 0; f < kFingers; ++f) EXPECT_EQ(again[f], a[f]) << trial;
   }
   EXPECT_GE(moved, 30);  // the draws mostly violate something: the test sees the solver work
+}
+
+// The coupled solve's grid is tabulated at construction (FingerGeometry::grid_reach,
+// peak_cell_reach): each entry is bit for bit the reach the solve computed on its own, for
+// every finger of both hands and a finer and a coarser grid; more intervals than the table
+// holds are refused, naming the setting.
+TEST(TrackerConstraints, CoupledSolveTablesAreItsOwnReaches) {
+  for (const std::string side : {"right", "left"}) {
+    const HandModel hand = loadModel(side, "seed");
+    for (int samples : {1, 16, kMaxCouplingSamples}) {
+      TrackerParams p;
+      p.numerics.coupling_samples = samples;
+      const tracker::Model model(hand, p);
+      for (int f = 0; f < kFingers; ++f) {
+        const tracker::FingerGeometry& g = model.finger[f];
+        ASSERT_TRUE(g.coupled_ok) << side << " finger " << f;
+        const double lo = g.coupled_lo;
+        const double hi = g.coupled_hi;
+        auto reach = [&](double q) {
+          std::complex<double> dv;
+          return std::abs(tracker::coupledEnd(model, f, g.coupling_ratio, q, dv));
+        };
+        for (int i = 0; i <= samples; ++i) {
+          const double q = i == 0 ? lo : lo + (hi - lo) * static_cast<double>(i) / samples;
+          EXPECT_EQ(g.grid_reach[static_cast<std::size_t>(i)], reach(q))
+              << side << " finger " << f << " node " << i;
+        }
+        const double step = (hi - lo) / samples;
+        EXPECT_EQ(g.peak_cell_reach[0], reach(g.peak_flexion));
+        EXPECT_EQ(g.peak_cell_reach[1], reach(std::max(lo, g.peak_flexion - step)));
+        EXPECT_EQ(g.peak_cell_reach[2], reach(std::min(hi, g.peak_flexion + step)));
+        // The peak is the largest reach of the range.
+        for (int i = 0; i <= samples; ++i)
+          EXPECT_LE(g.grid_reach[static_cast<std::size_t>(i)], g.peak_reach + 1e-12);
+      }
+    }
+    TrackerParams too_fine;
+    too_fine.numerics.coupling_samples = kMaxCouplingSamples + 1;
+    try {
+      const tracker::Model model(hand, too_fine);
+      ADD_FAILURE() << "coupling_samples " << too_fine.numerics.coupling_samples << " accepted";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("coupling_samples"), std::string::npos) << e.what();
+    }
+  }
 }
 
 TEST(TrackerConstraints, TransdigitalLimitsHoldExactlyUnderTheSpeedCap) {

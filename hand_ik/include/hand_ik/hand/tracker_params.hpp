@@ -29,6 +29,9 @@ namespace hand_ik::hand {
 
 /// Largest TrackerParams::Continuity::prediction_window (solved frames kept per finger).
 inline constexpr int kMaxPredictionWindow = 16;
+/// The coupled solve's grid (Numerics::coupling_samples) is tabulated per finger at
+/// construction: at most this many intervals.
+inline constexpr int kMaxCouplingSamples = 64;
 
 struct TrackerParams {
   /// `~solver/...`: the per-finger solve and what a converged finger claims.
@@ -199,8 +202,9 @@ struct TrackerParams {
   /// Internal numerical settings: not physical parameters of the hand, not loaded from ROS
   /// (docs/method.md, "Code shape"). Kept settable for tests and tools.
   struct Numerics {
-    /// The coupled solve brackets its solutions on a grid of this many PIP intervals, then
-    /// refines each by safeguarded Newton (iterations; tolerance in m on the reach).
+    /// The coupled solve brackets its solutions on a grid of this many PIP intervals (at
+    /// most kMaxCouplingSamples), then refines each by safeguarded Newton (iterations;
+    /// tolerance in m on the reach).
     int coupling_samples{16};
     int coupling_max_iterations{30};
     double coupling_tolerance{1e-7};

@@ -23,16 +23,10 @@ bool coupledSolve(const Model& model, const Data& data, int f, double target_x, 
   // DIP = ratio q. |V| does not depend on the MCP flexion.
   auto chainEnd = [&](double q, C& dv) { return coupledEnd(model, f, ratio, q, dv); };
   // The coupled solution is searched within the URDF flexion ranges (coupling is itself a
-  // physiological model), with or without joint_limits.
-  double lo = g.lower[2];
-  double hi = g.upper[2];
-  if (ratio > 0.0) {
-    lo = std::max(lo, g.lower[3] / ratio);
-    hi = std::min(hi, g.upper[3] / ratio);
-  } else if (g.lower[3] > 0.0 || g.upper[3] < 0.0) {
-    return false;
-  }
-  if (!(lo <= hi)) return false;
+  // physiological model), with or without joint_limits (FingerGeometry::coupled_lo, hi).
+  if (!g.coupled_ok) return false;
+  const double lo = g.coupled_lo;
+  const double hi = g.coupled_hi;
   const double reach = std::hypot(target_x, target_y);
   C dv;
   auto h = [&](double q) { return std::abs(chainEnd(q, dv)) - reach; };
@@ -60,7 +54,8 @@ bool coupledSolve(const Model& model, const Data& data, int f, double target_x, 
   const double slack = model.params.constraints.coupling_reach_slack;
   const bool straight_at_limit = lo >= 0.0;
   const bool first = !std::isfinite(q_predicted) || (straight_at_limit && branch == 0);
-  const double h_lo = h(lo);
+  // |V| at the grid's nodes and the peak's cell: the model's table.
+  const double h_lo = g.grid_reach[0] - reach;
   // Branch hysteresis (index..little; docs/method.md): a finger on the rising side stays
   // there against marker noise (its candidates first) until the filtered target is nearer
   // than the straight reach by more than the slack, or the finger has been taken off the
@@ -71,7 +66,7 @@ bool coupledSolve(const Model& model, const Data& data, int f, double target_x, 
   const bool hysteresis = straight_at_limit;
   int side = hysteresis ? branch : 0;
   if (hysteresis && !first && std::isfinite(filtered_reach) && side > 0) {
-    if (std::abs(chainEnd(lo, dv)) - filtered_reach > slack ||
+    if (g.grid_reach[0] - filtered_reach > slack ||
         off_side > model.params.constraints.branch_hold_time)
       side = -1;
     if (filtered_reach >= g.peak_reach - model.params.constraints.branch_peak_margin) side = 0;
@@ -159,7 +154,7 @@ bool coupledSolve(const Model& model, const Data& data, int f, double target_x, 
   double ha = h_lo;
   for (int i = 1; i <= samples; ++i) {
     const double qb = lo + (hi - lo) * static_cast<double>(i) / samples;
-    const double hb = h(qb);
+    const double hb = g.grid_reach[static_cast<std::size_t>(i)] - reach;
     if ((ha <= 0.0 && hb >= 0.0) || (ha >= 0.0 && hb <= 0.0)) {
       const double q = refine(qa, ha, qb, hb);
       add(q, model.params.solver.stop.tolerance, rising(q) ? 1 : -1, kCoupled);
@@ -173,7 +168,7 @@ bool coupledSolve(const Model& model, const Data& data, int f, double target_x, 
   const double q_peak = g.peak_flexion;
   const double cell_lo = std::max(lo, q_peak - step);
   const double cell_hi = std::min(hi, q_peak + step);
-  const double h_top = h(q_peak);
+  const double h_top = g.peak_cell_reach[0] - reach;
   if (h_top > 0.0) {
     auto have = [&](double a, double b) {
       for (int k = 0; k < n; ++k) {
@@ -182,8 +177,8 @@ bool coupledSolve(const Model& model, const Data& data, int f, double target_x, 
       }
       return false;
     };
-    const double h_cell_lo = h(cell_lo);
-    const double h_cell_hi = h(cell_hi);
+    const double h_cell_lo = g.peak_cell_reach[1] - reach;
+    const double h_cell_hi = g.peak_cell_reach[2] - reach;
     if (h_cell_lo < 0.0 && !have(cell_lo, q_peak))
       add(refine(cell_lo, h_cell_lo, q_peak, h_top), model.params.solver.stop.tolerance, 1,
           kCoupled);
@@ -219,8 +214,7 @@ bool coupledSolve(const Model& model, const Data& data, int f, double target_x, 
   if (straight_at_limit && h_lo > slack &&
       model.params.constraints.straight_distal_hyperextension && g.lower[3] < 0.0 &&
       std::isfinite(rest_reach) &&
-      std::abs(std::abs(chainEnd(lo, dv)) - rest_reach) <=
-          model.params.constraints.straight_rest_band &&
+      std::abs(g.grid_reach[0] - rest_reach) <= model.params.constraints.straight_rest_band &&
       std::isfinite(q_previous) && q_previous <= g.peak_flexion) {
     double a = g.lower[3];
     double b = 0.0;

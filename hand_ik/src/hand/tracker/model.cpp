@@ -163,6 +163,22 @@ Model::Model(const HandModel& model, const TrackerParams& p) : hand(model), para
         g.reach_span = std::max(g.peak_reach - std::abs(g.length[0] + closed_tip), 1e-3);
         g.direction_span = std::max(std::abs(closed_direction - open_direction), 1e-2);
       }
+      // The coupled solve's range and its tables (the same expressions as its search, so
+      // that a tabulated |V| is the value it would compute).
+      g.coupled_ok = lo <= hi && (ratio > 0.0 || (g.lower[3] <= 0.0 && g.upper[3] >= 0.0));
+      g.coupled_lo = lo;
+      g.coupled_hi = hi;
+      if (g.coupled_ok) {
+        const int samples = p.numerics.coupling_samples;
+        for (int i = 0; i <= samples; ++i) {
+          const double q = i == 0 ? lo : lo + (hi - lo) * static_cast<double>(i) / samples;
+          g.grid_reach[static_cast<std::size_t>(i)] = reachAt(q);
+        }
+        const double step = (hi - lo) / samples;
+        g.peak_cell_reach[0] = reachAt(g.peak_flexion);
+        g.peak_cell_reach[1] = reachAt(std::max(lo, g.peak_flexion - step));
+        g.peak_cell_reach[2] = reachAt(std::min(hi, g.peak_flexion + step));
+      }
     }
 
     // Step 2 pairs, best conditioned first: distance of the joint from the line pq.

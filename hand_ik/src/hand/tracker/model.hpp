@@ -44,6 +44,16 @@ struct FingerGeometry {
   /// coupled PIP range, and the PIP angle of it (the coupled solve's reach peak).
   double peak_flexion{0.0};
   double peak_reach{0.0};
+  /// The coupled solve's PIP range [coupled_lo, coupled_hi] (the URDF flexion ranges of PIP
+  /// and DIP = ratio PIP; empty: coupled_ok false) and, tabulated once because they depend
+  /// on the finger only, the reach |V(q)| at its grid's nodes qᵢ = lo + (hi − lo) i / N
+  /// (N = Numerics::coupling_samples) and at the peak's cell (peak_flexion and one grid step
+  /// either side, clamped to the range).
+  bool coupled_ok{false};
+  double coupled_lo{0.0};
+  double coupled_hi{0.0};
+  std::array<double, kMaxCouplingSamples + 1> grid_reach{};
+  double peak_cell_reach[3]{};  ///< at q_peak, max(lo, q_peak − step), min(hi, q_peak + step)
   /// Markers on the flexing bones besides the tip marker (TrackerParams::Solver::bone_markers):
   /// model marker index, chain bone (0 root-mid, 1 mid-distal, 2 distal), and the marker
   /// at rest relative to that bone's proximal joint in the rest finger plane, as
