@@ -1,5 +1,7 @@
 #include "hand_ik/hand/rigid_fit.hpp"
 
+#include <Eigen/Eigenvalues>
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -56,12 +58,14 @@ bool fitRigid(const Eigen::Vector3d* a, const Eigen::Vector3d* b, int n,
   cb /= n;
   // Cross-covariance S = Σ (aᵢ − ā)(bᵢ − b̄)ᵀ and the spreads Gₐ = Σ |aᵢ − ā|², G_b.
   Eigen::Matrix3d s = Eigen::Matrix3d::Zero();
-  double spread = 0.0;
+  double spread_a = 0.0;
+  double spread_b = 0.0;
   for (int i = 0; i < n; ++i) {
     const Eigen::Vector3d da = a[i] - ca;
     const Eigen::Vector3d db = b[i] - cb;
     s.noalias() += da * db.transpose();
-    spread += da.squaredNorm() + db.squaredNorm();
+    spread_a += da.squaredNorm();
+    spread_b += db.squaredNorm();
   }
   // Horn's key matrix: qᵀ N q = Σ (R(q)(aᵢ − ā)) · (bᵢ − b̄) for a unit quaternion
   // q = (w, x, y, z), so the optimal rotation is N's eigenvector of its largest eigenvalue.
@@ -73,14 +77,23 @@ bool fitRigid(const Eigen::Vector3d* a, const Eigen::Vector3d* b, int n,
       syz - szy, sxx - syy - szz, sxy + syx, szx + sxz,   //
       szx - sxz, sxy + syx, -sxx + syy - szz, syz + szy,  //
       sxy - syx, szx + sxz, syz + szy, -sxx - syy + szz;
-  // Its characteristic polynomial (trace 0): λ⁴ + c₂λ² + c₁λ + c₀ with c₂ = −2‖S‖²_F,
-  // c₁ = −8 det S, c₀ = det N. All four roots are real and the largest is at most
-  // (Gₐ + G_b)/2 (Cauchy–Schwarz), so Newton from there descends onto it monotonically
+  // Collinear or coincident points leave the rotation about their line undetermined:
+  // S then has rank ≤ 1, and its cofactor matrix (whose Frobenius norm is
+  // √(σ₁²σ₂² + σ₁²σ₃² + σ₂²σ₃²) for S's singular values σ₁ ≥ σ₂ ≥ σ₃) vanishes. Refused
+  // when σ₂ ≲ 1e-12 max(1, σ₁) (σ in m²).
+  const double s_norm = s.norm();
+  const double cofactor_norm = std::sqrt(Eigen::Vector3d(s.row(1).cross(s.row(2))).squaredNorm() +
+                                         Eigen::Vector3d(s.row(2).cross(s.row(0))).squaredNorm() +
+                                         Eigen::Vector3d(s.row(0).cross(s.row(1))).squaredNorm());
+  if (!(cofactor_norm > 1e-12 * s_norm * std::max(1.0, s_norm))) return false;
+  // Its characteristic polynomial (trace 0): P(λ) = λ⁴ + c₂λ² + c₁λ + c₀ with
+  // c₂ = −2‖S‖²_F, c₁ = −8 det S, c₀ = det N. All four roots are real and the largest is at
+  // most √(Gₐ G_b) (Cauchy–Schwarz), so Newton from there descends onto it monotonically
   // (Theobald's QCP).
   const double c2 = -2.0 * s.squaredNorm();
   const double c1 = -8.0 * s.determinant();
   const double c0 = k.determinant();
-  double lambda = 0.5 * spread;
+  double lambda = std::sqrt(spread_a * spread_b);
   for (int it = 0; it < 50; ++it) {
     const double l2 = lambda * lambda;
     const double p = (l2 + c2) * l2 + c1 * lambda + c0;
@@ -91,31 +104,35 @@ bool fitRigid(const Eigen::Vector3d* a, const Eigen::Vector3d* b, int n,
     lambda -= step;
     if (!(step > 1e-15 * std::abs(lambda))) break;
   }
-  if (!std::isfinite(lambda)) return false;
-  // Collinear or coincident points leave the rotation about their line undetermined:
-  // S then has rank ≤ 1, and its cofactor matrix (whose Frobenius norm is
-  // √(σ₁²σ₂² + σ₁²σ₃² + σ₂²σ₃²) for S's singular values σ₁ ≥ σ₂ ≥ σ₃) vanishes. Refused
-  // when σ₂ ≲ 1e-12 max(1, σ₁) (σ in m²), a test that does not depend on how well λ
-  // converged (at a double eigenvalue Newton is only linear).
-  const double s_norm = s.norm();
-  const double cofactor_norm = std::sqrt(Eigen::Vector3d(s.row(1).cross(s.row(2))).squaredNorm() +
-                                         Eigen::Vector3d(s.row(2).cross(s.row(0))).squaredNorm() +
-                                         Eigen::Vector3d(s.row(0).cross(s.row(1))).squaredNorm());
-  if (!(cofactor_norm > 1e-12 * s_norm * std::max(1.0, s_norm))) return false;
-  // The eigenvector, from the adjugate. Near a double eigenvalue (σ₂ ± σ₃ ≪ σ₁) the
-  // polynomial gives λ only to about ε λ σ₁/(σ₂ ± σ₃), and the eigenvector's error is
-  // that over the gap. The Rayleigh quotient of a vector with error e is off by e² times
-  // the gap: a few rounds of quotient and adjugate reach the usual ε λ / gap. With a gap
-  // of order λ (any palm triangle) λ is already exact and no round runs.
-  Eigen::Vector4d best = adjugateColumn(k, lambda);
-  for (int round = 0; round < 3; ++round) {
-    const double norm = best.squaredNorm();
-    if (!(norm > 0.0)) return false;
-    const double rayleigh = best.dot(k * best) / norm;
-    if (!(std::abs(rayleigh - lambda) > 4.0 * std::numeric_limits<double>::epsilon() * lambda))
-      break;
-    lambda = rayleigh;
+  // P′(λ₁) = (λ₁ − λ₂)(λ₁ − λ₃)(λ₁ − λ₄): the gaps to the other eigenvalues. The polynomial
+  // gives λ₁ to about ε λ₁⁴ / P′(λ₁), and the adjugate's eigenvector is off by that over
+  // the gap. Well separated (P′ ≥ 10⁻³ λ₁³: every palm triangle), the adjugate's largest
+  // column is the eigenvector, and a Rayleigh-quotient round (its error e gives the
+  // quotient's e² gap) runs only while the quotient still moves λ₁ by more than 4ε λ₁.
+  // Otherwise (a thin set, or a repeated λ₁ of a symmetric one, where any vector of the
+  // eigenspace is optimal) the 4×4 symmetric eigensolver decides.
+  const double l1 = std::abs(lambda);
+  const double gaps = (4.0 * lambda * lambda + 2.0 * c2) * lambda + c1;
+  Eigen::Vector4d best = Eigen::Vector4d::Zero();
+  bool solved = false;
+  if (std::isfinite(lambda) && gaps > 1e-3 * l1 * l1 * l1) {
     best = adjugateColumn(k, lambda);
+    for (int round = 0; round < 3; ++round) {
+      const double norm = best.squaredNorm();
+      if (!(norm > 0.0)) break;
+      const double rayleigh = best.dot(k * best) / norm;
+      if (!(std::abs(rayleigh - lambda) > 4.0 * std::numeric_limits<double>::epsilon() * l1)) {
+        solved = true;
+        break;
+      }
+      lambda = rayleigh;
+      best = adjugateColumn(k, lambda);
+    }
+  }
+  if (!solved) {
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix4d> eig(k);
+    if (eig.info() != Eigen::Success) return false;
+    best = eig.eigenvectors().col(3);  // eigenvalues ascending
   }
   if (!(best.squaredNorm() > 0.0)) return false;
   const Eigen::Quaterniond q(best(0), best(1), best(2), best(3));

@@ -7,6 +7,7 @@
 #include <Eigen/SVD>
 #include <limits>
 #include <random>
+#include <utility>
 #include <vector>
 
 #include "hand_ik/hand/rigid_fit.hpp"
@@ -150,6 +151,77 @@ TEST(FitRigid, RefusesUndeterminedSetsAndLeavesTheOutputUnchanged) {
   for (int i = 0; i < 3; ++i) thin_moved[i] = t * thin[i];
   ASSERT_TRUE(fitRigid(thin, thin_moved, 3, fit));
   EXPECT_LT((fit.linear() - t.linear()).cwiseAbs().maxCoeff(), 1e-8);
+}
+
+// Thin sets (a line of length L with its middle point moved off it by rel·L), exact data:
+// accepted down to the collinearity threshold and never rolled about the line (a roll by
+// π would be an error of order 1); accurate to 1e-6 while rel ≥ 5e-5. Near a double
+// eigenvalue the polynomial's root is too coarse for the adjugate, and the 4×4
+// eigensolver takes over.
+TEST(FitRigid, ThinSetsAreNotRolledAboutTheirLine) {
+  std::mt19937 rng(5);
+  for (double length : {0.03, 0.1, 3.0}) {
+    for (double rel : {1e-3, 1e-4, 5e-5, 1e-5, 1e-6}) {
+      for (int rep = 0; rep < 50; ++rep) {
+        const std::vector<Eigen::Vector3d> a = {
+            {0, 0, 0}, {length / 2, rel * length, 0}, {length, 0, 0}};
+        const Eigen::Isometry3d t = randomPose(rng, 3.0 * (rep + 0.5) / 50.0);
+        std::vector<Eigen::Vector3d> b;
+        for (const auto& x : a) b.push_back(t * x);
+        Eigen::Isometry3d fit;
+        if (!fitRigid(a.data(), b.data(), 3, fit)) {
+          // Only below the collinearity threshold: σ₂ ≲ 1e-12 m².
+          EXPECT_LT(rel * rel * length * length, 1e-11) << length << " " << rel;
+          continue;
+        }
+        const double error = (fit.linear() - t.linear()).cwiseAbs().maxCoeff();
+        EXPECT_LT(error, 1e-2) << "L " << length << " rel " << rel << " rep " << rep;
+        if (rel >= 5e-5) {
+          EXPECT_LT(error, 1e-6) << "L " << length << " rel " << rel;
+        }
+      }
+    }
+  }
+}
+
+// Sets whose best rotation is not unique (λ₁ repeated: the eigenspace's every vector is
+// optimal): fitted, with a cost no higher than the oracle's.
+TEST(FitRigid, SymmetricSetsGetAnOptimalRotation) {
+  const double c = 1.0 / std::sqrt(3.0);
+  const std::vector<Eigen::Vector3d> tetra = {{c, c, c}, {c, -c, -c}, {-c, c, -c}, {-c, -c, c}};
+  std::vector<Eigen::Vector3d> inverted;
+  for (const auto& x : tetra) inverted.push_back(-x);
+  const std::vector<Eigen::Vector3d> axes = {{1, 0, 0},  {-1, 0, 0}, {0, 2, 0},
+                                             {0, -2, 0}, {0, 0, 3},  {0, 0, -3}};
+  std::vector<Eigen::Vector3d> mirrored;
+  for (auto x : axes) mirrored.push_back(Eigen::Vector3d(-x.x(), x.y(), x.z()) * 0.5);
+  std::vector<Eigen::Vector3d> axes_scaled;
+  for (const auto& x : axes) axes_scaled.push_back(0.5 * x);
+  for (const auto& [a, b] : {std::pair{tetra, inverted}, std::pair{axes_scaled, mirrored}}) {
+    Eigen::Isometry3d fit;
+    ASSERT_TRUE(fitRigid(a.data(), b.data(), static_cast<int>(a.size()), fit));
+    EXPECT_NEAR(fit.linear().determinant(), 1.0, 1e-12);
+    EXPECT_LE(cost(fit, a, b), cost(kabsch(a, b), a, b) + 1e-12);
+  }
+}
+
+// Point sets of very different spread (a rigid fit of a set onto a copy a million times
+// smaller): Newton starts at √(Gₐ G_b), not the far looser (Gₐ + G_b)/2, and converges.
+TEST(FitRigid, SetsOfVeryDifferentSpreadConverge) {
+  std::mt19937 rng(9);
+  std::normal_distribution<double> g(0.0, 1.0);
+  for (int rep = 0; rep < 20; ++rep) {
+    const Eigen::Isometry3d t = randomPose(rng, 2.0);
+    std::vector<Eigen::Vector3d> a;
+    std::vector<Eigen::Vector3d> b;
+    for (int i = 0; i < 5; ++i) {
+      a.emplace_back(g(rng), g(rng), g(rng));
+      b.push_back(t.translation() + 1e-6 * (t.linear() * a.back()));
+    }
+    Eigen::Isometry3d fit;
+    ASSERT_TRUE(fitRigid(a.data(), b.data(), 5, fit));
+    EXPECT_LT((fit.linear() - t.linear()).cwiseAbs().maxCoeff(), 1e-9) << rep;
+  }
 }
 
 TEST(FitRigid, DoesNotAllocate) {

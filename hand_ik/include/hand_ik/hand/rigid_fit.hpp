@@ -4,7 +4,8 @@
 /// n point pairs (Kabsch's problem), solved as Horn's unit quaternion: the eigenvector of
 /// the largest eigenvalue of the 4×4 key matrix built from the cross-covariance, that
 /// eigenvalue by Newton on its characteristic polynomial (Theobald's QCP), the vector from
-/// the adjugate. The result is a rotation (never a reflection); docs/method.md, step 1.
+/// the adjugate, or from the 4×4 symmetric eigensolver where that eigenvalue is (nearly)
+/// repeated. The result is a rotation (never a reflection); docs/method.md, step 1.
 ///
 ///   Eigen::Isometry3d t;
 ///   if (hand_ik::hand::fitRigid(model_points, seen_points, n, t)) { ... }
