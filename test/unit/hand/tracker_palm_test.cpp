@@ -9,6 +9,8 @@
 #include <cstdio>
 #include <random>
 
+#include <Eigen/Eigenvalues>
+
 #include "hand_ik/hand/tracker.hpp"
 #include "support/alloc_counter.hpp"
 #include "tracker/model.hpp"
@@ -79,8 +81,8 @@ TEST(PalmFilter, ReducesTheRigidFitsNoiseOnAStillHand) {
 
 // The filter's measurement model is the scatter of what it measures: steps 1-2's refined
 // palm (the markers' fit refined with the five CGA joints built from the same markers),
-// filter off, over noisy frames of a still hand. Per principal axis the rotation's std and
-// the centroid's are within 10 % of the model's; the three markers' own fit (σ²/J, the
+// filter off, over noisy frames of a still hand. About each principal axis the rotation's
+// std and the centroid's are within 10 % of the model's; the three markers' own fit (σ²/J, the
 // joints left out) would understate the glove's rotation noise, which is printed beside.
 TEST(PalmFilter, MeasurementModelIsTheRefinedFitsScatter) {
   for (const std::string layout : {"seed", "glove"}) {
@@ -94,7 +96,7 @@ TEST(PalmFilter, MeasurementModelIsTheRefinedFitsScatter) {
     std::mt19937 rng(17);
     std::normal_distribution<double> n(0.0, params.solver.marker_noise);
     Eigen::Vector3d angle_var = Eigen::Vector3d::Zero();
-    double centroid_var = 0.0;
+    Eigen::Matrix3d centroid_scatter = Eigen::Matrix3d::Zero();
     int count = 0;
     for (int i = 0; i < 4000; ++i) {
       MarkerFrame frame = frameFrom(model, data, 0.01 * i);
@@ -105,8 +107,10 @@ TEST(PalmFilter, MeasurementModelIsTheRefinedFitsScatter) {
       const Eigen::AngleAxisd e(truth.linear().transpose() * pose.root.linear());
       const Eigen::Vector3d in_axes = internal.palm_axes.transpose() * (e.angle() * e.axis());
       angle_var += in_axes.cwiseAbs2();
-      centroid_var +=
-          (pose.root * internal.palm_centroid - truth * internal.palm_centroid).squaredNorm() / 3.0;
+      // The centroid's error in hand_root axes, where the model's covariance is.
+      const Eigen::Vector3d dc = truth.linear().transpose() * (pose.root * internal.palm_centroid -
+                                                               truth * internal.palm_centroid);
+      centroid_scatter += dc * dc.transpose();
       ++count;
     }
     // The three markers' fit alone: σ² / J_k about the same axes.
@@ -124,10 +128,16 @@ TEST(PalmFilter, MeasurementModelIsTheRefinedFitsScatter) {
                   layout.c_str(), k, measured, modelled, markers_only);
       EXPECT_NEAR(measured / modelled, 1.0, 0.1) << layout << " axis " << k;
     }
-    const double measured = std::sqrt(centroid_var / count);
-    std::printf("%s centroid: std %.3f mm measured, %.3f mm modelled\n", layout.c_str(),
-                measured * 1e3, internal.palm_position_sigma * 1e3);
-    EXPECT_NEAR(measured / internal.palm_position_sigma, 1.0, 0.1) << layout;
+    // The centroid about the principal axes of its modelled covariance.
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> centroid(internal.palm_centroid_cov);
+    for (int k = 0; k < 3; ++k) {
+      const Eigen::Vector3d axis = centroid.eigenvectors().col(k);
+      const double measured = std::sqrt(axis.dot(centroid_scatter * axis) / count);
+      const double modelled = std::sqrt(centroid.eigenvalues()[k]);
+      std::printf("%s centroid axis %d: std %.3f mm measured, %.3f mm modelled\n", layout.c_str(),
+                  k, measured * 1e3, modelled * 1e3);
+      EXPECT_NEAR(measured / modelled, 1.0, 0.1) << layout << " centroid axis " << k;
+    }
   }
 }
 

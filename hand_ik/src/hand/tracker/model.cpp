@@ -259,8 +259,8 @@ Model::Model(const HandModel& model, const TrackerParams& p) : hand(model), para
   {
     // The palm filter's measurement model: steps 1-2's refined fit (the three markers and
     // the five joints constructed from them), its first-order covariance for isotropic
-    // marker noise σ (palmFitCovariance), the rotation about its principal axes and the
-    // centroid per axis (the mean of its three variances).
+    // marker noise σ (palmFitCovariance): the rotation about its principal axes, the
+    // centroid's full covariance (the filter reads it along the world axes each frame).
     Eigen::Matrix3d rotation;
     Eigen::Matrix3d centroid;
     require(palmFitCovariance(*this, rotation, centroid),
@@ -269,11 +269,11 @@ Model::Model(const HandModel& model, const TrackerParams& p) : hand(model), para
     palm_axes = eig.eigenvectors();
     if (palm_axes.determinant() < 0.0) palm_axes.col(2) = -palm_axes.col(2);
     const double sigma = p.solver.marker_noise;
-    palm_position_sigma = sigma * std::sqrt(centroid.trace() / 3.0);
+    palm_centroid_cov = sigma * sigma * centroid;
     for (int k = 0; k < 3; ++k)
       palm_angle_sigma[static_cast<std::size_t>(k)] =
           sigma * std::sqrt(std::max(eig.eigenvalues()[k], 0.0));
-    require(palm_position_sigma > 0.0 && palm_angle_sigma[0] > 0.0,
+    require(palm_centroid_cov.trace() > 0.0 && palm_angle_sigma[0] > 0.0,
             "the palm fit's noise model is degenerate (~solver/marker_noise and the palm markers)");
     // The rotation's lever: where the fingers hang from the palm, not where the markers
     // happen to be glued (the glove's three sit close together).

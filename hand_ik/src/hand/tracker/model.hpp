@@ -91,14 +91,15 @@ struct Model {
   bool thumb_plane_through_index_mcp{false};
   Vec3 palm_normal{Vec3::UnitZ()};   ///< marker plane in hand_root, dorsal
   Vec3 palm_centroid{Vec3::Zero()};  ///< of the palm markers in hand_root
-  /// The palm filter's measurement model (docs/method.md, "Palm filter"): the principal
-  /// axes of the palm markers about their centroid (columns, hand_root), the rigid fit's
-  /// standard deviation of the centroid (m, per axis) and of the rotation about each axis
-  /// (rad), both from ~solver/marker_noise, and the lever ℓ (m) of its rotation: the finger
-  /// roots' RMS distance from the centroid, so that an angular acceleration a / ℓ moves the
-  /// roots by a (~continuity/palm_acceleration).
+  /// The palm filter's measurement model (docs/method.md, "Palm filter"), steps 1-2's
+  /// refined fit's first-order covariance for ~solver/marker_noise (palmFitCovariance):
+  /// the principal axes of its rotation's covariance (columns, hand_root) and the standard
+  /// deviation about each (rad), the covariance of the palm-marker centroid (m², hand_root
+  /// axes), and the lever ℓ (m) of the rotation: the finger roots' RMS distance from the
+  /// centroid, so that an angular acceleration a / ℓ moves the roots by a
+  /// (~continuity/palm_acceleration).
   Eigen::Matrix3d palm_axes{Eigen::Matrix3d::Identity()};
-  double palm_position_sigma{0.0};
+  Eigen::Matrix3d palm_centroid_cov{Eigen::Matrix3d::Zero()};
   std::array<double, 3> palm_angle_sigma{};
   double palm_lever{0.0};
 };

@@ -211,7 +211,9 @@ void filterPalm(const Model& model, Data& data, bool three_markers,
   PalmFilter& after = data.frame.palm;
   const Vec3 zc = root * model.palm_centroid;
   const Eigen::Matrix3d zr = root.linear();
-  const double sp = model.palm_position_sigma;
+  // The centroid's measurement variance along each world axis: the model's covariance
+  // turned with the fitted palm (its diagonal; the axes are filtered one by one).
+  const Eigen::Matrix3d centroid_cov = zr * model.palm_centroid_cov * zr.transpose();
   auto restart = [&]() {
     // (Re)start from the fit, the rates unknown: their variance that of a palm at 2 m/s
     // and 2 m/s over its lever.
@@ -223,7 +225,7 @@ void filterPalm(const Model& model, Data& data, bool three_markers,
     const double w = kRateSpread / std::max(model.palm_lever, 1e-3);
     for (int k = 0; k < 3; ++k) {
       const double sa = model.palm_angle_sigma[static_cast<std::size_t>(k)];
-      after.cov[static_cast<std::size_t>(k)] = {sp * sp, 0.0, kRateSpread * kRateSpread};
+      after.cov[static_cast<std::size_t>(k)] = {centroid_cov(k, k), 0.0, kRateSpread * kRateSpread};
       after.cov[static_cast<std::size_t>(k + 3)] = {sa * sa, 0.0, w * w};
     }
   };
@@ -238,7 +240,7 @@ void filterPalm(const Model& model, Data& data, bool three_markers,
     double x = before.position[i] + before.velocity[i] * dt;
     double v = before.velocity[i];
     consistent = consistent && constantVelocityStep(x, v, after.cov[static_cast<std::size_t>(i)],
-                                                    dt, accel, zc[i], sp * sp);
+                                                    dt, accel, zc[i], centroid_cov(i, i));
     after.position[i] = x;
     after.velocity[i] = v;
   }
