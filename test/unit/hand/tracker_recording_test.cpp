@@ -276,9 +276,9 @@ TEST(TrackerRecording, PhysiologicalConstraintsHoldOnTheRealRecording) {
 // calibration writes (config/urdf/hand_right_qualisys_subject.urdf; step 6 fits the
 // markers' offsets, step 6b their skin slides): every visible tip stays within 1 mm (goal:
 // >= 99.5 % of frames), and each *_middle marker's residual against the published pose.
-// Goal: <= 2 mm RMS. Met by thumb..ring, missed by the little finger (measured 1.63 / 1.83 /
-// 1.23 / 1.98 / 2.18 mm; rigid on their bones, with calibration's --no-skin-slide, 3.79 /
-// 1.87 / 1.30 / 4.19 / 7.45 mm): its angle about the MCP axis is not determined by the
+// Goal: <= 2 mm RMS. Met by thumb..ring, missed by the little finger (measured 1.62 / 1.83 /
+// 1.24 / 1.99 / 2.18 mm; rigid on their bones, with calibration's --no-skin-slide, 3.79 /
+// 1.88 / 1.32 / 4.18 / 7.44 mm): its angle about the MCP axis is not determined by the
 // recording (calibration step 6 warns); 2.10 mm under a 0.9 rad coupling prior
 // (docs/method.md, "Bone markers"). Asserted: the goal
 // where met, the measured figure (+0.1 mm) where not, so that a regression shows.
@@ -311,7 +311,7 @@ TEST(TrackerRecording, MiddleMarkersFittedWithTheCalibratedOffsets) {
 // The same (calibration step 6b fitting each *_middle marker's skin slide, the default) with
 // the bone markers' noise at the 3 mm their calibrated model then leaves, and the coupling
 // prior at 0.9 rad: every *_middle residual meets the goal, <= 2 mm RMS (measured 1.44 / 1.41 /
-// 0.87 / 1.73 / 1.90 mm), every visible tip within 1 mm. Under the shipped 0.3 rad prior the little
+// 0.88 / 1.73 / 1.91 mm), every visible tip within 1 mm. Under the shipped 0.3 rad prior the little
 // finger's is 2.13 mm (docs/method.md, "Bone markers"). hand_ik_bench_accuracy's real_glove with
 // this subject and these settings counts 9 jumps, 5 of them spurious (docs/hand_model.md, "Skin
 // slide").
