@@ -93,12 +93,14 @@ bool fitRigid(const Eigen::Vector3d* a, const Eigen::Vector3d* b, int n,
   const double c2 = -2.0 * s.squaredNorm();
   const double c1 = -8.0 * s.determinant();
   const double c0 = k.determinant();
+  auto poly = [&](double l) {
+    const double l2 = l * l;
+    return (l2 + c2) * l2 + c1 * l + c0;
+  };
+  auto slope = [&](double l) { return (4.0 * (l * l) + 2.0 * c2) * l + c1; };
   double lambda = std::sqrt(spread_a * spread_b);
   for (int it = 0; it < 50; ++it) {
-    const double l2 = lambda * lambda;
-    const double p = (l2 + c2) * l2 + c1 * lambda + c0;
-    const double dp = (4.0 * l2 + 2.0 * c2) * lambda + c1;
-    const double step = p / dp;
+    const double step = poly(lambda) / slope(lambda);
     // From above, an exact Newton step only descends: a step up (or none) is rounding.
     if (!(step > 0.0)) break;
     lambda -= step;
@@ -112,7 +114,7 @@ bool fitRigid(const Eigen::Vector3d* a, const Eigen::Vector3d* b, int n,
   // Otherwise (a thin set, or a repeated λ₁ of a symmetric one, where any vector of the
   // eigenspace is optimal) the 4×4 symmetric eigensolver decides.
   const double l1 = std::abs(lambda);
-  const double gaps = (4.0 * lambda * lambda + 2.0 * c2) * lambda + c1;
+  const double gaps = slope(lambda);
   Eigen::Vector4d best = Eigen::Vector4d::Zero();
   bool solved = false;
   if (std::isfinite(lambda) && gaps > 1e-3 * l1 * l1 * l1) {

@@ -16,11 +16,13 @@
 namespace hand_ik::hand {
 namespace {
 
-Eigen::Isometry3d kabsch(const std::vector<Eigen::Vector3d>& a,
-                         const std::vector<Eigen::Vector3d>& b) {
+/// The oracle's centroids and cross-covariance Σ (aᵢ − ā)(bᵢ − b̄)ᵀ.
+Eigen::Matrix3d crossCovariance(const std::vector<Eigen::Vector3d>& a,
+                                const std::vector<Eigen::Vector3d>& b, Eigen::Vector3d& ca,
+                                Eigen::Vector3d& cb) {
   const int n = static_cast<int>(a.size());
-  Eigen::Vector3d ca = Eigen::Vector3d::Zero();
-  Eigen::Vector3d cb = Eigen::Vector3d::Zero();
+  ca = Eigen::Vector3d::Zero();
+  cb = Eigen::Vector3d::Zero();
   for (int i = 0; i < n; ++i) {
     ca += a[i];
     cb += b[i];
@@ -29,6 +31,14 @@ Eigen::Isometry3d kabsch(const std::vector<Eigen::Vector3d>& a,
   cb /= n;
   Eigen::Matrix3d h = Eigen::Matrix3d::Zero();
   for (int i = 0; i < n; ++i) h += (a[i] - ca) * (b[i] - cb).transpose();
+  return h;
+}
+
+Eigen::Isometry3d kabsch(const std::vector<Eigen::Vector3d>& a,
+                         const std::vector<Eigen::Vector3d>& b) {
+  Eigen::Vector3d ca;
+  Eigen::Vector3d cb;
+  const Eigen::Matrix3d h = crossCovariance(a, b, ca, cb);
   const Eigen::JacobiSVD<Eigen::Matrix3d> svd(h, Eigen::ComputeFullU | Eigen::ComputeFullV);
   Eigen::Matrix3d d = Eigen::Matrix3d::Identity();
   if ((svd.matrixV() * svd.matrixU().transpose()).determinant() < 0.0) d(2, 2) = -1.0;
@@ -90,13 +100,9 @@ TEST(FitRigid, AgreesWithKabschOnRandomSets) {
           EXPECT_LE(c_fit, c_oracle + 1e-12 * (1.0 + c_oracle) * scale * scale)
               << "n " << n << " scale " << scale << " noise " << noise << " rep " << rep;
           // The singular values of the covariance decide uniqueness.
-          Eigen::Matrix3d h = Eigen::Matrix3d::Zero();
-          Eigen::Vector3d ca = Eigen::Vector3d::Zero(), cb = Eigen::Vector3d::Zero();
-          for (int i = 0; i < n; ++i) {
-            ca += a[i] / n;
-            cb += b[i] / n;
-          }
-          for (int i = 0; i < n; ++i) h += (a[i] - ca) * (b[i] - cb).transpose();
+          Eigen::Vector3d ca;
+          Eigen::Vector3d cb;
+          const Eigen::Matrix3d h = crossCovariance(a, b, ca, cb);
           const Eigen::Vector3d sv = Eigen::JacobiSVD<Eigen::Matrix3d>(h).singularValues();
           const double det = h.determinant();
           const double gap = det >= 0.0 ? sv(1) + sv(2) : sv(1) - sv(2);

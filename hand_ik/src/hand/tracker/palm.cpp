@@ -137,6 +137,32 @@ Eigen::Vector3d palmJoint(const Model& model, const Data& data, int f,
 
 namespace {
 
+/// Step 2's refinement: the rigid fit, model → seen, of the usable palm markers (slot
+/// order) and the five palm joints; `root` is replaced only when it succeeds. `points`: how
+/// many points it fitted.
+bool refineRoot(const Model& model, const std::array<Vec3, kPalmMarkers>& seen,
+                const std::array<bool, kPalmMarkers>& usable,
+                const std::array<Vec3, kFingers>& joints, Eigen::Isometry3d& root,
+                int& points) noexcept {
+  const PalmModel& palm = model.hand.palm();
+  std::array<Vec3, kPalmMarkers + kFingers> from;
+  std::array<Vec3, kPalmMarkers + kFingers> to;
+  int n = 0;
+  for (int k = 0; k < kPalmMarkers; ++k) {
+    if (!usable[static_cast<std::size_t>(k)]) continue;
+    from[static_cast<std::size_t>(n)] = palm.marker_position[k];
+    to[static_cast<std::size_t>(n)] = seen[static_cast<std::size_t>(k)];
+    ++n;
+  }
+  for (int f = 0; f < kFingers; ++f) {
+    from[static_cast<std::size_t>(n)] = model.finger[f].root;
+    to[static_cast<std::size_t>(n)] = joints[static_cast<std::size_t>(f)];
+    ++n;
+  }
+  points = n;
+  return fitRigid(from.data(), to.data(), n, root);
+}
+
 /// Steps 1-2 with every marker usable and every joint constructed (pair 0, the point
 /// nearer the rigid fit's, as a tracked joint is): the refined hand_root pose.
 bool refinedPalm(const Model& model, const std::array<Vec3, kPalmMarkers>& seen,
@@ -144,12 +170,7 @@ bool refinedPalm(const Model& model, const std::array<Vec3, kPalmMarkers>& seen,
   const PalmModel& palm = model.hand.palm();
   Eigen::Isometry3d fit = Eigen::Isometry3d::Identity();
   if (!fitRigid(palm.marker_position.data(), seen.data(), kPalmMarkers, fit)) return false;
-  std::array<Vec3, kPalmMarkers + kFingers> from;
-  std::array<Vec3, kPalmMarkers + kFingers> to;
-  for (int k = 0; k < kPalmMarkers; ++k) {
-    from[static_cast<std::size_t>(k)] = palm.marker_position[k];
-    to[static_cast<std::size_t>(k)] = seen[static_cast<std::size_t>(k)];
-  }
+  std::array<Vec3, kFingers> joints;
   for (int f = 0; f < kFingers; ++f) {
     const FingerGeometry& g = model.finger[f];
     const Vec3 predicted = fit * g.root;
@@ -158,12 +179,14 @@ bool refinedPalm(const Model& model, const std::array<Vec3, kPalmMarkers>& seen,
     if (!palmJointPair(model, f, 0, seen[static_cast<std::size_t>(g.palm_pair[0][0])],
                        seen[static_cast<std::size_t>(g.palm_pair[0][1])], fit, first, second))
       first = second = predicted;
-    from[static_cast<std::size_t>(kPalmMarkers + f)] = g.root;
-    to[static_cast<std::size_t>(kPalmMarkers + f)] =
+    joints[static_cast<std::size_t>(f)] =
         (first - predicted).squaredNorm() <= (second - predicted).squaredNorm() ? first : second;
   }
+  std::array<bool, kPalmMarkers> all;
+  all.fill(true);
   root = fit;
-  return fitRigid(from.data(), to.data(), kPalmMarkers + kFingers, root);
+  int points = 0;
+  return refineRoot(model, seen, all, joints, root, points);
 }
 
 }  // namespace
@@ -291,23 +314,16 @@ bool solvePalm(const Model& model, Data& data) noexcept {
     root_point[static_cast<std::size_t>(f)] = palmJoint(model, data, f, root);
   {
     const PalmModel& palm = model.hand.palm();
-    std::array<Vec3, kPalmMarkers + kFingers> from;
-    std::array<Vec3, kPalmMarkers + kFingers> to;
-    int n = 0;
+    std::array<Vec3, kPalmMarkers> seen;
+    std::array<bool, kPalmMarkers> usable;
     for (int k = 0; k < kPalmMarkers; ++k) {
-      if (!data.usable[static_cast<std::size_t>(palm.marker[k])]) continue;
-      from[static_cast<std::size_t>(n)] = palm.marker_position[k];
-      to[static_cast<std::size_t>(n)] = data.measured[static_cast<std::size_t>(palm.marker[k])];
-      ++n;
+      const auto m = static_cast<std::size_t>(palm.marker[k]);
+      usable[static_cast<std::size_t>(k)] = data.usable[m];
+      seen[static_cast<std::size_t>(k)] = data.measured[m];
     }
-    for (int f = 0; f < kFingers; ++f) {
-      from[static_cast<std::size_t>(n)] = model.finger[f].root;
-      to[static_cast<std::size_t>(n)] = root_point[static_cast<std::size_t>(f)];
-      ++n;
-    }
-    Eigen::Isometry3d refined = root;
-    if (fitRigid(from.data(), to.data(), n, refined)) root = refined;
-    filterPalm(model, data, n == kPalmMarkers + kFingers, root);
+    int points = 0;
+    (void)refineRoot(model, seen, usable, root_point, root, points);
+    filterPalm(model, data, points == kPalmMarkers + kFingers, root);
     for (int f = 0; f < kFingers; ++f)
       root_point[static_cast<std::size_t>(f)] = root * model.finger[f].root;
     data.pose.root = root;
