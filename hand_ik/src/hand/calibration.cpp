@@ -415,8 +415,9 @@ std::pair<double, double> blockMean(const std::vector<double>& v, int block) {
 constexpr double kFreeCouplingSpread = 0.9;
 
 /// The tracker as calibration runs it to read the subject's angles: every constraint off
-/// (the limits are what is being fitted), the palm and flexion filters off (each frame's palm
-/// as its markers fit it, each finger's coupled solve as its marker gives it: the steps take
+/// (the limits are what is being fitted), the palm and flexion filters and the bone fit's
+/// motion prior off (each frame's palm as its markers fit it, each finger's coupled solve and
+/// bone-marker fit as its markers give them: the steps take
 /// per-frame extremes and statistics, which a filter's lag would shift), the coupling prior wide
 /// (the subject's own distal/middle ratios are read, not pulled to the nominal ratio), the bone
 /// markers in use or not.
@@ -424,6 +425,7 @@ TrackerParams freeTracker(bool bone_markers) {
   TrackerParams tp;
   tp.continuity.palm_acceleration = 0.0;
   tp.continuity.flexion_noise = 0.0;
+  tp.continuity.bone_fit_flexion_noise = 0.0;
   tp.constraints.coupling_spread = kFreeCouplingSpread;
   tp.constraints.thumb_coupling_spread = kFreeCouplingSpread;
   tp.constraints.joint_limits = false;

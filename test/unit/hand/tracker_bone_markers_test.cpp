@@ -292,6 +292,128 @@ TEST(TrackerBoneMarkers, AMisplacedMiddleMarkerIsReportedAsMisfit) {
   }
 }
 
+// The fit's motion prior (~continuity/bone_fit_flexion_noise, docs/method.md "Bone
+// markers"), markers rigid with 0.5 mm noise: on a still hand it cuts the angles' frame-to-frame
+// scatter (the distal joint, which the tip fixes worst, most) and the joint-centre error; on
+// the smooth motion of motionAt it costs nothing in joint-centre error. Each against the fit
+// without it, same frames.
+TEST(TrackerBoneMarkers, TheMotionPriorStillsNoiseAndFollowsMotion) {
+  const HandModel model = loadModel("right", "glove");
+  TrackerParams on = rigidMarkers();
+  ASSERT_GT(on.continuity.bone_fit_flexion_noise, 0.0);
+  TrackerParams off = on;
+  off.continuity.bone_fit_flexion_noise = 0.0;
+  std::mt19937 pose_rng(21);
+  const Angles still = uncoupledPose(model, pose_rng);
+  for (const bool moving : {false, true}) {
+    double rmse[2] = {0.0, 0.0};
+    double scatter[2] = {0.0, 0.0};  // RMS frame-to-frame step of the index..little DIPs
+    for (int use = 0; use < 2; ++use) {
+      Tracker tracker(model, use ? on : off);
+      HandData data(model);
+      std::mt19937 rng(5);
+      std::normal_distribution<double> noise(0.0, 0.0005);
+      int count = 0;
+      int steps = 0;
+      Angles previous{};
+      for (int i = 0; i < 400; ++i) {
+        const double t = 0.01 * i;
+        fk(model, moving ? motionAt(model, t) : still, rootPose(0.0), data);
+        MarkerFrame frame = frameFrom(model, data, t);
+        for (int m = 0; m < model.markerCount(); ++m)
+          frame.position[m] += Eigen::Vector3d(noise(rng), noise(rng), noise(rng));
+        const HandPose& pose = tracker.update(frame);
+        if (i >= 10) {
+          for (int f = 0; f < kFingers; ++f) {
+            for (int k = 1; k < kPointsPerFinger; ++k) {
+              rmse[use] += (pose.joints[f][k] - truthJoint(model, data, f, k)).squaredNorm();
+              ++count;
+            }
+            if (f == 0) continue;
+            const double step = pose.angles[4 * f + 3] - previous[4 * f + 3];
+            scatter[use] += step * step;
+            ++steps;
+          }
+        }
+        for (int j = 0; j < model.jointCount(); ++j) previous[j] = pose.angles[j];
+      }
+      rmse[use] = std::sqrt(rmse[use] / count);
+      scatter[use] = std::sqrt(scatter[use] / steps);
+    }
+    std::printf(
+        "%s: joint-centre RMSE %.3f mm with the motion prior, %.3f mm without; DIP step RMS "
+        "%.4f / %.4f rad\n",
+        moving ? "moving" : "still", rmse[1] * 1e3, rmse[0] * 1e3, scatter[1], scatter[0]);
+    if (moving) {
+      EXPECT_LE(rmse[1], rmse[0]);
+    } else {
+      EXPECT_LT(rmse[1], 0.9 * rmse[0]);
+      EXPECT_LT(scatter[1], 0.5 * scatter[0]);
+    }
+  }
+}
+
+// Statuses under the motion prior: a finger that the prior holds back from a sudden step
+// says LAGGING, not MISFIT (its markers can be met); a marker that no pose can meet is MISFIT
+// with the prior as without it.
+TEST(TrackerBoneMarkers, TheMotionPriorLagsButDoesNotMisfit) {
+  const HandModel model = loadModel("right", "glove");
+  const TrackerParams params;  // bone markers of 5 mm noise: the prior holds a step back
+  std::mt19937 rng(9);
+  Angles a = uncoupledPose(model, rng);
+  Angles b = a;
+  const int mcp = model.finger(Finger::kIndex).joint[1];
+  b[mcp] = a[mcp] > 0.5 ? a[mcp] - 0.5 : a[mcp] + 0.5;
+  const double claim = params.solver.converged_residual + 3.0 * params.solver.marker_noise;
+  Tracker defaults(model, params);
+  // Markers rigid on their bones (0.5 mm): a 20 mm misplacement is far beyond their noise.
+  Tracker rigid(model, rigidMarkers());
+  Tracker* tracker = &defaults;
+  HandData data(model);
+  int frame_index = 0;
+  auto run = [&](const Angles& q, int frames, double moved_middle) {
+    HandPose last;
+    for (int i = 0; i < frames; ++i, ++frame_index) {
+      fk(model, q, rootPose(0.0), data);
+      MarkerFrame frame = frameFrom(model, data, 0.01 * frame_index);
+      const int m = model.finger(Finger::kIndex).middle_marker;
+      frame.position[m] +=
+          moved_middle * (data.marker_position[m] - data.link_pose[0].translation())
+                             .cross(Eigen::Vector3d::UnitZ())
+                             .normalized();
+      last = tracker->update(frame);
+      if (i == 0 && moved_middle == 0.0 && frame_index > 0) {
+        const FingerResult& r = last.fingers[1];
+        // The step's first frame: held back by the prior beyond the claim of a fitted
+        // finger (converged_residual + 3 sigma), then said so.
+        EXPECT_FALSE(r.misfit);
+        EXPECT_TRUE(r.residual <= claim || r.lagging) << r.residual;
+      }
+    }
+    return last;
+  };
+  const HandPose settled = run(a, 30, 0.0);
+  EXPECT_FALSE(settled.fingers[1].misfit);
+  EXPECT_LE(settled.fingers[1].residual, 1e-3);
+  const HandPose stepped = run(b, 1, 0.0);
+  std::printf("first frame of a 0.5 rad MCP step: tip residual %.2f mm, lagging %d\n",
+              stepped.fingers[1].residual * 1e3, stepped.fingers[1].lagging ? 1 : 0);
+  const HandPose caught = run(b, 30, 0.0);
+  EXPECT_FALSE(caught.fingers[1].misfit);
+  EXPECT_FALSE(caught.fingers[1].lagging);
+  EXPECT_LE(caught.fingers[1].residual, 1e-3);
+  tracker = &rigid;
+  const HandPose good = run(b, 30, 0.0);
+  EXPECT_FALSE(good.fingers[1].misfit);
+  const HandPose bad = run(b, 30, 0.02);
+  EXPECT_TRUE(bad.fingers[1].misfit);
+  for (int f = 0; f < kFingers; ++f) {
+    if (f != 1) {
+      EXPECT_FALSE(bad.fingers[f].misfit) << f;
+    }
+  }
+}
+
 TEST(TrackerBoneMarkers, UpdateDoesNotAllocate) {
   const HandModel model = loadModel("right", "glove");
   Tracker tracker(model, TrackerParams{});

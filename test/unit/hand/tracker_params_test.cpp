@@ -92,6 +92,8 @@ void byHandInternal(TrackerParams& p, F&& f) {
     "finite and >= 0 (s; 0: no memory)", p.continuity.coupling_time_constant);
   f("continuity/flexion_noise", "continuity.flexion_noise", "finite and >= 0 (rad/sqrt(s); 0: off)",
     p.continuity.flexion_noise);
+  f("continuity/bone_fit_flexion_noise", "continuity.bone_fit_flexion_noise",
+    "finite and >= 0 (rad/sqrt(s); 0: off)", p.continuity.bone_fit_flexion_noise);
   f("continuity/prediction_window", "continuity.prediction_window", "in [0, 16] (frames)",
     p.continuity.prediction_window);
   f("continuity/prediction_coupling", "continuity.prediction_coupling",

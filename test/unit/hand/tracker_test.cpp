@@ -67,10 +67,12 @@ TEST_P(TrackerFk, SmoothMotionIsContinuousWithoutPalmJointFlips) {
   // is ill-conditioned; with marker noise that is what max_abduction_speed bounds). This
   // test is the geometry of the solve; the filter has test_hand_tracker_palm. The flexion
   // filter, off too, would trail exact data where the reach is flat (its prior is for 0.5 mm
-  // of marker noise; test_hand_tracker_flexion_filter).
+  // of marker noise; test_hand_tracker_flexion_filter), and so would the bone fit's motion
+  // prior (the glove; test_hand_tracker_bone_markers).
   TrackerParams params;
   params.continuity.palm_acceleration = 0.0;
   params.continuity.flexion_noise = 0.0;
+  params.continuity.bone_fit_flexion_noise = 0.0;
   Tracker tracker(model, params);
   HandData data(model);
   HandData previous_truth(model);

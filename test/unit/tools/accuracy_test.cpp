@@ -180,31 +180,54 @@ TEST(Accuracy, PalmFilterHelpsTheGloveAndIsNoWorseOnFastPalmMotion) {
 
 // The tracker issue's glove goal: hand_ik_bench_accuracy's glove_grasp (the glove's 13
 // markers, its *_middle markers used; natural grasps, DIP/PIP drawn per finger and keyframe
-// in [0.3, 1]) within 1.2 mm joint-centre RMSE, no constraint violated, no spurious jump
-// (measured 1.09 mm, 0). Under the coupling prior's former 0.9 rad spread it was 1.25 mm with
-// 2 spurious jumps (docs/method.md, "Bone markers"): the prior is what the glove's markers
-// leave the distal joint to. The goal's largest error, 6 mm, is missed (7.9 mm) and printed.
+// in [0.3, 1]) within 1.2 mm joint-centre RMSE and 6 mm at most, no constraint violated, no
+// spurious jump (measured 0.91 mm, 5.5 mm, 0). In the same run, without the bone fit's
+// motion prior (docs/method.md, "Bone markers") it is 1.09 mm with 7.9 mm at most: the
+// distal joint, which the markers fix worst near the mirror branches' meeting, jitters by
+// up to 0.3 rad frame to frame. Under the coupling prior's former 0.9 rad spread it is
+// worse again (the prior is what the glove's markers leave the distal joint to). Two more
+// simulator seeds are printed.
 TEST(Accuracy, GloveGraspsMeetTheGoal) {
   const fs::path work = fs::path(::testing::TempDir()) / "hand_ik_accuracy_glove";
   hand_ik::hand::TrackerParams wide;
   wide.constraints.coupling_spread = 0.9;
+  hand_ik::hand::TrackerParams still;
+  still.continuity.bone_fit_flexion_noise = 0.0;
+  ASSERT_GT(hand_ik::hand::TrackerParams{}.continuity.bone_fit_flexion_noise, 0.0);
   int scenarios = 0;
-  for (const auto& s : hand_ik::tools::standardScenarios("")) {
-    if (s.name != "glove_grasp") continue;
-    const auto r = hand_ik::tools::runScenario(s, hand_ik::hand::TrackerParams{}, work.string());
-    const auto w = hand_ik::tools::runScenario(s, wide, work.string());
-    const auto& overall = r.report.rows[hand_ik::tools::kOverallRow];
-    const auto& wide_overall = w.report.rows[hand_ik::tools::kOverallRow];
-    std::cout << s.name << ": joint-centre RMSE " << overall.joint_centre_error.rms() * 1e3
-              << " mm, max " << overall.joint_centre_error.maxOrNaN() * 1e3 << " mm, spurious "
-              << overall.spurious_jumps << "; with a 0.9 rad coupling spread "
-              << wide_overall.joint_centre_error.rms() * 1e3 << " mm, spurious "
-              << wide_overall.spurious_jumps << "\n";
-    EXPECT_LE(overall.joint_centre_error.rms(), 0.0012);
-    EXPECT_EQ(overall.spurious_jumps, 0u);
-    EXPECT_EQ(r.report.violations.any.output_only, 0u);
-    EXPECT_LT(overall.joint_centre_error.rms(), wide_overall.joint_centre_error.rms());
-    ++scenarios;
+  for (const auto& standard : hand_ik::tools::standardScenarios("")) {
+    if (standard.name != "glove_grasp") continue;
+    for (std::uint64_t seed : {standard.seed, standard.seed + 1, standard.seed + 2}) {
+      auto s = standard;
+      s.seed = seed;
+      const auto r = hand_ik::tools::runScenario(s, hand_ik::hand::TrackerParams{}, work.string());
+      const auto& overall = r.report.rows[hand_ik::tools::kOverallRow];
+      std::cout << s.name << " seed " << seed << ": joint-centre RMSE "
+                << overall.joint_centre_error.rms() * 1e3 << " mm, max "
+                << overall.joint_centre_error.maxOrNaN() * 1e3 << " mm, spurious "
+                << overall.spurious_jumps;
+      if (seed != standard.seed) {
+        std::cout << "\n";
+        continue;
+      }
+      const auto w = hand_ik::tools::runScenario(s, wide, work.string());
+      const auto o = hand_ik::tools::runScenario(s, still, work.string());
+      const auto& wide_overall = w.report.rows[hand_ik::tools::kOverallRow];
+      const auto& still_overall = o.report.rows[hand_ik::tools::kOverallRow];
+      std::cout << "; without the motion prior " << still_overall.joint_centre_error.rms() * 1e3
+                << " mm, max " << still_overall.joint_centre_error.maxOrNaN() * 1e3
+                << " mm; with a 0.9 rad coupling spread "
+                << wide_overall.joint_centre_error.rms() * 1e3 << " mm, spurious "
+                << wide_overall.spurious_jumps << "\n";
+      EXPECT_LE(overall.joint_centre_error.rms(), 0.0012);
+      EXPECT_LE(overall.joint_centre_error.maxOrNaN(), 0.006);
+      EXPECT_EQ(overall.spurious_jumps, 0u);
+      EXPECT_EQ(r.report.violations.any.output_only, 0u);
+      EXPECT_LT(overall.joint_centre_error.rms(), wide_overall.joint_centre_error.rms());
+      EXPECT_LT(overall.joint_centre_error.rms(), still_overall.joint_centre_error.rms());
+      EXPECT_LT(overall.joint_centre_error.maxOrNaN(), still_overall.joint_centre_error.maxOrNaN());
+      ++scenarios;
+    }
   }
   EXPECT_EQ(scenarios, 1);
   fs::remove_all(work);

@@ -161,6 +161,11 @@ struct TrackerParams {
     /// The coupled solve's flexion filter (docs/method.md step 5): the spread of the middle
     /// joint's random walk between frames (rad/√s). 0: off (each frame's solution as it is).
     double flexion_noise{0.25};
+    /// The bone-marker fit's motion prior (docs/method.md, "Bone markers"): the spread of
+    /// the three flexion angles' random walk between frames (rad/√s), about the last
+    /// published angles with the last fit's posterior covariance. 0: off (each frame's fit
+    /// from its markers and the coupling prior alone).
+    double bone_fit_flexion_noise{0.5};
     /// Prediction of an occluded finger (docs/method.md "Missing and bad markers"): its tip's
     /// skin point in the finger plane (reach, m; direction, rad) with their rates, which
     /// start at the least-squares rate of the last prediction_window solved frames (< 2: 0;
@@ -387,6 +392,9 @@ void forEachInternalParameter(P& params, V&& visit) {
   visit(I::nonNegative("continuity/flexion_noise", "rad/sqrt(s); 0: off")
             .internal("continuity.flexion_noise"),
         k.flexion_noise);
+  visit(I::nonNegative("continuity/bone_fit_flexion_noise", "rad/sqrt(s); 0: off")
+            .internal("continuity.bone_fit_flexion_noise"),
+        k.bone_fit_flexion_noise);
   visit(I::inRange("continuity/prediction_window", 0, kMaxPredictionWindow, "frames")
             .internal("continuity.prediction_window"),
         k.prediction_window);

@@ -63,6 +63,10 @@ struct FingerState {
     double mean{0.0};
     double var{0.0};
     double stamp{0.0};
+    /// The fit's three angles (rad) and their posterior covariance (rad²), valid with
+    /// `valid`: the next frame's motion prior, before its random walk.
+    Eigen::Vector3d q{Eigen::Vector3d::Zero()};
+    Eigen::Matrix3d cov{Eigen::Matrix3d::Zero()};
   } coupling;
 };
 

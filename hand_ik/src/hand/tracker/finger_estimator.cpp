@@ -4,6 +4,7 @@
 #include "finger_estimator.hpp"
 
 #include <Eigen/Cholesky>
+#include <Eigen/LU>
 #include <cmath>
 #include <complex>
 #include <limits>
@@ -520,12 +521,15 @@ void solveFinger(const Model& model, Data& data, int f, const Eigen::Isometry3d&
   result.bone_markers = 0;
   result.misfit = false;
   bool misfit = false;
+  bool held = false;  // the fit's motion prior kept a marker off (LAGGING if it stays off)
   if (model.params.solver.bone_markers && g.bone_marker_count > 0 &&
-      fitBoneMarkers(model, data, f, root_point, b, d, target, q, &s.coupling, &misfit)) {
+      fitBoneMarkers(model, data, f, root_point, b, d, target, q, &s.coupling, &misfit, &held)) {
     // The fit's solution stands for the finger; MISFIT says when its markers disagree.
     result.bone_markers = usableBoneMarkers(g, data);
     result.misfit = misfit;
     result.status = fabrik::Status::kConverged;
+  } else {
+    s.coupling.valid = false;  // not fitted this frame: no posterior to carry
   }
   // Relative to the palm no joint centre moves faster than max_joint_speed (a catching-up
   // finger: after its blend, in reacquire).
@@ -542,13 +546,13 @@ void solveFinger(const Model& model, Data& data, int f, const Eigen::Isometry3d&
   result.filtered = filtered && result.bone_markers == 0;
   // Final in update(): only if the tip is then off its marker (held back by the speed limit or
   // by the flexion filter's motion model).
-  result.lagging = limited || (result.filtered && filter_lagging);
+  result.lagging = limited || (result.filtered && filter_lagging) || held;
   result.constrained = false;
 }
 
 bool fitBoneMarkers(const Model& model, const Data& data, int f, const Vec3& root_point,
                     const Vec3& b, const Vec3& d, const Vec3& target, double* q,
-                    FingerState::Coupling* posterior, bool* misfit) noexcept {
+                    FingerState::Coupling* posterior, bool* misfit, bool* held) noexcept {
   // In the finger plane (complex numbers x + i y on d, u = b x d, origin at the root), with
   // bone directions θ0 = q0, θ1 = θ0 + rest1 + s1 q1, θ2 = θ1 + rest3 + s2 q2:
   //   P1 = L0 e^{iθ0}, P2 = P1 + L1 e^{iθ1}, tip T = P2 + L3 e^{iθ2},
@@ -609,7 +613,22 @@ bool fitBoneMarkers(const Model& model, const Data& data, int f, const Vec3& roo
     prior_var = a * a * last.var + (1.0 - a * a) * spread2;
   }
   const double noise2 = p.solver.bone_marker_noise * p.solver.bone_marker_noise;
+  // The motion prior (docs/method.md, "Bone markers"): the last frame's fit, if the finger
+  // was fitted then, a random walk of spread σ_w over dt from its posterior:
+  // N(q', P' + σ_w² dt I).
+  const FingerStart& before = data.start[static_cast<std::size_t>(f)];
+  const double walk = p.continuity.bone_fit_flexion_noise;
+  const double dt = now - last.stamp;
+  const bool motion = walk > 0.0 && last.valid && before.valid && before.tracked && dt > 0.0 &&
+                      dt <= p.input.max_frame_gap;
+  Eigen::Matrix3d w_m = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d q_prior = Eigen::Vector3d::Zero();
+  if (motion) {
+    w_m = noise2 * (last.cov + walk * walk * dt * Eigen::Matrix3d::Identity()).inverse();
+    q_prior = last.q;
+  }
   const double w_c = noise2 / prior_var;
+  bool use_motion = motion;  // off for the markers-only refit of the misfit test
   auto project = [&](double* x) {
     if (!limits) return;
     for (int k = 0; k < 3; ++k) x[k] = clampTo(x[k], g.lower[k + 1], g.upper[k + 1]);
@@ -685,6 +704,15 @@ bool fitBoneMarkers(const Model& model, const Data& data, int f, const Vec3& roo
         for (int l = 0; l < 3; ++l) (*h)(k, l) += w_c * dc[k] * dc[l];
       }
     }
+    if (use_motion) {
+      const Eigen::Vector3d e = Eigen::Vector3d(x[0], x[1], x[2]) - q_prior;
+      const Eigen::Vector3d we = w_m * e;
+      j += e.dot(we);
+      if (h) {
+        *grad += we;
+        *h += w_m;
+      }
+    }
     return j;
   };
   // The two-link solution for q0 on `branch` (+1 / -1), projected onto the limits; J there.
@@ -705,7 +733,6 @@ bool fitBoneMarkers(const Model& model, const Data& data, int f, const Vec3& roo
   std::array<double, 3> starts{};
   int n_starts = 0;
   starts[static_cast<std::size_t>(n_starts++)] = q[0];
-  const FingerStart& before = data.start[static_cast<std::size_t>(f)];
   if (before.valid) starts[static_cast<std::size_t>(n_starts++)] = before.flexion[0];
   for (int i = 0; i < n; ++i) {
     const int k = slot[static_cast<std::size_t>(i)];
@@ -715,22 +742,9 @@ bool fitBoneMarkers(const Model& model, const Data& data, int f, const Vec3& roo
         wrapAngle(std::arg(seen[static_cast<std::size_t>(i)]) - std::arg(rest));
     break;
   }
-  double best[3] = {q[0], q[1], q[2]};
-  double best_cost = cost(best, nullptr, nullptr);
-  double x[3];
-  for (const double branch : {1.0, -1.0}) {
-    double q0 = q[0];
-    double j = std::numeric_limits<double>::infinity();
-    for (int k = 0; k < n_starts; ++k) {
-      const double c0 = clampTo(starts[static_cast<std::size_t>(k)], lo, hi);
-      const double c = twoLink(c0, branch, x);
-      if (c < j) {
-        j = c;
-        q0 = c0;
-      }
-    }
-    j = twoLink(q0, branch, x);
-    // Damped Gauss-Newton on the three angles (Levenberg-Marquardt), limits by projection.
+  // Damped Gauss-Newton on the three angles (Levenberg-Marquardt) from x, limits by
+  // projection; J at the end.
+  auto descend = [&](double* x, double j) {
     Eigen::Matrix3d h;
     Eigen::Vector3d grad;
     double lambda = 1e-3;
@@ -758,10 +772,30 @@ bool fitBoneMarkers(const Model& model, const Data& data, int f, const Vec3& roo
       }
       if (!improved) break;
     }
+    return j;
+  };
+  double best[3] = {q[0], q[1], q[2]};
+  double best_cost = cost(best, nullptr, nullptr);
+  double x[3];
+  auto keep = [&](double j) {
     if (j < best_cost) {
       best_cost = j;
       for (int k = 0; k < 3; ++k) best[k] = x[k];
     }
+  };
+  for (const double branch : {1.0, -1.0}) {
+    double q0 = q[0];
+    double j = std::numeric_limits<double>::infinity();
+    for (int k = 0; k < n_starts; ++k) {
+      const double c0 = clampTo(starts[static_cast<std::size_t>(k)], lo, hi);
+      const double c = twoLink(c0, branch, x);
+      if (c < j) {
+        j = c;
+        q0 = c0;
+      }
+    }
+    j = twoLink(q0, branch, x);
+    keep(descend(x, j));
   }
   if (!(std::isfinite(best[0]) && std::isfinite(best[1]) && std::isfinite(best[2]))) return false;
   for (int k = 0; k < 3; ++k) q[k] = best[k];
@@ -772,25 +806,39 @@ bool fitBoneMarkers(const Model& model, const Data& data, int f, const Vec3& roo
     Eigen::Vector3d grad;
     (void)cost(best, &h, &grad);
     const Eigen::Vector3d gc(0.0, -ratio, 1.0);
-    const double var = noise2 * gc.dot(h.ldlt().solve(gc));
-    posterior->valid = std::isfinite(var) && var > 0.0;
+    const Eigen::Matrix3d cov = noise2 * h.inverse();
+    const double var = gc.dot(cov * gc);
+    posterior->valid = std::isfinite(var) && var > 0.0 && cov.allFinite();
+    posterior->q = Eigen::Vector3d(best[0], best[1], best[2]);
+    posterior->cov = cov;
     posterior->mean = best[2] - ratio * best[1];
     posterior->var = posterior->valid ? std::min(var, spread2) : spread2;
     posterior->stamp = now;
   }
   // Each marker's misfit in the finger plane at the fit (what the flexion could fix; across
   // the plane is the plane's, whose abduction the constraints may hold) against its claim:
-  // converged_residual + 3 sigma of its noise.
-  {
-    const Planar pl = planarAt(best);
+  // converged_residual + 3 sigma of its noise. Off with the motion prior: refitted without
+  // it from there; if the markers can then be met, the prior held the finger (`held`, a lag),
+  // not a misfit.
+  auto off = [&](const double* at) {
+    const Planar pl = planarAt(at);
     const double slack = p.solver.converged_residual;
-    bool off = std::abs(pl.tip - tip_target) > slack + 3.0 * p.solver.marker_noise;
-    for (int i = 0; i < n && !off; ++i) {
+    bool far = std::abs(pl.tip - tip_target) > slack + 3.0 * p.solver.marker_noise;
+    for (int i = 0; i < n && !far; ++i) {
       int bone = 0;
-      off = std::abs(boneMarkerAt(pl, i, bone) - seen[static_cast<std::size_t>(i)]) >
+      far = std::abs(boneMarkerAt(pl, i, bone) - seen[static_cast<std::size_t>(i)]) >
             slack + 3.0 * p.solver.bone_marker_noise;
     }
-    *misfit = off;
+    return far;
+  };
+  *misfit = off(best);
+  *held = false;
+  if (*misfit && motion) {
+    use_motion = false;
+    for (int k = 0; k < 3; ++k) x[k] = best[k];
+    (void)descend(x, cost(x, nullptr, nullptr));
+    *misfit = off(x);
+    *held = !*misfit;
   }
   return true;
 }

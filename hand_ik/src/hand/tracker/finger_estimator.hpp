@@ -23,7 +23,7 @@ namespace hand_ik::hand::tracker {
 [[nodiscard]] bool fitBoneMarkers(const Model& model, const Data& data, int f,
                                   const Vec3& root_point, const Vec3& b, const Vec3& d,
                                   const Vec3& target, double* q, FingerState::Coupling* posterior,
-                                  bool* misfit) noexcept;
+                                  bool* misfit, bool* held) noexcept;
 /// Steps 4-6 for seen finger f at this abduction, within ~continuity/max_joint_speed.
 void solveFinger(const Model& model, Data& data, int f, const Eigen::Isometry3d& root,
                  const Vec3& root_point, double abduction, const Vec3& target) noexcept;
