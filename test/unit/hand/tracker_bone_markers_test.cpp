@@ -414,6 +414,53 @@ TEST(TrackerBoneMarkers, TheMotionPriorLagsButDoesNotMisfit) {
   }
 }
 
+// The finger plane's fit (step 3 with bone markers) on a fist held still with 0.5 mm of
+// noise, whose curled tips lie near their abduction axes, so that the plane through a tip
+// alone turns by up to radians: started from the last frame's fit as well as from the tip's
+// plane, each finger's abduction is within 0.06 rad RMS and 0.25 rad at worst of the truth
+// over 30 s (measured 0.031-0.038 RMS, worst 0.105-0.151). Started from the tip's plane
+// only, the little finger's was 0.120 rad RMS and 0.524 at worst, at its limit.
+TEST(TrackerBoneMarkers, CurledFingersKeepTheirPlanes) {
+  const HandModel model = loadModel("right", "glove");
+  const TrackerParams params = rigidMarkers();
+  // The simulated fist (glove_grasp, simulator seed 3, frame 1361): index..little MCP, PIP,
+  // DIP; the thumb's CMC abduction, CMC flexion, MCP, IP.
+  constexpr double kFist[kFingers][4] = {{0.129, 0.35, 0.415, 0.134},
+                                         {0.0, 0.798, 1.299, 0.685},
+                                         {0.0, 0.935, 1.333, 0.798},
+                                         {0.0, 0.889, 1.268, 1.184},
+                                         {0.0, 0.856, 1.353, 1.013}};
+  Angles fist{};
+  for (int f = 0; f < kFingers; ++f)
+    for (int j = 0; j < 4; ++j) fist[model.finger(fingerAt(f)).joint[j]] = kFist[f][j];
+  Tracker tracker(model, params);
+  HandData data(model);
+  std::mt19937 rng(3);
+  std::normal_distribution<double> noise(0.0, params.solver.marker_noise);
+  double worst[kFingers] = {};
+  double square[kFingers] = {};
+  for (int i = 0; i < 3000; ++i) {
+    const double t = 0.01 * i;
+    fk(model, fist, rootPose(0.0), data);
+    MarkerFrame frame = frameFrom(model, data, t);
+    for (int m = 0; m < model.markerCount(); ++m)
+      frame.position[m] += Eigen::Vector3d(noise(rng), noise(rng), noise(rng));
+    const HandPose& pose = tracker.update(frame);
+    for (int f = 1; f < kFingers; ++f) {
+      const int j = model.finger(fingerAt(f)).joint[0];
+      const double e = std::abs(pose.angles[j] - fist[j]);
+      worst[f] = std::max(worst[f], e);
+      square[f] += e * e;
+    }
+  }
+  for (int f = 1; f < kFingers; ++f) {
+    std::printf("%s: abduction error %.3f rad RMS, worst %.3f rad\n", fingerName(fingerAt(f)),
+                std::sqrt(square[f] / 3000.0), worst[f]);
+    EXPECT_LT(std::sqrt(square[f] / 3000.0), 0.06) << fingerName(fingerAt(f));
+    EXPECT_LT(worst[f], 0.25) << fingerName(fingerAt(f));
+  }
+}
+
 TEST(TrackerBoneMarkers, UpdateDoesNotAllocate) {
   const HandModel model = loadModel("right", "glove");
   Tracker tracker(model, TrackerParams{});

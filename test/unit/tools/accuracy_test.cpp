@@ -181,12 +181,15 @@ TEST(Accuracy, PalmFilterHelpsTheGloveAndIsNoWorseOnFastPalmMotion) {
 // The tracker issue's glove goal: hand_ik_bench_accuracy's glove_grasp (the glove's 13
 // markers, its *_middle markers used; natural grasps, DIP/PIP drawn per finger and keyframe
 // in [0.3, 1]) within 1.2 mm joint-centre RMSE and 6 mm at most, no constraint violated, no
-// spurious jump (measured 0.91 mm, 5.5 mm, 0). In the same run, without the bone fit's
-// motion prior (docs/method.md, "Bone markers") it is 1.09 mm with 7.9 mm at most: the
-// distal joint, which the markers fix worst near the mirror branches' meeting, jitters by
-// up to 0.3 rad frame to frame. Under the coupling prior's former 0.9 rad spread it is
-// worse again (the prior is what the glove's markers leave the distal joint to). Two more
-// simulator seeds are printed.
+// spurious jump, on the benchmark's simulator seed and two more (measured 0.90 / 0.90 /
+// 0.91 mm, max 5.5 / 5.0 / 4.0 mm, 0 spurious). On the first, in the same run: without the
+// motion prior of the bone-marker fit and the finger plane (docs/method.md, "Bone markers")
+// 1.09 mm with 7.9 mm at most (the distal joint, which the markers fix worst near the mirror
+// branches' meeting, jitters by up to 0.3 rad frame to frame); under the coupling prior's
+// former 0.9 rad spread worse again (the prior is what the glove's markers leave the distal
+// joint to). The third seed's largest error was 10.4 mm before the plane fit also started
+// from its last frame's abduction: a curled little finger's plane from its tip alone was up
+// to 2.4 rad off, and 4 Gauss-Newton steps from there did not come back.
 TEST(Accuracy, GloveGraspsMeetTheGoal) {
   const fs::path work = fs::path(::testing::TempDir()) / "hand_ik_accuracy_glove";
   hand_ik::hand::TrackerParams wide;
@@ -206,6 +209,10 @@ TEST(Accuracy, GloveGraspsMeetTheGoal) {
                 << overall.joint_centre_error.rms() * 1e3 << " mm, max "
                 << overall.joint_centre_error.maxOrNaN() * 1e3 << " mm, spurious "
                 << overall.spurious_jumps;
+      EXPECT_LE(overall.joint_centre_error.rms(), 0.0012) << seed;
+      EXPECT_LE(overall.joint_centre_error.maxOrNaN(), 0.006) << seed;
+      EXPECT_EQ(overall.spurious_jumps, 0u) << seed;
+      EXPECT_EQ(r.report.violations.any.output_only, 0u) << seed;
       if (seed != standard.seed) {
         std::cout << "\n";
         continue;
@@ -219,10 +226,6 @@ TEST(Accuracy, GloveGraspsMeetTheGoal) {
                 << " mm; with a 0.9 rad coupling spread "
                 << wide_overall.joint_centre_error.rms() * 1e3 << " mm, spurious "
                 << wide_overall.spurious_jumps << "\n";
-      EXPECT_LE(overall.joint_centre_error.rms(), 0.0012);
-      EXPECT_LE(overall.joint_centre_error.maxOrNaN(), 0.006);
-      EXPECT_EQ(overall.spurious_jumps, 0u);
-      EXPECT_EQ(r.report.violations.any.output_only, 0u);
       EXPECT_LT(overall.joint_centre_error.rms(), wide_overall.joint_centre_error.rms());
       EXPECT_LT(overall.joint_centre_error.rms(), still_overall.joint_centre_error.rms());
       EXPECT_LT(overall.joint_centre_error.maxOrNaN(), still_overall.joint_centre_error.maxOrNaN());

@@ -22,6 +22,7 @@ void reset(Data& data) noexcept {
     s.history_count = 0;
     s.branch = 0;
     s.coupling.valid = false;
+    s.plane_fit.valid = false;
   }
 }
 

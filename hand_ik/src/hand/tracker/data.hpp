@@ -68,6 +68,14 @@ struct FingerState {
     Eigen::Vector3d q{Eigen::Vector3d::Zero()};
     Eigen::Matrix3d cov{Eigen::Matrix3d::Zero()};
   } coupling;
+  /// The finger plane's fit to the bone markers (step 3): its abduction (rad) and posterior
+  /// variance (rad²) at `stamp` (s), the next frame's motion prior. Not valid: not fitted.
+  struct PlaneFit {
+    bool valid{false};
+    double abduction{0.0};
+    double var{0.0};
+    double stamp{0.0};
+  } plane_fit;
 };
 
 /// A finger's output at the start of the frame: what this frame's continuity limits and

@@ -11,8 +11,8 @@ namespace hand_ik::hand::tracker {
 /// (the last abduction) when the plane is undefined.
 [[nodiscard]] double planeAbduction(const Model& model, const Data& data, int f,
                                     const Eigen::Isometry3d& root, const Vec3& root_point,
-                                    const Vec3& index_root, const Vec3& target,
-                                    double fallback) noexcept;
+                                    const Vec3& index_root, const Vec3& target, double fallback,
+                                    FingerState::PlaneFit* fit) noexcept;
 /// Step 3 for every finger: data.frame's free, target, lever and abduction (the last
 /// abduction for a hidden finger), within ~continuity/max_abduction_speed.
 void fingerPlanes(const Model& model, Data& data) noexcept;
