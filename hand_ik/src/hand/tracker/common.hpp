@@ -32,6 +32,10 @@ inline constexpr double kTiny = 1e-12;
 [[nodiscard]] inline double filteredTipAllowance(const TrackerParams& params) noexcept {
   return params.solver.converged_residual + 3.0 * reachNoise(params);
 }
+/// The innovation gate of the tracker's motion models (the palm filter, the bone-marker fit):
+/// a χ² this far beyond what the frame's own fit needs (5σ of one degree of freedom) is a
+/// motion the model does not describe, and the estimate restarts from the frame's fit.
+inline constexpr double kInnovationGate = 25.0;
 /// Gauss-Newton iterations, damping increases per iteration, and the step (rad, summed over
 /// the three angles) below which the fit has converged.
 inline constexpr int kBoneFitIterations = 12;

@@ -628,7 +628,7 @@ bool fitBoneMarkers(const Model& model, const Data& data, int f, const Vec3& roo
     q_prior = last.q;
   }
   const double w_c = noise2 / prior_var;
-  bool use_motion = motion;  // off for the markers-only refit of the misfit test
+  bool use_motion = motion;  // the motion prior's term in J (off for the frame's own fit)
   auto project = [&](double* x) {
     if (!limits) return;
     for (int k = 0; k < 3; ++k) x[k] = clampTo(x[k], g.lower[k + 1], g.upper[k + 1]);
@@ -774,6 +774,9 @@ bool fitBoneMarkers(const Model& model, const Data& data, int f, const Vec3& roo
     }
     return j;
   };
+  // 1. The frame's own fit (its markers and the coupling prior): per branch from the best
+  // of the starts' two-link solutions; the lowest J, or the tip solve if lower still.
+  use_motion = false;
   double best[3] = {q[0], q[1], q[2]};
   double best_cost = cost(best, nullptr, nullptr);
   double x[3];
@@ -798,9 +801,29 @@ bool fitBoneMarkers(const Model& model, const Data& data, int f, const Vec3& roo
     keep(descend(x, j));
   }
   if (!(std::isfinite(best[0]) && std::isfinite(best[1]) && std::isfinite(best[2]))) return false;
+  const double own[3] = {best[0], best[1], best[2]};
+  const double own_cost = best_cost;
+  // 2. With the motion prior: J descended from the frame's fit. Kept unless it costs the
+  // frame's own terms more than the gate over the frame's fit (a χ² of kInnovationGate in
+  // units of σ_b²: a motion the random walk does not describe, a branch the markers have
+  // left); the estimate then restarts from the frame's fit.
+  bool restarted = false;
+  if (motion) {
+    use_motion = true;
+    for (int k = 0; k < 3; ++k) x[k] = own[k];
+    (void)descend(x, cost(x, nullptr, nullptr));
+    use_motion = false;
+    const double frame_cost = cost(x, nullptr, nullptr);
+    restarted = !(std::isfinite(frame_cost) && frame_cost - own_cost <= kInnovationGate * noise2);
+    if (!restarted) {
+      for (int k = 0; k < 3; ++k) best[k] = x[k];
+    }
+    use_motion = !restarted;
+  }
   for (int k = 0; k < 3; ++k) q[k] = best[k];
-  // The posterior of c: its value at the fit, variance σ_b² gᵀ H⁻¹ g (H: the Gauss-Newton
-  // matrix of J / 2 at the fit, g = dc/dq), at most the stationary one.
+  // The posterior: covariance σ_b² H⁻¹ (H: the Gauss-Newton matrix of J / 2 at the fit, the
+  // motion prior's term included where it was used); of it, c's variance gᵀ Σ g (g = dc/dq),
+  // at most the stationary one.
   {
     Eigen::Matrix3d h;
     Eigen::Vector3d grad;
@@ -817,9 +840,8 @@ bool fitBoneMarkers(const Model& model, const Data& data, int f, const Vec3& roo
   }
   // Each marker's misfit in the finger plane at the fit (what the flexion could fix; across
   // the plane is the plane's, whose abduction the constraints may hold) against its claim:
-  // converged_residual + 3 sigma of its noise. Off with the motion prior: refitted without
-  // it from there; if the markers can then be met, the prior held the finger (`held`, a lag),
-  // not a misfit.
+  // converged_residual + 3 sigma of its noise. Off under the motion prior while the frame's
+  // own fit meets them: the prior held the finger (`held`, a lag), not a misfit.
   auto off = [&](const double* at) {
     const Planar pl = planarAt(at);
     const double slack = p.solver.converged_residual;
@@ -833,11 +855,8 @@ bool fitBoneMarkers(const Model& model, const Data& data, int f, const Vec3& roo
   };
   *misfit = off(best);
   *held = false;
-  if (*misfit && motion) {
-    use_motion = false;
-    for (int k = 0; k < 3; ++k) x[k] = best[k];
-    (void)descend(x, cost(x, nullptr, nullptr));
-    *misfit = off(x);
+  if (*misfit && motion && !restarted) {
+    *misfit = off(own);
     *held = !*misfit;
   }
   return true;

@@ -30,8 +30,7 @@ bool constantVelocityStep(double& x, double& v, std::array<double, 3>& p, double
   // The innovation's χ² gate (one degree of freedom, 5σ): a fit this far from the
   // prediction is a palm the model does not describe (a jump, a manoeuvre beyond the
   // acceleration): the filter restarts from the fit.
-  constexpr double kGate = 25.0;
-  if (!(innovation * innovation <= kGate * s)) return false;
+  if (!(innovation * innovation <= kInnovationGate * s)) return false;
   x += k0 * innovation;
   v += k1 * innovation;
   p = {(1.0 - k0) * p00, (1.0 - k0) * p01, p11 - k1 * p01};
