@@ -320,7 +320,7 @@ TEST(TrackerRecording, MiddleMarkersFittedWithTheCalibratedOffsets) {
 // 0.92 / 1.84 / 1.99 mm), and the tips the tip goal, <= 1 mm on >= 99.5 % of visible frames
 // (all but one middle-finger frame). Under the shipped 0.3 rad prior the little
 // finger's is 2.13 mm (docs/method.md, "Bone markers"). hand_ik_bench_accuracy's real_glove with
-// this subject and these settings counts 9 jumps, 5 of them spurious (docs/hand_model.md, "Skin
+// this subject and these settings counts 3 jumps, none spurious (docs/hand_model.md, "Skin
 // slide").
 TEST(TrackerRecording, MiddleMarkersWithTheirSkinSlideMeetTheGoal) {
   const std::string path = hand_ik::test::realRecordingPath();
