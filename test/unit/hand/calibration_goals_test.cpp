@@ -3,7 +3,9 @@
 // marker misplaced by up to 3 mm, calibrated on one simulated recording and tracked on natural
 // grasps it has not seen; and the real recording, calibrated on one half and checked on the other.
 // Every goal's figure is printed. A goal that is met is asserted; a goal that is not met yet is
-// printed as "GOAL ... MISSED <figure>" and not asserted (docs/hand_model.md lists the figures).
+// printed as "GOAL ... MISSED <figure>" and held to its measured figure (kMissed), so that
+// neither a met goal lost nor a missed one made worse passes unseen (docs/hand_model.md lists
+// the figures).
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -50,16 +52,48 @@ struct Goal {
   bool upper;  ///< figure <= limit is met (else figure >= limit)
   [[nodiscard]] bool met() const { return upper ? figure <= limit : figure >= limit; }
 };
+/// The goals missed, by name: the figure measured at 5114145 and how far it may move before
+/// the test calls it a regression (lengths 0.3 mm, a fraction of frames 0.002, a count of
+/// frames 10). A goal missed here is not asserted as met; a change that makes it worse than
+/// its measured figure by more than that fails, so that a regression in a missed goal shows.
+struct Measured {
+  const char* name;
+  double figure;
+  double slack;
+};
+constexpr Measured kMissed[] = {
+    {"real halves: bone lengths of the two fits differ by (m)", 0.00259, 0.0003},
+    {"real, calibrated on half 0: visible tip frames within 1 mm (fraction)", 0.9949, 0.002},
+    {"real, calibrated on half 1: visible tip frames within 1 mm (fraction)", 0.8539, 0.002},
+    {"real, calibrated on half 1: frames clamped where the other fit allows", 144, 10},
+    {"sim 0.165 seed: calibrated - true joint-centre RMSE (m)", 0.001813, 0.0003},
+    {"sim 0.165 seed: worst bone length error (m)", 0.002493, 0.0003},
+    {"sim 0.165 glove: calibrated - true joint-centre RMSE (m)", 0.00337, 0.0003},
+    {"sim 0.165 glove: worst bone length error (m)", 0.001908, 0.0003},
+    {"sim 0.185 seed: calibrated - true joint-centre RMSE (m)", 0.00235, 0.0003},
+    {"sim 0.185 seed: worst bone length error (m)", 0.001901, 0.0003},
+    {"sim 0.185 glove: calibrated - true joint-centre RMSE (m)", 0.005685, 0.0003},
+    {"sim 0.185 glove: worst bone length error (m)", 0.002198, 0.0003},
+    {"sim 0.205 seed: calibrated - true joint-centre RMSE (m)", 0.001353, 0.0003},
+    {"sim 0.205 seed: worst bone length error (m)", 0.002886, 0.0003},
+    {"sim 0.205 glove: calibrated - true joint-centre RMSE (m)", 0.003247, 0.0003},
+    {"sim 0.205 glove: worst bone length error (m)", 0.002876, 0.0003},
+};
+
 void report(const Goal& g) {
   std::printf("GOAL %-60s %s %.4g (%s %.4g)\n", g.name.c_str(), g.met() ? "MET" : "MISSED",
               g.figure, g.upper ? "<=" : ">=", g.limit);
-  if (g.met()) {
+  if (g.met()) return;
+  for (const Measured& m : kMissed) {
+    if (g.name != m.name) continue;
     if (g.upper) {
-      EXPECT_LE(g.figure, g.limit) << g.name;
+      EXPECT_LE(g.figure, m.figure + m.slack) << g.name << ": worse than measured";
     } else {
-      EXPECT_GE(g.figure, g.limit) << g.name;
+      EXPECT_GE(g.figure, m.figure - m.slack) << g.name << ": worse than measured";
     }
+    return;
   }
+  ADD_FAILURE() << g.name << ": missed, and no measured figure to hold it to (kMissed)";
 }
 
 /// The subject: the anthropometric hand of length L, every marker moved by a fixed random
