@@ -330,7 +330,8 @@ TEST(TrackerBoneMarkers, TheMotionPriorStillsNoiseAndFollowsMotion) {
               ++count;
             }
             if (f == 0) continue;
-            const double step = pose.angles[4 * f + 3] - previous[4 * f + 3];
+            const int dip = model.finger(fingerAt(f)).joint[3];
+            const double step = pose.angles[dip] - previous[dip];
             scatter[use] += step * step;
             ++steps;
           }
@@ -353,9 +354,11 @@ TEST(TrackerBoneMarkers, TheMotionPriorStillsNoiseAndFollowsMotion) {
   }
 }
 
-// Statuses under the motion prior: a finger that the prior holds back from a sudden step
-// says LAGGING, not MISFIT (its markers can be met); a marker that no pose can meet is MISFIT
-// with the prior as without it.
+// Statuses under the motion prior: a finger stepped by 0.5 rad at the MCP is not MISFIT on
+// the step's frame (its tip within a fitted finger's claim, converged_residual + 3 sigma, or
+// LAGGING), converged after; a marker that no pose can meet is MISFIT with the prior as
+// without it. A regression test: the step stays within the claim (tip 1.00 mm), so it does
+// not reach the LAGGING path, and no variant of the status logic is known to fail it.
 TEST(TrackerBoneMarkers, TheMotionPriorLagsButDoesNotMisfit) {
   const HandModel model = loadModel("right", "glove");
   const TrackerParams params;  // bone markers of 5 mm noise: the prior holds a step back

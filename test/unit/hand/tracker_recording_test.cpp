@@ -49,14 +49,11 @@ TEST(TrackerRecording, RealGloveRecordingTracksAfterCalibration) {
   EXPECT_EQ(run.hold_frames, 0);
   for (int f = 0; f < kFingers; ++f) {
     const char* name = fingerName(fingerAt(f));
-    // Fingertip residual <= 1 mm on >= 99.5 % of the frames where the tip marker is visible
-    // (measured: all but one middle-finger frame, 1.003 mm, which the bone fit's motion prior
-    // holds back), and never beyond a fitted finger's claim, converged_residual + 3 sigma.
-    EXPECT_LE(run.over_1mm[f], 0.005 * run.solved_frames[f])
-        << name << ": max residual " << run.max_residual[f] * 1e3;
-    EXPECT_LE(run.max_residual[f],
-              defaults.solver.converged_residual + 3.0 * defaults.solver.marker_noise)
-        << name;
+    // Fingertip residual <= 1 mm wherever the tip marker is visible but in one middle-finger
+    // frame, 1.003 mm, which the bone fit's motion prior holds back (the goal: >= 99.5 %):
+    // asserted at the measured figure, at most one frame per finger and 1.05 mm.
+    EXPECT_LE(run.over_1mm[f], 1) << name << ": max residual " << run.max_residual[f] * 1e3;
+    EXPECT_LE(run.max_residual[f], 1.05e-3) << name;
     EXPECT_GT(run.middle_samples[f], 2500) << name;
     std::cout << name << ": tip visible " << run.solved_frames[f] << " frames, max residual "
               << run.max_residual[f] * 1e3 << " mm; " << name << "_middle to its solved bone "
@@ -312,13 +309,14 @@ TEST(TrackerRecording, MiddleMarkersFittedWithTheCalibratedOffsets) {
     EXPECT_LE(run.middle_residual_rms[f], kBound[f]) << name;
   }
   EXPECT_GE(1.0 - static_cast<double>(over) / visible, 0.995);
+  EXPECT_LE(over, 1) << "measured: one middle-finger frame at 1.003 mm";
 }
 
 // The same (calibration step 6b fitting each *_middle marker's skin slide, the default) with
 // the bone markers' noise at the 3 mm their calibrated model then leaves, and the coupling
-// prior at 0.9 rad: every *_middle residual meets the goal, <= 2 mm RMS (measured 1.47 / 1.45 /
-// 0.92 / 1.84 / 1.99 mm), and the tips the tip goal, <= 1 mm on >= 99.5 % of visible frames
-// (all but one middle-finger frame). Under the shipped 0.3 rad prior the little
+// prior at 0.9 rad: every *_middle residual meets the goal, <= 2 mm RMS (measured 1.48 / 1.44 /
+// 0.93 / 1.83 / 1.99 mm), and the tips the tip goal, <= 1 mm on >= 99.5 % of visible frames
+// (all but two middle-finger frames). Under the shipped 0.3 rad prior the little
 // finger's is 2.13 mm (docs/method.md, "Bone markers"). hand_ik_bench_accuracy's real_glove with
 // this subject and these settings counts 3 jumps, none spurious (docs/hand_model.md, "Skin
 // slide").
@@ -343,7 +341,7 @@ TEST(TrackerRecording, MiddleMarkersWithTheirSkinSlideMeetTheGoal) {
               << " frames\n";
     EXPECT_GT(run.middle_samples[f], 2500) << name;
     EXPECT_LE(run.middle_residual_rms[f], 2e-3) << name;
-    EXPECT_LE(run.over_1mm[f], 0.005 * run.solved_frames[f]) << name;
+    EXPECT_LE(run.over_1mm[f], 2) << name << " (measured: two middle-finger frames)";
   }
 }
 

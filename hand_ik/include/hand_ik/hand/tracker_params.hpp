@@ -162,9 +162,10 @@ struct TrackerParams {
     /// joint's random walk between frames (rad/√s). 0: off (each frame's solution as it is).
     double flexion_noise{0.25};
     /// The bone-marker fit's motion prior (docs/method.md, "Bone markers"): the spread of
-    /// the three flexion angles' random walk between frames (rad/√s), about the last
-    /// published angles with the last fit's posterior covariance. 0: off (each frame's fit
-    /// from its markers and the coupling prior alone).
+    /// the random walk between frames (rad/√s) of the three flexion angles and of the finger
+    /// plane's abduction, about the last frame's fit with its posterior covariance, gated
+    /// (the estimate restarts from the frame's own fit beyond it). 0: off (each frame's fit
+    /// from its markers and the coupling prior alone, the plane from the tip's plane).
     double bone_fit_flexion_noise{0.5};
     /// Prediction of an occluded finger (docs/method.md "Missing and bad markers"): its tip's
     /// skin point in the finger plane (reach, m; direction, rad) with their rates, which

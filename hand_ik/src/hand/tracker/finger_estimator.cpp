@@ -309,6 +309,17 @@ int usableBoneMarkers(const FingerGeometry& g, const Data& data) noexcept {
   return n;
 }
 
+/// The inverse of a symmetric positive definite 3x3 matrix (by LDLT), symmetrised; false
+/// (inverse unset) when it is not positive definite or not finite.
+bool inverseOf(const Eigen::Matrix3d& m, Eigen::Matrix3d& inverse) noexcept {
+  const Eigen::LDLT<Eigen::Matrix3d> ldlt(m);
+  if (ldlt.info() != Eigen::Success || !ldlt.isPositive()) return false;
+  const Eigen::Matrix3d inv = ldlt.solve(Eigen::Matrix3d::Identity());
+  if (!inv.allFinite()) return false;
+  inverse = 0.5 * (inv + inv.transpose());
+  return inverse.diagonal().minCoeff() > 0.0;
+}
+
 constexpr int kFlexionFilterIterations = 3;
 constexpr double kFlexionFilterStep = 1e-6;  // rad
 
@@ -619,12 +630,17 @@ bool fitBoneMarkers(const Model& model, const Data& data, int f, const Vec3& roo
   const FingerStart& before = data.start[static_cast<std::size_t>(f)];
   const double walk = p.continuity.bone_fit_flexion_noise;
   const double dt = now - last.stamp;
-  const bool motion = walk > 0.0 && last.valid && before.valid && before.tracked && dt > 0.0 &&
-                      dt <= p.input.max_frame_gap;
+  bool motion = walk > 0.0 && last.valid && before.valid && before.tracked && dt >= 0.0 &&
+                dt <= p.input.max_frame_gap;
   Eigen::Matrix3d w_m = Eigen::Matrix3d::Zero();
   Eigen::Vector3d q_prior = Eigen::Vector3d::Zero();
   if (motion) {
-    w_m = noise2 * (last.cov + walk * walk * dt * Eigen::Matrix3d::Identity()).inverse();
+    Eigen::Matrix3d info = Eigen::Matrix3d::Zero();
+    if (inverseOf(last.cov + walk * walk * dt * Eigen::Matrix3d::Identity(), info)) {
+      w_m = noise2 * info;
+    } else {
+      motion = false;
+    }
     q_prior = last.q;
   }
   const double w_c = noise2 / prior_var;
@@ -705,7 +721,8 @@ bool fitBoneMarkers(const Model& model, const Data& data, int f, const Vec3& roo
       }
     }
     if (use_motion) {
-      const Eigen::Vector3d e = Eigen::Vector3d(x[0], x[1], x[2]) - q_prior;
+      const Eigen::Vector3d e(wrapAngle(x[0] - q_prior(0)), wrapAngle(x[1] - q_prior(1)),
+                              wrapAngle(x[2] - q_prior(2)));
       const Eigen::Vector3d we = w_m * e;
       j += e.dot(we);
       if (h) {
@@ -829,9 +846,14 @@ bool fitBoneMarkers(const Model& model, const Data& data, int f, const Vec3& roo
     Eigen::Vector3d grad;
     (void)cost(best, &h, &grad);
     const Eigen::Vector3d gc(0.0, -ratio, 1.0);
-    const Eigen::Matrix3d cov = noise2 * h.inverse();
+    Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+    const bool ok = inverseOf(h, cov);
+    cov *= noise2;
     const double var = gc.dot(cov * gc);
-    posterior->valid = std::isfinite(var) && var > 0.0 && cov.allFinite();
+    // Carried whole, the coupling prior's term included, which the next frame adds again:
+    // where the markers do not fix c its carried spread settles at about
+    // (σ_w² dt σ_c²)^(1/4), not σ_c (docs/method.md, "Bone markers").
+    posterior->valid = ok && std::isfinite(var) && var > 0.0;
     posterior->q = Eigen::Vector3d(best[0], best[1], best[2]);
     posterior->cov = cov;
     posterior->mean = best[2] - ratio * best[1];

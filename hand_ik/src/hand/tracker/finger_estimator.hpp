@@ -17,9 +17,12 @@ namespace hand_ik::hand::tracker {
 /// The bone-marker fit (~solver/bone_markers): refines the flexion angles q (from the tip
 /// solve) in the finger plane (b: flexion axis, d: bone 0 at zero flexion) by damped
 /// Gauss-Newton over the tip and the usable bone markers, with the coupling residual's
-/// prior from data.coupling_start[f]. False (q and the outputs unchanged) when the finger has
-/// no usable bone marker. Else `posterior`: the coupling residual's estimate; `misfit`: a
-/// marker further from the fitted model than ~solver/converged_residual + 3 sigma.
+/// prior from data.coupling_start[f] and, under the motion prior
+/// (continuity.bone_fit_flexion_noise), the last fit's angles and covariance from there,
+/// gated by kInnovationGate. False (q and the outputs unchanged) when the finger has no usable
+/// bone marker. Else `posterior`: this fit's angles, covariance and coupling residual;
+/// `misfit`: a marker further from the fitted model than ~solver/converged_residual + 3 sigma,
+/// in the frame's own fit too; `held`: off only under the motion prior (a lag).
 [[nodiscard]] bool fitBoneMarkers(const Model& model, const Data& data, int f,
                                   const Vec3& root_point, const Vec3& b, const Vec3& d,
                                   const Vec3& target, double* q, FingerState::Coupling* posterior,

@@ -57,7 +57,7 @@ double planeAbduction(const Model& model, const Data& data, int f, const Eigen::
   // The last fit, if the finger was fitted in the last frame and the motion prior is on
   // (calibration reads each frame's plane as its markers give it).
   const double walk = model.params.continuity.bone_fit_flexion_noise;
-  const bool previous = walk > 0.0 && last.valid && data.state[f].tracked && dt > 0.0 &&
+  const bool previous = walk > 0.0 && last.valid && data.state[f].tracked && dt >= 0.0 &&
                         dt <= model.params.input.max_frame_gap;
   const double noise2 =
       model.params.solver.bone_marker_noise * model.params.solver.bone_marker_noise;
