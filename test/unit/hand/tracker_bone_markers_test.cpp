@@ -163,8 +163,7 @@ TEST(TrackerBoneMarkers, NoisyMotionIsTrackedCloserWithTheTipStillOnItsMarker) {
       const Angles q = motionAt(model, t);
       fk(model, q, rootPose(0.2 * t), data);
       MarkerFrame frame = frameFrom(model, data, t);
-      for (int m = 0; m < model.markerCount(); ++m)
-        frame.position[m] += Eigen::Vector3d(noise(rng), noise(rng), noise(rng));
+      addMarkerNoise(model, frame, noise, rng);
       const HandPose& pose = tracker.update(frame);
       if (i < 10) continue;
       for (int f = 0; f < kFingers; ++f) {
@@ -229,8 +228,7 @@ TEST(TrackerBoneMarkers, StatusesAreTrueOfThePublishedPose) {
     const double t = 0.01 * i;
     fk(model, motionAt(model, t), rootPose(0.2 * t), data);
     MarkerFrame frame = frameFrom(model, data, t);
-    for (int m = 0; m < model.markerCount(); ++m)
-      frame.position[m] += Eigen::Vector3d(noise(rng), noise(rng), noise(rng));
+    addMarkerNoise(model, frame, noise, rng);
     const HandPose& pose = tracker.update(frame);
     Angles q{};
     for (int j = 0; j < model.jointCount(); ++j) q[j] = pose.angles[j];
@@ -320,8 +318,7 @@ TEST(TrackerBoneMarkers, TheMotionPriorStillsNoiseAndFollowsMotion) {
         const double t = 0.01 * i;
         fk(model, moving ? motionAt(model, t) : still, rootPose(0.0), data);
         MarkerFrame frame = frameFrom(model, data, t);
-        for (int m = 0; m < model.markerCount(); ++m)
-          frame.position[m] += Eigen::Vector3d(noise(rng), noise(rng), noise(rng));
+        addMarkerNoise(model, frame, noise, rng);
         const HandPose& pose = tracker.update(frame);
         if (i >= 10) {
           for (int f = 0; f < kFingers; ++f) {
@@ -446,8 +443,7 @@ TEST(TrackerBoneMarkers, CurledFingersKeepTheirPlanes) {
     const double t = 0.01 * i;
     fk(model, fist, rootPose(0.0), data);
     MarkerFrame frame = frameFrom(model, data, t);
-    for (int m = 0; m < model.markerCount(); ++m)
-      frame.position[m] += Eigen::Vector3d(noise(rng), noise(rng), noise(rng));
+    addMarkerNoise(model, frame, noise, rng);
     const HandPose& pose = tracker.update(frame);
     for (int f = 1; f < kFingers; ++f) {
       const int j = model.finger(fingerAt(f)).joint[0];

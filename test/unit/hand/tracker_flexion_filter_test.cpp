@@ -55,8 +55,7 @@ Tracked track(const TrackerParams& params, Mid mid, double seconds, double sigma
     const Angles q = fingersAt(mid(t));
     fk(model, q, rootPose(0.0), data);
     MarkerFrame frame = frameFrom(model, data, t);
-    for (int m = 0; m < model.markerCount(); ++m)
-      frame.position[m] += Eigen::Vector3d(noise(rng), noise(rng), noise(rng));
+    addMarkerNoise(model, frame, noise, rng);
     const HandPose& pose = tracker.update(frame);
     for (int f = 0; f < kFingers; ++f) {
       const FingerResult& r = pose.fingers[f];
@@ -154,8 +153,7 @@ TEST(FlexionFilter, APredictedFingerIsNotFiltered) {
   fk(model, fingersAt(0.12), rootPose(0.0), data);
   auto frameAt = [&](int i) {
     MarkerFrame frame = frameFrom(model, data, i / kRate);
-    for (int m = 0; m < model.markerCount(); ++m)
-      frame.position[m] += Eigen::Vector3d(noise(rng), noise(rng), noise(rng));
+    addMarkerNoise(model, frame, noise, rng);
     return frame;
   };
   const int tip = model.finger(Finger::kIndex).tip_marker;

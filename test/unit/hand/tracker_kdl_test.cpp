@@ -84,8 +84,7 @@ TEST(TrackerKdl, AnglesReproduceJointCentresOnNoisyFrames) {
     for (int i = 0; i < 300; ++i) {
       fk(model, randomPose(model, rng, 0.05), rootPose(0.01 * i), data);
       MarkerFrame frame = frameFrom(model, data, 0.01 * i);
-      for (int m = 0; m < model.markerCount(); ++m)
-        frame.position[m] += Eigen::Vector3d(noise(rng), noise(rng), noise(rng));
+      addMarkerNoise(model, frame, noise, rng);
       if (i % 10 == 3) frame.visible[model.finger(Finger::kThumb).tip_marker] = false;
       worst = std::max(worst, kdl.worstError(tracker.update(frame)));
     }

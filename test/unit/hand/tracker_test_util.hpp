@@ -85,6 +85,13 @@ inline MarkerFrame frameFrom(const HandModel& model, const HandData& data, doubl
   return frame;
 }
 
+/// Every marker of `frame` moved by an isotropic draw of `noise` (per marker x, y, z).
+inline void addMarkerNoise(const HandModel& model, MarkerFrame& frame,
+                           std::normal_distribution<double>& noise, std::mt19937& rng) {
+  for (int m = 0; m < model.markerCount(); ++m)
+    frame.position[m] += Eigen::Vector3d(noise(rng), noise(rng), noise(rng));
+}
+
 /// Joint centre k (1 = MCP/CMC ... 4 = tip) of finger f from FK link poses.
 inline Eigen::Vector3d truthJoint(const HandModel& model, const HandData& data, int f, int k) {
   const FingerModel& fm = model.finger(fingerAt(f));

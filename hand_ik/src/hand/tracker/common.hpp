@@ -32,6 +32,16 @@ inline constexpr double kTiny = 1e-12;
 [[nodiscard]] inline double filteredTipAllowance(const TrackerParams& params) noexcept {
   return params.solver.converged_residual + 3.0 * reachNoise(params);
 }
+/// The bone-marker fits' motion prior (continuity.bone_fit_flexion_noise, docs/method.md "Bone
+/// markers"): the random walk's variance over dt (rad²), or -1 where the prior does not apply
+/// (off; no fit of the finger in its last solved frame, `fitted`; dt outside
+/// [0, ~input/max_frame_gap]).
+[[nodiscard]] inline double walkVariance(const TrackerParams& params, bool fitted,
+                                         double dt) noexcept {
+  const double walk = params.continuity.bone_fit_flexion_noise;
+  if (!(walk > 0.0 && fitted && dt >= 0.0 && dt <= params.input.max_frame_gap)) return -1.0;
+  return walk * walk * dt;
+}
 /// The innovation gate of the tracker's motion models (the palm filter, the bone-marker fit):
 /// a χ² this far beyond what the frame's own fit needs (5σ of one degree of freedom) is a
 /// motion the model does not describe, and the estimate restarts from the frame's fit.

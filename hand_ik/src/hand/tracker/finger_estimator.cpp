@@ -4,7 +4,6 @@
 #include "finger_estimator.hpp"
 
 #include <Eigen/Cholesky>
-#include <Eigen/LU>
 #include <cmath>
 #include <complex>
 #include <limits>
@@ -628,23 +627,14 @@ bool fitBoneMarkers(const Model& model, const Data& data, int f, const Vec3& roo
   // was fitted then, a random walk of spread σ_w over dt from its posterior:
   // N(q', P' + σ_w² dt I).
   const FingerStart& before = data.start[static_cast<std::size_t>(f)];
-  const double walk = p.continuity.bone_fit_flexion_noise;
-  const double dt = now - last.stamp;
-  bool motion = walk > 0.0 && last.valid && before.valid && before.tracked && dt >= 0.0 &&
-                dt <= p.input.max_frame_gap;
+  const double walk_var =
+      walkVariance(p, last.valid && before.valid && before.tracked, now - last.stamp);
   Eigen::Matrix3d w_m = Eigen::Matrix3d::Zero();
-  Eigen::Vector3d q_prior = Eigen::Vector3d::Zero();
-  if (motion) {
-    Eigen::Matrix3d info = Eigen::Matrix3d::Zero();
-    if (inverseOf(last.cov + walk * walk * dt * Eigen::Matrix3d::Identity(), info)) {
-      w_m = noise2 * info;
-    } else {
-      motion = false;
-    }
-    q_prior = last.q;
-  }
+  const bool motion =
+      walk_var >= 0.0 && inverseOf(last.cov + walk_var * Eigen::Matrix3d::Identity(), w_m);
+  w_m *= noise2;
   const double w_c = noise2 / prior_var;
-  bool use_motion = motion;  // the motion prior's term in J (off for the frame's own fit)
+  bool use_motion = false;  // the motion prior's term in J (off for the frame's own fit)
   auto project = [&](double* x) {
     if (!limits) return;
     for (int k = 0; k < 3; ++k) x[k] = clampTo(x[k], g.lower[k + 1], g.upper[k + 1]);
@@ -721,8 +711,8 @@ bool fitBoneMarkers(const Model& model, const Data& data, int f, const Vec3& roo
       }
     }
     if (use_motion) {
-      const Eigen::Vector3d e(wrapAngle(x[0] - q_prior(0)), wrapAngle(x[1] - q_prior(1)),
-                              wrapAngle(x[2] - q_prior(2)));
+      const Eigen::Vector3d e(wrapAngle(x[0] - last.q(0)), wrapAngle(x[1] - last.q(1)),
+                              wrapAngle(x[2] - last.q(2)));
       const Eigen::Vector3d we = w_m * e;
       j += e.dot(we);
       if (h) {
@@ -793,7 +783,6 @@ bool fitBoneMarkers(const Model& model, const Data& data, int f, const Vec3& roo
   };
   // 1. The frame's own fit (its markers and the coupling prior): per branch from the best
   // of the starts' two-link solutions; the lowest J, or the tip solve if lower still.
-  use_motion = false;
   double best[3] = {q[0], q[1], q[2]};
   double best_cost = cost(best, nullptr, nullptr);
   double x[3];

@@ -53,15 +53,14 @@ double planeAbduction(const Model& model, const Data& data, int f, const Eigen::
   if (!model.params.solver.bone_markers || g.bone_marker_count == 0 || !about_axis) return chosen;
   const FingerState::PlaneFit& last = data.state[f].plane_fit;
   const double now = data.frame.stamp;
-  const double dt = now - last.stamp;
-  // The last fit, if the finger was fitted in the last frame and the motion prior is on
-  // (calibration reads each frame's plane as its markers give it).
-  const double walk = model.params.continuity.bone_fit_flexion_noise;
-  const bool previous = walk > 0.0 && last.valid && data.state[f].tracked && dt >= 0.0 &&
-                        dt <= model.params.input.max_frame_gap;
+  // The last fit, if the finger was fitted in its last solved frame and the motion prior is
+  // on (calibration reads each frame's plane as its markers give it).
+  const double walk_var =
+      walkVariance(model.params, last.valid && data.state[f].tracked, now - last.stamp);
+  const bool previous = walk_var >= 0.0;
   const double noise2 =
       model.params.solver.bone_marker_noise * model.params.solver.bone_marker_noise;
-  const double w_prior = previous ? noise2 / (last.var + walk * walk * dt) : 0.0;
+  const double w_prior = previous ? noise2 / (last.var + walk_var) : 0.0;
   // The cost at θ, with its Gauss-Newton step's numerator and denominator.
   auto evaluate = [&](double at, double& num, double& den) {
     Vec3 b;
