@@ -316,7 +316,7 @@
       <geometry><sphere radius="0.005000"/></geometry>
       <material name="marker"/>
     </visual>
-    <hand_ik_skin_slide xyz="-0.001740 0.001225 0.001133"/>
+    <hand_ik_skin_slide xyz="-0.001740 0.001225 0.001134"/>
   </link>
   <joint name="marker_index_middle_fixed" type="fixed">
     <parent link="index_proximal"/>
@@ -378,7 +378,7 @@
     <child link="middle_intermediate"/>
     <origin xyz="0.053799 0.000000 0.000000" rpy="0.000000 0.000000 0.000000"/>
     <axis xyz="0.000000 1.000000 0.000000"/>
-    <limit lower="-0.223523" upper="1.932596" effort="1.0" velocity="10.0"/>
+    <limit lower="-0.226739" upper="1.932596" effort="1.0" velocity="10.0"/>
   </joint>
   <link name="middle_distal">
     <visual>
@@ -429,12 +429,12 @@
       <geometry><sphere radius="0.005000"/></geometry>
       <material name="marker"/>
     </visual>
-    <hand_ik_skin_slide xyz="0.000246 -0.001500 0.000103"/>
+    <hand_ik_skin_slide xyz="0.000247 -0.001500 0.000102"/>
   </link>
   <joint name="marker_middle_middle_fixed" type="fixed">
     <parent link="middle_proximal"/>
     <child link="marker_middle_middle"/>
-    <origin xyz="0.040531 0.009098 0.012558" rpy="0.000000 0.000000 0.000000"/>
+    <origin xyz="0.040510 0.009101 0.012623" rpy="0.000000 0.000000 0.000000"/>
   </joint>
   <link name="ring_base">
   </link>

@@ -1155,7 +1155,7 @@ TEST(NodeConfig, InternalSettingsAreIgnoredWithOneWarningEach) {
                            "(TrackerParams::" +
                            info.member + ", docs/method.md \"Internal settings\"); ignored");
       });
-  EXPECT_EQ(n, 26);
+  EXPECT_EQ(n, 25);
   const hand_ik::node::NodeConfig config = hand_ik::node::loadConfig(nh, pnh);
   EXPECT_EQ(config.warnings, expected);
   hand_ik::hand::forEachInternalParameter(

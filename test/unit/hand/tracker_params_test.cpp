@@ -69,8 +69,6 @@ void byHandInternal(TrackerParams& p, F&& f) {
   f("solver/stall_restarts", "solver.stop.stall_restarts", ">= 0", p.solver.stop.stall_restarts);
   f("solver/run_fabrik_when_coupled", "solver.run_fabrik_when_coupled", "",
     p.solver.run_fabrik_when_coupled);
-  f("constraints/coupling_reach_slack", "constraints.coupling_reach_slack", "finite and >= 0 (m)",
-    p.constraints.coupling_reach_slack);
   f("constraints/claw_prior", "constraints.claw_prior", "", p.constraints.claw_prior);
   f("constraints/thumb_coupling_spread", "constraints.thumb_coupling_spread",
     "finite and > 0 (rad)", p.constraints.thumb_coupling_spread);

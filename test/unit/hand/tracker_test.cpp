@@ -238,16 +238,17 @@ TEST_P(TrackerFk, ReappearingTipGlidesToItsSolution) {
 
 TEST_P(TrackerFk, StraightFingerStaysStraightAgainstANoisyFrame) {
   // Branch hysteresis (docs/method.md): the hand opens from a fist to flat and rests; then
-  // one frame's index tip marker comes 1.2 mm nearer its MCP (beyond coupling_reach_slack,
-  // so that only the flexed coupled solution fits it: noise of that size is common at
-  // 0.5 mm per axis). The finger stays straight, the DIP hyperextended to put the tip on the
+  // one frame's index tip marker comes 1.45 mm nearer its MCP (beyond coupledReachSlack, 2
+  // sigma of the distance's noise, 1.41 mm, so that only the flexed coupled solution fits it:
+  // at 0.5 mm per axis about two frames in a hundred; the DIP's hyperextension range covers
+  // it, not 1.6 mm). The finger stays straight, the DIP hyperextended to put the tip on the
   // marker; a shortening that lasts longer than branch_hold_time is a real flexion and takes
   // the flexed solution. Without the hold the noisy frame flips the finger to the flexed
   // solution (and continuity then keeps it there: the open hand's 14-16 mm PIP error on the
   // simulated recording before the hysteresis). With the defaults the filtered distance
   // leaves straight_rest_band (in 2 frames here) before branch_hold_time has passed; with a
   // wide band and a 20 ms hold (second case) the hold time is what ends it: straight for
-  // 2 frames, flexed on the 3rd (the filtered distance alone would take 5 frames to pass
+  // 2 frames, flexed on the 3rd (the filtered distance alone would take 12 frames to pass
   // the slack).
   const HandModel model = loadModel(GetParam().side, GetParam().layout);
   const Angles open{};
@@ -257,7 +258,7 @@ TEST_P(TrackerFk, StraightFingerStaysStraightAgainstANoisyFrame) {
   const int pip = index.joint[2];
   const int dip = index.joint[3];
   constexpr double kDt = 0.01;
-  constexpr double kShorter = 0.0012;
+  constexpr double kShorter = 0.00145;
   HandData data(model);
   auto shortened = [&](double stamp) {
     MarkerFrame f = frameFrom(model, data, stamp);
@@ -273,7 +274,7 @@ TEST_P(TrackerFk, StraightFingerStaysStraightAgainstANoisyFrame) {
     // The tip-only branch rules (with the glove's *_middle markers the proximal phalanx is
     // seen, and the flexed solution does not fit it: tracker_bone_markers_test).
     params.solver.bone_markers = false;
-    ASSERT_GT(kShorter, params.constraints.coupling_reach_slack);
+    ASSERT_GT(kShorter, coupledReachSlack(params));
     if (!hold) {
       params.constraints.straight_distal_hyperextension = false;
       params.constraints.branch_hold_time = 0.0;
@@ -325,6 +326,74 @@ TEST_P(TrackerFk, StraightFingerStaysStraightAgainstANoisyFrame) {
     for (; k < held + 5; ++k, ++frame) (void)tracker.update(shortened(kDt * frame));
     EXPECT_GT(tracker.pose().angles[pip], 0.3) << "sustained shortening";
     EXPECT_LT(tracker.pose().fingers[1].residual, 1e-4);
+  }
+}
+
+// The coupled solve's reach slack (docs/method.md step 5): a finger at its coupled family's
+// reach peak whose tip marker one frame's noise puts up to 2 sigma of the distance's noise
+// (coupledReachSlack, 1.41 mm) beyond that reach is solved as the pose of the largest reach,
+// on the family, and says that the coupling holds it off its marker (CONSTRAINED) where the
+// miss exceeds converged_residual. Beyond the slack FABRIK's uncoupled answer stands: the
+// DIP flexed off the family, the distal joint's flip the slack is there to prevent. (With a
+// fixed 0.9 mm slack the 1.2 mm frame was FABRIK's.)
+TEST(Tracker, TargetJustBeyondTheCoupledReachStaysOnTheFamily) {
+  const HandModel model = loadModel("right", "seed");
+  HandData data(model);
+  const FingerModel& index = model.finger(Finger::kIndex);
+  const int pip = index.joint[2];
+  const int dip = index.joint[3];
+  constexpr double kRatio = 2.0 / 3.0;
+  const Eigen::Isometry3d root = rootPose(0.0);
+  auto poseAt = [](double index_pip) {
+    return coupledPose({{{0.0, 0.3, 0.5},
+                         {0.0, 0.0, index_pip},
+                         {0.0, 0.4, 0.6},
+                         {0.0, 0.4, 0.6},
+                         {0.0, 0.4, 0.6}}});
+  };
+  auto reach = [&]() {
+    return (data.marker_position[index.tip_marker] - truthJoint(model, data, 1, 1)).norm();
+  };
+  double peak = 0.0;
+  double peak_reach = 0.0;
+  for (double q = 0.0; q <= 0.6; q += 0.001) {
+    fk(model, poseAt(q), root, data);
+    if (reach() > peak_reach) {
+      peak_reach = reach();
+      peak = q;
+    }
+  }
+  ASSERT_GT(peak, 0.1) << "the tip marker sits dorsal of the bone: the reach peaks flexed";
+  TrackerParams params;
+  params.continuity.flexion_noise = 0.0;  // the per-frame coupled answer
+  const double slack = coupledReachSlack(params);
+  EXPECT_NEAR(slack, 2.0 * std::sqrt(2.0) * params.solver.marker_noise, 1e-12);
+  Tracker tracker(model, params);
+  fk(model, poseAt(peak), root, data);
+  double t = 0.0;
+  for (int i = 0; i < 20; ++i, t += 0.01) (void)tracker.update(frameFrom(model, data, t));
+  auto beyond = [&](double by) {
+    MarkerFrame f = frameFrom(model, data, t);
+    Eigen::Vector3d& tip = f.position[index.tip_marker];
+    tip += by * (tip - truthJoint(model, data, 1, 1)).normalized();
+    t += 0.01;
+    return f;
+  };
+  {
+    const HandPose& pose = tracker.update(beyond(0.0012));
+    EXPECT_NEAR(pose.angles[dip], kRatio * pose.angles[pip], 1e-6) << "on the coupled family";
+    EXPECT_NEAR(pose.angles[pip], peak, 0.02) << "the largest reach";
+    EXPECT_GT(pose.fingers[1].residual, params.solver.converged_residual);
+    EXPECT_LE(pose.fingers[1].residual, slack + 1e-6);
+    EXPECT_EQ(pose.fingers[1].status, fabrik::Status::kConverged);
+    EXPECT_TRUE(pose.fingers[1].constrained) << "the coupling holds the tip off its marker";
+    EXPECT_FALSE(pose.fingers[1].lagging);
+  }
+  for (int i = 0; i < 5; ++i, t += 0.01) (void)tracker.update(frameFrom(model, data, t));
+  {
+    const HandPose& pose = tracker.update(beyond(slack + 0.0004));
+    EXPECT_GT(std::abs(pose.angles[dip] - kRatio * pose.angles[pip]), 0.05)
+        << "beyond the slack: FABRIK's uncoupled answer";
   }
 }
 
@@ -765,7 +834,7 @@ TEST(Tracker, ReappearingFastFingerCatchesUp) {
   }
   EXPECT_GT(first_residual, 0.01);  // it did come back far behind
   EXPECT_FALSE(tracker.pose().fingers[1].blending) << "still blending after " << blending;
-  EXPECT_LE(tracker.pose().fingers[1].residual, params.constraints.coupling_reach_slack + 1e-6);
+  EXPECT_LE(tracker.pose().fingers[1].residual, coupledReachSlack(params) + 1e-6);
 }
 
 TEST(Tracker, RepeatedStampLimitsStepsByTheLastFramePeriod) {
@@ -887,8 +956,6 @@ TEST(TrackerParams, ValidateNamesTheRosPathTheRuleAndTheValue) {
        [](TrackerParams& p) { p.constraints.phalanx_radius = -1e-3; }},
       {"~constraints/min_adjacent_spread",
        [](TrackerParams& p) { p.constraints.min_adjacent_spread = 1.0; }},
-      {"TrackerParams::constraints.coupling_reach_slack",
-       [](TrackerParams& p) { p.constraints.coupling_reach_slack = -1e-3; }},
       {"TrackerParams::continuity.prediction_window",
        [](TrackerParams& p) { p.continuity.prediction_window = -1; }},
       {"TrackerParams::input.marker_jump_slack",

@@ -107,7 +107,7 @@ TEST(TrackerSettings, ReadsAFileLaidOutAsTheNodesConfig) {
     hand_ik::hand::forEachSetting(defaults, same);
   };
   hand_ik::hand::forEachSetting(shipped, compare);
-  EXPECT_EQ(entries, 26 + 20);
+  EXPECT_EQ(entries, 25 + 20);
 
   const fs::path file = fs::path(::testing::TempDir()) / "hand_ik_tracker_settings.yaml";
   std::ofstream(file) << "urdf_path: ignored.urdf\ncontinuity:\n  max_joint_speed: 2.5\n"

@@ -20,6 +20,7 @@
 /// one by its C++ member, "TrackerParams::solver.stop.tolerance ..."). `numerics` holds the
 /// internal numerical settings with no path, set only in C++.
 
+#include <cmath>
 #include <string>
 #include <type_traits>
 
@@ -51,7 +52,8 @@ struct TrackerParams {
     }();
     /// A finger is reported converged only when its published tip (the skin point) is at
     /// most this far from its marker (m): the claim of CONVERGED. Above the solver's
-    /// tolerance and coupling_reach_slack, which a converged solve may leave.
+    /// tolerance; a coupled solve may leave up to coupledReachSlack, and says so (CONSTRAINED)
+    /// beyond this.
     double converged_residual{0.001};
     /// With intradigital coupling: true runs FABRIK on every finger first and then the coupled
     /// solve, whose solution replaces FABRIK's whenever it exists; false (default) tries the
@@ -94,11 +96,6 @@ struct TrackerParams {
     double dip_pip_ratio{2.0 / 3.0};
     /// IP/MCP flexion ratio of the thumb (rad/rad).
     double thumb_ip_mcp_ratio{0.5};
-    /// index..little: a target up to this much (m) nearer than the straight finger's reach
-    /// is a candidate for the straight finger (marker noise on an open hand); the largest tip
-    /// residual this allows, and the distance beyond which the branch hysteresis lets a
-    /// target leave the rising side of the reach peak (docs/method.md).
-    double coupling_reach_slack{0.0009};
     /// The difference of the abduction angles of neighbouring fingers (index-middle,
     /// middle-ring, ring-little; positive = spreading apart) stays within
     /// [min_adjacent_spread, max_adjacent_spread] (rad).
@@ -123,7 +120,7 @@ struct TrackerParams {
     /// Branch hysteresis (index..little; docs/method.md "Branch hysteresis"): a finger on the
     /// rising side of the reach peak stays there until the target's distance from the root,
     /// low-passed with time constant branch_filter_time (s), is nearer than the straight
-    /// reach by more than coupling_reach_slack, or the finger has been off the coupled rising
+    /// reach by more than coupledReachSlack(), or the finger has been off the coupled rising
     /// side for more than branch_hold_time (s); within branch_peak_margin (m) of the peak's
     /// reach no side is preferred. On the falling side continuity alone decides.
     double branch_filter_time{0.03};    ///< s
@@ -357,9 +354,6 @@ void forEachInternalParameter(P& params, V&& visit) {
         s.run_fabrik_when_coupled);
 
   auto& c = params.constraints;
-  visit(I::nonNegative("constraints/coupling_reach_slack", "m")
-            .internal("constraints.coupling_reach_slack"),
-        c.coupling_reach_slack);
   visit(I::flag("constraints/claw_prior").internal("constraints.claw_prior"), c.claw_prior);
   visit(I::positive("constraints/thumb_coupling_spread", "rad")
             .internal("constraints.thumb_coupling_spread"),
@@ -417,6 +411,23 @@ void forEachInternalParameter(P& params, V&& visit) {
   visit(I::finite("input/reacquire_max_speed", "m/s; <= 0: off")
             .internal("input.reacquire_max_speed"),
         i.reacquire_max_speed);
+}
+
+/// The standard deviation (m) of a tip marker's distance from its finger root, the flexion
+/// filter's measurement (docs/method.md step 5): the tip marker's and the root's noise, each
+/// ~solver/marker_noise along the line between them.
+[[nodiscard]] inline double reachNoise(const TrackerParams& params) noexcept {
+  return std::sqrt(2.0) * params.solver.marker_noise;
+}
+
+/// The coupled solve's reach slack (m; docs/method.md step 5): two standard deviations of the
+/// tip marker's distance from its finger root, 2 reachNoise. A target within it of the coupled
+/// family's reach is that reach plus noise: nearer than the straight finger's reach, a candidate
+/// for the straight finger (the branch hysteresis lets a target leave the rising side of the reach
+/// peak beyond it); beyond the largest reach, the pose of the largest reach. It is the largest tip
+/// residual the coupled solve leaves (CONSTRAINED where it exceeds ~solver/converged_residual).
+[[nodiscard]] inline double coupledReachSlack(const TrackerParams& params) noexcept {
+  return 2.0 * reachNoise(params);
 }
 
 /// Both tables, the user-facing parameters then the internal settings: for what takes every

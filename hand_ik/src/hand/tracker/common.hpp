@@ -21,12 +21,6 @@ inline constexpr double kTiny = 1e-12;
   const double r = params.solver.bone_marker_noise / params.solver.marker_noise;
   return r * r;
 }
-/// The standard deviation (m) of a tip marker's distance from its finger root, the flexion
-/// filter's measurement (docs/method.md step 5): the tip marker's and the root's noise, each
-/// ~solver/marker_noise along the line between them.
-[[nodiscard]] inline double reachNoise(const TrackerParams& params) noexcept {
-  return std::sqrt(2.0) * params.solver.marker_noise;
-}
 /// How far from its marker a tip solved through the flexion filter may be and still claim
 /// CONVERGED (m): ~solver/converged_residual plus 3 sigma of its distance's noise.
 [[nodiscard]] inline double filteredTipAllowance(const TrackerParams& params) noexcept {

@@ -40,7 +40,8 @@ bool coupledSolve(const Model& model, const Data& data, int f, double target_x, 
   // towards the straight finger; the falling side, flexed with the MCP more extended), and
   // marker noise decides which exist. Candidates: every solution; on a finger whose coupled
   // range starts straight (PIP >= 0, not the thumb), for a target nearer than the straight
-  // finger's reach, the straight finger (within coupling_reach_slack; beyond it, for a
+  // finger's reach, the straight finger (within coupledReachSlack, 2 sigma of the target's
+  // distance from the root; beyond it, for a
   // finger resting straight, with the DIP hyperextended so that the tip is on the target);
   // the pose of the largest reach when the target is up to the slack beyond it.
   // Kept: on index..little, a candidate on the finger's side of the peak first (`branch`,
@@ -51,7 +52,7 @@ bool coupledSolve(const Model& model, const Data& data, int f, double target_x, 
   // A claw (MCP hyperextended by more than claw_mcp_extension with the PIP flexed past
   // the reach peak) is ranked below every other candidate of its rank; with claw_prior on
   // and no other candidate there is no coupled solution (FABRIK then solves the finger).
-  const double slack = model.params.constraints.coupling_reach_slack;
+  const double slack = coupledReachSlack(model.params);
   const bool straight_at_limit = lo >= 0.0;
   const bool first = !std::isfinite(q_predicted) || (straight_at_limit && branch == 0);
   // |V| at the grid's nodes and the peak's cell: the model's table.
