@@ -10,7 +10,8 @@ uint8 TIME_BUDGET=6     # the solver's time budget ran out before tolerance
 uint8 BLENDING=7        # not published: a finger gliding back from a prediction is
                         # CONVERGED with its tip on its marker, else LAGGING
 uint8 CONSTRAINED=8     # solved, but a constraint (joint limits, limits between fingers,
-                        # self-collision) holds the published tip off its marker (residual)
+                        # self-collision, the intradigital coupling's reach) holds the
+                        # published tip off its marker (residual)
 uint8 LAGGING=9         # solved, but the joint-speed limit, the flexion filter's motion
                         # model (or the glide back from a prediction) holds the published
                         # finger back: its tip is off its marker (residual) until it catches up

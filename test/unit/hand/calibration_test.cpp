@@ -659,8 +659,9 @@ TEST(Calibration, RecoversSkinSlide) {
   // The noise floor: 0.5 mm per axis, 0.87 mm RMS in 3D. Measured with the slide: 1.35 mm
   // under the shipped coupling prior (~constraints/coupling_spread 0.3 rad). The coupled
   // solve's reach slack (coupledReachSlack, 1.41 mm) sets a near-straight finger of the
-  // calibration's tip-only tracking straight, which biases the slide's regression: a fixed
-  // 0.9 mm slack gave 1.27 mm, none 1.13 mm (scratch runs).
+  // calibration's tip-only tracking straight, which biases the slide's regression: with
+  // calibration's tracking at a fixed 0.9 mm slack (this test's own at 2 sigma) 1.27 mm, at
+  // none 1.13 mm (scratch runs); both at 0.9 mm, 1.22 mm.
   EXPECT_LT(with_slide, 0.0014);
   EXPECT_LT(with_slide, without - 0.00025);
 }

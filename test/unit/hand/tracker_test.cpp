@@ -334,15 +334,17 @@ TEST_P(TrackerFk, StraightFingerStaysStraightAgainstANoisyFrame) {
 // (coupledReachSlack, 1.41 mm) beyond that reach is solved as the pose of the largest reach,
 // on the family, and says that the coupling holds it off its marker (CONSTRAINED) where the
 // miss exceeds converged_residual. Beyond the slack FABRIK's uncoupled answer stands: the
-// DIP flexed off the family, the distal joint's flip the slack is there to prevent. (With a
-// fixed 0.9 mm slack the 1.2 mm frame was FABRIK's.)
+// DIP flexed off the family, the distal joint's flip the slack is there to prevent. The same
+// slack on the other side: an open finger whose target comes nearer than the straight reach by
+// less than it stays straight, the tip held off its marker (CONSTRAINED), not the DIP
+// hyperextended to meet it. (With a fixed 0.9 mm slack both 1.2 mm frames went the other way:
+// FABRIK's PIP 0 / DIP 0.63 rad, and the hyperextended DIP.)
 TEST(Tracker, TargetJustBeyondTheCoupledReachStaysOnTheFamily) {
   const HandModel model = loadModel("right", "seed");
   HandData data(model);
   const FingerModel& index = model.finger(Finger::kIndex);
   const int pip = index.joint[2];
   const int dip = index.joint[3];
-  constexpr double kRatio = 2.0 / 3.0;
   const Eigen::Isometry3d root = rootPose(0.0);
   auto poseAt = [](double index_pip) {
     return coupledPose({{{0.0, 0.3, 0.5},
@@ -366,8 +368,12 @@ TEST(Tracker, TargetJustBeyondTheCoupledReachStaysOnTheFamily) {
   ASSERT_GT(peak, 0.1) << "the tip marker sits dorsal of the bone: the reach peaks flexed";
   TrackerParams params;
   params.continuity.flexion_noise = 0.0;  // the per-frame coupled answer
+  const double ratio = params.constraints.dip_pip_ratio;
   const double slack = coupledReachSlack(params);
   EXPECT_NEAR(slack, 2.0 * std::sqrt(2.0) * params.solver.marker_noise, 1e-12);
+  // Within the slack, beyond the CONVERGED claim (1.2 mm at the defaults).
+  const double within = 0.5 * (params.solver.converged_residual + slack);
+  ASSERT_GT(within, params.solver.converged_residual);
   Tracker tracker(model, params);
   fk(model, poseAt(peak), root, data);
   double t = 0.0;
@@ -380,8 +386,8 @@ TEST(Tracker, TargetJustBeyondTheCoupledReachStaysOnTheFamily) {
     return f;
   };
   {
-    const HandPose& pose = tracker.update(beyond(0.0012));
-    EXPECT_NEAR(pose.angles[dip], kRatio * pose.angles[pip], 1e-6) << "on the coupled family";
+    const HandPose& pose = tracker.update(beyond(within));
+    EXPECT_NEAR(pose.angles[dip], ratio * pose.angles[pip], 1e-6) << "on the coupled family";
     EXPECT_NEAR(pose.angles[pip], peak, 0.02) << "the largest reach";
     EXPECT_GT(pose.fingers[1].residual, params.solver.converged_residual);
     EXPECT_LE(pose.fingers[1].residual, slack + 1e-6);
@@ -392,9 +398,24 @@ TEST(Tracker, TargetJustBeyondTheCoupledReachStaysOnTheFamily) {
   for (int i = 0; i < 5; ++i, t += 0.01) (void)tracker.update(frameFrom(model, data, t));
   {
     const HandPose& pose = tracker.update(beyond(slack + 0.0004));
-    EXPECT_GT(std::abs(pose.angles[dip] - kRatio * pose.angles[pip]), 0.05)
+    EXPECT_GT(std::abs(pose.angles[dip] - ratio * pose.angles[pip]), 0.05)
         << "beyond the slack: FABRIK's uncoupled answer";
   }
+  // The finger opened from flexed (a first frame takes the flexed solution), resting straight;
+  // then one frame's target nearer than its reach by `within`.
+  Tracker open_tracker(model, params);
+  for (int i = 0; i <= 50; ++i, t += 0.01) {
+    const double w = static_cast<double>(i) / 50.0;
+    fk(model, poseAt(0.9 * (1.0 - w * w * (3.0 - 2.0 * w))), root, data);
+    (void)open_tracker.update(frameFrom(model, data, t));
+  }
+  for (int i = 0; i < 20; ++i, t += 0.01) (void)open_tracker.update(frameFrom(model, data, t));
+  ASSERT_LT(open_tracker.pose().angles[pip], 0.01) << "at rest, straight";
+  const HandPose& pose = open_tracker.update(beyond(-within));
+  EXPECT_LT(pose.angles[pip], 0.01) << "straight";
+  EXPECT_NEAR(pose.angles[dip], 0.0, 0.01) << "not hyperextended: the slack reads it as noise";
+  EXPECT_NEAR(pose.fingers[1].residual, within, 2e-4);
+  EXPECT_TRUE(pose.fingers[1].constrained);
 }
 
 TEST_P(TrackerFk, PalmWithTwoMarkersIsRigidWithFewerItHolds) {

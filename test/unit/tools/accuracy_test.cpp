@@ -130,8 +130,9 @@ TEST(Accuracy, SelfCollisionNeverAddsViolations) {
 // worse, the gate restarting it where the palm moves faster than it admits; the swings are
 // judged over three simulator seeds, summed. The seed layout's spurious jumps are switches
 // of the coupled solve's side, which move by a few when anything upstream moves by a little:
-// on seed_swing they are printed, not compared (measured 15 filtered against 14 off over
-// seeds 1-3, 29 against 24 over seeds 1-6; the joint-centre RMSE is compared).
+// on seed_swing the filter's lag costs some (measured 15 filtered against 14 off over seeds
+// 1-3, 29 against 24 over seeds 1-6, since the coupled solve's reach slack took most of the
+// others away): held to at most 3 more than off.
 TEST(Accuracy, PalmFilterHelpsTheGloveAndIsNoWorseOnFastPalmMotion) {
   const fs::path work = fs::path(::testing::TempDir()) / "hand_ik_accuracy_palm";
   hand_ik::hand::TrackerParams off_params;
@@ -169,9 +170,8 @@ TEST(Accuracy, PalmFilterHelpsTheGloveAndIsNoWorseOnFastPalmMotion) {
     const double on_rms = std::sqrt(on_square / on_frames);
     const double off_rms = std::sqrt(off_square / off_frames);
     EXPECT_LE(on_rms, off_rms) << standard.name;
-    if (standard.name != "seed_swing") {
-      EXPECT_LE(on_spurious, off_spurious) << standard.name;
-    }
+    EXPECT_LE(on_spurious, off_spurious + (standard.name == "seed_swing" ? 3u : 0u))
+        << standard.name;
     if (!swing) {
       // measured 1.09 against 1.58 mm, 0 against 6 spurious jumps
       EXPECT_LT(on_rms, 0.85 * off_rms);

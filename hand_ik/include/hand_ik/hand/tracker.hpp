@@ -90,8 +90,9 @@ struct FingerResult {
   bool blending{false};
   /// The solver met the marker, but the published tip is more than
   /// TrackerParams::Solver::converged_residual from it: held back by the joint-speed limit
-  /// (`lagging`), or by a constraint, i.e. joint limits, transdigital limits or
-  /// self-collision (`constrained`). At most one is set; `status` keeps the solver's.
+  /// (`lagging`), or by a constraint, i.e. joint limits, transdigital limits, self-collision
+  /// or the intradigital coupling's reach (a coupled pose within coupledReachSlack of the
+  /// target, `constrained`). At most one is set; `status` keeps the solver's.
   bool lagging{false};
   bool constrained{false};
   /// Bone markers (the glove's `<f>_middle`) fitted with the tip this frame

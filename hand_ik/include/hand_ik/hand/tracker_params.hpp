@@ -425,7 +425,8 @@ void forEachInternalParameter(P& params, V&& visit) {
 /// family's reach is that reach plus noise: nearer than the straight finger's reach, a candidate
 /// for the straight finger (the branch hysteresis lets a target leave the rising side of the reach
 /// peak beyond it); beyond the largest reach, the pose of the largest reach. It is the largest tip
-/// residual the coupled solve leaves (CONSTRAINED where it exceeds ~solver/converged_residual).
+/// residual the coupled solve leaves (CONSTRAINED where it exceeds ~solver/converged_residual;
+/// moved by the flexion filter, LAGGING beyond that filter's allowance).
 [[nodiscard]] inline double coupledReachSlack(const TrackerParams& params) noexcept {
   return 2.0 * reachNoise(params);
 }
