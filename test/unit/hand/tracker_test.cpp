@@ -261,11 +261,7 @@ TEST_P(TrackerFk, StraightFingerStaysStraightAgainstANoisyFrame) {
   constexpr double kShorter = 0.00145;
   HandData data(model);
   auto shortened = [&](double stamp) {
-    MarkerFrame f = frameFrom(model, data, stamp);
-    const Eigen::Vector3d mcp = truthJoint(model, data, 1, 1);
-    Eigen::Vector3d& tip = f.position[index.tip_marker];
-    tip -= kShorter * (tip - mcp).normalized();
-    return f;
+    return frameWithTipMoved(model, data, 1, -kShorter, stamp);
   };
   enum class Mode { kDefaults, kHoldTimeBinds, kNoHold };
   for (const Mode mode : {Mode::kDefaults, Mode::kHoldTimeBinds, Mode::kNoHold}) {
@@ -291,8 +287,7 @@ TEST_P(TrackerFk, StraightFingerStaysStraightAgainstANoisyFrame) {
     constexpr int kOpening = 50;
     for (; frame <= kOpening; ++frame) {
       Angles q{};
-      const double s = static_cast<double>(frame) / kOpening;
-      const double w = s * s * (3.0 - 2.0 * s);  // smooth start and stop
+      const double w = smoothStep(static_cast<double>(frame) / kOpening);
       for (int j = 0; j < kMaxJoints; ++j) q[j] = (1.0 - w) * fist[j] + w * open[j];
       fk(model, q, rootPose(0.0), data);
       (void)tracker.update(frameFrom(model, data, kDt * frame));
@@ -379,9 +374,7 @@ TEST(Tracker, TargetJustBeyondTheCoupledReachStaysOnTheFamily) {
   double t = 0.0;
   for (int i = 0; i < 20; ++i, t += 0.01) (void)tracker.update(frameFrom(model, data, t));
   auto beyond = [&](double by) {
-    MarkerFrame f = frameFrom(model, data, t);
-    Eigen::Vector3d& tip = f.position[index.tip_marker];
-    tip += by * (tip - truthJoint(model, data, 1, 1)).normalized();
+    const MarkerFrame f = frameWithTipMoved(model, data, 1, by, t);
     t += 0.01;
     return f;
   };
@@ -405,8 +398,7 @@ TEST(Tracker, TargetJustBeyondTheCoupledReachStaysOnTheFamily) {
   // then one frame's target nearer than its reach by `within`.
   Tracker open_tracker(model, params);
   for (int i = 0; i <= 50; ++i, t += 0.01) {
-    const double w = static_cast<double>(i) / 50.0;
-    fk(model, poseAt(0.9 * (1.0 - w * w * (3.0 - 2.0 * w))), root, data);
+    fk(model, poseAt(0.9 * (1.0 - smoothStep(static_cast<double>(i) / 50.0))), root, data);
     (void)open_tracker.update(frameFrom(model, data, t));
   }
   for (int i = 0; i < 20; ++i, t += 0.01) (void)open_tracker.update(frameFrom(model, data, t));

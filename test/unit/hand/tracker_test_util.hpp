@@ -99,6 +99,21 @@ inline Eigen::Vector3d truthJoint(const HandModel& model, const HandData& data, 
   return data.link_pose[link].translation();
 }
 
+/// A smooth step from 0 to 1 over s in [0, 1], level at both ends: s² (3 - 2 s).
+inline double smoothStep(double s) {
+  return s * s * (3.0 - 2.0 * s);
+}
+
+/// `data`'s markers at `stamp` with finger f's tip marker moved by `by` (m) along the line
+/// from the finger's MCP (joint centre 1): further from it for by > 0, nearer for by < 0.
+inline MarkerFrame frameWithTipMoved(const HandModel& model, const HandData& data, int f, double by,
+                                     double stamp) {
+  MarkerFrame frame = frameFrom(model, data, stamp);
+  Eigen::Vector3d& tip = frame.position[model.finger(fingerAt(f)).tip_marker];
+  tip += by * (tip - truthJoint(model, data, f, 1)).normalized();
+  return frame;
+}
+
 inline Eigen::Isometry3d rootPose(double t) {
   Eigen::Isometry3d r = Eigen::Isometry3d::Identity();
   r.translation() = Eigen::Vector3d(0.3 + 0.05 * std::sin(t), 0.1 * std::cos(0.7 * t), 1.0);
