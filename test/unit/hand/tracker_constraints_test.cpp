@@ -10,10 +10,18 @@
 #include <random>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include "hand_ik/hand/tracker.hpp"
+#include "tracker/common.hpp"
 #include "tracker/constraints.hpp"
+#include "tracker/data.hpp"
+#include "tracker/finger_estimator.hpp"
+#include "tracker/finger_plane.hpp"
+#include "tracker/input.hpp"
 #include "tracker/model.hpp"
+#include "tracker/occlusion.hpp"
+#include "tracker/palm.hpp"
 #include "tracker_test_util.hpp"
 
 namespace hand_ik::hand::test {
@@ -439,6 +447,90 @@ TEST(TrackerConstraints, SelfCollisionResolvesAlongFlexionThenByTheLeastAbductio
   EXPECT_GE(overlapping, 2);
   EXPECT_EQ(cleared, overlapping);
   EXPECT_GE(by_abduction, 1);
+}
+
+/// Tracker::update's steps in tracker.cpp's order, with the fingers' results and angles
+/// copied just before the self-collision step (`before`); the statuses are not claimed.
+struct Stepped {
+  std::array<FingerResult, kFingers> before{};
+  std::vector<double> angles_before;
+};
+Stepped steppedUpdate(const tracker::Model& model, tracker::Data& data, const MarkerFrame& frame) {
+  Stepped out;
+  tracker::beginFrame(model, data, frame);
+  EXPECT_TRUE(tracker::solvePalm(model, data));
+  tracker::Frame& fr = data.frame;
+  tracker::fingerPlanes(model, data);
+  tracker::applyAbductionConstraints(model, fr.abduction, fr.free, fr.lever);
+  tracker::startFingers(model, data);
+  tracker::solveSeenFingers(model, data);
+  tracker::predictHiddenFingers(model, data);
+  out.before = data.pose.fingers;
+  out.angles_before.assign(data.pose.angles.begin(), data.pose.angles.end());
+  tracker::resolveCollisions(model, data, fr.root, fr.root_point, fr.abduction);
+  tracker::recordSolved(data);
+  tracker::reacquireReturned(model, data);
+  tracker::constrainOutput(model, data);
+  tracker::acceptFrame(model, data);
+  return out;
+}
+
+TEST(TrackerConstraints, AFingerTheCollisionStepMovesIsNoLongerFiltered) {
+  // The poses of the test above, held still under 0.5 mm marker noise for a few frames, so
+  // that the flexion filter moves the coupled solves' middle joints (FingerResult::filtered:
+  // the finger claims CONVERGED with its tip within the target distance's noise). Where the
+  // self-collision step then moves a filtered finger, its published tip is off its marker by
+  // that move, not by the filter's noise: the finger is no longer filtered, so it claims
+  // CONVERGED only within converged_residual (else CONSTRAINED), and its residual is the
+  // published tip's.
+  const HandModel hand = loadModel("right", "seed");
+  HandData data(hand);
+  TrackerParams params = only(true, true, false, true);
+  params.numerics.collision_max_iterations = 20;
+  std::mt19937 rng(11);
+  std::normal_distribution<double> noise(0.0, 0.0005);
+  int filtered_moved = 0;
+  int filtered_kept = 0;
+  for (double index_abd : {-0.3, -0.2, -0.1}) {
+    for (double middle_abd : {0.1, 0.2, 0.3}) {
+      for (double ratio : {0.3, 0.6, 1.0}) {
+        for (double pip : {0.6, 1.0, 1.4}) {
+          std::array<std::array<double, 3>, kFingers> a{};
+          for (int f = 0; f < kFingers; ++f) a[f] = {f == 0 ? 0.2 : 0.0, 0.9, 0.8};
+          a[1] = {index_abd, 0.9, pip};
+          a[2] = {middle_abd, 0.6, pip};
+          Angles q = coupledPose(a, ratio);
+          q[7] = std::min(q[7], hand.upper(7));
+          q[11] = std::min(q[11], hand.upper(11));
+          fk(hand, q, rootPose(0.0), data);
+          const tracker::Model model(hand, params);
+          tracker::Data state(model);
+          for (int i = 0; i < 8; ++i) {
+            MarkerFrame frame = frameFrom(hand, data, 0.01 * i);
+            if (i > 0) addMarkerNoise(hand, frame, noise, rng);
+            const Stepped s = steppedUpdate(model, state, frame);
+            for (int f = 1; f < kFingers; ++f) {
+              if (!s.before[f].filtered) continue;
+              const FingerResult& r = state.pose.fingers[f];
+              bool moved = false;
+              for (int j = 0; j < 4; ++j)
+                moved = moved || state.pose.angles[4 * f + j] != s.angles_before[4 * f + j];
+              (moved ? filtered_moved : filtered_kept) += 1;
+              EXPECT_EQ(r.filtered, !moved) << "finger " << f << " frame " << i;
+              EXPECT_NEAR(r.residual, (state.state[f].chain[4] - state.frame.target[f]).norm(),
+                          1e-12)
+                  << "finger " << f << " frame " << i;
+            }
+          }
+        }
+      }
+    }
+  }
+  std::printf("filtered fingers the collision step moved: %d, left: %d\n", filtered_moved,
+              filtered_kept);
+  // The sweep reaches both cases.
+  EXPECT_GE(filtered_moved, 1);
+  EXPECT_GE(filtered_kept, 1);
 }
 
 TEST(TrackerConstraints, SelfCollisionMovesAHiddenFingerAlongFlexion) {

@@ -109,7 +109,9 @@ struct FingerResult {
   /// The flexion filter (TrackerParams::Continuity::flexion_noise) moved the coupled solve's
   /// middle joint towards its motion model this frame. The finger then claims CONVERGED with
   /// its tip within converged_residual plus 3 sigma of the target distance's noise
-  /// (sqrt(2) marker_noise: the tip marker and the finger root), LAGGING beyond it.
+  /// (sqrt(2) marker_noise: the tip marker and the finger root), LAGGING beyond it. Cleared
+  /// when a later step (self-collision, the output's abduction projection) moves the finger:
+  /// its tip is then off by that move, and it is held to converged_residual.
   bool filtered{false};
 };
 

@@ -11,6 +11,15 @@ namespace hand_ik::hand::tracker {
 
 namespace {
 
+/// A finger a constraint moved after its solve: its residual is the published tip's, and
+/// the flexion filter's claim (FingerResult::filtered: the tip off its marker by the target
+/// distance's noise) no longer describes that tip, so claimStatuses holds it to
+/// converged_residual like any constrained finger.
+void republished(FingerResult& r, const Vec3& tip, const Vec3& target) noexcept {
+  if (!r.predicted) r.residual = (tip - target).norm();
+  r.filtered = false;
+}
+
 /// Closest distance between segments [p1,q1] and [p2,q2] (Ericson, Real-Time Collision
 /// Detection, 5.1.9); c1, c2 the closest points.
 double segmentDistance(const Vec3& p1, const Vec3& q1, const Vec3& p2, const Vec3& q2, Vec3& c1,
@@ -297,7 +306,7 @@ void constrainOutput(const Model& model, Data& data) noexcept {
     writeFinger(model, data, f, fr.root, fr.root_point[i], abduction[i], flexion.data());
     s.previous_middle = previous_middle;
     FingerResult& r = data.pose.fingers[i];
-    if (!r.predicted) r.residual = (s.chain[4] - fr.target[i]).norm();
+    republished(r, s.chain[4], fr.target[i]);
     if (r.blending) s.blend_offset[0] = wrapAngle(s.blend_offset[0] + delta);
   }
 }
@@ -576,8 +585,7 @@ void resolveCollisions(const Model& model, Data& data, const Eigen::Isometry3d& 
             limitSpeed(model, data, f, root, root_point[fi], before.abduction,
                        before.flexion.data(), abd, q.data());
           writeFinger(model, data, f, root, root_point[fi], abd, q.data());
-          FingerResult& r = data.pose.fingers[fi];
-          if (!r.predicted) r.residual = (data.state[f].chain[4] - target[fi]).norm();
+          republished(data.pose.fingers[fi], data.state[f].chain[4], target[fi]);
         }
         moved = true;
         continue;
@@ -591,8 +599,7 @@ void resolveCollisions(const Model& model, Data& data, const Eigen::Isometry3d& 
         limitSpeed(model, data, best_finger, root, root_point[fi], before.abduction,
                    before.flexion.data(), abd, best_q);
       writeFinger(model, data, best_finger, root, root_point[fi], abd, best_q);
-      FingerResult& r = data.pose.fingers[fi];
-      if (!r.predicted) r.residual = (data.state[best_finger].chain[4] - target[fi]).norm();
+      republished(data.pose.fingers[fi], data.state[best_finger].chain[4], target[fi]);
       moved = true;
     }
     if (!moved) break;
