@@ -32,10 +32,11 @@
 namespace hand_ik::hand::test {
 namespace {
 
-constexpr double kOffsetNoise = 0.003;  // m, each marker's placement error (uniform per axis)
-constexpr double kRmseGoal = 0.0003;    // m, calibrated minus true-URDF joint-centre RMSE
-constexpr double kBoneGoal = 0.0015;    // m
-constexpr double kRestGoal = 0.05;      // rad
+constexpr double kOffsetNoise = 0.003;   // m, each marker's placement error (uniform per axis)
+constexpr double kMarkerNoise = 0.0005;  // m, the simulated markers' noise (per axis)
+constexpr double kRmseGoal = 0.0003;     // m, calibrated minus true-URDF joint-centre RMSE
+constexpr double kBoneGoal = 0.0015;     // m
+constexpr double kRestGoal = 0.05;       // rad
 constexpr double kTipFractionGoal = 0.995;
 /// The calibration recording of the simulated subjects and the motion they are checked on.
 /// The calibration protocol (README, hand_ik_sim --motion calibration; one pass is 25.7-26.2 s).
@@ -98,12 +99,12 @@ void report(const Goal& g) {
 
 /// The subject: the anthropometric hand of length L, every marker moved by a fixed random
 /// offset (the glove or skin placement the nominal map does not know).
-HandDimensions subject(double length, std::uint64_t seed) {
+HandDimensions subject(double length, std::uint64_t seed, double offset_noise = kOffsetNoise) {
   HandDimensions d = anthropometricDimensions(length, kDefaultHandBreadth * length / 0.19);
   std::mt19937_64 rng(seed);
   auto jitter = [&]() {
     Eigen::Vector3d v;
-    for (int a = 0; a < 3; ++a) v[a] = kOffsetNoise * (2.0 * tools::uniform01(rng) - 1.0);
+    for (int a = 0; a < 3; ++a) v[a] = offset_noise * (2.0 * tools::uniform01(rng) - 1.0);
     return v;
   };
   for (auto& f : d.finger) {
@@ -123,13 +124,14 @@ struct Simulated {
 };
 
 Simulated simulate(const std::string& urdf, const std::string& map_path, const HandModel& model,
-                   const std::string& motions, double duration, std::uint64_t seed) {
+                   const std::string& motions, double duration, std::uint64_t seed,
+                   double noise_sigma = kMarkerNoise) {
   tools::SimOptions opt;
   opt.marker_map = map_path;
   opt.motions = tools::parseMotions(motions);
   opt.duration = duration;
   opt.rate = 100.0;
-  opt.noise_sigma = 0.0005;
+  opt.noise_sigma = noise_sigma;
   opt.seed = seed;
   const tools::UrdfTree tree = tools::UrdfTree::fromString(urdf);
   const tools::HandLayout layout = tools::HandLayout::fromTree(tree);
@@ -323,6 +325,29 @@ TEST_P(SimulatedSubject, CalibratedTrackingMatchesTheTrueHand) {
         trackRmse(ma, nominal, grasps).all * 1e3,
         (trackRmse(ma, nominal, grasps).all - rmse_true.all) * 1e3, bone * 1e3, n_fitted,
         v == 0 ? ra.root_fits.size() : ra.parameters.size());
+  }
+  // Where the gap comes from, printed, not asserted: the same subject and motions with the
+  // marker noise or the marker offsets (or both) taken away.
+  {
+    std::printf("  gap (calibrated - true URDF joint-centre RMSE) by source:");
+    const double variants[3][2] = {{0.0, 0.0}, {kMarkerNoise, 0.0}, {0.0, kOffsetNoise}};
+    for (const auto& v : variants) {
+      const HandDimensions dims_v = subject(length, static_cast<std::uint64_t>(length * 1e4), v[1]);
+      const std::string urdf_v = makeHandUrdf(dims_v, Side::kRight);
+      const HandModel truth_v = HandModel::fromUrdfString(urdf_v, map);
+      const Simulated rec_v =
+          simulate(urdf_v, map_path, nominal, kCalibrationMotion, kCalibrationDuration, 3, v[0]);
+      const Simulated check_v =
+          simulate(urdf_v, map_path, nominal, kCheckMotion, kCheckDuration, 4, v[0]);
+      const CalibrationResult r_v = calibrate(nominal, nominal_dims, rec_v.input);
+      const HandModel fitted_v =
+          HandModel::fromUrdfString(r_v.urdf, parseMarkerMap(r_v.marker_map_yaml));
+      std::printf(
+          " noise %.1f mm, offsets %.0f mm: %.2f mm;", v[0] * 1e3, v[1] * 1e3,
+          (trackRmse(fitted_v, nominal, check_v).all - trackRmse(truth_v, nominal, check_v).all) *
+              1e3);
+    }
+    std::printf(" both (the goal's): %.2f mm\n", (rmse_fit.all - rmse_true.all) * 1e3);
   }
   const std::string tag = "sim " + std::to_string(length).substr(0, 5) + " " + layout + ": ";
   report({tag + "calibrated - true joint-centre RMSE (m)", rmse_fit.all - rmse_true.all, kRmseGoal,

@@ -145,7 +145,7 @@ struct RootFit {
 
 struct CalibrationParams {
   /// Quantile (0..1] of the root-to-tip-marker distances taken as the extended finger.
-  /// 1 (the largest seen, as the issue asks): any lower quantile makes the finger, by
+  /// 1 (the largest seen): any lower quantile makes the finger, by
   /// construction, too short for the longest reaches, which the tracker then cannot reach
   /// (0.98 on the real recording: little 36 frames over 1 mm, up to 2.3 mm). Frames with a
   /// bad palm fit are already excluded (max_palm_fit_rms); lower it for recordings with
