@@ -376,6 +376,33 @@ TEST(TrackerConstraints, SpreadBoundsNoHandCanMeetAreRefused) {
   EXPECT_NO_THROW(Tracker(model, p));
 }
 
+/// The self-collision sweep: curled index and middle fingers whose planes converge (index
+/// abduction -0.3..-0.1, middle 0.1..0.3 rad), their DIP/PIP ratio (0.3..1) and PIP (0.6..1.4
+/// rad) drawn apart from the tracker's. visit(what) after `data` holds each pose's forward
+/// kinematics at rootPose(0); `what` names the pose.
+template <typename Visit>
+void forEachConvergingPose(const HandModel& model, HandData& data, Visit visit) {
+  for (double index_abd : {-0.3, -0.2, -0.1}) {
+    for (double middle_abd : {0.1, 0.2, 0.3}) {
+      for (double ratio : {0.3, 0.6, 1.0}) {
+        for (double pip : {0.6, 1.0, 1.4}) {
+          std::array<std::array<double, 3>, kFingers> a{};
+          for (int f = 0; f < kFingers; ++f) a[f] = {f == 0 ? 0.2 : 0.0, 0.9, 0.8};
+          a[1] = {index_abd, 0.9, pip};
+          a[2] = {middle_abd, 0.6, pip};
+          Angles q = coupledPose(a, ratio);
+          q[7] = std::min(q[7], model.upper(7));
+          q[11] = std::min(q[11], model.upper(11));
+          fk(model, q, rootPose(0.0), data);
+          visit("index abd " + std::to_string(index_abd) + " middle abd " +
+                std::to_string(middle_abd) + " ratio " + std::to_string(ratio) + " pip " +
+                std::to_string(pip));
+        }
+      }
+    }
+  }
+}
+
 TEST(TrackerConstraints, SelfCollisionResolvesAlongFlexionThenByTheLeastAbductionChange) {
   // Curled index and middle fingers whose planes converge, their DIP/PIP ratios drawn
   // apart from the tracker's: their capsules can overlap. The self-collision step moves
@@ -391,55 +418,38 @@ TEST(TrackerConstraints, SelfCollisionResolvesAlongFlexionThenByTheLeastAbductio
   int overlapping = 0;
   int cleared = 0;
   int by_abduction = 0;
-  for (double index_abd : {-0.3, -0.2, -0.1}) {
-    for (double middle_abd : {0.1, 0.2, 0.3}) {
-      for (double ratio : {0.3, 0.6, 1.0}) {
-        for (double pip : {0.6, 1.0, 1.4}) {
-          std::array<std::array<double, 3>, kFingers> a{};
-          for (int f = 0; f < kFingers; ++f) a[f] = {f == 0 ? 0.2 : 0.0, 0.9, 0.8};
-          a[1] = {index_abd, 0.9, pip};
-          a[2] = {middle_abd, 0.6, pip};
-          Angles q = coupledPose(a, ratio);
-          q[7] = std::min(q[7], model.upper(7));
-          q[11] = std::min(q[11], model.upper(11));
-          fk(model, q, rootPose(0.0), data);
-          const MarkerFrame frame = frameFrom(model, data, 0.0);
-          Tracker without(model, only(true, true, false, false));
-          const HandPose off = without.update(frame);
-          Tracker with(model, on_params);
-          const HandPose& on = with.update(frame);
-          const std::string what = "index abd " + std::to_string(index_abd) + " middle abd " +
-                                   std::to_string(middle_abd) + " ratio " + std::to_string(ratio) +
-                                   " pip " + std::to_string(pip);
-          bool abduction_moved = false;
-          for (int f = 0; f < kFingers; ++f) {
-            const bool moved = on.angles[4 * f] != off.angles[4 * f];
-            abduction_moved = abduction_moved || moved;
-            // A moved plane carries the tip across it by at most the gate.
-            EXPECT_LE(on.fingers[f].residual,
-                      std::max(off.fingers[f].residual, 1e-4) + (moved ? gate : 0.0))
-                << what << " tip of " << f;
-            EXPECT_GE(on.angles[4 * f], model.lower(4 * f)) << what;
-            EXPECT_LE(on.angles[4 * f], model.upper(4 * f)) << what;
-          }
-          for (int i = 1; i + 1 < kFingers; ++i) {
-            const double before = capsuleGap(off, i, i + 1);
-            const double after = capsuleGap(on, i, i + 1);
-            EXPECT_GE(after, std::min(before, min_gap) - 1e-3) << what << " pair " << i;
-          }
-          if (capsuleGap(off, 1, 2) < min_gap - 1e-3) {
-            ++overlapping;
-            if (capsuleGap(on, 1, 2) >= min_gap - 1e-6) {
-              ++cleared;
-              if (abduction_moved) ++by_abduction;
-            }
-          } else {
-            EXPECT_FALSE(abduction_moved) << what;
-          }
-        }
-      }
+  forEachConvergingPose(model, data, [&](const std::string& what) {
+    const MarkerFrame frame = frameFrom(model, data, 0.0);
+    Tracker without(model, only(true, true, false, false));
+    const HandPose off = without.update(frame);
+    Tracker with(model, on_params);
+    const HandPose& on = with.update(frame);
+    bool abduction_moved = false;
+    for (int f = 0; f < kFingers; ++f) {
+      const bool moved = on.angles[4 * f] != off.angles[4 * f];
+      abduction_moved = abduction_moved || moved;
+      // A moved plane carries the tip across it by at most the gate.
+      EXPECT_LE(on.fingers[f].residual,
+                std::max(off.fingers[f].residual, 1e-4) + (moved ? gate : 0.0))
+          << what << " tip of " << f;
+      EXPECT_GE(on.angles[4 * f], model.lower(4 * f)) << what;
+      EXPECT_LE(on.angles[4 * f], model.upper(4 * f)) << what;
     }
-  }
+    for (int i = 1; i + 1 < kFingers; ++i) {
+      const double before = capsuleGap(off, i, i + 1);
+      const double after = capsuleGap(on, i, i + 1);
+      EXPECT_GE(after, std::min(before, min_gap) - 1e-3) << what << " pair " << i;
+    }
+    if (capsuleGap(off, 1, 2) < min_gap - 1e-3) {
+      ++overlapping;
+      if (capsuleGap(on, 1, 2) >= min_gap - 1e-6) {
+        ++cleared;
+        if (abduction_moved) ++by_abduction;
+      }
+    } else {
+      EXPECT_FALSE(abduction_moved) << what;
+    }
+  });
   std::printf("self-collision: %d of %d overlapping index-middle poses cleared, %d by abduction\n",
               cleared, overlapping, by_abduction);
   // The sweep reaches overlapping poses that flexion alone cannot clear (it tests both
@@ -491,41 +501,26 @@ TEST(TrackerConstraints, AFingerTheCollisionStepMovesIsNoLongerFiltered) {
   std::normal_distribution<double> noise(0.0, 0.0005);
   int filtered_moved = 0;
   int filtered_kept = 0;
-  for (double index_abd : {-0.3, -0.2, -0.1}) {
-    for (double middle_abd : {0.1, 0.2, 0.3}) {
-      for (double ratio : {0.3, 0.6, 1.0}) {
-        for (double pip : {0.6, 1.0, 1.4}) {
-          std::array<std::array<double, 3>, kFingers> a{};
-          for (int f = 0; f < kFingers; ++f) a[f] = {f == 0 ? 0.2 : 0.0, 0.9, 0.8};
-          a[1] = {index_abd, 0.9, pip};
-          a[2] = {middle_abd, 0.6, pip};
-          Angles q = coupledPose(a, ratio);
-          q[7] = std::min(q[7], hand.upper(7));
-          q[11] = std::min(q[11], hand.upper(11));
-          fk(hand, q, rootPose(0.0), data);
-          const tracker::Model model(hand, params);
-          tracker::Data state(model);
-          for (int i = 0; i < 8; ++i) {
-            MarkerFrame frame = frameFrom(hand, data, 0.01 * i);
-            if (i > 0) addMarkerNoise(hand, frame, noise, rng);
-            const Stepped s = steppedUpdate(model, state, frame);
-            for (int f = 1; f < kFingers; ++f) {
-              if (!s.before[f].filtered) continue;
-              const FingerResult& r = state.pose.fingers[f];
-              bool moved = false;
-              for (int j = 0; j < 4; ++j)
-                moved = moved || state.pose.angles[4 * f + j] != s.angles_before[4 * f + j];
-              (moved ? filtered_moved : filtered_kept) += 1;
-              EXPECT_EQ(r.filtered, !moved) << "finger " << f << " frame " << i;
-              EXPECT_NEAR(r.residual, (state.state[f].chain[4] - state.frame.target[f]).norm(),
-                          1e-12)
-                  << "finger " << f << " frame " << i;
-            }
-          }
-        }
+  forEachConvergingPose(hand, data, [&](const std::string& what) {
+    const tracker::Model model(hand, params);
+    tracker::Data state(model);
+    for (int i = 0; i < 8; ++i) {
+      MarkerFrame frame = frameFrom(hand, data, 0.01 * i);
+      if (i > 0) addMarkerNoise(hand, frame, noise, rng);
+      const Stepped s = steppedUpdate(model, state, frame);
+      for (int f = 1; f < kFingers; ++f) {
+        if (!s.before[f].filtered) continue;
+        const FingerResult& r = state.pose.fingers[f];
+        bool moved = false;
+        for (int j = 0; j < 4; ++j)
+          moved = moved || state.pose.angles[4 * f + j] != s.angles_before[4 * f + j];
+        (moved ? filtered_moved : filtered_kept) += 1;
+        EXPECT_EQ(r.filtered, !moved) << what << ", finger " << f << " frame " << i;
+        EXPECT_NEAR(r.residual, (state.state[f].chain[4] - state.frame.target[f]).norm(), 1e-12)
+            << what << ", finger " << f << " frame " << i;
       }
     }
-  }
+  });
   std::printf("filtered fingers the collision step moved: %d, left: %d\n", filtered_moved,
               filtered_kept);
   // The sweep reaches both cases.
