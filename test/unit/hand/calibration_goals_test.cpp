@@ -214,6 +214,36 @@ Rmse trackRmse(const HandModel& model, const HandModel& nominal, const Simulated
   return r;
 }
 
+/// One simulated subject of hand length `length` (markers offset by up to `offset_noise`, m),
+/// its protocol recording and grasp check (`noise_sigma`, m), calibrated from `nominal` on the
+/// recording; the check tracked with the true and with the calibrated hand.
+struct SubjectRun {
+  HandDimensions truth_dims;
+  Simulated recording;
+  Simulated grasps;
+  CalibrationResult result;
+  Rmse rmse_true;
+  Rmse rmse_fit;
+};
+SubjectRun runSubject(double length, const std::string& map_path, const MarkerMap& map,
+                      const HandModel& nominal, const HandDimensions& nominal_dims,
+                      double noise_sigma, double offset_noise) {
+  SubjectRun run;
+  run.truth_dims = subject(length, static_cast<std::uint64_t>(length * 1e4), offset_noise);
+  const std::string truth_urdf = makeHandUrdf(run.truth_dims, Side::kRight);
+  const HandModel truth = HandModel::fromUrdfString(truth_urdf, map);
+  run.recording = simulate(truth_urdf, map_path, nominal, kCalibrationMotion, kCalibrationDuration,
+                           3, noise_sigma);
+  run.grasps =
+      simulate(truth_urdf, map_path, nominal, kCheckMotion, kCheckDuration, 4, noise_sigma);
+  run.result = calibrate(nominal, nominal_dims, run.recording.input);
+  const HandModel fitted =
+      HandModel::fromUrdfString(run.result.urdf, parseMarkerMap(run.result.marker_map_yaml));
+  run.rmse_true = trackRmse(truth, nominal, run.grasps);
+  run.rmse_fit = trackRmse(fitted, nominal, run.grasps);
+  return run;
+}
+
 double angleBetween(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
   return std::acos(std::clamp(a.normalized().dot(b.normalized()), -1.0, 1.0));
 }
@@ -242,21 +272,17 @@ TEST_P(SimulatedSubject, CalibratedTrackingMatchesTheTrueHand) {
   const std::string layout = std::get<1>(GetParam());
   const std::string map_path = "config/markers_" + layout + ".yaml";
   const MarkerMap map = loadMarkerMap(map_path);
-  const HandDimensions truth_dims = subject(length, static_cast<std::uint64_t>(length * 1e4));
-  const std::string truth_urdf = makeHandUrdf(truth_dims, Side::kRight);
-  const HandModel truth = HandModel::fromUrdfString(truth_urdf, map);
   const HandDimensions nominal_dims = anthropometricDimensions();
   const HandModel nominal =
       HandModel::fromUrdfString(makeHandUrdf(nominal_dims, Side::kRight), map);
-
-  const Simulated recording =
-      simulate(truth_urdf, map_path, nominal, kCalibrationMotion, kCalibrationDuration, 3);
-  const Simulated grasps = simulate(truth_urdf, map_path, nominal, kCheckMotion, kCheckDuration, 4);
-  const CalibrationResult r = calibrate(nominal, nominal_dims, recording.input);
-  const HandModel fitted = HandModel::fromUrdfString(r.urdf, parseMarkerMap(r.marker_map_yaml));
-
-  const Rmse rmse_true = trackRmse(truth, nominal, grasps);
-  const Rmse rmse_fit = trackRmse(fitted, nominal, grasps);
+  const SubjectRun run =
+      runSubject(length, map_path, map, nominal, nominal_dims, kMarkerNoise, kOffsetNoise);
+  const HandDimensions& truth_dims = run.truth_dims;
+  const Simulated& recording = run.recording;
+  const Simulated& grasps = run.grasps;
+  const CalibrationResult& r = run.result;
+  const Rmse& rmse_true = run.rmse_true;
+  const Rmse& rmse_fit = run.rmse_fit;
   double worst_bone = 0.0, worst_rest = 0.0, worst_offset = 0.0;
   std::string bone_at, rest_at;
   for (int f = 0; f < kFingers; ++f) {
@@ -318,12 +344,12 @@ TEST_P(SimulatedSubject, CalibratedTrackingMatchesTheTrueHand) {
     int n_fitted = 0;
     for (const auto& p : ra.parameters) n_fitted += p.fitted ? 1 : 0;
     for (const auto& rf : ra.root_fits) n_fitted += rf.fitted ? 1 : 0;
+    const double rmse_alt = trackRmse(ma, nominal, grasps).all;
     std::printf(
         "  with %s: joint-centre RMSE %.2f mm (gap %.2f), worst bone %.2f mm, %d of %zu "
         "parameters determined\n",
-        v == 0 ? "step 2a (fit_roots_from_middle_markers)" : "step 5a (fit_model)",
-        trackRmse(ma, nominal, grasps).all * 1e3,
-        (trackRmse(ma, nominal, grasps).all - rmse_true.all) * 1e3, bone * 1e3, n_fitted,
+        v == 0 ? "step 2a (fit_roots_from_middle_markers)" : "step 5a (fit_model)", rmse_alt * 1e3,
+        (rmse_alt - rmse_true.all) * 1e3, bone * 1e3, n_fitted,
         v == 0 ? ra.root_fits.size() : ra.parameters.size());
   }
   // Where the gap comes from, printed, not asserted: the same subject and motions with the
@@ -332,20 +358,9 @@ TEST_P(SimulatedSubject, CalibratedTrackingMatchesTheTrueHand) {
     std::printf("  gap (calibrated - true URDF joint-centre RMSE) by source:");
     const double variants[3][2] = {{0.0, 0.0}, {kMarkerNoise, 0.0}, {0.0, kOffsetNoise}};
     for (const auto& v : variants) {
-      const HandDimensions dims_v = subject(length, static_cast<std::uint64_t>(length * 1e4), v[1]);
-      const std::string urdf_v = makeHandUrdf(dims_v, Side::kRight);
-      const HandModel truth_v = HandModel::fromUrdfString(urdf_v, map);
-      const Simulated rec_v =
-          simulate(urdf_v, map_path, nominal, kCalibrationMotion, kCalibrationDuration, 3, v[0]);
-      const Simulated check_v =
-          simulate(urdf_v, map_path, nominal, kCheckMotion, kCheckDuration, 4, v[0]);
-      const CalibrationResult r_v = calibrate(nominal, nominal_dims, rec_v.input);
-      const HandModel fitted_v =
-          HandModel::fromUrdfString(r_v.urdf, parseMarkerMap(r_v.marker_map_yaml));
-      std::printf(
-          " noise %.1f mm, offsets %.0f mm: %.2f mm;", v[0] * 1e3, v[1] * 1e3,
-          (trackRmse(fitted_v, nominal, check_v).all - trackRmse(truth_v, nominal, check_v).all) *
-              1e3);
+      const SubjectRun rv = runSubject(length, map_path, map, nominal, nominal_dims, v[0], v[1]);
+      std::printf(" noise %.1f mm, offsets %.0f mm: %.2f mm;", v[0] * 1e3, v[1] * 1e3,
+                  (rv.rmse_fit.all - rv.rmse_true.all) * 1e3);
     }
     std::printf(" both (the goal's): %.2f mm\n", (rmse_fit.all - rmse_true.all) * 1e3);
   }

@@ -13,7 +13,6 @@
 #include <vector>
 
 #include "hand_ik/hand/tracker.hpp"
-#include "tracker/common.hpp"
 #include "tracker/constraints.hpp"
 #include "tracker/data.hpp"
 #include "tracker/finger_estimator.hpp"
