@@ -28,9 +28,8 @@ namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
 constexpr double kMm = 1000.0;
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-constexpr double kRate = 100.0;    // Hz
-constexpr double kNoise = 0.0005;  // m per axis
-constexpr double kStart = 1.0;     // s, stamp of the first frame
+constexpr double kRate = 100.0;  // Hz
+constexpr double kStart = 1.0;   // s, stamp of the first frame
 
 std::string slurp(const std::string& path) {
   std::ifstream in(path);
@@ -217,13 +216,16 @@ AccuracyResult runScenario(const AccuracyScenario& s, const hand::TrackerParams&
   std::string urdf;
   std::string markers;
   // A simulated scenario tells the tracker its sensor model: the simulator's markers sit
-  // rigidly on their bones with kNoise per axis, misplaced by up to marker_offset_noise
-  // (uniform: sigma = that / sqrt(3)); a real recording runs with the shipped noise model.
+  // rigidly on their bones with noise_sigma per axis (or the declared_noise it is told),
+  // misplaced by up to marker_offset_noise (uniform: sigma = that / sqrt(3)); a real
+  // recording runs with the shipped noise model.
   hand::TrackerParams tracker_params = params;
   if (s.recording.empty() && s.input_bag.empty()) {
     const double misplaced = s.marker_offset_noise / std::sqrt(3.0);
-    tracker_params.solver.marker_noise = std::hypot(kNoise, misplaced);
-    tracker_params.solver.bone_marker_noise = std::hypot(kNoise, misplaced);
+    const double declared = s.declared_noise.value_or(s.noise_sigma);
+    tracker_params.solver.marker_noise = std::hypot(declared, misplaced);
+    tracker_params.solver.bone_marker_noise = std::hypot(declared, misplaced);
+    tracker_params.validate();  // names the parameter where the declared noise is 0
   }
   if (!s.recording.empty() || !s.input_bag.empty()) {
     urdf = s.recording_urdf;
@@ -249,7 +251,10 @@ AccuracyResult runScenario(const AccuracyScenario& s, const hand::TrackerParams&
     o.motions = parseMotions(s.motions);
     o.duration = s.duration;
     o.rate = kRate;
-    o.noise_sigma = kNoise;
+    o.noise_sigma = s.noise_sigma;
+    if (s.grasp_ratio) std::tie(o.grasp_ratio_min, o.grasp_ratio_max) = *s.grasp_ratio;
+    if (s.grasp_thumb_ratio)
+      std::tie(o.grasp_thumb_ratio_min, o.grasp_thumb_ratio_max) = *s.grasp_thumb_ratio;
     o.seed = s.seed;
     o.start_time = kStart;
     o.marker_offset_noise = s.marker_offset_noise;
@@ -320,16 +325,25 @@ void printAccuracyTable(std::ostream& out, const std::vector<AccuracyResult>& re
   }
   // The issue's goals, where it sets one.
   out << "\ngoals:\n";
+  // A simulated scenario run under other conditions than the issue's (--sim-noise,
+  // --grasp-ratio) prints its figures against the goals without a verdict.
+  bool applies = true;
   auto goal = [&](const std::string& name, const std::string& what, double value, double limit,
                   bool at_most) {
     const bool met = std::isfinite(value) && (at_most ? value <= limit : value >= limit);
     out << "  " << std::left << std::setw(20) << name << std::setw(40) << what << std::right
         << std::setw(10) << formatFixed(value, 3) << (at_most ? " <= " : " >= ") << std::left
-        << std::setw(8) << formatFixed(limit, 3) << (met ? "met" : "MISSED") << "\n";
+        << std::setw(8) << formatFixed(limit, 3)
+        << (!applies ? "not the issue's conditions"
+            : met    ? "met"
+                     : "MISSED")
+        << "\n";
   };
   for (const AccuracyResult& a : results) {
     const Figures f = figures(a);
     const std::string& n = a.scenario.name;
+    applies = !(a.scenario.recording.empty() && a.scenario.input_bag.empty()) ||
+              a.scenario.issueConditions();
     if (n == "seed_grasp") {
       goal(n, "joint-centre RMSE (mm)", f.rmse, 2.0, true);
       goal(n, "joint-centre max (mm)", f.max, 12.0, true);
@@ -356,13 +370,30 @@ void printAccuracyTable(std::ostream& out, const std::vector<AccuracyResult>& re
   }
 }
 
+std::string describeSimulation(const AccuracyScenario& s) {
+  std::ostringstream out;
+  auto range = [&](const std::optional<std::pair<double, double>>& r) {
+    if (r) {
+      out << formatFixed(r->first, 3) << ".." << formatFixed(r->second, 3);
+    } else {
+      out << "the simulator's";
+    }
+  };
+  out << "marker noise " << formatFixed(s.noise_sigma * kMm, 3) << " mm per axis, declared "
+      << formatFixed(s.declared_noise.value_or(s.noise_sigma) * kMm, 3) << " mm; DIP/PIP ";
+  range(s.grasp_ratio);
+  out << ", thumb IP/MCP ";
+  range(s.grasp_thumb_ratio);
+  return out.str();
+}
+
 void writeAccuracyJson(std::ostream& out, const std::vector<AccuracyResult>& results) {
-  out << "{\n  \"rate_hz\": " << kRate << ", \"noise_mm\": " << kNoise * kMm
-      << ",\n  \"scenarios\": [";
+  out << "{\n  \"rate_hz\": " << kRate << ",\n  \"scenarios\": [";
   for (std::size_t i = 0; i < results.size(); ++i) {
     const AccuracyResult& a = results[i];
     const Figures f = figures(a);
     const ConstraintViolations& v = a.report.violations;
+    const bool simulated = a.scenario.recording.empty() && a.scenario.input_bag.empty();
     auto counts = [&](const ViolationCount& c) {
       std::ostringstream s;
       s << "{\"output\": " << c.output << ", \"truth\": " << c.truth
@@ -372,6 +403,10 @@ void writeAccuracyJson(std::ostream& out, const std::vector<AccuracyResult>& res
     out << (i ? ",\n    " : "\n    ") << "{\"name\": \"" << a.scenario.name
         << "\", \"frames\": " << a.frames
         << ", \"has_ground_truth\": " << (a.report.has_ground_truth ? "true" : "false")
+        << ", \"noise_mm\": " << (simulated ? formatJson(a.scenario.noise_sigma * kMm) : "null")
+        << ", \"declared_noise_mm\": "
+        << (simulated ? formatJson(a.scenario.declared_noise.value_or(a.scenario.noise_sigma) * kMm)
+                      : "null")
         << ", \"joint_centre_rmse_mm\": " << formatJson(f.rmse)
         << ", \"joint_centre_max_mm\": " << formatJson(f.max) << ", \"jumps\": " << f.jumps
         << ", \"spurious_jumps\": " << f.spurious

@@ -11,6 +11,7 @@
 
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "common/eval.hpp"
@@ -18,6 +19,9 @@
 #include "hand_ik/hand/tracker.hpp"
 
 namespace hand_ik::tools {
+
+/// The simulated scenarios' marker noise per axis (m): the issue's 0.5 mm.
+inline constexpr double kAccuracyNoise = 0.0005;
 
 struct AccuracyScenario {
   std::string name;
@@ -31,6 +35,21 @@ struct AccuracyScenario {
   /// for both the simulator and the tracker; unset: config/urdf/hand_right.urdf.
   std::optional<double> hand_length;
   double marker_offset_noise{0.0};  ///< m, SimOptions::marker_offset_noise
+  /// Simulated: the markers' noise per axis (m, SimOptions::noise_sigma), and the noise the
+  /// tracker is told (solver/marker_noise and solver/bone_marker_noise, with the
+  /// misplacement's share; unset: noise_sigma; must then be > 0).
+  double noise_sigma{kAccuracyNoise};
+  std::optional<double> declared_noise;
+  /// Simulated grasps (grasp, tripod, key_pinch, swing): the DIP/PIP and the thumb IP/MCP
+  /// ranges drawn per keyframe (SimOptions::grasp_ratio_*, grasp_thumb_ratio_*); unset: the
+  /// simulator's.
+  std::optional<std::pair<double, double>> grasp_ratio;
+  std::optional<std::pair<double, double>> grasp_thumb_ratio;
+  /// The issue's simulated conditions (0.5 mm, declared as such, the simulator's ratios):
+  /// where the goals apply.
+  [[nodiscard]] bool issueConditions() const {
+    return noise_sigma == kAccuracyNoise && !declared_noise && !grasp_ratio && !grasp_thumb_ratio;
+  }
   /// Random occlusion bursts (SimOptions::occlusion_probability, mean 10 frames).
   double occlusion_probability{0.0};
   /// Real recording instead of a simulation: its path, URDF and marker map.
@@ -57,13 +76,18 @@ struct AccuracyResult {
 };
 
 /// Simulates (or reads) the scenario, tracks it with `params`, scores it. A simulated
-/// scenario replaces params.solver.marker_noise and bone_marker_noise by the simulator's
-/// (0.5 mm per axis, with the markers' misplacement where the scenario has one). Bags go in
+/// scenario replaces params.solver.marker_noise and bone_marker_noise by the noise it
+/// declares (AccuracyScenario::declared_noise, else noise_sigma: 0.5 mm per axis, with the
+/// markers' misplacement where the scenario has one). Bags go in
 /// `work_dir` (input.bag, scored.bag per scenario name) and are removed unless `keep`.
 /// Throws ToolConfigError / std::runtime_error on unusable input.
 [[nodiscard]] AccuracyResult runScenario(const AccuracyScenario& scenario,
                                          const hand::TrackerParams& params,
                                          const std::string& work_dir, bool keep = false);
+
+/// A simulated scenario's sensor and grasp settings in one line, e.g. "marker noise 0.5 mm
+/// per axis, declared 0.5 mm; DIP/PIP and thumb IP/MCP ranges the simulator's".
+[[nodiscard]] std::string describeSimulation(const AccuracyScenario& scenario);
 
 /// The goal table: one row per scenario (every figure of docs/benchmarks.md).
 void printAccuracyTable(std::ostream& out, const std::vector<AccuracyResult>& results);

@@ -124,6 +124,24 @@ double ArgParser::number(const std::string& name) const {
   return d;
 }
 
+std::pair<double, double> ArgParser::range(const std::string& name) const {
+  const std::string& v = value(name);
+  const auto comma = v.find(',');
+  auto parse = [&](const std::string& part) {
+    char* end = nullptr;
+    errno = 0;
+    const double d = std::strtod(part.c_str(), &end);
+    if (part.empty() || end != part.c_str() + part.size() || errno != 0) {
+      throw UsageError("option '--" + name + "' must be MIN,MAX, got '" + v + "'");
+    }
+    return d;
+  };
+  if (comma == std::string::npos) {
+    throw UsageError("option '--" + name + "' must be MIN,MAX, got '" + v + "'");
+  }
+  return {parse(v.substr(0, comma)), parse(v.substr(comma + 1))};
+}
+
 long ArgParser::integer(const std::string& name) const {
   const std::string& v = value(name);
   char* end = nullptr;

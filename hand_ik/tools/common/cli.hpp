@@ -13,6 +13,7 @@
 #include <ostream>
 #include <stdexcept>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace hand_ik::tools {
@@ -44,6 +45,8 @@ class ArgParser {
   [[nodiscard]] const std::string& value(const std::string& name) const;
   [[nodiscard]] double number(const std::string& name) const;
   [[nodiscard]] long integer(const std::string& name) const;
+  /// `MIN,MAX`: two numbers separated by a comma (not checked for MIN <= MAX).
+  [[nodiscard]] std::pair<double, double> range(const std::string& name) const;
   [[nodiscard]] bool flag(const std::string& name) const;
   [[nodiscard]] std::string help() const;
 

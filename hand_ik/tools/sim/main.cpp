@@ -1,6 +1,7 @@
 // hand_ik_sim: simulated mocap recordings of a URDF hand with ground truth. See docs/tools.md.
 #include <filesystem>
 #include <iostream>
+#include <tuple>
 #include <vector>
 
 #include "common/cli.hpp"
@@ -106,20 +107,7 @@ int main(int argc, char** argv) {
     if (args.has("hand-length")) opt.hand_length = args.number("hand-length");
     opt.marker_offset_noise = args.number("marker-offset-noise");
     auto range = [&](const std::string& name, double& lo, double& hi) {
-      const std::string v = args.value(name);
-      const auto comma = v.find(',');
-      try {
-        if (comma == std::string::npos) throw std::invalid_argument(v);
-        std::size_t a = 0;
-        std::size_t b = 0;
-        const std::string first = v.substr(0, comma);
-        const std::string second = v.substr(comma + 1);
-        lo = std::stod(first, &a);
-        hi = std::stod(second, &b);
-        if (a != first.size() || b != second.size()) throw std::invalid_argument(v);
-      } catch (const std::exception&) {
-        throw tools::UsageError("--" + name + " must be MIN,MAX, got '" + v + "'");
-      }
+      std::tie(lo, hi) = args.range(name);
     };
     range("flick-time", opt.flick_time_min, opt.flick_time_max);
     range("grasp-ratio", opt.grasp_ratio_min, opt.grasp_ratio_max);

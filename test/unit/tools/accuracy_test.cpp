@@ -5,11 +5,13 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <iostream>
 #include <set>
 #include <sstream>
 #include <string>
+#include <utility>
 
 #include "common/accuracy.hpp"
 
@@ -47,6 +49,55 @@ TEST(Accuracy, ShortScenarioIsTrackedAndScored) {
   std::ostringstream table;
   hand_ik::tools::printAccuracyTable(table, {r});
   EXPECT_NE(table.str().find("test_flick"), std::string::npos);
+  fs::remove_all(work);
+}
+
+// The simulator's settings (hand_ik_bench_accuracy --sim-noise, --declared-noise,
+// --grasp-ratio, --grasp-thumb-ratio) reach the simulation and the tracker: 5 s of glove
+// grasps, exact markers declared near-exact, is tracked closer than with the issue's 0.5 mm;
+// with the grasps' ratios fixed at the tracker's coupling (2/3, thumb 1/2) closer still
+// (the drawn ratios' mirror-branch choices gone). Such a run prints its goals without a
+// verdict; a noise of 0 declared as 0 is refused naming the tracker's parameter.
+TEST(Accuracy, SimulatedConditionsReachTheSimulatorAndTheTracker) {
+  const fs::path work = fs::path(::testing::TempDir()) / "hand_ik_accuracy_conditions";
+  hand_ik::tools::AccuracyScenario s;
+  s.name = "glove_grasp";
+  s.motions = "grasp";
+  s.layout = "glove";
+  s.duration = 5.0;
+  const hand_ik::hand::TrackerParams p;
+  auto rmse = [&](const hand_ik::tools::AccuracyScenario& a) {
+    const auto r = hand_ik::tools::runScenario(a, p, work.string());
+    std::ostringstream table;
+    hand_ik::tools::printAccuracyTable(table, {r});
+    EXPECT_EQ(table.str().find("not the issue's conditions") == std::string::npos,
+              a.issueConditions())
+        << table.str();
+    return r.report.rows[hand_ik::tools::kOverallRow].joint_centre_error.rms();
+  };
+  const double issue = rmse(s);
+  hand_ik::tools::AccuracyScenario exact = s;
+  exact.noise_sigma = 0.0;
+  exact.declared_noise = 1e-5;
+  const double exact_markers = rmse(exact);
+  exact.grasp_ratio = std::pair{2.0 / 3.0, 2.0 / 3.0};
+  exact.grasp_thumb_ratio = std::pair{0.5, 0.5};
+  const double exact_ratios = rmse(exact);
+  std::printf(
+      "glove grasps, 5 s: joint-centre RMSE %.3f mm (0.5 mm noise), %.3f mm (exact "
+      "markers), %.3f mm (and the tracker's ratios)\n",
+      issue * 1e3, exact_markers * 1e3, exact_ratios * 1e3);
+  EXPECT_LT(exact_markers, issue);
+  EXPECT_LT(exact_ratios, 0.5 * exact_markers);
+  EXPECT_LT(exact_ratios, 1e-4);
+  hand_ik::tools::AccuracyScenario undeclared = s;
+  undeclared.noise_sigma = 0.0;
+  try {
+    (void)hand_ik::tools::runScenario(undeclared, p, work.string());
+    ADD_FAILURE() << "a noise of 0 declared as 0 was tracked";
+  } catch (const std::exception& e) {
+    EXPECT_NE(std::string(e.what()).find("solver/marker_noise"), std::string::npos) << e.what();
+  }
   fs::remove_all(work);
 }
 

@@ -3,6 +3,7 @@
 // refused naming the parameter, and hand_ik_bench_accuracy runs with them and says which it
 // used.
 #include <gtest/gtest.h>
+#include <sys/wait.h>
 
 #include <array>
 #include <cmath>
@@ -177,6 +178,43 @@ TEST(TrackerSettings, BenchmarkRunsWithThemAndSaysWhich) {
   EXPECT_NE(bad_internal.find("TrackerParams::solver.stop.max_iterations must be >= 1, got 0"),
             std::string::npos)
       << bad_internal;
+  fs::remove_all(work);
+}
+
+// The benchmark under other simulated conditions (--sim-noise, --declared-noise,
+// --grasp-ratio): the table says which, the goals are printed without a verdict, and a
+// noise of 0 with nothing declared or a range that is not MIN,MAX is a bad command line.
+TEST(TrackerSettings, BenchmarkSaysUnderWhichSimulatedConditions) {
+  const std::string exe = HAND_IK_BENCH_ACCURACY_EXE;
+  const fs::path work = fs::path(::testing::TempDir()) / "hand_ik_tracker_settings_conditions";
+  const std::string base =
+      exe + " --recording '' --only seed_flick --work-dir '" + work.string() + "'";
+  int status = 0;
+  const std::string issue = run(base, status);
+  EXPECT_EQ(status, 0) << issue;
+  EXPECT_NE(issue.find("simulated scenarios: marker noise 0.500 mm per axis, declared 0.500 mm; "
+                       "DIP/PIP the simulator's, thumb IP/MCP the simulator's\n"),
+            std::string::npos)
+      << issue;
+  EXPECT_EQ(issue.find("not the issue's conditions"), std::string::npos) << issue;
+  const std::string other =
+      run(base + " --sim-noise 0 --declared-noise 0.0001 --grasp-ratio 0.5,0.8", status);
+  EXPECT_EQ(status, 0) << other;
+  EXPECT_NE(other.find("simulated scenarios: marker noise 0.000 mm per axis, declared 0.100 mm; "
+                       "DIP/PIP 0.500..0.800, thumb IP/MCP the simulator's\n"),
+            std::string::npos)
+      << other;
+  EXPECT_NE(other.find("joint-centre RMSE (mm)"), std::string::npos) << other;
+  EXPECT_NE(other.find("not the issue's conditions\n"), std::string::npos) << other;
+  EXPECT_EQ(other.find(" met\n"), std::string::npos) << other;
+  const std::string undeclared = run(base + " --sim-noise 0", status);
+  EXPECT_EQ(WEXITSTATUS(status), 2) << undeclared;
+  EXPECT_NE(undeclared.find("--sim-noise 0 needs --declared-noise > 0"), std::string::npos)
+      << undeclared;
+  const std::string bad_range = run(base + " --grasp-ratio 0.5", status);
+  EXPECT_EQ(WEXITSTATUS(status), 2) << bad_range;
+  EXPECT_NE(bad_range.find("option '--grasp-ratio' must be MIN,MAX, got '0.5'"), std::string::npos)
+      << bad_range;
   fs::remove_all(work);
 }
 

@@ -1,12 +1,14 @@
 // hand_ik_bench_accuracy: the accuracy goal table of docs/benchmarks.md in one run.
-// Simulates each scenario at 100 Hz with 0.5 mm noise, tracks it with the ROS-free
-// Tracker (TrackerParams defaults = config/hand_ik.yaml as shipped; --params, --set), scores it
-// with hand_ik_eval's metrics, and the same on the real glove recording.
+// Simulates each scenario at 100 Hz with 0.5 mm noise (--sim-noise, --grasp-ratio), tracks it with
+// the ROS-free Tracker (TrackerParams defaults = config/hand_ik.yaml as shipped; --params, --set),
+// scores it with hand_ik_eval's metrics, and the same on the real glove recording.
 #include <unistd.h>
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <optional>
 #include <set>
 #include <sstream>
 
@@ -45,8 +47,20 @@ int main(int argc, char** argv) {
                  "comma-separated tracker parameters by their ROS path, or internal settings "
                  "by theirs, after --params: e.g. continuity/max_joint_speed=2,"
                  "constraints/claw_prior=true,constraints/branch_hold_time=0 (the "
-                 "simulated scenarios use the simulator's 0.5 mm for solver/marker_noise and "
+                 "simulated scenarios use --declared-noise for solver/marker_noise and "
                  "solver/bone_marker_noise)");
+  args.addOption("sim-noise", "METRES",
+                 "the simulated scenarios' marker noise per axis (the issue's goals are at "
+                 "0.5 mm)",
+                 "0.0005");
+  args.addOption("declared-noise", "METRES",
+                 "the noise the simulated scenarios tell the tracker (solver/marker_noise and "
+                 "solver/bone_marker_noise; > 0) [default: --sim-noise]");
+  args.addOption("grasp-ratio", "MIN,MAX",
+                 "the simulated grasps' DIP/PIP range per finger and keyframe, as hand_ik_sim's "
+                 "[default: the simulator's 0.3,1.0]");
+  args.addOption("grasp-thumb-ratio", "MIN,MAX",
+                 "the same for the thumb's IP/MCP [default: the simulator's 0.2,1.0]");
   args.addFlag("list", "list the scenarios and exit");
   try {
     if (!args.parse(argc, argv, std::cout)) return 0;
@@ -79,6 +93,29 @@ int main(int argc, char** argv) {
       }
       scenarios = kept;
     }
+    // The simulator's settings, for every simulated scenario.
+    const double sim_noise = args.number("sim-noise");
+    if (!(sim_noise >= 0.0) || !std::isfinite(sim_noise)) {
+      throw tools::UsageError("--sim-noise must be >= 0 (m), got '" + args.value("sim-noise") +
+                              "'");
+    }
+    std::optional<double> declared;
+    if (args.has("declared-noise")) {
+      declared = args.number("declared-noise");
+      if (!(*declared > 0.0) || !std::isfinite(*declared)) {
+        throw tools::UsageError("--declared-noise must be > 0 (m), got '" +
+                                args.value("declared-noise") + "'");
+      }
+    } else if (!(sim_noise > 0.0)) {
+      throw tools::UsageError(
+          "--sim-noise 0 needs --declared-noise > 0 (the tracker's solver/marker_noise)");
+    }
+    for (auto& s : scenarios) {
+      s.noise_sigma = sim_noise;
+      s.declared_noise = declared;
+      if (args.has("grasp-ratio")) s.grasp_ratio = args.range("grasp-ratio");
+      if (args.has("grasp-thumb-ratio")) s.grasp_thumb_ratio = args.range("grasp-thumb-ratio");
+    }
     hand::TrackerParams params;
     if (args.has("params")) tools::loadTrackerParameters(params, args.value("params"));
     if (args.has("set")) tools::setTrackerParameters(params, args.value("set"));
@@ -96,6 +133,11 @@ int main(int argc, char** argv) {
       std::filesystem::remove(work, ec);  // only if empty
     }
     std::cout << "tracker parameters: " << tools::describeTrackerParameters(params) << "\n";
+    for (const auto& s : scenarios) {
+      if (!(s.recording.empty() && s.input_bag.empty())) continue;
+      std::cout << "simulated scenarios: " << tools::describeSimulation(s) << "\n";
+      break;
+    }
     tools::printAccuracyTable(std::cout, results);
     if (args.has("json")) {
       std::ofstream j(args.value("json"));
