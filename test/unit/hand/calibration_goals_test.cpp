@@ -265,6 +265,55 @@ void printRootFits(const std::string& tag, const CalibrationResult& r) {
         f.error * 1e3, f.rms * 1e3, f.fitted ? "fitted" : "kept");
 }
 
+/// Where the calibrated hand's gap lies among its parameters, printed, not asserted: the
+/// grasps tracked with the calibrated hand with one group of parameters taken from the truth,
+/// and with the true hand with one group taken from the calibration (each against the true
+/// hand's RMSE). The groups: bone lengths, capsule radii, finger roots, rest frames, tip
+/// markers, middle markers (offset and skin slide), palm markers, joint limits.
+void printGapByGroup(const SubjectRun& run, const HandModel& nominal) {
+  constexpr int kGroups = 8;
+  const char* names[kGroups] = {"bones", "radii",   "roots", "rest frames",
+                                "tips",  "middles", "palm",  "limits"};
+  auto take = [](HandDimensions& d, const HandDimensions& from, int g) {
+    if (g == 6) {
+      d.seed_palm_marker = from.seed_palm_marker;
+      d.glove_palm_marker = from.glove_palm_marker;
+    }
+    for (int f = 0; f < kFingers; ++f) {
+      FingerDimensions& a = d.finger[static_cast<std::size_t>(f)];
+      const FingerDimensions& b = from.finger[static_cast<std::size_t>(f)];
+      if (g == 0) a.bone_length = b.bone_length;
+      if (g == 1) a.radius = b.radius;
+      if (g == 2) a.root = b.root;
+      if (g == 3) a.rpy = b.rpy;
+      if (g == 4) a.tip_marker = b.tip_marker;
+      if (g == 5) {
+        a.middle_marker = b.middle_marker;
+        a.middle_marker_slide = b.middle_marker_slide;
+      }
+      if (g == 7) {
+        a.lower = b.lower;
+        a.upper = b.upper;
+      }
+    }
+  };
+  const MarkerMap map = parseMarkerMap(run.result.marker_map_yaml);
+  auto gap = [&](const HandDimensions& d) {
+    const HandModel m = HandModel::fromUrdfString(makeHandUrdf(d, Side::kRight), map);
+    return (trackRmse(m, nominal, run.grasps).all - run.rmse_true.all) * 1e3;
+  };
+  for (int way = 0; way < 2; ++way) {
+    std::printf(way == 0 ? "  gap by parameter group (mm), the calibrated hand with one group "
+                           "from the truth:"
+                         : "  the true hand with one group from the calibration:");
+    for (int g = 0; g < kGroups; ++g) {
+      HandDimensions d = way == 0 ? run.result.dimensions : run.truth_dims;
+      take(d, way == 0 ? run.truth_dims : run.result.dimensions, g);
+      std::printf(" %s %.2f%s", names[g], gap(d), g + 1 < kGroups ? "," : "\n");
+    }
+  }
+}
+
 class SimulatedSubject : public ::testing::TestWithParam<std::tuple<double, const char*>> {};
 
 TEST_P(SimulatedSubject, CalibratedTrackingMatchesTheTrueHand) {
@@ -328,6 +377,7 @@ TEST_P(SimulatedSubject, CalibratedTrackingMatchesTheTrueHand) {
                               truth_dims.finger[static_cast<std::size_t>(f)].root;
     std::printf("  %s root error %.2f mm\n", fingerName(fingerAt(f)), e.norm() * 1e3);
   }
+  printGapByGroup(run, nominal);
   // The opt-in steps (2a: roots from the middle markers' spheres; 5a: the least-squares fit),
   // printed for comparison, not asserted.
   for (int v = 0; v < 2; ++v) {
