@@ -113,12 +113,22 @@ const std::string& ArgParser::value(const std::string& name) const {
   return it->second;
 }
 
-double ArgParser::number(const std::string& name) const {
-  const std::string& v = value(name);
+namespace {
+
+/// `text`, all of it, as a double (strtod's syntax); false if it is not one.
+bool wholeNumber(const std::string& text, double& d) {
   char* end = nullptr;
   errno = 0;
-  const double d = std::strtod(v.c_str(), &end);
-  if (v.empty() || end != v.c_str() + v.size() || errno != 0) {
+  d = std::strtod(text.c_str(), &end);
+  return !text.empty() && end == text.c_str() + text.size() && errno == 0;
+}
+
+}  // namespace
+
+double ArgParser::number(const std::string& name) const {
+  const std::string& v = value(name);
+  double d = 0.0;
+  if (!wholeNumber(v, d)) {
     throw UsageError("option '--" + name + "' needs a number, got '" + v + "'");
   }
   return d;
@@ -127,19 +137,12 @@ double ArgParser::number(const std::string& name) const {
 std::pair<double, double> ArgParser::range(const std::string& name) const {
   const std::string& v = value(name);
   const auto comma = v.find(',');
-  auto parse = [&](const std::string& part) {
-    char* end = nullptr;
-    errno = 0;
-    const double d = std::strtod(part.c_str(), &end);
-    if (part.empty() || end != part.c_str() + part.size() || errno != 0) {
-      throw UsageError("option '--" + name + "' must be MIN,MAX, got '" + v + "'");
-    }
-    return d;
-  };
-  if (comma == std::string::npos) {
+  std::pair<double, double> r{0.0, 0.0};
+  if (comma == std::string::npos || !wholeNumber(v.substr(0, comma), r.first) ||
+      !wholeNumber(v.substr(comma + 1), r.second)) {
     throw UsageError("option '--" + name + "' must be MIN,MAX, got '" + v + "'");
   }
-  return {parse(v.substr(0, comma)), parse(v.substr(comma + 1))};
+  return r;
 }
 
 long ArgParser::integer(const std::string& name) const {
