@@ -85,8 +85,8 @@ struct AccuracyResult {
                                          const hand::TrackerParams& params,
                                          const std::string& work_dir, bool keep = false);
 
-/// A simulated scenario's sensor and grasp settings in one line, e.g. "marker noise 0.5 mm
-/// per axis, declared 0.5 mm; DIP/PIP and thumb IP/MCP ranges the simulator's".
+/// A simulated scenario's sensor and grasp settings in one line, e.g. "marker noise 0.500 mm
+/// per axis, declared 0.500 mm; DIP/PIP the simulator's, thumb IP/MCP 0.500..0.500".
 [[nodiscard]] std::string describeSimulation(const AccuracyScenario& scenario);
 
 /// The goal table: one row per scenario (every figure of docs/benchmarks.md).

@@ -183,7 +183,8 @@ TEST(TrackerSettings, BenchmarkRunsWithThemAndSaysWhich) {
 
 // The benchmark under other simulated conditions (--sim-noise, --declared-noise,
 // --grasp-ratio): the table says which, the goals are printed without a verdict, and a
-// noise of 0 with nothing declared or a range that is not MIN,MAX is a bad command line.
+// noise of 0 with nothing declared, a range that is not MIN,MAX or one the simulator cannot
+// draw from is a bad command line.
 TEST(TrackerSettings, BenchmarkSaysUnderWhichSimulatedConditions) {
   const std::string exe = HAND_IK_BENCH_ACCURACY_EXE;
   const fs::path work = fs::path(::testing::TempDir()) / "hand_ik_tracker_settings_conditions";
@@ -211,6 +212,11 @@ TEST(TrackerSettings, BenchmarkSaysUnderWhichSimulatedConditions) {
   EXPECT_EQ(WEXITSTATUS(status), 2) << undeclared;
   EXPECT_NE(undeclared.find("--sim-noise 0 needs --declared-noise > 0"), std::string::npos)
       << undeclared;
+  const std::string reversed = run(base + " --grasp-thumb-ratio 1,0.2", status);
+  EXPECT_EQ(WEXITSTATUS(status), 2) << reversed;
+  EXPECT_NE(reversed.find("--grasp-thumb-ratio must be 0 <= MIN <= MAX, got '1,0.2'"),
+            std::string::npos)
+      << reversed;
   const std::string bad_range = run(base + " --grasp-ratio 0.5", status);
   EXPECT_EQ(WEXITSTATUS(status), 2) << bad_range;
   EXPECT_NE(bad_range.find("option '--grasp-ratio' must be MIN,MAX, got '0.5'"), std::string::npos)

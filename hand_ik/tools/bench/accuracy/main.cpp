@@ -11,6 +11,7 @@
 #include <optional>
 #include <set>
 #include <sstream>
+#include <utility>
 
 #include "common/accuracy.hpp"
 #include "common/cli.hpp"
@@ -110,11 +111,23 @@ int main(int argc, char** argv) {
       throw tools::UsageError(
           "--sim-noise 0 needs --declared-noise > 0 (the tracker's solver/marker_noise)");
     }
+    // A ratio range as the simulator takes it (0 <= MIN <= MAX, finite), else unset.
+    auto ratioRange = [&](const std::string& name) -> std::optional<std::pair<double, double>> {
+      if (!args.has(name)) return std::nullopt;
+      const std::pair<double, double> r = args.range(name);
+      if (!(r.first >= 0.0 && r.first <= r.second && std::isfinite(r.second))) {
+        throw tools::UsageError("--" + name + " must be 0 <= MIN <= MAX, got '" + args.value(name) +
+                                "'");
+      }
+      return r;
+    };
+    const auto grasp_ratio = ratioRange("grasp-ratio");
+    const auto grasp_thumb_ratio = ratioRange("grasp-thumb-ratio");
     for (auto& s : scenarios) {
       s.noise_sigma = sim_noise;
       s.declared_noise = declared;
-      if (args.has("grasp-ratio")) s.grasp_ratio = args.range("grasp-ratio");
-      if (args.has("grasp-thumb-ratio")) s.grasp_thumb_ratio = args.range("grasp-thumb-ratio");
+      s.grasp_ratio = grasp_ratio;
+      s.grasp_thumb_ratio = grasp_thumb_ratio;
     }
     hand::TrackerParams params;
     if (args.has("params")) tools::loadTrackerParameters(params, args.value("params"));
