@@ -36,9 +36,12 @@ inline constexpr double kTiny = 1e-12;
   if (!(walk > 0.0 && fitted && dt >= 0.0 && dt <= params.input.max_frame_gap)) return -1.0;
   return walk * walk * dt;
 }
-/// The innovation gate of the tracker's motion models (the palm filter, the bone-marker fit):
-/// a χ² this far beyond what the frame's own fit needs (5σ of one degree of freedom) is a
-/// motion the model does not describe, and the estimate restarts from the frame's fit.
+/// The gate of the tracker's motion models: beyond it the estimate restarts from the frame's
+/// fit. The palm filter tests its innovation, χ² = d² / (P + R) > 25 (5σ of one degree of
+/// freedom); the bone-marker fit tests what the prior-pulled estimate costs the frame's
+/// markers over their own fit, in units of σ_b², which in one dimension is that χ² times
+/// R / (P + R): about 5σ where the markers are loose against the walk, up to ~18σ where they
+/// are precise (docs/method.md, "Bone markers").
 inline constexpr double kInnovationGate = 25.0;
 /// Gauss-Newton iterations, damping increases per iteration, and the step (rad, summed over
 /// the three angles) below which the fit has converged.
