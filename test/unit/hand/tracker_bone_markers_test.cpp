@@ -29,7 +29,7 @@ Angles uncoupledPose(const HandModel& model, std::mt19937& rng, double margin = 
     const FingerModel& fm = model.finger(fingerAt(f));
     q[4 * f + 0] = f == 0 ? uni(fm.lower[0], fm.upper[0]) : spread * (2.5 - f) * 0.5;
     q[4 * f + 1] = uni(std::max(fm.lower[1], -0.2), std::min(fm.upper[1], 1.2));
-    q[4 * f + 2] = uni(std::max(fm.lower[2], kUnambiguousFlexion - margin), fm.upper[2]);
+    q[4 * f + 2] = uni(std::max(fm.lower[2], kFlexedSideFlexion - margin), fm.upper[2]);
     // The distal joint anywhere within [0.3, 1] x the middle joint (natural motion: one
     // tip marker cannot tell the ratio, the tip and the bone marker can).
     const double ratio = std::uniform_real_distribution<double>(0.3, 1.0)(rng);

@@ -90,7 +90,7 @@ TEST_P(TrackerFk, SmoothMotionIsContinuousWithoutPalmJointFlips) {
       a[f][1] = flex_lo + (flex_hi - flex_lo) * (0.5 + 0.45 * std::sin(3.0 * t + phase));
       const double ratio = f == 0 ? 0.5 : 2.0 / 3.0;
       const double hi = std::min(fm.upper[2], fm.upper[3] / ratio) - 0.05;
-      const double lo = kUnambiguousFlexion;
+      const double lo = kFlexedSideFlexion;
       a[f][2] = lo + (hi - lo) * (0.5 + 0.45 * std::sin(2.5 * t + phase));
     }
     const Angles q = coupledPose(a);

@@ -38,10 +38,13 @@ inline Angles coupledPose(const std::array<std::array<double, 3>, kFingers>& abd
   return q;
 }
 
-/// Below this PIP (thumb: MCP) flexion the reach of the tip marker, which sits dorsal of
-/// the distal bone, still grows with flexion: one marker then has two coupled solutions
-/// (docs/method.md). Poses for first-frame tests stay above it (peak at 0.18-0.30 rad).
-inline constexpr double kUnambiguousFlexion = 0.45;
+/// A PIP (thumb: MCP) flexion on the falling side of the tip marker's reach peak (the marker
+/// sits dorsal of the distal bone, so the reach first grows with flexion: peak at
+/// 0.18-0.30 rad). Poses for first-frame tests stay above it. It is not unambiguous: the
+/// rising side has a second coupled solution of the same reach up to PIP 0.6-0.75 rad
+/// (docs/method.md, step 5); those tests find their pose because a first frame takes the
+/// most flexed candidate.
+inline constexpr double kFlexedSideFlexion = 0.45;
 
 /// A random coupled pose inside the limits, away from them by `margin` (rad), with the
 /// fingers' abductions close together (plausible, no constraint active).
@@ -56,7 +59,7 @@ inline Angles randomPose(const HandModel& model, std::mt19937& rng, double margi
     const double ratio = f == 0 ? 0.5 : 2.0 / 3.0;
     const double mid_hi = std::min(fm.upper[2], fm.upper[3] / ratio);
     const double mid_lo =
-        std::max(std::max(fm.lower[2], fm.lower[3] / ratio), kUnambiguousFlexion - margin);
+        std::max(std::max(fm.lower[2], fm.lower[3] / ratio), kFlexedSideFlexion - margin);
     a[f][0] = f == 0 ? uni(fm.lower[0], fm.upper[0]) : spread * (2.5 - f) * 0.5;
     a[f][1] = uni(std::max(fm.lower[1], -0.2), std::min(fm.upper[1], 1.2));
     a[f][2] = uni(mid_lo, std::min(mid_hi, 1.4));
