@@ -388,6 +388,11 @@ std::string describeSimulation(const AccuracyScenario& s) {
 }
 
 void writeAccuracyJson(std::ostream& out, const std::vector<AccuracyResult>& results) {
+  // A grasp ratio range as [min, max]; null: the simulator's.
+  auto ratioJson = [](const std::optional<std::pair<double, double>>& r) {
+    return r ? "[" + formatJson(r->first) + ", " + formatJson(r->second) + "]"
+             : std::string("null");
+  };
   out << "{\n  \"rate_hz\": " << kRate << ",\n  \"scenarios\": [";
   for (std::size_t i = 0; i < results.size(); ++i) {
     const AccuracyResult& a = results[i];
@@ -407,6 +412,11 @@ void writeAccuracyJson(std::ostream& out, const std::vector<AccuracyResult>& res
         << ", \"declared_noise_mm\": "
         << (simulated ? formatJson(a.scenario.declared_noise.value_or(a.scenario.noise_sigma) * kMm)
                       : "null")
+        << ", \"grasp_ratio\": " << (simulated ? ratioJson(a.scenario.grasp_ratio) : "null")
+        << ", \"grasp_thumb_ratio\": "
+        << (simulated ? ratioJson(a.scenario.grasp_thumb_ratio) : "null")
+        << ", \"issue_conditions\": "
+        << (!simulated || a.scenario.issueConditions() ? "true" : "false")
         << ", \"joint_centre_rmse_mm\": " << formatJson(f.rmse)
         << ", \"joint_centre_max_mm\": " << formatJson(f.max) << ", \"jumps\": " << f.jumps
         << ", \"spurious_jumps\": " << f.spurious

@@ -4,6 +4,7 @@
 // on their markers, every frame is matched; the scenario table names the issue's cases.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -12,6 +13,10 @@
 #include <sstream>
 #include <string>
 #include <utility>
+
+#include <rosbag/bag.h>
+#include <rosbag/view.h>
+#include <sensor_msgs/JointState.h>
 
 #include "common/accuracy.hpp"
 
@@ -56,8 +61,9 @@ TEST(Accuracy, ShortScenarioIsTrackedAndScored) {
 // --grasp-ratio, --grasp-thumb-ratio) reach the simulation and the tracker: 5 s of glove
 // grasps, exact markers declared near-exact, is tracked closer than with the issue's 0.5 mm;
 // with the grasps' ratios fixed at the tracker's coupling (2/3, thumb 1/2) closer still
-// (the drawn ratios' mirror-branch choices gone). Such a run prints its goals without a
-// verdict; a noise of 0 declared as 0 is refused naming the tracker's parameter.
+// (the drawn ratios' mirror-branch choices gone), the simulated thumb then at IP = MCP / 2. Such a
+// run prints its goals without a verdict; a noise of 0 declared as 0 is refused naming the
+// tracker's parameter.
 TEST(Accuracy, SimulatedConditionsReachTheSimulatorAndTheTracker) {
   const fs::path work = fs::path(::testing::TempDir()) / "hand_ik_accuracy_conditions";
   hand_ik::tools::AccuracyScenario s;
@@ -90,6 +96,34 @@ TEST(Accuracy, SimulatedConditionsReachTheSimulatorAndTheTracker) {
   EXPECT_LT(exact_markers, issue);
   EXPECT_LT(exact_ratios, 0.5 * exact_markers);
   EXPECT_LT(exact_ratios, 1e-4);
+  // The thumb's range reaches the simulator too (its tracking error hardly depends on it):
+  // the simulated truth's IP / MCP, read from the kept input bag, is the fixed 1/2, and
+  // spread over the simulator's range when drawn.
+  auto thumbRatios = [&](const hand_ik::tools::AccuracyScenario& a) {
+    (void)hand_ik::tools::runScenario(a, p, work.string(), true);
+    rosbag::Bag bag((work / a.name / "input.bag").string(), rosbag::bagmode::Read);
+    std::pair<double, double> range{1e9, -1e9};
+    for (const rosbag::MessageInstance& m :
+         rosbag::View(bag, rosbag::TopicQuery("/ground_truth/joint_states"))) {
+      const auto js = m.instantiate<sensor_msgs::JointState>();
+      double mcp = 0.0, ip = 0.0;
+      for (std::size_t j = 0; j < js->name.size(); ++j) {
+        if (js->name[j].find("thumb_mcp") != std::string::npos) mcp = js->position[j];
+        if (js->name[j].find("thumb_ip") != std::string::npos) ip = js->position[j];
+      }
+      if (std::abs(mcp) < 0.01) continue;  // rad: the first 5 s hold the thumb near its rest
+      range.first = std::min(range.first, ip / mcp);
+      range.second = std::max(range.second, ip / mcp);
+    }
+    return range;
+  };
+  const auto fixed = thumbRatios(exact);
+  EXPECT_NEAR(fixed.first, 0.5, 1e-6);
+  EXPECT_NEAR(fixed.second, 0.5, 1e-6);
+  hand_ik::tools::AccuracyScenario drawn = exact;
+  drawn.grasp_thumb_ratio.reset();
+  const auto spread = thumbRatios(drawn);
+  EXPECT_GT(spread.second - spread.first, 0.2) << spread.first << " .. " << spread.second;
   hand_ik::tools::AccuracyScenario undeclared = s;
   undeclared.noise_sigma = 0.0;
   try {

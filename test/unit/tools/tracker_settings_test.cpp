@@ -10,6 +10,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <memory>
 #include <string>
 
@@ -198,8 +199,11 @@ TEST(TrackerSettings, BenchmarkSaysUnderWhichSimulatedConditions) {
             std::string::npos)
       << issue;
   EXPECT_EQ(issue.find("not the issue's conditions"), std::string::npos) << issue;
+  const fs::path json = fs::path(::testing::TempDir()) / "hand_ik_tracker_settings_conditions.json";
   const std::string other =
-      run(base + " --sim-noise 0 --declared-noise 0.0001 --grasp-ratio 0.5,0.8", status);
+      run(base + " --sim-noise 0 --declared-noise 0.0001 --grasp-ratio 0.5,0.8 --json '" +
+              json.string() + "'",
+          status);
   EXPECT_EQ(status, 0) << other;
   EXPECT_NE(other.find("simulated scenarios: marker noise 0.000 mm per axis, declared 0.100 mm; "
                        "DIP/PIP 0.500..0.800, thumb IP/MCP the simulator's\n"),
@@ -208,6 +212,14 @@ TEST(TrackerSettings, BenchmarkSaysUnderWhichSimulatedConditions) {
   EXPECT_NE(other.find("joint-centre RMSE (mm)"), std::string::npos) << other;
   EXPECT_NE(other.find("not the issue's conditions\n"), std::string::npos) << other;
   EXPECT_EQ(other.find(" met\n"), std::string::npos) << other;
+  {
+    std::ifstream in(json);
+    const std::string j((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    EXPECT_NE(j.find("\"noise_mm\": 0, \"declared_noise_mm\": 0.1, \"grasp_ratio\": [0.5, 0.8], "
+                     "\"grasp_thumb_ratio\": null, \"issue_conditions\": false"),
+              std::string::npos)
+        << j;
+  }
   const std::string undeclared = run(base + " --sim-noise 0", status);
   EXPECT_EQ(WEXITSTATUS(status), 2) << undeclared;
   EXPECT_NE(undeclared.find("--sim-noise 0 needs --declared-noise > 0"), std::string::npos)
@@ -221,6 +233,7 @@ TEST(TrackerSettings, BenchmarkSaysUnderWhichSimulatedConditions) {
   EXPECT_EQ(WEXITSTATUS(status), 2) << bad_range;
   EXPECT_NE(bad_range.find("option '--grasp-ratio' must be MIN,MAX, got '0.5'"), std::string::npos)
       << bad_range;
+  fs::remove(json);
   fs::remove_all(work);
 }
 
