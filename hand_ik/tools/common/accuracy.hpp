@@ -45,10 +45,16 @@ struct AccuracyScenario {
   /// simulator's.
   std::optional<std::pair<double, double>> grasp_ratio;
   std::optional<std::pair<double, double>> grasp_thumb_ratio;
-  /// The issue's simulated conditions (0.5 mm, declared as such, the simulator's ratios):
-  /// where the goals apply.
+  /// The issue's simulated conditions (0.5 mm, declared as such, the simulator's ratios,
+  /// whether given or left unset): where the goals apply.
   [[nodiscard]] bool issueConditions() const {
-    return noise_sigma == kAccuracyNoise && !declared_noise && !grasp_ratio && !grasp_thumb_ratio;
+    const SimOptions sim;
+    return noise_sigma == kAccuracyNoise && declared_noise.value_or(noise_sigma) == noise_sigma &&
+           grasp_ratio.value_or(std::pair{sim.grasp_ratio_min, sim.grasp_ratio_max}) ==
+               std::pair{sim.grasp_ratio_min, sim.grasp_ratio_max} &&
+           grasp_thumb_ratio.value_or(
+               std::pair{sim.grasp_thumb_ratio_min, sim.grasp_thumb_ratio_max}) ==
+               std::pair{sim.grasp_thumb_ratio_min, sim.grasp_thumb_ratio_max};
   }
   /// Random occlusion bursts (SimOptions::occlusion_probability, mean 10 frames).
   double occlusion_probability{0.0};

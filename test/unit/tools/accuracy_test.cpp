@@ -81,6 +81,16 @@ TEST(Accuracy, SimulatedConditionsReachTheSimulatorAndTheTracker) {
         << table.str();
     return r.report.rows[hand_ik::tools::kOverallRow].joint_centre_error.rms();
   };
+  // The issue's conditions given explicitly are still the issue's; anything else is not.
+  {
+    hand_ik::tools::AccuracyScenario given = s;
+    given.declared_noise = hand_ik::tools::kAccuracyNoise;
+    given.grasp_ratio = std::pair{0.3, 1.0};
+    given.grasp_thumb_ratio = std::pair{0.2, 1.0};
+    EXPECT_TRUE(given.issueConditions());
+    given.grasp_thumb_ratio = std::pair{0.2, 0.9};
+    EXPECT_FALSE(given.issueConditions());
+  }
   const double issue = rmse(s);
   hand_ik::tools::AccuracyScenario exact = s;
   exact.noise_sigma = 0.0;
