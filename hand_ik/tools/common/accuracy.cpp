@@ -220,14 +220,13 @@ AccuracyResult runScenario(const AccuracyScenario& s, const hand::TrackerParams&
   // misplaced by up to marker_offset_noise (uniform: sigma = that / sqrt(3)); a real
   // recording runs with the shipped noise model.
   hand::TrackerParams tracker_params = params;
-  if (s.recording.empty() && s.input_bag.empty()) {
+  if (s.simulated()) {
     const double misplaced = s.marker_offset_noise / std::sqrt(3.0);
-    const double declared = s.declared_noise.value_or(s.noise_sigma);
-    tracker_params.solver.marker_noise = std::hypot(declared, misplaced);
-    tracker_params.solver.bone_marker_noise = std::hypot(declared, misplaced);
+    tracker_params.solver.marker_noise = std::hypot(s.declaredNoise(), misplaced);
+    tracker_params.solver.bone_marker_noise = std::hypot(s.declaredNoise(), misplaced);
     tracker_params.validate();  // names the parameter where the declared noise is 0
   }
-  if (!s.recording.empty() || !s.input_bag.empty()) {
+  if (!s.simulated()) {
     urdf = s.recording_urdf;
     markers = s.recording_markers;
     if (s.input_bag.empty()) {
@@ -342,8 +341,7 @@ void printAccuracyTable(std::ostream& out, const std::vector<AccuracyResult>& re
   for (const AccuracyResult& a : results) {
     const Figures f = figures(a);
     const std::string& n = a.scenario.name;
-    applies = !(a.scenario.recording.empty() && a.scenario.input_bag.empty()) ||
-              a.scenario.issueConditions();
+    applies = a.scenario.issueConditions();
     if (n == "seed_grasp") {
       goal(n, "joint-centre RMSE (mm)", f.rmse, 2.0, true);
       goal(n, "joint-centre max (mm)", f.max, 12.0, true);
@@ -380,7 +378,7 @@ std::string describeSimulation(const AccuracyScenario& s) {
     }
   };
   out << "marker noise " << formatFixed(s.noise_sigma * kMm, 3) << " mm per axis, declared "
-      << formatFixed(s.declared_noise.value_or(s.noise_sigma) * kMm, 3) << " mm; DIP/PIP ";
+      << formatFixed(s.declaredNoise() * kMm, 3) << " mm; DIP/PIP ";
   range(s.grasp_ratio);
   out << ", thumb IP/MCP ";
   range(s.grasp_thumb_ratio);
@@ -398,7 +396,7 @@ void writeAccuracyJson(std::ostream& out, const std::vector<AccuracyResult>& res
     const AccuracyResult& a = results[i];
     const Figures f = figures(a);
     const ConstraintViolations& v = a.report.violations;
-    const bool simulated = a.scenario.recording.empty() && a.scenario.input_bag.empty();
+    const bool simulated = a.scenario.simulated();
     auto counts = [&](const ViolationCount& c) {
       std::ostringstream s;
       s << "{\"output\": " << c.output << ", \"truth\": " << c.truth
@@ -410,13 +408,11 @@ void writeAccuracyJson(std::ostream& out, const std::vector<AccuracyResult>& res
         << ", \"has_ground_truth\": " << (a.report.has_ground_truth ? "true" : "false")
         << ", \"noise_mm\": " << (simulated ? formatJson(a.scenario.noise_sigma * kMm) : "null")
         << ", \"declared_noise_mm\": "
-        << (simulated ? formatJson(a.scenario.declared_noise.value_or(a.scenario.noise_sigma) * kMm)
-                      : "null")
+        << (simulated ? formatJson(a.scenario.declaredNoise() * kMm) : "null")
         << ", \"grasp_ratio\": " << (simulated ? ratioJson(a.scenario.grasp_ratio) : "null")
         << ", \"grasp_thumb_ratio\": "
         << (simulated ? ratioJson(a.scenario.grasp_thumb_ratio) : "null")
-        << ", \"issue_conditions\": "
-        << (!simulated || a.scenario.issueConditions() ? "true" : "false")
+        << ", \"issue_conditions\": " << (a.scenario.issueConditions() ? "true" : "false")
         << ", \"joint_centre_rmse_mm\": " << formatJson(f.rmse)
         << ", \"joint_centre_max_mm\": " << formatJson(f.max) << ", \"jumps\": " << f.jumps
         << ", \"spurious_jumps\": " << f.spurious

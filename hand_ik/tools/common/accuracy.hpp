@@ -45,11 +45,16 @@ struct AccuracyScenario {
   /// simulator's.
   std::optional<std::pair<double, double>> grasp_ratio;
   std::optional<std::pair<double, double>> grasp_thumb_ratio;
-  /// The issue's simulated conditions (0.5 mm, declared as such, the simulator's ratios,
-  /// whether given or left unset): where the goals apply.
+  /// Simulated, not read from a recording or a bag.
+  [[nodiscard]] bool simulated() const { return recording.empty() && input_bag.empty(); }
+  /// The noise a simulated scenario tells the tracker (m per axis).
+  [[nodiscard]] double declaredNoise() const { return declared_noise.value_or(noise_sigma); }
+  /// Where the issue's goals apply: a recording, or a simulation under the issue's conditions
+  /// (0.5 mm, declared as such, the simulator's ratios, whether given or left unset).
   [[nodiscard]] bool issueConditions() const {
+    if (!simulated()) return true;
     const SimOptions sim;
-    return noise_sigma == kAccuracyNoise && declared_noise.value_or(noise_sigma) == noise_sigma &&
+    return noise_sigma == kAccuracyNoise && declaredNoise() == noise_sigma &&
            grasp_ratio.value_or(std::pair{sim.grasp_ratio_min, sim.grasp_ratio_max}) ==
                std::pair{sim.grasp_ratio_min, sim.grasp_ratio_max} &&
            grasp_thumb_ratio.value_or(

@@ -372,7 +372,7 @@ TEST(Accuracy, AbductionConstraintsNeverViolatedWhereTheTruthIsNot) {
   const fs::path work = fs::path(::testing::TempDir()) / "hand_ik_accuracy_transdigital";
   int scenarios = 0;
   for (const auto& s : hand_ik::tools::standardScenarios("")) {
-    if (!s.recording.empty() || !s.input_bag.empty()) continue;
+    if (!s.simulated()) continue;
     const auto r = hand_ik::tools::runScenario(s, hand_ik::hand::TrackerParams{}, work.string());
     const auto& v = r.report.violations;
     EXPECT_EQ(v.any.truth, 0u) << s.name;

@@ -220,19 +220,17 @@ TEST(TrackerSettings, BenchmarkSaysUnderWhichSimulatedConditions) {
               std::string::npos)
         << j;
   }
-  const std::string undeclared = run(base + " --sim-noise 0", status);
-  EXPECT_EQ(WEXITSTATUS(status), 2) << undeclared;
-  EXPECT_NE(undeclared.find("--sim-noise 0 needs --declared-noise > 0"), std::string::npos)
-      << undeclared;
-  const std::string reversed = run(base + " --grasp-thumb-ratio 1,0.2", status);
-  EXPECT_EQ(WEXITSTATUS(status), 2) << reversed;
-  EXPECT_NE(reversed.find("--grasp-thumb-ratio must be 0 <= MIN <= MAX, got '1,0.2'"),
-            std::string::npos)
-      << reversed;
-  const std::string bad_range = run(base + " --grasp-ratio 0.5", status);
-  EXPECT_EQ(WEXITSTATUS(status), 2) << bad_range;
-  EXPECT_NE(bad_range.find("option '--grasp-ratio' must be MIN,MAX, got '0.5'"), std::string::npos)
-      << bad_range;
+  // A bad command line (exit 2) whose message says `message`.
+  auto refused = [&](const std::string& options, const std::string& message) {
+    const std::string out = run(base + " " + options, status);
+    EXPECT_EQ(WEXITSTATUS(status), 2) << options << ": " << out;
+    EXPECT_NE(out.find(message), std::string::npos) << options << ": " << out;
+  };
+  refused("--sim-noise 0", "--sim-noise 0 needs --declared-noise > 0");
+  refused("--grasp-thumb-ratio 1,0.2",
+          "--grasp-thumb-ratio '1,0.2': grasp coupling ratio ranges must be finite with 0 <= min "
+          "<= max");
+  refused("--grasp-ratio 0.5", "option '--grasp-ratio' must be MIN,MAX, got '0.5'");
   fs::remove(json);
   fs::remove_all(work);
 }

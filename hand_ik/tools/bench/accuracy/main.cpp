@@ -3,7 +3,6 @@
 // the ROS-free Tracker (TrackerParams defaults = config/hand_ik.yaml as shipped; --params, --set),
 // scores it with hand_ik_eval's metrics, and the same on the real glove recording.
 #include <unistd.h>
-#include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -11,10 +10,13 @@
 #include <optional>
 #include <set>
 #include <sstream>
+#include <stdexcept>
+#include <tuple>
 #include <utility>
 
 #include "common/accuracy.hpp"
 #include "common/cli.hpp"
+#include "common/sim.hpp"
 #include "common/tracker_settings.hpp"
 
 int main(int argc, char** argv) {
@@ -94,31 +96,42 @@ int main(int argc, char** argv) {
       }
       scenarios = kept;
     }
-    // The simulator's settings, for every simulated scenario.
+    // The simulator's settings, for every simulated scenario, each checked by the rules of
+    // what takes it (the simulator's tools::validate, the tracker's TrackerParams::validate)
+    // and refused naming its option.
+    auto simulatorTakes = [&](const std::string& name, const tools::SimOptions& o) {
+      try {
+        tools::validate(o);
+      } catch (const tools::ToolConfigError& e) {
+        throw tools::UsageError("--" + name + " '" + args.value(name) + "': " + e.what());
+      }
+    };
     const double sim_noise = args.number("sim-noise");
-    if (!(sim_noise >= 0.0) || !std::isfinite(sim_noise)) {
-      throw tools::UsageError("--sim-noise must be >= 0 (m), got '" + args.value("sim-noise") +
-                              "'");
+    {
+      tools::SimOptions o;
+      o.noise_sigma = sim_noise;
+      simulatorTakes("sim-noise", o);
     }
     std::optional<double> declared;
-    if (args.has("declared-noise")) {
-      declared = args.number("declared-noise");
-      if (!(*declared > 0.0) || !std::isfinite(*declared)) {
-        throw tools::UsageError("--declared-noise must be > 0 (m), got '" +
-                                args.value("declared-noise") + "'");
+    if (args.has("declared-noise")) declared = args.number("declared-noise");
+    {
+      hand::TrackerParams told;
+      told.solver.marker_noise = told.solver.bone_marker_noise = declared.value_or(sim_noise);
+      try {
+        told.validate();
+      } catch (const std::invalid_argument& e) {
+        throw tools::UsageError(
+            declared ? "--declared-noise '" + args.value("declared-noise") + "': " + e.what()
+                     : std::string("--sim-noise 0 needs --declared-noise > 0: ") + e.what());
       }
-    } else if (!(sim_noise > 0.0)) {
-      throw tools::UsageError(
-          "--sim-noise 0 needs --declared-noise > 0 (the tracker's solver/marker_noise)");
     }
-    // A ratio range as the simulator takes it (0 <= MIN <= MAX, finite), else unset.
+    // A ratio range the simulator takes (0 <= MIN <= MAX), else unset: the simulator's.
     auto ratioRange = [&](const std::string& name) -> std::optional<std::pair<double, double>> {
       if (!args.has(name)) return std::nullopt;
       const std::pair<double, double> r = args.range(name);
-      if (!(r.first >= 0.0 && r.first <= r.second && std::isfinite(r.second))) {
-        throw tools::UsageError("--" + name + " must be 0 <= MIN <= MAX, got '" + args.value(name) +
-                                "'");
-      }
+      tools::SimOptions o;
+      std::tie(o.grasp_ratio_min, o.grasp_ratio_max) = r;
+      simulatorTakes(name, o);
       return r;
     };
     const auto grasp_ratio = ratioRange("grasp-ratio");
@@ -147,7 +160,7 @@ int main(int argc, char** argv) {
     }
     std::cout << "tracker parameters: " << tools::describeTrackerParameters(params) << "\n";
     for (const auto& s : scenarios) {
-      if (!(s.recording.empty() && s.input_bag.empty())) continue;
+      if (!s.simulated()) continue;
       std::cout << "simulated scenarios: " << tools::describeSimulation(s) << "\n";
       break;
     }
