@@ -17,6 +17,22 @@ void ArgParser::addOption(const std::string& name, const std::string& value_name
   options_.push_back({name, value_name, help, default_value, required, false});
 }
 
+void ArgParser::addListOption(const std::string& name, const std::string& value_name,
+                              const std::string& help, const std::string& default_value) {
+  options_.push_back({name, value_name, help, default_value, false, false, true});
+}
+
+void ArgParser::store(const Option& o, const std::string& given, const std::string& value) {
+  const auto it = values_.find(o.name);
+  if (it == values_.end()) {
+    values_[o.name] = value;
+  } else if (o.is_list) {
+    it->second += "," + value;
+  } else {
+    throw UsageError("option '" + given + "' given twice (give it once)");
+  }
+}
+
 void ArgParser::addFlag(const std::string& name, const std::string& help) {
   options_.push_back({name, "", help, "", false, true});
 }
@@ -65,14 +81,14 @@ bool ArgParser::parse(int argc, const char* const* argv, std::ostream& out) {
       if (opt == nullptr) throw UsageError("unknown option '--" + name + "' (see --help)");
       if (opt->is_flag) {
         if (has_value) throw UsageError("option '--" + name + "' takes no value");
-        values_[name] = "1";
+        store(*opt, "--" + name, "1");
         continue;
       }
       if (!has_value) {
         if (i + 1 >= argc) throw UsageError("option '--" + name + "' needs a value");
         value = argv[++i];
       }
-      values_[name] = value;
+      store(*opt, "--" + name, value);
       continue;
     }
     if (arg.size() == 2 && arg[0] == '-' && arg[1] != '-') {
@@ -80,7 +96,7 @@ bool ArgParser::parse(int argc, const char* const* argv, std::ostream& out) {
       if (alias == short_names_.end())
         throw UsageError("unknown option '" + arg + "' (see --help)");
       if (i + 1 >= argc) throw UsageError("option '" + arg + "' needs a value");
-      values_[alias->second] = argv[++i];
+      store(find(alias->second), arg, argv[++i]);
       continue;
     }
     if (next_positional >= positionals_.size()) {
@@ -181,6 +197,7 @@ std::string ArgParser::help() const {
     s << "\n      " << o.help;
     if (!o.default_value.empty()) s << " [default: " << o.default_value << "]";
     if (o.required) s << " (required)";
+    if (o.is_list) s << " (may be given more than once)";
     s << "\n";
   }
   if (!epilog_.empty()) s << "\n" << epilog_ << "\n";

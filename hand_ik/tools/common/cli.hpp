@@ -31,6 +31,10 @@ class ArgParser {
   /// `--name VALUE`; `default_value` empty and `required` false means "unset".
   void addOption(const std::string& name, const std::string& value_name, const std::string& help,
                  const std::string& default_value = "", bool required = false);
+  /// `--name LIST`: a comma-separated list that may be given more than once (the lists are
+  /// joined in order). Any other option given twice is a usage error.
+  void addListOption(const std::string& name, const std::string& value_name,
+                     const std::string& help, const std::string& default_value = "");
   /// `-x VALUE` as a short form of the option `name` (declared before).
   void addShort(char letter, const std::string& name);
   void addFlag(const std::string& name, const std::string& help);
@@ -55,7 +59,10 @@ class ArgParser {
     std::string name, value_name, help, default_value;
     bool required{false};
     bool is_flag{false};
+    bool is_list{false};
   };
+  /// Records option `o`'s value from the command line (`given` as typed: --name or -x).
+  void store(const Option& o, const std::string& given, const std::string& value);
   const Option& find(const std::string& name) const;
   std::string program_, synopsis_, description_, epilog_;
   std::vector<Option> options_;

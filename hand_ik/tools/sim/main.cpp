@@ -21,7 +21,7 @@ int main(int argc, char** argv) {
       "command line.");
   args.addOption("output", "FILE", "the bag to write", "", true);
   args.addShort('o', "output");
-  args.addOption(
+  args.addListOption(
       "motion", "LIST",
       "comma-separated motions, played in order and repeated: fist, pinch, spread, "
       "piano, flick, wrist, random (a long random mix), grasp (everyday grasps, "

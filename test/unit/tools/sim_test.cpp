@@ -556,6 +556,21 @@ TEST(Sim, Executable) {
   EXPECT_EQ(run(std::string(HAND_IK_SIM_EXE) + " --quiet -o '" + p + "' 2>/dev/null"), 1);
   EXPECT_EQ(run(std::string(HAND_IK_SIM_EXE) + " --rate fast -o x.bag 2>/dev/null"), 2);
   EXPECT_EQ(run(std::string(HAND_IK_SIM_EXE) + " --coupling much -o x.bag 2>/dev/null"), 2);
+  // An option given twice is refused (not the last one silently taken); --motion, a list,
+  // adds up.
+  EXPECT_EQ(run(std::string(HAND_IK_SIM_EXE) + " --rate 60 --rate 100 -o x.bag 2>/dev/null"), 2);
+  EXPECT_EQ(run(std::string(HAND_IK_SIM_EXE) + " -o x.bag --output y.bag 2>/dev/null"), 2);
+  EXPECT_FALSE(fs::exists("x.bag"));
+  EXPECT_FALSE(fs::exists("y.bag"));
+  // (the first --motion reaches the simulator: its unknown motion is an error)
+  EXPECT_EQ(run(std::string(HAND_IK_SIM_EXE) +
+                " --quiet -o x.bag --motion bogus --motion fist 2>/dev/null"),
+            1);
+  EXPECT_FALSE(fs::exists("x.bag"));
+  EXPECT_EQ(run(std::string(HAND_IK_SIM_EXE) + " --quiet --overwrite -o '" + p +
+                "' --motion spread --motion fist --duration 1 --rate 60 --seed 3"),
+            0);
+  EXPECT_EQ(readBag(p).markers.size(), 61u);
   EXPECT_EQ(run(std::string(HAND_IK_SIM_EXE) + " --quiet --overwrite -o '" + p +
                 "' --motion fist --duration 1 --coupling none --thumb-coupling 0.4"),
             0);

@@ -182,6 +182,33 @@ TEST(TrackerSettings, BenchmarkRunsWithThemAndSaysWhich) {
   fs::remove_all(work);
 }
 
+// --set and --only given more than once add up, in order (a second --set used to replace
+// the first without a word); any other option given twice is a bad command line, named.
+TEST(TrackerSettings, BenchmarkListsAddUpOtherOptionsAreGivenOnce) {
+  const std::string exe = HAND_IK_BENCH_ACCURACY_EXE;
+  const fs::path work = fs::path(::testing::TempDir()) / "hand_ik_tracker_settings_lists";
+  const std::string base = exe + " --recording '' --work-dir '" + work.string() + "'";
+  int status = 0;
+  const std::string out = run(base +
+                                  " --only seed_flick --only seed_contact --set "
+                                  "continuity/max_joint_speed=2 --set constraints/claw_prior=true",
+                              status);
+  EXPECT_EQ(status, 0) << out;
+  EXPECT_NE(
+      out.find("tracker parameters: continuity/max_joint_speed=2, constraints/claw_prior=true\n"),
+      std::string::npos)
+      << out;
+  EXPECT_NE(out.find("\nseed_flick "), std::string::npos) << out;
+  EXPECT_NE(out.find("\nseed_contact "), std::string::npos) << out;
+  EXPECT_EQ(out.find("\nseed_grasp "), std::string::npos) << out;
+  const std::string twice =
+      run(base + " --only seed_flick --sim-noise 0.001 --sim-noise 0.002", status);
+  EXPECT_EQ(WEXITSTATUS(status), 2) << twice;
+  EXPECT_NE(twice.find("option '--sim-noise' given twice"), std::string::npos) << twice;
+  EXPECT_NE(run(exe + " --help", status).find("--set LIST"), std::string::npos);
+  fs::remove_all(work);
+}
+
 // The benchmark under other simulated conditions (--sim-noise, --declared-noise,
 // --grasp-ratio): the table says which, the goals are printed without a verdict, and a
 // noise of 0 with nothing declared, a range that is not MIN,MAX or one the simulator cannot

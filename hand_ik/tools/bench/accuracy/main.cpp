@@ -28,7 +28,7 @@ int main(int argc, char** argv) {
       "figures, constraint violations where the truth has none, fingertip error at the end\n"
       "of occlusion gaps; then the issue's goals, met or missed. Progress on stderr. Exit\n"
       "status: 0 printed (goals met or not), 1 error, 2 bad command line.");
-  args.addOption("only", "LIST", "comma-separated scenario names (default: all)");
+  args.addListOption("only", "LIST", "comma-separated scenario names (default: all)");
   args.addOption("recording", "FILE",
                  "the real glove recording (TSV); empty: skip it [default: "
                  "$HAND_IK_REAL_RECORDING, else ../shared/data/qualisys_right_hand_glove.tsv "
@@ -46,12 +46,12 @@ int main(int argc, char** argv) {
                  "and the internal settings of docs/method.md under the same groups; "
                  "other keys ignored) [default: TrackerParams' defaults = the shipped "
                  "config/hand_ik.yaml]");
-  args.addOption("set", "LIST",
-                 "comma-separated tracker parameters by their ROS path, or internal settings "
-                 "by theirs, after --params: e.g. continuity/max_joint_speed=2,"
-                 "constraints/claw_prior=true,constraints/branch_hold_time=0 (the "
-                 "simulated scenarios use --declared-noise for solver/marker_noise and "
-                 "solver/bone_marker_noise)");
+  args.addListOption("set", "LIST",
+                     "comma-separated tracker parameters by their ROS path, or internal settings "
+                     "by theirs, after --params: e.g. continuity/max_joint_speed=2,"
+                     "constraints/claw_prior=true,constraints/branch_hold_time=0 (the "
+                     "simulated scenarios use --declared-noise for solver/marker_noise and "
+                     "solver/bone_marker_noise)");
   args.addOption("sim-noise", "METRES",
                  "the simulated scenarios' marker noise per axis (the issue's goals are at "
                  "0.5 mm)",
