@@ -15,6 +15,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <iterator>
 #include <random>
 #include <string>
 #include <vector>
@@ -271,31 +272,62 @@ void printRootFits(const std::string& tag, const CalibrationResult& r) {
 /// hand's RMSE). The groups: bone lengths, capsule radii, finger roots, rest frames, tip
 /// markers, middle markers (offset and skin slide), palm markers, joint limits.
 void printGapByGroup(const SubjectRun& run, const HandModel& nominal) {
-  constexpr int kGroups = 8;
-  const char* names[kGroups] = {"bones", "radii",   "roots", "rest frames",
-                                "tips",  "middles", "palm",  "limits"};
-  auto take = [](HandDimensions& d, const HandDimensions& from, int g) {
-    if (g == 6) {
-      d.seed_palm_marker = from.seed_palm_marker;
-      d.glove_palm_marker = from.glove_palm_marker;
-    }
-    for (int f = 0; f < kFingers; ++f) {
-      FingerDimensions& a = d.finger[static_cast<std::size_t>(f)];
-      const FingerDimensions& b = from.finger[static_cast<std::size_t>(f)];
-      if (g == 0) a.bone_length = b.bone_length;
-      if (g == 1) a.radius = b.radius;
-      if (g == 2) a.root = b.root;
-      if (g == 3) a.rpy = b.rpy;
-      if (g == 4) a.tip_marker = b.tip_marker;
-      if (g == 5) {
-        a.middle_marker = b.middle_marker;
-        a.middle_marker_slide = b.middle_marker_slide;
-      }
-      if (g == 7) {
-        a.lower = b.lower;
-        a.upper = b.upper;
-      }
-    }
+  // Each group: its name and how to copy it from one hand's dimensions into another's.
+  struct Group {
+    const char* name;
+    void (*take)(HandDimensions& d, const HandDimensions& from);
+  };
+  // Every finger's member(s) `copy` copies.
+  static constexpr auto perFinger = [](HandDimensions& d, const HandDimensions& from,
+                                       void (*copy)(FingerDimensions&, const FingerDimensions&)) {
+    for (std::size_t f = 0; f < d.finger.size(); ++f) copy(d.finger[f], from.finger[f]);
+  };
+  const Group groups[] = {
+      {"bones",
+       [](HandDimensions& d, const HandDimensions& from) {
+         perFinger(d, from, [](FingerDimensions& a, const FingerDimensions& b) {
+           a.bone_length = b.bone_length;
+         });
+       }},
+      {"radii",
+       [](HandDimensions& d, const HandDimensions& from) {
+         perFinger(d, from,
+                   [](FingerDimensions& a, const FingerDimensions& b) { a.radius = b.radius; });
+       }},
+      {"roots",
+       [](HandDimensions& d, const HandDimensions& from) {
+         perFinger(d, from,
+                   [](FingerDimensions& a, const FingerDimensions& b) { a.root = b.root; });
+       }},
+      {"rest frames",
+       [](HandDimensions& d, const HandDimensions& from) {
+         perFinger(d, from, [](FingerDimensions& a, const FingerDimensions& b) { a.rpy = b.rpy; });
+       }},
+      {"tips",
+       [](HandDimensions& d, const HandDimensions& from) {
+         perFinger(d, from, [](FingerDimensions& a, const FingerDimensions& b) {
+           a.tip_marker = b.tip_marker;
+         });
+       }},
+      {"middles",
+       [](HandDimensions& d, const HandDimensions& from) {
+         perFinger(d, from, [](FingerDimensions& a, const FingerDimensions& b) {
+           a.middle_marker = b.middle_marker;
+           a.middle_marker_slide = b.middle_marker_slide;
+         });
+       }},
+      {"palm",
+       [](HandDimensions& d, const HandDimensions& from) {
+         d.seed_palm_marker = from.seed_palm_marker;
+         d.glove_palm_marker = from.glove_palm_marker;
+       }},
+      {"limits",
+       [](HandDimensions& d, const HandDimensions& from) {
+         perFinger(d, from, [](FingerDimensions& a, const FingerDimensions& b) {
+           a.lower = b.lower;
+           a.upper = b.upper;
+         });
+       }},
   };
   const MarkerMap map = parseMarkerMap(run.result.marker_map_yaml);
   auto gap = [&](const HandDimensions& d) {
@@ -306,10 +338,10 @@ void printGapByGroup(const SubjectRun& run, const HandModel& nominal) {
     std::printf(way == 0 ? "  gap by parameter group (mm), the calibrated hand with one group "
                            "from the truth:"
                          : "  the true hand with one group from the calibration:");
-    for (int g = 0; g < kGroups; ++g) {
+    for (const Group& g : groups) {
       HandDimensions d = way == 0 ? run.result.dimensions : run.truth_dims;
-      take(d, way == 0 ? run.truth_dims : run.result.dimensions, g);
-      std::printf(" %s %.2f%s", names[g], gap(d), g + 1 < kGroups ? "," : "\n");
+      g.take(d, way == 0 ? run.truth_dims : run.result.dimensions);
+      std::printf(" %s %.2f%s", g.name, gap(d), &g != &groups[std::size(groups) - 1] ? "," : "\n");
     }
   }
 }
