@@ -319,7 +319,7 @@ class KeyBuilder {
     kPower,          ///< large cylinder (a bottle)
     kSmallCylinder,  ///< a handle
     kSphere,         ///< a ball: fingers spread
-    kHook,           ///< a bag handle: MCPs straight, PIPs curled, thumb relaxed
+    kHook,           ///< a bag handle: PIPs curled, MCPs hyperextended, thumb relaxed
     kFlat,           ///< a plate: MCPs flexed, fingers straight, thumb adducted
     kTipPinch,       ///< thumb and index pads
     kTripodGrasp,    ///< thumb, index and middle pads (a pen)
@@ -329,7 +329,8 @@ class KeyBuilder {
   /// The closed posture of grasp g, with the current (drawn) coupling ratios.
   Keyframe graspShape(int g) {
     Keyframe k = opened();
-    // Fingers: MCP and PIP fractions of their ranges (the distal joint follows the ratio).
+    // Fingers: MCP and PIP fractions of their ranges from the lower limits (the distal joint
+    // follows the ratio).
     auto fingers = [&](double mcp, double pip) {
       for (int f = 1; f < kToolFingers; ++f) {
         set(k, f, kFlexion, jitter(mcp));
@@ -399,7 +400,8 @@ class KeyBuilder {
     curl(k, 0, 0.3, 0.3, 0.3);
     closeKeyPinch(k);
   }
-  /// A relaxed, slightly curled open hand (the pre-shape and the release).
+  /// A relaxed open hand (the pre-shape and the release): MCPs at 5-15 % of their range
+  /// from the hyperextension limit (slightly hyperextended), PIPs slightly curled.
   Keyframe relaxed() {
     Keyframe k = opened();
     for (int f = 1; f < kToolFingers; ++f) {
