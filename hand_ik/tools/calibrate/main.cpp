@@ -9,6 +9,7 @@
 #include <iomanip>
 #include <iostream>
 #include <limits>
+#include <set>
 #include <sstream>
 #include <string>
 #include <utility>
@@ -87,7 +88,8 @@ constexpr const char* kUsage =
     "\n"
     "Exit status: 0 calibrated (and checked, whatever the figures), 1 error (unreadable\n"
     "input, empty frame range, a value that is not a number, a --report FILE that is not\n"
-    ".csv, .yaml or .yml, a fit that fails), 2 unknown option or no INPUT / -o.\n";
+    ".csv, .yaml or .yml, a fit that fails), 2 unknown option, an option given twice or no\n"
+    "INPUT / -o.\n";
 
 [[noreturn]] void fail(const std::string& msg) {
   std::cerr << "hand_ik_calibrate: " << msg << "\n";
@@ -232,12 +234,18 @@ int main(int argc, char** argv) {
   hand_ik::tools::CheckOptions check;
   std::string baseline, baseline_markers;
   hh::CalibrationParams params;
+  std::set<std::string> given;  // options seen: one given twice is a bad command line
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto value = [&]() -> std::string {
       if (i + 1 >= argc) fail(a + " needs a value");
       return argv[++i];
     };
+    if (a.size() > 1 && a[0] == '-' && !given.insert(a == "-o" ? "--output" : a).second) {
+      std::cerr << "hand_ik_calibrate: option '" << (a == "-o" ? "--output" : a)
+                << "' given twice (give it once)\n";
+      return 2;
+    }
     if (a == "-h" || a == "--help") {
       std::cout << kUsage;
       return 0;

@@ -29,7 +29,9 @@ void ArgParser::store(const Option& o, const std::string& given, const std::stri
   } else if (o.is_list) {
     it->second += "," + value;
   } else {
-    throw UsageError("option '" + given + "' given twice (give it once)");
+    const std::string name = "--" + o.name;
+    throw UsageError("option '" + name + "'" + (given == name ? "" : " ('" + given + "')") +
+                     " given twice (give it once)");
   }
 }
 

@@ -3,6 +3,7 @@
 #include <cstdlib>
 #include <fstream>
 #include <iostream>
+#include <set>
 #include <string>
 
 #include "hand_ik/hand/urdf_generator.hpp"
@@ -76,6 +77,7 @@ int main(int argc, char** argv) {
   double breadth = hand_ik::hand::kDefaultHandBreadth;
   Eigen::Vector3d slide = Eigen::Vector3d::Zero();
   std::string output;
+  std::set<std::string> given;  // options seen: one given twice is a bad command line
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto value = [&]() -> std::string {
@@ -85,6 +87,11 @@ int main(int argc, char** argv) {
       }
       return argv[++i];
     };
+    if (a.size() > 1 && a[0] == '-' && !given.insert(a == "-o" ? "--output" : a).second) {
+      std::cerr << "hand_ik_make_urdf: option '" << (a == "-o" ? "--output" : a)
+                << "' given twice (give it once)\n";
+      return 2;
+    }
     if (a == "-h" || a == "--help") {
       std::cout << kUsage;
       return 0;

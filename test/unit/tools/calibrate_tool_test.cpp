@@ -616,6 +616,8 @@ TEST_F(CalibrateTool, ChecksAFrameRangeAndFailsClearly) {
   EXPECT_EQ(calibrate(args("no_such.bag"), out), 1);
   EXPECT_EQ(calibrate(args("other.bag") + " --check-last x", out), 1);
   EXPECT_EQ(calibrate(args("other.bag") + " --check-middle 3", out), 2);
+  // An option given twice is a bad command line (the last one used to win silently).
+  EXPECT_EQ(calibrate(args("other.bag") + " --check-first 100 --check-first 200", out), 2);
 }
 
 }  // namespace

@@ -508,6 +508,10 @@ TEST(Sim, SlidingMarkersMoveInTheirBoneBySlideTimesAngle) {
   EXPECT_NE(slurp(urdf).find("<hand_ik_skin_slide xyz="), std::string::npos);
   EXPECT_EQ(run(std::string(HAND_IK_MAKE_URDF_EXE) + " --middle-marker-slide 6,1 > /dev/null 2>&1"),
             2);
+  EXPECT_EQ(run(std::string(HAND_IK_MAKE_URDF_EXE) + " --hand-length 0.18 --hand-length 0.2 -o '" +
+                urdf + ".twice' 2>/dev/null"),
+            2);
+  EXPECT_FALSE(fs::exists(urdf + ".twice"));
   const Eigen::Vector3d slide(0.006, 0.001, 0.008);
   for (const double offset_noise : {0.0, 0.003}) {
     SimOptions opt = baseOptions();
@@ -556,17 +560,23 @@ TEST(Sim, Executable) {
   EXPECT_EQ(run(std::string(HAND_IK_SIM_EXE) + " --quiet -o '" + p + "' 2>/dev/null"), 1);
   EXPECT_EQ(run(std::string(HAND_IK_SIM_EXE) + " --rate fast -o x.bag 2>/dev/null"), 2);
   EXPECT_EQ(run(std::string(HAND_IK_SIM_EXE) + " --coupling much -o x.bag 2>/dev/null"), 2);
-  // An option given twice is refused (not the last one silently taken); --motion, a list,
-  // adds up.
-  EXPECT_EQ(run(std::string(HAND_IK_SIM_EXE) + " --rate 60 --rate 100 -o x.bag 2>/dev/null"), 2);
-  EXPECT_EQ(run(std::string(HAND_IK_SIM_EXE) + " -o x.bag --output y.bag 2>/dev/null"), 2);
-  EXPECT_FALSE(fs::exists("x.bag"));
-  EXPECT_FALSE(fs::exists("y.bag"));
-  // (the first --motion reaches the simulator: its unknown motion is an error)
-  EXPECT_EQ(run(std::string(HAND_IK_SIM_EXE) +
-                " --quiet -o x.bag --motion bogus --motion fist 2>/dev/null"),
-            1);
-  EXPECT_FALSE(fs::exists("x.bag"));
+  // An option given twice is refused, named (not the last one silently taken); --motion, a
+  // list, adds up: a bogus motion given first or last is refused.
+  const std::string other = tempBag("exe_twice");
+  const std::string err = tempBag("exe_twice_stderr") + ".txt";
+  auto refused = [&](const std::string& options, int status, const std::string& message) {
+    fs::remove(other);
+    EXPECT_EQ(run(std::string(HAND_IK_SIM_EXE) + " --quiet " + options + " 2> '" + err + "'"),
+              status)
+        << options;
+    EXPECT_NE(slurp(err).find(message), std::string::npos) << options << ": " << slurp(err);
+    EXPECT_FALSE(fs::exists(other)) << options;
+  };
+  refused("--rate 60 --rate 100 -o '" + other + "'", 2, "option '--rate' given twice");
+  refused("--output '" + other + "' -o '" + other + "'", 2, "option '--output' ('-o') given twice");
+  refused("--motion bogus --motion fist -o '" + other + "'", 1, "unknown motion 'bogus'");
+  refused("--motion fist --motion bogus -o '" + other + "'", 1, "unknown motion 'bogus'");
+  fs::remove(err);
   EXPECT_EQ(run(std::string(HAND_IK_SIM_EXE) + " --quiet --overwrite -o '" + p +
                 "' --motion spread --motion fist --duration 1 --rate 60 --seed 3"),
             0);

@@ -205,7 +205,12 @@ TEST(TrackerSettings, BenchmarkListsAddUpOtherOptionsAreGivenOnce) {
       run(base + " --only seed_flick --sim-noise 0.001 --sim-noise 0.002", status);
   EXPECT_EQ(WEXITSTATUS(status), 2) << twice;
   EXPECT_NE(twice.find("option '--sim-noise' given twice"), std::string::npos) << twice;
-  EXPECT_NE(run(exe + " --help", status).find("--set LIST"), std::string::npos);
+  const std::string help = run(exe + " --help", status);
+  const std::size_t set = help.find("--set LIST");
+  ASSERT_NE(set, std::string::npos) << help;
+  const std::size_t next = help.find("\n  --", set + 1);
+  EXPECT_NE(help.substr(set, next - set).find("(may be given more than once)"), std::string::npos)
+      << help;
   fs::remove_all(work);
 }
 
