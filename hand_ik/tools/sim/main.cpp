@@ -90,7 +90,11 @@ int main(int argc, char** argv) {
     opt.urdf = args.has("urdf") ? args.value("urdf")
                                 : tools::defaultConfigPath("config/urdf/hand_" + side + ".urdf");
     opt.marker_map = args.value("markers");
-    opt.motions = tools::parseMotions(args.value("motion"));
+    try {  // an unknown motion is a bad command line (exit 2)
+      opt.motions = tools::parseMotions(args.value("motion"));
+    } catch (const tools::ToolConfigError& e) {
+      throw tools::UsageError(e.what());
+    }
     opt.duration = 10.0;  // set below, once the URDF and the scale are known
     opt.rate = args.number("rate");
     opt.noise_sigma = args.number("noise") * 1e-3;

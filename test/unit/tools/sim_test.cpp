@@ -574,8 +574,8 @@ TEST(Sim, Executable) {
   };
   refused("--rate 60 --rate 100 -o '" + other + "'", 2, "option '--rate' given twice");
   refused("--output '" + other + "' -o '" + other + "'", 2, "option '--output' ('-o') given twice");
-  refused("--motion bogus --motion fist -o '" + other + "'", 1, "unknown motion 'bogus'");
-  refused("--motion fist --motion bogus -o '" + other + "'", 1, "unknown motion 'bogus'");
+  refused("--motion bogus --motion fist -o '" + other + "'", 2, "unknown motion 'bogus'");
+  refused("--motion fist --motion bogus -o '" + other + "'", 2, "unknown motion 'bogus'");
   fs::remove(err);
   EXPECT_EQ(run(std::string(HAND_IK_SIM_EXE) + " --quiet --overwrite -o '" + p +
                 "' --motion spread --motion fist --duration 1 --rate 60 --seed 3"),
