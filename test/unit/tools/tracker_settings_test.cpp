@@ -145,6 +145,14 @@ std::string run(const std::string& command, int& status) {
   return out;
 }
 
+/// Runs `command`, a bad command line: exit 2, its output saying `message`.
+void expectRefused(const std::string& command, const std::string& message) {
+  int status = 0;
+  const std::string out = run(command, status);
+  EXPECT_EQ(WEXITSTATUS(status), 2) << command << ": " << out;
+  EXPECT_NE(out.find(message), std::string::npos) << command << ": " << out;
+}
+
 // The benchmark with settings: the flicks under the old 2 m/s joint-speed cap trail their
 // markers again (the figure Accuracy.FlicksAreFollowed guards against), and the table says
 // which parameters and internal settings it ran with (a time budget of -1 s is off, as the
@@ -201,10 +209,8 @@ TEST(TrackerSettings, BenchmarkListsAddUpOtherOptionsAreGivenOnce) {
   EXPECT_NE(out.find("\nseed_flick "), std::string::npos) << out;
   EXPECT_NE(out.find("\nseed_contact "), std::string::npos) << out;
   EXPECT_EQ(out.find("\nseed_grasp "), std::string::npos) << out;
-  const std::string twice =
-      run(base + " --only seed_flick --sim-noise 0.001 --sim-noise 0.002", status);
-  EXPECT_EQ(WEXITSTATUS(status), 2) << twice;
-  EXPECT_NE(twice.find("option '--sim-noise' given twice"), std::string::npos) << twice;
+  expectRefused(base + " --only seed_flick --sim-noise 0.001 --sim-noise 0.002",
+                "option '--sim-noise' given twice");
   const std::string help = run(exe + " --help", status);
   const std::size_t set = help.find("--set LIST");
   ASSERT_NE(set, std::string::npos) << help;
@@ -252,17 +258,11 @@ TEST(TrackerSettings, BenchmarkSaysUnderWhichSimulatedConditions) {
               std::string::npos)
         << j;
   }
-  // A bad command line (exit 2) whose message says `message`.
-  auto refused = [&](const std::string& options, const std::string& message) {
-    const std::string out = run(base + " " + options, status);
-    EXPECT_EQ(WEXITSTATUS(status), 2) << options << ": " << out;
-    EXPECT_NE(out.find(message), std::string::npos) << options << ": " << out;
-  };
-  refused("--sim-noise 0", "--sim-noise 0 needs --declared-noise > 0");
-  refused("--grasp-thumb-ratio 1,0.2",
-          "--grasp-thumb-ratio '1,0.2': grasp coupling ratio ranges must be finite with 0 <= min "
-          "<= max");
-  refused("--grasp-ratio 0.5", "option '--grasp-ratio' must be MIN,MAX, got '0.5'");
+  expectRefused(base + " --sim-noise 0", "--sim-noise 0 needs --declared-noise > 0");
+  expectRefused(base + " --grasp-thumb-ratio 1,0.2",
+                "--grasp-thumb-ratio '1,0.2': grasp coupling ratio ranges must be finite with 0 "
+                "<= min <= max");
+  expectRefused(base + " --grasp-ratio 0.5", "option '--grasp-ratio' must be MIN,MAX, got '0.5'");
   fs::remove(json);
   fs::remove_all(work);
 }
